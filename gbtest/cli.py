@@ -1,0 +1,9 @@
+"""gbtest command line."""
+
+import typer
+
+app = typer.Typer()
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,35 @@
+"""Errors that reach the user as one line: the file, the field and what was expected."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class GbtestError(Exception):
+    """Base of every error the CLI turns into a one-line message and an exit code."""
+
+    exit_code = 2
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class InputError(GbtestError):
+    """Bad input in a file: names the file, the field (element) and the reason."""
+
+    def __init__(self, file: str | Path | None, field: str, reason: str) -> None:
+        self.file = str(file) if file is not None else "<input>"
+        self.field = field
+        self.reason = reason
+        where = f"{self.file}: {field}" if field else self.file
+        super().__init__(f"{where}: {reason}")
+
+
+class SimulationError(GbtestError):
+    """The model cannot be advanced (inconsistent modes, chattering, singular configuration)."""
+
+    exit_code = 1

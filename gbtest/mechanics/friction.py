@@ -1,0 +1,97 @@
+"""Friction elements with the Modelica Standard Library stick/slip semantics.
+
+Sign convention (MSL ``PartialCompliantWithRelativeStates``): ``w_rel = w_b - w_a``; the element
+applies ``+tau`` to the body at flange a and ``-tau`` to the body at flange b, so a positive tau
+opposes a positive slip. A brake is a clutch whose flange a is the housing.
+
+Modes follow ``PartialFriction``: FREE (normal force <= 0), FORWARD (w_rel > 0), STUCK (w_rel = 0,
+the torque is whatever the constraint needs, up to ``tau0_max = peak * mu(0) * cgeo * fn``) and
+BACKWARD (w_rel < 0). A one-way clutch (freewheel in parallel with a brake) is FORWARD while it
+overruns and STUCK while it blocks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gbtest.signals import Signal
+
+FREE = 2
+FORWARD = 1
+STUCK = 0
+BACKWARD = -1
+
+MODE_NAMES = {FREE: "free", FORWARD: "forward", STUCK: "stuck", BACKWARD: "backward"}
+
+HOUSING = -1  # shaft index of the housing (speed 0)
+
+# MSL OneWayClutch: a disengaged freewheel still releases only above this fraction of its
+# engaged static capacity, so that "locked with zero normal force" stays well defined.
+OWC_EPS0 = 1e-4
+
+
+@dataclass
+class MuTable:
+    """Friction coefficient over slip speed |w_rel| (rad/s), linear with linear extrapolation."""
+
+    w: list[float]
+    mu: list[float]
+
+    def __call__(self, w_rel: float) -> float:
+        ws, ms = self.w, self.mu
+        if len(ws) == 1:
+            return ms[0]
+        i = 0
+        while i < len(ws) - 2 and w_rel > ws[i + 1]:
+            i += 1
+        return ms[i] + (ms[i + 1] - ms[i]) * (w_rel - ws[i]) / (ws[i + 1] - ws[i])
+
+
+@dataclass
+class FrictionElement:
+    """Clutch, brake or one-way clutch between shafts a and b (a may be the housing)."""
+
+    name: str
+    kind: str  # "clutch" | "brake" | "one_way_clutch"
+    a: int
+    b: int
+    fn_max: float  # N
+    cgeo: float  # m, N_faces * mean radius
+    peak: float  # static / kinetic friction at zero slip
+    mu_pos: MuTable
+    f_normalized: Signal  # 0..1
+    freewheel: str | None = None  # name of the freewheel of a one-way clutch, e.g. "FF"
+
+    @property
+    def one_way(self) -> bool:
+        return self.kind == "one_way_clutch"
+
+    def w_rel(self, w: list[float]) -> float:
+        wa = w[self.a] if self.a >= 0 else 0.0
+        return w[self.b] - wa
+
+    def fn(self, t: float) -> float:
+        return self.fn_max * self.f_normalized.value(t)
+
+    def tau0(self, t: float) -> float:
+        """Sliding torque at zero slip, N·m (0 when free)."""
+        return self.mu_pos(0.0) * self.cgeo * max(self.fn(t), 0.0)
+
+    def tau0_max(self, t: float, free: bool) -> float:
+        """Largest torque the element holds while stuck, N·m."""
+        if self.one_way:
+            if free:
+                return OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
+            return max(self.peak, 1.0 + OWC_EPS0) * self.tau0(t)
+        return self.peak * self.tau0(t)
+
+    def sliding_torque(self, t: float, w_rel: float, mode: int) -> float:
+        """MSL ``tau = cgeo * fn * mu`` with the sign of the sliding direction, N·m."""
+        fn = self.fn(t)
+        if mode == FREE or fn <= 0.0:
+            return 0.0
+        if mode == FORWARD:
+            return self.cgeo * fn * self.mu_pos(w_rel)
+        if mode == BACKWARD:
+            return -self.cgeo * fn * self.mu_pos(-w_rel)
+        return 0.0

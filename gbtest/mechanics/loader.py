@@ -1,0 +1,477 @@
+"""Read a rotational network from TOML and refuse bad files with one line naming the element.
+
+A network file is a set of arrays of tables, one array per element type (``[[shaft]]``,
+``[[clutch]]``, ``[[planetary]]``, ...), plus optional ``[network]`` metadata, ``[[include]]``
+of other network files (paths relative to the including file), and, for a gearbox, a
+``[gearbox]`` table with the input and output shafts and the shift table. The field schema of
+every element type lives in :data:`ELEMENT_TYPES`; SI units throughout.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gbtest.errors import InputError
+from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
+from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
+from gbtest.mechanics.network import Constraint, Load, Network, Shaft
+from gbtest.signals import InputRef, Signal, parse_signal
+
+HOUSING_NAME = "housing"
+
+
+@dataclass
+class Field:
+    kind: str  # name | shaft | shaft_or_housing | number | positive | nonneg | signal | table | bool | names
+    required: bool = True
+    default: Any = None
+    doc: str = ""
+
+
+@dataclass
+class BuildContext:
+    """What a component builder sees: shaft lookup, the file, and the signal registry."""
+
+    file: str
+    index: dict[str, int]
+    signals: list[Signal] = field(default_factory=list)
+    inputs: dict[str, list[InputRef]] = field(default_factory=dict)
+
+    def shaft(self, name: str) -> int:
+        return HOUSING if name == HOUSING_NAME else self.index[name]
+
+
+Builder = Callable[[dict[str, Any], BuildContext], Any]
+
+
+@dataclass
+class ElementType:
+    fields: dict[str, Field]
+    build: Builder
+    role: str  # "shaft" | "joint" | "constraint" | "load" | "friction"
+    doc: str = ""
+
+
+FRICTION_FIELDS = {
+    "fn_max": Field("positive", doc="maximum normal force, N"),
+    "cgeo": Field("positive", False, 1.0, "geometry constant: faces x mean radius, m"),
+    "peak": Field("number", False, 1.0, "static/kinetic friction ratio at zero slip (>= 1)"),
+    "mu": Field("table", False, [[0.0, 0.5]], "[[slip rad/s, mu], ...] for slip >= 0"),
+    "f_normalized": Field("signal", False, 0.0, "normal force / fn_max, 0..1"),
+}
+
+
+def _mu(spec: dict[str, Any]) -> MuTable:
+    pts = spec["mu"]
+    return MuTable([p[0] for p in pts], [p[1] for p in pts])
+
+
+def _build_clutch(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
+    return FrictionElement(
+        spec["name"],
+        "clutch",
+        ctx.shaft(spec["a"]),
+        ctx.shaft(spec["b"]),
+        spec["fn_max"],
+        spec["cgeo"],
+        spec["peak"],
+        _mu(spec),
+        spec["f_normalized"],
+    )
+
+
+def _build_brake(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
+    return FrictionElement(
+        spec["name"],
+        "brake",
+        HOUSING,
+        ctx.shaft(spec["shaft"]),
+        spec["fn_max"],
+        spec["cgeo"],
+        spec["peak"],
+        _mu(spec),
+        spec["f_normalized"],
+    )
+
+
+def _build_owc(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
+    return FrictionElement(
+        spec["name"],
+        "one_way_clutch",
+        ctx.shaft(spec["a"]),
+        ctx.shaft(spec["b"]),
+        spec["fn_max"],
+        spec["cgeo"],
+        spec["peak"],
+        _mu(spec),
+        spec["f_normalized"],
+        freewheel=spec.get("freewheel"),
+    )
+
+
+def _build_gear(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
+    # w_a = ratio * w_b
+    return Constraint(spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]})
+
+
+def _build_planetary(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
+    # Willis: w_sun + k*w_ring - (1+k)*w_carrier = 0
+    k = spec["ratio"]
+    coefs: dict[int, float] = {}
+    for member, c in (("sun", 1.0), ("ring", k), ("carrier", -(1.0 + k))):
+        i = ctx.shaft(spec[member])
+        coefs[i] = coefs.get(i, 0.0) + c
+    return Constraint(spec["name"], coefs)
+
+
+ELEMENT_TYPES: dict[str, ElementType] = {
+    "shaft": ElementType(
+        {
+            "name": Field("name"),
+            "J": Field("nonneg", doc="inertia, kg·m²"),
+            "w0": Field("number", False, 0.0, "initial speed, rad/s"),
+            "phi0": Field("number", False, 0.0, "initial angle, rad"),
+            "estimate": Field("bool", False, False, "the value is an engineering estimate"),
+        },
+        lambda s, c: Shaft(s["name"], s["J"], s["w0"], s["phi0"]),
+        "shaft",
+        "a rigid rotating member with inertia",
+    ),
+    "joint": ElementType(
+        {"a": Field("shaft"), "b": Field("shaft")},
+        lambda s, c: None,
+        "joint",
+        "a rigid connection: a and b become one shaft",
+    ),
+    "gear": ElementType(
+        {
+            "name": Field("name"),
+            "a": Field("shaft"),
+            "b": Field("shaft"),
+            "ratio": Field("number", doc="w_a / w_b"),
+        },
+        _build_gear,
+        "constraint",
+        "an ideal gear, w_a = ratio * w_b",
+    ),
+    "planetary": ElementType(
+        {
+            "name": Field("name"),
+            "sun": Field("shaft_or_housing"),
+            "carrier": Field("shaft_or_housing"),
+            "ring": Field("shaft_or_housing"),
+            "ratio": Field("number", doc="ring teeth / sun teeth (> 1)"),
+        },
+        _build_planetary,
+        "constraint",
+        "a simple planetary set (Willis equation)",
+    ),
+    "spring_damper": ElementType(
+        {
+            "name": Field("name"),
+            "a": Field("shaft_or_housing"),
+            "b": Field("shaft"),
+            "c": Field("nonneg", doc="stiffness, N·m/rad"),
+            "d": Field("nonneg", False, 0.0, "damping, N·m·s/rad"),
+            "phi_rel0": Field("number", False, 0.0, "unstretched relative angle, rad"),
+            "estimate": Field("bool", False, False, "the values are engineering estimates"),
+        },
+        lambda s, c: SpringDamper(
+            s["name"], c.shaft(s["a"]), c.shaft(s["b"]), s["c"], s["d"], s["phi_rel0"]
+        ),
+        "load",
+        "a torsional spring and damper in parallel",
+    ),
+    "torque": ElementType(
+        {"name": Field("name"), "shaft": Field("shaft"), "tau": Field("signal", doc="N·m")},
+        lambda s, c: TorqueSource(s["name"], c.shaft(s["shaft"]), s["tau"]),
+        "load",
+        "a torque source tau(t) accelerating the shaft",
+    ),
+    "quadratic_torque": ElementType(
+        {
+            "name": Field("name"),
+            "shaft": Field("shaft"),
+            "tau_nominal": Field("number", doc="torque at w_nominal, N·m"),
+            "w_nominal": Field("positive", doc="rad/s"),
+            "both_directions": Field("bool", False, False, "sign follows the speed"),
+        },
+        lambda s, c: QuadraticSpeedTorque(
+            s["name"], c.shaft(s["shaft"]), s["tau_nominal"], s["w_nominal"], s["both_directions"]
+        ),
+        "load",
+        "a speed-dependent torque tau_nominal * (w/w_nominal)^2",
+    ),
+    "clutch": ElementType(
+        {"name": Field("name"), "a": Field("shaft"), "b": Field("shaft"), **FRICTION_FIELDS},
+        _build_clutch,
+        "friction",
+        "a friction clutch between shafts a and b",
+    ),
+    "brake": ElementType(
+        {"name": Field("name"), "shaft": Field("shaft"), **FRICTION_FIELDS},
+        _build_brake,
+        "friction",
+        "a friction brake between a shaft and the housing",
+    ),
+    "one_way_clutch": ElementType(
+        {
+            "name": Field("name"),
+            "a": Field("shaft_or_housing"),
+            "b": Field("shaft"),
+            "freewheel": Field("str", False, None, "name of the freewheel in the shift table"),
+            **FRICTION_FIELDS,
+        },
+        _build_owc,
+        "friction",
+        "a freewheel (w_b >= w_a) in parallel with a clutch",
+    ),
+}
+
+RESERVED = {"network", "include", "gearbox"}
+
+
+def register(type_name: str, etype: ElementType) -> None:
+    """Add a component type (the powertrain modules register engine, converter, road load)."""
+    ELEMENT_TYPES[type_name] = etype
+
+
+def _fail(file: str, where: str, reason: str) -> InputError:
+    return InputError(file, where, reason)
+
+
+def _label(type_name: str, spec: Mapping[str, Any], i: int) -> str:
+    name = spec.get("name")
+    return f"{type_name} {name!r}" if isinstance(name, str) else f"{type_name}[{i}]"
+
+
+def _check_fields(
+    file: str, type_name: str, spec: Mapping[str, Any], i: int, etype: ElementType
+) -> dict[str, Any]:
+    label = _label(type_name, spec, i)
+    out: dict[str, Any] = {}
+    for key in spec:
+        if key not in etype.fields:
+            raise _fail(
+                file, f"{label}.{key}", f"unknown field; expected {', '.join(etype.fields)}"
+            )
+    for key, fd in etype.fields.items():
+        if key not in spec:
+            if fd.required:
+                raise _fail(file, label, f"missing field {key!r} ({fd.doc or fd.kind})")
+            out[key] = fd.default
+            continue
+        val = spec[key]
+        where = f"{label}.{key}"
+        if fd.kind in ("name", "shaft", "shaft_or_housing", "str"):
+            if not isinstance(val, str) or not val:
+                raise _fail(file, where, "expected a name (string)")
+        elif fd.kind == "bool":
+            if not isinstance(val, bool):
+                raise _fail(file, where, "expected true or false")
+        elif fd.kind in ("number", "positive", "nonneg"):
+            if isinstance(val, bool) or not isinstance(val, int | float):
+                raise _fail(file, where, f"expected a number ({fd.doc or 'SI units'})")
+            val = float(val)
+            if fd.kind == "positive" and not val > 0.0:
+                raise _fail(file, where, f"expected a value > 0, got {val:g}")
+            if fd.kind == "nonneg" and val < 0.0:
+                raise _fail(file, where, f"expected a value >= 0, got {val:g}")
+        elif fd.kind == "table":
+            ok = (
+                isinstance(val, list)
+                and len(val) >= 1
+                and all(
+                    isinstance(p, list)
+                    and len(p) == 2
+                    and all(isinstance(x, int | float) and not isinstance(x, bool) for x in p)
+                    for p in val
+                )
+            )
+            if not ok:
+                raise _fail(file, where, "expected a table [[x, y], ...] of numbers")
+            val = [[float(p[0]), float(p[1])] for p in val]
+            xs = [p[0] for p in val]
+            if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+                raise _fail(file, where, "the first column must increase")
+        elif fd.kind == "names":
+            if not isinstance(val, list) or not all(isinstance(x, str) for x in val):
+                raise _fail(file, where, "expected a list of names")
+        elif fd.kind == "signal":
+            val = parse_signal(val, file, where)
+        out[key] = val
+    return out
+
+
+def _read_toml(path: Path, origin: str | None) -> dict[str, Any]:
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise _fail(origin or str(path), "include" if origin else "", f"no such file {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise _fail(str(path), "", f"not valid TOML: {exc}") from None
+
+
+def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str, str, dict[str, Any], int]]:
+    """All element tables of a file and its includes, as (file, type, spec, position)."""
+    path = path.resolve()
+    if path in seen:
+        raise _fail(str(path), "include", "includes itself")
+    seen = seen | {path}
+    data = _read_toml(path, origin)
+    file = str(path)
+    out: list[tuple[str, str, dict[str, Any], int]] = []
+    for i, inc in enumerate(data.get("include", [])):
+        if not isinstance(inc, dict) or not isinstance(inc.get("file"), str):
+            raise _fail(file, f"include[{i}]", "expected a table with file = 'path'")
+        out += _collect(path.parent / inc["file"], file, seen)
+    for type_name, arr in data.items():
+        if type_name in RESERVED:
+            continue
+        if type_name not in ELEMENT_TYPES:
+            raise _fail(
+                file,
+                type_name,
+                f"unknown element type; expected one of {', '.join(sorted(ELEMENT_TYPES))}",
+            )
+        if not isinstance(arr, list):
+            raise _fail(file, type_name, f"expected an array of tables [[{type_name}]]")
+        for i, spec in enumerate(arr):
+            if not isinstance(spec, dict):
+                raise _fail(file, f"{type_name}[{i}]", "expected a table")
+            out.append((file, type_name, spec, i))
+    return out
+
+
+def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
+    """The [gearbox] table of the file or of the first include that has one."""
+    path = path.resolve()
+    data = _read_toml(path, None)
+    if "gearbox" in data:
+        return str(path), data["gearbox"]
+    for inc in data.get("include", []):
+        found = _gearbox_meta(path.parent / inc["file"])
+        if found:
+            return found
+    return None
+
+
+def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -> Network:
+    """Load and validate a network file; bind named inputs to the given signals."""
+    path = Path(path)
+    top = str(path)
+    if not path.is_file():
+        raise InputError(top, "", "no such network file")
+    items = _collect(path, None, set())
+    meta_raw = _read_toml(path.resolve(), None).get("network", {})
+    specs: list[tuple[str, str, dict[str, Any], ElementType]] = []
+    names: dict[str, str] = {}
+    for file, type_name, spec, i in items:
+        etype = ELEMENT_TYPES[type_name]
+        checked = _check_fields(file, type_name, spec, i, etype)
+        name = checked.get("name")
+        if isinstance(name, str):
+            if name == HOUSING_NAME:
+                raise _fail(file, _label(type_name, spec, i), "'housing' is reserved for the casing")
+            if name in names:
+                raise _fail(
+                    file, _label(type_name, spec, i), f"duplicate name (also a {names[name]})"
+                )
+            names[name] = type_name
+        specs.append((file, type_name, checked, etype))
+
+    # Shafts, merged by rigid joints (their inertias add up).
+    shafts = {spec["name"]: spec for _, type_name, spec, _ in specs if type_name == "shaft"}
+    parent = {n: n for n in shafts}
+
+    def find(x: str) -> str:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    used: set[str] = set()
+    shaft_fields = ("shaft", "shaft_or_housing")
+    for file, type_name, spec, etype in specs:
+        for key, fd in etype.fields.items():
+            if fd.kind in shaft_fields and spec.get(key) is not None:
+                ref = spec[key]
+                if ref == HOUSING_NAME and fd.kind == "shaft_or_housing":
+                    continue
+                if ref not in shafts:
+                    label = f"{type_name} {spec.get('name', '')!r}".replace(" ''", "")
+                    raise _fail(file, f"{label}.{key}", f"unknown shaft {ref!r}")
+                used.add(ref)
+        if type_name == "joint":
+            ra, rb = find(spec["a"]), find(spec["b"])
+            if ra != rb:
+                parent[rb] = ra
+    for name, spec in shafts.items():
+        if name not in used:
+            raise _fail(top, f"shaft {name!r}", "is not connected to any element")
+
+    roots: list[str] = []
+    for name in shafts:
+        if find(name) == name:
+            roots.append(name)
+    index = {name: roots.index(find(name)) for name in shafts}
+    merged = []
+    for r in roots:
+        members = [n for n in shafts if find(n) == r]
+        J = sum(shafts[m]["J"] for m in members)
+        merged.append(Shaft(r, J, shafts[r]["w0"], shafts[r]["phi0"]))
+
+    ctx = BuildContext(top, index)
+    constraints: list[Constraint] = []
+    loads: list[Load] = []
+    friction: list[FrictionElement] = []
+    for file, type_name, spec, etype in specs:
+        for key, fd in etype.fields.items():
+            if fd.kind == "signal":
+                _register_signal(spec[key], ctx)
+        if type_name == "planetary" and not spec["ratio"] > 1.0:
+            raise _fail(
+                file,
+                f"planetary {spec['name']!r}",
+                f"ratio {spec['ratio']:g} must be > 1 (ring teeth / sun teeth)",
+            )
+        if type_name in ("shaft", "joint"):
+            continue
+        obj = etype.build(spec, BuildContext(file, index, ctx.signals, ctx.inputs))
+        if etype.role == "constraint":
+            constraints.append(obj)
+        elif etype.role == "friction":
+            friction.append(obj)
+        else:
+            loads.append(obj)
+    for name, refs in ctx.inputs.items():
+        if inputs and name in inputs:
+            for ref in refs:
+                ref.bind(inputs[name])
+    meta: dict[str, Any] = {"signals": ctx.signals, "inputs": ctx.inputs}
+    if isinstance(meta_raw, dict):
+        meta.update({k: v for k, v in meta_raw.items() if k not in meta})
+    net = Network(top, merged, index, constraints, loads, friction, meta)
+    gb = _gearbox_meta(path)
+    if gb is not None:
+        from gbtest.mechanics.gearbox import parse_gearbox
+
+        if gb[0] == str(path.resolve()):
+            net.meta["gearbox"] = parse_gearbox(gb[0], gb[1], net)
+        else:
+            # The shift table is checked on the gearbox alone, whose degrees of freedom it counts.
+            net.meta["gearbox"] = load_network(gb[0]).meta["gearbox"]
+    return net
+
+
+def _register_signal(sig: Signal, ctx: BuildContext) -> None:
+    ctx.signals.append(sig)
+    if isinstance(sig, InputRef):
+        ctx.inputs.setdefault(sig.name, []).append(sig)
+    for part in getattr(sig, "parts", []):
+        _register_signal(part, ctx)

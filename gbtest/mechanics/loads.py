@@ -1,0 +1,73 @@
+"""Elementary torque components of the rotational network (MSL ``Rotational.Sources`` and
+``Components.SpringDamper``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gbtest.mechanics.friction import HOUSING
+from gbtest.mechanics.network import Vector
+from gbtest.signals import Signal
+
+
+@dataclass
+class TorqueSource:
+    """``tau(t)`` (N·m) accelerating shaft ``shaft`` (MSL ``Sources.Torque``)."""
+
+    name: str
+    shaft: int
+    tau: Signal
+
+    def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
+        tau = self.tau.value(t)
+        F[self.shaft] += tau
+        return float(tau * w[self.shaft])
+
+
+@dataclass
+class QuadraticSpeedTorque:
+    """``tau = tau_nominal * (w / w_nominal)^2`` on the shaft, N·m
+    (MSL ``QuadraticSpeedDependentTorque``; with ``both_directions`` the sign follows w)."""
+
+    name: str
+    shaft: int
+    tau_nominal: float  # N·m
+    w_nominal: float  # rad/s
+    both_directions: bool = False
+
+    def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
+        ws = w[self.shaft]
+        r = ws / self.w_nominal
+        tau = self.tau_nominal * (r * abs(r) if self.both_directions else r * r)
+        F[self.shaft] += tau
+        return float(tau * ws)
+
+
+@dataclass
+class SpringDamper:
+    """Torsional spring c (N·m/rad) and damper d (N·m·s/rad) between shafts a and b
+    (MSL ``SpringDamper``): ``tau = c*(phi_b - phi_a - phi_rel0) + d*(w_b - w_a)``."""
+
+    name: str
+    a: int
+    b: int
+    c: float
+    d: float
+    phi_rel0: float = 0.0
+
+    def _rel(self, x: Vector) -> float:
+        xa = x[self.a] if self.a != HOUSING else 0.0
+        return float(x[self.b] - xa)
+
+    def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
+        w_rel = self._rel(w)
+        tau = self.c * (self._rel(phi) - self.phi_rel0) + self.d * w_rel
+        if self.a != HOUSING:
+            F[self.a] += tau
+        F[self.b] -= tau
+        return -tau * w_rel
+
+    def potential_energy(self, phi: Vector) -> float:
+        """Energy stored in the spring, J."""
+        x = self._rel(phi) - self.phi_rel0
+        return 0.5 * self.c * x * x

@@ -1,0 +1,384 @@
+"""Event-driven simulation of a rotational network with coupled stick/slip friction.
+
+Between events the mode of every friction element is fixed, and the network is an ODE in the
+shaft speeds and angles whose accelerations come from the cached solve of that mode
+configuration. Events end an integration segment:
+
+* time events: discontinuities of any signal and zero crossings of the normal forces, known
+  in advance from the signals themselves;
+* state events: the slip of a sliding element crossing zero, and the torque of a stuck element
+  reaching its static capacity.
+
+At every event the modes are iterated to a consistent set (the MSL "event iteration"): free and
+engaging elements first, then elements that re-stick, then the one stuck element that is most
+overloaded breaks away, and so on until nothing changes. No friction law is regularised, so the
+number of degrees of freedom changes with the modes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from gbtest.errors import SimulationError
+from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, MODE_NAMES, STUCK
+from gbtest.mechanics.network import Network, Vector
+
+# Breakaway is tested against a capacity this much smaller, since the root finder stops just
+# before the threshold (notes/mechanics.md §2.8, lesson 1).
+BREAKAWAY_RTOL = 1e-6
+# A sliding element whose slip is this small (rad/s) and decelerating is taken as re-sticking.
+W_ZERO = 1e-8
+MAX_ITERATIONS = 200
+MAX_EVENTS_AT_ONE_INSTANT = 50
+
+
+@dataclass
+class ModeEvent:
+    t: float
+    element: str
+    old: int
+    new: int
+
+    def __str__(self) -> str:
+        return f"{self.t:.6f} s {self.element}: {MODE_NAMES[self.old]} -> {MODE_NAMES[self.new]}"
+
+
+@dataclass
+class Result:
+    """Sampled trajectories of one run (SI units) and the list of mode changes."""
+
+    network: Network
+    t: Vector
+    w: Vector  # (N, shafts) rad/s
+    phi: Vector  # (N, shafts) rad
+    a: Vector  # (N, shafts) rad/s²
+    modes: Vector  # (N, elements) int
+    tau: Vector  # (N, elements) N·m, MSL sign (+ on flange a)
+    work_loads: Vector  # (N, loads) J delivered into the shafts
+    work_friction: Vector  # (N, elements) J delivered into the shafts (<= 0)
+    events: list[ModeEvent] = field(default_factory=list)
+    stats: dict[str, int] = field(default_factory=dict)
+
+    def speed(self, shaft: str) -> Vector:
+        return self.w[:, self.network.index[shaft]]
+
+    def angle(self, shaft: str) -> Vector:
+        return self.phi[:, self.network.index[shaft]]
+
+    def slip(self, element: str) -> Vector:
+        e = self.network.element(element)
+        wa = self.w[:, e.a] if e.a >= 0 else 0.0
+        return np.asarray(self.w[:, e.b] - wa, dtype=float)
+
+    def mode(self, element: str) -> Vector:
+        return self.modes[:, self.network.element_index(element)]
+
+    def torque(self, element: str) -> Vector:
+        return self.tau[:, self.network.element_index(element)]
+
+    def changes(self, element: str) -> list[ModeEvent]:
+        name = self.network.element(element).name
+        return [ev for ev in self.events if ev.element == name]
+
+    def kinetic_energy(self) -> Vector:
+        J = self.network.J()
+        return np.asarray(0.5 * (self.w**2) @ J, dtype=float)
+
+    def potential_energy(self) -> Vector:
+        out = np.zeros(len(self.t))
+        for ld in self.network.loads:
+            pe = getattr(ld, "potential_energy", None)
+            if pe is not None:
+                out += np.array([pe(row) for row in self.phi])
+        return out
+
+
+class Simulator:
+    """Integrates a network from t = 0, segment by segment, and records outputs."""
+
+    def __init__(
+        self,
+        net: Network,
+        method: str = "LSODA",
+        rtol: float = 1e-9,
+        atol: float = 1e-9,
+        max_step: float = np.inf,
+    ) -> None:
+        self.net = net
+        self.method = method
+        self.rtol = rtol
+        self.atol = atol
+        self.max_step = max_step
+        nf = len(net.friction)
+        self.n = net.n
+        self.nl = len(net.loads)
+        self.nf = nf
+        self.t = 0.0
+        w0 = np.array([s.w0 for s in net.shafts], dtype=float)
+        phi0 = np.array([s.phi0 for s in net.shafts], dtype=float)
+        w0 = net.project(w0, ())
+        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + nf)])
+        self.modes: list[int] = []
+        for e in net.friction:
+            w_rel = e.w_rel(w0.tolist())
+            if e.one_way:
+                self.modes.append(FORWARD if w_rel > 0.0 else STUCK)
+            else:
+                self.modes.append(FORWARD if w_rel > 0.0 else BACKWARD if w_rel < 0.0 else STUCK)
+        self.free = [False] * nf
+        self.events: list[ModeEvent] = []
+        self.stats = {"segments": 0, "rhs": 0, "events": 0}
+        self._started = False
+
+    # -- one configuration -------------------------------------------------------------
+    def _split(self, y: Vector) -> tuple[Vector, Vector]:
+        return y[: self.n], y[self.n : 2 * self.n]
+
+    def _evaluate(self, t: float, y: Vector) -> tuple[Vector, Vector, list[float], list[float]]:
+        """Accelerations, constraint torques and powers in the current mode configuration."""
+        w, phi = self._split(y)
+        F, p_l, p_f = self.net.forces(t, w, phi, self.modes, self.free)
+        sys = self.net.system(self.net.stuck_of(self.modes))
+        return sys.A @ F, sys.B @ F, p_l, p_f
+
+    def _rhs(self, t: float, y: Vector) -> Vector:
+        self.stats["rhs"] += 1
+        a, _, p_l, p_f = self._evaluate(t, y)
+        out = np.empty_like(y)
+        n = self.n
+        out[:n] = a
+        out[n : 2 * n] = y[:n]
+        out[2 * n : 2 * n + self.nl] = p_l
+        out[2 * n + self.nl :] = p_f
+        return out
+
+    def element_torques(self, t: float, y: Vector) -> Vector:
+        """Torque of every friction element (N·m, MSL sign) in the current configuration."""
+        w, _ = self._split(y)
+        _, lam, _, _ = self._evaluate(t, y)
+        nc = len(self.net.constraints)
+        stuck = self.net.stuck_of(self.modes)
+        tau = np.zeros(self.nf)
+        wl = w.tolist()
+        for k, e in enumerate(self.net.friction):
+            if self.modes[k] == STUCK:
+                tau[k] = lam[nc + stuck.index(k)]
+            elif not (self.free[k] and not e.one_way):
+                tau[k] = e.sliding_torque(t, e.w_rel(wl), self.modes[k])
+        return tau
+
+    # -- events ------------------------------------------------------------------------
+    def _state_events(self) -> list[Callable[[float, Vector], float]]:
+        funcs: list[Callable[[float, Vector], float]] = []
+        nc = len(self.net.constraints)
+        stuck = self.net.stuck_of(self.modes)
+        for k, e in enumerate(self.net.friction):
+            md = self.modes[k]
+            fn: Any
+            if md in (FORWARD, BACKWARD) and not (self.free[k] and not e.one_way):
+
+                def fn(t: float, y: Vector, e: Any = e) -> float:
+                    return float(e.w_rel(y[: self.n].tolist()))
+
+                fn.direction = -1.0 if md == FORWARD else 1.0
+            elif md == STUCK:
+                j = nc + stuck.index(k)
+
+                def fn(t: float, y: Vector, e: Any = e, j: int = j, k: int = k) -> float:
+                    tau = float(self._evaluate(t, y)[1][j])
+                    cap = e.tau0_max(t, self.free[k])
+                    return cap - tau if e.one_way else cap - abs(tau)
+
+                fn.direction = -1.0
+            else:
+                continue
+            fn.terminal = True
+            fn.element = k
+            funcs.append(fn)
+        return funcs
+
+    def _resolve(self, t: float, t_probe: float, triggered: Sequence[int]) -> None:
+        """Event iteration: make the modes consistent at time t."""
+        net = self.net
+        before = list(self.modes)
+        self.free = [e.fn(t_probe) <= 0.0 for e in net.friction]
+        for k in triggered:
+            if self.modes[k] in (FORWARD, BACKWARD):
+                self.modes[k] = STUCK
+        broke: set[int] = set()
+        seen: set[tuple[int, ...]] = set()
+        nc = len(net.constraints)
+        for _ in range(MAX_ITERATIONS):
+            for k, e in enumerate(net.friction):
+                if e.one_way:
+                    continue
+                if self.free[k]:
+                    self.modes[k] = FREE
+                elif self.modes[k] == FREE:
+                    w_rel = e.w_rel(self.y[: self.n].tolist())
+                    self.modes[k] = (
+                        FORWARD if w_rel > W_ZERO else BACKWARD if w_rel < -W_ZERO else STUCK
+                    )
+            stuck = net.stuck_of(self.modes)
+            self.y[: self.n] = net.project(self.y[: self.n], stuck)
+            a, lam, _, _ = self._evaluate(t, self.y)
+            wl = self.y[: self.n].tolist()
+            al = a.tolist()
+            locks = []
+            for k, e in enumerate(net.friction):
+                md = self.modes[k]
+                if md not in (FORWARD, BACKWARD) or k in broke:
+                    continue
+                if self.free[k] and not e.one_way:
+                    continue
+                w_rel, a_rel = e.w_rel(wl), e.w_rel(al)
+                if md == FORWARD and (w_rel < -W_ZERO or (w_rel <= W_ZERO and a_rel < 0.0)):
+                    locks.append(k)
+                elif md == BACKWARD and (w_rel > W_ZERO or (w_rel >= -W_ZERO and a_rel > 0.0)):
+                    locks.append(k)
+            if locks:
+                for k in locks:
+                    self.modes[k] = STUCK
+                continue
+            best: tuple[float, int, int] | None = None
+            for j, k in enumerate(stuck):
+                e = net.friction[k]
+                tau = float(lam[nc + j])
+                cap = e.tau0_max(t, self.free[k])
+                limit = cap * (1.0 - BREAKAWAY_RTOL)
+                if e.one_way:
+                    over = tau > limit
+                    direction = FORWARD
+                else:
+                    over = abs(tau) > limit
+                    direction = FORWARD if tau > 0.0 else BACKWARD
+                if over and k not in broke:
+                    ratio = abs(tau) / cap if cap > 0.0 else np.inf
+                    if best is None or ratio > best[0]:
+                        best = (ratio, k, direction)
+            if best is None:
+                break
+            key = (*self.modes, best[1])
+            if key in seen:
+                break
+            seen.add(key)
+            self.modes[best[1]] = best[2]
+            broke.add(best[1])
+        else:
+            raise SimulationError(f"{net.file}: the friction modes did not settle at t = {t:.6f} s")
+        for k, e in enumerate(net.friction):
+            if self.modes[k] != before[k]:
+                self.events.append(ModeEvent(t, e.name, before[k], self.modes[k]))
+        self.stats["events"] += 1
+
+    def _time_events(self, t0: float, t1: float) -> list[float]:
+        times: set[float] = {t1}
+        for sig in self.net.meta.get("signals", []):
+            times.update(sig.discontinuities(t0, t1))
+        for e in self.net.friction:
+            times.update(e.f_normalized.discontinuities(t0, t1))
+            times.update(e.f_normalized.zero_crossings(t0, t1))
+        return sorted(x for x in times if t0 < x <= t1)
+
+    # -- main loop ---------------------------------------------------------------------
+    def run(self, t_end: float, t_eval: Vector | None = None, dt_out: float = 1e-3) -> Result:
+        if t_eval is None:
+            t_eval = np.linspace(0.0, t_end, round(t_end / dt_out) + 1)
+        t_eval = np.asarray(t_eval, dtype=float)
+        rows: list[tuple[float, Vector, list[int], list[bool]]] = []
+        breaks = self._time_events(self.t, t_end)
+        if not self._started:
+            # The initial modes are the start of the record, not changes.
+            self._resolve(self.t, 0.5 * (self.t + breaks[0]), ())
+            self.events.clear()
+            self._started = True
+        out_i = int(np.searchsorted(t_eval, self.t, side="left"))
+        same_instant, last_t = 0, -np.inf
+        while self.t < t_end:
+            t_next = next(x for x in breaks if x > self.t)
+            events = self._state_events()
+            sol = solve_ivp(
+                self._rhs,
+                (self.t, t_next),
+                self.y,
+                method=self.method,
+                rtol=self.rtol,
+                atol=self.atol,
+                max_step=self.max_step,
+                events=events or None,
+                dense_output=True,
+            )
+            if sol.status < 0:
+                raise SimulationError(f"{self.net.file}: integration failed: {sol.message}")
+            self.stats["segments"] += 1
+            t_stop = float(sol.t[-1])
+            while out_i < len(t_eval) and t_eval[out_i] < t_stop:
+                ts = float(t_eval[out_i])
+                rows.append((ts, sol.sol(ts), list(self.modes), list(self.free)))
+                out_i += 1
+            self.y = np.asarray(sol.y[:, -1], dtype=float).copy()
+            self.t = t_stop
+            triggered: list[int] = []
+            if sol.status == 1:
+                for fnc, te in zip(events, sol.t_events, strict=True):
+                    if len(te) and abs(float(te[-1]) - t_stop) <= 1e-12 * max(1.0, t_stop):
+                        triggered.append(fnc.element)
+            same_instant = same_instant + 1 if self.t - last_t < 1e-12 else 0
+            last_t = self.t
+            if same_instant > MAX_EVENTS_AT_ONE_INSTANT:
+                names = [self.net.friction[k].name for k in triggered]
+                raise SimulationError(
+                    f"{self.net.file}: friction chatters at t = {self.t:.6f} s ({', '.join(names)})"
+                )
+            if self.t < t_end:
+                t_following = next(x for x in breaks if x > self.t)
+                self._resolve(self.t, 0.5 * (self.t + t_following), triggered)
+        if out_i < len(t_eval) and t_eval[out_i] <= self.t + 1e-12:
+            rows.append((float(t_eval[out_i]), self.y.copy(), list(self.modes), list(self.free)))
+        return self._result(rows)
+
+    def _result(self, rows: list[tuple[float, Vector, list[int], list[bool]]]) -> Result:
+        n, nl = self.n, self.nl
+        saved_modes, saved_free = self.modes, self.free
+        N = len(rows)
+        t = np.empty(N)
+        Y = np.empty((N, len(self.y)))
+        A = np.empty((N, n))
+        modes = np.empty((N, self.nf), dtype=int)
+        tau = np.empty((N, self.nf))
+        for i, (ts, y, md, fr) in enumerate(rows):
+            self.modes, self.free = md, fr
+            t[i], Y[i] = ts, y
+            A[i] = self._evaluate(ts, y)[0]
+            tau[i] = self.element_torques(ts, y)
+            modes[i] = md
+        self.modes, self.free = saved_modes, saved_free
+        return Result(
+            network=self.net,
+            t=t,
+            w=Y[:, :n],
+            phi=Y[:, n : 2 * n],
+            a=A,
+            modes=modes,
+            tau=tau,
+            work_loads=Y[:, 2 * n : 2 * n + nl],
+            work_friction=Y[:, 2 * n + nl :],
+            events=list(self.events),
+            stats=dict(self.stats),
+        )
+
+
+def simulate(
+    net: Network,
+    t_end: float,
+    t_eval: Vector | None = None,
+    dt_out: float = 1e-3,
+    **solver: Any,
+) -> Result:
+    """Simulate ``net`` from t = 0 to ``t_end`` (s); outputs on ``t_eval`` or every ``dt_out``."""
+    return Simulator(net, **solver).run(t_end, t_eval=t_eval, dt_out=dt_out)

@@ -1,0 +1,341 @@
+"""Time signals for torques, normal forces and driver inputs (MSL ``Blocks.Sources`` semantics).
+
+Every signal knows, besides its value, the instants where it is discontinuous or has a kink and
+the instants where it crosses zero. The simulator turns both into time events, so a normal force
+that falls to zero (an element becoming free) is located exactly instead of by a root finder.
+At a discontinuity a signal takes its right-hand value, as Modelica does after the event.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from gbtest.errors import InputError
+
+
+class Signal:
+    """A scalar function of time with known events."""
+
+    def value(self, t: float) -> float:
+        raise NotImplementedError
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        """Instants in (t0, t1] where the value or its slope jumps."""
+        return []
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        """Instants in (t0, t1] where the value crosses or reaches zero between discontinuities."""
+        return []
+
+    def is_constant(self) -> bool:
+        return False
+
+
+def _inside(times: list[float], t0: float, t1: float) -> list[float]:
+    return sorted(t for t in times if t0 < t <= t1)
+
+
+@dataclass
+class Constant(Signal):
+    k: float
+
+    def value(self, t: float) -> float:
+        return self.k
+
+    def is_constant(self) -> bool:
+        return True
+
+
+@dataclass
+class Step(Signal):
+    height: float = 1.0
+    offset: float = 0.0
+    start_time: float = 0.0
+
+    def value(self, t: float) -> float:
+        return self.offset + (self.height if t >= self.start_time else 0.0)
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return _inside([self.start_time], t0, t1)
+
+
+@dataclass
+class Ramp(Signal):
+    height: float = 1.0
+    duration: float = 1.0
+    offset: float = 0.0
+    start_time: float = 0.0
+
+    def value(self, t: float) -> float:
+        if t < self.start_time:
+            return self.offset
+        if t >= self.start_time + self.duration:
+            return self.offset + self.height
+        return self.offset + (t - self.start_time) * self.height / self.duration
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return _inside([self.start_time, self.start_time + self.duration], t0, t1)
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        if self.height == 0.0:
+            return []
+        tz = self.start_time - self.offset * self.duration / self.height
+        if self.start_time < tz < self.start_time + self.duration:
+            return _inside([tz], t0, t1)
+        return []
+
+
+@dataclass
+class Sine(Signal):
+    amplitude: float = 1.0
+    f: float = 1.0  # Hz
+    phase: float = 0.0  # rad
+    offset: float = 0.0
+    start_time: float = 0.0
+
+    def value(self, t: float) -> float:
+        if t < self.start_time:
+            return self.offset
+        return self.offset + self.amplitude * math.sin(
+            2.0 * math.pi * self.f * (t - self.start_time) + self.phase
+        )
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return _inside([self.start_time], t0, t1)
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        if self.amplitude == 0.0 or self.f <= 0.0 or abs(self.offset) > abs(self.amplitude):
+            return []
+        r = -self.offset / self.amplitude
+        base = math.asin(max(-1.0, min(1.0, r)))
+        omega = 2.0 * math.pi * self.f
+        lo = max(t0, self.start_time)
+        if lo >= t1:
+            return []
+        out: list[float] = []
+        n0 = math.floor((omega * (lo - self.start_time) + self.phase) / (2.0 * math.pi)) - 1
+        n = n0
+        while True:
+            done = True
+            for theta in (base, math.pi - base):
+                t = self.start_time + (theta + 2.0 * math.pi * n - self.phase) / omega
+                if t <= t1:
+                    done = False
+                    if t > lo:
+                        out.append(t)
+            if done:
+                break
+            n += 1
+        return sorted(set(out))
+
+
+@dataclass
+class Pulse(Signal):
+    amplitude: float = 1.0
+    width: float = 50.0  # percent of the period
+    period: float = 1.0
+    nperiod: int = -1  # -1: forever
+    offset: float = 0.0
+    start_time: float = 0.0
+
+    def value(self, t: float) -> float:
+        if t < self.start_time:
+            return self.offset
+        n = math.floor((t - self.start_time) / self.period)
+        if 0 <= self.nperiod <= n:
+            return self.offset
+        t_in = t - self.start_time - n * self.period
+        on = t_in < self.period * self.width / 100.0
+        return self.offset + (self.amplitude if on else 0.0)
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        out: list[float] = []
+        n = max(0, math.floor((t0 - self.start_time) / self.period))
+        while True:
+            if 0 <= self.nperiod <= n:
+                break
+            rise = self.start_time + n * self.period
+            if rise > t1:
+                break
+            out += [rise, rise + self.period * self.width / 100.0]
+            n += 1
+        return _inside(out, t0, t1)
+
+
+@dataclass
+class Table(Signal):
+    """Linear interpolation through (time, value) points; the end values are held."""
+
+    times: list[float]
+    values: list[float]
+
+    def value(self, t: float) -> float:
+        ts, ys = self.times, self.values
+        if t <= ts[0]:
+            return ys[0]
+        if t >= ts[-1]:
+            return ys[-1]
+        lo, hi = 0, len(ts) - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if ts[mid] <= t:
+                lo = mid
+            else:
+                hi = mid
+        if ts[hi] == ts[lo]:
+            return ys[hi]
+        return ys[lo] + (ys[hi] - ys[lo]) * (t - ts[lo]) / (ts[hi] - ts[lo])
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return _inside(list(self.times), t0, t1)
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        out = []
+        for (ta, ya), (tb, yb) in zip(
+            zip(self.times, self.values, strict=True),
+            zip(self.times[1:], self.values[1:], strict=True),
+            strict=False,
+        ):
+            if tb > ta and ya * yb < 0.0:
+                out.append(ta + (tb - ta) * ya / (ya - yb))
+        return _inside(out, t0, t1)
+
+
+@dataclass
+class InputRef(Signal):
+    """A named input of a network (pedal, a normal force, ...), bound by whoever drives it.
+
+    Until bound it follows its default, so a network file can be simulated on its own.
+    """
+
+    name: str
+    default: float = 0.0
+    target: Signal | None = None
+
+    def bind(self, signal: Signal) -> None:
+        self.target = signal
+
+    def _sig(self) -> Signal:
+        return self.target if self.target is not None else Constant(self.default)
+
+    def value(self, t: float) -> float:
+        return self._sig().value(t)
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return self._sig().discontinuities(t0, t1)
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        return self._sig().zero_crossings(t0, t1)
+
+    def is_constant(self) -> bool:
+        return self._sig().is_constant()
+
+
+@dataclass
+class Sum(Signal):
+    """Sum of signals, e.g. an offset plus a ramp plus a step."""
+
+    parts: list[Signal]
+
+    def value(self, t: float) -> float:
+        return sum(p.value(t) for p in self.parts)
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return sorted({x for p in self.parts for x in p.discontinuities(t0, t1)})
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        if len(self.parts) == 1:
+            return self.parts[0].zero_crossings(t0, t1)
+        # Piecewise-linear parts only: bisect for sign changes between all kinks.
+        grid = [t0, *self.discontinuities(t0, t1), t1]
+        out: list[float] = []
+        for a, b in zip(grid, grid[1:], strict=False):
+            fa, fb = self.value(a + 1e-12 * max(1.0, abs(a))), self.value(b)
+            if fa * fb < 0.0:
+                lo, hi = a, b
+                for _ in range(80):
+                    mid = 0.5 * (lo + hi)
+                    if self.value(mid) * fa > 0.0:
+                        lo = mid
+                    else:
+                        hi = mid
+                out.append(hi)
+        return _inside(out, t0, t1)
+
+
+_KINDS: dict[str, tuple[type[Signal], set[str]]] = {
+    "constant": (Constant, {"k"}),
+    "step": (Step, {"height", "offset", "start_time"}),
+    "ramp": (Ramp, {"height", "duration", "offset", "start_time"}),
+    "sine": (Sine, {"amplitude", "f", "phase", "offset", "start_time"}),
+    "pulse": (Pulse, {"amplitude", "width", "period", "nperiod", "offset", "start_time"}),
+    "table": (Table, {"times", "values"}),
+}
+
+
+def parse_signal(spec: Any, file: object, field_path: str) -> Signal:
+    """Build a signal from a TOML value: a number, a table ``{type = "step", ...}`` or a list."""
+    if isinstance(spec, bool):
+        raise InputError(str(file), field_path, "expected a number or a signal table, got a bool")
+    if isinstance(spec, int | float):
+        return Constant(float(spec))
+    if isinstance(spec, list):
+        return Sum([parse_signal(s, file, f"{field_path}[{i}]") for i, s in enumerate(spec)])
+    if not isinstance(spec, Mapping):
+        raise InputError(str(file), field_path, "expected a number or a signal table")
+    kind = spec.get("type")
+    if kind == "input":
+        name = spec.get("name")
+        default = spec.get("default", 0.0)
+        if not isinstance(name, str) or not name:
+            raise InputError(str(file), f"{field_path}.name", "an input signal needs a name")
+        if isinstance(default, bool) or not isinstance(default, int | float):
+            raise InputError(str(file), f"{field_path}.default", "expected a number")
+        extra = set(spec) - {"type", "name", "default"}
+        if extra:
+            raise InputError(
+                str(file), f"{field_path}.{sorted(extra)[0]}", "unknown field for an input signal"
+            )
+        return InputRef(name, float(default))
+    if kind not in _KINDS:
+        raise InputError(
+            str(file),
+            f"{field_path}.type",
+            f"unknown signal type {kind!r}; expected one of "
+            f"{', '.join(sorted([*_KINDS, 'input']))}",
+        )
+    cls, allowed = _KINDS[kind]
+    kwargs: dict[str, Any] = {}
+    for key, val in spec.items():
+        if key == "type":
+            continue
+        if key not in allowed:
+            raise InputError(
+                str(file),
+                f"{field_path}.{key}",
+                f"unknown field for a {kind} signal; expected {', '.join(sorted(allowed))}",
+            )
+        if key in ("times", "values"):
+            if not isinstance(val, list) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in val
+            ):
+                raise InputError(str(file), f"{field_path}.{key}", "expected a list of numbers")
+            kwargs[key] = [float(v) for v in val]
+        elif isinstance(val, bool) or not isinstance(val, int | float):
+            raise InputError(str(file), f"{field_path}.{key}", "expected a number")
+        else:
+            kwargs[key] = int(val) if key == "nperiod" else float(val)
+    if kind == "table":
+        ts, ys = kwargs.get("times", []), kwargs.get("values", [])
+        if len(ts) < 1 or len(ts) != len(ys):
+            raise InputError(str(file), field_path, "a table needs equally long times and values")
+        if any(b < a for a, b in zip(ts, ts[1:], strict=False)):
+            raise InputError(str(file), f"{field_path}.times", "times must not decrease")
+    if kind == "ramp" and kwargs.get("duration", 1.0) <= 0.0:
+        raise InputError(str(file), f"{field_path}.duration", "a ramp needs a duration > 0 s")
+    if kind == "pulse" and kwargs.get("period", 1.0) <= 0.0:
+        raise InputError(str(file), f"{field_path}.period", "a pulse needs a period > 0 s")
+    return cls(**kwargs)
