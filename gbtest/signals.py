@@ -8,6 +8,7 @@ At a discontinuity a signal takes its right-hand value, as Modelica does after t
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -145,10 +146,16 @@ class Pulse(Signal):
         if t < self.start_time:
             return self.offset
         n = math.floor((t - self.start_time) / self.period)
+        # The edges are computed exactly as discontinuities() reports them, so that at an edge
+        # the value is the right-hand one.
+        if t < self.start_time + n * self.period:
+            n -= 1
+        elif t >= self.start_time + (n + 1) * self.period:
+            n += 1
         if 0 <= self.nperiod <= n:
             return self.offset
-        t_in = t - self.start_time - n * self.period
-        on = t_in < self.period * self.width / 100.0
+        rise = self.start_time + n * self.period
+        on = t < rise + self.period * self.width / 100.0
         return self.offset + (self.amplitude if on else 0.0)
 
     def discontinuities(self, t0: float, t1: float) -> list[float]:
@@ -252,7 +259,7 @@ class Sum(Signal):
         # Piecewise-linear parts only: bisect for sign changes between all kinks.
         grid = [t0, *self.discontinuities(t0, t1), t1]
         out: list[float] = []
-        for a, b in zip(grid, grid[1:], strict=False):
+        for a, b in itertools.pairwise(grid):
             fa, fb = self.value(a + 1e-12 * max(1.0, abs(a))), self.value(b)
             if fa * fb < 0.0:
                 lo, hi = a, b
@@ -332,7 +339,7 @@ def parse_signal(spec: Any, file: object, field_path: str) -> Signal:
         ts, ys = kwargs.get("times", []), kwargs.get("values", [])
         if len(ts) < 1 or len(ts) != len(ys):
             raise InputError(str(file), field_path, "a table needs equally long times and values")
-        if any(b < a for a, b in zip(ts, ts[1:], strict=False)):
+        if any(b < a for a, b in itertools.pairwise(ts)):
             raise InputError(str(file), f"{field_path}.times", "times must not decrease")
     if kind == "ramp" and kwargs.get("duration", 1.0) <= 0.0:
         raise InputError(str(file), f"{field_path}.duration", "a ramp needs a duration > 0 s")

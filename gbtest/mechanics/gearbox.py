@@ -84,9 +84,7 @@ def analyse_gear(net: Network, gear: Gear, inp: int, out: int) -> GearKinematics
         raise ValueError("the output is held in this gear")
     wl = w.tolist()
     speeds = {name: float(w[i]) for name, i in net.index.items()}
-    slip = {
-        e.name: float(e.w_rel(wl)) for k, e in enumerate(net.friction) if k not in engaged
-    }
+    slip = {e.name: float(e.w_rel(wl)) for k, e in enumerate(net.friction) if k not in engaged}
     return GearKinematics(gear.name, gear.elements, float(1.0 / w[out]), speeds, slip, dof)
 
 

@@ -9,6 +9,7 @@ every element type lives in :data:`ELEMENT_TYPES`; SI units throughout.
 
 from __future__ import annotations
 
+import itertools
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from gbtest.errors import InputError
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
 from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
+from gbtest.paths import shown
 from gbtest.signals import InputRef, Signal, parse_signal
 
 HOUSING_NAME = "housing"
@@ -26,7 +28,7 @@ HOUSING_NAME = "housing"
 
 @dataclass
 class Field:
-    kind: str  # name | shaft | shaft_or_housing | number | positive | nonneg | signal | table | bool | names
+    kind: str  # name shaft shaft_or_housing str number positive nonneg signal table rows bool names
     required: bool = True
     default: Any = None
     doc: str = ""
@@ -40,9 +42,20 @@ class BuildContext:
     index: dict[str, int]
     signals: list[Signal] = field(default_factory=list)
     inputs: dict[str, list[InputRef]] = field(default_factory=dict)
+    added_inertia: dict[int, float] = field(default_factory=dict)
 
     def shaft(self, name: str) -> int:
         return HOUSING if name == HOUSING_NAME else self.index[name]
+
+    def add_inertia(self, shaft: int, J: float) -> None:
+        """A component that carries inertia of its own (a vehicle's mass) adds it to a shaft."""
+        self.added_inertia[shaft] = self.added_inertia.get(shaft, 0.0) + J
+
+    def input(self, name: str, default: float) -> InputRef:
+        ref = InputRef(name, default)
+        self.signals.append(ref)
+        self.inputs.setdefault(name, []).append(ref)
+        return ref
 
 
 Builder = Callable[[dict[str, Any], BuildContext], Any]
@@ -51,8 +64,7 @@ Builder = Callable[[dict[str, Any], BuildContext], Any]
 @dataclass
 class ElementType:
     fields: dict[str, Field]
-    build: Builder
-    role: str  # "shaft" | "joint" | "constraint" | "load" | "friction"
+    build: Builder  # returns a Constraint, a Load, a FrictionElement, or a list of them
     doc: str = ""
 
 
@@ -115,7 +127,9 @@ def _build_owc(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
 
 def _build_gear(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
     # w_a = ratio * w_b
-    return Constraint(spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]})
+    return Constraint(
+        spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]}
+    )
 
 
 def _build_planetary(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
@@ -138,13 +152,11 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             "estimate": Field("bool", False, False, "the value is an engineering estimate"),
         },
         lambda s, c: Shaft(s["name"], s["J"], s["w0"], s["phi0"]),
-        "shaft",
         "a rigid rotating member with inertia",
     ),
     "joint": ElementType(
         {"a": Field("shaft"), "b": Field("shaft")},
         lambda s, c: None,
-        "joint",
         "a rigid connection: a and b become one shaft",
     ),
     "gear": ElementType(
@@ -155,7 +167,6 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             "ratio": Field("number", doc="w_a / w_b"),
         },
         _build_gear,
-        "constraint",
         "an ideal gear, w_a = ratio * w_b",
     ),
     "planetary": ElementType(
@@ -167,7 +178,6 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             "ratio": Field("number", doc="ring teeth / sun teeth (> 1)"),
         },
         _build_planetary,
-        "constraint",
         "a simple planetary set (Willis equation)",
     ),
     "spring_damper": ElementType(
@@ -183,13 +193,11 @@ ELEMENT_TYPES: dict[str, ElementType] = {
         lambda s, c: SpringDamper(
             s["name"], c.shaft(s["a"]), c.shaft(s["b"]), s["c"], s["d"], s["phi_rel0"]
         ),
-        "load",
         "a torsional spring and damper in parallel",
     ),
     "torque": ElementType(
         {"name": Field("name"), "shaft": Field("shaft"), "tau": Field("signal", doc="N·m")},
         lambda s, c: TorqueSource(s["name"], c.shaft(s["shaft"]), s["tau"]),
-        "load",
         "a torque source tau(t) accelerating the shaft",
     ),
     "quadratic_torque": ElementType(
@@ -203,19 +211,16 @@ ELEMENT_TYPES: dict[str, ElementType] = {
         lambda s, c: QuadraticSpeedTorque(
             s["name"], c.shaft(s["shaft"]), s["tau_nominal"], s["w_nominal"], s["both_directions"]
         ),
-        "load",
         "a speed-dependent torque tau_nominal * (w/w_nominal)^2",
     ),
     "clutch": ElementType(
         {"name": Field("name"), "a": Field("shaft"), "b": Field("shaft"), **FRICTION_FIELDS},
         _build_clutch,
-        "friction",
         "a friction clutch between shafts a and b",
     ),
     "brake": ElementType(
         {"name": Field("name"), "shaft": Field("shaft"), **FRICTION_FIELDS},
         _build_brake,
-        "friction",
         "a friction brake between a shaft and the housing",
     ),
     "one_way_clutch": ElementType(
@@ -227,7 +232,6 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             **FRICTION_FIELDS,
         },
         _build_owc,
-        "friction",
         "a freewheel (w_b >= w_a) in parallel with a clutch",
     ),
 }
@@ -263,7 +267,7 @@ def _check_fields(
         if key not in spec:
             if fd.required:
                 raise _fail(file, label, f"missing field {key!r} ({fd.doc or fd.kind})")
-            out[key] = fd.default
+            out[key] = parse_signal(fd.default, file, key) if fd.kind == "signal" else fd.default
             continue
         val = spec[key]
         where = f"{label}.{key}"
@@ -296,8 +300,21 @@ def _check_fields(
                 raise _fail(file, where, "expected a table [[x, y], ...] of numbers")
             val = [[float(p[0]), float(p[1])] for p in val]
             xs = [p[0] for p in val]
-            if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+            if any(b <= a for a, b in itertools.pairwise(xs)):
                 raise _fail(file, where, "the first column must increase")
+        elif fd.kind == "rows":
+            ok = (
+                isinstance(val, list)
+                and len(val) >= 1
+                and all(
+                    isinstance(p, list)
+                    and all(isinstance(x, int | float) and not isinstance(x, bool) for x in p)
+                    for p in val
+                )
+            )
+            if not ok:
+                raise _fail(file, where, f"expected rows of numbers {fd.doc}")
+            val = [[float(x) for x in p] for p in val]
         elif fd.kind == "names":
             if not isinstance(val, list) or not all(isinstance(x, str) for x in val):
                 raise _fail(file, where, "expected a list of names")
@@ -308,23 +325,28 @@ def _check_fields(
 
 
 def _read_toml(path: Path, origin: str | None) -> dict[str, Any]:
+    if path.is_dir():
+        raise _fail(str(shown(path)), "", "is a folder, expected a network file")
     try:
         with path.open("rb") as f:
             return tomllib.load(f)
     except FileNotFoundError:
-        raise _fail(origin or str(path), "include" if origin else "", f"no such file {path}") from None
+        where = "include" if origin else ""
+        raise _fail(origin or str(path), where, f"no such file {shown(path)}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise _fail(str(path), "", f"not valid TOML: {exc}") from None
+        raise _fail(str(shown(path)), "", f"not valid TOML: {exc}") from None
 
 
-def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str, str, dict[str, Any], int]]:
+def _collect(
+    path: Path, origin: str | None, seen: set[Path]
+) -> list[tuple[str, str, dict[str, Any], int]]:
     """All element tables of a file and its includes, as (file, type, spec, position)."""
     path = path.resolve()
     if path in seen:
         raise _fail(str(path), "include", "includes itself")
     seen = seen | {path}
     data = _read_toml(path, origin)
-    file = str(path)
+    file = str(shown(path))
     out: list[tuple[str, str, dict[str, Any], int]] = []
     for i, inc in enumerate(data.get("include", [])):
         if not isinstance(inc, dict) or not isinstance(inc.get("file"), str):
@@ -353,7 +375,7 @@ def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
     path = path.resolve()
     data = _read_toml(path, None)
     if "gearbox" in data:
-        return str(path), data["gearbox"]
+        return str(shown(path)), data["gearbox"]
     for inc in data.get("include", []):
         found = _gearbox_meta(path.parent / inc["file"])
         if found:
@@ -361,10 +383,18 @@ def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
     return None
 
 
+def _ensure_components() -> None:
+    # The powertrain components register their element types on import.
+    import gbtest.mechanics.converter
+    import gbtest.mechanics.engine
+    import gbtest.mechanics.vehicle  # noqa: F401
+
+
 def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -> Network:
     """Load and validate a network file; bind named inputs to the given signals."""
+    _ensure_components()
     path = Path(path)
-    top = str(path)
+    top = str(shown(path))
     if not path.is_file():
         raise InputError(top, "", "no such network file")
     items = _collect(path, None, set())
@@ -377,7 +407,9 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
         name = checked.get("name")
         if isinstance(name, str):
             if name == HOUSING_NAME:
-                raise _fail(file, _label(type_name, spec, i), "'housing' is reserved for the casing")
+                raise _fail(
+                    file, _label(type_name, spec, i), "'housing' is reserved for the casing"
+                )
             if name in names:
                 raise _fail(
                     file, _label(type_name, spec, i), f"duplicate name (also a {names[name]})"
@@ -411,7 +443,7 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
             ra, rb = find(spec["a"]), find(spec["b"])
             if ra != rb:
                 parent[rb] = ra
-    for name, spec in shafts.items():
+    for name in shafts:
         if name not in used:
             raise _fail(top, f"shaft {name!r}", "is not connected to any element")
 
@@ -442,13 +474,17 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
             )
         if type_name in ("shaft", "joint"):
             continue
-        obj = etype.build(spec, BuildContext(file, index, ctx.signals, ctx.inputs))
-        if etype.role == "constraint":
-            constraints.append(obj)
-        elif etype.role == "friction":
-            friction.append(obj)
-        else:
-            loads.append(obj)
+        sub = BuildContext(file, index, ctx.signals, ctx.inputs, ctx.added_inertia)
+        built = etype.build(spec, sub)
+        for obj in built if isinstance(built, list) else [built]:
+            if isinstance(obj, Constraint):
+                constraints.append(obj)
+            elif isinstance(obj, FrictionElement):
+                friction.append(obj)
+            else:
+                loads.append(obj)
+    for i, extra in ctx.added_inertia.items():
+        merged[i].J += extra
     for name, refs in ctx.inputs.items():
         if inputs and name in inputs:
             for ref in refs:
@@ -461,7 +497,7 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
     if gb is not None:
         from gbtest.mechanics.gearbox import parse_gearbox
 
-        if gb[0] == str(path.resolve()):
+        if gb[0] == str(shown(path)):
             net.meta["gearbox"] = parse_gearbox(gb[0], gb[1], net)
         else:
             # The shift table is checked on the gearbox alone, whose degrees of freedom it counts.

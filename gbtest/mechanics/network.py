@@ -42,7 +42,7 @@ class Load(Protocol):
     name: str
 
     def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
-        """Add torques (N·m) to F by shaft index; return the power it delivers into the shafts, W."""
+        """Add torques (N·m) to F by shaft index; return the power delivered to the shafts, W."""
         ...
 
 
@@ -151,14 +151,14 @@ class Network:
     def forces(
         self, t: float, w: Vector, phi: Vector, modes: Sequence[int], free: Sequence[bool]
     ) -> tuple[Vector, list[float], list[float]]:
-        """Generalized torques on every shaft, the power of each load and of each sliding element."""
+        """Torques on every shaft, and the power of each load and of each sliding element."""
         F = np.zeros(self.n)
         p_loads = [ld.add_torques(t, w, phi, F) for ld in self.loads]
         p_fric: list[float] = []
         wl = w.tolist()
         for k, e in enumerate(self.friction):
             md = modes[k]
-            if md == STUCK or (md == FREE) or (free[k] and not e.one_way):
+            if md in (STUCK, FREE) or (free[k] and not e.one_way):
                 p_fric.append(0.0)
                 continue
             w_rel = e.w_rel(wl)

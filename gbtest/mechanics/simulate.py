@@ -17,7 +17,7 @@ number of degrees of freedom changes with the modes.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -98,6 +98,45 @@ class Result:
         return out
 
 
+class _StateEvent:
+    """A zero-crossing function for solve_ivp that ends the segment (terminal)."""
+
+    terminal = True
+    direction = -1.0
+
+    def __init__(self, sim: Simulator, element: int) -> None:
+        self.sim = sim
+        self.element = element
+        self.e = sim.net.friction[element]
+
+    def __call__(self, t: float, y: Vector) -> float:
+        raise NotImplementedError
+
+
+class _SlipCrossing(_StateEvent):
+    """A sliding element's slip reaching zero."""
+
+    def __init__(self, sim: Simulator, element: int, mode: int) -> None:
+        super().__init__(sim, element)
+        self.direction = -1.0 if mode == FORWARD else 1.0
+
+    def __call__(self, t: float, y: Vector) -> float:
+        return self.e.w_rel(y[: self.sim.n].tolist())
+
+
+class _Breakaway(_StateEvent):
+    """A stuck element's torque reaching its static capacity."""
+
+    def __init__(self, sim: Simulator, element: int, row: int) -> None:
+        super().__init__(sim, element)
+        self.row = row
+
+    def __call__(self, t: float, y: Vector) -> float:
+        tau = float(self.sim._evaluate(t, y)[1][self.row])
+        cap = self.e.tau0_max(t, self.sim.free[self.element])
+        return cap - tau if self.e.one_way else cap - abs(tau)
+
+
 class Simulator:
     """Integrates a network from t = 0, segment by segment, and records outputs."""
 
@@ -173,34 +212,17 @@ class Simulator:
         return tau
 
     # -- events ------------------------------------------------------------------------
-    def _state_events(self) -> list[Callable[[float, Vector], float]]:
-        funcs: list[Callable[[float, Vector], float]] = []
+    def _state_events(self) -> list[_StateEvent]:
+        events: list[_StateEvent] = []
         nc = len(self.net.constraints)
         stuck = self.net.stuck_of(self.modes)
         for k, e in enumerate(self.net.friction):
             md = self.modes[k]
-            fn: Any
             if md in (FORWARD, BACKWARD) and not (self.free[k] and not e.one_way):
-
-                def fn(t: float, y: Vector, e: Any = e) -> float:
-                    return float(e.w_rel(y[: self.n].tolist()))
-
-                fn.direction = -1.0 if md == FORWARD else 1.0
+                events.append(_SlipCrossing(self, k, md))
             elif md == STUCK:
-                j = nc + stuck.index(k)
-
-                def fn(t: float, y: Vector, e: Any = e, j: int = j, k: int = k) -> float:
-                    tau = float(self._evaluate(t, y)[1][j])
-                    cap = e.tau0_max(t, self.free[k])
-                    return cap - tau if e.one_way else cap - abs(tau)
-
-                fn.direction = -1.0
-            else:
-                continue
-            fn.terminal = True
-            fn.element = k
-            funcs.append(fn)
-        return funcs
+                events.append(_Breakaway(self, k, nc + stuck.index(k)))
+        return events
 
     def _resolve(self, t: float, t_probe: float, triggered: Sequence[int]) -> None:
         """Event iteration: make the modes consistent at time t."""
@@ -211,7 +233,6 @@ class Simulator:
             if self.modes[k] in (FORWARD, BACKWARD):
                 self.modes[k] = STUCK
         broke: set[int] = set()
-        seen: set[tuple[int, ...]] = set()
         nc = len(net.constraints)
         for _ in range(MAX_ITERATIONS):
             for k, e in enumerate(net.friction):
@@ -237,9 +258,9 @@ class Simulator:
                 if self.free[k] and not e.one_way:
                     continue
                 w_rel, a_rel = e.w_rel(wl), e.w_rel(al)
-                if md == FORWARD and (w_rel < -W_ZERO or (w_rel <= W_ZERO and a_rel < 0.0)):
-                    locks.append(k)
-                elif md == BACKWARD and (w_rel > W_ZERO or (w_rel >= -W_ZERO and a_rel > 0.0)):
+                closing_fwd = w_rel < -W_ZERO or (w_rel <= W_ZERO and a_rel < 0.0)
+                closing_bwd = w_rel > W_ZERO or (w_rel >= -W_ZERO and a_rel > 0.0)
+                if closing_fwd if md == FORWARD else closing_bwd:
                     locks.append(k)
             if locks:
                 for k in locks:
@@ -263,10 +284,8 @@ class Simulator:
                         best = (ratio, k, direction)
             if best is None:
                 break
-            key = (*self.modes, best[1])
-            if key in seen:
-                break
-            seen.add(key)
+            # An element that broke away stays sliding through this iteration (the MSL
+            # startForward/startBackward hysteresis), so the iteration ends.
             self.modes[best[1]] = best[2]
             broke.add(best[1])
         else:

@@ -1,0 +1,94 @@
+"""Hydrodynamic torque converter between impeller (pump) and turbine shafts.
+
+Capacity factor K = w_p / sqrt(T_p) and torque ratio TR = T_t / T_p over the speed ratio
+SR = w_t / w_p (notes/hydraulics.md §4, ADVISOR TX_AUTO4):
+
+    T_p = C(SR) * w_p²,  C = 1/K²,   T_t = TR(SR) * T_p        (drive, w_t <= w_p)
+    T_p = T_t = -C(w_p/w_t) * w_t²                              (overrun: coupling, TR = 1)
+
+C falls to zero at SR = 1, so the torque is continuous through the coupling point. The lock-up
+clutch is an ordinary friction element between the same two shafts.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+from gbtest.errors import InputError
+from gbtest.mechanics.loader import BuildContext, ElementType, Field, register
+from gbtest.mechanics.network import Vector
+from gbtest.tables import Curve
+from gbtest.units import RPM
+
+
+@dataclass
+class TorqueConverter:
+    name: str
+    impeller: int
+    turbine: int
+    capacity: Curve  # SR -> C = 1/K², N·m/(rad/s)²
+    torque_ratio: Curve  # SR -> TR
+
+    def torques(self, wp: float, wt: float) -> tuple[float, float]:
+        """(impeller load torque T_p, turbine torque T_t), N·m."""
+        if wp <= 0.0 and wt <= 0.0:
+            return 0.0, 0.0
+        if wt <= wp:
+            sr = max(wt, 0.0) / wp
+            tp = self.capacity(sr) * wp * wp
+            return tp, self.torque_ratio(sr) * tp
+        sr = max(wp, 0.0) / wt
+        tp = -self.capacity(sr) * wt * wt
+        return tp, tp
+
+    def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
+        wp, wt = float(w[self.impeller]), float(w[self.turbine])
+        tp, tt = self.torques(wp, wt)
+        F[self.impeller] -= tp
+        F[self.turbine] += tt
+        return -tp * wp + tt * wt
+
+
+def _build(spec: dict[str, Any], ctx: BuildContext) -> TorqueConverter:
+    rows = spec["characteristic"]
+    sr = [r[0] for r in rows]
+    if any(len(r) != 3 for r in rows) or any(b <= a for a, b in itertools.pairwise(sr)):
+        raise InputError(
+            ctx.file,
+            f"converter {spec['name']!r}.characteristic",
+            "expected rows [speed ratio, torque ratio, K rpm/sqrt(N·m)], speed ratio increasing",
+        )
+    if sr[0] != 0.0 or sr[-1] >= 1.0:
+        raise InputError(
+            ctx.file,
+            f"converter {spec['name']!r}.characteristic",
+            "speed ratios must start at 0 and stay below 1 (the coupling point is added)",
+        )
+    k = [r[2] * RPM * spec["k_scale"] for r in rows]
+    capacity = Curve([*sr, 1.0], [*(1.0 / (x * x) for x in k), 0.0])
+    ratio = Curve([*sr, 1.0], [*(r[1] for r in rows), 1.0])
+    return TorqueConverter(
+        spec["name"], ctx.shaft(spec["impeller"]), ctx.shaft(spec["turbine"]), capacity, ratio
+    )
+
+
+register(
+    "converter",
+    ElementType(
+        {
+            "name": Field("name"),
+            "impeller": Field("shaft"),
+            "turbine": Field("shaft"),
+            "characteristic": Field(
+                "rows", doc="[[speed ratio, torque ratio, K rpm/sqrt(N·m)], ...]"
+            ),
+            "k_scale": Field("positive", False, 1.0, "scale on K (matches the engine)"),
+            "estimate": Field("bool", False, False, "the values are engineering estimates"),
+            "source": Field("str", False, None, "where the values come from"),
+        },
+        _build,
+        "a torque converter (capacity factor and torque ratio over speed ratio)",
+    ),
+)

@@ -1,0 +1,90 @@
+"""Engine: full-load torque curve, closed-throttle drag, pedal map, idle governor and the
+controller's torque-reduction request, acting on the crankshaft.
+
+    T_driver  = T_drag(w) + m(pedal) * (T_full(w) - T_drag(w))
+    T_idle    = T_drag(w) + clamp(k_idle * (w_idle - w), 0, T_full(w) - T_drag(w))
+    T_engine  = min(max(T_driver, T_idle), T_request)          (N·m; 0 below the stall speed)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from gbtest.mechanics.loader import BuildContext, ElementType, Field, register
+from gbtest.mechanics.network import Vector
+from gbtest.signals import Signal
+from gbtest.tables import Curve
+from gbtest.units import RPM
+
+
+@dataclass
+class Engine:
+    name: str
+    shaft: int
+    full_load: Curve  # rad/s -> N·m
+    drag: Curve  # rad/s -> N·m (negative)
+    pedal_map: Curve  # pedal 0..1 -> fraction of the torque range
+    w_idle: float  # rad/s
+    k_idle: float  # N·m per rad/s below idle
+    w_stall: float  # rad/s; no combustion below
+    pedal: Signal  # 0..1
+    request: Signal  # N·m, the EGS's torque limit
+
+    def torque(self, t: float, w: float) -> float:
+        if w < self.w_stall:
+            return self.drag(w) if w > 0.0 else 0.0
+        full, drag = self.full_load(w), self.drag(w)
+        span = full - drag
+        driver = drag + self.pedal_map(self.pedal.value(t)) * span
+        idle = drag + min(max(self.k_idle * (self.w_idle - w), 0.0), span)
+        return min(max(driver, idle), max(self.request.value(t), drag))
+
+    def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
+        ws = float(w[self.shaft])
+        tau = self.torque(t, ws)
+        F[self.shaft] += tau
+        return tau * ws
+
+
+def _build(spec: dict[str, Any], ctx: BuildContext) -> Engine:
+    return Engine(
+        spec["name"],
+        ctx.shaft(spec["shaft"]),
+        Curve.from_pairs(spec["full_load_rpm_nm"], RPM),
+        Curve.from_pairs(spec["drag_rpm_nm"], RPM),
+        Curve.from_pairs(spec["pedal_map"]),
+        spec["idle_rpm"] * RPM,
+        spec["idle_gain_nm_per_rpm"] / RPM,
+        spec["stall_rpm"] * RPM,
+        spec["pedal"],
+        spec["torque_request"],
+    )
+
+
+register(
+    "engine",
+    ElementType(
+        {
+            "name": Field("name"),
+            "shaft": Field("shaft"),
+            "full_load_rpm_nm": Field("table", doc="[[rpm, N·m], ...] at full load"),
+            "drag_rpm_nm": Field("table", doc="[[rpm, N·m], ...] at closed throttle (< 0)"),
+            "pedal_map": Field("table", doc="[[pedal 0..1, torque fraction 0..1], ...]"),
+            "idle_rpm": Field("positive", doc="idle speed, rpm"),
+            "idle_gain_nm_per_rpm": Field("positive", doc="idle governor gain, N·m/rpm"),
+            "stall_rpm": Field("nonneg", False, 300.0, "below this speed the engine is off, rpm"),
+            "pedal": Field("signal", False, {"type": "input", "name": "pedal"}, "0..1"),
+            "torque_request": Field(
+                "signal",
+                False,
+                {"type": "input", "name": "T/request", "default": 1e9},
+                "torque limit from the gearbox controller, N·m",
+            ),
+            "estimate": Field("bool", False, False, "the curves are engineering estimates"),
+            "source": Field("str", False, None, "where the values come from"),
+        },
+        _build,
+        "an engine with torque map, drag, idle governor and torque-reduction input",
+    ),
+)

@@ -1,0 +1,45 @@
+"""Where the project's data folders are: ``reference/``, ``scenarios/``, ``reports/``.
+
+The reference data (parameter sets, topologies, circuits, the DBC) is looked up, in order, in
+``$GBTEST_REFERENCE``, in ``./reference`` when run from a checkout, and beside the installed
+package (an editable install).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from gbtest.errors import InputError
+
+_PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def reference_dir() -> Path:
+    env = os.environ.get("GBTEST_REFERENCE")
+    candidates = [Path(env)] if env else []
+    candidates += [Path.cwd() / "reference", _PACKAGE_ROOT / "reference"]
+    for c in candidates:
+        if (c / "gearbox").is_dir():
+            return c
+    raise InputError(
+        "reference/",
+        "",
+        "reference data not found; run from the gbtest checkout or set GBTEST_REFERENCE",
+    )
+
+
+def reference_file(*parts: str) -> Path:
+    return reference_dir().joinpath(*parts)
+
+
+def default_gearbox() -> Path:
+    return shown(reference_file("gearbox", "zf5hp24.toml"))
+
+
+def shown(path: Path) -> Path:
+    """The path relative to the working directory where it lies below it (for messages)."""
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return path

@@ -1,0 +1,48 @@
+"""Time signals: values against the MSL Blocks.Sources definitions and exact event instants."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gbtest.errors import InputError
+from gbtest.signals import Pulse, Ramp, Sine, Step, Sum, Table, parse_signal
+
+
+def test_sine_zero_crossings_are_exact() -> None:
+    s = Sine(amplitude=1.0, f=0.2, phase=math.pi / 2)  # cos(0.4 pi t): zero at 1.25 s, 3.75 s
+    z = s.zero_crossings(0.0, 5.0)
+    assert z == pytest.approx([1.25, 3.75], abs=1e-12)
+    assert all(abs(s.value(t)) < 1e-12 for t in z)
+    offset = Sine(amplitude=2.0, f=1.0, offset=1.0)  # 1 + 2 sin(2 pi t) = 0 at t = 7/12, 11/12
+    assert offset.zero_crossings(0.0, 1.0) == pytest.approx([7 / 12, 11 / 12], abs=1e-12)
+    assert Sine(amplitude=1.0, offset=2.0).zero_crossings(0.0, 10.0) == []
+
+
+def test_step_ramp_pulse_take_the_right_hand_value_at_their_events() -> None:
+    assert Step(2.0, offset=1.0, start_time=0.4).value(0.4) == 3.0
+    r = Ramp(height=-1.0, duration=0.1, offset=1.0, start_time=2.0)
+    assert r.value(2.1) == 0.0 and r.value(2.05) == pytest.approx(0.5)
+    assert r.discontinuities(0.0, 5.0) == [2.0, 2.1]
+    assert r.zero_crossings(0.0, 5.0) == []  # reaches zero at its end, a discontinuity already
+    p = Pulse(amplitude=1.0, width=50.0, period=1.3, start_time=0.3)
+    assert p.discontinuities(0.0, 2.0) == pytest.approx([0.3, 0.95, 1.6])
+    assert p.value(0.3) == 1.0 and p.value(0.95) == 0.0 and p.value(1.7) == 1.0
+
+
+def test_table_and_sum() -> None:
+    tb = Table([0.0, 1.0, 2.0], [-1.0, 1.0, 1.0])
+    assert tb.value(0.5) == 0.0 and tb.value(5.0) == 1.0
+    assert tb.zero_crossings(0.0, 2.0) == pytest.approx([0.5])
+    s = Sum([Ramp(height=2.0, duration=1.0), Step(-1.0, start_time=0.0)])
+    assert s.zero_crossings(0.0, 1.0) == pytest.approx([0.5], abs=1e-9)
+
+
+def test_parse_signal_refuses_bad_fields() -> None:
+    with pytest.raises(InputError, match=r"f.yaml: x.duration: a ramp needs a duration > 0"):
+        parse_signal({"type": "ramp", "duration": 0.0}, "f.yaml", "x")
+    with pytest.raises(InputError, match="unknown field for a step signal"):
+        parse_signal({"type": "step", "hight": 1}, "f", "x")
+    with pytest.raises(InputError, match="expected a number"):
+        parse_signal({"type": "sine", "f": "fast"}, "f", "x")
