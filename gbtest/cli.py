@@ -73,6 +73,72 @@ def gearbox(
     _guarded(run)
 
 
+@app.command()
+def run(
+    paths: Annotated[
+        list[str], typer.Argument(help="Scenario files, folders of them, or glob patterns.")
+    ],
+    keyword: Annotated[
+        str | None,
+        typer.Option("-k", help="Run only scenarios whose name or tags contain this text."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Report folder (default: a new folder under reports/)."),
+    ] = None,
+) -> None:
+    """Run scenarios, print a results table, write summary.json and traces.
+
+    Exit code 0 when every scenario passed (or failed as expected), 1 when one failed,
+    2 when a scenario file is bad (the others still run).
+    """
+    from gbtest.report.summary import SummaryWriter, new_run_dir
+    from gbtest.runner import run_scenario
+    from gbtest.scenario import collect, load_scenario
+
+    files = _guarded(lambda: collect(paths))
+    if not files:
+        typer.echo(f"gbtest: error: no scenario files in {' '.join(paths)}", err=True)
+        raise typer.Exit(2)
+    out_dir = out if out is not None else new_run_dir(Path("reports"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    writer = SummaryWriter(out_dir)
+    rows: list[tuple[str, str, str, str]] = []
+    bad_input = False
+    for f in files:
+        try:
+            sc = load_scenario(f)
+        except GbtestError as exc:
+            typer.echo(f"gbtest: error: {exc}", err=True)
+            writer.add_error(str(f), f.stem, str(exc))
+            rows.append((f.stem, "error", "", str(exc)))
+            bad_input = True
+            continue
+        if keyword and keyword not in sc.name and not any(keyword in t for t in sc.tags):
+            continue
+        typer.echo(f"running {sc.name} ...", err=True)
+        try:
+            r = run_scenario(sc)
+        except GbtestError as exc:
+            typer.echo(f"gbtest: error: {exc}", err=True)
+            writer.add_error(sc.file, sc.name, str(exc))
+            rows.append((sc.name, "error", "", str(exc)))
+            bad_input = bad_input or exc.exit_code == 2
+            continue
+        writer.add(r)
+        rows.append((sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures)))
+    width = max([len(r[0]) for r in rows] + [8])
+    typer.echo(f"{'scenario':<{width}}  {'verdict':<7}  {'gears':<12}  notes")
+    for name, verdict, gears, notes in rows:
+        typer.echo(f"{name:<{width}}  {verdict:<7}  {gears:<12}  {notes}")
+    counts = {v: sum(1 for r in rows if r[1] == v) for v in ("pass", "fail", "xfail", "error")}
+    typer.echo(", ".join(f"{n} {v}" for v, n in counts.items() if n) + f"  ->  {out_dir}")
+    if bad_input:
+        raise typer.Exit(2)
+    if counts["fail"] or counts["error"]:
+        raise typer.Exit(1)
+
+
 def main() -> None:
     app()
 

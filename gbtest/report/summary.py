@@ -1,0 +1,80 @@
+"""summary.json (every verdict, machine-readable) and the traces (NPZ, one file per scenario).
+
+Each scenario's entry is written as soon as it finishes, so an interrupted run keeps the
+results of the scenarios that completed.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbtest import __version__
+from gbtest.runner import ScenarioResult
+
+
+def new_run_dir(base: Path) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    for n in range(1000):
+        d = base / (stamp if n == 0 else f"{stamp}-{n}")
+        if not d.exists():
+            d.mkdir(parents=True)
+            return d
+    raise RuntimeError("could not create a run folder")
+
+
+def safe_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+class SummaryWriter:
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.entries: list[dict[str, Any]] = []
+        (out / "traces").mkdir(parents=True, exist_ok=True)
+        self._write()
+
+    def add(self, r: ScenarioResult) -> None:
+        trace_file = self.out / "traces" / f"{safe_name(r.scenario.name)}.npz"
+        arrays: dict[str, Any] = {k.replace("/", "__"): v for k, v in r.trace.items()}
+        np.savez_compressed(trace_file, **arrays)
+        self.entries.append(
+            {
+                "name": r.scenario.name,
+                "file": r.scenario.file,
+                "model": r.scenario.model,
+                "verdict": r.verdict,
+                "failures": r.failures,
+                "gear_sequence": r.gear_sequence,
+                "emergency": r.emergency,
+                "events": [
+                    {"t": t, "element": el, "from": old, "to": new} for t, el, old, new in r.events
+                ],
+                "wall_s": round(r.wall_s, 4),
+                "trace": str(trace_file.relative_to(self.out)),
+            }
+        )
+        self._write()
+
+    def add_error(self, file: str, name: str, message: str) -> None:
+        self.entries.append({"name": name, "file": file, "verdict": "error", "failures": [message]})
+        self._write()
+
+    def _write(self) -> None:
+        counts: dict[str, int] = {}
+        for e in self.entries:
+            counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
+        doc = {"gbtest": __version__, "counts": counts, "scenarios": self.entries}
+        tmp = self.out / "summary.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=2))
+        tmp.replace(self.out / "summary.json")
+
+
+def load_trace(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as z:
+        return {k.replace("__", "/"): z[k] for k in z.files}
