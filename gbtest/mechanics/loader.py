@@ -77,52 +77,25 @@ FRICTION_FIELDS = {
 }
 
 
-def _mu(spec: dict[str, Any]) -> MuTable:
-    pts = spec["mu"]
-    return MuTable([p[0] for p in pts], [p[1] for p in pts])
+def _friction(kind: str) -> Builder:
+    """Builder of a clutch, brake (flange a = housing) or one-way clutch."""
 
+    def build(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
+        pts = spec["mu"]
+        return FrictionElement(
+            spec["name"],
+            kind,
+            HOUSING if kind == "brake" else ctx.shaft(spec["a"]),
+            ctx.shaft(spec["shaft" if kind == "brake" else "b"]),
+            spec["fn_max"],
+            spec["cgeo"],
+            spec["peak"],
+            MuTable([p[0] for p in pts], [p[1] for p in pts]),
+            spec["f_normalized"],
+            freewheel=spec.get("freewheel"),
+        )
 
-def _build_clutch(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
-    return FrictionElement(
-        spec["name"],
-        "clutch",
-        ctx.shaft(spec["a"]),
-        ctx.shaft(spec["b"]),
-        spec["fn_max"],
-        spec["cgeo"],
-        spec["peak"],
-        _mu(spec),
-        spec["f_normalized"],
-    )
-
-
-def _build_brake(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
-    return FrictionElement(
-        spec["name"],
-        "brake",
-        HOUSING,
-        ctx.shaft(spec["shaft"]),
-        spec["fn_max"],
-        spec["cgeo"],
-        spec["peak"],
-        _mu(spec),
-        spec["f_normalized"],
-    )
-
-
-def _build_owc(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
-    return FrictionElement(
-        spec["name"],
-        "one_way_clutch",
-        ctx.shaft(spec["a"]),
-        ctx.shaft(spec["b"]),
-        spec["fn_max"],
-        spec["cgeo"],
-        spec["peak"],
-        _mu(spec),
-        spec["f_normalized"],
-        freewheel=spec.get("freewheel"),
-    )
+    return build
 
 
 def _build_gear(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
@@ -215,12 +188,12 @@ ELEMENT_TYPES: dict[str, ElementType] = {
     ),
     "clutch": ElementType(
         {"name": Field("name"), "a": Field("shaft"), "b": Field("shaft"), **FRICTION_FIELDS},
-        _build_clutch,
+        _friction("clutch"),
         "a friction clutch between shafts a and b",
     ),
     "brake": ElementType(
         {"name": Field("name"), "shaft": Field("shaft"), **FRICTION_FIELDS},
-        _build_brake,
+        _friction("brake"),
         "a friction brake between a shaft and the housing",
     ),
     "one_way_clutch": ElementType(
@@ -231,7 +204,7 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             "freewheel": Field("str", False, None, "name of the freewheel in the shift table"),
             **FRICTION_FIELDS,
         },
-        _build_owc,
+        _friction("one_way_clutch"),
         "a freewheel (w_b >= w_a) in parallel with a clutch",
     ),
 }
