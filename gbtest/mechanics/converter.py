@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from gbtest.errors import InputError
-from gbtest.mechanics.loader import BuildContext, ElementType, Field, register
+from gbtest.mechanics.loader import BuildContext, ElementType, register
 from gbtest.mechanics.network import Vector
+from gbtest.schema import Field
 from gbtest.tables import Curve
 from gbtest.units import RPM
 

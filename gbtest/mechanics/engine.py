@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from gbtest.mechanics.loader import BuildContext, ElementType, Field, register
+from gbtest.mechanics.loader import BuildContext, ElementType, register
 from gbtest.mechanics.network import Vector
+from gbtest.schema import Field
 from gbtest.signals import Signal
 from gbtest.tables import Curve
 from gbtest.units import RPM

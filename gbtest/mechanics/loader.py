@@ -9,8 +9,6 @@ every element type lives in :data:`ELEMENT_TYPES`; SI units throughout.
 
 from __future__ import annotations
 
-import itertools
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,17 +19,10 @@ from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
 from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.paths import shown
-from gbtest.signals import InputRef, Signal, parse_signal
+from gbtest.schema import Field, check_fields, fail, label_of, read_toml
+from gbtest.signals import InputRef, Signal
 
 HOUSING_NAME = "housing"
-
-
-@dataclass
-class Field:
-    kind: str  # name shaft shaft_or_housing str number positive nonneg signal table rows bool names
-    required: bool = True
-    default: Any = None
-    doc: str = ""
 
 
 @dataclass
@@ -217,128 +208,35 @@ def register(type_name: str, etype: ElementType) -> None:
     ELEMENT_TYPES[type_name] = etype
 
 
-def _fail(file: str, where: str, reason: str) -> InputError:
-    return InputError(file, where, reason)
-
-
-def _label(type_name: str, spec: Mapping[str, Any], i: int) -> str:
-    name = spec.get("name")
-    return f"{type_name} {name!r}" if isinstance(name, str) else f"{type_name}[{i}]"
-
-
-def _check_fields(
-    file: str, type_name: str, spec: Mapping[str, Any], i: int, etype: ElementType
-) -> dict[str, Any]:
-    label = _label(type_name, spec, i)
-    out: dict[str, Any] = {}
-    for key in spec:
-        if key not in etype.fields:
-            raise _fail(
-                file, f"{label}.{key}", f"unknown field; expected {', '.join(etype.fields)}"
-            )
-    for key, fd in etype.fields.items():
-        if key not in spec:
-            if fd.required:
-                raise _fail(file, label, f"missing field {key!r} ({fd.doc or fd.kind})")
-            out[key] = parse_signal(fd.default, file, key) if fd.kind == "signal" else fd.default
-            continue
-        val = spec[key]
-        where = f"{label}.{key}"
-        if fd.kind in ("name", "shaft", "shaft_or_housing", "str"):
-            if not isinstance(val, str) or not val:
-                raise _fail(file, where, "expected a name (string)")
-        elif fd.kind == "bool":
-            if not isinstance(val, bool):
-                raise _fail(file, where, "expected true or false")
-        elif fd.kind in ("number", "positive", "nonneg"):
-            if isinstance(val, bool) or not isinstance(val, int | float):
-                raise _fail(file, where, f"expected a number ({fd.doc or 'SI units'})")
-            val = float(val)
-            if fd.kind == "positive" and not val > 0.0:
-                raise _fail(file, where, f"expected a value > 0, got {val:g}")
-            if fd.kind == "nonneg" and val < 0.0:
-                raise _fail(file, where, f"expected a value >= 0, got {val:g}")
-        elif fd.kind == "table":
-            ok = (
-                isinstance(val, list)
-                and len(val) >= 1
-                and all(
-                    isinstance(p, list)
-                    and len(p) == 2
-                    and all(isinstance(x, int | float) and not isinstance(x, bool) for x in p)
-                    for p in val
-                )
-            )
-            if not ok:
-                raise _fail(file, where, "expected a table [[x, y], ...] of numbers")
-            val = [[float(p[0]), float(p[1])] for p in val]
-            xs = [p[0] for p in val]
-            if any(b <= a for a, b in itertools.pairwise(xs)):
-                raise _fail(file, where, "the first column must increase")
-        elif fd.kind == "rows":
-            ok = (
-                isinstance(val, list)
-                and len(val) >= 1
-                and all(
-                    isinstance(p, list)
-                    and all(isinstance(x, int | float) and not isinstance(x, bool) for x in p)
-                    for p in val
-                )
-            )
-            if not ok:
-                raise _fail(file, where, f"expected rows of numbers {fd.doc}")
-            val = [[float(x) for x in p] for p in val]
-        elif fd.kind == "names":
-            if not isinstance(val, list) or not all(isinstance(x, str) for x in val):
-                raise _fail(file, where, "expected a list of names")
-        elif fd.kind == "signal":
-            val = parse_signal(val, file, where)
-        out[key] = val
-    return out
-
-
-def _read_toml(path: Path, origin: str | None) -> dict[str, Any]:
-    if path.is_dir():
-        raise _fail(str(shown(path)), "", "is a folder, expected a network file")
-    try:
-        with path.open("rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        where = "include" if origin else ""
-        raise _fail(origin or str(path), where, f"no such file {shown(path)}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise _fail(str(shown(path)), "", f"not valid TOML: {exc}") from None
-
-
 def _collect(
     path: Path, origin: str | None, seen: set[Path]
 ) -> list[tuple[str, str, dict[str, Any], int]]:
     """All element tables of a file and its includes, as (file, type, spec, position)."""
     path = path.resolve()
     if path in seen:
-        raise _fail(str(path), "include", "includes itself")
+        raise fail(str(path), "include", "includes itself")
     seen = seen | {path}
-    data = _read_toml(path, origin)
+    data = read_toml(path, origin)
     file = str(shown(path))
     out: list[tuple[str, str, dict[str, Any], int]] = []
     for i, inc in enumerate(data.get("include", [])):
         if not isinstance(inc, dict) or not isinstance(inc.get("file"), str):
-            raise _fail(file, f"include[{i}]", "expected a table with file = 'path'")
+            raise fail(file, f"include[{i}]", "expected a table with file = 'path'")
         out += _collect(path.parent / inc["file"], file, seen)
     for type_name, arr in data.items():
         if type_name in RESERVED:
             continue
         if type_name not in ELEMENT_TYPES:
-            raise _fail(
+            raise fail(
                 file,
                 type_name,
                 f"unknown element type; expected one of {', '.join(sorted(ELEMENT_TYPES))}",
             )
         if not isinstance(arr, list):
-            raise _fail(file, type_name, f"expected an array of tables [[{type_name}]]")
+            raise fail(file, type_name, f"expected an array of tables [[{type_name}]]")
         for i, spec in enumerate(arr):
             if not isinstance(spec, dict):
-                raise _fail(file, f"{type_name}[{i}]", "expected a table")
+                raise fail(file, f"{type_name}[{i}]", "expected a table")
             out.append((file, type_name, spec, i))
     return out
 
@@ -346,7 +244,7 @@ def _collect(
 def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
     """The [gearbox] table of the file or of the first include that has one."""
     path = path.resolve()
-    data = _read_toml(path, None)
+    data = read_toml(path, None)
     if "gearbox" in data:
         return str(shown(path)), data["gearbox"]
     for inc in data.get("include", []):
@@ -371,21 +269,21 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
     if not path.is_file():
         raise InputError(top, "", "no such network file")
     items = _collect(path, None, set())
-    meta_raw = _read_toml(path.resolve(), None).get("network", {})
+    meta_raw = read_toml(path.resolve(), None).get("network", {})
     specs: list[tuple[str, str, dict[str, Any], ElementType]] = []
     names: dict[str, str] = {}
     for file, type_name, spec, i in items:
         etype = ELEMENT_TYPES[type_name]
-        checked = _check_fields(file, type_name, spec, i, etype)
+        checked = check_fields(file, label_of(type_name, spec, i), spec, etype.fields)
         name = checked.get("name")
         if isinstance(name, str):
             if name == HOUSING_NAME:
-                raise _fail(
-                    file, _label(type_name, spec, i), "'housing' is reserved for the casing"
+                raise fail(
+                    file, label_of(type_name, spec, i), "'housing' is reserved for the casing"
                 )
             if name in names:
-                raise _fail(
-                    file, _label(type_name, spec, i), f"duplicate name (also a {names[name]})"
+                raise fail(
+                    file, label_of(type_name, spec, i), f"duplicate name (also a {names[name]})"
                 )
             names[name] = type_name
         specs.append((file, type_name, checked, etype))
@@ -410,7 +308,7 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
                     continue
                 if ref not in shafts:
                     label = f"{type_name} {spec.get('name', '')!r}".replace(" ''", "")
-                    raise _fail(file, f"{label}.{key}", f"unknown shaft {ref!r}")
+                    raise fail(file, f"{label}.{key}", f"unknown shaft {ref!r}")
                 used.add(ref)
         if type_name == "joint":
             ra, rb = find(spec["a"]), find(spec["b"])
@@ -418,7 +316,7 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
                 parent[rb] = ra
     for name in shafts:
         if name not in used:
-            raise _fail(top, f"shaft {name!r}", "is not connected to any element")
+            raise fail(top, f"shaft {name!r}", "is not connected to any element")
 
     roots: list[str] = []
     for name in shafts:
@@ -440,7 +338,7 @@ def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -
             if fd.kind == "signal":
                 _register_signal(spec[key], ctx)
         if type_name == "planetary" and not spec["ratio"] > 1.0:
-            raise _fail(
+            raise fail(
                 file,
                 f"planetary {spec['name']!r}",
                 f"ratio {spec['ratio']:g} must be > 1 (ring teeth / sun teeth)",
