@@ -26,3 +26,14 @@ class Curve:
             return ys[-1]
         i = bisect_right(xs, x) - 1
         return ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i])
+
+    def with_slope(self, x: float) -> tuple[float, float]:
+        """y(x) and dy/dx (0 where the end values are held)."""
+        xs, ys = self.x, self.y
+        if x <= xs[0]:
+            return ys[0], 0.0
+        if x >= xs[-1]:
+            return ys[-1], 0.0
+        i = bisect_right(xs, x) - 1
+        slope = (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])
+        return ys[i] + slope * (x - xs[i]), slope

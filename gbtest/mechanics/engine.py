@@ -33,19 +33,38 @@ class Engine:
     request: Signal  # N·m, the EGS's torque limit
 
     def torque(self, t: float, w: float) -> float:
+        return self.torque_and_slope(t, w)[0]
+
+    def torque_and_slope(self, t: float, w: float) -> tuple[float, float]:
+        """Engine torque (N·m) and its derivative by the crankshaft speed."""
         if w < self.w_stall:
-            return self.drag(w) if w > 0.0 else 0.0
-        full, drag = self.full_load(w), self.drag(w)
-        span = full - drag
-        driver = drag + self.pedal_map(self.pedal.value(t)) * span
-        idle = drag + min(max(self.k_idle * (self.w_idle - w), 0.0), span)
-        return min(max(driver, idle), max(self.request.value(t), drag))
+            return self.drag.with_slope(w) if w > 0.0 else (0.0, 0.0)
+        full, d_full = self.full_load.with_slope(w)
+        drag, d_drag = self.drag.with_slope(w)
+        span, d_span = full - drag, d_full - d_drag
+        m = self.pedal_map(self.pedal.value(t))
+        driver, d_driver = drag + m * span, d_drag + m * d_span
+        gov = self.k_idle * (self.w_idle - w)
+        if gov <= 0.0:
+            idle, d_idle = drag, d_drag
+        elif gov >= span:
+            idle, d_idle = full, d_full
+        else:
+            idle, d_idle = drag + gov, d_drag - self.k_idle
+        best, d_best = (driver, d_driver) if driver >= idle else (idle, d_idle)
+        limit = self.request.value(t)
+        if limit < best:
+            return (limit, 0.0) if limit > drag else (drag, d_drag)
+        return best, d_best
 
     def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
         ws = float(w[self.shaft])
         tau = self.torque(t, ws)
         F[self.shaft] += tau
         return tau * ws
+
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        dFdw[self.shaft, self.shaft] += self.torque_and_slope(t, float(w[self.shaft]))[1]
 
 
 def _build(spec: dict[str, Any], ctx: BuildContext) -> Engine:

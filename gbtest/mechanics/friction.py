@@ -37,14 +37,25 @@ class MuTable:
     w: list[float]
     mu: list[float]
 
+    def _segment(self, w_rel: float) -> int:
+        i = 0
+        while i < len(self.w) - 2 and w_rel > self.w[i + 1]:
+            i += 1
+        return i
+
     def __call__(self, w_rel: float) -> float:
         ws, ms = self.w, self.mu
         if len(ws) == 1:
             return ms[0]
-        i = 0
-        while i < len(ws) - 2 and w_rel > ws[i + 1]:
-            i += 1
+        i = self._segment(w_rel)
         return ms[i] + (ms[i + 1] - ms[i]) * (w_rel - ws[i]) / (ws[i + 1] - ws[i])
+
+    def slope(self, w_rel: float) -> float:
+        ws, ms = self.w, self.mu
+        if len(ws) == 1:
+            return 0.0
+        i = self._segment(w_rel)
+        return (ms[i + 1] - ms[i]) / (ws[i + 1] - ws[i])
 
 
 @dataclass
@@ -80,9 +91,13 @@ class FrictionElement:
     def tau0_max(self, t: float, free: bool) -> float:
         """Largest torque the element holds while stuck, N·m."""
         if self.one_way:
+            low = OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
             if free:
-                return OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
-            return max(self.peak, 1.0 + OWC_EPS0) * self.tau0(t)
+                return low
+            # MSL jumps from the low capacity to peak·tau0 on engagement; a normal force that
+            # rises from zero (a cylinder filling) would then release the freewheel for an
+            # instant, so the capacity stays at least the disengaged one.
+            return max(max(self.peak, 1.0 + OWC_EPS0) * self.tau0(t), low)
         return self.peak * self.tau0(t)
 
     def sliding_torque(self, t: float, w_rel: float, mode: int) -> float:
@@ -95,3 +110,11 @@ class FrictionElement:
         if mode == BACKWARD:
             return -self.cgeo * fn * self.mu_pos(-w_rel)
         return 0.0
+
+    def sliding_slope(self, t: float, w_rel: float, mode: int) -> float:
+        """d(sliding torque)/d(w_rel), N·m·s/rad."""
+        fn = self.fn(t)
+        if mode == FREE or fn <= 0.0:
+            return 0.0
+        x = w_rel if mode == FORWARD else -w_rel
+        return self.cgeo * fn * self.mu_pos.slope(x)

@@ -23,6 +23,9 @@ class TorqueSource:
         F[self.shaft] += tau
         return float(tau * w[self.shaft])
 
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        return None
+
 
 @dataclass
 class QuadraticSpeedTorque:
@@ -41,6 +44,11 @@ class QuadraticSpeedTorque:
         tau = self.tau_nominal * (r * abs(r) if self.both_directions else r * r)
         F[self.shaft] += tau
         return float(tau * ws)
+
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        r = w[self.shaft] / self.w_nominal
+        slope = 2.0 * self.tau_nominal * (abs(r) if self.both_directions else r) / self.w_nominal
+        dFdw[self.shaft, self.shaft] += slope
 
 
 @dataclass
@@ -66,6 +74,16 @@ class SpringDamper:
             F[self.a] += tau
         F[self.b] -= tau
         return -tau * w_rel
+
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        # tau depends on (x_b - x_a); it acts +tau on a and -tau on b.
+        for x_row, coef in ((dFdphi, self.c), (dFdw, self.d)):
+            for i, s_row in ((self.a, 1.0), (self.b, -1.0)):
+                if i == HOUSING:
+                    continue
+                x_row[i, self.b] += s_row * coef
+                if self.a != HOUSING:
+                    x_row[i, self.a] -= s_row * coef
 
     def potential_energy(self, phi: Vector) -> float:
         """Energy stored in the spring, J."""

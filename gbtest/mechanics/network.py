@@ -45,6 +45,10 @@ class Load(Protocol):
         """Add torques (N·m) to F by shaft index; return the power delivered to the shafts, W."""
         ...
 
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        """Add the derivatives of its torques by shaft speeds and angles (n x n each)."""
+        ...
+
 
 @dataclass
 class Constraint:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -35,6 +35,7 @@ BREAKAWAY_RTOL = 1e-6
 W_ZERO = 1e-8
 MAX_ITERATIONS = 200
 MAX_EVENTS_AT_ONE_INSTANT = 50
+IMPLICIT = ("BDF", "Radau", "LSODA")
 
 
 @dataclass
@@ -63,6 +64,7 @@ class Result:
     work_friction: Vector  # (N, elements) J delivered into the shafts (<= 0)
     events: list[ModeEvent] = field(default_factory=list)
     stats: dict[str, int] = field(default_factory=dict)
+    extra: Vector | None = None  # (N, coupling states)
 
     def speed(self, shaft: str) -> Vector:
         return self.w[:, self.network.index[shaft]]
@@ -98,6 +100,38 @@ class Result:
         return out
 
 
+class Coupling(Protocol):
+    """A subsystem integrated together with the network (the hydraulics of a plant).
+
+    Its states follow the network's in the state vector. It may apply torques to shafts and
+    set the normal forces of friction elements (through signals it owns), and it owns the
+    free/engaged state of the elements it actuates, switched at its own state events.
+    """
+
+    n_states: int
+
+    def y0(self) -> Vector: ...
+
+    def prepare(self, t: float, w: Vector, h: Vector) -> None:
+        """Compute what the network reads (normal forces, drive torques) at this state."""
+
+    def add_torques(self, t: float, w: Vector, h: Vector, F: Vector) -> None: ...
+
+    def rhs(self, t: float, w: Vector, h: Vector, out: Vector) -> None: ...
+
+    def jacobian(
+        self, t: float, w: Vector, h: Vector, modes: Sequence[int], J: Vector, A: Vector
+    ) -> None:
+        """Fill the coupled blocks of the full Jacobian J; A maps shaft torques to accelerations."""
+
+    def is_free(self, element: int) -> bool | None:
+        """Whether it holds this friction element free; None if it does not actuate it."""
+
+    def state_events(self, sim: Simulator) -> list[Any]: ...
+
+    def time_events(self, t0: float, t1: float) -> list[float]: ...
+
+
 class _StateEvent:
     """A zero-crossing function for solve_ivp that ends the segment (terminal)."""
 
@@ -111,6 +145,10 @@ class _StateEvent:
 
     def __call__(self, t: float, y: Vector) -> float:
         raise NotImplementedError
+
+    def trigger(self) -> int | None:
+        """Called when it ends a segment: the friction element to re-check, if any."""
+        return self.element
 
 
 class _SlipCrossing(_StateEvent):
@@ -147,8 +185,10 @@ class Simulator:
         rtol: float = 1e-9,
         atol: float = 1e-9,
         max_step: float = np.inf,
+        coupling: Coupling | None = None,
     ) -> None:
         self.net = net
+        self.coupling = coupling
         self.method = method
         self.rtol = rtol
         self.atol = atol
@@ -161,7 +201,9 @@ class Simulator:
         w0 = np.array([s.w0 for s in net.shafts], dtype=float)
         phi0 = np.array([s.phi0 for s in net.shafts], dtype=float)
         w0 = net.project(w0, ())
-        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + nf)])
+        self.ih = 2 * self.n + self.nl + nf
+        h0 = coupling.y0() if coupling is not None else np.zeros(0)
+        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + nf), h0])
         self.modes: list[int] = []
         for e in net.friction:
             w_rel = e.w_rel(w0.tolist())
@@ -181,7 +223,12 @@ class Simulator:
     def _evaluate(self, t: float, y: Vector) -> tuple[Vector, Vector, list[float], list[float]]:
         """Accelerations, constraint torques and powers in the current mode configuration."""
         w, phi = self._split(y)
+        cp = self.coupling
+        if cp is not None:
+            cp.prepare(t, w, y[self.ih :])
         F, p_l, p_f = self.net.forces(t, w, phi, self.modes, self.free)
+        if cp is not None:
+            cp.add_torques(t, w, y[self.ih :], F)
         sys = self.net.system(self.net.stuck_of(self.modes))
         return sys.A @ F, sys.B @ F, p_l, p_f
 
@@ -193,8 +240,44 @@ class Simulator:
         out[:n] = a
         out[n : 2 * n] = y[:n]
         out[2 * n : 2 * n + self.nl] = p_l
-        out[2 * n + self.nl :] = p_f
+        out[2 * n + self.nl : self.ih] = p_f
+        if self.coupling is not None:
+            self.coupling.rhs(t, y[:n], y[self.ih :], out[self.ih :])
         return out
+
+    def _jac(self, t: float, y: Vector) -> Vector:
+        """Analytic Jacobian of the state derivative (work rows, which nothing reads, are 0)."""
+        n = self.n
+        w, phi = self._split(y)
+        cp = self.coupling
+        if cp is not None:
+            cp.prepare(t, w, y[self.ih :])
+        dFdw = np.zeros((n, n))
+        dFdphi = np.zeros((n, n))
+        for ld in self.net.loads:
+            ld.add_jacobian(t, w, phi, dFdw, dFdphi)
+        wl = w.tolist()
+        for k, e in enumerate(self.net.friction):
+            md = self.modes[k]
+            if md not in (FORWARD, BACKWARD) or (self.free[k] and not e.one_way):
+                continue
+            # tau = ±cgeo·fn·mu(|w_rel|): its slope by w_rel through the mu table.
+            w_rel = e.w_rel(wl)
+            slope = e.sliding_slope(t, w_rel, md)
+            for i, si in ((e.a, 1.0), (e.b, -1.0)):
+                if i < 0:
+                    continue
+                dFdw[i, e.b] += si * slope
+                if e.a >= 0:
+                    dFdw[i, e.a] -= si * slope
+        A = self.net.system(self.net.stuck_of(self.modes)).A
+        J = np.zeros((len(y), len(y)))
+        J[:n, :n] = A @ dFdw
+        J[:n, n : 2 * n] = A @ dFdphi
+        J[n : 2 * n, :n] = np.eye(n)
+        if cp is not None:
+            cp.jacobian(t, w, y[self.ih :], self.modes, J, A)
+        return J
 
     def element_torques(self, t: float, y: Vector) -> Vector:
         """Torque of every friction element (N·m, MSL sign) in the current configuration."""
@@ -222,13 +305,16 @@ class Simulator:
                 events.append(_SlipCrossing(self, k, md))
             elif md == STUCK:
                 events.append(_Breakaway(self, k, nc + stuck.index(k)))
+        if self.coupling is not None:
+            events += self.coupling.state_events(self)
         return events
 
     def _resolve(self, t: float, t_probe: float, triggered: Sequence[int]) -> None:
         """Event iteration: make the modes consistent at time t."""
         net = self.net
         before = list(self.modes)
-        self.free = [e.fn(t_probe) <= 0.0 for e in net.friction]
+        self._evaluate(t, self.y)  # the coupling's normal forces at this state
+        self.free = [self._is_free(k, t_probe) for k in range(len(net.friction))]
         for k in triggered:
             if self.modes[k] in (FORWARD, BACKWARD):
                 self.modes[k] = STUCK
@@ -295,8 +381,17 @@ class Simulator:
                 self.events.append(ModeEvent(t, e.name, before[k], self.modes[k]))
         self.stats["events"] += 1
 
+    def _is_free(self, k: int, t_probe: float) -> bool:
+        if self.coupling is not None:
+            held = self.coupling.is_free(k)
+            if held is not None:
+                return held
+        return self.net.friction[k].fn(t_probe) <= 0.0
+
     def _time_events(self, t0: float, t1: float) -> list[float]:
         times: set[float] = {t1}
+        if self.coupling is not None:
+            times.update(self.coupling.time_events(t0, t1))
         for sig in self.net.meta.get("signals", []):
             times.update(sig.discontinuities(t0, t1))
         for e in self.net.friction:
@@ -331,6 +426,7 @@ class Simulator:
                 max_step=self.max_step,
                 events=events or None,
                 dense_output=True,
+                **({"jac": self._jac} if self.method in IMPLICIT else {}),
             )
             if sol.status < 0:
                 raise SimulationError(f"{self.net.file}: integration failed: {sol.message}")
@@ -346,7 +442,9 @@ class Simulator:
             if sol.status == 1:
                 for fnc, te in zip(events, sol.t_events, strict=True):
                     if len(te) and abs(float(te[-1]) - t_stop) <= 1e-12 * max(1.0, t_stop):
-                        triggered.append(fnc.element)
+                        k = fnc.trigger()
+                        if k is not None:
+                            triggered.append(k)
             same_instant = same_instant + 1 if self.t - last_t < 1e-12 else 0
             last_t = self.t
             if same_instant > MAX_EVENTS_AT_ONE_INSTANT:
@@ -386,7 +484,8 @@ class Simulator:
             modes=modes,
             tau=tau,
             work_loads=Y[:, 2 * n : 2 * n + nl],
-            work_friction=Y[:, 2 * n + nl :],
+            work_friction=Y[:, 2 * n + nl : self.ih],
+            extra=Y[:, self.ih :],
             events=list(self.events),
             stats=dict(self.stats),
         )

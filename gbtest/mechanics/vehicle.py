@@ -54,6 +54,11 @@ class RoadLoad:
         F[self.shaft] += tau
         return tau * ws
 
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        ws = float(w[self.shaft])
+        r = self.radius
+        dFdw[self.shaft, self.shaft] -= self.rho_air * self.cw_area * abs(ws) * r**3
+
 
 def _build(spec: dict[str, Any], ctx: BuildContext) -> list[Any]:
     shaft = ctx.shaft(spec["shaft"])

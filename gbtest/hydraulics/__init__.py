@@ -1,0 +1,1 @@
+"""Gearbox hydraulics: one circuit description, an acausal and a causal formulation."""

@@ -1,0 +1,445 @@
+"""The hydraulic circuit read from TOML: components, the nodes that join them, the routing.
+
+Every component keeps its parameters (SI) here; the equations of the two formulations live in
+``acausal.py`` and ``causal.py``. Nodes are named by the component ports that meet at them;
+"tank" is the sump at 0 Pa gauge. A node's volume is the sum of the port volumes of the
+components whose output lands on it; a cylinder's chamber is a node of its own.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gbtest.errors import InputError
+from gbtest.hydraulics.oil import Oil
+from gbtest.paths import shown
+from gbtest.schema import Field, check_fields, fail, label_of, read_toml
+
+TANK = "tank"
+SELECTORS = ("P", "R", "N", "D")
+
+
+@dataclass
+class Pump:
+    name: str
+    shaft: str
+    out: str
+    displacement: float  # m³/rev
+    leakage: float  # m³/(s·Pa)
+    efficiency_hm: float
+    port_volume: float  # m³
+
+
+@dataclass
+class Orifice:
+    name: str
+    a: str
+    b: str
+    diameter: float  # m
+
+
+@dataclass
+class Regulator:
+    """Spill regulator holding ``node`` at p0 + gain·p(pilot), at most p_max."""
+
+    name: str
+    node: str
+    pilot: str
+    p0: float  # Pa
+    gain: float
+    p_max: float  # Pa
+    band: float  # Pa
+    area_max: float  # m²
+    port_volume: float  # m³
+
+    def setpoint(self, p_pilot: float) -> float:
+        return min(self.p0 + self.gain * p_pilot, self.p_max)
+
+
+@dataclass
+class ReducingValve:
+    """3-way reducing valve: out = set (or gain·p(pilot) + offset), fed from supply."""
+
+    name: str
+    supply: str
+    out: str
+    pilot: str | None
+    set: float  # Pa, when there is no pilot
+    gain: float
+    offset: float  # Pa
+    band: float  # Pa
+    area_max: float  # m²
+    port_volume: float  # m³
+
+    def setpoint(self, p_pilot: float) -> float:
+        return self.set if self.pilot is None else self.gain * p_pilot + self.offset
+
+
+@dataclass
+class Eds:
+    """Electro-hydraulic pressure regulator: current (A) -> pilot pressure (Pa)."""
+
+    name: str
+    rising: bool
+    supply: str
+    out: str
+    i_low: float  # A, end of the dead band
+    i_high: float  # A, start of saturation
+    p_max: float  # Pa
+    tau: float  # s
+    band: float  # Pa
+    area_max: float  # m²
+    port_volume: float  # m³
+
+    def setpoint(self, i: float) -> float:
+        frac = min(max((i - self.i_low) / (self.i_high - self.i_low), 0.0), 1.0)
+        return self.p_max * (frac if self.rising else 1.0 - frac)
+
+
+@dataclass
+class Mv:
+    """On/off shift solenoid: dead time, then a linear travel of the valve."""
+
+    name: str
+    on_delay: float  # s
+    off_delay: float  # s
+    travel: float  # s
+
+
+@dataclass
+class Centrifugal:
+    shaft: str
+    r_outer: float  # m
+    r_inner: float  # m
+    enabled: bool
+
+    def pressure(self, density: float, w: float) -> tuple[float, float]:
+        """p_cf = ρ·ω²·(r_o² − r_i²)/2 (Pa) and its derivative by ω."""
+        if not self.enabled:
+            return 0.0, 0.0
+        c = 0.5 * density * (self.r_outer**2 - self.r_inner**2)
+        return c * w * w, 2.0 * c * w
+
+
+@dataclass
+class Cylinder:
+    name: str
+    element: str
+    feed: str | None  # fixed supply node; None: routed by the shift valves
+    area: float  # m²
+    spring_preload: float  # N
+    spring_rate: float  # N/m
+    stroke: float  # m
+    dead_volume: float  # m³
+    feed_diameter: float  # m
+    pack_stiffness: float  # N/m
+    seal_damping: float  # N·s/m
+    leakage: float  # m³/(s·Pa)
+    centrifugal: Centrifugal | None = None
+
+    @property
+    def node(self) -> str:
+        return f"cyl/{self.name}"
+
+    def spring_pressure(self, x: float) -> float:
+        """Pressure that balances the return spring at piston position x, Pa."""
+        return (self.spring_preload + self.spring_rate * x) / self.area
+
+    def pack_force(self, x: float) -> tuple[float, float]:
+        """Pack force (N, the element's normal force) and its slope; the back stop below 0."""
+        if x > self.stroke:
+            return self.pack_stiffness * (x - self.stroke), self.pack_stiffness
+        if x < 0.0:
+            return self.pack_stiffness * x, self.pack_stiffness
+        return 0.0, 0.0
+
+
+@dataclass
+class Routing:
+    """Which channel node feeds which cylinder, by selector and (in D) by MV states."""
+
+    mvs: list[str]
+    exhaust_diameter: float  # m
+    fixed: dict[str, dict[str, str]]  # selector P/R/N -> {cylinder: channel}
+    by_mvs: dict[tuple[int, ...], dict[str, str]]  # D: MV bits -> {cylinder: channel}
+
+    def table(self, selector: str, bits: tuple[int, ...]) -> dict[str, str]:
+        return self.by_mvs[bits] if selector == "D" else self.fixed[selector]
+
+
+@dataclass
+class Circuit:
+    file: str
+    name: str
+    mechanics: Path
+    oil: Oil
+    pumps: list[Pump]
+    orifices: list[Orifice]
+    regulators: list[Regulator]
+    valves: list[ReducingValve]
+    eds: list[Eds]
+    mvs: list[Mv]
+    routing: Routing
+    cylinders: list[Cylinder]
+    nodes: list[str] = field(default_factory=list)
+    volumes: dict[str, float] = field(default_factory=dict)  # fixed node volumes, m³
+
+    def channels(self) -> list[str]:
+        out = {ch for tab in self.routing.fixed.values() for ch in tab.values()}
+        out |= {ch for tab in self.routing.by_mvs.values() for ch in tab.values()}
+        return sorted(out)
+
+    def cylinder(self, name: str) -> Cylinder:
+        return next(c for c in self.cylinders if c.name == name)
+
+
+def _num(kind: str = "positive", doc: str = "", default: Any = None) -> Field:
+    return Field(kind, default is None, default, doc)
+
+
+SCHEMAS: dict[str, dict[str, Field]] = {
+    "pump": {
+        "name": Field("name"),
+        "shaft": Field("str"),
+        "out": Field("str"),
+        "displacement": _num(doc="m³/rev"),
+        "leakage": _num("nonneg", "m³/(s·Pa)"),
+        "efficiency_hm": _num(doc="hydro-mechanical efficiency", default=1.0),
+        "port_volume": _num(doc="m³"),
+    },
+    "orifice": {
+        "name": Field("name"),
+        "a": Field("str"),
+        "b": Field("str"),
+        "diameter": _num(doc="m"),
+    },
+    "regulator": {
+        "name": Field("name"),
+        "node": Field("str"),
+        "pilot": Field("str"),
+        "p0": _num("nonneg", "Pa"),
+        "gain": _num("nonneg"),
+        "p_max": _num(doc="Pa"),
+        "band": _num(doc="Pa"),
+        "area_max": _num(doc="m²"),
+        "port_volume": _num(doc="m³"),
+    },
+    "reducing_valve": {
+        "name": Field("name"),
+        "supply": Field("str"),
+        "out": Field("str"),
+        "pilot": Field("str", False, None, "pilot node; without it the set pressure is fixed"),
+        "set": _num("nonneg", "Pa, fixed set pressure", default=0.0),
+        "gain": _num("nonneg", default=1.0),
+        "offset": _num("number", "Pa", default=0.0),
+        "band": _num(doc="Pa"),
+        "area_max": _num(doc="m²"),
+        "port_volume": _num(doc="m³"),
+    },
+    "eds": {
+        "name": Field("name"),
+        "characteristic": Field("str", doc="rising or falling"),
+        "supply": Field("str"),
+        "out": Field("str"),
+        "i_low": _num("nonneg", "A"),
+        "i_high": _num(doc="A"),
+        "p_max": _num(doc="Pa"),
+        "tau": _num(doc="s"),
+        "band": _num(doc="Pa"),
+        "area_max": _num(doc="m²"),
+        "port_volume": _num(doc="m³"),
+    },
+    "mv": {
+        "name": Field("name"),
+        "on_delay": _num("nonneg", "s"),
+        "off_delay": _num("nonneg", "s"),
+        "travel": _num(doc="s"),
+    },
+    "cylinder": {
+        "name": Field("name"),
+        "element": Field("str", doc="the friction element it applies"),
+        "feed": Field("str", False, None, "fixed supply node (otherwise routed)"),
+        "area": _num(doc="m²"),
+        "spring_preload": _num("nonneg", "N"),
+        "spring_rate": _num("nonneg", "N/m"),
+        "stroke": _num(doc="m"),
+        "dead_volume": _num(doc="m³"),
+        "feed_diameter": _num(doc="m"),
+        "pack_stiffness": _num(doc="N/m"),
+        "seal_damping": _num(doc="N·s/m"),
+        "leakage": _num("nonneg", "m³/(s·Pa)"),
+        "centrifugal": Field("table_of", False, None, "{shaft, r_outer, r_inner, enabled}"),
+    },
+}
+OIL_FIELDS = {
+    "density": _num(doc="kg/m³"),
+    "bulk_modulus": _num(doc="Pa"),
+    "air_fraction": _num("nonneg"),
+    "polytropic_index": _num(),
+    "p_laminar": _num(doc="Pa"),
+    "discharge_coefficient": _num(),
+}
+CENTRIFUGAL_FIELDS = {
+    "shaft": Field("str"),
+    "r_outer": _num(doc="m"),
+    "r_inner": _num("nonneg", "m"),
+    "enabled": Field("bool", False, True),
+}
+
+
+def _items(data: dict[str, Any], kind: str, file: str) -> list[dict[str, Any]]:
+    arr = data.get(kind, [])
+    if not isinstance(arr, list) or not all(isinstance(x, dict) for x in arr):
+        raise fail(file, kind, f"expected an array of tables [[{kind}]]")
+    fields = dict(SCHEMAS[kind])
+    out = []
+    for i, spec in enumerate(arr):
+        label = label_of(kind, spec, i)
+        sub = {k: v for k, v in spec.items() if k != "centrifugal"}
+        checked = check_fields(
+            file, label, sub, {k: f for k, f in fields.items() if k != "centrifugal"}
+        )
+        if kind == "cylinder":
+            cf = spec.get("centrifugal")
+            if cf is not None:
+                if not isinstance(cf, dict):
+                    raise fail(file, f"{label}.centrifugal", "expected a table")
+                c = check_fields(file, f"{label}.centrifugal", cf, CENTRIFUGAL_FIELDS)
+                if not c["r_outer"] > c["r_inner"]:
+                    raise fail(file, f"{label}.centrifugal", "r_outer must exceed r_inner")
+                checked["centrifugal"] = Centrifugal(**c)
+            else:
+                checked["centrifugal"] = None
+        out.append(checked)
+    return out
+
+
+def _routing(data: Any, file: str, mv_names: list[str]) -> Routing:
+    if not isinstance(data, dict):
+        raise fail(file, "routing", "missing the [routing] table")
+    mvs = data.get("mvs")
+    if not isinstance(mvs, list) or any(m not in mv_names for m in mvs):
+        raise fail(file, "routing.mvs", f"expected a list of MV names from {mv_names}")
+    ex = data.get("exhaust_diameter")
+    if isinstance(ex, bool) or not isinstance(ex, int | float) or ex <= 0:
+        raise fail(file, "routing.exhaust_diameter", "expected a diameter > 0 m")
+    fixed: dict[str, dict[str, str]] = {}
+    for sel in ("P", "R", "N"):
+        tab = data.get(sel)
+        if not isinstance(tab, dict):
+            raise fail(file, f"routing.{sel}", "expected {cylinder = channel, ...}")
+        fixed[sel] = tab
+    d = data.get("D")
+    if not isinstance(d, dict):
+        raise fail(file, "routing.D", "expected a table of MV states")
+    by: dict[tuple[int, ...], dict[str, str]] = {}
+    for bits in itertools.product((0, 1), repeat=len(mvs)):
+        key = "".join(map(str, bits))
+        tab = d.get(key)
+        if not isinstance(tab, dict):
+            raise fail(file, f"routing.D.{key}", "every MV state needs a routing table")
+        by[bits] = tab
+    extra = set(data) - {"mvs", "exhaust_diameter", "P", "R", "N", "D"}
+    if extra:
+        raise fail(file, f"routing.{sorted(extra)[0]}", "unknown field")
+    return Routing(mvs, float(ex), fixed, by)
+
+
+def load_circuit(path: str | Path) -> Circuit:
+    """Read and validate a circuit file; refuse it with one line naming the component."""
+    from gbtest.paths import reference_dir
+
+    path = Path(path)
+    file = str(shown(path))
+    if not path.is_file():
+        raise InputError(file, "", "no such circuit file")
+    data = read_toml(path, None)
+    known = {"circuit", "oil", "routing", *SCHEMAS}
+    for key in data:
+        if key not in known:
+            raise fail(
+                file, key, f"unknown component type; expected one of {', '.join(sorted(known))}"
+            )
+    meta = data.get("circuit", {})
+    if not isinstance(meta, dict) or not isinstance(meta.get("mechanics"), str):
+        raise fail(
+            file, "circuit.mechanics", "expected the drivetrain network file (in reference/)"
+        )
+    mechanics = reference_dir() / meta["mechanics"]
+    if not mechanics.is_file():
+        raise fail(file, "circuit.mechanics", f"no network file {meta['mechanics']!r}")
+    oil_raw = data.get("oil")
+    if not isinstance(oil_raw, dict):
+        raise fail(file, "oil", "missing the [oil] table")
+    oil = Oil(**check_fields(file, "oil", oil_raw, OIL_FIELDS))
+
+    pumps = [Pump(**s) for s in _items(data, "pump", file)]
+    orifices = [Orifice(**s) for s in _items(data, "orifice", file)]
+    regulators = [Regulator(**s) for s in _items(data, "regulator", file)]
+    valves = [ReducingValve(**s) for s in _items(data, "reducing_valve", file)]
+    eds = []
+    for s in _items(data, "eds", file):
+        ch = s.pop("characteristic")
+        if ch not in ("rising", "falling"):
+            raise fail(file, f"eds {s['name']!r}.characteristic", "expected rising or falling")
+        if not s["i_high"] > s["i_low"]:
+            raise fail(file, f"eds {s['name']!r}", "i_high must exceed i_low")
+        eds.append(Eds(rising=ch == "rising", **s))
+    mvs = [Mv(**s) for s in _items(data, "mv", file)]
+    cylinders = [Cylinder(**s) for s in _items(data, "cylinder", file)]
+    routing = _routing(data.get("routing"), file, [m.name for m in mvs])
+
+    names: set[str] = set()
+    all_names = [c.name for group in (pumps, orifices, regulators, valves, eds, mvs) for c in group]
+    for name in [*all_names, *(c.name for c in cylinders)]:
+        if name in names:
+            raise fail(file, name, "duplicate component name")
+        names.add(name)
+
+    # A node's volume: the output ports that land on it.
+    ports = [(p.out, p.port_volume) for p in pumps] + [(r.node, r.port_volume) for r in regulators]
+    ports += [(v.out, v.port_volume) for v in valves] + [(e.out, e.port_volume) for e in eds]
+    volumes: dict[str, float] = {}
+    for node, vol in ports:
+        volumes[node] = volumes.get(node, 0.0) + vol
+    circuit = Circuit(
+        file,
+        str(meta.get("name", "")),
+        mechanics,
+        oil,
+        pumps,
+        orifices,
+        regulators,
+        valves,
+        eds,
+        mvs,
+        routing,
+        cylinders,
+    )
+    cyl_names = {c.name for c in cylinders}
+    for sel, tab in [
+        *routing.fixed.items(),
+        *(("D " + str(k), v) for k, v in routing.by_mvs.items()),
+    ]:
+        for cyl, ch in tab.items():
+            if cyl not in cyl_names:
+                raise fail(file, f"routing.{sel}", f"unknown cylinder {cyl!r}")
+            if ch not in volumes:
+                raise fail(file, f"routing.{sel}.{cyl}", f"channel {ch!r} is no valve output")
+    refs = [(f"pump {p.name!r}", p.out) for p in pumps]
+    refs += [(f"orifice {o.name!r}", n) for o in orifices for n in (o.a, o.b)]
+    refs += [(f"regulator {r.name!r}", n) for r in regulators for n in (r.node, r.pilot)]
+    refs += [(f"reducing_valve {v.name!r}", n) for v in valves for n in (v.supply, v.pilot) if n]
+    refs += [(f"eds {e.name!r}", e.supply) for e in eds]
+    refs += [(f"cylinder {c.name!r}", c.feed) for c in cylinders if c.feed]
+    for where, node in refs:
+        if node != TANK and node not in volumes:
+            raise fail(
+                file, where, f"node {node!r} has no volume: no pump or valve output lands on it"
+            )
+    circuit.volumes = volumes
+    circuit.nodes = [*volumes, *(c.node for c in cylinders)]
+    return circuit
