@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from gbtest.errors import InputError
 
 
@@ -34,6 +36,10 @@ class Signal:
     def is_constant(self) -> bool:
         return False
 
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        """Values at many instants (right-hand values at discontinuities)."""
+        return np.array([self.value(float(t)) for t in ts], dtype=float)
+
 
 def _inside(times: list[float], t0: float, t1: float) -> list[float]:
     return sorted(t for t in times if t0 < t <= t1)
@@ -48,6 +54,9 @@ class Constant(Signal):
 
     def is_constant(self) -> bool:
         return True
+
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        return np.full(len(ts), self.k, dtype=float)
 
 
 @dataclass
@@ -199,6 +208,18 @@ class Table(Signal):
     def discontinuities(self, t0: float, t1: float) -> list[float]:
         return _inside(list(self.times), t0, t1)
 
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        x = np.asarray(self.times, dtype=float)
+        y = np.asarray(self.values, dtype=float)
+        ts = np.asarray(ts, dtype=float)
+        lo = np.clip(np.searchsorted(x, ts, side="right") - 1, 0, len(x) - 1)
+        hi = np.minimum(lo + 1, len(x) - 1)
+        dx = x[hi] - x[lo]
+        frac = np.where(dx > 0.0, (ts - x[lo]) / np.where(dx > 0.0, dx, 1.0), 0.0)
+        out = y[lo] + (y[hi] - y[lo]) * np.clip(frac, 0.0, 1.0)
+        out = np.where(ts <= x[0], y[0], out)
+        return np.asarray(np.where(ts >= x[-1], y[-1], out), dtype=float)
+
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         out = []
         for (ta, ya), (tb, yb) in zip(
@@ -240,6 +261,9 @@ class InputRef(Signal):
     def is_constant(self) -> bool:
         return self._sig().is_constant()
 
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        return self._sig().sample(ts)
+
 
 @dataclass
 class Sum(Signal):
@@ -249,6 +273,9 @@ class Sum(Signal):
 
     def value(self, t: float) -> float:
         return sum(p.value(t) for p in self.parts)
+
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        return np.asarray(np.sum([p.sample(ts) for p in self.parts], axis=0), dtype=float)
 
     def discontinuities(self, t0: float, t1: float) -> list[float]:
         return sorted({x for p in self.parts for x in p.discontinuities(t0, t1)})

@@ -224,7 +224,7 @@ class AcausalHydraulics:
             raw = reg.p0 + reg.gain * p[pil]
             sat = raw > reg.p_max
             pset = reg.p_max if sat else raw
-            u = (p[o] - pset) / reg.band
+            u = 0.5 + (p[o] - pset) / reg.band  # half open at the set point
             clipped = u <= 0.0 or u >= 1.0
             s_open = min(max(u, 0.0), 1.0)
             area = reg.area_max * (s_open + LEAK_FRACTION)
@@ -242,15 +242,31 @@ class AcausalHydraulics:
             pset = v.setpoint(p[pil] if pil >= 0 else 0.0)
             dset = v.gain if pil >= 0 else 0.0
             self._three_way(
-                self.node_ix[v.supply], self.node_ix[v.out], pset, pil, dset,
-                v.band, v.area_max, flow, dQ, p,
+                self.node_ix[v.supply],
+                self.node_ix[v.out],
+                pset,
+                pil,
+                dset,
+                v.band,
+                v.area_max,
+                flow,
+                dQ,
+                p,
             )
         for k, eds in enumerate(self.circuit.eds):
             j = self.ie0 + k
             pcmd = float(h[j])
             self._three_way(
-                self.node_ix[eds.supply], self.node_ix[eds.out], pcmd, -2 - j, 1.0,
-                eds.band, eds.area_max, flow, dQ, p,
+                self.node_ix[eds.supply],
+                self.node_ix[eds.out],
+                pcmd,
+                -2 - j,
+                1.0,
+                eds.band,
+                eds.area_max,
+                flow,
+                dQ,
+                p,
             )
             target = eds.setpoint(self.act.current(k, t))
             out[j] = (target - pcmd) / eds.tau

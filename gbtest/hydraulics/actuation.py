@@ -20,7 +20,7 @@ SELECTOR_CODE = {s: float(i) for i, s in enumerate(SELECTORS)}  # P=0, R=1, N=2,
 
 
 def selector_name(code: float) -> str:
-    i = int(round(code))
+    i = round(code)
     return SELECTORS[i] if 0 <= i < len(SELECTORS) else "N"
 
 
@@ -83,7 +83,9 @@ class Actuation:
     def __init__(self, circuit: Circuit, inputs: Mapping[str, Signal]) -> None:
         self.circuit = circuit
         self.eds = [inputs.get(f"i/{e.name}", Constant(0.0)) for e in circuit.eds]
-        self.mv = {m.name: MvTrajectory(m, inputs.get(f"mv/{m.name}", Constant(0.0))) for m in circuit.mvs}
+        self.mv = {
+            m.name: MvTrajectory(m, inputs.get(f"mv/{m.name}", Constant(0.0))) for m in circuit.mvs
+        }
         self.selector = inputs.get("selector", Constant(SELECTOR_CODE["N"]))
         self._cache_t = float("nan")
         self._cache: dict[str, dict[str, float]] = {}

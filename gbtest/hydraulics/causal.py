@@ -1,0 +1,273 @@
+"""Causal formulation: the circuit and drivetrain packed into arrays for the compiled step.
+
+The same circuit file and drivetrain network as the acausal formulation; see
+``causal_kernel.py`` for the equations. What is packed here, and how:
+
+* mode systems: for every set of stuck friction elements (a bit mask), the operators of the
+  network's saddle-point solve, with the row of element k at ``nc + k``;
+* valve operations in evaluation order (each reads values computed before it in the step,
+  the causal chain supply -> pilot -> EDS -> channels);
+* cylinders, routing tables by selector and MV bits, MV valve trajectories as kinks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gbtest.errors import InputError
+from gbtest.hydraulics.actuation import Actuation
+from gbtest.hydraulics.circuit import TANK, Circuit
+from gbtest.mechanics.converter import TorqueConverter
+from gbtest.mechanics.engine import Engine
+from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK
+from gbtest.mechanics.loads import SpringDamper
+from gbtest.mechanics.network import Network, Vector
+from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.signals import Signal
+from gbtest.tables import Curve
+
+TAB = 32
+INPUT_COLUMNS = ("pedal", "T/request", "brake", "road/grade", "selector")
+
+
+def _curve_rows(c: Curve, tab: Vector, row: int) -> int:
+    if len(c.x) > TAB:
+        raise InputError("", "curve", f"at most {TAB} points in a table of the causal model")
+    tab[row, : len(c.x)] = c.x
+    tab[row + 1, : len(c.y)] = c.y
+    return len(c.x)
+
+
+@dataclass
+class CausalArrays:
+    """Everything ``run_steps`` reads besides the state and inputs."""
+
+    arrays: dict[str, np.ndarray]
+    nodes: list[str]
+    nc: int
+    pl2: float
+
+
+def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
+    """Pack the circuit and the drivetrain for the compiled step with step h (s)."""
+    n, nf = net.n, len(net.friction)
+    nc = len(net.constraints)
+    if nf > 16:
+        raise InputError(net.file, "friction", "the causal model handles at most 16 elements")
+    m = nc + nf
+    ncfg = 1 << nf
+    A_all = np.zeros((ncfg, n, n))
+    B_all = np.zeros((ncfg, m, n))
+    P_all = np.zeros((ncfg, n, m))
+    G_all = np.zeros((ncfg, m, n))
+    for cfg in range(ncfg):
+        stuck = tuple(k for k in range(nf) if cfg >> k & 1)
+        try:
+            sys = net.system(stuck)
+        except Exception:
+            continue  # a configuration that cannot occur (a massless shaft left free)
+        rows = list(range(nc)) + [nc + k for k in stuck]
+        A_all[cfg] = sys.A
+        B_all[cfg, rows] = sys.B
+        P_all[cfg][:, rows] = sys.P
+        G_all[cfg, rows] = sys.G
+
+    cyl_of = {c.element: i for i, c in enumerate(circuit.cylinders)}
+    fint = np.zeros((nf, 5), dtype=np.int64)
+    freal = np.zeros((nf, 4))
+    fmu = np.zeros((nf, 17))
+    for k, e in enumerate(net.friction):
+        if len(e.mu_pos.w) > 8:
+            raise InputError(net.file, e.name, "at most 8 points in a mu table (causal model)")
+        if e.name in cyl_of:
+            src, idx = 0, cyl_of[e.name]
+        elif e.name.endswith(".rolling"):
+            src, idx = 2, 0
+        else:
+            src, idx = 1, 0  # the service brake: the brake pedal input
+        fint[k] = (e.a, e.b, 1 if e.one_way else 0, src, idx)
+        low = 1e-4 * e.mu_pos(0.0) * e.cgeo * e.fn_max
+        freal[k] = (e.cgeo, e.peak if not e.one_way else max(e.peak, 1.0 + 1e-4), e.fn_max, low)
+        fmu[k, 0] = len(e.mu_pos.w)
+        fmu[k, 1 : 1 + len(e.mu_pos.w)] = e.mu_pos.w
+        fmu[k, 9 : 9 + len(e.mu_pos.mu)] = e.mu_pos.mu
+
+    engines = [ld for ld in net.loads if isinstance(ld, Engine)]
+    convs = [ld for ld in net.loads if isinstance(ld, TorqueConverter)]
+    roads = [ld for ld in net.loads if isinstance(ld, RoadLoad)]
+    sds = [ld for ld in net.loads if isinstance(ld, SpringDamper)]
+    others = [
+        ld
+        for ld in net.loads
+        if not isinstance(ld, Engine | TorqueConverter | RoadLoad | SpringDamper)
+    ]
+    if len(engines) != 1 or len(convs) != 1 or len(roads) != 1 or others:
+        raise InputError(
+            net.file,
+            "loads",
+            "the causal model needs one engine, one converter, one vehicle and spring-dampers",
+        )
+    eng, conv, road = engines[0], convs[0], roads[0]
+    eng_tab = np.zeros((6, TAB))
+    eng_i = np.array(
+        [
+            eng.shaft,
+            _curve_rows(eng.full_load, eng_tab, 0),
+            _curve_rows(eng.drag, eng_tab, 2),
+            _curve_rows(eng.pedal_map, eng_tab, 4),
+        ],
+        dtype=np.int64,
+    )
+    eng_r = np.array([eng.w_idle, eng.k_idle, eng.w_stall])
+    conv_tab = np.zeros((4, TAB))
+    conv_i = np.array(
+        [
+            conv.impeller,
+            conv.turbine,
+            _curve_rows(conv.capacity, conv_tab, 0),
+            _curve_rows(conv.torque_ratio, conv_tab, 2),
+        ],
+        dtype=np.int64,
+    )
+    veh_i = np.array([road.shaft], dtype=np.int64)
+    veh_r = np.array([road.mass, road.radius, road.cw_area, road.rho_air])
+    sd_i = np.array([[s.a, s.b] for s in sds], dtype=np.int64).reshape(len(sds), 2)
+    sd_r = np.array([[s.c, s.d, s.phi_rel0] for s in sds], dtype=float).reshape(len(sds), 3)
+
+    nodes = list(circuit.volumes)
+    nix = {name: i for i, name in enumerate(nodes)}
+    if len(circuit.pumps) != 1:
+        raise InputError(circuit.file, "pump", "the causal model needs exactly one pump")
+    pump = circuit.pumps[0]
+    pump_i = np.array([net.index[pump.shaft], nix[pump.out]], dtype=np.int64)
+    pump_r = np.array([pump.displacement / (2.0 * math.pi) / pump.efficiency_hm])
+
+    # Valve operations in causal order: regulators, fixed reducing valves, EDS, piloted valves.
+    eds_index = {e.name: k for k, e in enumerate(circuit.eds)}
+    ops_i: list[list[int]] = []
+    ops_r: list[list[float]] = []
+    for r in circuit.regulators:
+        ops_i.append([0, nix[r.node], -1, nix[r.pilot]])
+        ops_r.append([r.p0, r.gain, r.p_max, 0.0])
+    for v in circuit.valves:
+        if v.pilot is None:
+            ops_i.append([1, nix[v.out], nix[v.supply], -1])
+            ops_r.append([v.set, 0.0, 0.0, 0.0])
+    for eds in circuit.eds:
+        ops_i.append([3, nix[eds.out], nix[eds.supply], -1])
+        ops_r.append([0.0, 0.0, 0.0, float(eds_index[eds.name])])
+    for v in circuit.valves:
+        if v.pilot is not None:
+            ops_i.append([2, nix[v.out], nix[v.supply], nix[v.pilot]])
+            ops_r.append([0.0, v.gain, v.offset, 0.0])
+    eds_r = np.array(
+        [
+            [1.0 if d.rising else 0.0, d.i_low, d.i_high, d.p_max, math.exp(-h / d.tau)]
+            for d in circuit.eds
+        ]
+    )
+    oil = circuit.oil
+    kcoef = oil.discharge_coefficient * math.sqrt(2.0 / oil.density)
+    ex_area = math.pi * circuit.routing.exhaust_diameter**2 / 4.0
+    ncyl = len(circuit.cylinders)
+    cyl_i = np.zeros((ncyl, 3), dtype=np.int64)
+    cyl_r = np.zeros((ncyl, 10))
+    for c, cyl in enumerate(circuit.cylinders):
+        cf = cyl.centrifugal
+        on = cf is not None and cf.enabled
+        cyl_i[c] = (
+            nix[cyl.feed] if cyl.feed else -1,
+            net.index[cf.shaft] if on and cf is not None else -1,
+            net.element_index(cyl.element),
+        )
+        cfc = 0.5 * oil.density * (cf.r_outer**2 - cf.r_inner**2) if on and cf else 0.0
+        cyl_r[c] = (
+            cyl.area,
+            cyl.spring_preload,
+            cyl.spring_rate,
+            cyl.stroke,
+            cyl.pack_stiffness,
+            cyl.leakage,
+            kcoef * math.pi * cyl.feed_diameter**2 / 4.0,
+            cfc,
+            kcoef * ex_area,
+            0.0,
+        )
+    nmv = len(circuit.routing.mvs)
+    route = -np.ones((4 + (1 << nmv), ncyl), dtype=np.int64)
+    cname = {cyl.name: c for c, cyl in enumerate(circuit.cylinders)}
+    for si, sel in enumerate(("P", "R", "N")):
+        for cyl_name, ch in circuit.routing.fixed[sel].items():
+            route[si, cname[cyl_name]] = nix[ch]
+    for bits, table in circuit.routing.by_mvs.items():
+        key = int("".join(map(str, bits)), 2)
+        for cyl_name, ch in table.items():
+            route[4 + key, cname[cyl_name]] = nix[ch]
+    arrays = {
+        "A_all": A_all,
+        "B_all": B_all,
+        "P_all": P_all,
+        "G_all": G_all,
+        "fint": fint,
+        "freal": freal,
+        "fmu": fmu,
+        "eng_i": eng_i,
+        "eng_r": eng_r,
+        "eng_tab": eng_tab,
+        "conv_i": conv_i,
+        "conv_tab": conv_tab,
+        "veh_i": veh_i,
+        "veh_r": veh_r,
+        "sd_i": sd_i,
+        "sd_r": sd_r,
+        "pump_i": pump_i,
+        "pump_r": pump_r,
+        "ops_i": np.array(ops_i, dtype=np.int64),
+        "ops_r": np.array(ops_r, dtype=float),
+        "eds_r": eds_r,
+        "cyl_i": cyl_i,
+        "cyl_r": cyl_r,
+        "route": route,
+    }
+    _ = TANK
+    return CausalArrays(arrays, nodes, nc, oil.p_laminar**2)
+
+
+def initial_modes(net: Network, w: Vector) -> np.ndarray:
+    modes = np.zeros(len(net.friction), dtype=np.int64)
+    wl = w.tolist()
+    for k, e in enumerate(net.friction):
+        wr = e.w_rel(wl)
+        modes[k] = FORWARD if wr > 0.0 else (BACKWARD if wr < 0.0 and not e.one_way else STUCK)
+    return modes
+
+
+def sample_inputs(act: Actuation, signals: dict[str, Signal], ts: np.ndarray) -> np.ndarray:
+    cols = [signals[name].sample(ts) for name in INPUT_COLUMNS]
+    cols += [sig.sample(ts) for sig in act.eds]
+    return np.ascontiguousarray(np.column_stack(cols))
+
+
+def mv_kinks(act: Actuation, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    names = act.circuit.routing.mvs
+    kinks = []
+    for name in names:
+        traj = act.mv[name]
+        traj.position(t_end)
+        kinks.append(traj._kinks)
+    k = max(len(x) for x in kinks) if kinks else 1
+    mv_t = np.full((len(names), k), np.inf)
+    mv_m = np.zeros((len(names), k))
+    mv_n = np.zeros(len(names), dtype=np.int64)
+    for i, ks in enumerate(kinks):
+        mv_n[i] = len(ks)
+        for j, (tt, mm) in enumerate(ks):
+            mv_t[i, j], mv_m[i, j] = tt, mm
+        mv_m[i, len(ks) :] = ks[-1][1]
+    return mv_t, mv_m, mv_n
+
+
+__all__ = ["STUCK", "CausalArrays", "initial_modes", "mv_kinks", "pack", "sample_inputs"]

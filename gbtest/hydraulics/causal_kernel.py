@@ -1,0 +1,431 @@
+"""The causal real-time step, compiled with numba (``cache=True``: a second run compiles nothing).
+
+One fixed step h of plant = hydraulics then mechanics:
+
+* every valve's output pressure follows from its command and its supply (fixed causality):
+  EDS set point with a first-order lag, limited by the pilot supply; line pressure from EDS1;
+  channel pressures from their EDS, limited by line pressure; nothing depends on the flow
+  drawn downstream;
+* each cylinder is one state, the piston position x; the chamber pressure follows from the
+  force balance of the massless piston, p(x) = (F0 + k·x + F_pack(x))/A − p_cf, and the feed
+  flow through the orifice from its source moves the piston. That loop is stiff at pack
+  contact, so it is updated point-implicitly in closed form: x += h·f/(1 − h·f');
+* the drivetrain is stepped semi-implicitly (speeds, then angles) in the current mode
+  configuration, whose solution operators are precomputed for every set of stuck elements;
+  sliding elements whose slip would cross zero within the step stick, stuck elements whose
+  torque exceeds their capacity break away, and the speeds are projected onto the
+  constraints when the configuration changes.
+
+All arrays are prepared by ``causal.py``; the layout of each is documented there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+FREE, FORWARD, STUCK, BACKWARD = 2, 1, 0, -1
+
+
+@njit(cache=True, inline="always")
+def _interp(xs: np.ndarray, ys: np.ndarray, n: int, x: float) -> tuple[float, float]:
+    """Piecewise-linear y(x) with held ends, and its slope."""
+    if x <= xs[0]:
+        return ys[0], 0.0
+    if x >= xs[n - 1]:
+        return ys[n - 1], 0.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xs[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    s = (ys[hi] - ys[lo]) / (xs[hi] - xs[lo])
+    return ys[lo] + s * (x - xs[lo]), s
+
+
+@njit(cache=True, inline="always")
+def _orifice(k: float, pl2: float, dp: float) -> tuple[float, float]:
+    r = dp * dp + pl2
+    root = r**0.25
+    return k * dp / root, k * (0.5 * dp * dp + pl2) / (root * r)
+
+
+@njit(cache=True, inline="always")
+def _mu(fmu: np.ndarray, k: int, x: float) -> float:
+    # fmu[k] = [n, w0..w7, mu0..mu7]; linear with linear extrapolation (MSL v4.0)
+    n = int(fmu[k, 0])
+    if n == 1:
+        return float(fmu[k, 9])
+    i = 0
+    while i < n - 2 and x > fmu[k, 1 + i + 1]:
+        i += 1
+    w0, w1 = fmu[k, 1 + i], fmu[k, 2 + i]
+    m0, m1 = fmu[k, 9 + i], fmu[k, 10 + i]
+    return float(m0 + (m1 - m0) * (x - w0) / (w1 - w0))
+
+
+@njit(cache=True)
+def run_steps(
+    nsteps: int,
+    h: float,
+    t0: float,
+    # state (updated in place)
+    w: np.ndarray,
+    phi: np.ndarray,
+    modes: np.ndarray,
+    xcyl: np.ndarray,
+    pcmd: np.ndarray,
+    pnode: np.ndarray,
+    # inputs per step: pedal, T_request, brake, grade, selector, i/EDS...
+    inputs: np.ndarray,
+    # mechanics
+    A_all: np.ndarray,
+    B_all: np.ndarray,
+    P_all: np.ndarray,
+    G_all: np.ndarray,
+    nc: int,
+    fint: np.ndarray,  # per element: a, b, one_way, source kind, source index
+    freal: np.ndarray,  # per element: cgeo, peak, fn_max, low capacity
+    fmu: np.ndarray,
+    eng_i: np.ndarray,  # shaft, n_full, n_drag, n_pedal
+    eng_r: np.ndarray,  # w_idle, k_idle, w_stall
+    eng_tab: np.ndarray,  # [6, 32]: full x,y, drag x,y, pedal x,y
+    conv_i: np.ndarray,  # impeller, turbine, n_cap, n_tr
+    conv_tab: np.ndarray,  # [4, 32]: cap x,y, tr x,y
+    veh_i: np.ndarray,  # shaft
+    veh_r: np.ndarray,  # mass, radius, cw*A, rho
+    sd_i: np.ndarray,  # [nsd, 2] a, b
+    sd_r: np.ndarray,  # [nsd, 3] c, d, phi_rel0
+    pump_i: np.ndarray,  # shaft, line node
+    pump_r: np.ndarray,  # torque per Pa
+    # hydraulics
+    ops_i: np.ndarray,  # [nops, 4] kind, out, supply, pilot
+    ops_r: np.ndarray,  # [nops, 4] p0/set, gain, p_max/offset, eds index
+    eds_r: np.ndarray,  # [ne, 5] rising, i_low, i_high, p_max, decay exp(-h/tau)
+    cyl_i: np.ndarray,  # [ncyl, 3] fixed feed node (-1 routed), cf shaft, element
+    cyl_r: np.ndarray,  # [ncyl, 10] area, F0, k, stroke, k_pack, leak, k_feed, cf coef, k_ex
+    route: np.ndarray,  # [4 + 2^nmv, ncyl] channel node or -1 (rows P R N D..., D by MV bits)
+    mv_t: np.ndarray,  # [nmv, K] kink times
+    mv_m: np.ndarray,  # [nmv, K] kink positions
+    mv_n: np.ndarray,  # [nmv]
+    pl2: float,
+    out: np.ndarray,  # [nsteps, nout]
+    out_stride: int,
+) -> None:
+    n = w.shape[0]
+    nf = modes.shape[0]
+    ncyl = xcyl.shape[0]
+    nnode = pnode.shape[0]
+    nmv = mv_n.shape[0]
+    ne = eds_r.shape[0]
+    F = np.zeros(n)
+    a = np.zeros(n)
+    lam = np.zeros(nc + nf)
+    fn = np.zeros(nf)
+    wn = np.zeros(n)
+    Ft = np.zeros(n)  # loads plus sliding friction torques
+    W = np.zeros((ncyl, nnode))
+    mpos = np.zeros(nmv)
+    g = np.zeros(nc + nf)
+    pcyl = np.zeros(ncyl)
+    row = 0
+    for step in range(nsteps):
+        t = t0 + step * h
+        pedal = inputs[step, 0]
+        t_req = inputs[step, 1]
+        brake = inputs[step, 2]
+        grade = inputs[step, 3]
+        sel = int(inputs[step, 4] + 0.5)
+
+        # --- valves: command and supply give the output pressure ----------------------
+        for k in range(ne):
+            frac = (inputs[step, 5 + k] - eds_r[k, 1]) / (eds_r[k, 2] - eds_r[k, 1])
+            frac = min(max(frac, 0.0), 1.0)
+            target = eds_r[k, 3] * (frac if eds_r[k, 0] > 0.5 else 1.0 - frac)
+            pcmd[k] = target + (pcmd[k] - target) * eds_r[k, 4]
+        for o in range(ops_i.shape[0]):
+            kind, node, sup, pil = ops_i[o, 0], ops_i[o, 1], ops_i[o, 2], ops_i[o, 3]
+            if kind == 0:  # regulator: p0 + gain * p(pilot), at most p_max
+                pnode[node] = min(ops_r[o, 0] + ops_r[o, 1] * pnode[pil], ops_r[o, 2])
+            elif kind == 1:  # reducing valve, fixed set point
+                pnode[node] = min(ops_r[o, 0], pnode[sup])
+            elif kind == 2:  # reducing valve on a pilot: gain * p(pilot) + offset
+                pnode[node] = min(max(ops_r[o, 1] * pnode[pil] + ops_r[o, 2], 0.0), pnode[sup])
+            else:  # EDS: lagged set point, limited by its supply
+                pnode[node] = min(max(pcmd[int(ops_r[o, 3])], 0.0), pnode[sup])
+
+        # --- shift valves: routing weights from the MV positions -------------------------
+        for j in range(nmv):
+            mpos[j] = _interp(mv_t[j], mv_m[j], mv_n[j], t)[0]
+        W[:, :] = 0.0
+        if sel != 3:
+            for c in range(ncyl):
+                if route[sel, c] >= 0:
+                    W[c, route[sel, c]] = 1.0
+        else:
+            for bits in range(1 << nmv):
+                wgt = 1.0
+                for j in range(nmv):
+                    # bit j of the routing key is MV j (MV1 is the leftmost digit)
+                    on = (bits >> (nmv - 1 - j)) & 1
+                    wgt *= mpos[j] if on == 1 else 1.0 - mpos[j]
+                if wgt <= 0.0:
+                    continue
+                for c in range(ncyl):
+                    if route[4 + bits, c] >= 0:
+                        W[c, route[4 + bits, c]] += wgt
+
+        # --- cylinders: point-implicit piston update ---------------------------------------
+        for c in range(ncyl):
+            area, f0, kspr, stroke, kpack = (
+                cyl_r[c, 0],
+                cyl_r[c, 1],
+                cyl_r[c, 2],
+                cyl_r[c, 3],
+                cyl_r[c, 4],
+            )
+            leak, kfeed, cfc, kex = cyl_r[c, 5], cyl_r[c, 6], cyl_r[c, 7], cyl_r[c, 8]
+            pcf = 0.0
+            if cyl_i[c, 1] >= 0:
+                wc = w[cyl_i[c, 1]]
+                pcf = cfc * wc * wc
+            x = xcyl[c]
+            kx = kspr
+            fp = 0.0
+            if x > stroke:
+                fp = kpack * (x - stroke)
+                kx += kpack
+            elif x < 0.0:
+                fp = kpack * x
+                kx += kpack
+            p = (f0 + kspr * x + fp) / area - pcf
+            dpdx = kx / area
+            q = -leak * p
+            dq = -leak
+            routed = 0.0
+            if cyl_i[c, 0] >= 0:
+                qq, dd = _orifice(kfeed, pl2, pnode[cyl_i[c, 0]] - p)
+                q += qq
+                dq -= dd
+            else:
+                for nd in range(nnode):
+                    wgt = W[c, nd]
+                    if wgt > 0.0:
+                        qq, dd = _orifice(kfeed, pl2, pnode[nd] - p)
+                        q += wgt * qq
+                        dq -= wgt * dd
+                        routed += wgt
+                ex = 1.0 - routed
+                if ex > 1e-12:
+                    qq, dd = _orifice(kex, pl2, p)
+                    q -= ex * qq
+                    dq -= ex * dd
+            f = q / area
+            fd = dq * dpdx / area
+            xcyl[c] = x + h * f / (1.0 - h * fd)
+            x = xcyl[c]
+            fp = kpack * (x - stroke) if x > stroke else (kpack * x if x < 0.0 else 0.0)
+            pcyl[c] = (f0 + kspr * x + fp) / area - pcf
+
+        # --- normal forces ------------------------------------------------------------------
+        for k in range(nf):
+            src, idx = fint[k, 3], fint[k, 4]
+            if src == 0:
+                x = xcyl[idx]
+                st = cyl_r[idx, 3]
+                fn[k] = cyl_r[idx, 4] * (x - st) if x > st else 0.0
+            elif src == 1:
+                fn[k] = freal[k, 2] * brake
+            else:
+                fn[k] = freal[k, 2] * math.cos(math.atan(grade))
+
+        # --- drivetrain loads -------------------------------------------------------------
+        F[:] = 0.0
+        es = eng_i[0]
+        we = w[es]
+        if we < eng_r[2]:
+            te = _interp(eng_tab[2], eng_tab[3], eng_i[2], we)[0] if we > 0.0 else 0.0
+        else:
+            full = _interp(eng_tab[0], eng_tab[1], eng_i[1], we)[0]
+            drag = _interp(eng_tab[2], eng_tab[3], eng_i[2], we)[0]
+            span = full - drag
+            driver = drag + _interp(eng_tab[4], eng_tab[5], eng_i[3], pedal)[0] * span
+            gov = min(max(eng_r[1] * (eng_r[0] - we), 0.0), span)
+            te = min(max(driver, drag + gov), max(t_req, drag))
+        F[es] += te
+        wp, wt = w[conv_i[0]], w[conv_i[1]]
+        tp, tt = 0.0, 0.0
+        if wp > 0.0 or wt > 0.0:
+            if wt <= wp:
+                sr = max(wt, 0.0) / wp
+                tp = _interp(conv_tab[0], conv_tab[1], conv_i[2], sr)[0] * wp * wp
+                tt = _interp(conv_tab[2], conv_tab[3], conv_i[3], sr)[0] * tp
+            else:
+                sr = max(wp, 0.0) / wt
+                tp = -_interp(conv_tab[0], conv_tab[1], conv_i[2], sr)[0] * wt * wt
+                tt = tp
+        F[conv_i[0]] -= tp
+        F[conv_i[1]] += tt
+        vs = veh_i[0]
+        v = w[vs] * veh_r[1]
+        F[vs] -= (
+            0.5 * veh_r[3] * veh_r[2] * v * abs(v) + veh_r[0] * 9.80665 * math.sin(math.atan(grade))
+        ) * veh_r[1]
+        for s in range(sd_i.shape[0]):
+            ia, ib = sd_i[s, 0], sd_i[s, 1]
+            pa = phi[ia] if ia >= 0 else 0.0
+            wa = w[ia] if ia >= 0 else 0.0
+            tau = sd_r[s, 0] * (phi[ib] - pa - sd_r[s, 2]) + sd_r[s, 1] * (w[ib] - wa)
+            if ia >= 0:
+                F[ia] += tau
+            F[ib] -= tau
+        F[pump_i[0]] -= pump_r[0] * pnode[pump_i[1]]
+
+        # --- friction modes and the step ------------------------------------------------------
+        changed = False
+        for k in range(nf):
+            if fint[k, 2] == 0:  # clutch / brake
+                if fn[k] <= 0.0:
+                    if modes[k] != FREE:
+                        modes[k] = FREE
+                        changed = True
+                elif modes[k] == FREE:
+                    ia, ib = fint[k, 0], fint[k, 1]
+                    wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
+                    modes[k] = FORWARD if wr > 1e-9 else (BACKWARD if wr < -1e-9 else STUCK)
+                    changed = True
+        broke = 0
+        for _it in range(2 * nf + 2):
+            cfg = 0
+            for k in range(nf):
+                if modes[k] == STUCK:
+                    cfg |= 1 << k
+            for i in range(n):
+                Ft[i] = F[i]
+            for k in range(nf):
+                md = modes[k]
+                if md in (FORWARD, BACKWARD):
+                    ia, ib = fint[k, 0], fint[k, 1]
+                    wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
+                    if md == FORWARD:
+                        tau = freal[k, 0] * fn[k] * _mu(fmu, k, wr)
+                    else:
+                        tau = -freal[k, 0] * fn[k] * _mu(fmu, k, -wr)
+                    if fn[k] <= 0.0:
+                        tau = 0.0
+                    if ia >= 0:
+                        Ft[ia] += tau
+                    Ft[ib] -= tau
+            Am = A_all[cfg]
+            for i in range(n):
+                s_ = 0.0
+                for j in range(n):
+                    s_ += Am[i, j] * Ft[j]
+                a[i] = s_
+            # sliding elements whose slip would cross zero this step stick
+            locked = False
+            for k in range(nf):
+                md = modes[k]
+                if (md in (FORWARD, BACKWARD)) and not (broke >> k) & 1:
+                    ia, ib = fint[k, 0], fint[k, 1]
+                    wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
+                    ar = a[ib] - (a[ia] if ia >= 0 else 0.0)
+                    wnext = wr + h * ar
+                    if (md == FORWARD and wnext <= 0.0) or (md == BACKWARD and wnext >= 0.0):
+                        modes[k] = STUCK
+                        locked = True
+            if locked:
+                changed = True
+                continue
+            # the most overloaded stuck element breaks away
+            Bm = B_all[cfg]
+            best, kbest, dbest = 1.0, -1, 0
+            for k in range(nf):
+                if modes[k] != STUCK or (broke >> k) & 1:
+                    continue
+                r = nc + k
+                s_ = 0.0
+                for j in range(n):
+                    s_ += Bm[r, j] * Ft[j]
+                lam[r] = s_
+                cap = freal[k, 1] * _mu(fmu, k, 0.0) * freal[k, 0] * max(fn[k], 0.0)
+                if fint[k, 2] == 1:
+                    cap = max(cap, freal[k, 3]) if fn[k] > 0.0 else freal[k, 3]
+                    ratio = s_ / cap if cap > 0.0 else (1e30 if s_ > 0.0 else 0.0)
+                    d = FORWARD
+                else:
+                    ratio = abs(s_) / cap if cap > 0.0 else 1e30
+                    d = FORWARD if s_ > 0.0 else BACKWARD
+                if ratio > best:
+                    best, kbest, dbest = ratio, k, d
+            if kbest >= 0:
+                modes[kbest] = dbest
+                broke |= 1 << kbest
+                changed = True
+                continue
+            break
+        for i in range(n):
+            wn[i] = w[i] + h * a[i]
+        if changed:
+            # onto the constraints of the new configuration
+            Pm, Gm = P_all[cfg], G_all[cfg]
+            for r in range(nc + nf):
+                s_ = 0.0
+                for j in range(n):
+                    s_ += Gm[r, j] * wn[j]
+                g[r] = s_
+            for i in range(n):
+                s_ = 0.0
+                for r in range(nc + nf):
+                    s_ += Pm[i, r] * g[r]
+                wn[i] -= s_
+        for i in range(n):
+            w[i] = wn[i]
+            phi[i] += h * w[i]
+
+        # --- record -------------------------------------------------------------------------
+        if (step + 1) % out_stride == 0 and row < out.shape[0]:
+            col = 0
+            out[row, col] = t + h
+            col += 1
+            for i in range(nnode):
+                out[row, col] = pnode[i]
+                col += 1
+            for c in range(ncyl):
+                out[row, col] = pcyl[c]
+                out[row, col + 1] = xcyl[c]
+                col += 2
+            for i in range(n):
+                out[row, col] = w[i]
+                out[row, col + 1] = a[i]
+                col += 2
+            Bm = B_all[cfg]
+            for k in range(nf):
+                md = modes[k]
+                ia, ib = fint[k, 0], fint[k, 1]
+                wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
+                if md == STUCK:
+                    s_ = 0.0
+                    for j in range(n):
+                        s_ += Bm[nc + k, j] * Ft[j]
+                    tau = s_
+                elif md == FORWARD:
+                    tau = freal[k, 0] * max(fn[k], 0.0) * _mu(fmu, k, wr)
+                elif md == BACKWARD:
+                    tau = -freal[k, 0] * max(fn[k], 0.0) * _mu(fmu, k, -wr)
+                else:
+                    tau = 0.0
+                out[row, col] = md
+                out[row, col + 1] = tau
+                col += 2
+            for r in range(nc):
+                s_ = 0.0
+                for j in range(n):
+                    s_ += Bm[r, j] * Ft[j]
+                out[row, col] = s_
+                col += 1
+            row += 1

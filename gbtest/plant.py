@@ -1,0 +1,276 @@
+"""The Plant contract and its two formulations: acausal reference and causal real-time model.
+
+Both are built from the same circuit file (which names its drivetrain network) and take the
+same inputs, as signals of time:
+
+    i/EDS1..i/EDS5   EDS currents, A            mv/MV1..mv/MV3   shift solenoids, 0/1
+    selector         lever P/R/N/D (codes 0-3)  pedal            accelerator, 0..1
+    brake            service brake, 0..1        road/grade       rise/run
+    T/request        engine torque limit from the controller, N·m
+
+and give the same named outputs (SI): ``p/<cylinder>``, ``p/line``, ``p/<node>``,
+``x/<cylinder>``, ``w/<shaft>``, ``mode/<element>``, ``tau/<element>``, ``T/out`` (gearbox
+output torque), ``a/vehicle``, ``v/vehicle``, ``gear/actual``, and the inputs themselves.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbtest.errors import InputError
+from gbtest.hydraulics.acausal import AcausalHydraulics, NormalForce
+from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
+from gbtest.hydraulics.circuit import Circuit, load_circuit
+from gbtest.mechanics.gearbox import Gearbox, gearbox_of
+from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.network import Network
+from gbtest.mechanics.simulate import Simulator
+from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.signals import Constant, Signal
+
+Trace = dict[str, np.ndarray]
+MODELS = ("causal", "acausal")
+NO_GEAR = np.nan
+
+DEFAULT_INPUTS: dict[str, float] = {
+    "pedal": 0.0,
+    "brake": 0.0,
+    "road/grade": 0.0,
+    "T/request": 1e9,
+    "selector": SELECTOR_CODE["N"],
+}
+
+
+def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
+    """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
+    shifting)."""
+    stuck = modes == 0
+    order = sorted(
+        gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements))
+    )  # driving gears first, the ones with more elements first
+    out = np.full(len(modes), NO_GEAR)
+    for g in reversed(order):
+        cols = [net.element_index(e) for e in g.elements]
+        hit = np.all(stuck[:, cols], axis=1)
+        code = -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name)
+        out[hit] = code
+    return out
+
+
+class Plant(ABC):
+    """Gearbox hydraulics and drivetrain, driven by actuator and driver inputs."""
+
+    model = ""
+
+    def __init__(self, circuit: str | Path, inputs: Mapping[str, Signal]) -> None:
+        self.circuit: Circuit = load_circuit(circuit)
+        known = set(DEFAULT_INPUTS) | {f"i/{e.name}" for e in self.circuit.eds}
+        known |= {f"mv/{m.name}" for m in self.circuit.mvs}
+        for name in inputs:
+            if name not in known:
+                raise InputError(
+                    "",
+                    f"inputs.{name}",
+                    f"unknown plant input; expected {', '.join(sorted(known))}",
+                )
+        self.signals: dict[str, Signal] = {k: Constant(v) for k, v in DEFAULT_INPUTS.items()}
+        self.signals.update(inputs)
+        self.stats: dict[str, Any] = {}
+
+    @abstractmethod
+    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+        """Simulate from t = 0 to t_end (s); outputs every dt_out."""
+
+    def _input_trace(self, t: np.ndarray, act: Actuation) -> Trace:
+        tr: Trace = {}
+        for e, sig in zip(self.circuit.eds, act.eds, strict=True):
+            tr[f"i/{e.name}"] = sig.sample(t)
+        for name in self.circuit.routing.mvs:
+            tr[f"mv/{name}"] = np.array([act.mv[name].position(float(x)) for x in t])
+        for name in ("pedal", "brake", "selector", "road/grade"):
+            tr[f"in/{name}"] = self.signals[name].sample(t)
+        return tr
+
+
+def _road(net: Network) -> RoadLoad | None:
+    return next((ld for ld in net.loads if isinstance(ld, RoadLoad)), None)
+
+
+class AcausalPlant(Plant):
+    """The reference: lumped volumes at every node, scipy solve_ivp (BDF by default)."""
+
+    model = "acausal"
+
+    def __init__(
+        self,
+        circuit: str | Path,
+        inputs: Mapping[str, Signal],
+        method: str = "BDF",
+        rtol: float = 1e-6,
+        atol: float = 1e-8,
+    ) -> None:
+        super().__init__(circuit, inputs)
+        skeleton = load_network(self.circuit.mechanics)
+        self.forces = {
+            c.element: NormalForce(skeleton.element(c.element).fn_max)
+            for c in self.circuit.cylinders
+        }
+        net_inputs: dict[str, Signal] = dict(self.signals)
+        net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
+        self.net = load_network(self.circuit.mechanics, inputs=net_inputs)
+        self.act = Actuation(self.circuit, self.signals)
+        self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act)
+        self.sim = Simulator(self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd)
+
+    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+        t0 = time.perf_counter()
+        res = self.sim.run(t_end, dt_out=dt_out)
+        self.stats.update(res.stats, wall_s=time.perf_counter() - t0)
+        net, hyd = self.net, self.hyd
+        assert res.extra is not None
+        H = res.extra
+        tr: Trace = {"t": res.t}
+        for i, name in enumerate(hyd.nodes):
+            key = name.replace("cyl/", "")
+            tr[f"p/{key}"] = H[:, i]
+        for c, cyl in enumerate(hyd.cyl):
+            tr[f"x/{cyl.name}"] = H[:, hyd.ix0 + c]
+        tr["V/pump"] = H[:, hyd.iq0]
+        tr["V/tank"] = H[:, hyd.iq0 + 1]
+        _mech_trace(tr, net, res.w, res.a, res.modes, res.tau, _constraint_torques(self.sim, res))
+        tr.update(self._input_trace(res.t, self.act))
+        return tr
+
+
+def _constraint_torques(sim: Simulator, res: Any) -> np.ndarray:
+    """Torque in every fixed constraint (gears, planetary sets) at each sample, N·m."""
+    nc = len(sim.net.constraints)
+    out = np.zeros((len(res.t), nc))
+    saved = sim.modes, sim.free
+    for i in range(len(res.t)):
+        sim.modes = [int(m) for m in res.modes[i]]
+        y = np.concatenate(
+            [res.w[i], res.phi[i], res.work_loads[i], res.work_friction[i], res.extra[i]]
+        )
+        out[i] = sim._evaluate(float(res.t[i]), y)[1][:nc]
+    sim.modes, sim.free = saved
+    return out
+
+
+def _mech_trace(
+    tr: Trace,
+    net: Network,
+    w: np.ndarray,
+    a: np.ndarray,
+    modes: np.ndarray,
+    tau: np.ndarray,
+    lam: np.ndarray,
+) -> None:
+    for name, i in net.index.items():
+        tr[f"w/{name}"] = w[:, i]
+    for k, e in enumerate(net.friction):
+        tr[f"mode/{e.name}"] = modes[:, k].astype(float)
+        tr[f"tau/{e.name}"] = tau[:, k]
+    gb = gearbox_of(net)
+    for j, con in enumerate(net.constraints):
+        tr[f"T/{con.name}"] = lam[:, j]
+        if net.index[gb.output] in con.coefs and len(con.coefs) == 2:
+            tr["T/out"] = lam[:, j]
+    road = _road(net)
+    if road is not None:
+        tr["v/vehicle"] = w[:, road.shaft] * road.radius
+        tr["a/vehicle"] = a[:, road.shaft] * road.radius
+    tr["gear/actual"] = gear_numbers(modes, net, gb)
+
+
+class CausalPlant(Plant):
+    """The real-time model: fixed causality, fixed step (1 ms by default), compiled step."""
+
+    model = "causal"
+
+    def __init__(
+        self, circuit: str | Path, inputs: Mapping[str, Signal], step: float = 1e-3
+    ) -> None:
+        super().__init__(circuit, inputs)
+        from gbtest.hydraulics.causal import initial_modes, pack
+
+        self.h = step
+        net_inputs: dict[str, Signal] = dict(self.signals)
+        self.net = load_network(self.circuit.mechanics, inputs=net_inputs)
+        self.act = Actuation(self.circuit, self.signals)
+        self.packed = pack(self.circuit, self.net, step)
+        n = self.net.n
+        self.w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
+        self.phi = np.array([s.phi0 for s in self.net.shafts], dtype=float)
+        self.modes = initial_modes(self.net, self.w)
+        self.xcyl = np.array(
+            [-c.spring_preload / (c.spring_rate + c.pack_stiffness) for c in self.circuit.cylinders]
+        )
+        self.pcmd = np.zeros(len(self.circuit.eds))
+        self.pnode = np.zeros(len(self.packed.nodes))
+        self.t = 0.0
+        _ = n
+
+    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+        from gbtest.hydraulics.causal import mv_kinks, sample_inputs
+        from gbtest.hydraulics.causal_kernel import run_steps
+
+        h = self.h
+        nsteps = round((t_end - self.t) / h)
+        stride = max(1, round(dt_out / h))
+        ts = self.t + h * np.arange(nsteps)
+        t0 = time.perf_counter()
+        inputs = sample_inputs(self.act, self.signals, ts)
+        mv_t, mv_m, mv_n = mv_kinks(self.act, t_end)
+        pk = self.packed
+        nf = len(self.net.friction)
+        n = self.net.n
+        ncyl = len(self.circuit.cylinders)
+        nout = 1 + len(pk.nodes) + 2 * ncyl + 2 * n + 2 * nf + pk.nc
+        out = np.zeros((nsteps // stride, nout))
+        ar = pk.arrays
+        t1 = time.perf_counter()
+        run_steps(
+            nsteps, h, self.t, self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode,
+            inputs, ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"], pk.nc,
+            ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
+            ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
+            ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
+            ar["cyl_r"], ar["route"], mv_t, mv_m, mv_n, pk.pl2, out, stride,
+        )  # fmt: skip
+        t2 = time.perf_counter()
+        self.t += nsteps * h
+        self.stats.update(steps=nsteps, kernel_s=t2 - t1, wall_s=t2 - t0)
+        col = 1
+        tr: Trace = {"t": out[:, 0]}
+        for name in pk.nodes:
+            tr[f"p/{name}"] = out[:, col]
+            col += 1
+        for cyl in self.circuit.cylinders:
+            tr[f"p/{cyl.name}"] = out[:, col]
+            tr[f"x/{cyl.name}"] = out[:, col + 1]
+            col += 2
+        w = out[:, col : col + 2 * n : 2]
+        a = out[:, col + 1 : col + 2 * n : 2]
+        col += 2 * n
+        modes = out[:, col : col + 2 * nf : 2].astype(int)
+        tau = out[:, col + 1 : col + 2 * nf : 2]
+        col += 2 * nf
+        lam = out[:, col : col + pk.nc]
+        _mech_trace(tr, self.net, w, a, modes, tau, lam)
+        tr.update(self._input_trace(tr["t"], self.act))
+        return tr
+
+
+def make_plant(model: str, circuit: str | Path, inputs: Mapping[str, Signal], **opts: Any) -> Plant:
+    if model == "acausal":
+        return AcausalPlant(circuit, inputs, **opts)
+    if model == "causal":
+        return CausalPlant(circuit, inputs, **opts)
+    raise InputError("", "model", f"expected one of {', '.join(MODELS)}")
