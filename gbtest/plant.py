@@ -67,6 +67,7 @@ class Plant(ABC):
     """Gearbox hydraulics and drivetrain, driven by actuator and driver inputs."""
 
     model = ""
+    net: Network
 
     def __init__(self, circuit: str | Path, inputs: Mapping[str, Signal]) -> None:
         self.circuit: Circuit = load_circuit(circuit)

@@ -4,94 +4,94 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from gbtest.mechanics.friction import MODE_NAMES, STUCK
-from gbtest.mechanics.gearbox import Gearbox, gearbox_of
+from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.loader import load_network
-from gbtest.mechanics.simulate import Result, simulate
+from gbtest.mechanics.network import Network
+from gbtest.mechanics.simulate import simulate
+from gbtest.plant import Trace, _mech_trace, make_plant
 from gbtest.scenario import Scenario
 from gbtest.scoring import check_expectations
 
-Trace = dict[str, np.ndarray]
-NO_GEAR = "-"
+Event = tuple[float, str, str, str]  # t, element, old mode, new mode
 
 
 @dataclass
 class ScenarioResult:
     scenario: Scenario
+    model: str
     verdict: str  # pass | fail | xfail | error
     failures: list[str]
     gear_sequence: list[str]
     trace: Trace
-    events: list[tuple[float, str, str, str]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
     emergency: float | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
 
 
-def gears_over_time(res: Result, gb: Gearbox) -> list[str]:
-    """The gear whose shift elements are all stuck at each sample ('-' while shifting)."""
-    net = res.network
-    stuck = res.modes == STUCK
-    candidates = []
-    for name, gear in gb.gears.items():
-        cols = [net.element_index(e) for e in gear.elements]
-        candidates.append((gear.neutral, -len(cols), name, cols))
-    candidates.sort()  # driving gears first, then the ones with more elements
-    out = []
-    for row in stuck:
-        g = next((name for _, _, name, cols in candidates if all(row[c] for c in cols)), NO_GEAR)
-        out.append(g)
-    return out
+def gear_name(code: float) -> str:
+    if np.isnan(code):
+        return "-"
+    return "R" if code < -0.5 else "N" if abs(code) < 0.5 else str(round(code))
 
 
-def sequence(gears: list[str]) -> list[str]:
+def sequence(gear_codes: np.ndarray) -> list[str]:
+    """The gears engaged, in order (shifting samples left out)."""
     seq: list[str] = []
-    for g in gears:
-        if g != NO_GEAR and (not seq or seq[-1] != g):
+    for code in gear_codes:
+        g = gear_name(float(code))
+        if g != "-" and (not seq or seq[-1] != g):
             seq.append(g)
     return seq
 
 
-def drivetrain_trace(res: Result, gears: list[str]) -> Trace:
-    net = res.network
-    trace: Trace = {"t": res.t}
-    for name, i in net.index.items():
-        trace[f"w/{name}"] = res.w[:, i]
-    for k, e in enumerate(net.friction):
-        trace[f"mode/{e.name}"] = res.modes[:, k].astype(float)
-        trace[f"tau/{e.name}"] = res.tau[:, k]
-        trace[f"slip/{e.name}"] = res.slip(e.name)
-    gb = gearbox_of(net)
-    trace["gear/actual"] = np.array([_gear_number(g) for g in gears], dtype=float)
-    if "wheels" in net.index:
-        radius = next(
-            (getattr(ld, "radius", None) for ld in net.loads if hasattr(ld, "radius")), None
-        )
-        if radius is not None:
-            trace["v/vehicle"] = res.speed("wheels") * radius
-            trace["a/vehicle"] = res.a[:, net.index["wheels"]] * radius
-    trace["w/out"] = res.speed(gb.output)
-    return trace
+def mode_events(trace: Trace, net: Network) -> list[Event]:
+    """Mode changes of every friction element, from the sampled trace."""
+    out: list[Event] = []
+    t = trace["t"]
+    for e in net.friction:
+        m = trace[f"mode/{e.name}"]
+        for i in np.flatnonzero(np.diff(m) != 0) + 1:
+            out.append((float(t[i]), e.name, MODE_NAMES[int(m[i - 1])], MODE_NAMES[int(m[i])]))
+    return sorted(out)
 
 
-def _gear_number(g: str) -> float:
-    if g == "R":
-        return -1.0
-    if g == "N":
-        return 0.0
-    return float(g) if g.isdigit() else np.nan
-
-
-def run_scenario(sc: Scenario) -> ScenarioResult:
-    t0 = time.perf_counter()
+def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str, Any]]:
     net = load_network(sc.network, inputs=sc.inputs)
     res = simulate(net, sc.duration, dt_out=1e-3)
-    gears = gears_over_time(res, gearbox_of(net))
-    trace = drivetrain_trace(res, gears)
+    nc = len(net.constraints)
+    from gbtest.mechanics.simulate import Simulator
+
+    sim = Simulator(net)
+    lam = np.zeros((len(res.t), nc))
+    for i in range(len(res.t)):
+        sim.modes = [int(m) for m in res.modes[i]]
+        y = np.concatenate([res.w[i], res.phi[i], res.work_loads[i], res.work_friction[i]])
+        lam[i] = sim._evaluate(float(res.t[i]), y)[1][:nc]
+    trace: Trace = {"t": res.t}
+    _mech_trace(trace, net, res.w, res.a, res.modes, res.tau, lam)
     events = [(ev.t, ev.element, MODE_NAMES[ev.old], MODE_NAMES[ev.new]) for ev in res.events]
-    seq = sequence(gears)
+    return trace, events, net, dict(res.stats)
+
+
+def run_scenario(sc: Scenario, model: str | None = None) -> ScenarioResult:
+    """Run the scenario on its model (or the one given) and check its expectations."""
+    t0 = time.perf_counter()
+    model = model or sc.model
+    if model == "drivetrain":
+        trace, events, net, stats = _run_drivetrain(sc)
+    else:
+        opts = {k: v for k, v in sc.plant.items() if _applies(k, model)}
+        plant = make_plant(model, sc.network, sc.inputs, **opts)
+        trace = plant.run(sc.duration)
+        net = plant.net
+        events = mode_events(trace, net)
+        stats = dict(plant.stats)
+    seq = sequence(trace["gear/actual"])
     failures = check_expectations(sc, trace, seq, events, net)
     if sc.xfail:
         verdict = "xfail" if failures else "fail"
@@ -100,5 +100,11 @@ def run_scenario(sc: Scenario) -> ScenarioResult:
     else:
         verdict = "fail" if failures else "pass"
     return ScenarioResult(
-        sc, verdict, failures, seq, trace, events, wall_s=time.perf_counter() - t0
+        sc, model, verdict, failures, seq, trace, events, time.perf_counter() - t0, None, stats
     )
+
+
+def _applies(option: str, model: str) -> bool:
+    from gbtest.scenario import PLANT_OPTIONS
+
+    return PLANT_OPTIONS.get(option) == model

@@ -14,9 +14,12 @@ from typing import Any
 from gbtest.errors import InputError
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.paths import reference_dir, shown
-from gbtest.signals import Signal, parse_signal
+from gbtest.signals import Signal, Table, parse_signal
 
-MODELS = ("drivetrain",)
+MODELS = ("causal", "acausal", "drivetrain")
+PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
+DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
+SELECTOR_CODES = {"P": 0.0, "R": 1.0, "N": 2.0, "D": 3.0}
 MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
 
 
@@ -55,11 +58,12 @@ class Scenario:
     description: str
     tags: list[str]
     model: str
-    network: Path
+    network: Path  # the drivetrain network (model "drivetrain") or the hydraulic circuit
     duration: float  # s
     inputs: dict[str, Signal]
     expect: Expectations
     xfail: str | None = None  # why this scenario is expected to fail
+    plant: dict[str, Any] = field(default_factory=dict)  # solver / step options
 
 
 def _get(d: dict[str, Any], key: str, kind: type | tuple[type, ...], file: str, where: str) -> Any:
@@ -110,13 +114,13 @@ def load_scenario(path: str | Path) -> Scenario:
         raise InputError(file, "", "no such scenario file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(file, "", f"not valid TOML: {exc}") from None
-    _only(data, {"scenario", "inputs", "expect"}, file, "")
+    _only(data, {"scenario", "inputs", "expect", "plant"}, file, "")
     sc = data.get("scenario")
     if not isinstance(sc, dict):
         raise InputError(file, "scenario", "missing the [scenario] table")
     _only(
         sc,
-        {"name", "description", "tags", "model", "network", "duration", "xfail"},
+        {"name", "description", "tags", "model", "network", "circuit", "duration", "xfail"},
         file,
         "scenario.",
     )
@@ -128,10 +132,35 @@ def load_scenario(path: str | Path) -> Scenario:
     model = sc.get("model", "drivetrain")
     if model not in MODELS:
         raise InputError(file, "scenario.model", f"expected one of {', '.join(MODELS)}")
-    net_rel = _get(sc, "network", str, file, "scenario.")
-    network = reference_dir() / net_rel
-    if not network.is_file():
-        raise InputError(file, "scenario.network", f"no network file {net_rel!r} in reference/")
+    if model == "drivetrain":
+        net_rel = _get(sc, "network", str, file, "scenario.")
+        network = reference_dir() / net_rel
+        if not network.is_file():
+            raise InputError(file, "scenario.network", f"no network file {net_rel!r} in reference/")
+    else:
+        if "network" in sc:
+            raise InputError(
+                file, "scenario.network", "a plant model takes a circuit (which names its network)"
+            )
+        circ = sc.get("circuit", DEFAULT_CIRCUIT)
+        if not isinstance(circ, str):
+            raise InputError(file, "scenario.circuit", "expected a circuit file in reference/")
+        network = reference_dir() / circ
+        if not network.is_file():
+            raise InputError(file, "scenario.circuit", f"no circuit file {circ!r} in reference/")
+    plant = data.get("plant", {})
+    if not isinstance(plant, dict):
+        raise InputError(file, "plant", "expected a table of solver options")
+    for key, val in plant.items():
+        if key not in PLANT_OPTIONS:
+            raise InputError(
+                file, f"plant.{key}", f"unknown option; expected {', '.join(PLANT_OPTIONS)}"
+            )
+        if key == "method":
+            if val not in ("BDF", "LSODA", "Radau"):
+                raise InputError(file, "plant.method", "expected BDF, LSODA or Radau")
+        elif isinstance(val, bool) or not isinstance(val, int | float) or val <= 0:
+            raise InputError(file, f"plant.{key}", "expected a number > 0")
     duration = _get(sc, "duration", (int, float), file, "scenario.")
     if not duration > 0.0:
         raise InputError(file, "scenario.duration", "expected a duration > 0 s")
@@ -142,7 +171,7 @@ def load_scenario(path: str | Path) -> Scenario:
     inputs_raw = data.get("inputs", {})
     if not isinstance(inputs_raw, dict):
         raise InputError(file, "inputs", "expected a table of input signals")
-    inputs = {k: parse_signal(v, file, f"inputs.{k}") for k, v in inputs_raw.items()}
+    inputs = {k: _input_signal(k, v, file) for k, v in inputs_raw.items()}
 
     expect = Expectations()
     ex = data.get("expect", {})
@@ -182,8 +211,47 @@ def load_scenario(path: str | Path) -> Scenario:
         after, before = _window(lim, file, where, float(duration))
         expect.limits.append(LimitExpectation(signal, bounds[0], bounds[1], after, before))
     return Scenario(
-        file, name, str(description), tags, model, network, float(duration), inputs, expect, xfail
+        file,
+        name,
+        str(description),
+        tags,
+        model,
+        network,
+        float(duration),
+        inputs,
+        expect,
+        xfail,
+        dict(plant),
     )
+
+
+def _input_signal(name: str, spec: Any, file: str) -> Signal:
+    """An input's signal; the selector lever also takes "D" or steps [[t, "N"], [1.0, "D"]]."""
+    if name != "selector":
+        return parse_signal(spec, file, f"inputs.{name}")
+    where = "inputs.selector"
+    if isinstance(spec, str):
+        spec = [[0.0, spec]]
+    ok = (
+        isinstance(spec, list)
+        and spec
+        and all(isinstance(s, list) and len(s) == 2 and isinstance(s[0], int | float) for s in spec)
+    )
+    if not ok:
+        raise InputError(file, where, 'expected "D" or steps [[0.0, "N"], [1.0, "D"]]')
+    times: list[float] = []
+    codes: list[float] = []
+    for t, pos in spec:
+        if pos not in SELECTOR_CODES:
+            raise InputError(file, where, f"lever position {pos!r}: expected P, R, N or D")
+        if times and t < times[-1]:
+            raise InputError(file, where, "step times must not decrease")
+        if times:
+            times.append(float(t))
+            codes.append(codes[-1])
+        times.append(float(t))
+        codes.append(SELECTOR_CODES[pos])
+    return Table(times, codes)
 
 
 def collect(paths: list[str]) -> list[Path]:

@@ -47,7 +47,7 @@ class SummaryWriter:
             {
                 "name": r.scenario.name,
                 "file": r.scenario.file,
-                "model": r.scenario.model,
+                "model": r.model,
                 "verdict": r.verdict,
                 "failures": r.failures,
                 "gear_sequence": r.gear_sequence,
