@@ -139,6 +139,77 @@ def run(
         raise typer.Exit(1)
 
 
+@app.command()
+def compare(
+    reference: Annotated[str, typer.Argument(help="Reference model: acausal or causal.")],
+    other: Annotated[str, typer.Argument(help="Model compared with it: causal or acausal.")],
+    scenario: Annotated[
+        Path | None, typer.Argument(help="Scenario file (default: scenarios/paper_n12.toml).")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder for traces, compare.json and the p_A/p_E plot."),
+    ] = None,
+    p_tol: Annotated[
+        float, typer.Option("--p-tol", help="Pressure tolerance of the tube, bar.")
+    ] = 0.3,
+    time_tol: Annotated[
+        float, typer.Option("--time-tol", help="Time tolerance of the tube, s.")
+    ] = 0.01,
+) -> None:
+    """Run one scenario on both plant models and show where and by how much they differ.
+
+    Per signal: RMS and maximum deviation, the time window of the largest deviation and the
+    tolerance-tube verdict; plus the dip of p_A while E fills (the load effect only the
+    acausal model shows). Writes both traces, compare.json and pA_pE.svg (the paper's
+    Figs. 13/14). SI units in JSON; bar in the table.
+    """
+    from gbtest.compare import compare_models, to_json, write
+    from gbtest.plant import MODELS
+    from gbtest.report.summary import new_run_dir
+    from gbtest.scenario import load_scenario
+
+    def run() -> None:
+        from gbtest.errors import InputError
+
+        for label, m in (("reference", reference), ("other", other)):
+            if m not in MODELS:
+                raise InputError("", label, f"{m!r} is no plant model; expected acausal or causal")
+        path = scenario if scenario is not None else Path("scenarios/paper_n12.toml")
+        sc = load_scenario(path)
+        if sc.model == "drivetrain":
+            raise InputError(sc.file, "scenario.model", "compare needs a plant scenario")
+        result = compare_models(sc, (reference, other), p_tol=p_tol * 1e5, time_tol=time_tol)
+        out_dir = out if out is not None else new_run_dir(Path("reports"), "compare-")
+        write(result, out_dir)
+        if as_json:
+            typer.echo(json.dumps(to_json(result), indent=2))
+            return
+        typer.echo(
+            f"{sc.name}: {other} against {reference}; tube +-{p_tol:g} bar, +-{time_tol:g} s"
+        )
+        typer.echo(f"{'signal':<14} {'rms':>10} {'max':>10} {'t_max s':>8}  {'window s':<15} tube")
+        units = {"p/": (1e5, "bar"), "x/": (1e-3, "mm"), "w/": (1.0, "rad/s"), "v/": (1.0, "m/s")}
+        units |= {"a/": (1.0, "m/s²"), "T/": (1.0, "N·m")}
+        for name, d in result["deviations"].items():
+            scale, unit = units.get(name[:2], (1.0, ""))
+            win = f"{d.window[0]:.3f}-{d.window[1]:.3f}"
+            typer.echo(
+                f"{name:<14} {d.rms / scale:>10.4g} {d.max / scale:>10.4g} {d.t_max:>8.3f}  "
+                f"{win:<15} {'ok' if d.tube_ok else 'violated'} {unit}"
+            )
+        for m, dip in result["dips"].items():
+            typer.echo(
+                f"dip of p_{dip.cylinder} while {dip.filling} fills ({m}): "
+                f"{dip.depth / 1e5:.3f} bar at {dip.t_min:.3f} s "
+                f"(fill {dip.t_start:.3f}-{dip.t_end:.3f} s)"
+            )
+        typer.echo(f"traces, compare.json and pA_pE.svg in {out_dir}")
+
+    _guarded(run)
+
+
 def main() -> None:
     app()
 

@@ -18,8 +18,8 @@ from gbtest import __version__
 from gbtest.runner import ScenarioResult
 
 
-def new_run_dir(base: Path) -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
+def new_run_dir(base: Path, prefix: str = "") -> Path:
+    stamp = prefix + time.strftime("%Y%m%d-%H%M%S")
     for n in range(1000):
         d = base / (stamp if n == 0 else f"{stamp}-{n}")
         if not d.exists():
@@ -40,9 +40,7 @@ class SummaryWriter:
         self._write()
 
     def add(self, r: ScenarioResult) -> None:
-        trace_file = self.out / "traces" / f"{safe_name(r.scenario.name)}.npz"
-        arrays: dict[str, Any] = {k.replace("/", "__"): v for k, v in r.trace.items()}
-        np.savez_compressed(trace_file, **arrays)
+        trace_file = save_trace(self.out / "traces" / f"{safe_name(r.scenario.name)}.npz", r.trace)
         self.entries.append(
             {
                 "name": r.scenario.name,
@@ -73,6 +71,13 @@ class SummaryWriter:
         tmp = self.out / "summary.json.tmp"
         tmp.write_text(json.dumps(doc, indent=2))
         tmp.replace(self.out / "summary.json")
+
+
+def save_trace(path: Path, trace: dict[str, np.ndarray]) -> Path:
+    """A trace as NPZ; signal names keep their slashes as double underscores."""
+    arrays: dict[str, Any] = {k.replace("/", "__"): v for k, v in trace.items()}
+    np.savez_compressed(path, **arrays)
+    return path
 
 
 def load_trace(path: Path) -> dict[str, np.ndarray]:
