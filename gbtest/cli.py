@@ -210,6 +210,32 @@ def compare(
     _guarded(run)
 
 
+bench_app = typer.Typer(help="Benchmarks: real-time factors and solver statistics.")
+app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("plant")
+def bench_plant_cmd(
+    scenario: Annotated[Path, typer.Option("--scenario", help="Scenario to run.")] = Path(
+        "scenarios/paper_n12.toml"
+    ),
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
+) -> None:
+    """Causal plant RTF at 1 kHz; acausal RTF with BDF and LSODA and their solver effort."""
+    from gbtest.bench import bench_plant
+
+    def run() -> None:
+        res = bench_plant(scenario, repeats)
+        if as_json:
+            typer.echo(json.dumps(res, indent=2))
+            return
+        for k, v in res.items():
+            typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+
+    _guarded(run)
+
+
 def main() -> None:
     app()
 

@@ -93,7 +93,7 @@ class Plant(ABC):
         for e, sig in zip(self.circuit.eds, act.eds, strict=True):
             tr[f"i/{e.name}"] = sig.sample(t)
         for name in self.circuit.routing.mvs:
-            tr[f"mv/{name}"] = np.array([act.mv[name].position(float(x)) for x in t])
+            tr[f"mv/{name}"] = act.mv[name].sample(t)
         for name in ("pedal", "brake", "selector", "road/grade"):
             tr[f"in/{name}"] = self.signals[name].sample(t)
         return tr
@@ -114,7 +114,7 @@ class AcausalPlant(Plant):
         inputs: Mapping[str, Signal],
         method: str = "BDF",
         rtol: float = 1e-6,
-        atol: float = 1e-8,
+        atol: float = 1e-6,
     ) -> None:
         super().__init__(circuit, inputs)
         skeleton = load_network(self.circuit.mechanics)
@@ -127,7 +127,9 @@ class AcausalPlant(Plant):
         self.net = load_network(self.circuit.mechanics, inputs=net_inputs)
         self.act = Actuation(self.circuit, self.signals)
         self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act)
-        self.sim = Simulator(self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd)
+        self.sim = Simulator(
+            self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd, track_work=False
+        )
 
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         t0 = time.perf_counter()

@@ -212,13 +212,15 @@ class Table(Signal):
         x = np.asarray(self.times, dtype=float)
         y = np.asarray(self.values, dtype=float)
         ts = np.asarray(ts, dtype=float)
-        lo = np.clip(np.searchsorted(x, ts, side="right") - 1, 0, len(x) - 1)
-        hi = np.minimum(lo + 1, len(x) - 1)
-        dx = x[hi] - x[lo]
-        frac = np.where(dx > 0.0, (ts - x[lo]) / np.where(dx > 0.0, dx, 1.0), 0.0)
-        out = y[lo] + (y[hi] - y[lo]) * np.clip(frac, 0.0, 1.0)
-        out = np.where(ts <= x[0], y[0], out)
-        return np.asarray(np.where(ts >= x[-1], y[-1], out), dtype=float)
+        if len(x) == 1:
+            return np.full(len(ts), y[0])
+        # Segment i holds x[i] <= t < x[i+1]; a repeated time is a step (right-hand value).
+        i = np.clip(np.searchsorted(x, ts, side="right") - 1, 0, len(x) - 2)
+        dx = x[i + 1] - x[i]
+        safe = np.where(dx > 0.0, dx, 1.0)
+        frac = np.clip((ts - x[i]) / safe, 0.0, 1.0) * (dx > 0.0)
+        out = np.where(ts >= x[-1], y[-1], y[i] + (y[i + 1] - y[i]) * frac)
+        return np.asarray(np.where(ts <= x[0], y[0], out), dtype=float)
 
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         out = []

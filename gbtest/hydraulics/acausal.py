@@ -26,7 +26,19 @@ from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder
 from gbtest.mechanics.network import Network, Vector
 from gbtest.signals import Signal
 
-LEAK_FRACTION = 1e-3  # underlap of every spool edge, as a fraction of its full area
+# Spool edges open smoothly (a hyperbola through the underlap) so that Newton iterations of
+# the implicit solver do not straddle a kink where a valve holds its set point.
+EDGE_SMOOTHING = 0.02
+
+
+def edge(u: float) -> tuple[float, float]:
+    """Opening 0..1 of a spool edge at overlap u (1 = fully open), and its slope."""
+    if u >= 1.0:
+        return 1.0, 0.0
+    r = math.sqrt(u * u + EDGE_SMOOTHING * EDGE_SMOOTHING)
+    return 0.5 * (u + r), 0.5 * (1.0 + u / r)
+
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -104,6 +116,15 @@ class AcausalHydraulics:
             h[self.ix0 + c] = -cyl.spring_preload / (cyl.spring_rate + cyl.pack_stiffness)
         return h
 
+    def atol(self) -> Vector:
+        """1 Pa on pressures, 10 nm on pistons, 1e-12 m³ on the cumulative volumes."""
+        tol = np.empty(self.n_states)
+        tol[: self.nn] = 1.0
+        tol[self.ix0 : self.ie0] = 1e-8
+        tol[self.ie0 : self.iq0] = 1.0
+        tol[self.iq0 :] = 1e-12
+        return tol
+
     def ix(self, node: str) -> int:
         return -1 if node == TANK else self.node_ix[node]
 
@@ -179,6 +200,7 @@ class AcausalHydraulics:
         # dQ[node] accumulates the derivatives of the node's net inflow by the states.
         dQ = np.zeros((nn, self.n_states)) if jac else None
         dQw = np.zeros((nn, self.net.n)) if jac else None
+        dtank = np.zeros(self.n_states) if jac else None
 
         def flow(a: int, b: int, q: float, dqa: float, dqb: float) -> None:
             """q from node a to node b (-1: sump); dqa, dqb: dq/dp_a, dq/dp_b."""
@@ -189,6 +211,8 @@ class AcausalHydraulics:
                 Q[b] += q
             else:
                 to_tank += q
+                if dtank is not None and a >= 0:
+                    dtank[a] += dqa
             if dQ is not None:
                 for node, sgn in ((a, -1.0), (b, 1.0)):
                     if node < 0:
@@ -209,9 +233,11 @@ class AcausalHydraulics:
             pump_geo += geo
             Q[o] += geo - leak
             to_tank += leak
-            if dQ is not None and dQw is not None:
+            if dQ is not None and dQw is not None and dtank is not None and Jw is not None:
                 dQ[o, o] -= pump.leakage
                 dQw[o, s] += pump.displacement / TWO_PI
+                dtank[o] += pump.leakage
+                Jw[self.iq0, s] += pump.displacement / TWO_PI
 
         for orf in self.circuit.orifices:
             a, b = self.ix(orf.a), self.ix(orf.b)
@@ -225,16 +251,17 @@ class AcausalHydraulics:
             sat = raw > reg.p_max
             pset = reg.p_max if sat else raw
             u = 0.5 + (p[o] - pset) / reg.band  # half open at the set point
-            clipped = u <= 0.0 or u >= 1.0
-            s_open = min(max(u, 0.0), 1.0)
-            area = reg.area_max * (s_open + LEAK_FRACTION)
+            s_open, ds = edge(u)
+            area = reg.area_max * s_open
             q, dq = oil.orifice(area, p[o])
             flow(o, -1, q, dq, 0.0)
-            if dQ is not None and not clipped:
-                dqdu = q / area * reg.area_max
+            if dQ is not None and dtank is not None:
+                dqdu = q / area * reg.area_max * ds
                 dQ[o, o] -= dqdu / reg.band
+                dtank[o] += dqdu / reg.band
                 if not sat:
                     dQ[o, pil] += dqdu * reg.gain / reg.band
+                    dtank[pil] -= dqdu * reg.gain / reg.band
 
         # Reducing valves and EDS: supply edge opens below the set point, exhaust edge above.
         for v in self.circuit.valves:
@@ -251,6 +278,7 @@ class AcausalHydraulics:
                 v.area_max,
                 flow,
                 dQ,
+                dtank,
                 p,
             )
         for k, eds in enumerate(self.circuit.eds):
@@ -266,6 +294,7 @@ class AcausalHydraulics:
                 eds.area_max,
                 flow,
                 dQ,
+                dtank,
                 p,
             )
             target = eds.setpoint(self.act.current(k, t))
@@ -337,6 +366,8 @@ class AcausalHydraulics:
                 Jh[i] = row
         out[self.iq0] = pump_geo
         out[self.iq0 + 1] = to_tank
+        if Jh is not None and dtank is not None:
+            Jh[self.iq0 + 1] = dtank
 
     def _three_way(
         self,
@@ -349,6 +380,7 @@ class AcausalHydraulics:
         area_max: float,
         flow: Any,
         dQ: Vector | None,
+        dtank: Vector | None,
         p: list[float],
     ) -> None:
         """Supply and exhaust edges of a spool that holds node o at pset.
@@ -358,23 +390,24 @@ class AcausalHydraulics:
         """
         oil = self.oil
         u = (pset - p[o]) / band
-        inside = -1.0 < u < 1.0
-        u = min(max(u, -1.0), 1.0)
-        a_sup = area_max * (max(u, 0.0) + LEAK_FRACTION)
-        a_ex = area_max * (max(-u, 0.0) + LEAK_FRACTION)
+        s_sup, ds_sup = edge(u)
+        s_ex, ds_ex = edge(-u)
+        a_sup, a_ex = area_max * s_sup, area_max * s_ex
         q_s, dq_s = oil.orifice(a_sup, p[sup] - p[o])
         q_e, dq_e = oil.orifice(a_ex, p[o])
         flow(sup, o, q_s, dq_s, -dq_s)
         flow(o, -1, q_e, dq_e, 0.0)
-        if dQ is None or not inside:
+        if dQ is None or dtank is None:
             return
         # Opening by the pressure error: du/dp_o = -1/band, du/dp_set = 1/band.
-        dqs_du = q_s / a_sup * area_max if u > 0.0 else 0.0
-        dqe_du = -q_e / a_ex * area_max if u < 0.0 else 0.0
+        dqs_du = q_s / a_sup * area_max * ds_sup
+        dqe_du = -q_e / a_ex * area_max * ds_ex
         d_out_du = dqs_du - dqe_du  # net inflow to o per unit u
         dQ[o, o] -= d_out_du / band
         dQ[sup, o] += dqs_du / band
+        dtank[o] -= dqe_du / band
         col = pilot if pilot >= 0 else (-2 - pilot if pilot <= -2 else -1)
         if col >= 0:
             dQ[o, col] += d_out_du * dset / band
             dQ[sup, col] -= dqs_du * dset / band
+            dtank[col] += dqe_du * dset / band

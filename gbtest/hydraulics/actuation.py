@@ -13,6 +13,8 @@ import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from gbtest.hydraulics.circuit import SELECTORS, Circuit, Mv
 from gbtest.signals import Constant, Signal
 
@@ -70,6 +72,13 @@ class MvTrajectory:
         if t > self._horizon:
             self._build(max(2.0 * t, t + 1.0))
         return self._at(self._kinks, t)
+
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        """Positions at many instants (the trajectory is piecewise linear)."""
+        self.position(float(ts[-1]) if len(ts) else 0.0)
+        kt = np.array([k[0] for k in self._kinks])
+        km = np.array([k[1] for k in self._kinks])
+        return np.asarray(np.interp(ts, kt, km), dtype=float)
 
     def kinks(self, t0: float, t1: float) -> list[float]:
         if t1 > self._horizon:

@@ -29,7 +29,7 @@ from numba import njit
 FREE, FORWARD, STUCK, BACKWARD = 2, 1, 0, -1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _interp(xs: np.ndarray, ys: np.ndarray, n: int, x: float) -> tuple[float, float]:
     """Piecewise-linear y(x) with held ends, and its slope."""
     if x <= xs[0]:
@@ -47,14 +47,14 @@ def _interp(xs: np.ndarray, ys: np.ndarray, n: int, x: float) -> tuple[float, fl
     return ys[lo] + s * (x - xs[lo]), s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _orifice(k: float, pl2: float, dp: float) -> tuple[float, float]:
     r = dp * dp + pl2
-    root = r**0.25
+    root = math.sqrt(math.sqrt(r))
     return k * dp / root, k * (0.5 * dp * dp + pl2) / (root * r)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _mu(fmu: np.ndarray, k: int, x: float) -> float:
     # fmu[k] = [n, w0..w7, mu0..mu7]; linear with linear extrapolation (MSL v4.0)
     n = int(fmu[k, 0])
@@ -68,7 +68,7 @@ def _mu(fmu: np.ndarray, k: int, x: float) -> float:
     return float(m0 + (m1 - m0) * (x - w0) / (w1 - w0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_steps(
     nsteps: int,
     h: float,
@@ -132,6 +132,8 @@ def run_steps(
     mpos = np.zeros(nmv)
     g = np.zeros(nc + nf)
     pcyl = np.zeros(ncyl)
+    mpos[:] = -1.0
+    last_sel = -1
     row = 0
     for step in range(nsteps):
         t = t0 + step * h
@@ -159,14 +161,21 @@ def run_steps(
                 pnode[node] = min(max(pcmd[int(ops_r[o, 3])], 0.0), pnode[sup])
 
         # --- shift valves: routing weights from the MV positions -------------------------
+        same = sel == last_sel
         for j in range(nmv):
-            mpos[j] = _interp(mv_t[j], mv_m[j], mv_n[j], t)[0]
-        W[:, :] = 0.0
-        if sel != 3:
+            mj = _interp(mv_t[j], mv_m[j], mv_n[j], t)[0]
+            if mj != mpos[j]:
+                same = False
+            mpos[j] = mj
+        if same:
+            pass  # the valves have not moved: the weights stand
+        elif sel != 3:
+            W[:, :] = 0.0
             for c in range(ncyl):
                 if route[sel, c] >= 0:
                     W[c, route[sel, c]] = 1.0
         else:
+            W[:, :] = 0.0
             for bits in range(1 << nmv):
                 wgt = 1.0
                 for j in range(nmv):
@@ -178,6 +187,7 @@ def run_steps(
                 for c in range(ncyl):
                     if route[4 + bits, c] >= 0:
                         W[c, route[4 + bits, c]] += wgt
+        last_sel = sel
 
         # --- cylinders: point-implicit piston update ---------------------------------------
         for c in range(ncyl):

@@ -112,6 +112,10 @@ class Coupling(Protocol):
 
     def y0(self) -> Vector: ...
 
+    def atol(self) -> Vector:
+        """Absolute tolerance of each of its states (their scale differs: Pa, m, m³)."""
+        ...
+
     def prepare(self, t: float, w: Vector, h: Vector) -> None:
         """Compute what the network reads (normal forces, drive torques) at this state."""
 
@@ -186,6 +190,7 @@ class Simulator:
         atol: float = 1e-9,
         max_step: float = np.inf,
         coupling: Coupling | None = None,
+        track_work: bool = True,
     ) -> None:
         self.net = net
         self.coupling = coupling
@@ -195,15 +200,20 @@ class Simulator:
         self.max_step = max_step
         nf = len(net.friction)
         self.n = net.n
-        self.nl = len(net.loads)
+        # Work integrals (energy balance) are states only where they are wanted.
+        self.nl = len(net.loads) if track_work else 0
         self.nf = nf
+        self.nw = nf if track_work else 0
         self.t = 0.0
         w0 = np.array([s.w0 for s in net.shafts], dtype=float)
         phi0 = np.array([s.phi0 for s in net.shafts], dtype=float)
         w0 = net.project(w0, ())
-        self.ih = 2 * self.n + self.nl + nf
+        self.ih = 2 * self.n + self.nl + self.nw
         h0 = coupling.y0() if coupling is not None else np.zeros(0)
-        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + nf), h0])
+        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + self.nw), h0])
+        self._atol: float | Vector = atol
+        if coupling is not None:
+            self._atol = np.concatenate([np.full(self.ih, atol), coupling.atol()])
         self.modes: list[int] = []
         for e in net.friction:
             w_rel = e.w_rel(w0.tolist())
@@ -213,7 +223,7 @@ class Simulator:
                 self.modes.append(FORWARD if w_rel > 0.0 else BACKWARD if w_rel < 0.0 else STUCK)
         self.free = [False] * nf
         self.events: list[ModeEvent] = []
-        self.stats = {"segments": 0, "rhs": 0, "events": 0}
+        self.stats = {"segments": 0, "rhs": 0, "events": 0, "steps": 0, "nfev": 0, "njev": 0}
         self._started = False
 
     # -- one configuration -------------------------------------------------------------
@@ -239,8 +249,10 @@ class Simulator:
         n = self.n
         out[:n] = a
         out[n : 2 * n] = y[:n]
-        out[2 * n : 2 * n + self.nl] = p_l
-        out[2 * n + self.nl : self.ih] = p_f
+        if self.nl:
+            out[2 * n : 2 * n + self.nl] = p_l
+        if self.nw:
+            out[2 * n + self.nl : self.ih] = p_f
         if self.coupling is not None:
             self.coupling.rhs(t, y[:n], y[self.ih :], out[self.ih :])
         return out
@@ -422,7 +434,7 @@ class Simulator:
                 self.y,
                 method=self.method,
                 rtol=self.rtol,
-                atol=self.atol,
+                atol=self._atol,
                 max_step=self.max_step,
                 events=events or None,
                 dense_output=True,
@@ -431,6 +443,9 @@ class Simulator:
             if sol.status < 0:
                 raise SimulationError(f"{self.net.file}: integration failed: {sol.message}")
             self.stats["segments"] += 1
+            self.stats["steps"] += len(sol.t) - 1
+            self.stats["nfev"] += int(sol.nfev)
+            self.stats["njev"] += int(sol.njev)
             t_stop = float(sol.t[-1])
             while out_i < len(t_eval) and t_eval[out_i] < t_stop:
                 ts = float(t_eval[out_i])
