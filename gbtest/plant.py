@@ -88,14 +88,19 @@ class Plant(ABC):
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         """Simulate from t = 0 to t_end (s); outputs every dt_out."""
 
-    def _input_trace(self, t: np.ndarray, act: Actuation) -> Trace:
+    def _input_trace(
+        self, t: np.ndarray, act: Actuation, sampled: dict[str, np.ndarray] | None = None
+    ) -> Trace:
+        """The inputs at the output instants (or as already sampled by the caller)."""
         tr: Trace = {}
+        have = sampled or {}
         for e, sig in zip(self.circuit.eds, act.eds, strict=True):
-            tr[f"i/{e.name}"] = sig.sample(t)
+            key = f"i/{e.name}"
+            tr[key] = have[key] if key in have else sig.sample(t)
         for name in self.circuit.routing.mvs:
             tr[f"mv/{name}"] = act.mv[name].sample(t)
         for name in ("pedal", "brake", "selector", "road/grade"):
-            tr[f"in/{name}"] = self.signals[name].sample(t)
+            tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
         return tr
 
 
@@ -221,7 +226,7 @@ class CausalPlant(Plant):
         _ = n
 
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
-        from gbtest.hydraulics.causal import mv_kinks, sample_inputs
+        from gbtest.hydraulics.causal import INPUT_COLUMNS, mv_kinks, sample_inputs
         from gbtest.hydraulics.causal_kernel import run_steps
 
         h = self.h
@@ -267,7 +272,12 @@ class CausalPlant(Plant):
         col += 2 * nf
         lam = out[:, col : col + pk.nc]
         _mech_trace(tr, self.net, w, a, modes, tau, lam)
-        tr.update(self._input_trace(tr["t"], self.act))
+        # The inputs held over each step, at the step's end (the output instant).
+        cols = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
+        held = {
+            name: inputs[stride - 1 :: stride, j][: len(tr["t"])] for j, name in enumerate(cols)
+        }
+        tr.update(self._input_trace(tr["t"], self.act, held))
         return tr
 
 
