@@ -1,0 +1,113 @@
+"""Circuit files refused with one line; `gbtest compare` and `gbtest bench plant` output."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import REFERENCE, ROOT
+from typer.testing import CliRunner
+
+from gbtest.cli import app
+from gbtest.errors import InputError
+from gbtest.hydraulics.circuit import Centrifugal, load_circuit
+
+GOOD = (REFERENCE / "hydraulics" / "zf5hp24.toml").read_text()
+
+
+def _edit(old: str, new: str) -> str:
+    assert old in GOOD, old
+    return GOOD.replace(old, new, 1)
+
+
+BAD = {
+    "unknown_component": (GOOD + '\n[[accumulator]]\nname = "acc"\n', "accumulator: unknown"),
+    "missing_field": (_edit("displacement = 16e-6", "# none"), "pump 'pump': missing field"),
+    "unknown_node": (_edit('supply = "pilot"\nout = "eds1"', 'supply = "pilot2"\nout = "eds1"'),
+                     "eds 'EDS1': node 'pilot2' has no volume"),
+    "bad_characteristic": (_edit('characteristic = "falling"', 'characteristic = "down"'),
+                           "eds 'EDS1'.characteristic: expected rising or falling"),
+    "routing_gap": (_edit('"111" = { A = "ch1", F = "ch3" }\n', ""),
+                    "routing.D.111: every MV state needs a routing table"),
+    "routing_channel": (_edit('"000" = { A = "ch1", D = "ch2", B = "ch3" }',
+                              '"000" = { A = "ch9", D = "ch2", B = "ch3" }'),
+                        "channel 'ch9' is no valve output"),
+    "negative_area": (_edit("area = 100e-4 ", "area = -100e-4 "),
+                      "cylinder 'A'.area: expected a value > 0"),
+    "centrifugal_radii": (_edit("r_outer = 0.090, r_inner = 0.060",
+                                "r_outer = 0.05, r_inner = 0.060"),
+                          "cylinder 'A'.centrifugal: r_outer must exceed r_inner"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_circuit_file_one_line(case: str, tmp_path: Path) -> None:
+    text, message = BAD[case]
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as exc:
+        load_circuit(path)
+    line = str(exc.value)
+    assert "\n" not in line and str(path) in line and message in line, line
+
+
+def test_bad_circuit_through_the_cli_keeps_other_scenarios(tmp_path: Path) -> None:
+    ref = tmp_path / "reference"
+    shutil.copytree(REFERENCE, ref)
+    (ref / "hydraulics" / "zf5hp24.toml").write_text(BAD["unknown_node"][0])
+    shutil.copy(ROOT / "scenarios" / "paper_n12.toml", tmp_path / "a.toml")
+    shutil.copy(ROOT / "scenarios" / "stall_test.toml", tmp_path / "b.toml")
+    args = ["run", str(tmp_path / "a.toml"), str(tmp_path / "b.toml"), "--out", str(tmp_path / "r")]
+    res = CliRunner().invoke(app, args, env={"GBTEST_REFERENCE": str(ref)})
+    assert res.exit_code == 2
+    assert "node 'pilot2' has no volume" in res.stderr and "Traceback" not in res.output
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert {s["name"]: s["verdict"] for s in summary["scenarios"]}["stall_test"] == "pass"
+
+
+def test_centrifugal_pressure_closed_form_and_switch() -> None:
+    cf = Centrifugal("IN", 0.09, 0.06, True)
+    w = 4000 * 2 * math.pi / 60
+    p, dp = cf.pressure(850.0, w)
+    assert p == pytest.approx(850.0 * w**2 * (0.09**2 - 0.06**2) / 2)
+    assert p == pytest.approx(3.4e5, rel=0.03)  # notes/hydraulics.md §1.4: 3.4 bar at 4000 rpm
+    assert dp == pytest.approx(2 * p / w)
+    assert Centrifugal("IN", 0.09, 0.06, False).pressure(850.0, w) == (0.0, 0.0)
+    circ = load_circuit(REFERENCE / "hydraulics" / "zf5hp24.toml")
+    assert {c.name for c in circ.cylinders if c.centrifugal and c.centrifugal.enabled} == {
+        "A", "B", "C"
+    }  # fmt: skip
+
+
+def test_compare_json_names_the_dip_window(tmp_path: Path) -> None:
+    res = CliRunner().invoke(
+        app, ["compare", "acausal", "causal", "--json", "--out", str(tmp_path)]
+    )
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    pa = data["signals"]["p/A"]
+    assert set(pa) >= {"rms", "max", "t_max", "window", "tube_ok"}
+    dip = data["dip"]["acausal"]
+    assert dip["window"][0] <= pa["t_max"] <= dip["window"][1]
+    assert dip["depth"] > 5e4 and data["dip"]["causal"]["depth"] < 0.1 * dip["depth"]
+    assert {p.name for p in tmp_path.iterdir()} >= {"acausal.npz", "causal.npz", "pA_pE.svg"}
+    svg = (tmp_path / "pA_pE.svg").read_text()
+    assert svg.count("<polyline") >= 4 and "p_A acausal" in svg
+
+
+def test_compare_refuses_an_unknown_model() -> None:
+    res = CliRunner().invoke(app, ["compare", "acausal", "quantum"])
+    assert res.exit_code == 2 and "'quantum' is no plant model" in res.stderr
+
+
+def test_bench_plant_json_keys() -> None:
+    res = CliRunner().invoke(app, ["bench", "plant", "--json", "--repeats", "1"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    for key in ("causal_rtf", "acausal_rtf", "acausal_steps", "acausal_rhs_evals",
+                "acausal_jac_evals", "acausal_lsoda_rtf"):  # fmt: skip
+        assert key in data and np.isfinite(data[key]) and data[key] > 0
