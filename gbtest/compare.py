@@ -108,7 +108,7 @@ def compare_models(
     stroke = 0.0
     for m in models:
         t0 = time.perf_counter()
-        plant = make_plant(m, sc.network, sc.inputs)
+        plant = make_plant(m, sc.network, sc.inputs, sc.file, **sc.plant)
         traces[m] = plant.run(sc.duration)
         wall[m] = time.perf_counter() - t0
         stroke = plant.circuit.cylinder(dip_filling).stroke

@@ -23,16 +23,16 @@ from typing import Any
 
 import numpy as np
 
-from gbtest.errors import InputError
+from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.acausal import AcausalHydraulics, NormalForce
 from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
-from gbtest.hydraulics.circuit import Circuit, load_circuit
+from gbtest.hydraulics.circuit import Circuit, check_against, load_circuit
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import Simulator
 from gbtest.mechanics.vehicle import RoadLoad
-from gbtest.signals import Constant, Signal
+from gbtest.signals import Constant, InputRef, Signal
 
 Trace = dict[str, np.ndarray]
 MODELS = ("causal", "acausal")
@@ -63,20 +63,28 @@ def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
     return out
 
 
+def plant_inputs(circuit: Circuit) -> set[str]:
+    """The names of every input of a plant built on this circuit."""
+    known = set(DEFAULT_INPUTS) | {f"i/{e.name}" for e in circuit.eds}
+    return known | {f"mv/{m.name}" for m in circuit.mvs}
+
+
 class Plant(ABC):
     """Gearbox hydraulics and drivetrain, driven by actuator and driver inputs."""
 
     model = ""
     net: Network
 
-    def __init__(self, circuit: str | Path, inputs: Mapping[str, Signal]) -> None:
+    def __init__(
+        self, circuit: str | Path, inputs: Mapping[str, Signal], source: str = "<inputs>"
+    ) -> None:
         self.circuit: Circuit = load_circuit(circuit)
-        known = set(DEFAULT_INPUTS) | {f"i/{e.name}" for e in self.circuit.eds}
-        known |= {f"mv/{m.name}" for m in self.circuit.mvs}
+        self.source = source
+        known = plant_inputs(self.circuit)
         for name in inputs:
             if name not in known:
                 raise InputError(
-                    "",
+                    source,
                     f"inputs.{name}",
                     f"unknown plant input; expected {', '.join(sorted(known))}",
                 )
@@ -120,16 +128,24 @@ class AcausalPlant(Plant):
         method: str = "BDF",
         rtol: float = 1e-6,
         atol: float = 1e-6,
+        source: str = "<inputs>",
     ) -> None:
-        super().__init__(circuit, inputs)
-        skeleton = load_network(self.circuit.mechanics)
-        self.forces = {
-            c.element: NormalForce(skeleton.element(c.element).fn_max)
-            for c in self.circuit.cylinders
-        }
+        super().__init__(circuit, inputs, source)
+        # The pack forces drive the elements through their f/<element> inputs.
+        self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
         net_inputs: dict[str, Signal] = dict(self.signals)
         net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
         self.net = load_network(self.circuit.mechanics, inputs=net_inputs)
+        check_against(self.circuit, self.net)
+        for name, force in self.forces.items():
+            e = self.net.element(name)
+            force.fn_max = e.fn_max
+            if not (isinstance(e.f_normalized, InputRef) and e.f_normalized.target is force):
+                raise InputError(
+                    self.net.file,
+                    f"{e.kind} {name!r}.f_normalized",
+                    f"a hydraulically applied element needs the input 'f/{name}'",
+                )
         self.act = Actuation(self.circuit, self.signals)
         self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act)
         self.sim = Simulator(
@@ -151,24 +167,9 @@ class AcausalPlant(Plant):
             tr[f"x/{cyl.name}"] = H[:, hyd.ix0 + c]
         tr["V/pump"] = H[:, hyd.iq0]
         tr["V/tank"] = H[:, hyd.iq0 + 1]
-        _mech_trace(tr, net, res.w, res.a, res.modes, res.tau, _constraint_torques(self.sim, res))
+        _mech_trace(tr, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
         tr.update(self._input_trace(res.t, self.act))
         return tr
-
-
-def _constraint_torques(sim: Simulator, res: Any) -> np.ndarray:
-    """Torque in every fixed constraint (gears, planetary sets) at each sample, N·m."""
-    nc = len(sim.net.constraints)
-    out = np.zeros((len(res.t), nc))
-    saved = sim.modes, sim.free
-    for i in range(len(res.t)):
-        sim.modes = [int(m) for m in res.modes[i]]
-        y = np.concatenate(
-            [res.w[i], res.phi[i], res.work_loads[i], res.work_friction[i], res.extra[i]]
-        )
-        out[i] = sim._evaluate(float(res.t[i]), y)[1][:nc]
-    sim.modes, sim.free = saved
-    return out
 
 
 def _mech_trace(
@@ -203,17 +204,21 @@ class CausalPlant(Plant):
     model = "causal"
 
     def __init__(
-        self, circuit: str | Path, inputs: Mapping[str, Signal], step: float = 1e-3
+        self,
+        circuit: str | Path,
+        inputs: Mapping[str, Signal],
+        step: float = 1e-3,
+        source: str = "<inputs>",
     ) -> None:
-        super().__init__(circuit, inputs)
+        super().__init__(circuit, inputs, source)
         from gbtest.hydraulics.causal import initial_modes, pack
 
         self.h = step
-        net_inputs: dict[str, Signal] = dict(self.signals)
-        self.net = load_network(self.circuit.mechanics, inputs=net_inputs)
+        self.net = load_network(self.circuit.mechanics, inputs=dict(self.signals))
+        check_against(self.circuit, self.net)
         self.act = Actuation(self.circuit, self.signals)
         self.packed = pack(self.circuit, self.net, step)
-        n = self.net.n
+        self.step_index = 0  # steps taken: time is step_index * h, exactly, across runs
         self.w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
         self.phi = np.array([s.phi0 for s in self.net.shafts], dtype=float)
         self.modes = initial_modes(self.net, self.w)
@@ -222,17 +227,28 @@ class CausalPlant(Plant):
         )
         self.pcmd = np.zeros(len(self.circuit.eds))
         self.pnode = np.zeros(len(self.packed.nodes))
-        self.t = 0.0
-        _ = n
 
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         from gbtest.hydraulics.causal import INPUT_COLUMNS, mv_kinks, sample_inputs
         from gbtest.hydraulics.causal_kernel import run_steps
 
         h = self.h
-        nsteps = round((t_end - self.t) / h)
-        stride = max(1, round(dt_out / h))
-        ts = self.t + h * np.arange(nsteps)
+        end_index = round(t_end / h)
+        stride = round(dt_out / h)
+        for what, value, n_h in (
+            ("duration", t_end, end_index),
+            ("output interval", dt_out, stride),
+        ):
+            if n_h < 1 or abs(n_h * h - value) > 1e-9 * max(1.0, value):
+                raise InputError(
+                    self.source,
+                    "plant.step",
+                    f"the step {h:g} s must divide the {what} {value:g} s",
+                )
+        nsteps = end_index - self.step_index
+        if nsteps % stride:
+            raise InputError(self.source, "plant.step", "runs must end on an output instant")
+        ts = h * (self.step_index + np.arange(nsteps))
         t0 = time.perf_counter()
         inputs = sample_inputs(self.act, self.signals, ts)
         mv_t, mv_m, mv_n = mv_kinks(self.act, t_end)
@@ -244,16 +260,22 @@ class CausalPlant(Plant):
         out = np.zeros((nsteps // stride, nout))
         ar = pk.arrays
         t1 = time.perf_counter()
+        unsettled = np.zeros(1, dtype=np.int64)
         run_steps(
-            nsteps, h, self.t, self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode,
+            nsteps, h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
+            self.pnode,
             inputs, ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"], pk.nc,
             ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
             ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
             ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
-            ar["cyl_r"], ar["route"], mv_t, mv_m, mv_n, pk.pl2, out, stride,
+            ar["cyl_r"], ar["route"], mv_t, mv_m, mv_n, pk.pl2, out, stride, unsettled,
         )  # fmt: skip
         t2 = time.perf_counter()
-        self.t += nsteps * h
+        self.step_index = end_index
+        if unsettled[0]:
+            raise SimulationError(
+                f"{self.net.file}: the friction modes did not settle in {unsettled[0]} steps"
+            )
         self.stats.update(steps=nsteps, kernel_s=t2 - t1, wall_s=t2 - t0)
         col = 1
         tr: Trace = {"t": out[:, 0]}
@@ -281,9 +303,18 @@ class CausalPlant(Plant):
         return tr
 
 
-def make_plant(model: str, circuit: str | Path, inputs: Mapping[str, Signal], **opts: Any) -> Plant:
+def make_plant(
+    model: str,
+    circuit: str | Path,
+    inputs: Mapping[str, Signal],
+    source: str = "<inputs>",
+    **opts: Any,
+) -> Plant:
+    """A plant of the named model; options that belong to the other model are ignored."""
     if model == "acausal":
-        return AcausalPlant(circuit, inputs, **opts)
+        keep = {k: v for k, v in opts.items() if k in ("method", "rtol", "atol")}
+        return AcausalPlant(circuit, inputs, source=source, **keep)
     if model == "causal":
-        return CausalPlant(circuit, inputs, **opts)
-    raise InputError("", "model", f"expected one of {', '.join(MODELS)}")
+        keep = {k: v for k, v in opts.items() if k == "step"}
+        return CausalPlant(circuit, inputs, source=source, **keep)
+    raise InputError(source, "model", f"expected one of {', '.join(MODELS)}")

@@ -63,17 +63,8 @@ def mode_events(trace: Trace, net: Network) -> list[Event]:
 def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str, Any]]:
     net = load_network(sc.network, inputs=sc.inputs)
     res = simulate(net, sc.duration, dt_out=1e-3)
-    nc = len(net.constraints)
-    from gbtest.mechanics.simulate import Simulator
-
-    sim = Simulator(net)
-    lam = np.zeros((len(res.t), nc))
-    for i in range(len(res.t)):
-        sim.modes = [int(m) for m in res.modes[i]]
-        y = np.concatenate([res.w[i], res.phi[i], res.work_loads[i], res.work_friction[i]])
-        lam[i] = sim._evaluate(float(res.t[i]), y)[1][:nc]
     trace: Trace = {"t": res.t}
-    _mech_trace(trace, net, res.w, res.a, res.modes, res.tau, lam)
+    _mech_trace(trace, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
     events = [(ev.t, ev.element, MODE_NAMES[ev.old], MODE_NAMES[ev.new]) for ev in res.events]
     return trace, events, net, dict(res.stats)
 
@@ -85,8 +76,7 @@ def run_scenario(sc: Scenario, model: str | None = None) -> ScenarioResult:
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
     else:
-        opts = {k: v for k, v in sc.plant.items() if _applies(k, model)}
-        plant = make_plant(model, sc.network, sc.inputs, **opts)
+        plant = make_plant(model, sc.network, sc.inputs, sc.file, **sc.plant)
         trace = plant.run(sc.duration)
         net = plant.net
         events = mode_events(trace, net)
@@ -102,9 +92,3 @@ def run_scenario(sc: Scenario, model: str | None = None) -> ScenarioResult:
     return ScenarioResult(
         sc, model, verdict, failures, seq, trace, events, time.perf_counter() - t0, None, stats
     )
-
-
-def _applies(option: str, model: str) -> bool:
-    from gbtest.scenario import PLANT_OPTIONS
-
-    return PLANT_OPTIONS.get(option) == model

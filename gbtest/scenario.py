@@ -107,13 +107,15 @@ def _only(d: dict[str, Any], allowed: set[str], file: str, where: str) -> None:
 def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     file = str(shown(path))
+    if path.is_dir():
+        raise InputError(file, "", "is a folder, expected a scenario file")
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)
     except FileNotFoundError:
         raise InputError(file, "", "no such scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(file, "", f"not valid TOML: {exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(file, "", f"not valid TOML (UTF-8): {exc}") from None
     _only(data, {"scenario", "inputs", "expect", "plant"}, file, "")
     sc = data.get("scenario")
     if not isinstance(sc, dict):
@@ -172,6 +174,12 @@ def load_scenario(path: str | Path) -> Scenario:
     if not isinstance(inputs_raw, dict):
         raise InputError(file, "inputs", "expected a table of input signals")
     inputs = {k: _input_signal(k, v, file) for k, v in inputs_raw.items()}
+    known = _known_inputs(model, network)
+    for k in inputs:
+        if k not in known:
+            raise InputError(
+                file, f"inputs.{k}", f"unknown input; expected one of {', '.join(sorted(known))}"
+            )
 
     expect = Expectations()
     ex = data.get("expect", {})
@@ -223,6 +231,18 @@ def load_scenario(path: str | Path) -> Scenario:
         xfail,
         dict(plant),
     )
+
+
+def _known_inputs(model: str, network: Path) -> set[str]:
+    """The inputs the scenario's plant or network has."""
+    if model == "drivetrain":
+        from gbtest.mechanics.loader import load_network
+
+        return set(load_network(network).meta["inputs"])
+    from gbtest.hydraulics.circuit import load_circuit
+    from gbtest.plant import plant_inputs
+
+    return plant_inputs(load_circuit(network))
 
 
 def _input_signal(name: str, spec: Any, file: str) -> Signal:

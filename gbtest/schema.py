@@ -102,12 +102,12 @@ def check_fields(
 
 def read_toml(path: Path, origin: str | None) -> dict[str, Any]:
     if path.is_dir():
-        raise fail(str(shown(path)), "", "is a folder, expected a network file")
+        raise fail(str(shown(path)), "", "is a folder, expected a data file")
     try:
         with path.open("rb") as f:
             return tomllib.load(f)
     except FileNotFoundError:
         where = "include" if origin else ""
         raise fail(origin or str(path), where, f"no such file {shown(path)}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise fail(str(shown(path)), "", f"not valid TOML: {exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise fail(str(shown(path)), "", f"not valid TOML (UTF-8): {exc}") from None

@@ -190,7 +190,7 @@ class Table(Signal):
 
     def value(self, t: float) -> float:
         ts, ys = self.times, self.values
-        if t <= ts[0]:
+        if t < ts[0]:
             return ys[0]
         if t >= ts[-1]:
             return ys[-1]
@@ -220,7 +220,7 @@ class Table(Signal):
         safe = np.where(dx > 0.0, dx, 1.0)
         frac = np.clip((ts - x[i]) / safe, 0.0, 1.0) * (dx > 0.0)
         out = np.where(ts >= x[-1], y[-1], y[i] + (y[i + 1] - y[i]) * frac)
-        return np.asarray(np.where(ts <= x[0], y[0], out), dtype=float)
+        return np.asarray(np.where(ts < x[0], y[0], out), dtype=float)
 
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         out = []

@@ -67,9 +67,10 @@ class _CylinderEvent:
     def __call__(self, t: float, y: Vector) -> float:
         return float(y[self.row]) - self.stroke
 
-    def trigger(self) -> int:
+    def trigger(self) -> None:
+        # Only the free flag changes; the event iteration then re-reads every element. (A
+        # slip crossing would also force the element to stick, which is not what happened.)
         self.hyd.free[self.c] = not self.hyd.free[self.c]
-        return self.element
 
 
 class AcausalHydraulics:

@@ -72,7 +72,7 @@ def _mu(fmu: np.ndarray, k: int, x: float) -> float:
 def run_steps(
     nsteps: int,
     h: float,
-    t0: float,
+    step0: int,
     # state (updated in place)
     w: np.ndarray,
     phi: np.ndarray,
@@ -115,6 +115,7 @@ def run_steps(
     pl2: float,
     out: np.ndarray,  # [nsteps, nout]
     out_stride: int,
+    unsettled: np.ndarray,  # [1]: steps whose mode iteration ran out
 ) -> None:
     n = w.shape[0]
     nf = modes.shape[0]
@@ -136,7 +137,7 @@ def run_steps(
     last_sel = -1
     row = 0
     for step in range(nsteps):
-        t = t0 + step * h
+        t = (step0 + step) * h  # from the step count: chunked runs stay bit-identical
         pedal = inputs[step, 0]
         t_req = inputs[step, 1]
         brake = inputs[step, 2]
@@ -309,6 +310,7 @@ def run_steps(
                     modes[k] = FORWARD if wr > 1e-9 else (BACKWARD if wr < -1e-9 else STUCK)
                     changed = True
         broke = 0
+        settled = False
         for _it in range(2 * nf + 2):
             cfg = 0
             for k in range(nf):
@@ -377,7 +379,10 @@ def run_steps(
                 broke |= 1 << kbest
                 changed = True
                 continue
+            settled = True
             break
+        if not settled:
+            unsettled[0] += 1
         for i in range(n):
             wn[i] = w[i] + h * a[i]
         if changed:
@@ -400,7 +405,7 @@ def run_steps(
         # --- record -------------------------------------------------------------------------
         if (step + 1) % out_stride == 0 and row < out.shape[0]:
             col = 0
-            out[row, col] = t + h
+            out[row, col] = (step0 + step + 1) * h
             col += 1
             for i in range(nnode):
                 out[row, col] = pnode[i]

@@ -15,6 +15,7 @@ from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
+from gbtest.mechanics.network import Network
 from gbtest.paths import shown
 from gbtest.schema import Field, check_fields, fail, label_of, read_toml
 
@@ -429,13 +430,33 @@ def load_circuit(path: str | Path) -> Circuit:
                 raise fail(file, f"routing.{sel}", f"unknown cylinder {cyl!r}")
             if ch not in volumes:
                 raise fail(file, f"routing.{sel}.{cyl}", f"channel {ch!r} is no valve output")
-    refs = [(f"pump {p.name!r}", p.out) for p in pumps]
-    refs += [(f"orifice {o.name!r}", n) for o in orifices for n in (o.a, o.b)]
-    refs += [(f"regulator {r.name!r}", n) for r in regulators for n in (r.node, r.pilot)]
+    # Only an orifice may end on the sump; no output may be the sump or a cylinder chamber.
+    for where, node in [
+        *((f"pump {p.name!r}.out", p.out) for p in pumps),
+        *((f"regulator {r.name!r}.node", r.node) for r in regulators),
+        *((f"reducing_valve {v.name!r}.out", v.out) for v in valves),
+        *((f"eds {e.name!r}.out", e.out) for e in eds),
+    ]:
+        if node == TANK or node.startswith("cyl/"):
+            raise fail(file, where, f"{node!r} cannot be an output node")
+    if len(set(routing.mvs)) != len(routing.mvs):
+        raise fail(file, "routing.mvs", "an MV is listed twice")
+    elements = [c.element for c in cylinders]
+    for c in cylinders:
+        if elements.count(c.element) > 1:
+            raise fail(file, f"cylinder {c.name!r}.element", f"{c.element!r} has two cylinders")
+    routed = {cyl for tab in [*routing.fixed.values(), *routing.by_mvs.values()] for cyl in tab}
+    for c in cylinders:
+        if c.feed and c.name in routed:
+            raise fail(file, f"cylinder {c.name!r}.feed", "a fed cylinder cannot also be routed")
+    refs = [(f"orifice {o.name!r}", n) for o in orifices for n in (o.a, o.b)]
+    refs += [(f"regulator {r.name!r}", r.pilot) for r in regulators]
     refs += [(f"reducing_valve {v.name!r}", n) for v in valves for n in (v.supply, v.pilot) if n]
     refs += [(f"eds {e.name!r}", e.supply) for e in eds]
     refs += [(f"cylinder {c.name!r}", c.feed) for c in cylinders if c.feed]
     for where, node in refs:
+        if node == TANK and not where.startswith("orifice"):
+            raise fail(file, where, "only an orifice may draw on or drain to the tank")
         if node != TANK and node not in volumes:
             raise fail(
                 file, where, f"node {node!r} has no volume: no pump or valve output lands on it"
@@ -443,3 +464,25 @@ def load_circuit(path: str | Path) -> Circuit:
     circuit.volumes = volumes
     circuit.nodes = [*volumes, *(c.node for c in cylinders)]
     return circuit
+
+
+def check_against(circuit: Circuit, net: Network) -> None:
+    """The shafts and friction elements the circuit names must exist in its drivetrain."""
+    file = circuit.file
+    for p in circuit.pumps:
+        if p.shaft not in net.index:
+            raise fail(file, f"pump {p.name!r}.shaft", f"no shaft {p.shaft!r} in {net.file}")
+    names = {e.name for e in net.friction}
+    for c in circuit.cylinders:
+        if c.element not in names:
+            raise fail(
+                file,
+                f"cylinder {c.name!r}.element",
+                f"no friction element {c.element!r} in {net.file}",
+            )
+        if c.centrifugal and c.centrifugal.shaft not in net.index:
+            raise fail(
+                file,
+                f"cylinder {c.name!r}.centrifugal.shaft",
+                f"no shaft {c.centrifugal.shaft!r} in {net.file}",
+            )

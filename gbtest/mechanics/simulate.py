@@ -60,6 +60,7 @@ class Result:
     a: Vector  # (N, shafts) rad/s²
     modes: Vector  # (N, elements) int
     tau: Vector  # (N, elements) N·m, MSL sign (+ on flange a)
+    constraint_torques: Vector  # (N, fixed constraints) N·m, multipliers of gears and sets
     work_loads: Vector  # (N, loads) J delivered into the shafts
     work_friction: Vector  # (N, elements) J delivered into the shafts (<= 0)
     events: list[ModeEvent] = field(default_factory=list)
@@ -291,10 +292,11 @@ class Simulator:
             cp.jacobian(t, w, y[self.ih :], self.modes, J, A)
         return J
 
-    def element_torques(self, t: float, y: Vector) -> Vector:
-        """Torque of every friction element (N·m, MSL sign) in the current configuration."""
+    def element_torques(self, t: float, y: Vector) -> tuple[Vector, Vector, Vector]:
+        """Accelerations, the torque of every friction element (N·m, MSL sign) and of every
+        fixed constraint (gears, planetary sets) in the current configuration."""
         w, _ = self._split(y)
-        _, lam, _, _ = self._evaluate(t, y)
+        a, lam, _, _ = self._evaluate(t, y)
         nc = len(self.net.constraints)
         stuck = self.net.stuck_of(self.modes)
         tau = np.zeros(self.nf)
@@ -304,7 +306,7 @@ class Simulator:
                 tau[k] = lam[nc + stuck.index(k)]
             elif not (self.free[k] and not e.one_way):
                 tau[k] = e.sliding_torque(t, e.w_rel(wl), self.modes[k])
-        return tau
+        return a, tau, lam[:nc]
 
     # -- events ------------------------------------------------------------------------
     def _state_events(self) -> list[_StateEvent]:
@@ -483,11 +485,11 @@ class Simulator:
         A = np.empty((N, n))
         modes = np.empty((N, self.nf), dtype=int)
         tau = np.empty((N, self.nf))
+        lam = np.empty((N, len(self.net.constraints)))
         for i, (ts, y, md, fr) in enumerate(rows):
             self.modes, self.free = md, fr
             t[i], Y[i] = ts, y
-            A[i] = self._evaluate(ts, y)[0]
-            tau[i] = self.element_torques(ts, y)
+            A[i], tau[i], lam[i] = self.element_torques(ts, y)
             modes[i] = md
         self.modes, self.free = saved_modes, saved_free
         return Result(
@@ -498,6 +500,7 @@ class Simulator:
             a=A,
             modes=modes,
             tau=tau,
+            constraint_torques=lam,
             work_loads=Y[:, 2 * n : 2 * n + nl],
             work_friction=Y[:, 2 * n + nl : self.ih],
             extra=Y[:, self.ih :],
