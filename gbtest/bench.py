@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from gbtest.errors import InputError
 from gbtest.plant import AcausalPlant, CausalPlant
 from gbtest.scenario import load_scenario
 
@@ -14,6 +15,8 @@ from gbtest.scenario import load_scenario
 def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
     """Causal plant alone at its step, and the acausal reference with BDF and LSODA."""
     sc = load_scenario(scenario)
+    if sc.model == "drivetrain":
+        raise InputError(sc.file, "scenario.model", "bench plant needs a plant scenario")
     T = sc.duration
     # The first causal run loads the compiled kernel from numba's cache (or compiles it).
     t0 = time.perf_counter()

@@ -176,6 +176,10 @@ def compare(
         for label, m in (("reference", reference), ("other", other)):
             if m not in MODELS:
                 raise InputError("", label, f"{m!r} is no plant model; expected acausal or causal")
+        if not time_tol > 0.0:
+            raise InputError("", "--time-tol", f"expected a time > 0 s, got {time_tol:g}")
+        if not p_tol >= 0.0:
+            raise InputError("", "--p-tol", f"expected a pressure >= 0 bar, got {p_tol:g}")
         path = scenario if scenario is not None else Path("scenarios/paper_n12.toml")
         sc = load_scenario(path)
         if sc.model == "drivetrain":

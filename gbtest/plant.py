@@ -27,6 +27,7 @@ from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.acausal import AcausalHydraulics, NormalForce
 from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
 from gbtest.hydraulics.circuit import Circuit, check_against, load_circuit
+from gbtest.mechanics.friction import STUCK
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
@@ -50,7 +51,7 @@ DEFAULT_INPUTS: dict[str, float] = {
 def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
     """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
     shifting)."""
-    stuck = modes == 0
+    stuck = modes == STUCK
     order = sorted(
         gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements))
     )  # driving gears first, the ones with more elements first
@@ -58,7 +59,7 @@ def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
     for g in reversed(order):
         cols = [net.element_index(e) for e in g.elements]
         hit = np.all(stuck[:, cols], axis=1)
-        code = -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name)
+        code = -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name)  # names checked
         out[hit] = code
     return out
 
@@ -106,8 +107,9 @@ class Plant(ABC):
             key = f"i/{e.name}"
             tr[key] = have[key] if key in have else sig.sample(t)
         for name in self.circuit.routing.mvs:
-            tr[f"mv/{name}"] = act.mv[name].sample(t)
-        for name in ("pedal", "brake", "selector", "road/grade"):
+            tr[f"mv/{name}"] = self.signals.get(f"mv/{name}", Constant(0.0)).sample(t)
+            tr[f"pos/{name}"] = act.mv[name].sample(t)  # valve position after delay and travel
+        for name in ("pedal", "brake", "selector", "road/grade", "T/request"):
             tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
         return tr
 

@@ -14,9 +14,7 @@ from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import simulate
 from gbtest.plant import Trace, _mech_trace, make_plant
 from gbtest.scenario import Scenario
-from gbtest.scoring import check_expectations
-
-Event = tuple[float, str, str, str]  # t, element, old mode, new mode
+from gbtest.scoring import Event, check_expectations
 
 
 @dataclass

@@ -12,14 +12,16 @@ from pathlib import Path
 from typing import Any
 
 from gbtest.errors import InputError
+from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.paths import reference_dir, shown
+from gbtest.plant import MODELS as PLANT_MODELS
+from gbtest.plant import plant_inputs
 from gbtest.signals import Signal, Table, parse_signal
 
-MODELS = ("causal", "acausal", "drivetrain")
+MODELS = (*PLANT_MODELS, "drivetrain")
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
-SELECTOR_CODES = {"P": 0.0, "R": 1.0, "N": 2.0, "D": 3.0}
 MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
 
 
@@ -240,7 +242,6 @@ def _known_inputs(model: str, network: Path) -> set[str]:
 
         return set(load_network(network).meta["inputs"])
     from gbtest.hydraulics.circuit import load_circuit
-    from gbtest.plant import plant_inputs
 
     return plant_inputs(load_circuit(network))
 
@@ -262,7 +263,7 @@ def _input_signal(name: str, spec: Any, file: str) -> Signal:
     times: list[float] = []
     codes: list[float] = []
     for t, pos in spec:
-        if pos not in SELECTOR_CODES:
+        if pos not in SELECTOR_CODE:
             raise InputError(file, where, f"lever position {pos!r}: expected P, R, N or D")
         if times and t < times[-1]:
             raise InputError(file, where, "step times must not decrease")
@@ -270,7 +271,7 @@ def _input_signal(name: str, spec: Any, file: str) -> Signal:
             times.append(float(t))
             codes.append(codes[-1])
         times.append(float(t))
-        codes.append(SELECTOR_CODES[pos])
+        codes.append(SELECTOR_CODE[pos])
     return Table(times, codes)
 
 

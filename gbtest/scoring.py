@@ -8,7 +8,7 @@ from gbtest.errors import InputError
 from gbtest.mechanics.network import Network
 from gbtest.scenario import Scenario
 
-Event = tuple[float, str, str, str]  # t, element, old mode, new mode
+Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one definition)
 
 
 def check_expectations(
@@ -50,12 +50,19 @@ def check_expectations(
             )
         sel = (t >= lim.after) & (t <= lim.before)
         y = trace[lim.signal][sel]
-        if lim.max is not None and y.size and float(y.max()) > lim.max:
+        window = f"[{lim.after:g}, {lim.before:g}] s"
+        if y.size == 0:
+            failures.append(f"{lim.signal}: no samples in {window}")
+            continue
+        if np.isnan(y).any():
+            failures.append(f"{lim.signal} is not a number in {window} (the run diverged?)")
+            continue
+        if lim.max is not None and float(y.max()) > lim.max:
             k = int(np.argmax(y))
             failures.append(
                 f"{lim.signal} = {y[k]:.4g} at {t[sel][k]:.3f} s exceeds max {lim.max:g}"
             )
-        if lim.min is not None and y.size and float(y.min()) < lim.min:
+        if lim.min is not None and float(y.min()) < lim.min:
             k = int(np.argmin(y))
             failures.append(
                 f"{lim.signal} = {y[k]:.4g} at {t[sel][k]:.3f} s is below min {lim.min:g}"

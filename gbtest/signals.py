@@ -33,9 +33,6 @@ class Signal:
         """Instants in (t0, t1] where the value crosses or reaches zero between discontinuities."""
         return []
 
-    def is_constant(self) -> bool:
-        return False
-
     def sample(self, ts: np.ndarray) -> np.ndarray:
         """Values at many instants (right-hand values at discontinuities)."""
         return np.array([self.value(float(t)) for t in ts], dtype=float)
@@ -51,9 +48,6 @@ class Constant(Signal):
 
     def value(self, t: float) -> float:
         return self.k
-
-    def is_constant(self) -> bool:
-        return True
 
     def sample(self, ts: np.ndarray) -> np.ndarray:
         return np.full(len(ts), self.k, dtype=float)
@@ -259,9 +253,6 @@ class InputRef(Signal):
 
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         return self._sig().zero_crossings(t0, t1)
-
-    def is_constant(self) -> bool:
-        return self._sig().is_constant()
 
     def sample(self, ts: np.ndarray) -> np.ndarray:
         return self._sig().sample(ts)

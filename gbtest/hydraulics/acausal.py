@@ -208,6 +208,10 @@ class AcausalHydraulics:
             nonlocal to_tank
             if a >= 0:
                 Q[a] -= q
+            else:
+                to_tank -= q  # drawn from the sump
+                if dtank is not None and b >= 0:
+                    dtank[b] -= dqb
             if b >= 0:
                 Q[b] += q
             else:
@@ -248,9 +252,8 @@ class AcausalHydraulics:
         # Main regulator: spill edge opens with the excess over its set point.
         for reg in self.circuit.regulators:
             o, pil = self.node_ix[reg.node], self.node_ix[reg.pilot]
-            raw = reg.p0 + reg.gain * p[pil]
-            sat = raw > reg.p_max
-            pset = reg.p_max if sat else raw
+            pset = reg.setpoint(p[pil])
+            sat = pset >= reg.p_max
             u = 0.5 + (p[o] - pset) / reg.band  # half open at the set point
             s_open, ds = edge(u)
             area = reg.area_max * s_open

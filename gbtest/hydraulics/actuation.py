@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gbtest.hydraulics.circuit import SELECTORS, Circuit, Mv
-from gbtest.signals import Constant, Signal
+from gbtest.signals import Constant, Signal, Sum
 
 SELECTOR_CODE = {s: float(i) for i, s in enumerate(SELECTORS)}  # P=0, R=1, N=2, D=3
 
@@ -37,8 +37,13 @@ class MvTrajectory:
 
     def _build(self, horizon: float) -> None:
         changes = [(0.0, 1.0 if self.command.value(0.0) > 0.5 else 0.0)]
-        for tc in self.command.discontinuities(0.0, horizon):
-            v = 1.0 if self.command.value(tc) > 0.5 else 0.0
+        # The solenoid switches where its command crosses 0.5, at a step or on a slope.
+        half = Sum([self.command, Constant(-0.5)])
+        instants = sorted(
+            {*self.command.discontinuities(0.0, horizon), *half.zero_crossings(0.0, horizon)}
+        )
+        for tc in instants:
+            v = 1.0 if self.command.value(tc + 1e-12) > 0.5 else 0.0
             if v != changes[-1][1]:
                 changes.append((tc, v))
         m = changes[0][1]

@@ -17,19 +17,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gbtest.errors import InputError
+from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.actuation import Actuation
-from gbtest.hydraulics.circuit import TANK, Circuit
+from gbtest.hydraulics.circuit import Circuit
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
-from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK
+from gbtest.mechanics.friction import BACKWARD, FORWARD, OWC_EPS0, STUCK
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
-from gbtest.mechanics.vehicle import RoadLoad
-from gbtest.signals import Signal
+from gbtest.mechanics.vehicle import CosGrade, RoadLoad
+from gbtest.signals import InputRef, Signal
 from gbtest.tables import Curve
 
 TAB = 32
+MAX_ELEMENTS = 12  # 2^12 mode configurations are precomputed
 INPUT_COLUMNS = ("pedal", "T/request", "brake", "road/grade", "selector")
 
 
@@ -55,8 +56,10 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     """Pack the circuit and the drivetrain for the compiled step with step h (s)."""
     n, nf = net.n, len(net.friction)
     nc = len(net.constraints)
-    if nf > 16:
-        raise InputError(net.file, "friction", "the causal model handles at most 16 elements")
+    if nf > MAX_ELEMENTS:
+        raise InputError(
+            net.file, "friction", f"the causal model handles at most {MAX_ELEMENTS} elements"
+        )
     m = nc + nf
     ncfg = 1 << nf
     A_all = np.zeros((ncfg, n, n))
@@ -67,8 +70,11 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         stuck = tuple(k for k in range(nf) if cfg >> k & 1)
         try:
             sys = net.system(stuck)
-        except Exception:
-            continue  # a configuration that cannot occur (a massless shaft left free)
+        except SimulationError:
+            # A configuration that leaves a massless shaft free cannot be stepped: if the
+            # modes ever reach it, its NaN operators make the run fail its checks visibly.
+            A_all[cfg] = np.nan
+            continue
         rows = list(range(nc)) + [nc + k for k in stuck]
         A_all[cfg] = sys.A
         B_all[cfg, rows] = sys.B
@@ -82,15 +88,24 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     for k, e in enumerate(net.friction):
         if len(e.mu_pos.w) > 8:
             raise InputError(net.file, e.name, "at most 8 points in a mu table (causal model)")
+        sig = e.f_normalized
         if e.name in cyl_of:
             src, idx = 0, cyl_of[e.name]
-        elif e.name.endswith(".rolling"):
-            src, idx = 2, 0
+        elif isinstance(sig, CosGrade):
+            src, idx = 2, 0  # rolling resistance: m·g·cos(grade)
+        elif isinstance(sig, InputRef) and sig.name == "brake":
+            src, idx = 1, 0  # the service brake pedal
         else:
-            src, idx = 1, 0  # the service brake: the brake pedal input
+            raise InputError(
+                net.file,
+                f"{e.kind} {e.name!r}.f_normalized",
+                "the causal model drives normal forces from a cylinder, the brake pedal or the "
+                "vehicle's rolling resistance only",
+            )
         fint[k] = (e.a, e.b, 1 if e.one_way else 0, src, idx)
-        low = 1e-4 * e.mu_pos(0.0) * e.cgeo * e.fn_max
-        freal[k] = (e.cgeo, e.peak if not e.one_way else max(e.peak, 1.0 + 1e-4), e.fn_max, low)
+        low = OWC_EPS0 * e.mu_pos(0.0) * e.cgeo * e.fn_max
+        peak = max(e.peak, 1.0 + OWC_EPS0) if e.one_way else e.peak
+        freal[k] = (e.cgeo, peak, e.fn_max, low)
         fmu[k, 0] = len(e.mu_pos.w)
         fmu[k, 1 : 1 + len(e.mu_pos.w)] = e.mu_pos.w
         fmu[k, 9 : 9 + len(e.mu_pos.mu)] = e.mu_pos.mu
@@ -145,10 +160,15 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     pump_i = np.array([net.index[pump.shaft], nix[pump.out]], dtype=np.int64)
     pump_r = np.array([pump.displacement / (2.0 * math.pi) / pump.efficiency_hm])
 
-    # Valve operations in causal order: regulators, fixed reducing valves, EDS, piloted valves.
+    # Valve operations in causal order: each reads what is computed before it in the step.
+    # EDS (on the pilot supply of the previous step, the one lag that the loop line -> pilot
+    # supply -> EDS1 -> line needs), then the regulators, the fixed and the piloted valves.
     eds_index = {e.name: k for k, e in enumerate(circuit.eds)}
     ops_i: list[list[int]] = []
     ops_r: list[list[float]] = []
+    for eds in circuit.eds:
+        ops_i.append([3, nix[eds.out], nix[eds.supply], -1])
+        ops_r.append([0.0, 0.0, 0.0, float(eds_index[eds.name])])
     for r in circuit.regulators:
         ops_i.append([0, nix[r.node], -1, nix[r.pilot]])
         ops_r.append([r.p0, r.gain, r.p_max, 0.0])
@@ -156,9 +176,6 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         if v.pilot is None:
             ops_i.append([1, nix[v.out], nix[v.supply], -1])
             ops_r.append([v.set, 0.0, 0.0, 0.0])
-    for eds in circuit.eds:
-        ops_i.append([3, nix[eds.out], nix[eds.supply], -1])
-        ops_r.append([0.0, 0.0, 0.0, float(eds_index[eds.name])])
     for v in circuit.valves:
         if v.pilot is not None:
             ops_i.append([2, nix[v.out], nix[v.supply], nix[v.pilot]])
@@ -173,15 +190,14 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     kcoef = oil.discharge_coefficient * math.sqrt(2.0 / oil.density)
     ex_area = math.pi * circuit.routing.exhaust_diameter**2 / 4.0
     ncyl = len(circuit.cylinders)
-    cyl_i = np.zeros((ncyl, 3), dtype=np.int64)
-    cyl_r = np.zeros((ncyl, 10))
+    cyl_i = np.zeros((ncyl, 2), dtype=np.int64)
+    cyl_r = np.zeros((ncyl, 9))
     for c, cyl in enumerate(circuit.cylinders):
         cf = cyl.centrifugal
         on = cf is not None and cf.enabled
         cyl_i[c] = (
             nix[cyl.feed] if cyl.feed else -1,
             net.index[cf.shaft] if on and cf is not None else -1,
-            net.element_index(cyl.element),
         )
         cfc = 0.5 * oil.density * (cf.r_outer**2 - cf.r_inner**2) if on and cf else 0.0
         cyl_r[c] = (
@@ -194,7 +210,6 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
             kcoef * math.pi * cyl.feed_diameter**2 / 4.0,
             cfc,
             kcoef * ex_area,
-            0.0,
         )
     nmv = len(circuit.routing.mvs)
     route = -np.ones((4 + (1 << nmv), ncyl), dtype=np.int64)
@@ -232,7 +247,6 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         "cyl_r": cyl_r,
         "route": route,
     }
-    _ = TANK
     return CausalArrays(arrays, nodes, nc, oil.p_laminar**2)
 
 
@@ -268,6 +282,3 @@ def mv_kinks(act: Actuation, t_end: float) -> tuple[np.ndarray, np.ndarray, np.n
             mv_t[i, j], mv_m[i, j] = tt, mm
         mv_m[i, len(ks) :] = ks[-1][1]
     return mv_t, mv_m, mv_n
-
-
-__all__ = ["STUCK", "CausalArrays", "initial_modes", "mv_kinks", "pack", "sample_inputs"]

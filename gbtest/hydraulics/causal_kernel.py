@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-FREE, FORWARD, STUCK, BACKWARD = 2, 1, 0, -1
+from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, STUCK, W_ZERO
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -106,8 +106,8 @@ def run_steps(
     ops_i: np.ndarray,  # [nops, 4] kind, out, supply, pilot
     ops_r: np.ndarray,  # [nops, 4] p0/set, gain, p_max/offset, eds index
     eds_r: np.ndarray,  # [ne, 5] rising, i_low, i_high, p_max, decay exp(-h/tau)
-    cyl_i: np.ndarray,  # [ncyl, 3] fixed feed node (-1 routed), cf shaft, element
-    cyl_r: np.ndarray,  # [ncyl, 10] area, F0, k, stroke, k_pack, leak, k_feed, cf coef, k_ex
+    cyl_i: np.ndarray,  # [ncyl, 2] fixed feed node (-1 routed), centrifugal shaft (-1 none)
+    cyl_r: np.ndarray,  # [ncyl, 9] area, F0, k, stroke, k_pack, leak, k_feed, cf coef, k_ex
     route: np.ndarray,  # [4 + 2^nmv, ncyl] channel node or -1 (rows P R N D..., D by MV bits)
     mv_t: np.ndarray,  # [nmv, K] kink times
     mv_m: np.ndarray,  # [nmv, K] kink positions
@@ -307,7 +307,7 @@ def run_steps(
                 elif modes[k] == FREE:
                     ia, ib = fint[k, 0], fint[k, 1]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
-                    modes[k] = FORWARD if wr > 1e-9 else (BACKWARD if wr < -1e-9 else STUCK)
+                    modes[k] = FORWARD if wr > W_ZERO else (BACKWARD if wr < -W_ZERO else STUCK)
                     changed = True
         broke = 0
         settled = False

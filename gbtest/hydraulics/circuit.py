@@ -145,10 +145,6 @@ class Cylinder:
     def node(self) -> str:
         return f"cyl/{self.name}"
 
-    def spring_pressure(self, x: float) -> float:
-        """Pressure that balances the return spring at piston position x, Pa."""
-        return (self.spring_preload + self.spring_rate * x) / self.area
-
     def pack_force(self, x: float) -> tuple[float, float]:
         """Pack force (N, the element's normal force) and its slope; the back stop below 0."""
         if x > self.stroke:
@@ -167,9 +163,6 @@ class Routing:
     fixed: dict[str, dict[str, str]]  # selector P/R/N -> {cylinder: channel}
     by_mvs: dict[tuple[int, ...], dict[str, str]]  # D: MV bits -> {cylinder: channel}
 
-    def table(self, selector: str, bits: tuple[int, ...]) -> dict[str, str]:
-        return self.by_mvs[bits] if selector == "D" else self.fixed[selector]
-
 
 @dataclass
 class Circuit:
@@ -187,11 +180,6 @@ class Circuit:
     cylinders: list[Cylinder]
     nodes: list[str] = field(default_factory=list)
     volumes: dict[str, float] = field(default_factory=dict)  # fixed node volumes, m³
-
-    def channels(self) -> list[str]:
-        out = {ch for tab in self.routing.fixed.values() for ch in tab.values()}
-        out |= {ch for tab in self.routing.by_mvs.values() for ch in tab.values()}
-        return sorted(out)
 
     def cylinder(self, name: str) -> Cylinder:
         return next(c for c in self.cylinders if c.name == name)

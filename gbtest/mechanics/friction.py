@@ -25,6 +25,10 @@ MODE_NAMES = {FREE: "free", FORWARD: "forward", STUCK: "stuck", BACKWARD: "backw
 
 HOUSING = -1  # shaft index of the housing (speed 0)
 
+# A sliding element whose slip is this small (rad/s) and decelerating is taken as re-sticking;
+# an engaging element with less slip than this starts stuck.
+W_ZERO = 1e-8
+
 # MSL OneWayClutch: a disengaged freewheel still releases only above this fraction of its
 # engaged static capacity, so that "locked with zero normal force" stays well defined.
 OWC_EPS0 = 1e-4

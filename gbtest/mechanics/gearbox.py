@@ -105,6 +105,11 @@ def parse_gearbox(file: str, table: Any, net: Network) -> Gearbox:
     gears: dict[str, Gear] = {}
     for name, g in gears_raw.items():
         where = f"gearbox.gears.{name}"
+        neutral_flag = isinstance(g, dict) and g.get("neutral") is True
+        if not (name == "R" or name.isdigit() or neutral_flag):
+            raise InputError(
+                file, where, "a gear is named R, a number (1, 2, ...), or is neutral = true"
+            )
         if not isinstance(g, dict) or not isinstance(g.get("elements"), list):
             raise InputError(file, where, "expected { elements = [...] }")
         for el in g["elements"]:

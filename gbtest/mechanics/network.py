@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gbtest.errors import SimulationError
-from gbtest.mechanics.friction import FORWARD, FREE, HOUSING, STUCK, FrictionElement
+from gbtest.mechanics.friction import FREE, HOUSING, STUCK, FrictionElement
 
 Vector = NDArray[np.float64]
 
@@ -166,7 +166,7 @@ class Network:
                 p_fric.append(0.0)
                 continue
             w_rel = e.w_rel(wl)
-            tau = e.sliding_torque(t, w_rel, md if md != FREE else FORWARD)
+            tau = e.sliding_torque(t, w_rel, md)
             if e.a != HOUSING:
                 F[e.a] += tau
             F[e.b] -= tau

@@ -25,14 +25,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from gbtest.errors import SimulationError
-from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, MODE_NAMES, STUCK
+from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, MODE_NAMES, STUCK, W_ZERO
 from gbtest.mechanics.network import Network, Vector
 
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
 # before the threshold (notes/mechanics.md §2.8, lesson 1).
 BREAKAWAY_RTOL = 1e-6
-# A sliding element whose slip is this small (rad/s) and decelerating is taken as re-sticking.
-W_ZERO = 1e-8
 MAX_ITERATIONS = 200
 MAX_EVENTS_AT_ONE_INSTANT = 50
 IMPLICIT = ("BDF", "Radau", "LSODA")

@@ -25,7 +25,7 @@ from gbtest.units import G
 
 
 @dataclass
-class _CosGrade(Signal):
+class CosGrade(Signal):
     grade: Signal
 
     def value(self, t: float) -> float:
@@ -75,7 +75,7 @@ def _build(spec: dict[str, Any], ctx: BuildContext) -> list[Any]:
         cgeo=r,
         peak=1.0,
         mu_pos=MuTable([0.0], [spec["f_r"]]),
-        f_normalized=_CosGrade(grade),
+        f_normalized=CosGrade(grade),
     )
     return [road, rolling]
 
