@@ -1,0 +1,1 @@
+"""CAN: the DBC contract, E2E protection, bus profiles. Knows nothing of the physics."""

@@ -1,0 +1,70 @@
+"""Bus profiles: ``INTERFACE:CHANNEL`` (``virtual:gbtest``, ``socketcan:vcan0``,
+``serial:/dev/pts/3``, ``pcan:PCAN_USBBUS1``, ...), opened with python-can.
+
+gbtest passes the interface and channel explicitly (``ignore_config``) when they are given,
+so that a run does not depend on a user's ``~/.canrc``; with ``--bus config`` python-can's own
+configuration (files, ``CAN_INTERFACE``/``CAN_CHANNEL``) decides.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from gbtest.errors import GbtestError, InputError
+
+DEFAULT_BUS = "virtual:gbtest"
+
+
+class BusUnavailable(GbtestError):
+    """The bus cannot be opened or has gone (exit code 3: infrastructure)."""
+
+    exit_code = 3
+
+
+@dataclass(frozen=True)
+class BusSpec:
+    interface: str  # python-can interface name, or "config"
+    channel: str
+    bitrate: int | None = None
+
+    def __str__(self) -> str:
+        return f"{self.interface}:{self.channel}" if self.channel else self.interface
+
+    @property
+    def lock_step(self) -> bool:
+        """Only the in-process virtual bus can run on simulated time."""
+        return self.interface == "virtual"
+
+
+def parse_bus(text: str, bitrate: int | None = None, where: str = "--bus") -> BusSpec:
+    if text == "config":
+        return BusSpec("config", "", bitrate)
+    interface, sep, channel = text.partition(":")
+    if not sep or not interface or not channel:
+        raise InputError(
+            "",
+            where,
+            f"expected INTERFACE:CHANNEL (e.g. virtual:gbtest, socketcan:vcan0), got {text!r}",
+        )
+    if bitrate is not None and bitrate <= 0:
+        raise InputError("", "--bitrate", f"expected a bit rate > 0, got {bitrate}")
+    return BusSpec(interface, channel, bitrate)
+
+
+def open_bus(spec: BusSpec, **extra: Any) -> Any:
+    """A python-can bus for the profile; a one-line BusUnavailable if it cannot be opened."""
+    import can
+
+    kwargs: dict[str, Any] = dict(extra)
+    if spec.bitrate is not None:
+        kwargs["bitrate"] = spec.bitrate
+    if spec.interface == "virtual":
+        kwargs.setdefault("preserve_timestamps", True)
+    try:
+        if spec.interface == "config":
+            return can.Bus(**kwargs)
+        return can.Bus(interface=spec.interface, channel=spec.channel, ignore_config=True, **kwargs)
+    except (OSError, ValueError, ImportError, NotImplementedError, can.CanError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BusUnavailable(f"bus {spec}: cannot be opened: {reason}") from None

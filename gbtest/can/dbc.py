@@ -1,0 +1,158 @@
+"""The DBC contract (``reference/gearbox.dbc``) and a fast codec with E2E protection.
+
+Every frame carries an AUTOSAR E2E profile-2 header: the CRC in byte 0 (CRC8-AUTOSAR over
+bytes 1.. and the frame's data ID, from the DBC attribute ``GbtestE2EDataId``) and a 4-bit
+alive counter in the low nibble of byte 1. Signal values are checked against the DBC ranges
+when a frame is built at a boundary (``strict``); in the loop they are clamped to the range
+and encoded without cantools' checks, which is several times faster.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cantools
+from cantools.autosar.end_to_end import compute_profile2_crc
+
+from gbtest.errors import InputError
+from gbtest.paths import shown
+
+E2E_SIGNALS = ("CRC", "AliveCounter")
+
+
+@dataclass
+class Frame:
+    """One message of the DBC, ready to encode and decode."""
+
+    name: str
+    frame_id: int
+    length: int
+    cycle_s: float  # from GenMsgCycleTime
+    data_id: int
+    senders: list[str]
+    message: Any  # cantools Message
+    limits: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+    @property
+    def signals(self) -> list[str]:
+        return [s.name for s in self.message.signals if s.name not in E2E_SIGNALS]
+
+
+@dataclass
+class Decoded:
+    name: str
+    signals: dict[str, float]
+    counter: int
+    crc_ok: bool
+
+
+class Codec:
+    """Encode and decode the frames of a DBC, with alive counter and CRC."""
+
+    def __init__(self, path: str | Path) -> None:
+        path = Path(path)
+        self.file = str(shown(path))
+        try:
+            db = cantools.database.load_file(str(path), strict=True)
+        except FileNotFoundError:
+            raise InputError(self.file, "", "no such DBC file") from None
+        except Exception as exc:  # cantools raises parser errors of several kinds
+            raise InputError(self.file, "", f"not a valid DBC: {exc}") from None
+        if not isinstance(db, cantools.database.can.Database):
+            raise InputError(self.file, "", "expected a CAN database (DBC)")
+        self.by_name: dict[str, Frame] = {}
+        self.by_id: dict[int, Frame] = {}
+        for msg in db.messages:
+            names = {s.name for s in msg.signals}
+            if not set(E2E_SIGNALS) <= names:
+                raise InputError(
+                    self.file, msg.name, "every frame needs the signals CRC and AliveCounter"
+                )
+            crc, counter = msg.get_signal_by_name("CRC"), msg.get_signal_by_name("AliveCounter")
+            if (crc.start, crc.length, counter.start, counter.length) != (0, 8, 8, 4):
+                raise InputError(
+                    self.file, msg.name, "E2E profile 2 needs CRC at bits 0-7, AliveCounter at 8-11"
+                )
+            if not msg.cycle_time:
+                raise InputError(self.file, msg.name, "missing GenMsgCycleTime")
+            attr = msg.dbc.attributes.get("GbtestE2EDataId") if msg.dbc else None
+            frame = Frame(
+                msg.name,
+                msg.frame_id,
+                msg.length,
+                msg.cycle_time / 1000.0,
+                int(attr.value) if attr is not None else 0,
+                list(msg.senders),
+                msg,
+                {s.name: (float(s.minimum), float(s.maximum)) for s in msg.signals
+                 if s.minimum is not None and s.maximum is not None},
+            )  # fmt: skip
+            self.by_name[msg.name] = frame
+            self.by_id[msg.frame_id] = frame
+
+    def frame(self, name: str) -> Frame:
+        try:
+            return self.by_name[name]
+        except KeyError:
+            raise InputError(self.file, name, "no such frame in the DBC") from None
+
+    def sent_by(self, node: str) -> list[Frame]:
+        return [f for f in self.by_name.values() if node in f.senders]
+
+    def encode(
+        self, name: str, values: dict[str, float], counter: int, strict: bool = False
+    ) -> bytes:
+        """The frame's payload with the alive counter and its CRC."""
+        fr = self.by_name[name]
+        data: dict[str, float] = {}
+        for key, v in values.items():
+            lo, hi = fr.limits.get(key, (-float("inf"), float("inf")))
+            if strict and not lo <= v <= hi:
+                raise InputError(self.file, f"{name}.{key}", f"{v:g} is outside [{lo:g}, {hi:g}]")
+            data[key] = min(max(v, lo), hi)
+        data["AliveCounter"] = counter & 0x0F
+        data["CRC"] = 0
+        raw = bytearray(fr.message.encode(data, strict=strict, padding=False))
+        raw[0] = compute_profile2_crc(bytes(raw), fr.data_id) or 0
+        return bytes(raw)
+
+    def decode(self, frame_id: int, payload: bytes) -> Decoded | None:
+        """None for a frame the DBC does not know."""
+        fr = self.by_id.get(frame_id)
+        if fr is None:
+            return None
+        if len(payload) != fr.length:
+            return Decoded(fr.name, {}, -1, False)
+        values = fr.message.decode(payload, decode_choices=False, scaling=True)
+        crc = compute_profile2_crc(payload, fr.data_id)
+        counter = int(values.pop("AliveCounter"))
+        ok = crc is not None and crc == payload[0]
+        values.pop("CRC", None)
+        return Decoded(fr.name, {k: float(v) for k, v in values.items()}, counter, ok)
+
+
+@dataclass
+class E2EReceiver:
+    """Receive side of one frame: counter continuity and CRC, with error counts."""
+
+    max_delta: int = 1  # counter increments accepted (1: no frame may be lost)
+    last: int | None = None
+    crc_errors: int = 0
+    counter_errors: int = 0
+    consecutive_errors: int = 0
+
+    def check(self, d: Decoded) -> bool:
+        ok = d.crc_ok
+        if not ok:
+            self.crc_errors += 1
+        elif self.last is not None:
+            delta = (d.counter - self.last) % 16
+            if not 1 <= delta <= self.max_delta:
+                ok = False
+                self.counter_errors += 1
+        if d.crc_ok:
+            self.last = d.counter
+        self.consecutive_errors = 0 if ok else self.consecutive_errors + 1
+        return ok
