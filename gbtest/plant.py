@@ -107,8 +107,11 @@ class Plant(ABC):
             key = f"i/{e.name}"
             tr[key] = have[key] if key in have else sig.sample(t)
         for name in self.circuit.routing.mvs:
-            tr[f"mv/{name}"] = self.signals.get(f"mv/{name}", Constant(0.0)).sample(t)
-            tr[f"pos/{name}"] = act.mv[name].sample(t)  # valve position after delay and travel
+            for key, sample in (
+                (f"mv/{name}", lambda: self.signals.get(f"mv/{name}", Constant(0.0)).sample(t)),
+                (f"pos/{name}", lambda: act.mv[name].sample(t)),  # after dead time and travel
+            ):
+                tr[key] = have[key] if key in have else sample()
         for name in ("pedal", "brake", "selector", "road/grade", "T/request"):
             tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
         return tr
@@ -229,11 +232,43 @@ class CausalPlant(Plant):
         )
         self.pcmd = np.zeros(len(self.circuit.eds))
         self.pnode = np.zeros(len(self.packed.nodes))
+        mvs = [
+            next(m for m in self.circuit.mvs if m.name == name) for name in self.circuit.routing.mvs
+        ]
+        self.mv_r = np.array([[m.on_delay, m.off_delay, m.travel] for m in mvs]).reshape(-1, 3)
+        self.mv_s = np.zeros((len(mvs), 3))
+        for j, name in enumerate(self.circuit.routing.mvs):
+            m0 = 1.0 if self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0) > 0.5 else 0.0
+            self.mv_s[j] = (m0, m0, -1.0)  # settled at the initial command
+        from gbtest.hydraulics.causal import INPUT_COLUMNS
 
-    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
-        from gbtest.hydraulics.causal import INPUT_COLUMNS, mv_kinks, sample_inputs
-        from gbtest.hydraulics.causal_kernel import run_steps
+        names = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
+        names += [f"mv/{name}" for name in self.circuit.routing.mvs]
+        self.column = {name: j for j, name in enumerate(names)}
+        self.held = np.array(
+            [self.signals[k].value(0.0) if k in self.signals else 0.0 for k in names]
+        )
+        # Output columns, as the kernel records them.
+        self.out_col: dict[str, int] = {}
+        col = 1
+        for name in self.packed.nodes:
+            self.out_col[f"p/{name}"] = col
+            col += 1
+        for cyl in self.circuit.cylinders:
+            self.out_col[f"p/{cyl.name}"], self.out_col[f"x/{cyl.name}"] = col, col + 1
+            col += 2
+        for shaft in self.net.shafts:
+            self.out_col[f"w/{shaft.name}"] = col
+            col += 2
+        for name in self.circuit.routing.mvs:
+            self.out_col[f"pos/{name}"] = col
+            col += 1
+        nf = len(self.net.friction)
+        self.nout = col + 2 * nf + self.packed.nc
+        self.rows: list[np.ndarray] = []
+        self.row_inputs: list[np.ndarray] = []
 
+    def _steps(self, t_end: float, dt_out: float) -> tuple[int, int]:
         h = self.h
         end_index = round(t_end / h)
         stride = round(dt_out / h)
@@ -250,57 +285,83 @@ class CausalPlant(Plant):
         nsteps = end_index - self.step_index
         if nsteps % stride:
             raise InputError(self.source, "plant.step", "runs must end on an output instant")
-        ts = h * (self.step_index + np.arange(nsteps))
-        t0 = time.perf_counter()
-        inputs = sample_inputs(self.act, self.signals, ts)
-        mv_t, mv_m, mv_n = mv_kinks(self.act, t_end)
-        pk = self.packed
-        nf = len(self.net.friction)
-        n = self.net.n
-        ncyl = len(self.circuit.cylinders)
-        nout = 1 + len(pk.nodes) + 2 * ncyl + 2 * n + 2 * nf + pk.nc
-        out = np.zeros((nsteps // stride, nout))
-        ar = pk.arrays
-        t1 = time.perf_counter()
+        return nsteps, stride
+
+    def _kernel(self, inputs: np.ndarray, stride: int) -> np.ndarray:
+        """Step the compiled model over the input rows; the recorded outputs."""
+        from gbtest.hydraulics.causal_kernel import run_steps
+
+        pk, ar = self.packed, self.packed.arrays
+        nsteps = inputs.shape[0]
+        out = np.zeros((nsteps // stride, self.nout))
         unsettled = np.zeros(1, dtype=np.int64)
         run_steps(
-            nsteps, h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
+            nsteps, self.h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
             self.pnode,
             inputs, ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"], pk.nc,
             ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
             ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
             ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
-            ar["cyl_r"], ar["route"], mv_t, mv_m, mv_n, pk.pl2, out, stride, unsettled,
+            ar["cyl_r"], ar["route"], self.mv_r, self.mv_s, pk.pl2, out, stride, unsettled,
         )  # fmt: skip
-        t2 = time.perf_counter()
-        self.step_index = end_index
+        self.step_index += nsteps
         if unsettled[0]:
             raise SimulationError(
                 f"{self.net.file}: the friction modes did not settle in {unsettled[0]} steps"
             )
+        return out
+
+    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+        """Open loop: the inputs are the signals given at construction."""
+        from gbtest.hydraulics.causal import sample_inputs
+
+        nsteps, stride = self._steps(t_end, dt_out)
+        ts = self.h * (self.step_index + np.arange(nsteps))
+        t0 = time.perf_counter()
+        inputs = sample_inputs(self.act, self.signals, ts)
+        t1 = time.perf_counter()
+        out = self._kernel(inputs, stride)
+        t2 = time.perf_counter()
         self.stats.update(steps=nsteps, kernel_s=t2 - t1, wall_s=t2 - t0)
-        col = 1
+        return self._trace(out, inputs[stride - 1 :: stride])
+
+    def advance(self, t_end: float, values: Mapping[str, float]) -> np.ndarray:
+        """Closed loop: hold these input values (the rest as before) up to t_end; the newest
+        output row. Rows are kept; ``trace()`` assembles them."""
+        nsteps, _ = self._steps(t_end, self.h)
+        for name, v in values.items():
+            self.held[self.column[name]] = v
+        inputs = np.repeat(self.held[None, :], nsteps, axis=0)
+        out = self._kernel(inputs, 1)
+        self.rows.append(out)
+        self.row_inputs.append(inputs)
+        return np.asarray(out[-1])
+
+    def output(self, row: np.ndarray, name: str) -> float:
+        """One named output (``p/line``, ``w/IN``, ...) from an output row."""
+        return float(row[self.out_col[name]])
+
+    def trace(self) -> Trace:
+        return self._trace(np.concatenate(self.rows), np.concatenate(self.row_inputs))
+
+    def _trace(self, out: np.ndarray, held_inputs: np.ndarray) -> Trace:
+        pk = self.packed
+        n, nf = self.net.n, len(self.net.friction)
         tr: Trace = {"t": out[:, 0]}
-        for name in pk.nodes:
-            tr[f"p/{name}"] = out[:, col]
-            col += 1
-        for cyl in self.circuit.cylinders:
-            tr[f"p/{cyl.name}"] = out[:, col]
-            tr[f"x/{cyl.name}"] = out[:, col + 1]
-            col += 2
+        for name, col in self.out_col.items():
+            tr[name] = out[:, col]
+        col = self.out_col["w/" + self.net.shafts[0].name]
         w = out[:, col : col + 2 * n : 2]
         a = out[:, col + 1 : col + 2 * n : 2]
-        col += 2 * n
+        col += 2 * n + len(self.circuit.routing.mvs)
         modes = out[:, col : col + 2 * nf : 2].astype(int)
         tau = out[:, col + 1 : col + 2 * nf : 2]
         col += 2 * nf
         lam = out[:, col : col + pk.nc]
         _mech_trace(tr, self.net, w, a, modes, tau, lam)
-        # The inputs held over each step, at the step's end (the output instant).
-        cols = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
-        held = {
-            name: inputs[stride - 1 :: stride, j][: len(tr["t"])] for j, name in enumerate(cols)
-        }
+        # The inputs held over each step, recorded at the step's end (the output instant).
+        held = {name: held_inputs[: len(tr["t"]), j] for name, j in self.column.items()}
+        held |= {k: v for k, v in tr.items() if k.startswith("pos/")}
         tr.update(self._input_trace(tr["t"], self.act, held))
         return tr
 

@@ -262,23 +262,5 @@ def initial_modes(net: Network, w: Vector) -> np.ndarray:
 def sample_inputs(act: Actuation, signals: dict[str, Signal], ts: np.ndarray) -> np.ndarray:
     cols = [signals[name].sample(ts) for name in INPUT_COLUMNS]
     cols += [sig.sample(ts) for sig in act.eds]
+    cols += [act.mv[name].command.sample(ts) for name in act.circuit.routing.mvs]
     return np.ascontiguousarray(np.column_stack(cols))
-
-
-def mv_kinks(act: Actuation, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    names = act.circuit.routing.mvs
-    kinks = []
-    for name in names:
-        traj = act.mv[name]
-        traj.position(t_end)
-        kinks.append(traj._kinks)
-    k = max(len(x) for x in kinks) if kinks else 1
-    mv_t = np.full((len(names), k), np.inf)
-    mv_m = np.zeros((len(names), k))
-    mv_n = np.zeros(len(names), dtype=np.int64)
-    for i, ks in enumerate(kinks):
-        mv_n[i] = len(ks)
-        for j, (tt, mm) in enumerate(ks):
-            mv_t[i, j], mv_m[i, j] = tt, mm
-        mv_m[i, len(ks) :] = ks[-1][1]
-    return mv_t, mv_m, mv_n

@@ -109,9 +109,8 @@ def run_steps(
     cyl_i: np.ndarray,  # [ncyl, 2] fixed feed node (-1 routed), centrifugal shaft (-1 none)
     cyl_r: np.ndarray,  # [ncyl, 9] area, F0, k, stroke, k_pack, leak, k_feed, cf coef, k_ex
     route: np.ndarray,  # [4 + 2^nmv, ncyl] channel node or -1 (rows P R N D..., D by MV bits)
-    mv_t: np.ndarray,  # [nmv, K] kink times
-    mv_m: np.ndarray,  # [nmv, K] kink positions
-    mv_n: np.ndarray,  # [nmv]
+    mv_r: np.ndarray,  # [nmv, 3] pull-in delay, drop-out delay, travel (s)
+    mv_s: np.ndarray,  # [nmv, 3] state: position, target, start of the motion (s)
     pl2: float,
     out: np.ndarray,  # [nsteps, nout]
     out_stride: int,
@@ -121,7 +120,7 @@ def run_steps(
     nf = modes.shape[0]
     ncyl = xcyl.shape[0]
     nnode = pnode.shape[0]
-    nmv = mv_n.shape[0]
+    nmv = mv_r.shape[0]
     ne = eds_r.shape[0]
     F = np.zeros(n)
     a = np.zeros(n)
@@ -162,12 +161,24 @@ def run_steps(
                 pnode[node] = min(max(pcmd[int(ops_r[o, 3])], 0.0), pnode[sup])
 
         # --- shift valves: routing weights from the MV positions -------------------------
+        # MV valves: dead time after a command change, then a linear travel
         same = sel == last_sel
         for j in range(nmv):
-            mj = _interp(mv_t[j], mv_m[j], mv_n[j], t)[0]
+            cmd = 1.0 if inputs[step, 5 + ne + j] > 0.5 else 0.0
+            if cmd != mv_s[j, 1]:
+                mv_s[j, 1] = cmd
+                mv_s[j, 2] = t + (mv_r[j, 0] if cmd > 0.5 else mv_r[j, 1])
+            mj = mv_s[j, 0]
             if mj != mpos[j]:
                 same = False
             mpos[j] = mj
+            moving = t + h - max(t, mv_s[j, 2])
+            if moving > 0.0 and mj != mv_s[j, 1]:
+                dm = moving / mv_r[j, 2]
+                if mv_s[j, 1] > mj:
+                    mv_s[j, 0] = min(mj + dm, 1.0)
+                else:
+                    mv_s[j, 0] = max(mj - dm, 0.0)
         if same:
             pass  # the valves have not moved: the weights stand
         elif sel != 3:
@@ -418,6 +429,9 @@ def run_steps(
                 out[row, col] = w[i]
                 out[row, col + 1] = a[i]
                 col += 2
+            for j in range(nmv):
+                out[row, col] = mv_s[j, 0]
+                col += 1
             Bm = B_all[cfg]
             for k in range(nf):
                 md = modes[k]
