@@ -107,11 +107,10 @@ class Plant(ABC):
             key = f"i/{e.name}"
             tr[key] = have[key] if key in have else sig.sample(t)
         for name in self.circuit.routing.mvs:
-            for key, sample in (
-                (f"mv/{name}", lambda: self.signals.get(f"mv/{name}", Constant(0.0)).sample(t)),
-                (f"pos/{name}", lambda: act.mv[name].sample(t)),  # after dead time and travel
-            ):
-                tr[key] = have[key] if key in have else sample()
+            cmd, pos = f"mv/{name}", f"pos/{name}"
+            tr[cmd] = have[cmd] if cmd in have else act.mv[name].command.sample(t)
+            # the valve position after dead time and travel
+            tr[pos] = have[pos] if pos in have else act.mv[name].sample(t)
         for name in ("pedal", "brake", "selector", "road/grade", "T/request"):
             tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
         return tr
