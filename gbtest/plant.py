@@ -256,9 +256,10 @@ class CausalPlant(Plant):
         for cyl in self.circuit.cylinders:
             self.out_col[f"p/{cyl.name}"], self.out_col[f"x/{cyl.name}"] = col, col + 1
             col += 2
-        for shaft in self.net.shafts:
-            self.out_col[f"w/{shaft.name}"] = col
-            col += 2
+        w0 = col
+        col += 2 * self.net.n
+        for name, i in self.net.index.items():  # every name of a shaft, joined ones too
+            self.out_col[f"w/{name}"] = w0 + 2 * i
         for name in self.circuit.routing.mvs:
             self.out_col[f"pos/{name}"] = col
             col += 1

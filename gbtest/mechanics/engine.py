@@ -37,12 +37,19 @@ class Engine:
 
     def torque_and_slope(self, t: float, w: float) -> tuple[float, float]:
         """Engine torque (N·m) and its derivative by the crankshaft speed."""
+        return self.torque_at(w, self.pedal.value(t), self.request.value(t))
+
+    def driver_torque(self, w: float, pedal: float) -> float:
+        """What the driver asks for (pedal map and idle governor, no torque limit), N·m."""
+        return self.torque_at(w, pedal, 1e9)[0]
+
+    def torque_at(self, w: float, pedal: float, limit: float) -> tuple[float, float]:
         if w < self.w_stall:
             return self.drag.with_slope(w) if w > 0.0 else (0.0, 0.0)
         full, d_full = self.full_load.with_slope(w)
         drag, d_drag = self.drag.with_slope(w)
         span, d_span = full - drag, d_full - d_drag
-        m = self.pedal_map(self.pedal.value(t))
+        m = self.pedal_map(pedal)
         driver, d_driver = drag + m * span, d_drag + m * d_span
         gov = self.k_idle * (self.w_idle - w)
         if gov <= 0.0:
@@ -52,7 +59,6 @@ class Engine:
         else:
             idle, d_idle = drag + gov, d_drag - self.k_idle
         best, d_best = (driver, d_driver) if driver >= idle else (idle, d_idle)
-        limit = self.request.value(t)
         if limit < best:
             return (limit, 0.0) if limit > drag else (drag, d_drag)
         return best, d_best

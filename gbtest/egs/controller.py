@@ -1,0 +1,258 @@
+"""The virtual EGS's control logic, one call per 10 ms cycle: sensor values in, actuator
+commands out. It knows the gearbox only through its calibration (ratios, elements, how the
+valve body is driven), never the plant model, and it is reached only over CAN (``node.py``).
+
+Shifts run through the phases of notes/hydraulics.md §2.3: fast fill and low fill of the
+on-coming element, a torque phase (on-coming ramps to the pressure that carries its torque
+share, off-going ramps out), an inertia phase (off-going open, on-coming rising, engine torque
+reduced) until the turbine is synchronous with the new gear, and an end phase (on-coming to
+line pressure). Garage shifts fill A (N->D) or C (N->R) and ramp slowly. The emergency
+program switches every solenoid off: maximum line pressure, lock-up open, hydraulic 4th.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gbtest.egs.calibration import RPM, Calibration
+
+NONE, FAST_FILL, LOW_FILL, TORQUE, INERTIA, END = 0, 1, 2, 3, 4, 5
+GEAR_CODE = {"N": 0, "R": 14, "1": 1, "2": 2, "3": 3, "4": 4, "5": 5}
+FREEWHEEL_GEAR_ELEMENT = "F"  # applied in 1st through the freewheel FF in drive
+
+
+@dataclass
+class Sensors:
+    """What the EGS reads from its frames (SI)."""
+
+    engine_speed: float = 0.0  # rad/s
+    engine_torque: float = 0.0  # N·m
+    driver_torque: float = 0.0  # N·m
+    pedal: float = 0.0  # 0..1
+    vehicle_speed: float = 0.0  # m/s
+    brake: bool = False
+    turbine_speed: float = 0.0  # rad/s
+    output_speed: float = 0.0  # rad/s
+    oil_temp: float = 80.0  # °C
+    selector: str = "N"
+
+
+@dataclass
+class Commands:
+    currents: dict[str, float] = field(default_factory=dict)  # EDS name -> A
+    mv: list[int] = field(default_factory=lambda: [0, 0, 0])
+    lockup: int = 0  # 0 open, 1 slip, 2 closed
+    gear_actual: str = "N"
+    gear_target: str = "N"
+    phase: int = NONE
+    emergency: bool = False
+    fault: int = 0
+    torque_limit: float = 1e9  # N·m
+    torque_request: bool = False
+
+
+@dataclass
+class Shift:
+    start: float
+    frm: str
+    to: str
+    on: str | None  # on-coming element (None: the freewheel takes over)
+    off: str | None  # off-going element (None: the freewheel lets go)
+    kind: str  # "up", "down", "garage"
+    phase: int = FAST_FILL
+    t_phase: float = 0.0
+    p_on: float = 0.0  # bar
+    p_off: float = 0.0
+    p_torque: float = 0.0
+    synced_cycles: int = 0
+
+
+class EgsController:
+    """State and logic of the virtual EGS."""
+
+    def __init__(self, cal: Calibration) -> None:
+        self.cal = cal
+        self.gear = "N"
+        self.shift: Shift | None = None
+        self.emergency = False
+        self.fault = 0
+        self.last_selector = "N"
+
+    # -- pressures to currents --------------------------------------------------------------
+    def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
+        hw = self.cal.hw
+        frac = min(max(eds_pressure_bar / hw["eds_p_max_bar"], 0.0), 1.0)
+        if not rising:
+            frac = 1.0 - frac
+        return hw["eds_i_low_a"] + frac * (hw["eds_i_high_a"] - hw["eds_i_low_a"])
+
+    def _channel_current(self, element: str, p_bar: float) -> tuple[str, float]:
+        hw, of = self.cal.hw, self.cal.eds_of[element]
+        p_eds = (p_bar - hw["channel_offset_bar"]) / hw["channel_gain"]
+        if p_bar <= 0.0:
+            p_eds = 0.0
+        return of.eds, self._eds_current(p_eds, of.rising)
+
+    def _line_current(self, p_bar: float) -> float:
+        hw = self.cal.hw
+        p_eds = (p_bar - hw["line_p0_bar"]) / hw["line_gain"]
+        return self._eds_current(p_eds, self.cal.eds_of["line"].rising)
+
+    # -- the cycle -----------------------------------------------------------------------------
+    def step(self, now: float, s: Sensors, fault: int = 0) -> Commands:
+        if fault and not self.emergency:
+            self.emergency, self.fault = True, fault
+        if self.emergency:
+            return self._emergency(s)
+        full = self.cal.hw["line_max_bar"] + 1.0  # more than line: the channel opens fully
+        pressures: dict[str, float] = {}
+        sel = s.selector
+        if sel != self.last_selector:
+            self._selector_change(now, sel)
+            self.last_selector = sel
+        if sel in ("P", "N"):
+            self.gear, self.shift = "N", None
+            pressures = {"F": full}
+        elif sel == "R":
+            if self.shift is None and self.gear != "R":
+                self.shift = Shift(now, "N", "R", "C", None, "garage")
+            pressures = {"F": full, "C": full}
+        else:
+            if self.shift is None and self.gear == "N":
+                self.shift = Shift(now, "N", "1", "A", None, "garage")
+            if self.shift is None:
+                self._decide(now, s)
+            applied = set(self.cal.elements.get(self.gear, []))
+            if self.shift is not None:  # only what both gears share stays applied
+                applied &= set(self.cal.elements.get(self.shift.to, []))
+            for e in applied:
+                pressures[e] = full
+        if self.shift is not None:
+            pressures.update(self._run_shift(now, s, full))
+        return self._commands(s, pressures)
+
+    def _selector_change(self, now: float, sel: str) -> None:
+        self.shift = None
+        if sel in ("P", "N"):
+            self.gear = "N"
+
+    def _decide(self, now: float, s: Sensors) -> None:
+        g = self.gear
+        if not g.isdigit():
+            return
+        n = int(g)
+        w_out, pedal = s.output_speed, s.pedal
+        if n < 5 and w_out > self.cal.up[f"{n}-{n + 1}"](pedal) and pedal < self.cal.kickdown:
+            self._start(now, g, str(n + 1), "up")
+        elif n > 1 and (
+            w_out < self.cal.down[f"{n}-{n - 1}"](pedal)
+            or (pedal >= self.cal.kickdown and w_out * self.cal.ratio[str(n - 1)] < 5500 * RPM
+                and w_out < self.cal.up[f"{n - 1}-{n}"](1.0))
+        ):  # fmt: skip
+            self._start(now, g, str(n - 1), "down")
+
+    def _start(self, now: float, frm: str, to: str, kind: str) -> None:
+        el_from, el_to = set(self.cal.elements[frm]), set(self.cal.elements[to])
+        on = next(iter(el_to - el_from), None)
+        off = next(iter(el_from - el_to), None)
+        # The freewheel carries 1st in drive: F is neither filled into nor released out of it.
+        if FREEWHEEL_GEAR_ELEMENT in (on, off) and "1" in (frm, to):
+            on = None if on == FREEWHEEL_GEAR_ELEMENT else on
+            off = None if off == FREEWHEEL_GEAR_ELEMENT else off
+        self.shift = Shift(now, frm, to, on, off, kind)
+
+    def _run_shift(self, now: float, s: Sensors, full: float) -> dict[str, float]:
+        sh, cal, ph = self.shift, self.cal, self.cal.phases
+        assert sh is not None
+        t = now - sh.start
+        p: dict[str, float] = {}
+        fill = cal.fill.get(sh.on) if sh.on else None
+        t_fill = (fill.fast_s + fill.low_s) if fill else 0.0
+        if sh.phase == FAST_FILL and fill and t < fill.fast_s:
+            sh.p_on = fill.fast_bar
+        elif sh.phase in (FAST_FILL, LOW_FILL) and fill and t < t_fill:
+            sh.phase, sh.p_on = LOW_FILL, fill.low_bar
+        elif sh.phase in (FAST_FILL, LOW_FILL):
+            sh.phase, sh.t_phase = TORQUE, now
+            sh.p_on = fill.low_bar if fill else 0.0
+            share = cal.shares.get(f"{min(sh.frm, sh.to)}-{max(sh.frm, sh.to)}", 1.0)
+            if sh.kind == "garage":
+                share = 0.3
+            torque = max(s.engine_torque, 30.0) * share * ph["torque_margin"]
+            sh.p_torque = cal.spring_bar[sh.on] + torque / cal.nm_per_bar[sh.on] if sh.on else 0.0
+        if sh.phase == TORQUE:
+            dur = ph["garage_ramp_s"] if sh.kind == "garage" else ph["torque_phase_s"]
+            x = min((now - sh.t_phase) / dur, 1.0)
+            low = fill.low_bar if fill else 0.0
+            sh.p_on = low + x * (sh.p_torque - low) if sh.on else 0.0
+            sh.p_off = full * (1.0 - x)
+            if x >= 1.0:
+                sh.phase, sh.t_phase = INERTIA, now
+        if sh.phase == INERTIA:
+            sh.p_off = 0.0
+            if sh.on:
+                sh.p_on = sh.p_torque + ph["inertia_ramp_bar_per_s"] * (now - sh.t_phase)
+            slip = abs(s.turbine_speed - cal.ratio[sh.to] * s.output_speed)
+            sh.synced_cycles = sh.synced_cycles + 1 if slip < ph["sync_rpm"] * RPM else 0
+            if sh.synced_cycles >= 2 or sh.kind == "garage":
+                sh.phase, sh.t_phase = END, now
+        if sh.phase == END:
+            x = min((now - sh.t_phase) / ph["end_phase_s"], 1.0)
+            sh.p_on = sh.p_on + x * (full - sh.p_on) if sh.on else 0.0
+            if x >= 1.0:
+                self.gear, self.shift = sh.to, None
+        if self.shift is not None and t > ph["shift_timeout_s"] + ph["garage_ramp_s"]:
+            self.gear, self.shift = sh.to, None  # give up waiting: the gear is taken as reached
+        if sh.on:
+            p[sh.on] = sh.p_on
+        if sh.off:
+            p[sh.off] = sh.p_off
+        return p
+
+    def _commands(self, s: Sensors, pressures: dict[str, float]) -> Commands:
+        cal, sh = self.cal, self.shift
+        cmd = Commands()
+        currents: dict[str, float] = {}
+        best: dict[str, float] = {}
+        for element, p_bar in pressures.items():
+            eds, _ = self._channel_current(element, p_bar)
+            if p_bar >= best.get(eds, -1.0):
+                best[eds] = p_bar
+                currents[eds] = self._channel_current(element, p_bar)[1]
+        # Every EDS that feeds no applied element holds its channel empty.
+        for element, of in cal.eds_of.items():
+            if element in ("line", "lockup") or of.eds in currents:
+                continue
+            currents[of.eds] = self._eds_current(0.0, of.rising)
+        line = cal.line["idle_bar"] + cal.line["per_nm"] * max(s.engine_torque, 0.0)
+        if sh is not None:
+            line += cal.line["shift_extra_bar"]
+        if self.last_selector == "R":
+            line = cal.line["reverse_bar"]
+        currents[cal.eds_of["line"].eds] = self._line_current(min(line, cal.hw["line_max_bar"]))
+        currents[cal.eds_of["lockup"].eds] = self._eds_current(0.0, cal.eds_of["lockup"].rising)
+        cmd.currents = currents
+        if sh is not None and sh.kind != "garage":
+            key = f"{min(sh.frm, sh.to)}-{max(sh.frm, sh.to)}"
+            cmd.mv = list(cal.mv_shift.get(key, cal.mv_gear[sh.to]))
+        else:
+            target = sh.to if sh is not None else self.gear
+            cmd.mv = list(cal.mv_gear.get(target, [0, 0, 0]))
+        cmd.gear_actual = self.gear
+        cmd.gear_target = sh.to if sh is not None else self.gear
+        cmd.phase = sh.phase if sh is not None else NONE
+        if sh is not None and sh.phase == INERTIA and sh.kind == "up":
+            cmd.torque_request = True
+            cmd.torque_limit = (1.0 - cal.phases["torque_reduction"]) * max(s.driver_torque, 0.0)
+        return cmd
+
+    def _emergency(self, s: Sensors) -> Commands:
+        """All solenoids off: the hydraulics hold maximum line pressure and 4th gear in D."""
+        cmd = Commands(
+            currents={of.eds: 0.0 for of in self.cal.eds_of.values()},
+            mv=[0, 0, 0],
+            emergency=True,
+            fault=self.fault,
+        )
+        cmd.gear_actual = cmd.gear_target = "4" if s.selector == "D" else "N"
+        return cmd

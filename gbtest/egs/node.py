@@ -1,0 +1,116 @@
+"""The virtual EGS as a CAN node: its only I/O is frames of ``reference/gearbox.dbc``.
+
+Every received frame is checked (CRC, alive counter); the watchdog enters the emergency
+program when the engine, chassis or sensor frames time out, when E2E errors persist beyond
+the debounce, or when speeds are implausible; the EGS reports it in ``EGS_STATUS``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import can
+
+from gbtest.can.dbc import Codec, E2EReceiver
+from gbtest.egs.calibration import RPM, Calibration
+from gbtest.egs.controller import GEAR_CODE, Commands, EgsController, Sensors
+
+WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
+FAULT_E2E, FAULT_SPEED = 4, 5
+SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D"}
+
+
+class VirtualEgs:
+    def __init__(self, bus: Any, codec: Codec, cal: Calibration) -> None:
+        self.bus, self.codec, self.cal = bus, codec, cal
+        self.ctrl = EgsController(cal)
+        self.sensors = Sensors()
+        self.rx = {name: E2EReceiver() for name in codec.by_name}
+        self.last_ok: dict[str, float] = {}
+        self.started: float | None = None
+        self.counter = 0
+        self.last: Commands = Commands()
+
+    def _receive(self, now: float) -> int:
+        """Drain the bus; the fault code an E2E problem raises (0: none)."""
+        fault = 0
+        while True:
+            msg = self.bus.recv(0.0)
+            if msg is None:
+                return fault
+            d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
+            if d is None or d.name.startswith("EGS_"):
+                continue
+            if not self.rx[d.name].check(d):
+                if self.rx[d.name].consecutive_errors >= self.cal.watchdog["e2e_debounce"]:
+                    fault = FAULT_E2E
+                continue
+            self.last_ok[d.name] = now
+            self._take(d.name, d.signals)
+
+    def _take(self, name: str, v: dict[str, float]) -> None:
+        s = self.sensors
+        if name == "ENG_1":
+            s.engine_speed = v["EngineSpeed"] * RPM
+            s.engine_torque = v["EngineTorqueActual"]
+            s.driver_torque = v["DriverDemandTorque"]
+            s.pedal = v["PedalPosition"] / 100.0
+        elif name == "CHASSIS_1":
+            s.vehicle_speed = v["VehicleSpeed"] / 3.6
+            s.brake = v["BrakePressed"] > 0.5
+        elif name == "GBX_SENSORS":
+            s.turbine_speed = v["TurbineSpeed"] * RPM
+            s.output_speed = v["OutputSpeed"] * RPM
+            s.oil_temp = v["OilTemperature"]
+            s.selector = SELECTORS.get(int(v["SelectorLever"]), s.selector)
+
+    def _watchdog(self, now: float) -> int:
+        if self.started is None:
+            self.started = now
+        wd = self.cal.watchdog
+        for name, code in WATCHED.items():
+            seen = self.last_ok.get(name, self.started)
+            if now - seen > wd["timeout_s"]:
+                return code
+        s = self.sensors
+        if (
+            s.engine_speed > wd["max_engine_rpm"] * RPM
+            or s.turbine_speed > wd["max_turbine_rpm"] * RPM
+        ):
+            return FAULT_SPEED
+        return 0
+
+    def cycle(self, now: float) -> Commands:
+        """One 10 ms task: read, watch, control, write."""
+        fault = self._receive(now)
+        fault = fault or self._watchdog(now)
+        cmd = self.ctrl.step(now, self.sensors, fault)
+        self.last = cmd
+        self._send(now, cmd)
+        return cmd
+
+    def _send(self, now: float, cmd: Commands) -> None:
+        c = self.counter
+        self.counter = (c + 1) & 0x0F
+        ma = {k: 1000.0 * v for k, v in cmd.currents.items()}
+        frames: dict[str, dict[str, float]] = {
+            "EGS_ACT_1": {"MV1": cmd.mv[0], "MV2": cmd.mv[1], "MV3": cmd.mv[2],
+                          "I_EDS1": ma.get("EDS1", 0.0), "I_EDS2": ma.get("EDS2", 0.0),
+                          "I_EDS3": ma.get("EDS3", 0.0)},
+            "EGS_ACT_2": {"LockupMode": cmd.lockup, "I_EDS4": ma.get("EDS4", 0.0),
+                          "I_EDS5": ma.get("EDS5", 0.0)},
+            "EGS_STATUS": {"GearActual": GEAR_CODE.get(cmd.gear_actual, 15),
+                           "GearTarget": GEAR_CODE.get(cmd.gear_target, 15),
+                           "ShiftPhase": cmd.phase, "EmergencyProgram": int(cmd.emergency),
+                           "FaultCode": cmd.fault},
+            "EGS_TORQUE_REQ": {"TorqueRequestActive": int(cmd.torque_request),
+                               "TorqueLimit": min(cmd.torque_limit, 1023.5)},
+        }  # fmt: skip
+        for name, values in frames.items():
+            fr = self.codec.frame(name)
+            data = self.codec.encode(name, {k: float(v) for k, v in values.items()}, c)
+            self.bus.send(
+                can.Message(
+                    arbitration_id=fr.frame_id, data=data, is_extended_id=False, timestamp=now
+                )
+            )
