@@ -24,9 +24,9 @@ from gbtest.egs.node import VirtualEgs
 from gbtest.mechanics.engine import Engine
 from gbtest.paths import reference_file
 from gbtest.plant import CausalPlant, Trace
+from gbtest.scenario import DRIVER_INPUTS
 from gbtest.signals import Signal
 
-DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")
 SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> DBC lever codes
 _channels = itertools.count()
 
@@ -59,7 +59,8 @@ class ClosedLoop:
         self.egs = VirtualEgs(open_bus(spec), self.codec, self.cal)
         self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
         self.counters: dict[str, int] = {}
-        self.status: list[tuple[float, float, float, float, float]] = []
+        self.status: list[tuple[float, ...]] = []
+        self._status: dict[str, float] = {}
 
     def close(self) -> None:
         self.harness_bus.shutdown()
@@ -80,8 +81,11 @@ class ClosedLoop:
 
     def _rest_bus(self, k: int, now: float, row: np.ndarray | None, request: float) -> None:
         p = self.plant
-        out = (lambda name: p.output(row, name)) if row is not None else (lambda name: 0.0)
-        w_e = out("w/engine") if row is not None else self.plant.w[self.plant.net.index["engine"]]
+
+        def out(name: str) -> float:
+            return p.output(row, name) if row is not None else 0.0
+
+        w_e = out("w/engine") if row is not None else float(p.w[p.net.index["engine"]])
         pedal = self.driver.get("pedal")
         ped = pedal.value(now) if pedal is not None else 0.0
         t_drv = self.engine.driver_torque(w_e, ped)
@@ -91,15 +95,29 @@ class ClosedLoop:
         w_wheels = out("w/wheels")
         radius = 0.315
         brake = self.driver.get("brake")
-        self._send("ENG_1", {"EngineSpeed": w_e / RPM, "EngineTorqueActual": t_act,
-                             "DriverDemandTorque": t_drv, "PedalPosition": 100.0 * ped,
-                             "TorqueInterventionAck": float(request < 1e8)}, now)  # fmt: skip
-        self._send("CHASSIS_1", {"VehicleSpeed": 3.6 * w_wheels * radius,
-                                 "WheelSpeedFront": w_wheels / RPM, "WheelSpeedRear": w_wheels / RPM,
-                                 "BrakePressed": float(brake is not None and brake.value(now) > 0.05)},
-                   now)  # fmt: skip
-        self._send("GBX_SENSORS", {"TurbineSpeed": out("w/IN") / RPM, "OutputSpeed": out("w/OUT") / RPM,
-                                   "OilTemperature": 80.0, "SelectorLever": float(code)}, now)  # fmt: skip
+        brake_on = brake is not None and brake.value(now) > 0.05
+        eng = {
+            "EngineSpeed": w_e / RPM,
+            "EngineTorqueActual": t_act,
+            "DriverDemandTorque": t_drv,
+            "PedalPosition": 100.0 * ped,
+            "TorqueInterventionAck": float(request < 1e8),
+        }
+        chassis = {
+            "VehicleSpeed": 3.6 * w_wheels * radius,
+            "WheelSpeedFront": w_wheels / RPM,
+            "WheelSpeedRear": w_wheels / RPM,
+            "BrakePressed": float(brake_on),
+        }
+        sensors = {
+            "TurbineSpeed": out("w/IN") / RPM,
+            "OutputSpeed": out("w/OUT") / RPM,
+            "OilTemperature": 80.0,
+            "SelectorLever": float(code),
+        }
+        self._send("ENG_1", eng, now)
+        self._send("CHASSIS_1", chassis, now)
+        self._send("GBX_SENSORS", sensors, now)
         if k % 10 == 0:
             self._send("HEALTH_ECM", {}, now)
             self._send("HEALTH_DSC", {}, now)
@@ -134,7 +152,7 @@ class ClosedLoop:
         n = round(duration / h)
         row: np.ndarray | None = None
         request = 1e9
-        self._status: dict[str, float] = {}
+        self._status = {}
         try:
             for k in range(n):
                 now = k * h
@@ -147,14 +165,16 @@ class ClosedLoop:
                         values[name] = sig.value(now)
                 values["T/request"] = request
                 st = self._status
-                self.status.append((now, st.get("GearActual", 15), st.get("GearTarget", 15),
-                                    st.get("ShiftPhase", 0), st.get("EmergencyProgram", 0)))  # fmt: skip
+                keys = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram")
+                self.status.append((now, *(st.get(k, 0.0) for k in keys)))
                 row = self.plant.advance((k + 1) * h, values)
         finally:
             self.close()
         tr = self.plant.trace()
-        st = np.array(self.status)
-        idx = np.clip(np.searchsorted(st[:, 0], tr["t"], side="right") - 1, 0, len(st) - 1)
-        for j, name in enumerate(("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency"), 1):
-            tr[name] = st[idx, j]
+        status = np.array(self.status)
+        idx = np.searchsorted(status[:, 0], tr["t"], side="right") - 1
+        idx = np.clip(idx, 0, len(status) - 1)
+        names = ("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency")
+        for j, name in enumerate(names, 1):
+            tr[name] = status[idx, j]
         return tr

@@ -71,8 +71,19 @@ def run_scenario(sc: Scenario, model: str | None = None) -> ScenarioResult:
     """Run the scenario on its model (or the one given) and check its expectations."""
     t0 = time.perf_counter()
     model = model or sc.model
+    emergency = None
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
+    elif sc.controller == "virtual":
+        from gbtest.loop import ClosedLoop, LoopOptions
+
+        loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration), sc.file)
+        trace = loop.run(sc.duration)
+        net = loop.plant.net
+        events = mode_events(trace, net)
+        stats = dict(loop.plant.stats)
+        em = np.flatnonzero(trace["egs/emergency"] > 0.5)
+        emergency = float(trace["t"][em[0]]) if len(em) else None
     else:
         plant = make_plant(model, sc.network, sc.inputs, sc.file, **sc.plant)
         trace = plant.run(sc.duration)
@@ -88,5 +99,5 @@ def run_scenario(sc: Scenario, model: str | None = None) -> ScenarioResult:
     else:
         verdict = "fail" if failures else "pass"
     return ScenarioResult(
-        sc, model, verdict, failures, seq, trace, events, time.perf_counter() - t0, None, stats
+        sc, model, verdict, failures, seq, trace, events, time.perf_counter() - t0, emergency, stats
     )

@@ -20,6 +20,8 @@ from gbtest.plant import plant_inputs
 from gbtest.signals import Signal, Table, parse_signal
 
 MODELS = (*PLANT_MODELS, "drivetrain")
+CONTROLLERS = ("none", "virtual")
+DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver does in closed loop
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
 MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
@@ -66,6 +68,8 @@ class Scenario:
     expect: Expectations
     xfail: str | None = None  # why this scenario is expected to fail
     plant: dict[str, Any] = field(default_factory=dict)  # solver / step options
+    controller: str = "none"  # none: inputs drive the actuators; virtual: gbtest's EGS over CAN
+    calibration: dict[str, Any] = field(default_factory=dict)  # EGS calibration overrides
 
 
 def _get(d: dict[str, Any], key: str, kind: type | tuple[type, ...], file: str, where: str) -> Any:
@@ -118,13 +122,23 @@ def load_scenario(path: str | Path) -> Scenario:
         raise InputError(file, "", "no such scenario file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(file, "", f"not valid TOML (UTF-8): {exc}") from None
-    _only(data, {"scenario", "inputs", "expect", "plant"}, file, "")
+    _only(data, {"scenario", "inputs", "expect", "plant", "calibration"}, file, "")
     sc = data.get("scenario")
     if not isinstance(sc, dict):
         raise InputError(file, "scenario", "missing the [scenario] table")
     _only(
         sc,
-        {"name", "description", "tags", "model", "network", "circuit", "duration", "xfail"},
+        {
+            "name",
+            "description",
+            "tags",
+            "model",
+            "network",
+            "circuit",
+            "duration",
+            "xfail",
+            "controller",
+        },
         file,
         "scenario.",
     )
@@ -152,6 +166,18 @@ def load_scenario(path: str | Path) -> Scenario:
         network = reference_dir() / circ
         if not network.is_file():
             raise InputError(file, "scenario.circuit", f"no circuit file {circ!r} in reference/")
+    controller = sc.get("controller", "none")
+    if controller not in CONTROLLERS:
+        raise InputError(file, "scenario.controller", f"expected one of {', '.join(CONTROLLERS)}")
+    if controller != "none" and model != "causal":
+        raise InputError(
+            file, "scenario.controller", "the closed loop runs on the causal model (for now)"
+        )
+    calibration = data.get("calibration", {})
+    if not isinstance(calibration, dict):
+        raise InputError(file, "calibration", "expected tables of EGS calibration overrides")
+    if calibration and controller != "virtual":
+        raise InputError(file, "calibration", "calibration overrides need controller = 'virtual'")
     plant = data.get("plant", {})
     if not isinstance(plant, dict):
         raise InputError(file, "plant", "expected a table of solver options")
@@ -176,7 +202,7 @@ def load_scenario(path: str | Path) -> Scenario:
     if not isinstance(inputs_raw, dict):
         raise InputError(file, "inputs", "expected a table of input signals")
     inputs = {k: _input_signal(k, v, file) for k, v in inputs_raw.items()}
-    known = _known_inputs(model, network)
+    known = _known_inputs(model, network) if controller == "none" else set(DRIVER_INPUTS)
     for k in inputs:
         if k not in known:
             raise InputError(
@@ -232,6 +258,8 @@ def load_scenario(path: str | Path) -> Scenario:
         expect,
         xfail,
         dict(plant),
+        controller,
+        dict(calibration),
     )
 
 
