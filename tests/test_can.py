@@ -42,6 +42,18 @@ def socketcan_available(channel: str = "vcan0") -> tuple[bool, str]:
         s.close()
 
 
+def test_table_crc_equals_cantools_profile2() -> None:
+    from cantools.autosar.end_to_end import compute_profile2_crc
+
+    from gbtest.can.dbc import profile2_crc
+
+    rng = __import__("random").Random(4)
+    for _ in range(200):
+        payload = bytes(rng.randrange(256) for _ in range(rng.choice((2, 4, 8))))
+        data_id = rng.randrange(256)
+        assert profile2_crc(payload, data_id) == compute_profile2_crc(payload, data_id)
+
+
 def test_dbc_frames_cycle_times_and_e2e_ids() -> None:
     codec = Codec(DBC)
     egs = {f.name for f in codec.sent_by("EGS")}

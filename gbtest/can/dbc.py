@@ -14,12 +14,36 @@ from pathlib import Path
 from typing import Any
 
 import cantools
-from cantools.autosar.end_to_end import compute_profile2_crc
 
 from gbtest.errors import InputError
 from gbtest.paths import shown
 
 E2E_SIGNALS = ("CRC", "AliveCounter")
+
+
+def _crc8_table() -> list[int]:
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x2F) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        table.append(crc)
+    return table
+
+
+_CRC8 = _crc8_table()
+
+
+def profile2_crc(payload: bytes | bytearray, data_id: int) -> int:
+    """AUTOSAR E2E profile 2: CRC-8/AUTOSAR (poly 0x2F) over bytes 1.. and the data ID.
+
+    The same as ``cantools.autosar.end_to_end.compute_profile2_crc`` (a test holds them
+    equal), table-driven because it runs for every frame of the loop."""
+    crc = 0xFF
+    for byte in payload[1:]:
+        crc = _CRC8[crc ^ byte]
+    crc = _CRC8[crc ^ data_id]
+    return crc ^ 0xFF
 
 
 @dataclass
@@ -115,7 +139,7 @@ class Codec:
         data["AliveCounter"] = counter & 0x0F
         data["CRC"] = 0
         raw = bytearray(fr.message.encode(data, strict=strict, padding=False))
-        raw[0] = compute_profile2_crc(bytes(raw), fr.data_id) or 0
+        raw[0] = profile2_crc(raw, fr.data_id)
         return bytes(raw)
 
     def decode(self, frame_id: int, payload: bytes) -> Decoded | None:
@@ -126,9 +150,8 @@ class Codec:
         if len(payload) != fr.length:
             return Decoded(fr.name, {}, -1, False)
         values = fr.message.decode(payload, decode_choices=False, scaling=True)
-        crc = compute_profile2_crc(payload, fr.data_id)
         counter = int(values.pop("AliveCounter"))
-        ok = crc is not None and crc == payload[0]
+        ok = profile2_crc(payload, fr.data_id) == payload[0]
         values.pop("CRC", None)
         return Decoded(fr.name, {k: float(v) for k, v in values.items()}, counter, ok)
 
