@@ -52,3 +52,28 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
         out[f"{key}_segments"] = st["segments"]
     out["causal_over_acausal"] = out["causal_rtf"] / out["acausal_rtf"]
     return out
+
+
+def bench_loop(scenario: Path, repeats: int = 3) -> dict[str, Any]:
+    """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
+    from gbtest.loop import ClosedLoop, LoopOptions
+
+    sc = load_scenario(scenario)
+    if sc.controller != "virtual":
+        raise InputError(sc.file, "scenario.controller", "bench loop needs controller = 'virtual'")
+    ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration)).run(min(sc.duration, 1.0))
+    walls = []
+    for _ in range(repeats):
+        loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
+        t0 = time.perf_counter()
+        loop.run(sc.duration)
+        walls.append(time.perf_counter() - t0)
+    wall = statistics.median(walls)
+    cycles = round(sc.duration / loop.cal.cycle_s)
+    return {
+        "scenario": sc.name,
+        "simulated_s": sc.duration,
+        "closed_loop_rtf": sc.duration / wall,
+        "us_per_controller_cycle": 1e6 * wall / cycles,
+        "frames_per_s": 13 * cycles / wall,
+    }

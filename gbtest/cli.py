@@ -240,6 +240,28 @@ def bench_plant_cmd(
     _guarded(run)
 
 
+@bench_app.command("loop")
+def bench_loop_cmd(
+    scenario: Annotated[
+        Path, typer.Option("--scenario", help="Closed-loop scenario to run.")
+    ] = Path("scenarios/paper_n12_closed_loop.toml"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs to time.")] = 3,
+) -> None:
+    """Closed loop in lock-step (causal plant, virtual EGS, CAN on the virtual bus): RTF."""
+    from gbtest.bench import bench_loop
+
+    def run() -> None:
+        res = bench_loop(scenario, repeats)
+        if as_json:
+            typer.echo(json.dumps(res, indent=2))
+            return
+        for k, v in res.items():
+            typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+
+    _guarded(run)
+
+
 def main() -> None:
     app()
 
