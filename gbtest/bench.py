@@ -54,6 +54,16 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
     return out
 
 
+def bench_realtime(scenario: Path, seconds: float) -> dict[str, Any]:
+    """Real-time mode: the closed loop paced to the wall clock at 1 kHz for ``seconds``."""
+    from gbtest.loop import ClosedLoop, LoopOptions
+
+    sc = load_scenario(scenario)
+    loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
+    loop.run(seconds, realtime=True)
+    return {"scenario": sc.name, "seconds": seconds, **loop.timing.summary()}
+
+
 def bench_loop(scenario: Path, repeats: int = 3) -> dict[str, Any]:
     """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
     from gbtest.loop import ClosedLoop, LoopOptions

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -86,16 +87,38 @@ def run(
         Path | None,
         typer.Option("--out", help="Report folder (default: a new folder under reports/)."),
     ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            "--controller",
+            help="virtual (gbtest's EGS) or hardware (whatever answers on --bus, in real time).",
+        ),
+    ] = None,
+    bus: Annotated[
+        str | None,
+        typer.Option("--bus", help="INTERFACE:CHANNEL, e.g. socketcan:can0, serial:/dev/pts/3."),
+    ] = None,
+    bitrate: Annotated[int | None, typer.Option("--bitrate", help="Bus bit rate.")] = None,
+    realtime: Annotated[
+        bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
+    ] = False,
 ) -> None:
     """Run scenarios, print a results table, write summary.json and traces.
 
     Exit code 0 when every scenario passed (or failed as expected), 1 when one failed,
-    2 when a scenario file is bad (the others still run).
+    2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened or
+    the controller stops answering (the reports of the scenarios that finished stay).
     """
+    from gbtest.can.bus import parse_bus
     from gbtest.report.summary import SummaryWriter, new_run_dir
-    from gbtest.runner import run_scenario
+    from gbtest.runner import LoopChoice, run_scenario
     from gbtest.scenario import collect, load_scenario
 
+    if controller not in (None, "virtual", "hardware"):
+        typer.echo("gbtest: error: --controller: expected virtual or hardware", err=True)
+        raise typer.Exit(2)
+    spec = _guarded(lambda: parse_bus(bus, bitrate)) if bus else None
+    choice = LoopChoice(controller, spec, realtime)
     files = _guarded(lambda: collect(paths))
     if not files:
         typer.echo(f"gbtest: error: no scenario files in {' '.join(paths)}", err=True)
@@ -104,7 +127,7 @@ def run(
     out_dir.mkdir(parents=True, exist_ok=True)
     writer = SummaryWriter(out_dir)
     rows: list[tuple[str, str, str, str]] = []
-    bad_input = False
+    bad_input = infra = False
     for f in files:
         try:
             sc = load_scenario(f)
@@ -118,11 +141,14 @@ def run(
             continue
         typer.echo(f"running {sc.name} ...", err=True)
         try:
-            r = run_scenario(sc)
+            r = run_scenario(sc, loop=choice)
         except GbtestError as exc:
             typer.echo(f"gbtest: error: {exc}", err=True)
-            writer.add_error(sc.file, sc.name, str(exc))
+            writer.add_error(sc.file, sc.name, str(exc), getattr(exc, "trace", None))
             rows.append((sc.name, "error", "", str(exc)))
+            if exc.exit_code == 3:
+                infra = True
+                break  # the bus or the controller is gone: the rest cannot run either
             bad_input = bad_input or exc.exit_code == 2
             continue
         writer.add(r)
@@ -133,6 +159,8 @@ def run(
         typer.echo(f"{name:<{width}}  {verdict:<7}  {gears:<12}  {notes}")
     counts = {v: sum(1 for r in rows if r[1] == v) for v in ("pass", "fail", "xfail", "error")}
     typer.echo(", ".join(f"{n} {v}" for v, n in counts.items() if n) + f"  ->  {out_dir}")
+    if infra:
+        raise typer.Exit(3)
     if bad_input:
         raise typer.Exit(2)
     if counts["fail"] or counts["error"]:
@@ -253,6 +281,58 @@ def bench_loop_cmd(
 
     def run() -> None:
         res = bench_loop(scenario, repeats)
+        if as_json:
+            typer.echo(json.dumps(res, indent=2))
+            return
+        for k, v in res.items():
+            typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+
+    _guarded(run)
+
+
+@app.command()
+def egs(
+    bus: Annotated[
+        str, typer.Option("--bus", help="INTERFACE:CHANNEL to serve, e.g. socketcan:vcan0.")
+    ],
+    bitrate: Annotated[int | None, typer.Option("--bitrate", help="Bus bit rate.")] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Stop after this many seconds.")
+    ] = None,
+) -> None:
+    """Run gbtest's virtual EGS as a CAN node in real time (until Ctrl-C), e.g. for
+    `gbtest run --controller hardware` in another process or on a bench."""
+    from gbtest.can.bus import open_port, parse_bus
+    from gbtest.can.dbc import Codec
+    from gbtest.egs.calibration import load_calibration
+    from gbtest.egs.node import serve
+    from gbtest.paths import reference_file
+
+    def run() -> None:
+        spec = parse_bus(bus, bitrate)
+        codec = Codec(reference_file("gearbox.dbc"))
+        cal = load_calibration(reference_file("egs", "calibration.toml"))
+        handle = open_port(spec)
+        typer.echo(f"virtual EGS on {spec}, {1 / cal.cycle_s:.0f} Hz; Ctrl-C stops it", err=True)
+        with contextlib.suppress(KeyboardInterrupt):
+            serve(handle, codec, cal, duration)
+
+    _guarded(run)
+
+
+@bench_app.command("realtime")
+def bench_realtime_cmd(
+    seconds: Annotated[float, typer.Option("--seconds", min=0.1, help="Wall-clock run.")] = 60.0,
+    scenario: Annotated[
+        Path, typer.Option("--scenario", help="Closed-loop scenario to drive.")
+    ] = Path("scenarios/part_load_upshifts.toml"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles."""
+    from gbtest.bench import bench_realtime
+
+    def run() -> None:
+        res = bench_realtime(scenario, seconds)
         if as_json:
             typer.echo(json.dumps(res, indent=2))
             return

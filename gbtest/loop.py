@@ -10,6 +10,7 @@ inputs for the next 10 ms (zero-order hold, like a HIL output stage).
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,10 +18,11 @@ from typing import Any
 import can
 import numpy as np
 
-from gbtest.can.bus import BusSpec, open_bus
+from gbtest.can.bus import BusSpec, BusUnavailable, open_port
 from gbtest.can.dbc import Codec
 from gbtest.egs.calibration import RPM, load_calibration
 from gbtest.egs.node import VirtualEgs
+from gbtest.errors import InputError
 from gbtest.mechanics.engine import Engine
 from gbtest.paths import reference_file
 from gbtest.plant import CausalPlant, Trace
@@ -37,8 +39,42 @@ class LoopOptions:
     silence: dict[str, float] = field(default_factory=dict)  # frame -> time it stops, s
 
 
+class ControllerSilent(BusUnavailable):
+    """The controller stopped answering; the trace recorded so far is kept."""
+
+    def __init__(self, message: str, trace: Trace) -> None:
+        super().__init__(message)
+        self.trace = trace
+
+
+@dataclass
+class Timing:
+    """Real-time statistics of a paced run (ms)."""
+
+    steps: int = 0
+    deadline_misses: int = 0
+    lateness_ms: list[float] = field(default_factory=list)
+    step_ms: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict[str, float]:
+        late = np.array(self.lateness_ms or [0.0])
+        step = np.array(self.step_ms or [0.0])
+        return {
+            "steps": self.steps,
+            "deadline_miss_pct": 100.0 * self.deadline_misses / max(self.steps, 1),
+            "p50_lateness_ms": float(np.percentile(late, 50)),
+            "p99_lateness_ms": float(np.percentile(late, 99)),
+            "max_lateness_ms": float(late.max()),
+            "p99_step_ms": float(np.percentile(step, 99)),
+        }
+
+
 class ClosedLoop:
-    """A plant, the virtual EGS and the rest bus on one virtual CAN bus."""
+    """A plant, a gearbox controller and the rest bus on one CAN bus.
+
+    ``controller = "virtual"``: gbtest's EGS in this process, on the virtual bus;
+    ``"hardware"``: whatever answers on ``bus`` (a real EGS, or ``gbtest egs`` in another
+    process), in real time."""
 
     def __init__(
         self,
@@ -46,6 +82,8 @@ class ClosedLoop:
         inputs: Mapping[str, Signal],
         options: LoopOptions | None = None,
         source: str = "<inputs>",
+        controller: str = "virtual",
+        bus: BusSpec | None = None,
     ) -> None:
         self.opts = options or LoopOptions()
         self.driver = dict(inputs)
@@ -54,17 +92,31 @@ class ClosedLoop:
         self.cal = load_calibration(
             reference_file("egs", "calibration.toml"), self.opts.calibration
         )
-        spec = BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
-        self.harness_bus = open_bus(spec)
-        self.egs = VirtualEgs(open_bus(spec), self.codec, self.cal)
+        self.controller = controller
+        self.egs: VirtualEgs | None = None
+        if controller == "virtual":
+            spec = bus or BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
+            self.harness_bus = open_port(spec)
+            self.egs = VirtualEgs(open_port(spec), self.codec, self.cal)
+        else:
+            if bus is None:
+                raise InputError(
+                    source, "--bus", "a hardware controller needs --bus INTERFACE:CHANNEL"
+                )
+            self.harness_bus = open_port(bus)
+        self.bus_name = str(bus) if bus else "virtual"
         self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
         self.counters: dict[str, int] = {}
         self.status: list[tuple[float, ...]] = []
         self._status: dict[str, float] = {}
+        self._request = 1e9
+        self._last_answer = -1.0  # wall time of the controller's last actuator frame
+        self.timing = Timing()
 
     def close(self) -> None:
         self.harness_bus.shutdown()
-        self.egs.bus.shutdown()
+        if self.egs is not None:
+            self.egs.bus.shutdown()
 
     # -- rest bus ------------------------------------------------------------------------------
     def _send(self, name: str, values: dict[str, float], now: float) -> None:
@@ -125,16 +177,16 @@ class ClosedLoop:
     def _actuators(self) -> tuple[dict[str, float], float]:
         """Decode the controller's answer into plant inputs and the engine torque limit."""
         values: dict[str, float] = {}
-        request = 1e9
         while True:
-            msg = self.harness_bus.recv(0.0)
+            msg = self.harness_bus.poll()
             if msg is None:
-                return values, request
+                return values, self._request
             d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
             if d is None or not d.crc_ok:
                 continue
             v = d.signals
             if d.name == "EGS_ACT_1":
+                self._last_answer = time.perf_counter()
                 for j in (1, 2, 3):
                     values[f"mv/MV{j}"] = v[f"MV{j}"]
                 for j in (1, 2, 3):
@@ -142,39 +194,93 @@ class ClosedLoop:
             elif d.name == "EGS_ACT_2":
                 values["i/EDS4"] = v["I_EDS4"] / 1000.0
                 values["i/EDS5"] = v["I_EDS5"] / 1000.0
-            elif d.name == "EGS_TORQUE_REQ" and v["TorqueRequestActive"] > 0.5:
-                request = v["TorqueLimit"]
+            elif d.name == "EGS_TORQUE_REQ":
+                active = v["TorqueRequestActive"] > 0.5
+                self._request = v["TorqueLimit"] if active else 1e9
             elif d.name == "EGS_STATUS":
                 self._status = v
 
-    def run(self, duration: float) -> Trace:
+    def _cycle(self, k: int, now: float, row: np.ndarray | None) -> dict[str, float]:
+        """One controller cycle: rest bus out, the controller's answer in."""
+        self._rest_bus(k, now, row, self._request)
+        if self.egs is not None:
+            self.egs.cycle(now)
+        values, request = self._actuators()
+        for name in DRIVER_INPUTS:
+            sig = self.driver.get(name)
+            if sig is not None:
+                values[name] = sig.value(now)
+        values["T/request"] = request
+        st = self._status
+        keys = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
+        self.status.append((now, *(st.get(key, 0.0) for key in keys)))
+        return values
+
+    def run(self, duration: float, realtime: bool = False) -> Trace:
+        """Lock-step (as fast as possible, deterministic) or paced to the wall clock."""
+        if realtime or self.controller == "hardware":
+            return self._run_realtime(duration)
         h = self.cal.cycle_s
-        n = round(duration / h)
         row: np.ndarray | None = None
-        request = 1e9
-        self._status = {}
         try:
-            for k in range(n):
-                now = k * h
-                self._rest_bus(k, now, row, request)
-                self.egs.cycle(now)
-                values, request = self._actuators()
-                for name in DRIVER_INPUTS:
-                    sig = self.driver.get(name)
-                    if sig is not None:
-                        values[name] = sig.value(now)
-                values["T/request"] = request
-                st = self._status
-                keys = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram")
-                self.status.append((now, *(st.get(k, 0.0) for k in keys)))
+            for k in range(round(duration / h)):
+                values = self._cycle(k, k * h, row)
                 row = self.plant.advance((k + 1) * h, values)
         finally:
             self.close()
+        return self._trace()
+
+    def _run_realtime(self, duration: float) -> Trace:
+        h_plant, h_ctrl = self.plant.h, self.cal.cycle_s
+        per_cycle = round(h_ctrl / h_plant)
+        grace = 2.0  # s for an external controller to start answering
+        row: np.ndarray | None = None
+        self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
+        t0 = time.perf_counter()
+        try:
+            for j in range(round(duration / h_plant)):
+                due = t0 + j * h_plant
+                while (ahead := due - time.perf_counter()) > 0.0:
+                    if ahead > 5e-4:
+                        time.sleep(ahead - 4e-4)
+                start = time.perf_counter()
+                late = start - due
+                values: dict[str, float] = {}
+                if j % per_cycle == 0:
+                    values = self._cycle(j // per_cycle, j * h_plant, row)
+                    self._watch_answers(start, j * h_plant, grace)
+                row = self.plant.advance((j + 1) * h_plant, values)
+                self.timing.steps += 1
+                self.timing.lateness_ms.append(1e3 * late)
+                self.timing.step_ms.append(1e3 * (time.perf_counter() - start))
+                if late > h_plant:
+                    self.timing.deadline_misses += 1
+        except ControllerSilent as exc:
+            self.close()
+            raise ControllerSilent(str(exc), self._trace()) from None
+        finally:
+            self.close()
+        return self._trace()
+
+    def _watch_answers(self, wall: float, now: float, grace: float) -> None:
+        if self.egs is not None or now < grace:
+            return
+        silent = wall - self._last_answer if self._last_answer > 0 else now
+        if silent > self.cal.watchdog["timeout_s"] * 2:
+            raise ControllerSilent(
+                f"bus {self.bus_name}: the controller stopped answering at t = {now:.2f} s "
+                f"(no EGS_ACT_1 for {silent * 1e3:.0f} ms)",
+                {},
+            )
+
+    def _trace(self) -> Trace:
+        if not self.plant.rows:
+            return {"t": np.zeros(0)}
         tr = self.plant.trace()
         status = np.array(self.status)
         idx = np.searchsorted(status[:, 0], tr["t"], side="right") - 1
         idx = np.clip(idx, 0, len(status) - 1)
-        names = ("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency")
+        names = ("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency", "egs/fault")
         for j, name in enumerate(names, 1):
             tr[name] = status[idx, j]
         return tr

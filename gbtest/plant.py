@@ -311,6 +311,10 @@ class CausalPlant(Plant):
             )
         return out
 
+    def warm_up(self) -> None:
+        """Load the compiled step now (a zero-step call), not inside a paced loop."""
+        self._kernel(np.zeros((0, len(self.column))), 1)
+
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         """Open loop: the inputs are the signals given at construction."""
         from gbtest.hydraulics.causal import sample_inputs

@@ -67,21 +67,38 @@ def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str
     return trace, events, net, dict(res.stats)
 
 
-def run_scenario(sc: Scenario, model: str | None = None) -> ScenarioResult:
+@dataclass
+class LoopChoice:
+    """How to close the loop, from the command line (None: as the scenario says)."""
+
+    controller: str | None = None  # virtual | hardware
+    bus: Any = None  # BusSpec
+    realtime: bool = False
+
+
+def run_scenario(
+    sc: Scenario, model: str | None = None, loop: LoopChoice | None = None
+) -> ScenarioResult:
     """Run the scenario on its model (or the one given) and check its expectations."""
     t0 = time.perf_counter()
     model = model or sc.model
+    loop = loop or LoopChoice()
+    controller = loop.controller or sc.controller
     emergency = None
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
-    elif sc.controller == "virtual":
+    elif controller in ("virtual", "hardware"):
         from gbtest.loop import ClosedLoop, LoopOptions
 
-        loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration), sc.file)
-        trace = loop.run(sc.duration)
-        net = loop.plant.net
+        closed = ClosedLoop(
+            sc.network, sc.inputs, LoopOptions(sc.calibration), sc.file, controller, loop.bus
+        )
+        trace = closed.run(sc.duration, realtime=loop.realtime)
+        net = closed.plant.net
         events = mode_events(trace, net)
-        stats = dict(loop.plant.stats)
+        stats = dict(closed.plant.stats)
+        if closed.timing.steps:
+            stats.update(closed.timing.summary())
         em = np.flatnonzero(trace["egs/emergency"] > 0.5)
         emergency = float(trace["t"][em[0]]) if len(em) else None
     else:

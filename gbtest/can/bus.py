@@ -68,3 +68,41 @@ def open_bus(spec: BusSpec, **extra: Any) -> Any:
     except (OSError, ValueError, ImportError, NotImplementedError, can.CanError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise BusUnavailable(f"bus {spec}: cannot be opened: {reason}") from None
+
+
+class Port:
+    """A bus with a receive that never blocks: read directly on the in-process virtual bus,
+    through python-can's reader thread (Notifier) on every other interface, whose own receive
+    may wait for its channel timeout (the serial interface does)."""
+
+    def __init__(self, bus: Any, threaded: bool) -> None:
+        import can
+
+        self.bus = bus
+        self.reader: Any = None
+        self.notifier: Any = None
+        if threaded:
+            self.reader = can.BufferedReader()
+            self.notifier = can.Notifier(bus, [self.reader], timeout=0.05)
+
+    def send(self, msg: Any) -> None:
+        import can
+
+        try:
+            self.bus.send(msg)
+        except (OSError, can.CanError) as exc:
+            raise BusUnavailable(f"bus: cannot send: {exc}") from None
+
+    def poll(self) -> Any:
+        if self.reader is not None:
+            return self.reader.get_message(0.0)
+        return self.bus.recv(0.0)
+
+    def shutdown(self) -> None:
+        if self.notifier is not None:
+            self.notifier.stop()
+        self.bus.shutdown()
+
+
+def open_port(spec: BusSpec) -> Port:
+    return Port(open_bus(spec), threaded=not spec.lock_step)

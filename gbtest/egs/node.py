@@ -35,7 +35,7 @@ class VirtualEgs:
         """Drain the bus; the fault code an E2E problem raises (0: none)."""
         fault = 0
         while True:
-            msg = self.bus.recv(0.0)
+            msg = self.bus.poll()
             if msg is None:
                 return fault
             d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
@@ -69,8 +69,12 @@ class VirtualEgs:
             self.started = now
         wd = self.cal.watchdog
         for name, code in WATCHED.items():
-            seen = self.last_ok.get(name, self.started)
-            if now - seen > wd["timeout_s"]:
+            seen = self.last_ok.get(name)
+            if seen is None:
+                # before its first frame: the rest of the car may still be waking up
+                if now - self.started > wd["startup_s"]:
+                    return code
+            elif now - seen > wd["timeout_s"]:
                 return code
         s = self.sensors
         if (
@@ -114,3 +118,23 @@ class VirtualEgs:
                     arbitration_id=fr.frame_id, data=data, is_extended_id=False, timestamp=now
                 )
             )
+
+
+def serve(bus: Any, codec: Codec, cal: Calibration, duration: float | None = None) -> int:
+    """Run the virtual EGS on a real bus, paced to the wall clock, until stopped; cycles run."""
+    import time
+
+    egs = VirtualEgs(bus, codec, cal)  # bus: a Port
+    t0 = time.perf_counter()
+    k = 0
+    try:
+        while duration is None or k * cal.cycle_s < duration:
+            due = t0 + k * cal.cycle_s
+            ahead = due - time.perf_counter()
+            if ahead > 0:
+                time.sleep(ahead)
+            egs.cycle(time.perf_counter() - t0)
+            k += 1
+    finally:
+        bus.shutdown()
+    return k

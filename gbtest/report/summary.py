@@ -59,8 +59,16 @@ class SummaryWriter:
         )
         self._write()
 
-    def add_error(self, file: str, name: str, message: str) -> None:
-        self.entries.append({"name": name, "file": file, "verdict": "error", "failures": [message]})
+    def add_error(
+        self, file: str, name: str, message: str, trace: dict[str, np.ndarray] | None = None
+    ) -> None:
+        entry: dict[str, Any] = {"name": name, "file": file, "verdict": "error"}
+        entry["failures"] = [message]
+        if trace is not None and len(trace.get("t", ())):
+            # what was recorded before the run broke off stays
+            path = save_trace(self.out / "traces" / f"{safe_name(name)}.npz", trace)
+            entry["trace"] = str(path.relative_to(self.out))
+        self.entries.append(entry)
         self._write()
 
     def _write(self) -> None:

@@ -1,0 +1,86 @@
+"""The controller in another process, over python-can's serial interface on a socat
+pseudo-terminal pair (this machine has no vcan): `gbtest egs` on one end, `gbtest run
+--controller hardware` on the other, in real time."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import ROOT
+
+pytestmark = pytest.mark.skipif(shutil.which("socat") is None, reason="socat is not installed")
+GBTEST = [sys.executable, "-m", "gbtest.cli"]
+
+
+@pytest.fixture
+def pty_pair(tmp_path: Path):  # type: ignore[no-untyped-def]
+    a, b = tmp_path / "A", tmp_path / "B"
+    proc = subprocess.Popen(
+        ["socat", f"pty,raw,echo=0,link={a}", f"pty,raw,echo=0,link={b}"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    for _ in range(100):
+        if a.exists() and b.exists():
+            break
+        time.sleep(0.02)
+    yield a, b
+    proc.terminate()
+    proc.wait(5)
+
+
+def _egs(end: Path, seconds: float) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [*GBTEST, "egs", "--bus", f"serial:{end}", "--duration", str(seconds)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+
+
+def test_paper_scenario_against_an_egs_in_another_process(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    a, b = pty_pair
+    egs = _egs(b, 12.0)
+    try:
+        out = tmp_path / "r"
+        res = subprocess.run(
+            [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}",
+             str(ROOT / "scenarios" / "paper_n12_closed_loop.toml"), "--out", str(out)],
+            cwd=ROOT, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        egs.kill()
+        egs.wait(5)
+    assert res.returncode == 0, res.stdout + res.stderr
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert entry["gear_sequence"] == ["N", "1", "2"]
+
+
+def test_killing_the_egs_ends_the_run_with_exit_3_and_keeps_the_report(
+    pty_pair, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    a, b = pty_pair
+    egs = _egs(b, 30.0)
+    out = tmp_path / "r"
+    run = subprocess.Popen(
+        [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}",
+         str(ROOT / "scenarios" / "part_load_upshifts.toml"), "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(6.0)
+    egs.kill()
+    egs.wait(5)
+    stdout, stderr = run.communicate(timeout=30)
+    assert run.returncode == 3, stdout + stderr
+    errors = [ln for ln in stderr.splitlines() if ln.startswith("gbtest: error:")]
+    assert len(errors) == 1 and "the controller stopped answering" in errors[0]
+    assert "Traceback" not in stdout + stderr
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert entry["verdict"] == "error" and "trace" in entry
+    assert (out / entry["trace"]).is_file()  # what was recorded before the EGS died stays
