@@ -83,7 +83,9 @@ def run_scenario(
     t0 = time.perf_counter()
     model = model or sc.model
     loop = loop or LoopChoice()
-    controller = loop.controller or sc.controller
+    # The command line chooses the controller of closed-loop scenarios only; an open-loop
+    # scenario drives its actuators itself.
+    controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
