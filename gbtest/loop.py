@@ -222,6 +222,7 @@ class ClosedLoop:
             return self._run_realtime(duration)
         h = self.cal.cycle_s
         row: np.ndarray | None = None
+        self.plant.reserve(duration)
         try:
             for k in range(round(duration / h)):
                 values = self._cycle(k, k * h, row)
@@ -235,14 +236,16 @@ class ClosedLoop:
         per_cycle = round(h_ctrl / h_plant)
         grace = 2.0  # s for an external controller to start answering
         row: np.ndarray | None = None
+        self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
         t0 = time.perf_counter()
         try:
             for j in range(round(duration / h_plant)):
                 due = t0 + j * h_plant
-                while (ahead := due - time.perf_counter()) > 0.0:
-                    if ahead > 5e-4:
-                        time.sleep(ahead - 4e-4)
+                # Spin, as a real-time target does: sleeping oversleeps by milliseconds on a
+                # loaded machine, which costs more deadlines than the spinning core is worth.
+                while time.perf_counter() < due:
+                    pass
                 start = time.perf_counter()
                 late = start - due
                 values: dict[str, float] = {}
@@ -274,7 +277,7 @@ class ClosedLoop:
             )
 
     def _trace(self) -> Trace:
-        if not self.plant.rows:
+        if not self.plant.recorded_steps:
             return {"t": np.zeros(0)}
         tr = self.plant.trace()
         status = np.array(self.status)

@@ -265,8 +265,10 @@ class CausalPlant(Plant):
             col += 1
         nf = len(self.net.friction)
         self.nout = col + 2 * nf + self.packed.nc
-        self.rows: list[np.ndarray] = []
-        self.row_inputs: list[np.ndarray] = []
+        self._unsettled = np.zeros(1, dtype=np.int64)
+        self._out_buf = np.zeros((0, self.nout))
+        self._in_buf = np.zeros((0, len(self.column)))
+        self._filled = 0
 
     def _steps(self, t_end: float, dt_out: float) -> tuple[int, int]:
         h = self.h
@@ -287,14 +289,17 @@ class CausalPlant(Plant):
             raise InputError(self.source, "plant.step", "runs must end on an output instant")
         return nsteps, stride
 
-    def _kernel(self, inputs: np.ndarray, stride: int) -> np.ndarray:
-        """Step the compiled model over the input rows; the recorded outputs."""
+    def _kernel(self, inputs: np.ndarray, stride: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Step the compiled model over the input rows; the recorded outputs (into ``out``
+        when given, so that a paced loop allocates nothing per step)."""
         from gbtest.hydraulics.causal_kernel import run_steps
 
         pk, ar = self.packed, self.packed.arrays
         nsteps = inputs.shape[0]
-        out = np.zeros((nsteps // stride, self.nout))
-        unsettled = np.zeros(1, dtype=np.int64)
+        if out is None:
+            out = np.zeros((nsteps // stride, self.nout))
+        unsettled = self._unsettled
+        unsettled[0] = 0
         run_steps(
             nsteps, self.h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
             self.pnode,
@@ -329,16 +334,32 @@ class CausalPlant(Plant):
         self.stats.update(steps=nsteps, kernel_s=t2 - t1, wall_s=t2 - t0)
         return self._trace(out, inputs[stride - 1 :: stride])
 
+    def reserve(self, duration: float) -> None:
+        """Allocate the record of a closed-loop run of this duration up front (what is
+        recorded already is kept)."""
+        n = max(round(duration / self.h) + 1, self._filled)
+        out, inp = np.zeros((n, self.nout)), np.zeros((n, len(self.column)))
+        out[: self._filled] = self._out_buf[: self._filled]
+        inp[: self._filled] = self._in_buf[: self._filled]
+        self._out_buf, self._in_buf = out, inp
+
+    @property
+    def recorded_steps(self) -> int:
+        return self._filled
+
     def advance(self, t_end: float, values: Mapping[str, float]) -> np.ndarray:
         """Closed loop: hold these input values (the rest as before) up to t_end; the newest
-        output row. Rows are kept; ``trace()`` assembles them."""
+        output row. The rows are kept; ``trace()`` assembles them."""
         nsteps, _ = self._steps(t_end, self.h)
         for name, v in values.items():
             self.held[self.column[name]] = v
-        inputs = np.repeat(self.held[None, :], nsteps, axis=0)
-        out = self._kernel(inputs, 1)
-        self.rows.append(out)
-        self.row_inputs.append(inputs)
+        i0 = self._filled
+        if i0 + nsteps > len(self._out_buf):
+            self.reserve(2.0 * max(t_end, 1.0))
+        inputs = self._in_buf[i0 : i0 + nsteps]
+        inputs[:] = self.held
+        out = self._kernel(inputs, 1, self._out_buf[i0 : i0 + nsteps])
+        self._filled = i0 + nsteps
         return np.asarray(out[-1])
 
     def output(self, row: np.ndarray, name: str) -> float:
@@ -346,7 +367,8 @@ class CausalPlant(Plant):
         return float(row[self.out_col[name]])
 
     def trace(self) -> Trace:
-        return self._trace(np.concatenate(self.rows), np.concatenate(self.row_inputs))
+        n = self._filled
+        return self._trace(self._out_buf[:n].copy(), self._in_buf[:n].copy())
 
     def _trace(self, out: np.ndarray, held_inputs: np.ndarray) -> Trace:
         pk = self.packed
