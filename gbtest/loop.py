@@ -238,14 +238,16 @@ class ClosedLoop:
         row: np.ndarray | None = None
         self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
+        threaded = self.harness_bus.reader is not None
         t0 = time.perf_counter()
         try:
             for j in range(round(duration / h_plant)):
                 due = t0 + j * h_plant
-                # Spin, as a real-time target does: sleeping oversleeps by milliseconds on a
-                # loaded machine, which costs more deadlines than the spinning core is worth.
+                # Spin, as a real-time target does (sleeping oversleeps by milliseconds on a
+                # loaded machine); yield only where a bus reader thread needs the interpreter.
                 while time.perf_counter() < due:
-                    pass
+                    if threaded:
+                        time.sleep(0)
                 start = time.perf_counter()
                 late = start - due
                 values: dict[str, float] = {}
