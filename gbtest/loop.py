@@ -25,7 +25,7 @@ from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
 from gbtest.mechanics.engine import Engine
 from gbtest.paths import reference_file
-from gbtest.plant import CausalPlant, Trace
+from gbtest.plant import AcausalPlant, CausalPlant, Trace
 from gbtest.scenario import DRIVER_INPUTS
 from gbtest.signals import Signal
 
@@ -84,10 +84,17 @@ class ClosedLoop:
         source: str = "<inputs>",
         controller: str = "virtual",
         bus: BusSpec | None = None,
+        model: str = "causal",
     ) -> None:
         self.opts = options or LoopOptions()
         self.driver = dict(inputs)
-        self.plant = CausalPlant(circuit, inputs, source=source)
+        self.plant: Any
+        if model == "acausal":
+            # The reference advances between controller instants, in lock-step only.
+            self.plant = AcausalPlant(circuit, inputs, source=source, held=True)
+        else:
+            self.plant = CausalPlant(circuit, inputs, source=source)
+        self.model = model
         self.codec = Codec(reference_file("gearbox.dbc"))
         self.cal = load_calibration(
             reference_file("egs", "calibration.toml"), self.opts.calibration
@@ -219,6 +226,8 @@ class ClosedLoop:
     def run(self, duration: float, realtime: bool = False) -> Trace:
         """Lock-step (as fast as possible, deterministic) or paced to the wall clock."""
         if realtime or self.controller == "hardware":
+            if self.model == "acausal":
+                raise InputError("", "--realtime", "the acausal reference runs in lock-step only")
             return self._run_realtime(duration)
         h = self.cal.cycle_s
         row: np.ndarray | None = None
@@ -281,7 +290,7 @@ class ClosedLoop:
     def _trace(self) -> Trace:
         if not self.plant.recorded_steps:
             return {"t": np.zeros(0)}
-        tr = self.plant.trace()
+        tr: Trace = self.plant.trace()
         status = np.array(self.status)
         idx = np.searchsorted(status[:, 0], tr["t"], side="right") - 1
         idx = np.clip(idx, 0, len(status) - 1)

@@ -33,7 +33,7 @@ from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import Simulator
 from gbtest.mechanics.vehicle import RoadLoad
-from gbtest.signals import Constant, InputRef, Signal
+from gbtest.signals import Constant, Held, InputRef, Signal
 
 Trace = dict[str, np.ndarray]
 MODELS = ("causal", "acausal")
@@ -133,8 +133,17 @@ class AcausalPlant(Plant):
         rtol: float = 1e-6,
         atol: float = 1e-6,
         source: str = "<inputs>",
+        held: bool = False,
     ) -> None:
         super().__init__(circuit, inputs, source)
+        self.h = 1e-3  # output interval in the closed loop
+        if held:
+            # Closed loop: every input is set from outside as the run goes on.
+            self.held = {k: Held(sig.value(0.0)) for k, sig in self.signals.items()}
+            for name in plant_inputs(self.circuit):
+                self.held.setdefault(name, Held(0.0))
+            self.signals = dict(self.held)
+        self._results: list[Any] = []
         # The pack forces drive the elements through their f/<element> inputs.
         self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
         net_inputs: dict[str, Signal] = dict(self.signals)
@@ -160,6 +169,52 @@ class AcausalPlant(Plant):
         t0 = time.perf_counter()
         res = self.sim.run(t_end, dt_out=dt_out)
         self.stats.update(res.stats, wall_s=time.perf_counter() - t0)
+        return self._trace_of(res)
+
+    # -- closed loop (the plant advances between controller instants) ---------------------
+    def reserve(self, duration: float) -> None:
+        return None
+
+    def warm_up(self) -> None:
+        return None
+
+    @property
+    def w(self) -> np.ndarray:
+        return np.asarray(self.sim.y[: self.net.n])
+
+    @property
+    def recorded_steps(self) -> int:
+        return sum(len(r.t) for r in self._results)
+
+    def advance(self, t_end: float, values: Mapping[str, float]) -> dict[str, float]:
+        """Hold these input values from now to t_end; the newest outputs (speeds)."""
+        now = self.sim.t
+        for name, v in values.items():
+            self.held[name].set(now, v)
+        k0, k1 = round(now / self.h), round(t_end / self.h)
+        grid = np.asarray(self.h * np.arange(k0 + 1, k1 + 1), dtype=np.float64)
+        res = self.sim.run(t_end, t_eval=grid)
+        self._results.append(res)
+        self.stats.update(res.stats)
+        return {f"w/{name}": float(res.w[-1, i]) for name, i in self.net.index.items()}
+
+    def output(self, row: Mapping[str, float], name: str) -> float:
+        return float(row[name])
+
+    def trace(self) -> Trace:
+        from dataclasses import replace
+
+        rs = self._results
+        if not rs:
+            return {"t": np.zeros(0)}
+        cat = {
+            key: np.concatenate([getattr(r, key) for r in rs])
+            for key in ("t", "w", "phi", "a", "modes", "tau", "constraint_torques",
+                        "work_loads", "work_friction", "extra")
+        }  # fmt: skip
+        return self._trace_of(replace(rs[-1], **cat))
+
+    def _trace_of(self, res: Any) -> Trace:
         net, hyd = self.net, self.hyd
         assert res.extra is not None
         H = res.extra

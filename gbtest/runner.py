@@ -93,7 +93,7 @@ def run_scenario(
         from gbtest.loop import ClosedLoop, LoopOptions
 
         closed = ClosedLoop(
-            sc.network, sc.inputs, LoopOptions(sc.calibration), sc.file, controller, loop.bus
+            sc.network, sc.inputs, LoopOptions(sc.calibration), sc.file, controller, loop.bus, model
         )
         trace = closed.run(sc.duration, realtime=loop.realtime)
         net = closed.plant.net

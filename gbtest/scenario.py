@@ -169,10 +169,8 @@ def load_scenario(path: str | Path) -> Scenario:
     controller = sc.get("controller", "none")
     if controller not in CONTROLLERS:
         raise InputError(file, "scenario.controller", f"expected one of {', '.join(CONTROLLERS)}")
-    if controller != "none" and model != "causal":
-        raise InputError(
-            file, "scenario.controller", "the closed loop runs on the causal model (for now)"
-        )
+    if controller != "none" and model == "drivetrain":
+        raise InputError(file, "scenario.controller", "the closed loop needs a plant model")
     calibration = data.get("calibration", {})
     if not isinstance(calibration, dict):
         raise InputError(file, "calibration", "expected tables of EGS calibration overrides")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from bisect import bisect_right
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -226,6 +227,37 @@ class Table(Signal):
             if tb > ta and ya * yb < 0.0:
                 out.append(ta + (tb - ta) * ya / (ya - yb))
         return _inside(out, t0, t1)
+
+
+@dataclass
+class Held(Signal):
+    """A value set from outside while a run goes on (a controller's output), held between
+    settings; its changes are its discontinuities."""
+
+    initial: float = 0.0
+    times: list[float] | None = None
+    values: list[float] | None = None
+    version: int = 0
+
+    def set(self, t: float, v: float) -> None:
+        if self.times is None or self.values is None:
+            self.times, self.values = [], []
+        if v != self.value(t):
+            self.times.append(t)
+            self.values.append(v)
+            self.version += 1
+
+    def value(self, t: float) -> float:
+        if not self.times or self.values is None:
+            return self.initial
+        i = bisect_right(self.times, t) - 1
+        return self.initial if i < 0 else self.values[i]
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        return _inside(list(self.times or []), t0, t1)
+
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        return np.array([self.value(float(t)) for t in ts], dtype=float)
 
 
 @dataclass

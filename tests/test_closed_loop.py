@@ -40,6 +40,20 @@ def test_paper_experiment_in_closed_loop() -> None:
     assert tr["p/E"][-1] > 5e5 and tr["gear/actual"][-1] == 2.0
 
 
+def test_paper_experiment_in_closed_loop_on_both_plant_models() -> None:
+    sc = load_scenario(ROOT / "scenarios" / "paper_n12_closed_loop.toml")
+    traces = {m: ClosedLoop(sc.network, sc.inputs, model=m).run(sc.duration) for m in
+              ("causal", "acausal")}  # fmt: skip
+    for model, tr in traces.items():
+        assert sequence(tr["gear/actual"]) == ["N", "1", "2"], model
+    c, a = traces["causal"], traces["acausal"]
+    i = np.searchsorted(c["t"], 2.5)
+    assert abs(a["p/A"][i] - c["p/A"][i]) < 1.0e5  # 1st gear, steady: the models agree
+    up_c = c["t"][np.argmax(c["egs/gear_target"] == 2)]
+    up_a = a["t"][np.argmax(a["egs/gear_target"] == 2)]
+    assert abs(up_c - up_a) < 0.1  # the EGS decides the 1->2 at the same speed on both
+
+
 def test_part_load_upshifts_at_the_shift_map_speeds() -> None:
     pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
     tr = _run({**DRIVE_AWAY, "pedal": pedal}, 40.0)

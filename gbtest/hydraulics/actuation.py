@@ -34,6 +34,7 @@ class MvTrajectory:
     command: Signal
     _kinks: list[tuple[float, float]] = field(default_factory=list)  # (t, position)
     _horizon: float = -1.0
+    _version: int = -1  # of a Held command: rebuild when the controller changed it
 
     def _build(self, horizon: float) -> None:
         changes = [(0.0, 1.0 if self.command.value(0.0) > 0.5 else 0.0)]
@@ -73,8 +74,15 @@ class MvTrajectory:
                 return ma + (mb - ma) * (t - ta) / (tb - ta) if tb > ta else mb
         return kinks[-1][1]
 
+    def _stale(self, t: float) -> bool:
+        version = getattr(self.command, "version", 0)
+        if version != self._version:
+            self._version = version
+            return True
+        return t > self._horizon
+
     def position(self, t: float) -> float:
-        if t > self._horizon:
+        if self._stale(t):
             self._build(max(2.0 * t, t + 1.0))
         return self._at(self._kinks, t)
 
@@ -86,7 +94,7 @@ class MvTrajectory:
         return np.asarray(np.interp(ts, kt, km), dtype=float)
 
     def kinks(self, t0: float, t1: float) -> list[float]:
-        if t1 > self._horizon:
+        if self._stale(t1):
             self._build(max(2.0 * t1, t1 + 1.0))
         return [t for t, _ in self._kinks if t0 < t <= t1]
 
@@ -102,6 +110,7 @@ class Actuation:
         }
         self.selector = inputs.get("selector", Constant(SELECTOR_CODE["N"]))
         self._cache_t = float("nan")
+        self._cache_version = -1
         self._cache: dict[str, dict[str, float]] = {}
 
     def current(self, k: int, t: float) -> float:
@@ -112,8 +121,13 @@ class Actuation:
 
     def routing(self, t: float) -> dict[str, dict[str, float]]:
         """{cylinder: {channel: weight}}; what is not routed is exhausted."""
-        if t == self._cache_t:
+        version = sum(
+            getattr(sig, "version", 0)
+            for sig in (self.selector, *(m.command for m in self.mv.values()))
+        )
+        if t == self._cache_t and version == self._cache_version:
             return self._cache
+        self._cache_version = version
         routing = self.circuit.routing
         sel = selector_name(self.selector.value(t))
         out: dict[str, dict[str, float]] = {}
