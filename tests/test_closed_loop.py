@@ -68,6 +68,21 @@ def test_part_load_upshifts_at_the_shift_map_speeds() -> None:
         assert 0.1 < t[done] - t[i] < 1.0, (n, t[done] - t[i])  # synchronised in its time
 
 
+def test_lockup_closes_at_cruise_and_opens_for_shifts() -> None:
+    pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
+    tr = _run({**DRIVE_AWAY, "pedal": pedal}, 40.0)
+    t, tcc = tr["t"], tr["mode/TCC"]
+    locked = tcc == 0.0
+    gears = tr["gear/actual"][locked]
+    assert locked[-1] and np.all(gears[~np.isnan(gears)] >= CAL.lockup["min_gear"])
+    assert tr["w/engine"][-1] == pytest.approx(tr["w/turbine"][-1], abs=1e-6)
+    # The 4->5 shift starts with the lock-up closed; the EGS opens it for the shift.
+    start = int(np.argmax(tr["egs/gear_target"] == 5))
+    assert locked[start - 1] and tr["p/TCC"][start - 1] > 5e5
+    # it drains through its feed orifice (the pack holds oil): open within half a second
+    assert tr["p/TCC"][start + 500] < 1e5 and not locked[start + 500]
+
+
 def test_kickdown_downshifts_as_the_map_says() -> None:
     pedal = Table([0.0, 1.2, 1.2, 20.0, 20.0], [0.0, 0.0, 0.3, 0.3, 1.0])
     tr = _run({**DRIVE_AWAY, "pedal": pedal}, 21.0)

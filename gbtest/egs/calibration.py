@@ -47,6 +47,7 @@ class Calibration:
     phases: dict[str, float]
     line: dict[str, float]
     watchdog: dict[str, float]
+    lockup: dict[str, float]
 
 
 def _num(file: str, where: str, v: Any) -> float:
@@ -121,6 +122,7 @@ def load_calibration(path: str | Path, overrides: dict[str, Any] | None = None) 
         phases=numbers("phases"),
         line=numbers("line"),
         watchdog=numbers("watchdog"),
+        lockup=numbers("lockup"),
     )  # fmt: skip
     for g in ("1", "2", "3", "4", "5"):
         if g not in cal.ratio or g not in cal.mv_gear:

@@ -77,6 +77,7 @@ class EgsController:
         self.emergency = False
         self.fault = 0
         self.last_selector = "N"
+        self.lockup_since: float | None = None  # when the lock-up clutch began to close
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -129,7 +130,7 @@ class EgsController:
                 pressures[e] = full
         if self.shift is not None:
             pressures.update(self._run_shift(now, s, full))
-        return self._commands(s, pressures)
+        return self._commands(now, s, pressures)
 
     def _selector_change(self, now: float, sel: str) -> None:
         self.shift = None
@@ -209,7 +210,25 @@ class EgsController:
             p[sh.off] = sh.p_off
         return p
 
-    def _commands(self, s: Sensors, pressures: dict[str, float]) -> Commands:
+    def _lockup(self, now: float, s: Sensors) -> tuple[int, float]:
+        """Lock-up mode (0 open, 2 closed) and the EDS4 pressure, bar."""
+        lu = self.cal.lockup
+        wanted = (
+            self.shift is None
+            and self.gear.isdigit()
+            and int(self.gear) >= lu["min_gear"]
+            and s.output_speed > lu["min_output_rpm"] * RPM
+            and s.pedal < lu["max_pedal_pct"] / 100.0
+        )
+        if not wanted:
+            self.lockup_since = None
+            return 0, 0.0
+        if self.lockup_since is None:
+            self.lockup_since = now
+        x = min((now - self.lockup_since) / lu["ramp_s"], 1.0)
+        return 2, x * lu["closed_eds_bar"]
+
+    def _commands(self, now: float, s: Sensors, pressures: dict[str, float]) -> Commands:
         cal, sh = self.cal, self.shift
         cmd = Commands()
         currents: dict[str, float] = {}
@@ -230,7 +249,10 @@ class EgsController:
         if self.last_selector == "R":
             line = cal.line["reverse_bar"]
         currents[cal.eds_of["line"].eds] = self._line_current(min(line, cal.hw["line_max_bar"]))
-        currents[cal.eds_of["lockup"].eds] = self._eds_current(0.0, cal.eds_of["lockup"].rising)
+        cmd.lockup, p_lockup = self._lockup(now, s)
+        currents[cal.eds_of["lockup"].eds] = self._eds_current(
+            p_lockup, cal.eds_of["lockup"].rising
+        )
         cmd.currents = currents
         if sh is not None and sh.kind != "garage":
             key = f"{min(sh.frm, sh.to)}-{max(sh.frm, sh.to)}"
