@@ -71,7 +71,7 @@ def test_part_load_upshifts_at_the_shift_map_speeds() -> None:
 def test_lockup_closes_at_cruise_and_opens_for_shifts() -> None:
     pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
     tr = _run({**DRIVE_AWAY, "pedal": pedal}, 40.0)
-    t, tcc = tr["t"], tr["mode/TCC"]
+    tcc = tr["mode/TCC"]
     locked = tcc == 0.0
     gears = tr["gear/actual"][locked]
     assert locked[-1] and np.all(gears[~np.isnan(gears)] >= CAL.lockup["min_gear"])
