@@ -99,6 +99,10 @@ def run(
         typer.Option("--bus", help="INTERFACE:CHANNEL, e.g. socketcan:can0, serial:/dev/pts/3."),
     ] = None,
     bitrate: Annotated[int | None, typer.Option("--bitrate", help="Bus bit rate.")] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", help="gbtest config file with a [bus] table (--bus wins)."),
+    ] = None,
     realtime: Annotated[
         bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
     ] = False,
@@ -109,7 +113,7 @@ def run(
     2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened or
     the controller stops answering (the reports of the scenarios that finished stay).
     """
-    from gbtest.can.bus import parse_bus
+    from gbtest.can.bus import bus_from_config, parse_bus
     from gbtest.report.summary import SummaryWriter, new_run_dir
     from gbtest.runner import LoopChoice, run_scenario
     from gbtest.scenario import collect, load_scenario
@@ -117,7 +121,11 @@ def run(
     if controller not in (None, "virtual", "hardware"):
         typer.echo("gbtest: error: --controller: expected virtual or hardware", err=True)
         raise typer.Exit(2)
-    spec = _guarded(lambda: parse_bus(bus, bitrate)) if bus else None
+    spec = None
+    if bus:
+        spec = _guarded(lambda: parse_bus(bus, bitrate))
+    elif config is not None:
+        spec = _guarded(lambda: bus_from_config(str(config)))
     choice = LoopChoice(controller, spec, realtime)
     files = _guarded(lambda: collect(paths))
     if not files:
@@ -293,8 +301,11 @@ def bench_loop_cmd(
 @app.command()
 def egs(
     bus: Annotated[
-        str, typer.Option("--bus", help="INTERFACE:CHANNEL to serve, e.g. socketcan:vcan0.")
-    ],
+        str | None, typer.Option("--bus", help="INTERFACE:CHANNEL to serve, e.g. socketcan:vcan0.")
+    ] = None,
+    config: Annotated[
+        Path | None, typer.Option("--config", help="gbtest config file with a [bus] table.")
+    ] = None,
     bitrate: Annotated[int | None, typer.Option("--bitrate", help="Bus bit rate.")] = None,
     duration: Annotated[
         float | None, typer.Option("--duration", help="Stop after this many seconds.")
@@ -302,14 +313,20 @@ def egs(
 ) -> None:
     """Run gbtest's virtual EGS as a CAN node in real time (until Ctrl-C), e.g. for
     `gbtest run --controller hardware` in another process or on a bench."""
-    from gbtest.can.bus import open_port, parse_bus
+    from gbtest.can.bus import bus_from_config, open_port, parse_bus
     from gbtest.can.dbc import Codec
     from gbtest.egs.calibration import load_calibration
     from gbtest.egs.node import serve
+    from gbtest.errors import InputError
     from gbtest.paths import reference_file
 
     def run() -> None:
-        spec = parse_bus(bus, bitrate)
+        if bus:
+            spec = parse_bus(bus, bitrate)
+        elif config is not None:
+            spec = bus_from_config(str(config))
+        else:
+            raise InputError("", "--bus", "expected --bus INTERFACE:CHANNEL or --config FILE")
         codec = Codec(reference_file("gearbox.dbc"))
         cal = load_calibration(reference_file("egs", "calibration.toml"))
         handle = open_port(spec)

@@ -154,6 +154,21 @@ def test_unavailable_bus_is_one_line_infrastructure_error(text: str) -> None:
     assert exc.value.exit_code == 3 and "\n" not in str(exc.value) and text in str(exc.value)
 
 
+def test_bus_from_a_config_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from gbtest.can.bus import bus_from_config
+
+    cfg = tmp_path / "gbtest.toml"
+    cfg.write_text('[bus]\ninterface = "pcan"\nchannel = "PCAN_USBBUS1"\nbitrate = 500000\n')
+    spec = bus_from_config(str(cfg))
+    assert (spec.interface, spec.channel, spec.bitrate) == ("pcan", "PCAN_USBBUS1", 500000)
+    cfg.write_text('[bus]\ninterface = "socketcan"\nchanel = "can0"\n')
+    with pytest.raises(InputError, match=r"gbtest\.toml: bus\.chanel: unknown field"):
+        bus_from_config(str(cfg))
+    cfg.write_text('[bus]\ninterface = "socketcan"\n')
+    with pytest.raises(InputError, match=r"bus\.channel: expected the channel"):
+        bus_from_config(str(cfg))
+
+
 @pytest.mark.vcan
 @pytest.mark.skipif(not socketcan_available()[0], reason=f"vcan0: {socketcan_available()[1]}")
 def test_vcan_round_trip() -> None:

@@ -106,3 +106,31 @@ class Port:
 
 def open_port(spec: BusSpec) -> Port:
     return Port(open_bus(spec), threaded=not spec.lock_step)
+
+
+def bus_from_config(path: str) -> BusSpec:
+    """The ``[bus]`` table of a gbtest config file: interface, channel, bitrate."""
+    from pathlib import Path
+
+    from gbtest.schema import read_toml
+
+    data = read_toml(Path(path), None)
+    table = data.get("bus")
+    if not isinstance(table, dict):
+        raise InputError(path, "bus", "expected a [bus] table with interface and channel")
+    extra = set(table) - {"interface", "channel", "bitrate"}
+    if extra:
+        raise InputError(
+            path, f"bus.{sorted(extra)[0]}", "unknown field; expected interface, channel, bitrate"
+        )
+    interface, channel = table.get("interface"), table.get("channel")
+    if not isinstance(interface, str) or not interface:
+        raise InputError(path, "bus.interface", "expected a python-can interface name")
+    if interface != "config" and (not isinstance(channel, str) or not channel):
+        raise InputError(path, "bus.channel", "expected the channel (e.g. can0, vcan0)")
+    bitrate = table.get("bitrate")
+    if bitrate is not None and (
+        isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0
+    ):
+        raise InputError(path, "bus.bitrate", "expected a bit rate > 0 (bit/s)")
+    return BusSpec(interface, channel or "", bitrate)
