@@ -251,6 +251,17 @@ def compare(
 
 
 bench_app = typer.Typer(help="Benchmarks: real-time factors and solver statistics.")
+
+
+def _figures(res: dict[str, Any], as_json: bool) -> None:
+    """A benchmark's figures, as JSON or one per line."""
+    if as_json:
+        typer.echo(json.dumps(res, indent=2))
+        return
+    for k, v in res.items():
+        typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+
+
 app.add_typer(bench_app, name="bench")
 
 
@@ -267,11 +278,7 @@ def bench_plant_cmd(
 
     def run() -> None:
         res = bench_plant(scenario, repeats)
-        if as_json:
-            typer.echo(json.dumps(res, indent=2))
-            return
-        for k, v in res.items():
-            typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+        _figures(res, as_json)
 
     _guarded(run)
 
@@ -289,11 +296,7 @@ def bench_loop_cmd(
 
     def run() -> None:
         res = bench_loop(scenario, repeats)
-        if as_json:
-            typer.echo(json.dumps(res, indent=2))
-            return
-        for k, v in res.items():
-            typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+        _figures(res, as_json)
 
     _guarded(run)
 
@@ -350,11 +353,7 @@ def bench_realtime_cmd(
 
     def run() -> None:
         res = bench_realtime(scenario, seconds)
-        if as_json:
-            typer.echo(json.dumps(res, indent=2))
-            return
-        for k, v in res.items():
-            typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+        _figures(res, as_json)
 
     _guarded(run)
 
