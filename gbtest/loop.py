@@ -37,6 +37,7 @@ _channels = itertools.count()
 class LoopOptions:
     calibration: dict[str, Any] = field(default_factory=dict)  # overrides by table
     silence: dict[str, float] = field(default_factory=dict)  # frame -> time it stops, s
+    open_load: dict[str, float] = field(default_factory=dict)  # actuator -> time it opens, s
 
 
 class ControllerSilent(BusUnavailable):
@@ -177,6 +178,12 @@ class ClosedLoop:
         self._send("ENG_1", eng, now)
         self._send("CHASSIS_1", chassis, now)
         self._send("GBX_SENSORS", sensors, now)
+        diag = {f"OpenLoad{a}": 0.0 for a in ("EDS1", "EDS2", "EDS3", "EDS4", "EDS5")}
+        diag |= {f"OpenLoad{a}": 0.0 for a in ("MV1", "MV2", "MV3")}
+        for actuator, since in self.opts.open_load.items():
+            if now >= since:
+                diag[f"OpenLoad{actuator}"] = 1.0
+        self._send("GBX_DIAG", diag, now)
         if k % 10 == 0:
             self._send("HEALTH_ECM", {}, now)
             self._send("HEALTH_DSC", {}, now)

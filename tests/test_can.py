@@ -59,7 +59,7 @@ def test_dbc_frames_cycle_times_and_e2e_ids() -> None:
     egs = {f.name for f in codec.sent_by("EGS")}
     assert egs == {"EGS_ACT_1", "EGS_ACT_2", "EGS_STATUS", "EGS_TORQUE_REQ"}
     read = {f.name for f in codec.by_name.values()} - egs
-    assert read == {"ENG_1", "CHASSIS_1", "GBX_SENSORS", "HEALTH_ECM", "HEALTH_DSC"}
+    assert read == {"ENG_1", "CHASSIS_1", "GBX_SENSORS", "GBX_DIAG", "HEALTH_ECM", "HEALTH_DSC"}
     assert codec.frame("ENG_1").cycle_s == 0.010 and codec.frame("HEALTH_ECM").cycle_s == 0.100
     ids = [f.data_id for f in codec.by_name.values()]
     assert len(set(ids)) == len(ids) and all(ids)

@@ -108,6 +108,18 @@ def test_limp_home_when_the_engine_frames_stop() -> None:
     assert np.all(np.diff(tr["egs/gear_target"][late]) == 0.0)  # no more shifts
 
 
+def test_limp_home_on_a_missing_actuator_load() -> None:
+    pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
+    tr = _run({**DRIVE_AWAY, "pedal": pedal}, 10.0, open_load={"EDS5": 6.0})
+    t, em = tr["t"], tr["egs/emergency"]
+    assert np.all(em[t < 6.0] == 0.0)
+    entered = float(t[np.argmax(em > 0.5)])
+    debounce = CAL.watchdog["open_load_debounce"] * CAL.cycle_s
+    assert 6.0 + debounce - 0.011 <= entered <= 6.0 + debounce + 0.021
+    assert np.all(tr["egs/fault"][t > entered + 0.02] == 6.0)  # reported as an actuator fault
+    assert np.all(tr["gear/actual"][t > entered + 1.0] == 4.0)
+
+
 def test_lock_step_reruns_are_bit_identical() -> None:
     pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
     a = _run({**DRIVE_AWAY, "pedal": pedal}, 6.0)

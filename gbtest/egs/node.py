@@ -16,7 +16,7 @@ from gbtest.egs.calibration import RPM, Calibration
 from gbtest.egs.controller import GEAR_CODE, Commands, EgsController, Sensors
 
 WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
-FAULT_E2E, FAULT_SPEED = 4, 5
+FAULT_E2E, FAULT_SPEED, FAULT_LOAD = 4, 5, 6
 SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D"}
 
 
@@ -30,6 +30,7 @@ class VirtualEgs:
         self.started: float | None = None
         self.counter = 0
         self.last: Commands = Commands()
+        self.open_load_frames = 0  # consecutive diagnostics frames with an open load
 
     def _receive(self, now: float) -> int:
         """Drain the bus; the fault code an E2E problem raises (0: none)."""
@@ -58,6 +59,9 @@ class VirtualEgs:
         elif name == "CHASSIS_1":
             s.vehicle_speed = v["VehicleSpeed"] / 3.6
             s.brake = v["BrakePressed"] > 0.5
+        elif name == "GBX_DIAG":
+            bad = any(val > 0.5 for key, val in v.items() if key.startswith("OpenLoad"))
+            self.open_load_frames = self.open_load_frames + 1 if bad else 0
         elif name == "GBX_SENSORS":
             s.turbine_speed = v["TurbineSpeed"] * RPM
             s.output_speed = v["OutputSpeed"] * RPM
@@ -82,6 +86,8 @@ class VirtualEgs:
             or s.turbine_speed > wd["max_turbine_rpm"] * RPM
         ):
             return FAULT_SPEED
+        if self.open_load_frames >= wd["open_load_debounce"]:
+            return FAULT_LOAD
         return 0
 
     def cycle(self, now: float) -> Commands:
