@@ -106,6 +106,7 @@ def run(
     realtime: Annotated[
         bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
     ] = False,
+    jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes.")] = 1,
 ) -> None:
     """Run scenarios, print a results table, write summary.json and traces.
 
@@ -115,7 +116,7 @@ def run(
     """
     from gbtest.can.bus import bus_from_config, parse_bus
     from gbtest.report.summary import SummaryWriter, new_run_dir
-    from gbtest.runner import LoopChoice, run_scenario
+    from gbtest.runner import LoopChoice
     from gbtest.scenario import collect, load_scenario
 
     if controller not in (None, "virtual", "hardware"):
@@ -136,6 +137,7 @@ def run(
     writer = SummaryWriter(out_dir)
     rows: list[tuple[str, str, str, str]] = []
     bad_input = infra = False
+    scenarios = []
     for f in files:
         try:
             sc = load_scenario(f)
@@ -147,18 +149,22 @@ def run(
             continue
         if keyword and keyword not in sc.name and not any(keyword in t for t in sc.tags):
             continue
-        typer.echo(f"running {sc.name} ...", err=True)
-        try:
-            r = run_scenario(sc, loop=choice)
-        except GbtestError as exc:
-            typer.echo(f"gbtest: error: {exc}", err=True)
-            writer.add_error(sc.file, sc.name, str(exc), getattr(exc, "trace", None))
-            rows.append((sc.name, "error", "", str(exc)))
-            if exc.exit_code == 3:
+        scenarios.append(sc)
+    if jobs > 1 and (choice.controller == "hardware" or realtime):
+        typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
+        raise typer.Exit(2)
+    for sc, outcome in _run_all(scenarios, choice, jobs):
+        if isinstance(outcome, GbtestError):
+            err = outcome
+            typer.echo(f"gbtest: error: {err}", err=True)
+            writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None))
+            rows.append((sc.name, "error", "", str(err)))
+            if err.exit_code == 3:
                 infra = True
                 break  # the bus or the controller is gone: the rest cannot run either
-            bad_input = bad_input or exc.exit_code == 2
+            bad_input = bad_input or err.exit_code == 2
             continue
+        r = outcome
         writer.add(r)
         rows.append((sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures)))
     width = max([len(r[0]) for r in rows] + [8])
@@ -173,6 +179,82 @@ def run(
         raise typer.Exit(2)
     if counts["fail"] or counts["error"]:
         raise typer.Exit(1)
+
+
+def _run_one(sc: Any, choice: Any) -> Any:
+    """One scenario in a worker process: its result, or the gbtest error it raised."""
+    from gbtest.runner import run_scenario
+
+    try:
+        return run_scenario(sc, loop=choice)
+    except GbtestError as exc:
+        return exc
+
+
+def _run_all(scenarios: list[Any], choice: Any, jobs: int) -> Any:
+    """(scenario, result or error) in the scenarios' order, with jobs worker processes."""
+    if jobs == 1:
+        for sc in scenarios:
+            typer.echo(f"running {sc.name} ...", err=True)
+            yield sc, _run_one(sc, choice)
+        return
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(_run_one, sc, choice) for sc in scenarios]
+        for sc, fut in zip(scenarios, futures, strict=True):
+            typer.echo(f"running {sc.name} ...", err=True)
+            yield sc, fut.result()
+
+
+@app.command()
+def check(
+    paths: Annotated[
+        list[str], typer.Argument(help="Scenario files, folders of them, or glob patterns.")
+    ],
+) -> None:
+    """Validate scenario files without running them: one line per bad file.
+
+    Exit code 0 when every file is valid, 2 when one is not.
+    """
+    from gbtest.scenario import collect, load_scenario
+
+    files = _guarded(lambda: collect(paths))
+    bad = 0
+    for f in files:
+        try:
+            sc = load_scenario(f)
+        except GbtestError as exc:
+            typer.echo(f"gbtest: error: {exc}", err=True)
+            bad += 1
+            continue
+        typer.echo(f"ok  {sc.file}  ({sc.name}, {sc.model}, controller {sc.controller})")
+    typer.echo(f"{len(files) - bad} valid, {bad} bad")
+    if bad:
+        raise typer.Exit(2)
+
+
+@app.command("list")
+def list_scenarios(
+    paths: Annotated[
+        list[str] | None, typer.Argument(help="Scenario files or folders (default: scenarios/).")
+    ] = None,
+) -> None:
+    """List scenarios with their model, controller, tags and description."""
+    from gbtest.scenario import collect, load_scenario
+
+    files = _guarded(lambda: collect(paths or ["scenarios"]))
+    for f in files:
+        try:
+            sc = load_scenario(f)
+        except GbtestError as exc:
+            typer.echo(f"{f}: (invalid: {exc})")
+            continue
+        tags = ", ".join(sc.tags)
+        flag = "  [xfail]" if sc.xfail else ""
+        typer.echo(f"{sc.name:<26} {sc.model:<10} {sc.controller:<8} {sc.description}{flag}")
+        if tags:
+            typer.echo(f"{'':<26} tags: {tags}")
 
 
 @app.command()

@@ -93,3 +93,24 @@ def test_no_such_path() -> None:
     code, _, err = _run("scenarios/does_not_exist/")
     assert code == 2
     assert "no such scenario file or folder" in err
+
+
+def test_check_and_list_and_parallel_run(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["check", str(ROOT / "scenarios")])
+    assert res.exit_code == 0 and "0 bad" in res.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text(LAUNCH.replace("duration = 5.0", "duration = -1.0"))
+    res = CliRunner().invoke(app, ["check", str(bad)])
+    assert res.exit_code == 2 and "scenario.duration: expected a duration > 0 s" in res.stderr
+    res = CliRunner().invoke(app, ["list"])
+    assert res.exit_code == 0 and "paper_n12_closed_loop" in res.stdout and "[xfail]" in res.stdout
+    serial = tmp_path / "serial"
+    parallel = tmp_path / "parallel"
+    scen = [str(ROOT / "scenarios" / n) for n in ("stall_test.toml", "paper_n12.toml")]
+    assert CliRunner().invoke(app, ["run", *scen, "--out", str(serial)]).exit_code == 0
+    assert CliRunner().invoke(app, ["run", *scen, "-j", "2", "--out", str(parallel)]).exit_code == 0
+    a = json.loads((serial / "summary.json").read_text())["scenarios"]
+    b = json.loads((parallel / "summary.json").read_text())["scenarios"]
+    assert [(s["name"], s["verdict"], s["gear_sequence"], s["events"]) for s in a] == [
+        (s["name"], s["verdict"], s["gear_sequence"], s["events"]) for s in b
+    ]
