@@ -13,7 +13,9 @@ import typer
 from gbtest.errors import GbtestError
 
 app = typer.Typer(
-    help="gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers.",
+    help="gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers. "
+    "Exit codes: 0 all passed, 1 a scenario failed, 2 bad usage or bad input, "
+    "3 infrastructure (bus not available, controller not answering).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
