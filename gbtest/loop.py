@@ -24,6 +24,7 @@ from gbtest.egs.calibration import RPM, load_calibration
 from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
 from gbtest.mechanics.engine import Engine
+from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import reference_file
 from gbtest.plant import AcausalPlant, CausalPlant, Trace
 from gbtest.scenario import DRIVER_INPUTS
@@ -38,6 +39,7 @@ class LoopOptions:
     calibration: dict[str, Any] = field(default_factory=dict)  # overrides by table
     silence: dict[str, float] = field(default_factory=dict)  # frame -> time it stops, s
     open_load: dict[str, float] = field(default_factory=dict)  # actuator -> time it opens, s
+    oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)
 
 
 class ControllerSilent(BusUnavailable):
@@ -114,6 +116,7 @@ class ClosedLoop:
             self.harness_bus = open_port(bus)
         self.bus_name = str(bus) if bus else "virtual"
         self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
+        self.radius = next(ld.radius for ld in self.plant.net.loads if isinstance(ld, RoadLoad))
         self.counters: dict[str, int] = {}
         self.status: list[tuple[float, ...]] = []
         self._status: dict[str, float] = {}
@@ -153,7 +156,7 @@ class ClosedLoop:
         sel = self.driver.get("selector")
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
         w_wheels = out("w/wheels")
-        radius = 0.315
+        radius = self.radius
         brake = self.driver.get("brake")
         brake_on = brake is not None and brake.value(now) > 0.05
         eng = {
@@ -172,7 +175,7 @@ class ClosedLoop:
         sensors = {
             "TurbineSpeed": out("w/IN") / RPM,
             "OutputSpeed": out("w/OUT") / RPM,
-            "OilTemperature": 80.0,
+            "OilTemperature": self.opts.oil_temp_c,
             "SelectorLever": float(code),
         }
         self._send("ENG_1", eng, now)

@@ -147,7 +147,8 @@ class EgsController:
             self._start(now, g, str(n + 1), "up")
         elif n > 1 and (
             w_out < self.cal.down[f"{n}-{n - 1}"](pedal)
-            or (pedal >= self.cal.kickdown and w_out * self.cal.ratio[str(n - 1)] < 5500 * RPM
+            or (pedal >= self.cal.kickdown
+                and w_out * self.cal.ratio[str(n - 1)] < self.cal.phases["kickdown_max_rpm"] * RPM
                 and w_out < self.cal.up[f"{n - 1}-{n}"](1.0))
         ):  # fmt: skip
             self._start(now, g, str(n - 1), "down")
@@ -178,8 +179,8 @@ class EgsController:
             sh.p_on = fill.low_bar if fill else 0.0
             share = cal.shares.get(f"{min(sh.frm, sh.to)}-{max(sh.frm, sh.to)}", 1.0)
             if sh.kind == "garage":
-                share = 0.3
-            torque = max(s.engine_torque, 30.0) * share * ph["torque_margin"]
+                share = ph["garage_share"]
+            torque = max(s.engine_torque, ph["min_torque_nm"]) * share * ph["torque_margin"]
             sh.p_torque = cal.spring_bar[sh.on] + torque / cal.nm_per_bar[sh.on] if sh.on else 0.0
         if sh.phase == TORQUE:
             dur = ph["garage_ramp_s"] if sh.kind == "garage" else ph["torque_phase_s"]
