@@ -9,6 +9,7 @@ inputs for the next 10 ms (zero-order hold, like a HIL output stage).
 
 from __future__ import annotations
 
+import gc
 import itertools
 import time
 from collections.abc import Mapping
@@ -52,16 +53,22 @@ class ControllerSilent(BusUnavailable):
 
 @dataclass
 class Timing:
-    """Real-time statistics of a paced run (ms)."""
+    """Real-time statistics of a paced run (ms), in buffers sized before the clock starts so
+    that recording them allocates nothing on the clock."""
 
     steps: int = 0
     deadline_misses: int = 0
-    lateness_ms: list[float] = field(default_factory=list)
-    step_ms: list[float] = field(default_factory=list)
+    lateness_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    step_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def reserve(self, n: int) -> None:
+        self.lateness_ms = np.full(n, 0.0)  # touched now, not on the clock
+        self.step_ms = np.full(n, 0.0)
 
     def summary(self) -> dict[str, float]:
-        late = np.array(self.lateness_ms or [0.0])
-        step = np.array(self.step_ms or [0.0])
+        n = self.steps
+        late = self.lateness_ms[:n] if n else np.zeros(1)
+        step = self.step_ms[:n] if n else np.zeros(1)
         return {
             "steps": self.steps,
             "deadline_miss_pct": 100.0 * self.deadline_misses / max(self.steps, 1),
@@ -258,9 +265,16 @@ class ClosedLoop:
         self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
         threaded = self.harness_bus.reader is not None
+        steps = round(duration / h_plant)
+        self.timing.reserve(steps)
+        late_ms, step_ms = self.timing.lateness_ms, self.timing.step_ms
+        # A cyclic collection stops the interpreter for milliseconds; the loop's garbage is
+        # acyclic (freed by reference counting), so collecting before the clock is enough.
+        gc.collect()
+        gc.disable()
         t0 = time.perf_counter()
         try:
-            for j in range(round(duration / h_plant)):
+            for j in range(steps):
                 due = t0 + j * h_plant
                 # Spin, as a real-time target does (sleeping oversleeps by milliseconds on a
                 # loaded machine); yield only where a bus reader thread needs the interpreter.
@@ -274,15 +288,16 @@ class ClosedLoop:
                     values = self._cycle(j // per_cycle, j * h_plant, row)
                     self._watch_answers(start, j * h_plant, grace)
                 row = self.plant.advance((j + 1) * h_plant, values)
-                self.timing.steps += 1
-                self.timing.lateness_ms.append(1e3 * late)
-                self.timing.step_ms.append(1e3 * (time.perf_counter() - start))
+                late_ms[j] = 1e3 * late
+                step_ms[j] = 1e3 * (time.perf_counter() - start)
+                self.timing.steps = j + 1
                 if late > h_plant:
                     self.timing.deadline_misses += 1
         except ControllerSilent as exc:
             self.close()
             raise ControllerSilent(str(exc), self._trace()) from None
         finally:
+            gc.enable()
             self.close()
         return self._trace()
 

@@ -393,7 +393,9 @@ class CausalPlant(Plant):
         """Allocate the record of a closed-loop run of this duration up front (what is
         recorded already is kept)."""
         n = max(round(duration / self.h) + 1, self._filled)
-        out, inp = np.zeros((n, self.nout)), np.zeros((n, len(self.column)))
+        # Filled, not np.zeros: zeros are mapped lazily, and touching a fresh page in a paced
+        # run costs a page fault on the clock (milliseconds in a virtual machine).
+        out, inp = np.full((n, self.nout), 0.0), np.full((n, len(self.column)), 0.0)
         out[: self._filled] = self._out_buf[: self._filled]
         inp[: self._filled] = self._in_buf[: self._filled]
         self._out_buf, self._in_buf = out, inp
