@@ -11,13 +11,19 @@ same inputs, as signals of time:
 and give the same named outputs (SI): ``p/<cylinder>``, ``p/line``, ``p/<node>``,
 ``x/<cylinder>``, ``w/<shaft>``, ``mode/<element>``, ``tau/<element>``, ``T/out`` (gearbox
 output torque), ``a/vehicle``, ``v/vehicle``, ``gear/actual``, and the inputs themselves.
+
+Plant faults (``PLANT_FAULTS``) act the same way on both: ``set_fault(kind, target, value)``
+switches one from the plant's current time on (its neutral value clears it), and
+``run_faulted`` runs open loop with faults switched at given times.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +33,7 @@ from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.acausal import AcausalHydraulics, NormalForce
 from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
 from gbtest.hydraulics.circuit import Circuit, check_against, load_circuit
-from gbtest.mechanics.friction import STUCK
+from gbtest.mechanics.friction import FORWARD, STUCK, W_ZERO, FrictionElement
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
@@ -70,6 +76,100 @@ def plant_inputs(circuit: Circuit) -> set[str]:
     return known | {f"mv/{m.name}" for m in circuit.mvs}
 
 
+# -- plant faults ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlantFaultKind:
+    """A kind of fault inside the plant: what it acts on and the value that means no fault."""
+
+    target: str  # "eds" | "mv" | "cylinder" | "pump" | "element" | "freewheel"
+    neutral: float
+    unit: str  # for messages
+    doc: str
+
+
+PLANT_FAULTS: dict[str, PlantFaultKind] = {
+    "eds_lag": PlantFaultKind(
+        "eds", 1.0, "factor", "factor on the EDS's first-order lag time constant tau"
+    ),
+    "eds_stuck": PlantFaultKind(
+        "eds",
+        math.nan,
+        "Pa",
+        "output pressure at which the EDS spool sticks, still limited by its supply; NaN: free",
+    ),
+    "mv_stuck": PlantFaultKind(
+        "mv",
+        math.nan,
+        "position 0..1",
+        "shift-valve spool position at which it sticks whatever its solenoid; NaN: free",
+    ),
+    "leak": PlantFaultKind(
+        "cylinder", 0.0, "m³/(s·Pa)", "extra seal leakage to the sump, added to the nominal one"
+    ),
+    "pump_delivery": PlantFaultKind(
+        "pump", 1.0, "factor", "factor on the pump's delivered flow (wear, low oil level, air)"
+    ),
+    "mu_factor": PlantFaultKind(
+        "element", 1.0, "factor", "factor on the friction coefficient, sliding and static"
+    ),
+    "freewheel_failed": PlantFaultKind(
+        "freewheel", 0.0, "0/1", "1: the freewheel no longer locks; its brake still works"
+    ),
+}
+
+# The values each kind accepts (NaN besides, where NaN is its neutral value).
+_FAULT_VALUES: dict[str, tuple[Callable[[float], bool], str]] = {
+    "eds_lag": (lambda v: v > 0.0, "a factor > 0"),
+    "eds_stuck": (lambda v: v >= 0.0, "a pressure >= 0 Pa or NaN (free)"),
+    "mv_stuck": (lambda v: 0.0 <= v <= 1.0, "a position in [0, 1] or NaN (free)"),
+    "leak": (lambda v: v >= 0.0, "an extra leakage >= 0 m³/(s·Pa)"),
+    "pump_delivery": (lambda v: v >= 0.0, "a factor >= 0"),
+    "mu_factor": (lambda v: v >= 0.0, "a factor >= 0"),
+    "freewheel_failed": (lambda v: v in (0.0, 1.0), "0 (works) or 1 (failed)"),
+}
+
+FaultSchedule = Sequence[tuple[float, str, str, float]]  # (t s, kind, target, value)
+
+
+def plant_fault_targets(circuit: Circuit, kind: str, net: Network | None = None) -> list[str]:
+    """The names a plant fault of this kind can act on in a plant of this circuit (the
+    drivetrain network is loaded from the circuit unless given)."""
+    if kind not in PLANT_FAULTS:
+        raise ValueError(f"unknown plant fault {kind!r}; expected one of {', '.join(PLANT_FAULTS)}")
+    what = PLANT_FAULTS[kind].target
+    if what == "eds":
+        return [e.name for e in circuit.eds]
+    if what == "mv":
+        return list(circuit.routing.mvs)
+    if what == "cylinder":
+        return [c.name for c in circuit.cylinders]
+    if what == "pump":
+        return [pump.name for pump in circuit.pumps]
+    if what == "element":
+        return [c.element for c in circuit.cylinders]  # the hydraulically applied ones
+    net = net if net is not None else load_network(circuit.mechanics)
+    # by kind, not one_way: a failed freewheel is still there to be repaired
+    return [e.freewheel for e in net.friction if e.kind == "one_way_clutch" and e.freewheel]
+
+
+def is_neutral(kind: str, value: float) -> bool:
+    neutral = PLANT_FAULTS[kind].neutral
+    return math.isnan(value) if math.isnan(neutral) else value == neutral
+
+
+def _set_element_fault(e: FrictionElement, kind: str, value: float) -> None:
+    if kind == "mu_factor":
+        e.mu_factor = value
+    else:
+        e.freewheel_failed = value == 1.0
+
+
+def _relock_mode(e: FrictionElement, w: np.ndarray) -> int:
+    """The mode of a freewheel that locks again: overrunning, or locked (blocking any
+    backward slip, as at the start of a run)."""
+    return FORWARD if e.w_rel(w.tolist()) > W_ZERO else STUCK
+
+
 class Plant(ABC):
     """Gearbox hydraulics and drivetrain, driven by actuator and driver inputs."""
 
@@ -92,10 +192,67 @@ class Plant(ABC):
         self.signals: dict[str, Signal] = {k: Constant(v) for k, v in DEFAULT_INPUTS.items()}
         self.signals.update(inputs)
         self.stats: dict[str, Any] = {}
+        self.faults: dict[tuple[str, str], float] = {}  # active: (kind, target) -> value
 
-    @abstractmethod
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         """Simulate from t = 0 to t_end (s); outputs every dt_out."""
+        return self._run_schedule(t_end, [], dt_out)
+
+    @property
+    @abstractmethod
+    def time(self) -> float:
+        """The plant's current time, s."""
+
+    # -- plant faults --------------------------------------------------------------------------
+    def _checked_fault(self, kind: str, target: str, value: float) -> float:
+        valid = plant_fault_targets(self.circuit, kind, self.net)
+        if target not in valid:
+            what = PLANT_FAULTS[kind].target
+            raise ValueError(
+                f"plant fault {kind} acts on a {what}: {target!r} is none, "
+                f"expected one of {', '.join(valid)}"
+            )
+        v = float(value)
+        ok, expected = _FAULT_VALUES[kind]
+        if not (ok(v) or (math.isnan(v) and math.isnan(PLANT_FAULTS[kind].neutral))):
+            raise ValueError(f"plant fault {kind} on {target} needs {expected}, not {value!r}")
+        return v
+
+    def set_fault(self, kind: str, target: str, value: float) -> None:
+        """From the plant's current time on, fault `kind` acts on `target` with `value`;
+        the kind's neutral value clears it. Raises ValueError (one sentence, listing the
+        valid targets) for an unknown kind or target."""
+        v = self._checked_fault(kind, target, value)
+        self._apply_fault(kind, target, v)
+        if is_neutral(kind, v):
+            self.faults.pop((kind, target), None)
+        else:
+            self.faults[(kind, target)] = v
+
+    def run_faulted(self, t_end: float, schedule: FaultSchedule, dt_out: float = 1e-3) -> Trace:
+        """Open loop with faults switched at the given times (t, kind, target, value), sorted by t;
+        one trace for the whole run, identical to run() when the schedule is empty."""
+        now = self.time
+        if not t_end > now:
+            raise ValueError(f"the run must end after the plant's time {now:g} s, not {t_end:g} s")
+        last = now
+        for t, kind, target, value in schedule:
+            self._checked_fault(kind, target, value)
+            if not last - 1e-12 <= t <= t_end + 1e-12:
+                raise ValueError(
+                    f"fault switch {kind} on {target} at {t:g} s: the schedule must be sorted "
+                    f"by time, within the run ({now:g} s to {t_end:g} s)"
+                )
+            last = t
+        return self._run_schedule(t_end, schedule, dt_out)
+
+    @abstractmethod
+    def _apply_fault(self, kind: str, target: str, value: float) -> None:
+        """Make the model's equations carry the (checked) fault from now on."""
+
+    @abstractmethod
+    def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
+        """Open loop to t_end, switching the (checked) faults of the schedule on the way."""
 
     def _input_trace(
         self, t: np.ndarray, act: Actuation, sampled: dict[str, np.ndarray] | None = None
@@ -165,11 +322,50 @@ class AcausalPlant(Plant):
             self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd, track_work=False
         )
 
-    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+    @property
+    def time(self) -> float:
+        return self.sim.t
+
+    def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
+        # Each switch ends an integration segment: the solver restarts on the changed model.
         t0 = time.perf_counter()
-        res = self.sim.run(t_end, dt_out=dt_out)
+        grid = np.linspace(0.0, t_end, round(t_end / dt_out) + 1)  # as Simulator.run's own
+        results: list[Any] = []
+        for t_stop, fault in [*((sw[0], sw) for sw in schedule), (t_end, None)]:
+            if t_stop > self.sim.t or (fault is None and not results):
+                # the first segment records from the start, as run() does; the later ones
+                # after the instant the one before recorded last
+                t_eval = grid if not results else grid[grid > self.sim.t + 1e-9]
+                results.append(self.sim.run(t_stop, t_eval=t_eval))
+            if fault is not None:
+                self.set_fault(*fault[1:])
+        res = _joined(results)
         self.stats.update(res.stats, wall_s=time.perf_counter() - t0)
         return self._trace_of(res)
+
+    def _apply_fault(self, kind: str, target: str, value: float) -> None:
+        hyd, c = self.hyd, self.circuit
+        names = plant_fault_targets(c, kind, self.net)
+        i = names.index(target)
+        if kind == "eds_lag":
+            hyd.eds_tau[i] = c.eds[i].tau * value
+        elif kind == "eds_stuck":
+            hyd.eds_stuck[i] = value
+        elif kind == "mv_stuck":
+            self.act.stick_mv(target, self.sim.t, value)
+        elif kind == "leak":
+            hyd.leakage[i] = c.cylinders[i].leakage + value
+        elif kind == "pump_delivery":
+            hyd.pump_delivery[i] = value
+        else:  # mu_factor, freewheel_failed: the friction element itself
+            k = self.net.element_index(target)
+            e = self.net.friction[k]
+            locked_before = e.one_way
+            _set_element_fault(e, kind, value)
+            if e.one_way and not locked_before:
+                self.sim.modes[k] = _relock_mode(e, self.sim.y[: self.net.n])
+            # capacities changed: the modes are resolved again where the next segment starts
+            self.sim.changed()
 
     # -- closed loop (the plant advances between controller instants) ---------------------
     def reserve(self, duration: float) -> None:
@@ -202,17 +398,9 @@ class AcausalPlant(Plant):
         return float(row[name])
 
     def trace(self) -> Trace:
-        from dataclasses import replace
-
-        rs = self._results
-        if not rs:
+        if not self._results:
             return {"t": np.zeros(0)}
-        cat = {
-            key: np.concatenate([getattr(r, key) for r in rs])
-            for key in ("t", "w", "phi", "a", "modes", "tau", "constraint_torques",
-                        "work_loads", "work_friction", "extra")
-        }  # fmt: skip
-        return self._trace_of(replace(rs[-1], **cat))
+        return self._trace_of(_joined(self._results))
 
     def _trace_of(self, res: Any) -> Trace:
         net, hyd = self.net, self.hyd
@@ -229,6 +417,20 @@ class AcausalPlant(Plant):
         _mech_trace(tr, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
         tr.update(self._input_trace(res.t, self.act))
         return tr
+
+
+def _joined(rs: list[Any]) -> Any:
+    """Consecutive simulator results as one (events and statistics of the last)."""
+    from dataclasses import replace
+
+    if len(rs) == 1:
+        return rs[0]
+    cat = {
+        key: np.concatenate([getattr(r, key) for r in rs])
+        for key in ("t", "w", "phi", "a", "modes", "tau", "constraint_torques",
+                    "work_loads", "work_friction", "extra")
+    }  # fmt: skip
+    return replace(rs[-1], **cat)
 
 
 def _mech_trace(
@@ -286,10 +488,13 @@ class CausalPlant(Plant):
         )
         self.pcmd = np.zeros(len(self.circuit.eds))
         self.pnode = np.zeros(len(self.packed.nodes))
+        self.pcyl = np.zeros(len(self.circuit.cylinders))
         mvs = [
             next(m for m in self.circuit.mvs if m.name == name) for name in self.circuit.routing.mvs
         ]
-        self.mv_r = np.array([[m.on_delay, m.off_delay, m.travel] for m in mvs]).reshape(-1, 3)
+        # dead times and travel, s; the position a stuck spool sits at (NaN: free)
+        rows = [[m.on_delay, m.off_delay, m.travel, math.nan] for m in mvs]
+        self.mv_r = np.array(rows, dtype=float).reshape(len(mvs), 4)
         self.mv_s = np.zeros((len(mvs), 3))
         for j, name in enumerate(self.circuit.routing.mvs):
             m0 = 1.0 if self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0) > 0.5 else 0.0
@@ -344,9 +549,12 @@ class CausalPlant(Plant):
             raise InputError(self.source, "plant.step", "runs must end on an output instant")
         return nsteps, stride
 
-    def _kernel(self, inputs: np.ndarray, stride: int, out: np.ndarray | None = None) -> np.ndarray:
+    def _kernel(
+        self, inputs: np.ndarray, stride: int, out: np.ndarray | None = None, phase: int = 0
+    ) -> np.ndarray:
         """Step the compiled model over the input rows; the recorded outputs (into ``out``
-        when given, so that a paced loop allocates nothing per step)."""
+        when given, so that a paced loop allocates nothing per step). ``phase``: steps taken
+        since the last output instant, for a run continued off the output grid."""
         from gbtest.hydraulics.causal_kernel import run_steps
 
         pk, ar = self.packed, self.packed.arrays
@@ -357,12 +565,12 @@ class CausalPlant(Plant):
         unsettled[0] = 0
         run_steps(
             nsteps, self.h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
-            self.pnode,
+            self.pnode, self.pcyl,
             inputs, ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"], pk.nc,
             ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
             ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
             ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
-            ar["cyl_r"], ar["route"], self.mv_r, self.mv_s, pk.pl2, out, stride, unsettled,
+            ar["cyl_r"], ar["route"], self.mv_r, self.mv_s, pk.pl2, out, stride, phase, unsettled,
         )  # fmt: skip
         self.step_index += nsteps
         if unsettled[0]:
@@ -375,19 +583,69 @@ class CausalPlant(Plant):
         """Load the compiled step now (a zero-step call), not inside a paced loop."""
         self._kernel(np.zeros((0, len(self.column))), 1)
 
-    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
-        """Open loop: the inputs are the signals given at construction."""
+    @property
+    def time(self) -> float:
+        return self.step_index * self.h
+
+    def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
+        """Open loop: the inputs are the signals given at construction; the run is stepped in
+        pieces between the fault switches (chunked runs are bit-identical to one run)."""
         from gbtest.hydraulics.causal import sample_inputs
 
+        h, k0 = self.h, self.step_index
         nsteps, stride = self._steps(t_end, dt_out)
-        ts = self.h * (self.step_index + np.arange(nsteps))
+        cuts = []
+        for t, kind, target, _ in schedule:
+            k = round(t / h)
+            if abs(k * h - t) > 1e-9 * max(1.0, t):
+                raise ValueError(
+                    f"fault switch {kind} on {target} at {t:g} s: the causal plant switches "
+                    f"faults on its steps, multiples of {h:g} s"
+                )
+            cuts.append(k - k0)
+        ts = h * (k0 + np.arange(nsteps))
         t0 = time.perf_counter()
         inputs = sample_inputs(self.act, self.signals, ts)
         t1 = time.perf_counter()
-        out = self._kernel(inputs, stride)
+        out = np.zeros((nsteps // stride, self.nout))
+        a = 0  # steps of this run taken
+        for b, switch in [*zip(cuts, schedule, strict=True), (nsteps, None)]:
+            if b > a:
+                self._kernel(inputs[a:b], stride, out[a // stride : b // stride], a % stride)
+                a = b
+            if switch is not None:
+                self.set_fault(*switch[1:])
         t2 = time.perf_counter()
         self.stats.update(steps=nsteps, kernel_s=t2 - t1, wall_s=t2 - t0)
         return self._trace(out, inputs[stride - 1 :: stride])
+
+    def _apply_fault(self, kind: str, target: str, value: float) -> None:
+        from gbtest.hydraulics.causal import eds_decay, pack_friction
+
+        ar, c = self.packed.arrays, self.circuit
+        names = plant_fault_targets(c, kind, self.net)
+        i = names.index(target)
+        if kind == "eds_lag":
+            ar["eds_r"][i, 4] = eds_decay(self.h, c.eds[i].tau * value)
+        elif kind == "eds_stuck":
+            ar["eds_r"][i, 5] = value
+        elif kind == "mv_stuck":
+            self.mv_r[i, 3] = value
+        elif kind == "leak":
+            ar["cyl_r"][i, 5] = c.cylinders[i].leakage + value
+        elif kind == "pump_delivery":
+            ar["pump_r"][3] = value  # the causal model has one pump (checked when packed)
+        else:  # mu_factor, freewheel_failed: the friction element, packed again
+            k = self.net.element_index(target)
+            e = self.net.friction[k]
+            locked_before = e.one_way
+            _set_element_fault(e, kind, value)
+            pack_friction(e, k, ar["fint"], ar["freal"], ar["fmu"])
+            if e.one_way and not locked_before:
+                self.modes[k] = _relock_mode(e, self.w)
+                # locked, it joins the constraints at once (the kernel projects only when a
+                # mode changes inside a step)
+                self.w[:] = self.net.project(self.w, self.net.stuck_of(self.modes.tolist()))
 
     def reserve(self, duration: float) -> None:
         """Allocate the record of a closed-loop run of this duration up front (what is

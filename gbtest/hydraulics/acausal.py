@@ -108,6 +108,11 @@ class AcausalHydraulics:
         ]
         self.ex_area = math.pi * circuit.routing.exhaust_diameter**2 / 4.0
         self._p_line = 0.0
+        # Plant faults (gbtest.plant.PLANT_FAULTS), neutral as built; the plant sets them.
+        self.eds_tau = [e.tau for e in circuit.eds]  # s, lag time constant (x eds_lag)
+        self.eds_stuck = [math.nan] * self.ne  # Pa: the set point a stuck spool holds
+        self.leakage = [c.leakage for c in self.cyl]  # m³/(s·Pa): seal, nominal + extra
+        self.pump_delivery = [1.0] * len(circuit.pumps)  # factor on the delivered flow
 
     # -- initial state --------------------------------------------------------------------
     def y0(self) -> Vector:
@@ -137,6 +142,8 @@ class AcausalHydraulics:
             f.current = max(fpack, 0.0) / f.fn_max
 
     def add_torques(self, t: float, w: Vector, h: Vector, F: Vector) -> None:
+        # The drive torque is D/2π·p/η whatever share of its flow the pump delivers (fault
+        # pump_delivery), as in the causal model.
         for p, s in zip(self.circuit.pumps, self.pump_shaft, strict=True):
             F[s] -= p.displacement / TWO_PI * float(h[self.node_ix[p.out]]) / p.efficiency_hm
 
@@ -230,19 +237,21 @@ class AcausalHydraulics:
         def pr(i: int) -> float:
             return 0.0 if i < 0 else p[i]
 
-        # Pump: geometric flow minus leakage into its outlet.
-        for pump, s in zip(self.circuit.pumps, self.pump_shaft, strict=True):
+        # Pump: geometric flow minus leakage into its outlet, both scaled by the delivered
+        # share (a worn or aerated pump fills its chambers with that share of oil).
+        for i, (pump, s) in enumerate(zip(self.circuit.pumps, self.pump_shaft, strict=True)):
             o = self.node_ix[pump.out]
-            geo = pump.displacement / TWO_PI * float(w[s])
-            leak = pump.leakage * p[o]
+            share = self.pump_delivery[i]
+            geo = share * (pump.displacement / TWO_PI * float(w[s]))
+            leak = share * (pump.leakage * p[o])
             pump_geo += geo
             Q[o] += geo - leak
             to_tank += leak
             if dQ is not None and dQw is not None and dtank is not None and Jw is not None:
-                dQ[o, o] -= pump.leakage
-                dQw[o, s] += pump.displacement / TWO_PI
-                dtank[o] += pump.leakage
-                Jw[self.iq0, s] += pump.displacement / TWO_PI
+                dQ[o, o] -= share * pump.leakage
+                dQw[o, s] += share * (pump.displacement / TWO_PI)
+                dtank[o] += share * pump.leakage
+                Jw[self.iq0, s] += share * (pump.displacement / TWO_PI)
 
         for orf in self.circuit.orifices:
             a, b = self.ix(orf.a), self.ix(orf.b)
@@ -288,12 +297,15 @@ class AcausalHydraulics:
         for k, eds in enumerate(self.circuit.eds):
             j = self.ie0 + k
             pcmd = float(h[j])
+            stuck = self.eds_stuck[k]
+            # A stuck spool holds its stuck set point; the lag behind it runs on regardless.
+            free = math.isnan(stuck)
             self._three_way(
                 self.node_ix[eds.supply],
                 self.node_ix[eds.out],
-                pcmd,
-                -2 - j,
-                1.0,
+                pcmd if free else stuck,
+                -2 - j if free else -1,
+                1.0 if free else 0.0,
                 eds.band,
                 eds.area_max,
                 flow,
@@ -302,9 +314,10 @@ class AcausalHydraulics:
                 p,
             )
             target = eds.setpoint(self.act.current(k, t))
-            out[j] = (target - pcmd) / eds.tau
+            tau = self.eds_tau[k]
+            out[j] = (target - pcmd) / tau
             if Jh is not None:
-                Jh[j, j] = -1.0 / eds.tau
+                Jh[j, j] = -1.0 / tau
 
         # Shift valves, cylinder feeds and exhausts, seal leakage, pistons.
         weights = self.act.routing(t)
@@ -327,7 +340,8 @@ class AcausalHydraulics:
                 if ex > 1e-12:
                     q, dq = oil.orifice(self.ex_area, p[node])
                     flow(node, -1, ex * q, ex * dq, 0.0)
-            flow(node, -1, cyl.leakage * p[node], cyl.leakage, 0.0)
+            leakage = self.leakage[c]
+            flow(node, -1, leakage * p[node], leakage, 0.0)
             ixc = self.ix0 + c
             x = float(h[ixc])
             pcf, dpcf = (0.0, 0.0)

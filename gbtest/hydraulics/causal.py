@@ -7,7 +7,9 @@ The same circuit file and drivetrain network as the acausal formulation; see
   network's saddle-point solve, with the row of element k at ``nc + k``;
 * valve operations in evaluation order (each reads values computed before it in the step,
   the causal chain supply -> pilot -> EDS -> channels);
-* cylinders, routing tables by selector and MV bits, MV valve trajectories as kinks.
+* cylinders, routing tables by selector and MV bits, MV valve trajectories as kinks;
+* the plant faults (``gbtest.plant.PLANT_FAULTS``) as values in these arrays, neutral when
+  packed: the plant rewrites the entries of a component when a fault on it switches.
 """
 
 from __future__ import annotations
@@ -19,10 +21,10 @@ import numpy as np
 
 from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.actuation import Actuation
-from gbtest.hydraulics.circuit import Circuit
+from gbtest.hydraulics.circuit import TANK, Circuit, Eds
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
-from gbtest.mechanics.friction import BACKWARD, FORWARD, OWC_EPS0, STUCK
+from gbtest.mechanics.friction import BACKWARD, FORWARD, OWC_EPS0, STUCK, FrictionElement
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
@@ -40,6 +42,31 @@ def _curve_rows(c: Curve, tab: Vector, row: int) -> int:
     tab[row, : len(c.x)] = c.x
     tab[row + 1, : len(c.y)] = c.y
     return len(c.x)
+
+
+def eds_decay(h: float, tau: float) -> float:
+    """Decay of an EDS set-point lag over one step h (s) with time constant tau (s)."""
+    return math.exp(-h / tau)
+
+
+def eds_row(d: Eds, h: float) -> list[float]:
+    """An EDS as the kernel reads it: rising, i_low, i_high, p_max, decay per step and the
+    output pressure (Pa) at which a stuck spool holds (NaN: free)."""
+    return [1.0 if d.rising else 0.0, d.i_low, d.i_high, d.p_max, eds_decay(h, d.tau), math.nan]
+
+
+def pack_friction(
+    e: FrictionElement, k: int, fint: np.ndarray, freal: np.ndarray, fmu: np.ndarray
+) -> None:
+    """Row k of the friction arrays from element e as it is now (its faults included): a
+    failed freewheel is a plain brake, a mu_factor scales the mu table."""
+    fint[k, 2] = 1 if e.one_way else 0
+    low = OWC_EPS0 * e.mu_pos(0.0) * e.cgeo * e.fn_max  # the freewheel's, not the lining's
+    peak = max(e.peak, 1.0 + OWC_EPS0) if e.one_way else e.peak
+    freal[k] = (e.cgeo, peak, e.fn_max, low)
+    fmu[k, 0] = len(e.mu_pos.w)
+    fmu[k, 1 : 1 + len(e.mu_pos.w)] = e.mu_pos.w
+    fmu[k, 9 : 9 + len(e.mu_pos.mu)] = [e.mu_factor * mu for mu in e.mu_pos.mu]
 
 
 @dataclass
@@ -102,13 +129,8 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
                 "the causal model drives normal forces from a cylinder, the brake pedal or the "
                 "vehicle's rolling resistance only",
             )
-        fint[k] = (e.a, e.b, 1 if e.one_way else 0, src, idx)
-        low = OWC_EPS0 * e.mu_pos(0.0) * e.cgeo * e.fn_max
-        peak = max(e.peak, 1.0 + OWC_EPS0) if e.one_way else e.peak
-        freal[k] = (e.cgeo, peak, e.fn_max, low)
-        fmu[k, 0] = len(e.mu_pos.w)
-        fmu[k, 1 : 1 + len(e.mu_pos.w)] = e.mu_pos.w
-        fmu[k, 9 : 9 + len(e.mu_pos.mu)] = e.mu_pos.mu
+        fint[k] = (e.a, e.b, 0, src, idx)
+        pack_friction(e, k, fint, freal, fmu)
 
     engines = [ld for ld in net.loads if isinstance(ld, Engine)]
     convs = [ld for ld in net.loads if isinstance(ld, TorqueConverter)]
@@ -158,7 +180,28 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         raise InputError(circuit.file, "pump", "the causal model needs exactly one pump")
     pump = circuit.pumps[0]
     pump_i = np.array([net.index[pump.shaft], nix[pump.out]], dtype=np.int64)
-    pump_r = np.array([pump.displacement / (2.0 * math.pi) / pump.efficiency_hm])
+    oil = circuit.oil
+    kcoef = oil.discharge_coefficient * math.sqrt(2.0 / oil.density)
+    # The orifices that drain the pump's node to the sump (lube, converter feed): together
+    # q = k_drain·sqrt(p). Orifices elsewhere are not part of the causal model.
+    k_drain = sum(
+        kcoef * math.pi * o.diameter**2 / 4.0
+        for o in circuit.orifices
+        if {o.a, o.b} == {pump.out, TANK}
+    )
+    # the most the line regulator asks for: a delivery that sustains it needs no root
+    p_max = max((r.p_max for r in circuit.regulators if r.node == pump.out), default=math.inf)
+    pump_r = np.array(
+        [
+            pump.displacement / (2.0 * math.pi) / pump.efficiency_hm,  # N·m of drive per Pa
+            pump.displacement / (2.0 * math.pi),  # m³/rad geometric flow
+            pump.leakage,  # m³/(s·Pa)
+            1.0,  # delivered share (fault pump_delivery)
+            k_drain,  # m³/(s·Pa^0.5)
+            k_drain * math.sqrt(p_max),  # m³/s drained at p_max
+            p_max,  # Pa
+        ]
+    )
 
     # Valve operations in causal order: each reads what is computed before it in the step.
     # EDS (on the pilot supply of the previous step, the one lag that the loop line -> pilot
@@ -180,14 +223,7 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         if v.pilot is not None:
             ops_i.append([2, nix[v.out], nix[v.supply], nix[v.pilot]])
             ops_r.append([0.0, v.gain, v.offset, 0.0])
-    eds_r = np.array(
-        [
-            [1.0 if d.rising else 0.0, d.i_low, d.i_high, d.p_max, math.exp(-h / d.tau)]
-            for d in circuit.eds
-        ]
-    )
-    oil = circuit.oil
-    kcoef = oil.discharge_coefficient * math.sqrt(2.0 / oil.density)
+    eds_r = np.array([eds_row(d, h) for d in circuit.eds])
     ex_area = math.pi * circuit.routing.exhaust_diameter**2 / 4.0
     ncyl = len(circuit.cylinders)
     cyl_i = np.zeros((ncyl, 2), dtype=np.int64)

@@ -5,7 +5,8 @@ One fixed step h of plant = hydraulics then mechanics:
 * every valve's output pressure follows from its command and its supply (fixed causality):
   EDS set point with a first-order lag, limited by the pilot supply; line pressure from EDS1;
   channel pressures from their EDS, limited by line pressure; nothing depends on the flow
-  drawn downstream;
+  drawn downstream, except that the line holds no more than the pump's delivery sustains
+  through the drains and the cylinder seals (quasi-static flow balance at the line node);
 * each cylinder is one state, the piston position x; the chamber pressure follows from the
   force balance of the massless piston, p(x) = (F0 + k·x + F_pack(x))/A − p_cf, and the feed
   flow through the orifice from its source moves the piston. That loop is stiff at pack
@@ -80,6 +81,7 @@ def run_steps(
     xcyl: np.ndarray,
     pcmd: np.ndarray,
     pnode: np.ndarray,
+    pcyl: np.ndarray,  # chamber pressures at the end of the last step (Pa)
     # inputs per step: pedal, T_request, brake, grade, selector, i/EDS...
     inputs: np.ndarray,
     # mechanics
@@ -101,19 +103,20 @@ def run_steps(
     sd_i: np.ndarray,  # [nsd, 2] a, b
     sd_r: np.ndarray,  # [nsd, 3] c, d, phi_rel0
     pump_i: np.ndarray,  # shaft, line node
-    pump_r: np.ndarray,  # torque per Pa
+    pump_r: np.ndarray,  # torque/Pa, m³/rad, leakage, share, k_drain, k_drain·√p_max, p_max
     # hydraulics
     ops_i: np.ndarray,  # [nops, 4] kind, out, supply, pilot
     ops_r: np.ndarray,  # [nops, 4] p0/set, gain, p_max/offset, eds index
-    eds_r: np.ndarray,  # [ne, 5] rising, i_low, i_high, p_max, decay exp(-h/tau)
+    eds_r: np.ndarray,  # [ne, 6] rising, i_low, i_high, p_max, decay exp(-h/tau), stuck (Pa|NaN)
     cyl_i: np.ndarray,  # [ncyl, 2] fixed feed node (-1 routed), centrifugal shaft (-1 none)
     cyl_r: np.ndarray,  # [ncyl, 9] area, F0, k, stroke, k_pack, leak, k_feed, cf coef, k_ex
     route: np.ndarray,  # [4 + 2^nmv, ncyl] channel node or -1 (rows P R N D..., D by MV bits)
-    mv_r: np.ndarray,  # [nmv, 3] pull-in delay, drop-out delay, travel (s)
+    mv_r: np.ndarray,  # [nmv, 4] pull-in delay, drop-out delay, travel (s), stuck (0..1|NaN)
     mv_s: np.ndarray,  # [nmv, 3] state: position, target, start of the motion (s)
     pl2: float,
     out: np.ndarray,  # [nsteps, nout]
     out_stride: int,
+    out_phase: int,  # steps since the last output instant when the call starts
     unsettled: np.ndarray,  # [1]: steps whose mode iteration ran out
 ) -> None:
     n = w.shape[0]
@@ -131,8 +134,12 @@ def run_steps(
     W = np.zeros((ncyl, nnode))
     mpos = np.zeros(nmv)
     g = np.zeros(nc + nf)
-    pcyl = np.zeros(ncyl)
     mpos[:] = -1.0
+    line = pump_i[1]
+    p_laminar = math.sqrt(pl2)  # Pa: floor of the line pressure in g_seal (an empty line)
+    q_seal = 0.0  # m³/s through the cylinder seals at the last step's chamber pressures
+    for c in range(ncyl):
+        q_seal += cyl_r[c, 5] * max(pcyl[c], 0.0)
     last_sel = -1
     row = 0
     for step in range(nsteps):
@@ -142,6 +149,28 @@ def run_steps(
         brake = inputs[step, 2]
         grade = inputs[step, 3]
         sel = int(inputs[step, 4] + 0.5)
+
+        # --- line: the most the pump's delivery sustains ---------------------------------
+        # Quasi-static flow balance at the line node: the pump delivers
+        # share·(D/2π·w − L_pump·p); it leaves through the drains, k_drain·√p (the laminar
+        # part of the orifice law is left out: p ≫ p_laminar), and the cylinder seals. The
+        # regulator only spills what is left, so the line cannot exceed the root p_sus of
+        #     share·D/2π·w = (share·L_pump + g_seal)·p + k_drain·√p,
+        # with the seals as a conductance on the line, g_seal = Σ L_c·p_c / p_line at the last
+        # step: linearly implicit, so that a leaking cylinder that draws more as the line
+        # rises cannot make it oscillate from step to step (the loop gain stays below 1).
+        share = pump_r[3]
+        q_pump = share * pump_r[1] * w[pump_i[0]]
+        a_l = share * pump_r[2] + q_seal / max(pnode[line], p_laminar)
+        if q_pump >= a_l * pump_r[6] + pump_r[5]:
+            p_sus = math.inf  # it sustains even the regulator's maximum (the common case)
+        elif q_pump <= 0.0:
+            p_sus = 0.0
+        else:
+            # √p = 2q/(k + sqrt(k² + 4aq)): the root of a·s² + k·s = q without cancellation
+            k_d = pump_r[4]
+            den = k_d + math.sqrt(k_d * k_d + 4.0 * a_l * q_pump)
+            p_sus = (2.0 * q_pump / den) ** 2 if den > 0.0 else math.inf
 
         # --- valves: command and supply give the output pressure ----------------------
         for k in range(ne):
@@ -153,12 +182,17 @@ def run_steps(
             kind, node, sup, pil = ops_i[o, 0], ops_i[o, 1], ops_i[o, 2], ops_i[o, 3]
             if kind == 0:  # regulator: p0 + gain * p(pilot), at most p_max
                 pnode[node] = min(ops_r[o, 0] + ops_r[o, 1] * pnode[pil], ops_r[o, 2])
+                if node == line:
+                    pnode[node] = min(pnode[node], p_sus)
             elif kind == 1:  # reducing valve, fixed set point
                 pnode[node] = min(ops_r[o, 0], pnode[sup])
             elif kind == 2:  # reducing valve on a pilot: gain * p(pilot) + offset
                 pnode[node] = min(max(ops_r[o, 1] * pnode[pil] + ops_r[o, 2], 0.0), pnode[sup])
-            else:  # EDS: lagged set point, limited by its supply
-                pnode[node] = min(max(pcmd[int(ops_r[o, 3])], 0.0), pnode[sup])
+            else:  # EDS: lagged set point (or where a stuck spool holds), limited by its supply
+                ke = int(ops_r[o, 3])
+                stuck = eds_r[ke, 5]
+                p_set = pcmd[ke] if math.isnan(stuck) else stuck
+                pnode[node] = min(max(p_set, 0.0), pnode[sup])
 
         # --- shift valves: routing weights from the MV positions -------------------------
         # MV valves: dead time after a command change, then a linear travel
@@ -168,12 +202,17 @@ def run_steps(
             if cmd != mv_s[j, 1]:
                 mv_s[j, 1] = cmd
                 mv_s[j, 2] = t + (mv_r[j, 0] if cmd > 0.5 else mv_r[j, 1])
+            # a stuck spool sits where it sticks; the solenoid's target and dead time run on,
+            # so that freed it travels on from there
+            stuck = mv_r[j, 3]
+            if not math.isnan(stuck):
+                mv_s[j, 0] = stuck
             mj = mv_s[j, 0]
             if mj != mpos[j]:
                 same = False
             mpos[j] = mj
             moving = t + h - max(t, mv_s[j, 2])
-            if moving > 0.0 and mj != mv_s[j, 1]:
+            if moving > 0.0 and mj != mv_s[j, 1] and math.isnan(stuck):
                 dm = moving / mv_r[j, 2]
                 if mv_s[j, 1] > mj:
                     mv_s[j, 0] = min(mj + dm, 1.0)
@@ -202,6 +241,7 @@ def run_steps(
         last_sel = sel
 
         # --- cylinders: point-implicit piston update ---------------------------------------
+        q_seal = 0.0  # summed again at the new chamber pressures, for the next step's line
         for c in range(ncyl):
             area, f0, kspr, stroke, kpack = (
                 cyl_r[c, 0],
@@ -252,6 +292,7 @@ def run_steps(
             x = xcyl[c]
             fp = kpack * (x - stroke) if x > stroke else (kpack * x if x < 0.0 else 0.0)
             pcyl[c] = (f0 + kspr * x + fp) / area - pcf
+            q_seal += leak * max(pcyl[c], 0.0)
 
         # --- normal forces ------------------------------------------------------------------
         for k in range(nf):
@@ -414,7 +455,7 @@ def run_steps(
             phi[i] += h * w[i]
 
         # --- record -------------------------------------------------------------------------
-        if (step + 1) % out_stride == 0 and row < out.shape[0]:
+        if (step + 1 + out_phase) % out_stride == 0 and row < out.shape[0]:
             col = 0
             out[row, col] = (step0 + step + 1) * h
             col += 1

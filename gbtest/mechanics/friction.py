@@ -76,10 +76,19 @@ class FrictionElement:
     mu_pos: MuTable
     f_normalized: Signal  # 0..1
     freewheel: str | None = None  # name of the freewheel of a one-way clutch, e.g. "FF"
+    # Plant faults (gbtest.plant.PLANT_FAULTS): worn linings scale the friction coefficient,
+    # sliding and static alike; a failed freewheel no longer locks (the brake still works).
+    mu_factor: float = 1.0
+    freewheel_failed: bool = False
 
     @property
     def one_way(self) -> bool:
-        return self.kind == "one_way_clutch"
+        """A freewheel in parallel with the brake that locks; a failed one leaves a brake."""
+        return self.kind == "one_way_clutch" and not self.freewheel_failed
+
+    def mu(self, w_rel: float) -> float:
+        """Friction coefficient at slip speed |w_rel| (rad/s), with the fault's factor."""
+        return self.mu_factor * self.mu_pos(w_rel)
 
     def w_rel(self, w: list[float]) -> float:
         wa = w[self.a] if self.a >= 0 else 0.0
@@ -90,11 +99,12 @@ class FrictionElement:
 
     def tau0(self, t: float) -> float:
         """Sliding torque at zero slip, N·m (0 when free)."""
-        return self.mu_pos(0.0) * self.cgeo * max(self.fn(t), 0.0)
+        return self.mu(0.0) * self.cgeo * max(self.fn(t), 0.0)
 
     def tau0_max(self, t: float, free: bool) -> float:
         """Largest torque the element holds while stuck, N·m."""
         if self.one_way:
+            # the freewheel's own release threshold: not a lining, so no mu_factor
             low = OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
             if free:
                 return low
@@ -110,9 +120,9 @@ class FrictionElement:
         if mode == FREE or fn <= 0.0:
             return 0.0
         if mode == FORWARD:
-            return self.cgeo * fn * self.mu_pos(w_rel)
+            return self.cgeo * fn * self.mu(w_rel)
         if mode == BACKWARD:
-            return -self.cgeo * fn * self.mu_pos(-w_rel)
+            return -self.cgeo * fn * self.mu(-w_rel)
         return 0.0
 
     def sliding_slope(self, t: float, w_rel: float, mode: int) -> float:
@@ -121,4 +131,4 @@ class FrictionElement:
         if mode == FREE or fn <= 0.0:
             return 0.0
         x = w_rel if mode == FORWARD else -w_rel
-        return self.cgeo * fn * self.mu_pos.slope(x)
+        return self.cgeo * fn * self.mu_factor * self.mu_pos.slope(x)

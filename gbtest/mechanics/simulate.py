@@ -31,6 +31,11 @@ from gbtest.mechanics.network import Network, Vector
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
 # before the threshold (notes/mechanics.md §2.8, lesson 1).
 BREAKAWAY_RTOL = 1e-6
+# ... and only under a torque above this (N·m): below it the torque of a stuck element is
+# round-off of the mode solve. A brake applied with zero normal force on a shaft at rest
+# (brake F in N once its freewheel failed) would otherwise break away on that noise, re-stick
+# at once and chatter at that instant.
+TAU_ZERO = 1e-9
 MAX_ITERATIONS = 200
 MAX_EVENTS_AT_ONE_INSTANT = 50
 IMPLICIT = ("BDF", "Radau", "LSODA")
@@ -224,6 +229,14 @@ class Simulator:
         self.events: list[ModeEvent] = []
         self.stats = {"segments": 0, "rhs": 0, "events": 0, "steps": 0, "nfev": 0, "njev": 0}
         self._started = False
+        self._changed = False
+
+    def changed(self) -> None:
+        """The model changed at the current time (a plant fault switched): the modes are
+        made consistent again before the next run integrates on. A stuck element whose
+        capacity fell below its torque starts that segment overloaded, where no root of its
+        breakaway function is left to find."""
+        self._changed = True
 
     # -- one configuration -------------------------------------------------------------
     def _split(self, y: Vector) -> tuple[Vector, Vector]:
@@ -369,7 +382,7 @@ class Simulator:
                 e = net.friction[k]
                 tau = float(lam[nc + j])
                 cap = e.tau0_max(t, self.free[k])
-                limit = cap * (1.0 - BREAKAWAY_RTOL)
+                limit = max(cap * (1.0 - BREAKAWAY_RTOL), TAU_ZERO)
                 if e.one_way:
                     over = tau > limit
                     direction = FORWARD
@@ -423,6 +436,9 @@ class Simulator:
             self._resolve(self.t, 0.5 * (self.t + breaks[0]), ())
             self.events.clear()
             self._started = True
+        elif self._changed:
+            self._resolve(self.t, 0.5 * (self.t + breaks[0]), ())
+        self._changed = False
         out_i = int(np.searchsorted(t_eval, self.t, side="left"))
         same_instant, last_t = 0, -np.inf
         while self.t < t_end:
