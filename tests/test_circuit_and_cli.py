@@ -78,9 +78,9 @@ def test_centrifugal_pressure_closed_form_and_switch() -> None:
     assert dp == pytest.approx(2 * p / w)
     assert Centrifugal("IN", 0.09, 0.06, False).pressure(850.0, w) == (0.0, 0.0)
     circ = load_circuit(REFERENCE / "hydraulics" / "zf5hp24.toml")
-    assert {c.name for c in circ.cylinders if c.centrifugal and c.centrifugal.enabled} == {
-        "A", "B", "C"
-    }  # fmt: skip
+    # the rotating clutches carry the term, switched off: balance chambers are assumed
+    assert {c.name for c in circ.cylinders if c.centrifugal} == {"A", "B", "C"}
+    assert not any(c.centrifugal.enabled for c in circ.cylinders if c.centrifugal)
 
 
 def test_compare_json_names_the_dip_window(tmp_path: Path) -> None:
