@@ -38,8 +38,28 @@ def _guarded(fn: Callable[[], T]) -> T:
     try:
         return fn()
     except GbtestError as exc:
-        typer.echo(f"gbtest: error: {exc}", err=True)
+        _error(exc)
         raise typer.Exit(exc.exit_code) from None
+
+
+def _error(exc: Exception) -> None:
+    """One line per error (a file with several errors gives several lines)."""
+    for line in str(exc).splitlines():
+        typer.echo(f"gbtest: error: {line}", err=True)
+
+
+def _load_all(files: list[Path]) -> tuple[list[Any], list[tuple[Path, GbtestError]]]:
+    """Every scenario (sweeps expanded) of the files, and the files that are bad."""
+    from gbtest.scenario import load_scenarios
+
+    scenarios: list[Any] = []
+    bad: list[tuple[Path, GbtestError]] = []
+    for f in files:
+        try:
+            scenarios += load_scenarios(f)
+        except GbtestError as exc:
+            bad.append((f, exc))
+    return scenarios, bad
 
 
 @app.command()
@@ -109,8 +129,18 @@ def run(
         bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
     ] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes.")] = 1,
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="Plant model for every plant scenario: causal or acausal."),
+    ] = None,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", min=0, help="Seed of the random faults (default: the scenario's)."),
+    ] = None,
 ) -> None:
     """Run scenarios, print a results table, write summary.json and traces.
+
+    A scenario with a [sweep] runs as one variant per combination of the swept values.
 
     Exit code 0 when every scenario passed (or failed as expected), 1 when one failed,
     2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened or
@@ -119,17 +149,20 @@ def run(
     from gbtest.can.bus import bus_from_config, parse_bus
     from gbtest.report.summary import SummaryWriter, new_run_dir
     from gbtest.runner import LoopChoice
-    from gbtest.scenario import collect, load_scenario
+    from gbtest.scenario import collect
 
     if controller not in (None, "virtual", "hardware"):
         typer.echo("gbtest: error: --controller: expected virtual or hardware", err=True)
+        raise typer.Exit(2)
+    if model not in (None, "causal", "acausal"):
+        typer.echo("gbtest: error: --model: expected causal or acausal", err=True)
         raise typer.Exit(2)
     spec = None
     if bus:
         spec = _guarded(lambda: parse_bus(bus, bitrate))
     elif config is not None:
         spec = _guarded(lambda: bus_from_config(str(config)))
-    choice = LoopChoice(controller, spec, realtime)
+    choice = LoopChoice(controller, spec, realtime, seed)
     files = _guarded(lambda: collect(paths))
     if not files:
         typer.echo(f"gbtest: error: no scenario files in {' '.join(paths)}", err=True)
@@ -137,43 +170,51 @@ def run(
     out_dir = out if out is not None else new_run_dir(Path("reports"))
     out_dir.mkdir(parents=True, exist_ok=True)
     writer = SummaryWriter(out_dir)
-    rows: list[tuple[str, str, str, str]] = []
+    rows: dict[int, tuple[str, str, str, str]] = {}
     bad_input = infra = False
-    scenarios = []
-    for f in files:
-        try:
-            sc = load_scenario(f)
-        except GbtestError as exc:
-            typer.echo(f"gbtest: error: {exc}", err=True)
-            writer.add_error(str(f), f.stem, str(exc))
-            rows.append((f.stem, "error", "", str(exc)))
-            bad_input = True
-            continue
-        if keyword and keyword not in sc.name and not any(keyword in t for t in sc.tags):
-            continue
-        scenarios.append(sc)
+    loaded, bad_files = _load_all(files)
+    for f, exc in bad_files:
+        _error(exc)
+        writer.add_error(str(f), f.stem, str(exc), position=-1.0)
+        rows[-len(rows) - 1] = (f.stem, "error", "", str(exc).splitlines()[0])
+        bad_input = True
+    scenarios = [
+        sc
+        for sc in loaded
+        if not keyword or keyword in sc.name or any(keyword in t for t in sc.tags)
+    ]
     if jobs > 1 and (choice.controller == "hardware" or realtime):
         typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
         raise typer.Exit(2)
-    for sc, outcome in _run_all(scenarios, choice, jobs):
-        if isinstance(outcome, GbtestError):
-            err = outcome
-            typer.echo(f"gbtest: error: {err}", err=True)
-            writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None))
-            rows.append((sc.name, "error", "", str(err)))
-            if err.exit_code == 3:
-                infra = True
-                break  # the bus or the controller is gone: the rest cannot run either
-            bad_input = bad_input or err.exit_code == 2
-            continue
-        r = outcome
-        writer.add(r)
-        rows.append((sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures)))
-    width = max([len(r[0]) for r in rows] + [8])
+    done = 0
+    try:
+        for i, sc, outcome in _run_all(scenarios, choice, jobs, model):
+            done += 1
+            if isinstance(outcome, GbtestError):
+                err = outcome
+                _error(err)
+                writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), i)
+                rows[i] = (sc.name, "error", "", str(err).splitlines()[0])
+                _progress(done, len(scenarios), sc.name, "error", None)
+                if err.exit_code == 3:
+                    infra = True
+                    break  # the bus or the controller is gone: the rest cannot run either
+                bad_input = bad_input or err.exit_code == 2
+                continue
+            r = outcome
+            writer.add(r, i)
+            rows[i] = (sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures))
+            _progress(done, len(scenarios), sc.name, r.verdict, r.wall_s)
+    except KeyboardInterrupt:
+        typer.echo(f"gbtest: interrupted: {done} of {len(scenarios)} scenarios ran", err=True)
+        infra = True
+    rows = dict(sorted(rows.items()))
+    table = list(rows.values())
+    width = max([len(r[0]) for r in table] + [8])
     typer.echo(f"{'scenario':<{width}}  {'verdict':<7}  {'gears':<12}  notes")
-    for name, verdict, gears, notes in rows:
+    for name, verdict, gears, notes in table:
         typer.echo(f"{name:<{width}}  {verdict:<7}  {gears:<12}  {notes}")
-    counts = {v: sum(1 for r in rows if r[1] == v) for v in ("pass", "fail", "xfail", "error")}
+    counts = {v: sum(1 for r in table if r[1] == v) for v in ("pass", "fail", "xfail", "error")}
     typer.echo(", ".join(f"{n} {v}" for v, n in counts.items() if n) + f"  ->  {out_dir}")
     if infra:
         raise typer.Exit(3)
@@ -183,30 +224,41 @@ def run(
         raise typer.Exit(1)
 
 
-def _run_one(sc: Any, choice: Any) -> Any:
+def _run_one(sc: Any, choice: Any, model: str | None = None) -> Any:
     """One scenario in a worker process: its result, or the gbtest error it raised."""
+    from gbtest.errors import SimulationError
     from gbtest.runner import run_scenario
 
     try:
-        return run_scenario(sc, loop=choice)
+        return run_scenario(sc, model if sc.model != "drivetrain" else None, loop=choice)
     except GbtestError as exc:
         return exc
+    except Exception as exc:  # a bug must not cost the reports of the other scenarios
+        return SimulationError(f"{sc.file}: internal error: {type(exc).__name__}: {exc}")
 
 
-def _run_all(scenarios: list[Any], choice: Any, jobs: int) -> Any:
-    """(scenario, result or error) in the scenarios' order, with jobs worker processes."""
+def _progress(done: int, total: int, name: str, verdict: str, wall_s: float | None) -> None:
+    took = f"  {wall_s:.1f} s" if wall_s is not None else ""
+    typer.echo(f"[{done}/{total}] {verdict:<5} {name}{took}", err=True)
+
+
+def _run_all(scenarios: list[Any], choice: Any, jobs: int, model: str | None) -> Any:
+    """(index, scenario, result or error) as each finishes, with jobs worker processes."""
     if jobs == 1:
-        for sc in scenarios:
-            typer.echo(f"running {sc.name} ...", err=True)
-            yield sc, _run_one(sc, choice)
+        for i, sc in enumerate(scenarios):
+            yield i, sc, _run_one(sc, choice, model)
         return
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_run_one, sc, choice) for sc in scenarios]
-        for sc, fut in zip(scenarios, futures, strict=True):
-            typer.echo(f"running {sc.name} ...", err=True)
-            yield sc, fut.result()
+        futures = {pool.submit(_run_one, sc, choice, model): i for i, sc in enumerate(scenarios)}
+        try:
+            for fut in as_completed(futures):
+                i = futures[fut]
+                yield i, scenarios[i], fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
 
 
 @app.command()
@@ -219,18 +271,25 @@ def check(
 
     Exit code 0 when every file is valid, 2 when one is not.
     """
-    from gbtest.scenario import collect, load_scenario
+    from gbtest.scenario import collect, load_scenarios
 
     files = _guarded(lambda: collect(paths))
     bad = 0
     for f in files:
         try:
-            sc = load_scenario(f)
+            variants = load_scenarios(f)
         except GbtestError as exc:
-            typer.echo(f"gbtest: error: {exc}", err=True)
+            _error(exc)
             bad += 1
             continue
-        typer.echo(f"ok  {sc.file}  ({sc.name}, {sc.model}, controller {sc.controller})")
+        sc = variants[0]
+        more = f", {len(variants)} variants" if len(variants) > 1 else ""
+        n = len(sc.faults)
+        faults = f", {n} fault{'s' if n > 1 else ''}" if n else ""
+        typer.echo(
+            f"ok  {sc.file}  ({sc.name.split('[')[0]}, {sc.model}, controller {sc.controller}"
+            f"{faults}{more})"
+        )
     typer.echo(f"{len(files) - bad} valid, {bad} bad")
     if bad:
         raise typer.Exit(2)
@@ -241,22 +300,46 @@ def list_scenarios(
     paths: Annotated[
         list[str] | None, typer.Argument(help="Scenario files or folders (default: scenarios/).")
     ] = None,
+    what: Annotated[str, typer.Option("--what", help="scenarios, faults or all.")] = "all",
 ) -> None:
-    """List scenarios with their model, controller, tags and description."""
-    from gbtest.scenario import collect, load_scenario
+    """List the scenarios (model, controller, tags, description) and the fault catalogue
+    (each fault with what it targets, its parameters and the reaction it should provoke)."""
+    from gbtest.scenario import collect, load_scenarios
 
-    files = _guarded(lambda: collect(paths or ["scenarios"]))
-    for f in files:
-        try:
-            sc = load_scenario(f)
-        except GbtestError as exc:
-            typer.echo(f"{f}: (invalid: {exc})")
-            continue
-        tags = ", ".join(sc.tags)
-        flag = "  [xfail]" if sc.xfail else ""
-        typer.echo(f"{sc.name:<26} {sc.model:<10} {sc.controller:<8} {sc.description}{flag}")
-        if tags:
-            typer.echo(f"{'':<26} tags: {tags}")
+    if what not in ("scenarios", "faults", "all"):
+        typer.echo("gbtest: error: --what: expected scenarios, faults or all", err=True)
+        raise typer.Exit(2)
+    if what in ("scenarios", "all"):
+        files = _guarded(lambda: collect(paths or ["scenarios"]))
+        typer.echo("scenarios:")
+        for f in files:
+            try:
+                variants = load_scenarios(f)
+            except GbtestError as exc:
+                typer.echo(f"  {f}: invalid: {str(exc).splitlines()[0]}")
+                continue
+            sc = variants[0]
+            flag = "  [xfail]" if sc.xfail else ""
+            more = f" ({len(variants)} variants)" if len(variants) > 1 else ""
+            name = sc.name.split("[")[0]
+            typer.echo(
+                f"  {name:<30} {sc.model:<8} {sc.controller:<8} {sc.description}{flag}{more}"
+            )
+            if sc.tags:
+                typer.echo(f"  {'':<30} tags: {', '.join(sc.tags)}")
+    if what in ("faults", "all"):
+        from gbtest.faults.catalogue import catalogue
+
+        typer.echo("faults:")
+        for key, spec in _guarded(catalogue).items():
+            params = ", ".join(
+                f"{p.name} ({p.unit}{'' if p.default is None else f', default {p.default:g}'})"
+                for p in spec.params.values()
+            )
+            typer.echo(f"  {key:<30} on a {spec.targets:<9} {spec.description}")
+            if params:
+                typer.echo(f"  {'':<30} parameters: {params}")
+            typer.echo(f"  {'':<30} reaction: {spec.reaction}")
 
 
 @app.command()

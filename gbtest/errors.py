@@ -33,3 +33,13 @@ class SimulationError(GbtestError):
     """The model cannot be advanced (inconsistent modes, chattering, singular configuration)."""
 
     exit_code = 1
+
+
+class InputErrors(InputError):
+    """Every error found in one file, reported together: one line each."""
+
+    def __init__(self, errors: list[InputError]) -> None:
+        first = errors[0]
+        super().__init__(first.file, first.field, first.reason)
+        self.errors = errors
+        self.message = "\n".join(str(e) for e in errors)

@@ -21,9 +21,12 @@ import numpy as np
 
 from gbtest.can.bus import BusSpec, BusUnavailable, open_port
 from gbtest.can.dbc import Codec
+from gbtest.can.faultbus import FaultBus
 from gbtest.egs.calibration import RPM, load_calibration
 from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
+from gbtest.faults.inject import Injection
+from gbtest.faults.parse import FaultInstance
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import reference_file
@@ -32,14 +35,16 @@ from gbtest.scenario import DRIVER_INPUTS
 from gbtest.signals import Signal
 
 SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> DBC lever codes
+# What the I/O unit reported to the controller (frame units: rpm, °C), faults included.
+SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
 _channels = itertools.count()
 
 
 @dataclass
 class LoopOptions:
     calibration: dict[str, Any] = field(default_factory=dict)  # overrides by table
-    silence: dict[str, float] = field(default_factory=dict)  # frame -> time it stops, s
-    open_load: dict[str, float] = field(default_factory=dict)  # actuator -> time it opens, s
+    faults: list[FaultInstance] = field(default_factory=list)
+    seed: int = 0  # for the faults that draw random numbers
     oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)
 
 
@@ -109,8 +114,19 @@ class ClosedLoop:
         self.cal = load_calibration(
             reference_file("egs", "calibration.toml"), self.opts.calibration
         )
+        self.inject = Injection(
+            self.opts.faults,
+            self.opts.seed,
+            {e.name: e.i_high for e in self.plant.circuit.eds},
+            {k: lo for k, (lo, _) in self.codec.frame("GBX_SENSORS").limits.items()},
+        )
+        self._plant_faults = self.inject.plant_schedule()
+        self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
+        self.radius = next(ld.radius for ld in self.plant.net.loads if isinstance(ld, RoadLoad))
+        # buses last: nothing below may fail and leave them open
         self.controller = controller
         self.egs: VirtualEgs | None = None
+        self.harness_bus: Any  # a port, or the fault-injecting wrapper around it
         if controller == "virtual":
             spec = bus or BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
             self.harness_bus = open_port(spec)
@@ -122,12 +138,18 @@ class ClosedLoop:
                 )
             self.harness_bus = open_port(bus)
         self.bus_name = str(bus) if bus else "virtual"
-        self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
-        self.radius = next(ld.radius for ld in self.plant.net.loads if isinstance(ld, RoadLoad))
+        self.fault_bus: FaultBus | None = None
+        if self.inject.of("bus"):
+            # CAN faults act on what the controller receives: wrap the harness's side
+            self.fault_bus = FaultBus(
+                self.harness_bus, self.codec, self.inject.of("bus"), self.inject.rng
+            )
+            self.harness_bus = self.fault_bus
         self.counters: dict[str, int] = {}
         self.status: list[tuple[float, ...]] = []
         self._status: dict[str, float] = {}
         self._request = 1e9
+        self._readings = (0.0, 0.0, self.opts.oil_temp_c)
         self._last_answer = -1.0  # wall time of the controller's last actuator frame
         self.timing = Timing()
 
@@ -138,9 +160,6 @@ class ClosedLoop:
 
     # -- rest bus ------------------------------------------------------------------------------
     def _send(self, name: str, values: dict[str, float], now: float) -> None:
-        silenced = self.opts.silence.get(name)
-        if silenced is not None and now >= silenced:
-            return
         c = self.counters.get(name, 0)
         self.counters[name] = (c + 1) & 0x0F
         fr = self.codec.frame(name)
@@ -185,14 +204,17 @@ class ClosedLoop:
             "OilTemperature": self.opts.oil_temp_c,
             "SelectorLever": float(code),
         }
+        self.inject.sensors(sensors, now)
+        self._readings = (
+            sensors["TurbineSpeed"],
+            sensors["OutputSpeed"],
+            sensors["OilTemperature"],
+        )
         self._send("ENG_1", eng, now)
         self._send("CHASSIS_1", chassis, now)
         self._send("GBX_SENSORS", sensors, now)
-        diag = {f"OpenLoad{a}": 0.0 for a in ("EDS1", "EDS2", "EDS3", "EDS4", "EDS5")}
-        diag |= {f"OpenLoad{a}": 0.0 for a in ("MV1", "MV2", "MV3")}
-        for actuator, since in self.opts.open_load.items():
-            if now >= since:
-                diag[f"OpenLoad{actuator}"] = 1.0
+        diag = dict.fromkeys(self.codec.frame("GBX_DIAG").signals, 0.0)
+        diag |= self.inject.diagnosis(now)
         self._send("GBX_DIAG", diag, now)
         if k % 10 == 0:
             self._send("HEALTH_ECM", {}, now)
@@ -230,6 +252,10 @@ class ClosedLoop:
         if self.egs is not None:
             self.egs.cycle(now)
         values, request = self._actuators()
+        self.inject.actuators(values, now)
+        while self._plant_faults and self._plant_faults[0][0] <= now + 1e-9:
+            _, kind, target, value = self._plant_faults.pop(0)
+            self.plant.set_fault(kind, target, value)
         for name in DRIVER_INPUTS:
             sig = self.driver.get(name)
             if sig is not None:
@@ -237,7 +263,7 @@ class ClosedLoop:
         values["T/request"] = request
         st = self._status
         keys = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
-        self.status.append((now, *(st.get(key, 0.0) for key in keys)))
+        self.status.append((now, *(st.get(key, 0.0) for key in keys), *self._readings))
         return values
 
     def run(self, duration: float, realtime: bool = False) -> Trace:
@@ -319,7 +345,8 @@ class ClosedLoop:
         status = np.array(self.status)
         idx = np.searchsorted(status[:, 0], tr["t"], side="right") - 1
         idx = np.clip(idx, 0, len(status) - 1)
-        names = ("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency", "egs/fault")
+        names = ("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency", "egs/fault",
+                 *SENSOR_TRACE)  # fmt: skip
         for j, name in enumerate(names, 1):
             tr[name] = status[idx, j]
         return tr

@@ -14,7 +14,8 @@ from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import simulate
 from gbtest.plant import Trace, _mech_trace, make_plant
 from gbtest.scenario import Scenario
-from gbtest.scoring import Event, check_expectations
+from gbtest.scoring import Event, check_expectations, emergency_entry, gear_name, settings
+from gbtest.signals import Override, Signal
 
 
 @dataclass
@@ -31,19 +32,23 @@ class ScenarioResult:
     stats: dict[str, Any] = field(default_factory=dict)
 
 
-def gear_name(code: float) -> str:
-    if np.isnan(code):
-        return "-"
-    return "R" if code < -0.5 else "N" if abs(code) < 0.5 else str(round(code))
-
-
-def sequence(gear_codes: np.ndarray) -> list[str]:
-    """The gears engaged, in order (shifting samples left out)."""
+def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
+    """The gears engaged, in order (shifting samples left out). With the sample times, a gear
+    counts only when it holds for the minimum dwell of ``reference/scoring.toml``: the
+    freewheel may lock for a moment inside a shift without 1st being engaged."""
+    names = [gear_name(float(c)) for c in gear_codes]
+    dwell = settings()["gear_sequence"]["min_dwell_s"] if t is not None else 0.0
     seq: list[str] = []
-    for code in gear_codes:
-        g = gear_name(float(code))
-        if g != "-" and (not seq or seq[-1] != g):
-            seq.append(g)
+    i = 0
+    while i < len(names):
+        j = i
+        while j + 1 < len(names) and names[j + 1] == names[i]:
+            j += 1
+        held = float(t[j] - t[i]) if t is not None else 0.0
+        last = j == len(names) - 1
+        if names[i] != "-" and (held >= dwell or last) and (not seq or seq[-1] != names[i]):
+            seq.append(names[i])
+        i = j + 1
     return seq
 
 
@@ -67,6 +72,22 @@ def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str
     return trace, events, net, dict(res.stats)
 
 
+def _forced(sc: Scenario, inject: Any) -> dict[str, Signal]:
+    """Open loop: the input signals with the electrical faults forcing their values."""
+    from gbtest.hydraulics.circuit import load_circuit
+    from gbtest.signals import Constant
+
+    circuit = load_circuit(sc.network)
+    full = {e.name: e.i_high for e in circuit.eds}
+    inputs = dict(sc.inputs)
+    for f in inject.of("io"):
+        key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
+        on = 1.0 if key.startswith("mv/") else full[f.target]
+        forced = on if f.spec.name == "short_to_ground" else 0.0
+        inputs[key] = Override(inputs.get(key, Constant(0.0)), forced, f.start, f.end)
+    return inputs
+
+
 @dataclass
 class LoopChoice:
     """How to close the loop, from the command line (None: as the scenario says)."""
@@ -74,6 +95,7 @@ class LoopChoice:
     controller: str | None = None  # virtual | hardware
     bus: Any = None  # BusSpec
     realtime: bool = False
+    seed: int | None = None  # overrides the scenario's seed
 
 
 def run_scenario(
@@ -87,29 +109,43 @@ def run_scenario(
     # scenario drives its actuators itself.
     controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
+    seed = loop.seed if loop.seed is not None else sc.seed
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
     elif controller in ("virtual", "hardware"):
         from gbtest.loop import ClosedLoop, LoopOptions
 
-        closed = ClosedLoop(
-            sc.network, sc.inputs, LoopOptions(sc.calibration), sc.file, controller, loop.bus, model
-        )
+        opts = LoopOptions(sc.calibration, sc.faults, seed, sc.oil_temp_c)
+        bus = loop.bus
+        if bus is None and sc.bus is not None and controller == "hardware":
+            from gbtest.can.bus import parse_bus
+
+            bus = parse_bus(sc.bus)
+        closed = ClosedLoop(sc.network, sc.inputs, opts, sc.file, controller, bus, model)
         trace = closed.run(sc.duration, realtime=loop.realtime)
         net = closed.plant.net
         events = mode_events(trace, net)
         stats = dict(closed.plant.stats)
         if closed.timing.steps:
             stats.update(closed.timing.summary())
-        em = np.flatnonzero(trace["egs/emergency"] > 0.5)
-        emergency = float(trace["t"][em[0]]) if len(em) else None
+        if closed.fault_bus is not None:
+            stats["can_frames_dropped"] = len(closed.fault_bus.dropped)
+            stats["can_frames_delayed"] = closed.fault_bus.delayed
+        emergency = emergency_entry(trace)
     else:
-        plant = make_plant(model, sc.network, sc.inputs, sc.file, **sc.plant)
-        trace = plant.run(sc.duration)
+        from gbtest.faults.inject import Injection
+
+        inject = Injection(sc.faults, seed)
+        plant = make_plant(model, sc.network, _forced(sc, inject), sc.file, **sc.plant)
+        schedule = inject.plant_schedule()
+        if model == "causal":  # the fixed-step model switches on its step
+            h = float(sc.plant.get("step", 1e-3))
+            schedule = [(round(t / h) * h, kind, target, v) for t, kind, target, v in schedule]
+        trace = plant.run_faulted(sc.duration, schedule) if schedule else plant.run(sc.duration)
         net = plant.net
         events = mode_events(trace, net)
         stats = dict(plant.stats)
-    seq = sequence(trace["gear/actual"])
+    seq = sequence(trace["gear/actual"], trace["t"])
     failures = check_expectations(sc, trace, seq, events, net)
     if sc.xfail:
         verdict = "xfail" if failures else "fail"

@@ -325,6 +325,32 @@ class Sum(Signal):
         return _inside(out, t0, t1)
 
 
+@dataclass
+class Override(Signal):
+    """``base``, except in [start, end) where it is ``value`` (a fault forcing an input)."""
+
+    base: Signal
+    forced: float
+    start: float
+    end: float
+
+    def value(self, t: float) -> float:
+        return self.forced if self.start <= t < self.end else self.base.value(t)
+
+    def sample(self, ts: np.ndarray) -> np.ndarray:
+        out = self.base.sample(ts)
+        out[(ts >= self.start) & (ts < self.end)] = self.forced
+        return out
+
+    def discontinuities(self, t0: float, t1: float) -> list[float]:
+        own = [t for t in (self.start, self.end) if math.isfinite(t)]
+        return sorted({*self.base.discontinuities(t0, t1), *_inside(own, t0, t1)})
+
+    def zero_crossings(self, t0: float, t1: float) -> list[float]:
+        inside = [t for t in self.base.zero_crossings(t0, t1) if not self.start <= t < self.end]
+        return inside
+
+
 _KINDS: dict[str, tuple[type[Signal], set[str]]] = {
     "constant": (Constant, {"k"}),
     "step": (Step, {"height", "offset", "start_time"}),

@@ -8,6 +8,7 @@ import pytest
 from conftest import REFERENCE, ROOT
 
 from gbtest.egs.calibration import RPM, load_calibration
+from gbtest.faults.parse import make_fault
 from gbtest.loop import ClosedLoop, LoopOptions
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
@@ -96,7 +97,9 @@ def test_kickdown_downshifts_as_the_map_says() -> None:
 
 def test_limp_home_when_the_engine_frames_stop() -> None:
     pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
-    tr = _run({**DRIVE_AWAY, "pedal": pedal}, 14.0, silence={"ENG_1": 8.0})
+    tr = _run(
+        {**DRIVE_AWAY, "pedal": pedal}, 14.0, faults=[make_fault("can.timeout", "ENG_1", 8.0)]
+    )
     t, em = tr["t"], tr["egs/emergency"]
     assert np.all(em[t < 8.0] == 0.0)
     entered = float(t[np.argmax(em > 0.5)])
@@ -110,7 +113,11 @@ def test_limp_home_when_the_engine_frames_stop() -> None:
 
 def test_limp_home_on_a_missing_actuator_load() -> None:
     pedal = Table([0.0, 1.2, 1.2], [0.0, 0.0, 0.3])
-    tr = _run({**DRIVE_AWAY, "pedal": pedal}, 10.0, open_load={"EDS5": 6.0})
+    tr = _run(
+        {**DRIVE_AWAY, "pedal": pedal},
+        10.0,
+        faults=[make_fault("electrical.open_circuit", "EDS5", 6.0)],
+    )
     t, em = tr["t"], tr["egs/emergency"]
     assert np.all(em[t < 6.0] == 0.0)
     entered = float(t[np.argmax(em > 0.5)])

@@ -22,13 +22,20 @@ jobs:
           sudo ip link set up vcan0
       - name: Tests, the vcan ones included
         run: pytest -m "vcan or not vcan"
-      - name: Virtual EGS as a separate process on vcan0
-        run: gbtest egs --bus socketcan:vcan0 > egs.log 2>&1 &
-      - name: Closed-loop scenarios against it, as hardware
+      - name: The scenario suite against the virtual EGS on vcan0, as hardware
+        # A fresh EGS process per scenario, as a bench power-cycles its ECU: an emergency
+        # program entered by one fault scenario must not carry over into the next.
         run: |
-          sleep 2
-          gbtest run --controller hardware --bus socketcan:vcan0 --out reports/nightly \
-            scenarios/paper_n12_closed_loop.toml scenarios/part_load_upshifts.toml
+          status=0
+          for f in scenarios/*.toml scenarios/faults/*.toml; do
+            gbtest egs --bus socketcan:vcan0 >> egs.log 2>&1 &
+            egs=$!
+            sleep 1
+            gbtest run --controller hardware --bus socketcan:vcan0 \
+              --out "reports/nightly/$(basename "$f" .toml)" "$f" || status=1
+            kill "$egs"; wait "$egs" || true
+          done
+          exit $status
       - uses: actions/upload-artifact@v4
         if: always()
         with:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gbtest.errors import InputError
 from gbtest.paths import shown
 from gbtest.schema import fail, read_toml
 from gbtest.tables import Curve
@@ -63,8 +64,21 @@ def _table(file: str, data: dict[str, Any], key: str) -> dict[str, Any]:
     return t
 
 
-def load_calibration(path: str | Path, overrides: dict[str, Any] | None = None) -> Calibration:
-    """Read the calibration; ``overrides`` (e.g. from a scenario) replace values by table."""
+def load_calibration(
+    path: str | Path, overrides: dict[str, Any] | None = None, origin: str | None = None
+) -> Calibration:
+    """Read the calibration; ``overrides`` (e.g. from a scenario) replace values by table.
+    With ``origin`` (the file the overrides come from), an error names that file."""
+    if origin is None or not overrides:
+        return _load(Path(path), overrides)
+    try:
+        return _load(Path(path), overrides)
+    except InputError as exc:
+        where = exc.field if exc.field.startswith("calibration.") else f"calibration.{exc.field}"
+        raise InputError(origin, where, exc.reason) from None
+
+
+def _load(path: Path, overrides: dict[str, Any] | None) -> Calibration:
     path = Path(path)
     file = str(shown(path))
     data = read_toml(path, None)
@@ -140,5 +154,17 @@ def _merge(base: dict[str, Any], new: dict[str, Any], where: str, file: str) -> 
             raise fail(file, f"{where}.{k}", "no such calibration value to override")
         if isinstance(base[k], dict) and isinstance(v, dict):
             _merge(base[k], v, f"{where}.{k}", file)
+        elif (
+            isinstance(base[k], dict)
+            or (
+                type(v) is not type(base[k])
+                and not (isinstance(v, int | float) and isinstance(base[k], int | float))
+            )
+            or isinstance(v, bool) != isinstance(base[k], bool)
+        ):
+            kinds = {dict: "a table", float: "a number", int: "a number", list: "a list",
+                     str: "a string", bool: "true or false"}  # fmt: skip
+            kind = kinds.get(type(base[k]), type(base[k]).__name__)
+            raise fail(file, f"{where}.{k}", f"expected {kind} like the calibration's {base[k]!r}")
         else:
             base[k] = v

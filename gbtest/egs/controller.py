@@ -169,8 +169,11 @@ class EgsController:
         t = now - sh.start
         p: dict[str, float] = {}
         fill = cal.fill.get(sh.on) if sh.on else None
-        t_fill = (fill.fast_s + fill.low_s) if fill else 0.0
-        if sh.phase == FAST_FILL and fill and t < fill.fast_s:
+        # cold oil fills the cylinder more slowly: the fast fill lasts longer
+        cold = max(ph["cold_fill_below_c"] - s.oil_temp, 0.0) * ph["cold_fill_per_c"]
+        fast_s = fill.fast_s * (1.0 + cold) if fill else 0.0
+        t_fill = (fast_s + fill.low_s) if fill else 0.0
+        if sh.phase == FAST_FILL and fill and t < fast_s:
             sh.p_on = fill.fast_bar
         elif sh.phase in (FAST_FILL, LOW_FILL) and fill and t < t_fill:
             sh.phase, sh.p_on = LOW_FILL, fill.low_bar

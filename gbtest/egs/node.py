@@ -17,6 +17,7 @@ from gbtest.egs.controller import GEAR_CODE, Commands, EgsController, Sensors
 
 WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
 FAULT_E2E, FAULT_SPEED, FAULT_LOAD = 4, 5, 6
+FAULT_RATIO, FAULT_OUTPUT_SENSOR, FAULT_OIL_SENSOR = 7, 8, 9
 SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D"}
 
 
@@ -25,12 +26,19 @@ class VirtualEgs:
         self.bus, self.codec, self.cal = bus, codec, cal
         self.ctrl = EgsController(cal)
         self.sensors = Sensors()
-        self.rx = {name: E2EReceiver() for name in codec.by_name}
+        # AUTOSAR E2E profile 2's MaxDeltaCounter: a counter jump of up to this many is
+        # accepted (frames lost on the way), a larger one or a repeat is an error
+        delta = int(cal.watchdog["e2e_max_delta"])
+        self.rx = {name: E2EReceiver(max_delta=delta) for name in codec.by_name}
         self.last_ok: dict[str, float] = {}
         self.started: float | None = None
         self.counter = 0
         self.last: Commands = Commands()
-        self.open_load_frames = 0  # consecutive diagnostics frames with an open load
+        self.open_load_frames = 0  # consecutive diagnostics frames with an open load or short
+        self.ratio_bad_since: float | None = None  # when the gear began to slip
+        self.output_bad_since: float | None = None  # when output and wheel speeds parted
+        self.dtc = 0  # a fault that is reported without the emergency program
+        self.wheel_speed = 0.0  # rad/s, mean of the wheel speeds
 
     def _receive(self, now: float) -> int:
         """Drain the bus; the fault code an E2E problem raises (0: none)."""
@@ -59,13 +67,19 @@ class VirtualEgs:
         elif name == "CHASSIS_1":
             s.vehicle_speed = v["VehicleSpeed"] / 3.6
             s.brake = v["BrakePressed"] > 0.5
+            self.wheel_speed = 0.5 * (v["WheelSpeedFront"] + v["WheelSpeedRear"]) * RPM
         elif name == "GBX_DIAG":
-            bad = any(val > 0.5 for key, val in v.items() if key.startswith("OpenLoad"))
+            bad = any(val > 0.5 for key, val in v.items() if key.startswith(("OpenLoad", "Short")))
             self.open_load_frames = self.open_load_frames + 1 if bad else 0
         elif name == "GBX_SENSORS":
             s.turbine_speed = v["TurbineSpeed"] * RPM
             s.output_speed = v["OutputSpeed"] * RPM
-            s.oil_temp = v["OilTemperature"]
+            wd = self.cal.watchdog
+            oil = v["OilTemperature"]
+            if wd["oil_min_c"] <= oil <= wd["oil_max_c"]:
+                s.oil_temp = oil
+            else:  # implausible: substitute value, reported, no limp-home
+                s.oil_temp, self.dtc = wd["oil_substitute_c"], FAULT_OIL_SENSOR
             s.selector = SELECTORS.get(int(v["SelectorLever"]), s.selector)
 
     def _watchdog(self, now: float) -> int:
@@ -88,13 +102,45 @@ class VirtualEgs:
             return FAULT_SPEED
         if self.open_load_frames >= wd["open_load_debounce"]:
             return FAULT_LOAD
+        if self._persists("ratio_bad_since", self._gear_slips(), now, wd["ratio_debounce_s"]):
+            return FAULT_RATIO
+        output_off = abs(s.output_speed - wd["axle_ratio"] * self.wheel_speed)
+        bad = output_off > wd["output_tol_rpm"] * RPM
+        if self._persists("output_bad_since", bad, now, wd["output_debounce_s"]):
+            return FAULT_OUTPUT_SENSOR
         return 0
+
+    def _persists(self, attr: str, bad: bool, now: float, debounce: float) -> bool:
+        """Debounce a monitor: True once it has been bad for ``debounce`` seconds."""
+        since = getattr(self, attr)
+        if not bad:
+            setattr(self, attr, None)
+            return False
+        if since is None:
+            setattr(self, attr, now)
+            return False
+        return bool(now - since >= debounce)
+
+    def _gear_slips(self) -> bool:
+        """In a gear and not shifting, the turbine does not turn at ratio x output speed."""
+        c, s, wd = self.ctrl, self.sensors, self.cal.watchdog
+        if c.shift is not None or not c.gear.isdigit() or s.selector != "D":
+            return False
+        expected = self.cal.ratio[c.gear] * s.output_speed
+        slip = s.turbine_speed - expected
+        if c.gear == "1":
+            slip = max(slip, 0.0)  # the freewheel overruns in 1st when coasting: not a fault
+        if max(s.turbine_speed, expected) < wd["ratio_min_rpm"] * RPM:
+            return False
+        return abs(slip) > max(wd["ratio_tol_rpm"] * RPM, wd["ratio_tol_pct"] / 100.0 * expected)
 
     def cycle(self, now: float) -> Commands:
         """One 10 ms task: read, watch, control, write."""
         fault = self._receive(now)
         fault = fault or self._watchdog(now)
         cmd = self.ctrl.step(now, self.sensors, fault)
+        if not cmd.fault and self.dtc:
+            cmd.fault = self.dtc
         self.last = cmd
         self._send(now, cmd)
         return cmd

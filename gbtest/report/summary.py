@@ -6,6 +6,7 @@ results of the scenarios that completed.
 
 from __future__ import annotations
 
+import bisect
 import json
 import re
 import time
@@ -36,16 +37,32 @@ class SummaryWriter:
     def __init__(self, out: Path) -> None:
         self.out = out
         self.entries: list[dict[str, Any]] = []
+        self._order: list[float] = []  # the scenarios' positions in the run, for a stable order
         (out / "traces").mkdir(parents=True, exist_ok=True)
         self._write()
 
-    def add(self, r: ScenarioResult) -> None:
+    def add(self, r: ScenarioResult, position: float | None = None) -> None:
         trace_file = save_trace(self.out / "traces" / f"{safe_name(r.scenario.name)}.npz", r.trace)
-        self.entries.append(
+        sc = r.scenario
+        self._insert(
+            position,
             {
-                "name": r.scenario.name,
-                "file": r.scenario.file,
+                "name": sc.name,
+                "file": sc.file,
                 "model": r.model,
+                "tags": sc.tags,
+                "variant": sc.variant,
+                "seed": sc.seed,
+                "faults": [
+                    {
+                        "fault": f.spec.key,
+                        "target": f.target,
+                        "start": f.start,
+                        "end": f.end if f.end != float("inf") else None,
+                        **f.params,
+                    }
+                    for f in sc.faults
+                ],
                 "verdict": r.verdict,
                 "failures": r.failures,
                 "gear_sequence": r.gear_sequence,
@@ -55,12 +72,16 @@ class SummaryWriter:
                 ],
                 "wall_s": round(r.wall_s, 4),
                 "trace": str(trace_file.relative_to(self.out)),
-            }
+            },
         )
-        self._write()
 
     def add_error(
-        self, file: str, name: str, message: str, trace: dict[str, np.ndarray] | None = None
+        self,
+        file: str,
+        name: str,
+        message: str,
+        trace: dict[str, np.ndarray] | None = None,
+        position: float | None = None,
     ) -> None:
         entry: dict[str, Any] = {"name": name, "file": file, "verdict": "error"}
         entry["failures"] = [message]
@@ -68,7 +89,13 @@ class SummaryWriter:
             # what was recorded before the run broke off stays
             path = save_trace(self.out / "traces" / f"{safe_name(name)}.npz", trace)
             entry["trace"] = str(path.relative_to(self.out))
-        self.entries.append(entry)
+        self._insert(position, entry)
+
+    def _insert(self, position: float | None, entry: dict[str, Any]) -> None:
+        pos = float(len(self.entries)) if position is None else position
+        k = bisect.bisect_right(self._order, pos)
+        self._order.insert(k, pos)
+        self.entries.insert(k, entry)
         self._write()
 
     def _write(self) -> None:
