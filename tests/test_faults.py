@@ -191,3 +191,10 @@ def test_fault_bus_corrupts_frames_as_catalogued() -> None:
     assert len(delayed) == 100 and inner.sent.index(delayed[0]) > 0
     rng = rng_for(1, faults[0])
     assert isinstance(rng.random(), float)
+
+
+def test_a_plant_fault_scenario_shows_its_reaction_on_the_acausal_model_too() -> None:
+    res = run_scenario(
+        load_scenario(ROOT / "scenarios" / "faults" / "mechanical_e_friction_loss.toml"), "acausal"
+    )
+    assert res.model == "acausal" and res.verdict == "pass", res.failures

@@ -89,7 +89,10 @@ def test_acausal_p_a_dips_while_e_fills_and_causal_does_not(acausal, causal) -> 
     # The largest deviation of p_A between the models is that window.
     dev = compare_traces(a, causal, ["p/A"], value_tol=0.3 * BAR, time_tol=0.01, dt=1e-3)["p/A"]
     assert dip_a.t_start <= dev.t_max <= dip_a.t_end
-    assert dev.max == pytest.approx(dip_a.depth, rel=0.25)
+    # ... and as large as the dip on top of the models' steady offset just before the fill
+    before = int(np.searchsorted(a["t"], dip_a.t_start - 0.01))
+    offset = abs(a["p/A"][before] - causal["p/A"][np.searchsorted(causal["t"], a["t"][before])])
+    assert dev.max == pytest.approx(dip_a.depth + offset, rel=0.25)
 
 
 def test_acausal_oil_volume_balance_closes(acausal) -> None:  # type: ignore[no-untyped-def]
