@@ -121,6 +121,8 @@ class ClosedLoop:
             {k: lo for k, (lo, _) in self.codec.frame("GBX_SENSORS").limits.items()},
         )
         self._plant_faults = self.inject.plant_schedule()
+        self._io_faults, self._sensor_faults = self.inject.of("io"), self.inject.of("sensor")
+        self._diag_signals = self.codec.frame("GBX_DIAG").signals
         self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
         self.radius = next(ld.radius for ld in self.plant.net.loads if isinstance(ld, RoadLoad))
         # buses last: nothing below may fail and leave them open
@@ -204,7 +206,8 @@ class ClosedLoop:
             "OilTemperature": self.opts.oil_temp_c,
             "SelectorLever": float(code),
         }
-        self.inject.sensors(sensors, now)
+        if self._sensor_faults:
+            self.inject.sensors(sensors, now)
         self._readings = (
             sensors["TurbineSpeed"],
             sensors["OutputSpeed"],
@@ -213,8 +216,9 @@ class ClosedLoop:
         self._send("ENG_1", eng, now)
         self._send("CHASSIS_1", chassis, now)
         self._send("GBX_SENSORS", sensors, now)
-        diag = dict.fromkeys(self.codec.frame("GBX_DIAG").signals, 0.0)
-        diag |= self.inject.diagnosis(now)
+        diag = dict.fromkeys(self._diag_signals, 0.0)
+        if self._io_faults:
+            diag |= self.inject.diagnosis(now)
         self._send("GBX_DIAG", diag, now)
         if k % 10 == 0:
             self._send("HEALTH_ECM", {}, now)
@@ -252,7 +256,8 @@ class ClosedLoop:
         if self.egs is not None:
             self.egs.cycle(now)
         values, request = self._actuators()
-        self.inject.actuators(values, now)
+        if self._io_faults:
+            self.inject.actuators(values, now)
         while self._plant_faults and self._plant_faults[0][0] <= now + 1e-9:
             _, kind, target, value = self._plant_faults.pop(0)
             self.plant.set_fault(kind, target, value)

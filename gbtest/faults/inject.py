@@ -45,9 +45,12 @@ class Injection:
     def __post_init__(self) -> None:
         self._rng = {f.index: rng_for(self.seed, f) for f in self.faults}
         self._frozen: dict[int, float] = {}
+        # by where they act, once: the loop asks every 10 ms
+        self._of = {acts: [f for f in self.faults if f.spec.acts == acts]
+                    for acts in ("io", "plant", "sensor", "bus")}  # fmt: skip
 
     def of(self, acts: str) -> list[FaultInstance]:
-        return [f for f in self.faults if f.spec.acts == acts]
+        return self._of[acts]
 
     # -- plant ------------------------------------------------------------------------------
     def plant_schedule(self) -> list[tuple[float, str, str, float]]:
