@@ -183,7 +183,8 @@ def run(
         for sc in loaded
         if not keyword or keyword in sc.name or any(keyword in t for t in sc.tags)
     ]
-    if jobs > 1 and (choice.controller == "hardware" or realtime):
+    hardware = choice.controller == "hardware" or any(s.controller == "hardware" for s in scenarios)
+    if jobs > 1 and (hardware or realtime):
         typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
         raise typer.Exit(2)
     done = 0

@@ -24,7 +24,7 @@ from gbtest.plant import plant_inputs
 from gbtest.signals import Constant, Signal, Table, parse_signal
 
 MODELS = (*PLANT_MODELS, "drivetrain")
-CONTROLLERS = ("none", "virtual")
+CONTROLLERS = ("none", "virtual", "hardware")
 DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver does in closed loop
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"

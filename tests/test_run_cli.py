@@ -21,7 +21,7 @@ def _run(*args: str) -> tuple[int, str, str]:
 
 
 def test_scenario_library_passes_and_writes_summary(tmp_path: Path) -> None:
-    code, out, _ = _run(str(ROOT / "scenarios"), "--out", str(tmp_path))
+    code, out, _ = _run(str(ROOT / "scenarios"), "-j", "2", "--out", str(tmp_path))
     assert code == 0, out
     summary = json.loads((tmp_path / "summary.json").read_text())
     by_name = {s["name"]: s for s in summary["scenarios"]}

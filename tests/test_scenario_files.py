@@ -196,3 +196,13 @@ def test_sweep_expands_into_named_variants(tmp_path: Path) -> None:
     assert [v.faults[0].start for v in variants] == [4.0, 4.0, 6.0, 6.0, 8.0, 8.0]
     assert [v.oil_temp_c for v in variants] == [20.0, 90.0] * 3
     assert variants[2].variant == {"fault[0].start": 6.0, "initial.oil_temp_c": 20.0}
+
+
+def test_a_hardware_scenario_without_a_bus_is_refused_in_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "hw.toml"
+    path.write_text(BASE.replace('controller = "virtual"', 'controller = "hardware"'))
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2
+    assert "hw.toml: --bus: a hardware controller needs --bus INTERFACE:CHANNEL" in res.stderr
+    res = CliRunner().invoke(app, ["run", str(path), "-j", "2", "--bus", "virtual:x"])
+    assert res.exit_code == 2 and "hardware and real-time runs are serial" in res.stderr
