@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from gbtest import __version__
+from gbtest.report.junit import write_junit
 from gbtest.runner import ScenarioResult
 
 
@@ -106,6 +107,7 @@ class SummaryWriter:
         tmp = self.out / "summary.json.tmp"
         tmp.write_text(json.dumps(doc, indent=2))
         tmp.replace(self.out / "summary.json")
+        write_junit(self.out, self.entries)
 
 
 def save_trace(path: Path, trace: dict[str, np.ndarray]) -> Path:
