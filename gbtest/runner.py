@@ -30,6 +30,7 @@ class ScenarioResult:
     wall_s: float = 0.0
     emergency: float | None = None
     stats: dict[str, Any] = field(default_factory=dict)
+    shifts: list[dict[str, Any]] = field(default_factory=list)  # KPIs per shift
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -147,6 +148,9 @@ def run_scenario(
         stats = dict(plant.stats)
     seq = sequence(trace["gear/actual"], trace["t"])
     failures = check_expectations(sc, trace, seq, events, net)
+    from gbtest.kpis import shift_kpis
+
+    shifts = [k.as_dict() for k in shift_kpis(trace, net)]
     if sc.xfail:
         verdict = "xfail" if failures else "fail"
         if not failures:
@@ -154,5 +158,15 @@ def run_scenario(
     else:
         verdict = "fail" if failures else "pass"
     return ScenarioResult(
-        sc, model, verdict, failures, seq, trace, events, time.perf_counter() - t0, emergency, stats
+        sc,
+        model,
+        verdict,
+        failures,
+        seq,
+        trace,
+        events,
+        time.perf_counter() - t0,
+        emergency,
+        stats,
+        shifts,
     )

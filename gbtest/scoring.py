@@ -59,25 +59,47 @@ def shift_times(trace: dict[str, np.ndarray], frm: str, to: str) -> list[tuple[f
         starts = [i for i in range(1, len(t)) if target[i] == to and target[i - 1] == frm]
     else:  # open loop: the old gear lets go
         starts = [i for i in range(1, len(t)) if actual[i - 1] == frm and actual[i] != frm]
+    dwell = settings()["gear_sequence"]["min_dwell_s"]
+    held = _held_from(t, actual, to, dwell)
     for i in starts:
-        done = next((j for j in range(i, len(t)) if actual[j] == to), None)
-        if done is not None and (not out or t[i] > out[-1][0]):
+        done = next((j for j in held if j >= i), None)
+        if done is not None and (not out or t[i] > out[-1][0] + out[-1][1]):
             out.append((float(t[i]), float(t[done] - t[i])))
     return out
 
 
-def tie_ups(trace: dict[str, np.ndarray], net: Network) -> list[tuple[float, float, str]]:
-    """(start, duration, elements) of each interval where torque-carrying shift elements
-    together block the gearbox (the input cannot turn), longer than the allowed overlap."""
+def _held_from(t: np.ndarray, names: list[str], gear: str, dwell: float) -> list[int]:
+    """Indices where ``gear`` is reached and then held for at least ``dwell`` (or to the end):
+    a momentary lock inside a shift is not synchronisation."""
+    out: list[int] = []
+    i = 0
+    while i < len(names):
+        if names[i] != gear:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(names) and names[j + 1] == gear:
+            j += 1
+        if t[j] - t[i] >= dwell or j == len(names) - 1:
+            out.append(i)
+        i = j + 1
+    return out
+
+
+def _blocked(
+    trace: dict[str, np.ndarray], net: Network
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Per sample: do the torque-carrying shift elements together block the gearbox (the
+    input cannot turn)? With the carrying set as bits of ``names``."""
     cfg = settings()["tie_up"]
     gb = gearbox_of(net)
     shift_elements = sorted({e for g in gb.gears.values() for e in g.elements})
     names = [e.name for e in net.friction if e.name in shift_elements]
     if not names:
-        return []
+        n = len(trace["t"])
+        return np.zeros(n, dtype=bool), np.zeros(n, dtype=int), names
     carrying = np.column_stack([np.abs(trace[f"tau/{n}"]) > cfg["torque_nm"] for n in names])
     keys = carrying @ (1 << np.arange(len(names)))
-    t = trace["t"]
     blocked_of: dict[int, bool] = {}
     inp = net.index[gb.input]
 
@@ -91,6 +113,24 @@ def tie_ups(trace: dict[str, np.ndarray], net: Network) -> list[tuple[float, flo
         return blocked_of[key]
 
     bad = np.array([blocked(int(k)) for k in keys], dtype=bool)
+    return bad, keys, names
+
+
+def tie_ups_in(trace: dict[str, np.ndarray], net: Network, t0: float, t1: float) -> float:
+    """Seconds within [t0, t1] in which loaded elements together block the gearbox."""
+    bad, _, _ = _blocked(trace, net)
+    t = trace["t"]
+    sel = (t >= t0) & (t <= t1) & bad
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    return float(sel.sum() * dt)
+
+
+def tie_ups(trace: dict[str, np.ndarray], net: Network) -> list[tuple[float, float, str]]:
+    """(start, duration, elements) of each interval where torque-carrying shift elements
+    together block the gearbox, longer than the allowed overlap."""
+    cfg = settings()["tie_up"]
+    bad, keys, names = _blocked(trace, net)
+    t = trace["t"]
     out: list[tuple[float, float, str]] = []
     edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
     for a, b in zip(edges[::2], edges[1::2], strict=True):

@@ -68,6 +68,7 @@ class SummaryWriter:
                 "failures": r.failures,
                 "gear_sequence": r.gear_sequence,
                 "emergency": r.emergency,
+                "shifts": r.shifts,
                 "events": [
                     {"t": t, "element": el, "from": old, "to": new} for t, el, old, new in r.events
                 ],
@@ -103,7 +104,14 @@ class SummaryWriter:
         counts: dict[str, int] = {}
         for e in self.entries:
             counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
-        doc = {"gbtest": __version__, "counts": counts, "scenarios": self.entries}
+        from gbtest.kpis import DEFINITIONS
+
+        doc = {
+            "gbtest": __version__,
+            "counts": counts,
+            "kpi_definitions": DEFINITIONS,
+            "scenarios": self.entries,
+        }
         tmp = self.out / "summary.json.tmp"
         tmp.write_text(json.dumps(doc, indent=2))
         tmp.replace(self.out / "summary.json")
