@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -162,6 +163,7 @@ def run(
         spec = _guarded(lambda: parse_bus(bus, bitrate))
     elif config is not None:
         spec = _guarded(lambda: bus_from_config(str(config)))
+    t_start = time.perf_counter()
     choice = LoopChoice(controller, spec, realtime, seed)
     files = _guarded(lambda: collect(paths))
     if not files:
@@ -188,8 +190,9 @@ def run(
         typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
         raise typer.Exit(2)
     done = 0
+    work_s = report_s = 0.0  # the scenarios' run time, and the reports' share of it
     try:
-        for i, sc, outcome in _run_all(scenarios, choice, jobs, model):
+        for i, sc, outcome in _run_all(scenarios, choice, jobs, model, out_dir):
             done += 1
             if isinstance(outcome, GbtestError):
                 err = outcome
@@ -204,19 +207,30 @@ def run(
                 continue
             r = outcome
             writer.add(r, i)
+            work_s += r.wall_s
+            report_s += r.stats.get("report_s", 0.0)
             rows[i] = (sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures))
             _progress(done, len(scenarios), sc.name, r.verdict, r.wall_s)
     except KeyboardInterrupt:
         typer.echo(f"gbtest: interrupted: {done} of {len(scenarios)} scenarios ran", err=True)
         infra = True
     rows = dict(sorted(rows.items()))
+    from gbtest.report.html import build_html
+
+    t_html = time.perf_counter()
+    build_html(out_dir, writer.plots)
+    writing = report_s + writer.write_s + time.perf_counter() - t_html
+    total = time.perf_counter() - t_start
     table = list(rows.values())
     width = max([len(r[0]) for r in table] + [8])
     typer.echo(f"{'scenario':<{width}}  {'verdict':<7}  {'gears':<12}  notes")
     for name, verdict, gears, notes in table:
         typer.echo(f"{name:<{width}}  {verdict:<7}  {gears:<12}  {notes}")
     counts = {v: sum(1 for r in table if r[1] == v) for v in ("pass", "fail", "xfail", "error")}
-    typer.echo(", ".join(f"{n} {v}" for v, n in counts.items() if n) + f"  ->  {out_dir}")
+    typer.echo(
+        ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+        + f"  ->  {out_dir}  ({total:.1f} s; scenarios {work_s:.1f} s, reports {writing:.1f} s)"
+    )
     if infra:
         raise typer.Exit(3)
     if bad_input:
@@ -225,17 +239,33 @@ def run(
         raise typer.Exit(1)
 
 
-def _run_one(sc: Any, choice: Any, model: str | None = None) -> Any:
-    """One scenario in a worker process: its result, or the gbtest error it raised."""
+def _run_one(sc: Any, choice: Any, model: str | None = None, out: Path | None = None) -> Any:
+    """One scenario in a worker process: its result, or the gbtest error it raised. With a
+    report folder, the worker stores the trace and draws the plots itself: in parallel, and
+    without sending the trace back."""
     from gbtest.errors import SimulationError
     from gbtest.runner import run_scenario
 
     try:
-        return run_scenario(sc, model if sc.model != "drivetrain" else None, loop=choice)
+        r = run_scenario(sc, model if sc.model != "drivetrain" else None, loop=choice)
+        if out is not None:
+            from gbtest.report.html import scenario_plots
+            from gbtest.report.summary import save_trace, trace_path
+
+            t0 = time.perf_counter()
+            r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
+            r.plot_svg = scenario_plots(sc.name, r.shifts, _fault_windows(sc), r.trace)
+            r.trace = {}
+            r.stats["report_s"] = time.perf_counter() - t0
+        return r
     except GbtestError as exc:
         return exc
     except Exception as exc:  # a bug must not cost the reports of the other scenarios
         return SimulationError(f"{sc.file}: internal error: {type(exc).__name__}: {exc}")
+
+
+def _fault_windows(sc: Any) -> list[dict[str, Any]]:
+    return [{"fault": f.spec.key, "start": f.start, "end": f.end} for f in sc.faults]
 
 
 def _progress(done: int, total: int, name: str, verdict: str, wall_s: float | None) -> None:
@@ -243,16 +273,18 @@ def _progress(done: int, total: int, name: str, verdict: str, wall_s: float | No
     typer.echo(f"[{done}/{total}] {verdict:<5} {name}{took}", err=True)
 
 
-def _run_all(scenarios: list[Any], choice: Any, jobs: int, model: str | None) -> Any:
+def _run_all(scenarios: list[Any], choice: Any, jobs: int, model: str | None, out: Path) -> Any:
     """(index, scenario, result or error) as each finishes, with jobs worker processes."""
     if jobs == 1:
         for i, sc in enumerate(scenarios):
-            yield i, sc, _run_one(sc, choice, model)
+            yield i, sc, _run_one(sc, choice, model, out)
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(_run_one, sc, choice, model): i for i, sc in enumerate(scenarios)}
+        futures = {
+            pool.submit(_run_one, sc, choice, model, out): i for i, sc in enumerate(scenarios)
+        }
         try:
             for fut in as_completed(futures):
                 i = futures[fut]
@@ -260,6 +292,22 @@ def _run_all(scenarios: list[Any], choice: Any, jobs: int, model: str | None) ->
         finally:
             for fut in futures:
                 fut.cancel()
+
+
+@app.command()
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder (with summary.json).")],
+) -> None:
+    """Rebuild report.html of a run from its summary.json and stored traces."""
+    from gbtest.errors import InputError
+    from gbtest.report.html import build_html
+
+    def run() -> None:
+        if not (run_dir / "summary.json").is_file():
+            raise InputError(str(run_dir), "", "no summary.json: not a gbtest run folder")
+        typer.echo(str(build_html(run_dir)))
+
+    _guarded(run)
 
 
 @app.command()

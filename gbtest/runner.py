@@ -31,6 +31,9 @@ class ScenarioResult:
     emergency: float | None = None
     stats: dict[str, Any] = field(default_factory=dict)
     shifts: list[dict[str, Any]] = field(default_factory=list)  # KPIs per shift
+    # written where the scenario ran (a worker process), so the trace need not travel back
+    trace_file: Any = None  # Path of the stored trace
+    plot_svg: str | None = None  # its plots for report.html
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:

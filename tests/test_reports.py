@@ -40,3 +40,57 @@ def test_junit_xml_parses_and_matches_the_summary(tmp_path: Path) -> None:
     assert xml.skipped == summary["counts"].get("xfail", 0) == 1
     failure = next(iter(cases["late"].result))
     assert "FF -> forward expected in [4, 4.5] s" in failure.message
+
+
+def _chromium() -> str | None:
+    import shutil
+
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+ARTEFACTS = ROOT / "reports" / "test-artefacts"
+
+
+def test_report_html_renders_in_headless_chromium(tmp_path: Path) -> None:
+    import subprocess
+
+    import pytest
+
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("chromium not installed (Debian package chromium; .ci/run installs it)")
+    out = tmp_path / "r"
+    scen = [str(ROOT / "scenarios" / n) for n in ("paper_n12.toml", "paper_fig15_e_overfill.toml")]
+    assert CliRunner().invoke(app, ["run", *scen, "--out", str(out)]).exit_code == 0
+    page = out / "report.html"
+    text = page.read_text()
+    assert "<script" not in text and "http://" not in text.replace(
+        "http://www.w3.org/2000/svg", ""
+    )  # self-contained
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--window-size=1200,2400"]
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120
+    ).stdout
+    assert dom.count("<svg") == 2 and 'class="xfail"' in dom and "paper_fig15_e_overfill" in dom
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    shot = ARTEFACTS / "report.png"
+    shot.unlink(missing_ok=True)
+    subprocess.run([browser, *flags, f"--screenshot={shot}", page.as_uri()],
+                   capture_output=True, timeout=120, check=True)  # fmt: skip
+    png = shot.read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert (width, height) == (1200, 2400)
+    assert len(png) > 50_000  # plots drawn: a blank page compresses to a few kB
+
+
+def test_gbtest_report_rebuilds_the_html(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    scen = str(ROOT / "scenarios" / "stall_test.toml")
+    assert CliRunner().invoke(app, ["run", scen, "--out", str(out)]).exit_code == 0
+    (out / "report.html").unlink()
+    res = CliRunner().invoke(app, ["report", str(out)])
+    assert res.exit_code == 0 and (out / "report.html").is_file()
+    assert "stall_test" in (out / "report.html").read_text()
+    res = CliRunner().invoke(app, ["report", str(tmp_path / "nothing")])
+    assert res.exit_code == 2 and "no summary.json" in res.stderr

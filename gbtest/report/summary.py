@@ -39,11 +39,16 @@ class SummaryWriter:
         self.out = out
         self.entries: list[dict[str, Any]] = []
         self._order: list[float] = []  # the scenarios' positions in the run, for a stable order
+        self.write_s = 0.0  # wall time spent writing reports
+        self.plots: dict[str, str] = {}  # scenario -> its plots, drawn where it ran
         (out / "traces").mkdir(parents=True, exist_ok=True)
         self._write()
 
     def add(self, r: ScenarioResult, position: float | None = None) -> None:
-        trace_file = save_trace(self.out / "traces" / f"{safe_name(r.scenario.name)}.npz", r.trace)
+        t0 = time.perf_counter()
+        trace_file = r.trace_file or save_trace(trace_path(self.out, r.scenario.name), r.trace)
+        if r.plot_svg is not None:
+            self.plots[r.scenario.name] = r.plot_svg
         sc = r.scenario
         self._insert(
             position,
@@ -76,6 +81,7 @@ class SummaryWriter:
                 "trace": str(trace_file.relative_to(self.out)),
             },
         )
+        self.write_s += time.perf_counter() - t0
 
     def add_error(
         self,
@@ -89,7 +95,7 @@ class SummaryWriter:
         entry["failures"] = [message]
         if trace is not None and len(trace.get("t", ())):
             # what was recorded before the run broke off stays
-            path = save_trace(self.out / "traces" / f"{safe_name(name)}.npz", trace)
+            path = save_trace(trace_path(self.out, name), trace)
             entry["trace"] = str(path.relative_to(self.out))
         self._insert(position, entry)
 
@@ -118,10 +124,23 @@ class SummaryWriter:
         write_junit(self.out, self.entries)
 
 
+def trace_path(out: Path, name: str) -> Path:
+    return out / "traces" / f"{safe_name(name)}.npz"
+
+
 def save_trace(path: Path, trace: dict[str, np.ndarray]) -> Path:
-    """A trace as NPZ; signal names keep their slashes as double underscores."""
-    arrays: dict[str, Any] = {k.replace("/", "__"): v for k, v in trace.items()}
-    np.savez_compressed(path, **arrays)
+    """A trace as NPZ (numpy's format, read by ``np.load``); signal names keep their slashes
+    as double underscores. Deflate at level 1: a third of the raw size at a tenth of the time
+    of numpy's default level."""
+    import zipfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".npz.tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for key, v in trace.items():
+            with z.open(key.replace("/", "__") + ".npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(v), allow_pickle=False)
+    tmp.replace(path)
     return path
 
 

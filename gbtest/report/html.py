@@ -1,0 +1,146 @@
+"""report.html: one self-contained file (inline CSS and SVG, no scripts, nothing fetched) with
+the results table and, per scenario, plots of pressures, speeds, acceleration, gear and element
+modes, with the shift windows and the fault windows shaded. Built from summary.json and the
+stored traces, so ``gbtest report RUN`` can rebuild it at any time."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbtest.report.svgplot import Panel, Shade, subplots
+
+BAR, RPM = 1e5, 2.0 * np.pi / 60.0
+PRESSURES = ("p/line", "p/A", "p/B", "p/C", "p/D", "p/E", "p/F", "p/TCC")
+SPEEDS = ("w/engine", "w/IN", "w/OUT")
+ELEMENTS = ("A", "B", "C", "D", "E", "F", "TCC")
+CSS = """
+body { font-family: sans-serif; margin: 1.5em; color: #222; }
+table { border-collapse: collapse; margin-bottom: 1.5em; }
+th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: left; vertical-align: top; }
+th { background: #f0f0f0; }
+.pass { background: #d9f2d9; } .fail { background: #f8d0d0; }
+.xfail { background: #fdf0c8; } .error { background: #e8c8f0; }
+section { margin-bottom: 2.5em; } svg { max-width: 100%; height: auto; }
+.kpi td { font-size: 90%; }
+"""
+
+
+def _shades(shifts: list[dict[str, Any]], faults: list[dict[str, Any]]) -> list[Shade]:
+    out: list[Shade] = []
+    for s in shifts:
+        out.append((s["t_command"], s["t_command"] + s["shift_s"], f"{s['frm']}-{s['to']}"))
+    for f in faults:
+        end = f.get("end")
+        out.append((f["start"], end if end is not None else float("inf"), f["fault"]))
+    return out
+
+
+def scenario_plots(
+    name: str,
+    shifts: list[dict[str, Any]],
+    faults: list[dict[str, Any]],
+    trace: dict[str, np.ndarray],
+) -> str:
+    """The SVG of one scenario's signals, shift and fault windows shaded."""
+    t = trace["t"]
+    if not len(t):
+        return "<p>(no trace)</p>"
+    shades = _shades(shifts, faults)
+    t_end = float(t[-1]) if len(t) else 0.0
+    shades = [(a, min(b, t_end), label) for a, b, label in shades]
+
+    def have(names: tuple[str, ...]) -> list[str]:
+        return [n for n in names if n in trace]
+
+    panels: list[Panel] = []
+    if have(PRESSURES):
+        panels.append({"series": [(n, t, trace[n] / BAR) for n in have(PRESSURES)],
+                       "ylabel": "pressure, bar", "shade": shades})  # fmt: skip
+    if have(SPEEDS):
+        panels.append({"series": [(n, t, trace[n] / RPM) for n in have(SPEEDS)],
+                       "ylabel": "speed, rpm", "shade": shades})  # fmt: skip
+    if "a/vehicle" in trace:
+        panels.append({"series": [("a/vehicle", t, trace["a/vehicle"])],
+                       "ylabel": "acceleration, m/s²", "shade": shades, "height": 140})  # fmt: skip
+    gears = [n for n in ("gear/actual", "egs/gear_target") if n in trace]
+    if gears:
+        panels.append({"series": [(n, t, trace[n]) for n in gears], "ylabel": "gear",
+                       "shade": shades, "height": 110})  # fmt: skip
+    modes = [f"mode/{e}" for e in ELEMENTS if f"mode/{e}" in trace]
+    if modes:
+        # one lane per element: its mode (-1 backward, 0 stuck, 1 forward, 2 free) around it
+        series = [(m, t, trace[m] * 0.2 + 2.0 * k) for k, m in enumerate(modes)]
+        panels.append({"series": series, "ylabel": "modes (lanes)", "xlabel": "t, s",
+                       "shade": shades, "height": 160})  # fmt: skip
+    elif panels:
+        panels[-1]["xlabel"] = "t, s"
+    if not panels:
+        return "<p>(no trace)</p>"
+    return subplots(panels, name, width=1000)
+
+
+def _kpi_table(entry: dict[str, Any]) -> str:
+    shifts = entry.get("shifts", [])
+    if not shifts:
+        return ""
+    cols = ("t_command", "shift_s", "reaction_s", "slip_s", "peak_jerk", "accel_p2p",
+            "torque_hole", "lockup_overshoot", "flare_rpm", "tie_up_s")  # fmt: skip
+    head = "".join(f"<th>{c}</th>" for c in ("shift", *cols, "peak bar", "slip energy J"))
+    rows = []
+    for s in shifts:
+        cells = [f"{s['frm']}→{s['to']}"]
+        cells += ["–" if s.get(c) is None else f"{s[c]:.3g}" for c in cols]
+        cells.append(", ".join(f"{k} {v:.3g}" for k, v in s.get("oncoming_peak_bar", {}).items()))
+        cells.append(", ".join(f"{k} {v:.4g}" for k, v in s.get("slip_energy_j", {}).items()))
+        rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    return f'<table class="kpi"><tr>{head}</tr>{"".join(rows)}</table>'
+
+
+def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
+    """Write report.html into the run folder from its summary.json and traces (or the plots
+    already drawn, by scenario)."""
+    from gbtest.report.summary import load_trace
+
+    doc = json.loads((run_dir / "summary.json").read_text())
+    entries = doc["scenarios"]
+    counts = ", ".join(f"{n} {v}" for v, n in doc.get("counts", {}).items())
+    rows = []
+    for e in entries:
+        v = e["verdict"]
+        em = e.get("emergency")
+        notes = "; ".join(e.get("failures", []))
+        rows.append(
+            f'<tr class="{v}"><td><a href="#{html.escape(e["name"])}">{html.escape(e["name"])}'
+            f"</a></td><td>{v}</td><td>{html.escape(' '.join(e.get('gear_sequence', [])))}</td>"
+            f"<td>{'' if em is None else f'{em:.2f} s'}</td><td>{html.escape(notes)}</td></tr>"
+        )
+    sections = []
+    for e in entries:
+        body = (plots or {}).get(e["name"], "")
+        if not body and e.get("trace"):
+            trace = load_trace(run_dir / e["trace"])
+            body = scenario_plots(e["name"], e.get("shifts", []), e.get("faults", []), trace)
+        faults = ", ".join(f"{f['fault']} on {f['target']} from {f['start']:g} s"
+                           for f in e.get("faults", []))  # fmt: skip
+        faults = f" — faults: {faults}" if faults else ""
+        sections.append(
+            f'<section id="{html.escape(e["name"])}"><h2>{html.escape(e["name"])} '
+            f'<span class="{e["verdict"]}">{e["verdict"]}</span></h2>'
+            f"<p>{html.escape(e.get('file', '') + faults)}"
+            f"</p>{_kpi_table(e)}{body}</section>"
+        )
+    page = (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>gbtest report {html.escape(run_dir.name)}</title><style>{CSS}</style></head>"
+        f"<body><h1>gbtest report {html.escape(run_dir.name)}</h1><p>{html.escape(counts)}</p>"
+        "<table><tr><th>scenario</th><th>verdict</th><th>gears</th><th>emergency</th>"
+        f"<th>notes</th></tr>{''.join(rows)}</table>{''.join(sections)}</body></html>\n"
+    )
+    out = run_dir / "report.html"
+    out.write_text(page)
+    return out
