@@ -256,6 +256,12 @@ def _run_one(sc: Any, choice: Any, model: str | None = None, out: Path | None = 
             r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
             r.plot_svg = scenario_plots(sc.name, r.shifts, _fault_windows(sc), r.trace)
             r.trace = {}
+            if r.can_messages:
+                from gbtest.can.record import write_log
+
+                r.can_log = write_log(out / "can" / f"{trace_path(out, sc.name).stem}.blf",
+                                      r.can_messages)  # fmt: skip
+                r.can_messages = []
             r.stats["report_s"] = time.perf_counter() - t0
         return r
     except GbtestError as exc:

@@ -22,6 +22,7 @@ import numpy as np
 from gbtest.can.bus import BusSpec, BusUnavailable, open_port
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
+from gbtest.can.record import RecordingPort
 from gbtest.egs.calibration import RPM, load_calibration
 from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
@@ -140,6 +141,9 @@ class ClosedLoop:
                 )
             self.harness_bus = open_port(bus)
         self.bus_name = str(bus) if bus else "virtual"
+        # what is on the harness's side of the bus, after the CAN faults: the run's CAN log
+        self.recorder = RecordingPort(self.harness_bus)
+        self.harness_bus = self.recorder
         self.fault_bus: FaultBus | None = None
         if self.inject.of("bus"):
             # CAN faults act on what the controller receives: wrap the harness's side

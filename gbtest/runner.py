@@ -34,6 +34,8 @@ class ScenarioResult:
     # written where the scenario ran (a worker process), so the trace need not travel back
     trace_file: Any = None  # Path of the stored trace
     plot_svg: str | None = None  # its plots for report.html
+    can_messages: list[Any] = field(default_factory=list)  # the closed loop's bus traffic
+    can_log: Any = None  # Path of the stored CAN log
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -113,6 +115,7 @@ def run_scenario(
     # scenario drives its actuators itself.
     controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
+    can_messages: list[Any] = []
     seed = loop.seed if loop.seed is not None else sc.seed
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
@@ -136,6 +139,7 @@ def run_scenario(
             stats["can_frames_dropped"] = len(closed.fault_bus.dropped)
             stats["can_frames_delayed"] = closed.fault_bus.delayed
         emergency = emergency_entry(trace)
+        can_messages = closed.recorder.messages
     else:
         from gbtest.faults.inject import Injection
 
@@ -172,4 +176,5 @@ def run_scenario(
         emergency,
         stats,
         shifts,
+        can_messages=can_messages,
     )

@@ -94,3 +94,33 @@ def test_gbtest_report_rebuilds_the_html(tmp_path: Path) -> None:
     assert "stall_test" in (out / "report.html").read_text()
     res = CliRunner().invoke(app, ["report", str(tmp_path / "nothing")])
     assert res.exit_code == 2 and "no summary.json" in res.stderr
+
+
+def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path) -> None:
+    import can
+    import numpy as np
+
+    from gbtest.can.dbc import Codec
+    from gbtest.report.summary import load_trace
+
+    out = tmp_path / "r"
+    scen = str(ROOT / "scenarios" / "paper_n12_closed_loop.toml")
+    assert CliRunner().invoke(app, ["run", scen, "--out", str(out)]).exit_code == 0
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    codec = Codec(ROOT / "reference" / "gearbox.dbc")
+    frames = list(can.BLFReader(str(out / entry["can_log"])))
+    names = [codec.by_id[m.arbitration_id].name for m in frames]
+    cycles = 6.0 / 0.01
+    assert names.count("ENG_1") == cycles and names.count("EGS_ACT_1") == cycles
+    assert names.count("HEALTH_ECM") == cycles / 10
+    assert all(m.is_rx == (n.startswith("EGS_")) for m, n in zip(frames, names, strict=True))
+    trace = load_trace(out / entry["trace"])
+    eng = [(m.timestamp, codec.decode(m.arbitration_id, bytes(m.data))) for m in frames
+           if codec.by_id[m.arbitration_id].name == "ENG_1"]  # fmt: skip
+    assert all(d is not None and d.crc_ok for _, d in eng)
+    t_frame = np.array([t for t, _ in eng[1:]])
+    rpm = np.array([d.signals["EngineSpeed"] for _, d in eng[1:] if d is not None])
+    idx = np.searchsorted(trace["t"], t_frame - 1e-9)  # the plant state at the frame's instant
+    expected = trace["w/engine"][idx] * 60.0 / (2.0 * np.pi)
+    scale = codec.frame("ENG_1").message.get_signal_by_name("EngineSpeed").scale
+    assert np.max(np.abs(rpm - expected)) <= scale  # within the signal's resolution

@@ -79,7 +79,8 @@ class FaultBus:
 
     def _release(self, now: float) -> None:
         while self._pending and self._pending[0][0] <= now + 1e-12:
-            _, _, msg = heapq.heappop(self._pending)
+            due, _, msg = heapq.heappop(self._pending)
+            msg.timestamp = due  # on the bus when it is released
             self.inner.send(msg)
 
     def poll(self) -> Any:

@@ -79,6 +79,7 @@ class SummaryWriter:
                 ],
                 "wall_s": round(r.wall_s, 4),
                 "trace": str(trace_file.relative_to(self.out)),
+                "can_log": str(r.can_log.relative_to(self.out)) if r.can_log else None,
             },
         )
         self.write_s += time.perf_counter() - t0
