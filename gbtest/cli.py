@@ -138,6 +138,19 @@ def run(
         int | None,
         typer.Option("--seed", min=0, help="Seed of the random faults (default: the scenario's)."),
     ] = None,
+    against: Annotated[
+        Path | None,
+        typer.Option(
+            "--against",
+            help="Score each run against its golden trace in this folder (reference/golden).",
+        ),
+    ] = None,
+    p_tol: Annotated[
+        float, typer.Option("--p-tol", help="--against: pressure tolerance of the tube, bar.")
+    ] = 0.3,
+    time_tol: Annotated[
+        float, typer.Option("--time-tol", help="--against: time tolerance of the tube, s.")
+    ] = 0.01,
 ) -> None:
     """Run scenarios, print a results table, write summary.json and traces.
 
@@ -165,6 +178,15 @@ def run(
         spec = _guarded(lambda: bus_from_config(str(config)))
     t_start = time.perf_counter()
     choice = LoopChoice(controller, spec, realtime, seed)
+    vs = None
+    if against is not None:
+        if not against.is_dir():
+            typer.echo(f"gbtest: error: --against: no folder {against}", err=True)
+            raise typer.Exit(2)
+        if not (p_tol >= 0.0 and time_tol >= 0.0):
+            typer.echo("gbtest: error: --p-tol, --time-tol: expected values >= 0", err=True)
+            raise typer.Exit(2)
+        vs = (against, p_tol, time_tol)
     files = _guarded(lambda: collect(paths))
     if not files:
         typer.echo(f"gbtest: error: no scenario files in {' '.join(paths)}", err=True)
@@ -192,7 +214,7 @@ def run(
     done = 0
     work_s = report_s = 0.0  # the scenarios' run time, and the reports' share of it
     try:
-        for i, sc, outcome in _run_all(scenarios, choice, jobs, model, out_dir):
+        for i, sc, outcome in _run_all(scenarios, choice, jobs, model, out_dir, vs):
             done += 1
             if isinstance(outcome, GbtestError):
                 err = outcome
@@ -239,7 +261,13 @@ def run(
         raise typer.Exit(1)
 
 
-def _run_one(sc: Any, choice: Any, model: str | None = None, out: Path | None = None) -> Any:
+def _run_one(
+    sc: Any,
+    choice: Any,
+    model: str | None = None,
+    out: Path | None = None,
+    against: tuple[Path, float, float] | None = None,
+) -> Any:
     """One scenario in a worker process: its result, or the gbtest error it raised. With a
     report folder, the worker stores the trace and draws the plots itself: in parallel, and
     without sending the trace back."""
@@ -248,6 +276,12 @@ def _run_one(sc: Any, choice: Any, model: str | None = None, out: Path | None = 
 
     try:
         r = run_scenario(sc, model if sc.model != "drivetrain" else None, loop=choice)
+        if against is not None:
+            from gbtest import golden
+
+            found = golden.load(against[0], sc.name)
+            if found is not None:
+                r.against = golden.score(r.trace, *found, against[1], against[2])
         if out is not None:
             from gbtest.report.html import scenario_plots
             from gbtest.report.summary import save_trace, trace_path
@@ -279,17 +313,25 @@ def _progress(done: int, total: int, name: str, verdict: str, wall_s: float | No
     typer.echo(f"[{done}/{total}] {verdict:<5} {name}{took}", err=True)
 
 
-def _run_all(scenarios: list[Any], choice: Any, jobs: int, model: str | None, out: Path) -> Any:
+def _run_all(
+    scenarios: list[Any],
+    choice: Any,
+    jobs: int,
+    model: str | None,
+    out: Path | None,
+    against: tuple[Path, float, float] | None = None,
+) -> Any:
     """(index, scenario, result or error) as each finishes, with jobs worker processes."""
     if jobs == 1:
         for i, sc in enumerate(scenarios):
-            yield i, sc, _run_one(sc, choice, model, out)
+            yield i, sc, _run_one(sc, choice, model, out, against)
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {
-            pool.submit(_run_one, sc, choice, model, out): i for i, sc in enumerate(scenarios)
+            pool.submit(_run_one, sc, choice, model, out, against): i
+            for i, sc in enumerate(scenarios)
         }
         try:
             for fut in as_completed(futures):
@@ -485,6 +527,58 @@ def _figures(res: dict[str, Any], as_json: bool) -> None:
 
 
 app.add_typer(bench_app, name="bench")
+
+reference_app = typer.Typer(help="Golden reference traces, from the acausal reference model.")
+app.add_typer(reference_app, name="reference")
+
+
+def _build_one(sc: Any, folder: Path) -> Any:
+    """One golden trace, in a worker: the stored path, or the gbtest error."""
+    from gbtest import golden
+    from gbtest.runner import run_scenario
+
+    try:
+        r = run_scenario(sc, "acausal")
+        return golden.store(folder, sc.name, r.trace, golden.provenance(sc, r.stats))
+    except GbtestError as exc:
+        return exc
+
+
+@reference_app.command("build")
+def reference_build(
+    paths: Annotated[
+        list[str] | None,
+        typer.Argument(help="Scenario files or folders (default: scenarios/)."),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder of the golden traces.")] = Path(
+        "reference/golden"
+    ),
+    jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes.")] = 1,
+) -> None:
+    """Run each plant scenario on the acausal reference and store its golden trace (the
+    pressures, speeds, acceleration and gear) with its provenance: gbtest version, parameter
+    hash, solver tolerances. `gbtest run --against FOLDER` scores runs against them."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from gbtest.scenario import collect
+
+    files = _guarded(lambda: collect(paths or ["scenarios"]))
+    scenarios, bad = _load_all(files)
+    for _, exc in bad:
+        _error(exc)
+    plant = [sc for sc in scenarios if sc.model != "drivetrain"]
+    failed = bool(bad)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        results = pool.map(_build_one, plant, [out] * len(plant))
+        for k, (sc, res) in enumerate(zip(plant, results, strict=True), 1):
+            if isinstance(res, GbtestError):
+                _error(res)
+                failed = True
+                continue
+            typer.echo(f"[{k}/{len(plant)}] {sc.name} -> {res}", err=True)
+    typer.echo(f"{len(plant)} golden traces in {out}")
+    if failed:
+        raise typer.Exit(2)
 
 
 @bench_app.command("plant")

@@ -36,6 +36,7 @@ class ScenarioResult:
     plot_svg: str | None = None  # its plots for report.html
     can_messages: list[Any] = field(default_factory=list)  # the closed loop's bus traffic
     can_log: Any = None  # Path of the stored CAN log
+    against: dict[str, Any] | None = None  # deviations from the golden trace
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:

@@ -124,3 +124,44 @@ def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path
     expected = trace["w/engine"][idx] * 60.0 / (2.0 * np.pi)
     scale = codec.frame("ENG_1").message.get_signal_by_name("EngineSpeed").scale
     assert np.max(np.abs(rpm - expected)) <= scale  # within the signal's resolution
+
+
+def test_golden_reference_build_and_a_run_scored_against_it(tmp_path: Path) -> None:
+    golden = tmp_path / "golden"
+    scen = str(ROOT / "scenarios" / "paper_n12.toml")
+    res = CliRunner().invoke(app, ["reference", "build", scen, "--out", str(golden)])
+    assert res.exit_code == 0, res.output
+    prov = json.loads((golden / "paper_n12.json").read_text())
+    assert prov["model"] == "acausal" and prov["solver"]["method"] == "BDF"
+    assert len(prov["parameters_sha256"]) == 64 and prov["scenario"] == "paper_n12"
+    for model in ("acausal", "causal"):
+        out = tmp_path / model
+        args = ["run", scen, "--model", model, "--against", str(golden), "--out", str(out)]
+        assert CliRunner().invoke(app, args).exit_code == 0
+        against = json.loads((out / "summary.json").read_text())["scenarios"][0]["against"]
+        assert against["parameters_match"]
+        sig = against["signals"]
+        if model == "acausal":  # the same model: nothing but the storage quantum (1 mbar)
+            assert all(s["max"] <= 0.0005 + 1e-9 for s in sig.values() if s["unit"] == "bar")
+            assert all(s["tube_ok"] for s in sig.values())
+        else:  # the causal model misses the dip of p_A while E fills (the paper's point)
+            assert not sig["p/A"]["tube_ok"] and 3.0 < sig["p/A"]["t_max"] < 3.2
+            assert sig["p/A"]["violations"] and sig["p/A"]["max"] > 0.5
+    res = CliRunner().invoke(app, ["run", scen, "--against", str(tmp_path / "none")])
+    assert res.exit_code == 2 and "--against: no folder" in res.stderr
+
+
+def test_golden_encoding_round_trips_within_half_a_quantum() -> None:
+    import numpy as np
+
+    from gbtest.golden import QUANTA, decode, encode
+
+    rng = np.random.default_rng(1)
+    t = np.arange(1, 5001) * 1e-3
+    trace = {"t": t, "p/A": 1e5 * (5.0 + rng.normal(size=t.size)), "w/IN": 300.0 * np.sin(t),
+             "gear/actual": np.where(t % 1.0 < 0.1, np.nan, np.floor(t))}  # fmt: skip
+    back = decode(encode(trace))
+    assert np.max(np.abs(back["t"] - t)) <= QUANTA["t"] / 2
+    assert np.max(np.abs(back["p/A"] - trace["p/A"])) <= QUANTA["p/"] / 2 + 1e-6
+    assert np.max(np.abs(back["w/IN"] - trace["w/IN"])) <= QUANTA["w/"] / 2 + 1e-9
+    assert np.array_equal(back["gear/actual"], trace["gear/actual"], equal_nan=True)

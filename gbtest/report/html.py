@@ -101,6 +101,24 @@ def _kpi_table(entry: dict[str, Any]) -> str:
     return f'<table class="kpi"><tr>{head}</tr>{"".join(rows)}</table>'
 
 
+def _against_table(entry: dict[str, Any]) -> str:
+    a = entry.get("against")
+    if not a:
+        return ""
+    rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{d['rms']:.3g}</td><td>{d['max']:.3g}</td>"
+        f"<td>{d['t_max']:.3f}</td><td>{'ok' if d['tube_ok'] else 'violated'}</td>"
+        f"<td>{html.escape(d['unit'])}</td></tr>"
+        for name, d in a["signals"].items()
+    )
+    note = "" if a.get("parameters_match") else " (built with other parameters)"
+    return (
+        f"<p>Against the golden trace{note}: tube ±{a['p_tol_bar']:g} bar, "
+        f"±{a['time_tol_s']:g} s</p><table><tr><th>signal</th><th>rms</th><th>max</th>"
+        f"<th>t_max s</th><th>tube</th><th>unit</th></tr>{rows}</table>"
+    )
+
+
 def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
     """Write report.html into the run folder from its summary.json and traces (or the plots
     already drawn, by scenario)."""
@@ -132,7 +150,7 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
             f'<section id="{html.escape(e["name"])}"><h2>{html.escape(e["name"])} '
             f'<span class="{e["verdict"]}">{e["verdict"]}</span></h2>'
             f"<p>{html.escape(e.get('file', '') + faults)}"
-            f"</p>{_kpi_table(e)}{body}</section>"
+            f"</p>{_kpi_table(e)}{_against_table(e)}{body}</section>"
         )
     page = (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'

@@ -80,6 +80,7 @@ class SummaryWriter:
                 "wall_s": round(r.wall_s, 4),
                 "trace": str(trace_file.relative_to(self.out)),
                 "can_log": str(r.can_log.relative_to(self.out)) if r.can_log else None,
+                "against": r.against,
             },
         )
         self.write_s += time.perf_counter() - t0
@@ -129,7 +130,7 @@ def trace_path(out: Path, name: str) -> Path:
     return out / "traces" / f"{safe_name(name)}.npz"
 
 
-def save_trace(path: Path, trace: dict[str, np.ndarray]) -> Path:
+def save_trace(path: Path, trace: dict[str, np.ndarray], level: int = 1) -> Path:
     """A trace as NPZ (numpy's format, read by ``np.load``); signal names keep their slashes
     as double underscores. Deflate at level 1: a third of the raw size at a tenth of the time
     of numpy's default level."""
@@ -137,7 +138,7 @@ def save_trace(path: Path, trace: dict[str, np.ndarray]) -> Path:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".npz.tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level) as z:
         for key, v in trace.items():
             with z.open(key.replace("/", "__") + ".npy", "w", force_zip64=True) as f:
                 np.lib.format.write_array(f, np.asanyarray(v), allow_pickle=False)
