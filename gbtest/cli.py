@@ -16,7 +16,7 @@ from gbtest.errors import GbtestError
 app = typer.Typer(
     help="gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers. "
     "Exit codes: 0 all passed, 1 a scenario failed, 2 bad usage or bad input, "
-    "3 infrastructure (bus not available, controller not answering).",
+    "3 infrastructure (bus not available, controller not answering), 130 interrupted.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -30,7 +30,7 @@ def _root() -> None:
     """gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers.
 
     Exit codes: 0 all passed, 1 a scenario failed, 2 bad usage or bad input,
-    3 infrastructure (bus not available, hardware not answering).
+    3 infrastructure (bus not available, hardware not answering), 130 interrupted.
     """
 
 
@@ -151,6 +151,12 @@ def run(
     time_tol: Annotated[
         float, typer.Option("--time-tol", help="--against: time tolerance of the tube, s.")
     ] = 0.01,
+    rerun: Annotated[
+        bool,
+        typer.Option(
+            "--rerun", help="Write a rerun recording (rerun/<scenario>.rrd) per scenario."
+        ),
+    ] = False,
 ) -> None:
     """Run scenarios, print a results table, write summary.json and traces.
 
@@ -158,7 +164,8 @@ def run(
 
     Exit code 0 when every scenario passed (or failed as expected), 1 when one failed,
     2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened or
-    the controller stops answering (the reports of the scenarios that finished stay).
+    the controller stops answering, 130 when interrupted (the reports of the scenarios that
+    finished stay, in every case).
     """
     from gbtest.can.bus import bus_from_config, parse_bus
     from gbtest.report.summary import SummaryWriter, new_run_dir
@@ -178,6 +185,10 @@ def run(
         spec = _guarded(lambda: bus_from_config(str(config)))
     t_start = time.perf_counter()
     choice = LoopChoice(controller, spec, realtime, seed)
+    if rerun:
+        from gbtest.viz import _rr
+
+        _guarded(_rr)  # the SDK is an extra: say so before running anything
     vs = None
     if against is not None:
         if not against.is_dir():
@@ -212,9 +223,10 @@ def run(
         typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
         raise typer.Exit(2)
     done = 0
+    interrupted = False
     work_s = report_s = 0.0  # the scenarios' run time, and the reports' share of it
     try:
-        for i, sc, outcome in _run_all(scenarios, choice, jobs, model, out_dir, vs):
+        for i, sc, outcome in _run_all(scenarios, choice, jobs, model, out_dir, vs, rerun):
             done += 1
             if isinstance(outcome, GbtestError):
                 err = outcome
@@ -235,7 +247,7 @@ def run(
             _progress(done, len(scenarios), sc.name, r.verdict, r.wall_s)
     except KeyboardInterrupt:
         typer.echo(f"gbtest: interrupted: {done} of {len(scenarios)} scenarios ran", err=True)
-        infra = True
+        interrupted = True
     rows = dict(sorted(rows.items()))
     from gbtest.report.html import build_html
 
@@ -253,6 +265,8 @@ def run(
         ", ".join(f"{n} {v}" for v, n in counts.items() if n)
         + f"  ->  {out_dir}  ({total:.1f} s; scenarios {work_s:.1f} s, reports {writing:.1f} s)"
     )
+    if interrupted:
+        raise typer.Exit(130)  # 128 + SIGINT, as shells report an interrupted command
     if infra:
         raise typer.Exit(3)
     if bad_input:
@@ -267,6 +281,7 @@ def _run_one(
     model: str | None = None,
     out: Path | None = None,
     against: tuple[Path, float, float] | None = None,
+    rerun: bool = False,
 ) -> Any:
     """One scenario in a worker process: its result, or the gbtest error it raised. With a
     report folder, the worker stores the trace and draws the plots itself: in parallel, and
@@ -289,6 +304,13 @@ def _run_one(
             t0 = time.perf_counter()
             r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
             r.plot_svg = scenario_plots(sc.name, r.shifts, _fault_windows(sc), r.trace)
+            if rerun:
+                from gbtest.report.summary import safe_name
+                from gbtest.viz import write_rrd
+
+                events, frames = _timeline(sc, r)
+                write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events,
+                          frames)  # fmt: skip
             r.trace = {}
             if r.can_messages:
                 from gbtest.can.record import write_log
@@ -302,6 +324,33 @@ def _run_one(
         return exc
     except Exception as exc:  # a bug must not cost the reports of the other scenarios
         return SimulationError(f"{sc.file}: internal error: {type(exc).__name__}: {exc}")
+
+
+def _timeline(sc: Any, r: Any) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
+    """The text logs of a recording: fault, shift, emergency and mode events; CAN frames."""
+    events: list[tuple[float, str]] = []
+    for f in sc.faults:
+        events.append((f.start, f"FAULT {f.label} on"))
+        if f.end != float("inf"):
+            events.append((f.end, f"FAULT {f.label} off"))
+    for s in r.shifts:
+        events.append((s["t_command"], f"shift {s['frm']}->{s['to']} commanded"))
+        events.append((s["t_command"] + s["shift_s"], f"shift {s['frm']}->{s['to']} synchronised"))
+    if r.emergency is not None:
+        events.append((r.emergency, "EMERGENCY program entered"))
+    events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
+    frames: list[tuple[float, str]] = []
+    if r.can_messages:
+        from gbtest.can.dbc import Codec
+        from gbtest.paths import reference_file
+
+        codec = Codec(reference_file("gearbox.dbc"))
+        for m in r.can_messages:
+            fr = codec.by_id.get(m.arbitration_id)
+            label = fr.name if fr else hex(m.arbitration_id)
+            side = "rx" if m.is_rx else "tx"
+            frames.append((m.timestamp, f"{side} {label} {bytes(m.data).hex(' ')}"))
+    return sorted(events), frames
 
 
 def _fault_windows(sc: Any) -> list[dict[str, Any]]:
@@ -320,17 +369,18 @@ def _run_all(
     model: str | None,
     out: Path | None,
     against: tuple[Path, float, float] | None = None,
+    rerun: bool = False,
 ) -> Any:
     """(index, scenario, result or error) as each finishes, with jobs worker processes."""
     if jobs == 1:
         for i, sc in enumerate(scenarios):
-            yield i, sc, _run_one(sc, choice, model, out, against)
+            yield i, sc, _run_one(sc, choice, model, out, against, rerun)
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {
-            pool.submit(_run_one, sc, choice, model, out, against): i
+            pool.submit(_run_one, sc, choice, model, out, against, rerun): i
             for i, sc in enumerate(scenarios)
         }
         try:
@@ -354,6 +404,36 @@ def report(
         if not (run_dir / "summary.json").is_file():
             raise InputError(str(run_dir), "", "no summary.json: not a gbtest run folder")
         typer.echo(str(build_html(run_dir)))
+
+    _guarded(run)
+
+
+@app.command()
+def view(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder written with --rerun.")],
+    scenario: Annotated[
+        str | None, typer.Argument(help="One scenario's recording (default: all of them).")
+    ] = None,
+) -> None:
+    """Open the rerun viewer on a run's recordings."""
+    import shutil
+    import subprocess
+
+    from gbtest.errors import InputError
+    from gbtest.report.summary import safe_name
+
+    def run() -> None:
+        files = sorted((run_dir / "rerun").glob("*.rrd"))
+        if scenario is not None:
+            files = [f for f in files if f.stem == safe_name(scenario)]
+        if not files:
+            what = f"for {scenario!r} " if scenario else ""
+            raise InputError(str(run_dir), "", f"no rerun recording {what}(run with --rerun)")
+        viewer = shutil.which("rerun")
+        if viewer is None:
+            raise InputError(str(run_dir), "", "the rerun viewer is not installed (rerun-sdk)")
+        typer.echo(f"opening {len(files)} recording(s) in the rerun viewer")
+        subprocess.Popen([viewer, *map(str, files)])
 
     _guarded(run)
 

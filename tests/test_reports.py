@@ -165,3 +165,59 @@ def test_golden_encoding_round_trips_within_half_a_quantum() -> None:
     assert np.max(np.abs(back["p/A"] - trace["p/A"])) <= QUANTA["p/"] / 2 + 1e-6
     assert np.max(np.abs(back["w/IN"] - trace["w/IN"])) <= QUANTA["w/"] / 2 + 1e-9
     assert np.array_equal(back["gear/actual"], trace["gear/actual"], equal_nan=True)
+
+
+def test_rerun_recording_holds_the_traced_pressures_and_the_events(tmp_path: Path) -> None:
+    import numpy as np
+
+    from gbtest.report.summary import load_trace
+    from gbtest.viz import read_scalars, read_text
+
+    out = tmp_path / "r"
+    scen = str(ROOT / "scenarios" / "faults" / "can_engine_timeout.toml")
+    assert CliRunner().invoke(app, ["run", scen, "--rerun", "--out", str(out)]).exit_code == 0
+    rrd = out / "rerun" / "can_engine_timeout.rrd"
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    trace = load_trace(out / entry["trace"])
+    logged = read_scalars(rrd)
+    for element in ("line", "A", "E", "B"):
+        t, v = logged[f"/pressure/{element}"]
+        assert np.max(np.abs(t - trace["t"])) < 1.5e-9  # the timeline is in whole ns
+        assert np.array_equal(v, trace[f"p/{element}"])  # exactly what the trace holds
+    assert {"/speed/engine", "/torque/E", "/mode/A", "/gear/actual", "/vehicle/v"} <= set(logged)
+    events = read_text(rrd, "/events")
+    assert "FAULT can.timeout on ENG_1 on" in events and "EMERGENCY program entered" in events
+    assert any(e.startswith("shift 1->2 commanded") for e in events)
+    frames = read_text(rrd, "/can")
+    assert any(f.startswith("tx ENG_1") for f in frames) and any(
+        "rx EGS_ACT_1" in f for f in frames
+    )
+    res = CliRunner().invoke(app, ["view", str(tmp_path / "r"), "no_such_scenario"])
+    assert res.exit_code == 2 and "no rerun recording" in res.stderr
+
+
+def test_an_interrupted_run_keeps_the_reports_of_the_finished_scenarios(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "r"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gbtest.cli", "run", str(ROOT / "scenarios"), "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        summary = out / "summary.json"
+        if summary.is_file() and len(json.loads(summary.read_text())["scenarios"]) >= 2:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    entries = json.loads((out / "summary.json").read_text())["scenarios"]
+    assert 2 <= len(entries) < 29
+    assert all((out / e["trace"]).is_file() for e in entries)
+    assert (out / "report.html").is_file() and (out / "junit.xml").is_file()
