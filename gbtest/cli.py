@@ -409,6 +409,32 @@ def report(
 
 
 @app.command()
+def diff(
+    run_a: Annotated[Path, typer.Argument(help="Reference run folder.")],
+    run_b: Annotated[Path, typer.Argument(help="Run folder compared with it.")],
+    p_tol: Annotated[float, typer.Option("--p-tol", help="Pressure tube, bar.")] = 0.3,
+    time_tol: Annotated[float, typer.Option("--time-tol", help="Time tube, s.")] = 0.01,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+) -> None:
+    """Pressure and speed deviations between two runs, scenario by scenario (e.g. hardware
+    against virtual EGS, causal against acausal): RMS, maximum, where, tube verdict."""
+    from gbtest.golden import diff_runs
+
+    result = _guarded(lambda: diff_runs(run_a, run_b, p_tol, time_tol))
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    typer.echo(f"{run_b} against {run_a}; tube +-{p_tol:g} bar, +-{time_tol:g} s")
+    typer.echo(f"{'scenario':<30} {'signal':<9} {'rms':>9} {'max':>9} {'t_max s':>8}  tube")
+    for name, signals in result["scenarios"].items():
+        for sig, d in signals.items():
+            typer.echo(
+                f"{name:<30} {sig:<9} {d['rms']:>9.4g} {d['max']:>9.4g} {d['t_max']:>8.3f}  "
+                f"{'ok' if d['tube_ok'] else 'violated'} {d['unit']}"
+            )
+
+
+@app.command()
 def view(
     run_dir: Annotated[Path, typer.Argument(help="A run folder written with --rerun.")],
     scenario: Annotated[

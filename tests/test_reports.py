@@ -221,3 +221,21 @@ def test_an_interrupted_run_keeps_the_reports_of_the_finished_scenarios(tmp_path
     assert 2 <= len(entries) < 29
     assert all((out / e["trace"]).is_file() for e in entries)
     assert (out / "report.html").is_file() and (out / "junit.xml").is_file()
+
+
+def test_gbtest_diff_shows_where_two_runs_differ(tmp_path: Path) -> None:
+    scen = str(ROOT / "scenarios" / "paper_n12.toml")
+    for model in ("acausal", "causal"):
+        args = ["run", scen, "--model", model, "--out", str(tmp_path / model)]
+        assert CliRunner().invoke(app, args).exit_code == 0
+    res = CliRunner().invoke(
+        app, ["diff", str(tmp_path / "acausal"), str(tmp_path / "causal"), "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    sig = json.loads(res.stdout)["scenarios"]["paper_n12"]
+    assert 3.0 < sig["p/A"]["t_max"] < 3.2 and not sig["p/A"]["tube_ok"]  # the dip of p_A
+    assert sig["p/C"]["max"] < 1e-9  # C is not used on the way N->1->2: no difference
+    same = CliRunner().invoke(
+        app, ["diff", str(tmp_path / "causal"), str(tmp_path / "causal"), "--json"]
+    )
+    assert all(d["max"] == 0.0 for d in json.loads(same.stdout)["scenarios"]["paper_n12"].values())

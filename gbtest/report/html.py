@@ -152,12 +152,19 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
             f"<p>{html.escape(e.get('file', '') + faults)}"
             f"</p>{_kpi_table(e)}{_against_table(e)}{body}</section>"
         )
+    from gbtest.kpis import DEFINITIONS
+
+    defs = "".join(
+        f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>"
+        for k, v in doc.get("kpi_definitions", DEFINITIONS).items()
+    )
     page = (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>gbtest report {html.escape(run_dir.name)}</title><style>{CSS}</style></head>"
         f"<body><h1>gbtest report {html.escape(run_dir.name)}</h1><p>{html.escape(counts)}</p>"
         "<table><tr><th>scenario</th><th>verdict</th><th>gears</th><th>emergency</th>"
-        f"<th>notes</th></tr>{''.join(rows)}</table>{''.join(sections)}</body></html>\n"
+        f"<th>notes</th></tr>{''.join(rows)}</table>{''.join(sections)}"
+        f"<h2>KPI definitions</h2><dl>{defs}</dl></body></html>\n"
     )
     out = run_dir / "report.html"
     out.write_text(page)
