@@ -187,8 +187,12 @@ def test_fault_bus_corrupts_frames_as_catalogued() -> None:
     frozen = [d.counter for t, d in got.items() if 2.0 <= t < 3.0]
     assert len(set(frozen)) == 1 and all(d.crc_ok for t, d in got.items() if 2.0 <= t < 3.0)
     assert all(d.counter == -1 for t, d in got.items() if 3.0 <= t < 4.0)  # one byte short
-    delayed = [m for m in inner.sent if 4.0 <= m.timestamp < 5.0]  # type: ignore[attr-defined]
-    assert len(delayed) == 100 and inner.sent.index(delayed[0]) > 0
+    # sent from 4 s to 5 s, on the bus 25 ms later: off the 10 ms grid (the timestamp is
+    # the release)
+    off_grid = [m for m in inner.sent  # type: ignore[attr-defined]
+                if abs(m.timestamp * 100 - round(m.timestamp * 100)) > 0.25]  # fmt: skip
+    assert len(off_grid) == 100
+    assert min(m.timestamp for m in off_grid) == pytest.approx(4.025)
     rng = rng_for(1, faults[0])
     assert isinstance(rng.random(), float)
 
