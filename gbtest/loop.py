@@ -32,10 +32,11 @@ from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import reference_file
 from gbtest.plant import AcausalPlant, CausalPlant, Trace
-from gbtest.scenario import DRIVER_INPUTS
+from gbtest.scenario import DRIVER_INPUTS, MANUAL_GEAR
 from gbtest.signals import Signal
 
 SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> DBC lever codes
+LEVER_MANUAL = 4  # DBC lever code of the manual gate
 # What the I/O unit reported to the controller (frame units: rpm, °C), faults included.
 SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
 _channels = itertools.count()
@@ -104,6 +105,8 @@ class ClosedLoop:
     ) -> None:
         self.opts = options or LoopOptions()
         self.driver = dict(inputs)
+        # the manual-gate gear is for the controller only: the valve body sees D
+        inputs = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
         self.plant: Any
         if model == "acausal":
             # The reference advances between controller instants, in lock-step only.
@@ -187,6 +190,10 @@ class ClosedLoop:
         t_act = self.engine.torque_at(w_e, ped, request)[0]
         sel = self.driver.get("selector")
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
+        manual_sig = self.driver.get(MANUAL_GEAR)
+        manual = round(manual_sig.value(now)) if manual_sig is not None else 0
+        if manual:
+            code = LEVER_MANUAL
         w_wheels = out("w/wheels")
         radius = self.radius
         brake = self.driver.get("brake")
@@ -209,6 +216,7 @@ class ClosedLoop:
             "OutputSpeed": out("w/OUT") / RPM,
             "OilTemperature": self.opts.oil_temp_c,
             "SelectorLever": float(code),
+            "ManualGear": float(manual),
         }
         if self._sensor_faults:
             self.inject.sensors(sensors, now)

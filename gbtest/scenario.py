@@ -26,6 +26,8 @@ from gbtest.signals import Constant, Signal, Table, parse_signal
 MODELS = (*PLANT_MODELS, "drivetrain")
 CONTROLLERS = ("none", "virtual", "hardware")
 DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver does in closed loop
+MANUAL_GEAR = "lever/manual_gear"  # the gear asked for in the manual gate (0: not in it)
+MANUAL_GATES = {f"M{n}": n for n in range(1, 6)}  # the lever in the manual gate, gear n
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
 MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
@@ -425,7 +427,12 @@ def _inputs(
                     f"inputs.{k}",
                     f"unknown input; expected one of {', '.join(sorted(known))}",
                 )
-            inputs[k] = _input_signal(k, v, file)
+            if k == "selector":
+                inputs[k], manual = _selector(v, file, controller != "none")
+                if manual is not None:
+                    inputs[MANUAL_GEAR] = manual
+            else:
+                inputs[k] = parse_signal(v, file, f"inputs.{k}")
     return inputs
 
 
@@ -591,10 +598,10 @@ def _known_inputs(model: str, network: Path) -> set[str]:
     return plant_inputs(load_circuit(network))
 
 
-def _input_signal(name: str, spec: Any, file: str) -> Signal:
-    """An input's signal; the selector lever also takes "D" or steps [[t, "N"], [1.0, "D"]]."""
-    if name != "selector":
-        return parse_signal(spec, file, f"inputs.{name}")
+def _selector(spec: Any, file: str, closed_loop: bool) -> tuple[Signal, Signal | None]:
+    """The lever: "D" or steps [[0.0, "N"], [1.0, "D"], [9.0, "M3"]]. The valve body sees D
+    in the manual gate (its shifts are electronic); the gear asked for there is a second
+    signal, read only by the controller (None when the lever never goes there)."""
     where = "inputs.selector"
     if isinstance(spec, str):
         spec = [[0.0, spec]]
@@ -607,17 +614,25 @@ def _input_signal(name: str, spec: Any, file: str) -> Signal:
         raise InputError(file, where, 'expected "D" or steps [[0.0, "N"], [1.0, "D"]]')
     times: list[float] = []
     codes: list[float] = []
+    gears: list[float] = []
     for t, pos in spec:
-        if pos not in SELECTOR_CODE:
-            raise InputError(file, where, f"lever position {pos!r}: expected P, R, N or D")
+        if pos not in SELECTOR_CODE and pos not in MANUAL_GATES:
+            raise InputError(
+                file, where, f"lever position {pos!r}: expected P, R, N, D or M1-M5 (manual gate)"
+            )
+        if pos in MANUAL_GATES and not closed_loop:
+            raise InputError(file, where, f"{pos}: the manual gate needs controller = 'virtual'")
         if times and t < times[-1]:
             raise InputError(file, where, "step times must not decrease")
         if times:
             times.append(float(t))
             codes.append(codes[-1])
+            gears.append(gears[-1])
         times.append(float(t))
-        codes.append(SELECTOR_CODE[pos])
-    return Table(times, codes)
+        codes.append(SELECTOR_CODE.get(pos, SELECTOR_CODE["D"]))
+        gears.append(float(MANUAL_GATES.get(pos, 0)))
+    manual = Table(times, gears) if any(gears) else None
+    return Table(times, codes), manual
 
 
 def collect(paths: list[str]) -> list[Path]:

@@ -72,7 +72,7 @@ MALFORMED: dict[str, tuple[str, str]] = {
     ),
     "selector_word": (
         BASE.replace('[0.5, "D"]', '[0.5, "Drive"]'),
-        "inputs.selector: lever position 'Drive': expected P, R, N or D",
+        "inputs.selector: lever position 'Drive': expected P, R, N, D or M1-M5",
     ),
     "gear_numbers_not_names": (
         BASE.replace("[expect]\n", "[expect]\ngear_sequence = [1, 2]\n"),
@@ -206,3 +206,17 @@ def test_a_hardware_scenario_without_a_bus_is_refused_in_one_line(tmp_path: Path
     assert "hw.toml: --bus: a hardware controller needs --bus INTERFACE:CHANNEL" in res.stderr
     res = CliRunner().invoke(app, ["run", str(path), "-j", "2", "--bus", "virtual:x"])
     assert res.exit_code == 2 and "hardware and real-time runs are serial" in res.stderr
+
+
+def test_the_manual_gate_reaches_only_the_controller(tmp_path: Path) -> None:
+    from gbtest.scenario import MANUAL_GEAR, load_scenario
+
+    sc = load_scenario(ROOT / "scenarios" / "manual_gate.toml")
+    lever, gear = sc.inputs["selector"], sc.inputs[MANUAL_GEAR]
+    assert [lever.value(t) for t in (5.0, 12.0, 17.0, 21.0)] == [3.0] * 4  # the valve body: D
+    assert [gear.value(t) for t in (5.0, 12.0, 17.0, 21.0)] == [0.0, 3.0, 2.0, 0.0]
+    path = tmp_path / "open.toml"
+    path.write_text(OPEN_LOOP.replace('selector = [[0.0, "N"], [1.0, "D"]]',
+                                      'selector = [[0.0, "N"], [1.0, "M2"]]'))  # fmt: skip
+    code, _, err = _check(path)
+    assert code == 2 and "inputs.selector: M2: the manual gate needs controller" in err

@@ -35,6 +35,7 @@ class Sensors:
     output_speed: float = 0.0  # rad/s
     oil_temp: float = 80.0  # °C
     selector: str = "N"
+    manual_gear: int = 0  # the gear asked for in the manual gate (0: automatic)
 
 
 @dataclass
@@ -143,6 +144,9 @@ class EgsController:
             return
         n = int(g)
         w_out, pedal = s.output_speed, s.pedal
+        if s.manual_gear:
+            self._decide_manual(now, s, n)
+            return
         if n < 5 and w_out > self.cal.up[f"{n}-{n + 1}"](pedal) and pedal < self.cal.kickdown:
             self._start(now, g, str(n + 1), "up")
         elif n > 1 and (
@@ -152,6 +156,20 @@ class EgsController:
                 and w_out < self.cal.up[f"{n - 1}-{n}"](1.0))
         ):  # fmt: skip
             self._start(now, g, str(n - 1), "down")
+
+    def _decide_manual(self, now: float, s: Sensors, n: int) -> None:
+        """Manual gate: one gear at a time towards the driver's, unless the engine would
+        over-rev (no downshift above the kickdown speed limit; an upshift at the full-load
+        line) or stall (a downshift below the coast line)."""
+        cal, want, w_out = self.cal, s.manual_gear, s.output_speed
+        if n < 5 and w_out > cal.up[f"{n}-{n + 1}"](1.0):
+            self._start(now, str(n), str(n + 1), "up")  # protects the engine at its limit
+        elif n > 1 and w_out < cal.down[f"{n}-{n - 1}"](0.0):
+            self._start(now, str(n), str(n - 1), "down")  # protects the engine from stalling
+        elif want > n:
+            self._start(now, str(n), str(n + 1), "up")
+        elif want < n and w_out * cal.ratio[str(n - 1)] < cal.phases["kickdown_max_rpm"] * RPM:
+            self._start(now, str(n), str(n - 1), "down")
 
     def _start(self, now: float, frm: str, to: str, kind: str) -> None:
         el_from, el_to = set(self.cal.elements[frm]), set(self.cal.elements[to])

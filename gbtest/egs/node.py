@@ -18,7 +18,8 @@ from gbtest.egs.controller import GEAR_CODE, Commands, EgsController, Sensors
 WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
 FAULT_E2E, FAULT_SPEED, FAULT_LOAD = 4, 5, 6
 FAULT_RATIO, FAULT_OUTPUT_SENSOR, FAULT_OIL_SENSOR = 7, 8, 9
-SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D"}
+SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D", 4: "D"}  # 4: the manual gate, in D
+LEVER_MANUAL = 4
 
 
 class VirtualEgs:
@@ -81,6 +82,8 @@ class VirtualEgs:
             else:  # implausible: substitute value, reported, no limp-home
                 s.oil_temp, self.dtc = wd["oil_substitute_c"], FAULT_OIL_SENSOR
             s.selector = SELECTORS.get(int(v["SelectorLever"]), s.selector)
+            manual = int(v["ManualGear"]) if int(v["SelectorLever"]) == LEVER_MANUAL else 0
+            s.manual_gear = manual if 1 <= manual <= 5 else 0
 
     def _watchdog(self, now: float) -> int:
         if self.started is None:
