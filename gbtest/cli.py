@@ -158,7 +158,8 @@ def run(
         ),
     ] = False,
 ) -> None:
-    """Run scenarios, print a results table, write summary.json and traces.
+    """Run scenarios, print a results table, write the reports (summary.json, junit.xml,
+    report.html, traces, CAN logs).
 
     A scenario with a [sweep] runs as one variant per combination of the swept values.
 
@@ -470,7 +471,7 @@ def check(
         list[str], typer.Argument(help="Scenario files, folders of them, or glob patterns.")
     ],
 ) -> None:
-    """Validate scenario files without running them: one line per bad file.
+    """Validate scenario files without running them: one line per error.
 
     Exit code 0 when every file is valid, 2 when one is not.
     """
