@@ -151,6 +151,14 @@ def run(
     time_tol: Annotated[
         float, typer.Option("--time-tol", help="--against: time tolerance of the tube, s.")
     ] = 0.01,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="With --out: run only the scenarios whose result that folder lacks "
+            "(same inputs, same id).",
+        ),
+    ] = False,
     rerun: Annotated[
         bool,
         typer.Option(
@@ -203,6 +211,14 @@ def run(
     if not files:
         typer.echo(f"gbtest: error: no scenario files in {' '.join(paths)}", err=True)
         raise typer.Exit(2)
+    if resume and out is None:
+        typer.echo("gbtest: error: --resume: name the run folder to resume with --out", err=True)
+        raise typer.Exit(2)
+    earlier: dict[str, dict[str, Any]] = {}
+    if resume and out is not None and (out / "summary.json").is_file():
+        for e in json.loads((out / "summary.json").read_text())["scenarios"]:
+            if e.get("id") and e["verdict"] in ("pass", "fail", "xfail"):
+                earlier[e["id"]] = e
     out_dir = out if out is not None else new_run_dir(Path("reports"))
     out_dir.mkdir(parents=True, exist_ok=True)
     writer = SummaryWriter(out_dir)
@@ -214,11 +230,25 @@ def run(
         writer.add_error(str(f), f.stem, str(exc), position=-1.0)
         rows[-len(rows) - 1] = (f.stem, "error", "", str(exc).splitlines()[0])
         bad_input = True
-    scenarios = [
+    selected = [
         sc
         for sc in loaded
         if not keyword or keyword in sc.name or any(keyword in t for t in sc.tags)
     ]
+    scenarios, position = [], []  # what runs now, and where each stands in the file order
+    for k, sc in enumerate(selected):
+        done_before = earlier.get(sc.run_id(seed))
+        if done_before is None:
+            scenarios.append(sc)
+            position.append(k)
+            continue
+        writer.keep(done_before, k)
+        notes = "; ".join(done_before.get("failures", []))
+        rows[k] = (sc.name, done_before["verdict"], " ".join(done_before["gear_sequence"]),
+                           f"(kept) {notes}".strip())  # fmt: skip
+    if earlier:
+        typer.echo(f"resuming: {len(selected) - len(scenarios)} kept, {len(scenarios)} to run",
+                   err=True)  # fmt: skip
     hardware = choice.controller == "hardware" or any(s.controller == "hardware" for s in scenarios)
     if jobs > 1 and (hardware or realtime):
         typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
@@ -232,8 +262,10 @@ def run(
             if isinstance(outcome, GbtestError):
                 err = outcome
                 _error(err)
-                writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), i)
-                rows[i] = (sc.name, "error", "", str(err).splitlines()[0])
+                writer.add_error(
+                    sc.file, sc.name, str(err), getattr(err, "trace", None), position[i]
+                )
+                rows[position[i]] = (sc.name, "error", "", str(err).splitlines()[0])
                 _progress(done, len(scenarios), sc.name, "error", None)
                 if err.exit_code == 3:
                     infra = True
@@ -241,10 +273,11 @@ def run(
                 bad_input = bad_input or err.exit_code == 2
                 continue
             r = outcome
-            writer.add(r, i)
+            writer.add(r, position[i])
             work_s += r.wall_s
             report_s += r.stats.get("report_s", 0.0)
-            rows[i] = (sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures))
+            gears = " ".join(r.gear_sequence)
+            rows[position[i]] = (sc.name, r.verdict, gears, "; ".join(r.failures))
             _progress(done, len(scenarios), sc.name, r.verdict, r.wall_s)
     except KeyboardInterrupt:
         typer.echo(f"gbtest: interrupted: {done} of {len(scenarios)} scenarios ran", err=True)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import datetime
 import hashlib
 import json
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +30,13 @@ BAR = 1e5
 
 def parameter_hash() -> str:
     """SHA-256 over every parameter file under reference/ (golden traces left out)."""
+    return _parameter_hash(str(reference_dir()))
+
+
+@cache
+def _parameter_hash(folder: str) -> str:
     h = hashlib.sha256()
-    root = reference_dir()
+    root = Path(folder)
     for path in sorted(root.rglob("*")):
         if path.is_file() and "golden" not in path.relative_to(root).parts:
             h.update(str(path.relative_to(root)).encode())

@@ -31,6 +31,7 @@ class ScenarioResult:
     emergency: float | None = None
     stats: dict[str, Any] = field(default_factory=dict)
     shifts: list[dict[str, Any]] = field(default_factory=list)  # KPIs per shift
+    seed: int = 0  # the seed the run used
     # written where the scenario ran (a worker process), so the trace need not travel back
     trace_file: Any = None  # Path of the stored trace
     plot_svg: str | None = None  # its plots for report.html
@@ -178,4 +179,5 @@ def run_scenario(
         stats,
         shifts,
         can_messages=can_messages,
+        seed=seed,
     )

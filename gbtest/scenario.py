@@ -7,6 +7,8 @@ wrong field gets one line naming the file, the field path and what was expected.
 from __future__ import annotations
 
 import difflib
+import hashlib
+import json
 import tomllib
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -118,6 +120,17 @@ class Scenario:
     bus: str | None = None  # INTERFACE:CHANNEL for a hardware controller
     oil_temp_c: float = 80.0  # what the oil temperature sensor reads (the plant is isothermal)
     variant: dict[str, Any] = field(default_factory=dict)  # swept values of this variant
+    doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
+
+    def run_id(self, seed: int | None = None) -> str:
+        """A stable id of this run from its inputs: the scenario document, the seed, the
+        gbtest version and the reference parameters. Same inputs, same id."""
+        from gbtest import __version__
+        from gbtest.golden import parameter_hash
+
+        used = self.seed if seed is None else seed
+        key = f"{self.doc_sha256}|{used}|{__version__}|{parameter_hash()}"
+        return hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
 class _Errors:
@@ -234,6 +247,13 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
 
 
 def _parse(data: dict[str, Any], file: str) -> Scenario:
+    sc = _parse_doc(data, file)
+    canonical = json.dumps(data, sort_keys=True, default=str)
+    sc.doc_sha256 = hashlib.sha256(canonical.encode()).hexdigest()
+    return sc
+
+
+def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     errs = _Errors()
     allowed = {"scenario", "inputs", "expect", "plant", "calibration", "fault", "initial", "sweep"}
     with errs.section():

@@ -114,3 +114,23 @@ def test_check_and_list_and_parallel_run(tmp_path: Path) -> None:
     assert [(s["name"], s["verdict"], s["gear_sequence"], s["events"]) for s in a] == [
         (s["name"], s["verdict"], s["gear_sequence"], s["events"]) for s in b
     ]
+
+
+def test_resume_runs_only_what_the_folder_lacks(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    stall, paper = (str(ROOT / "scenarios" / n) for n in ("stall_test.toml", "paper_n12.toml"))
+    assert CliRunner().invoke(app, ["run", stall, "--out", str(out)]).exit_code == 0
+    first = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert len(first["id"]) == 16
+    res = CliRunner().invoke(app, ["run", stall, paper, "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    assert "resuming: 1 kept, 1 to run" in res.stderr
+    assert "[1/1] pass  paper_n12" in res.stderr and "stall_test" not in res.stderr
+    entries = json.loads((out / "summary.json").read_text())["scenarios"]
+    assert [e["name"] for e in entries] == ["stall_test", "paper_n12"]  # the file order
+    assert entries[0] == first  # kept as it was
+    # other inputs, other id: a changed seed runs it again
+    res = CliRunner().invoke(app, ["run", stall, "--out", str(out), "--resume", "--seed", "5"])
+    assert "resuming: 0 kept, 1 to run" in res.stderr and "[1/1] pass  stall_test" in res.stderr
+    res = CliRunner().invoke(app, ["run", stall, "--resume"])
+    assert res.exit_code == 2 and "--resume: name the run folder" in res.stderr

@@ -54,11 +54,12 @@ class SummaryWriter:
             position,
             {
                 "name": sc.name,
+                "id": sc.run_id(r.seed),
                 "file": sc.file,
                 "model": r.model,
                 "tags": sc.tags,
                 "variant": sc.variant,
-                "seed": sc.seed,
+                "seed": r.seed,
                 "faults": [
                     {
                         "fault": f.spec.key,
@@ -99,6 +100,10 @@ class SummaryWriter:
             # what was recorded before the run broke off stays
             path = save_trace(trace_path(self.out, name), trace)
             entry["trace"] = str(path.relative_to(self.out))
+        self._insert(position, entry)
+
+    def keep(self, entry: dict[str, Any], position: float) -> None:
+        """An entry of an earlier, interrupted run that --resume does not run again."""
         self._insert(position, entry)
 
     def _insert(self, position: float | None, entry: dict[str, Any]) -> None:
