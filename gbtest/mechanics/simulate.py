@@ -171,15 +171,18 @@ class _SlipCrossing(_StateEvent):
 
 
 class _Breakaway(_StateEvent):
-    """A stuck element's torque reaching its static capacity."""
+    """A stuck element's torque reaching its static capacity. Elements stuck in parallel
+    (between the same two shafts) count as one: how the solve splits their common torque is
+    arbitrary, so only their summed torque against their summed capacity means anything."""
 
-    def __init__(self, sim: Simulator, element: int, row: int) -> None:
-        super().__init__(sim, element)
-        self.row = row
+    def __init__(self, sim: Simulator, members: list[tuple[int, int]]) -> None:
+        super().__init__(sim, members[0][0])
+        self.members = members  # (element, row of its constraint torque)
 
     def __call__(self, t: float, y: Vector) -> float:
-        tau = float(self.sim._evaluate(t, y)[1][self.row])
-        cap = self.e.tau0_max(t, self.sim.free[self.element])
+        lam = self.sim._evaluate(t, y)[1]
+        tau = sum(float(lam[row]) for _, row in self.members)
+        cap = sum(self.sim.net.friction[k].tau0_max(t, self.sim.free[k]) for k, _ in self.members)
         return cap - tau if self.e.one_way else cap - abs(tau)
 
 
@@ -324,12 +327,14 @@ class Simulator:
         events: list[_StateEvent] = []
         nc = len(self.net.constraints)
         stuck = self.net.stuck_of(self.modes)
+        parallel: dict[tuple[int, int, bool], list[tuple[int, int]]] = {}
         for k, e in enumerate(self.net.friction):
             md = self.modes[k]
             if md in (FORWARD, BACKWARD) and not (self.free[k] and not e.one_way):
                 events.append(_SlipCrossing(self, k, md))
             elif md == STUCK:
-                events.append(_Breakaway(self, k, nc + stuck.index(k)))
+                parallel.setdefault((e.a, e.b, e.one_way), []).append((k, nc + stuck.index(k)))
+        events += [_Breakaway(self, members) for members in parallel.values()]
         if self.coupling is not None:
             events += self.coupling.state_events(self)
         return events
@@ -377,28 +382,33 @@ class Simulator:
                 for k in locks:
                     self.modes[k] = STUCK
                 continue
-            best: tuple[float, int, int] | None = None
-            for j, k in enumerate(stuck):
+            best: tuple[float, list[int], int] | None = None
+            groups: dict[tuple[int, int, bool], list[int]] = {}
+            for j, k in enumerate(stuck):  # parallel elements break away together
                 e = net.friction[k]
-                tau = float(lam[nc + j])
-                cap = e.tau0_max(t, self.free[k])
+                groups.setdefault((e.a, e.b, e.one_way), []).append(j)
+            for (_, _, one_way), rows in groups.items():
+                members = [stuck[j] for j in rows]
+                tau = sum(float(lam[nc + j]) for j in rows)
+                cap = sum(net.friction[k].tau0_max(t, self.free[k]) for k in members)
                 limit = max(cap * (1.0 - BREAKAWAY_RTOL), TAU_ZERO)
-                if e.one_way:
+                if one_way:
                     over = tau > limit
                     direction = FORWARD
                 else:
                     over = abs(tau) > limit
                     direction = FORWARD if tau > 0.0 else BACKWARD
-                if over and k not in broke:
+                if over and not broke.intersection(members):
                     ratio = abs(tau) / cap if cap > 0.0 else np.inf
                     if best is None or ratio > best[0]:
-                        best = (ratio, k, direction)
+                        best = (ratio, members, direction)
             if best is None:
                 break
             # An element that broke away stays sliding through this iteration (the MSL
             # startForward/startBackward hysteresis), so the iteration ends.
-            self.modes[best[1]] = best[2]
-            broke.add(best[1])
+            for k in best[1]:
+                self.modes[k] = best[2]
+                broke.add(k)
         else:
             raise SimulationError(f"{net.file}: the friction modes did not settle at t = {t:.6f} s")
         for k, e in enumerate(net.friction):
