@@ -214,39 +214,52 @@ def run(
     if resume and out is None:
         typer.echo("gbtest: error: --resume: name the run folder to resume with --out", err=True)
         raise typer.Exit(2)
-    earlier: dict[str, dict[str, Any]] = {}
+    earlier: dict[str, tuple[int, dict[str, Any]]] = {}  # id -> (position, entry)
     if resume and out is not None and (out / "summary.json").is_file():
-        for e in json.loads((out / "summary.json").read_text())["scenarios"]:
-            if e.get("id") and e["verdict"] in ("pass", "fail", "xfail"):
-                earlier[e["id"]] = e
-    out_dir = out if out is not None else new_run_dir(Path("reports"))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    writer = SummaryWriter(out_dir)
-    rows: dict[int, tuple[str, str, str, str]] = {}
-    bad_input = infra = False
+        try:
+            old = json.loads((out / "summary.json").read_text())["scenarios"]
+        except (ValueError, KeyError, TypeError):
+            typer.echo(f"gbtest: error: {out / 'summary.json'}: not a gbtest summary", err=True)
+            raise typer.Exit(2) from None
+        for j, e in enumerate(old):
+            if isinstance(e, dict) and e.get("id"):
+                earlier[e["id"]] = (j, e)
     loaded, bad_files = _load_all(files)
-    for f, exc in bad_files:
-        _error(exc)
-        writer.add_error(str(f), f.stem, str(exc), position=-1.0)
-        rows[-len(rows) - 1] = (f.stem, "error", "", str(exc).splitlines()[0])
-        bad_input = True
     selected = [
         sc
         for sc in loaded
         if not keyword or keyword in sc.name or any(keyword in t for t in sc.tags)
     ]
+    rows: dict[float, tuple[str, str, str, str]] = {}
     scenarios, position = [], []  # what runs now, and where each stands in the file order
+    kept: list[tuple[float, dict[str, Any]]] = []
     for k, sc in enumerate(selected):
-        done_before = earlier.get(sc.run_id(seed))
-        if done_before is None:
+        how = (model if sc.model != "drivetrain" else None,
+               choice.controller if sc.controller != "none" else None)  # fmt: skip
+        rid = sc.run_id(seed, *how)
+        before = earlier.pop(rid, None)
+        if before is None or before[1].get("verdict") not in ("pass", "fail", "xfail"):
             scenarios.append(sc)
             position.append(k)
             continue
-        writer.keep(done_before, k)
-        notes = "; ".join(done_before.get("failures", []))
-        rows[k] = (sc.name, done_before["verdict"], " ".join(done_before["gear_sequence"]),
-                           f"(kept) {notes}".strip())  # fmt: skip
-    if earlier:
+        kept.append((k, before[1]))
+        notes = "; ".join(before[1].get("failures", []))
+        gears = " ".join(before[1].get("gear_sequence", []))
+        rows[k] = (sc.name, before[1]["verdict"], gears, f"(kept) {notes}".strip())
+    # what this run does not select stays as the earlier run left it, after the rest; a
+    # scenario run again under other settings replaces its old entry (and trace file)
+    running = {sc.name for sc in scenarios}
+    kept += [(1e6 + j, e) for j, e in earlier.values() if e.get("name") not in running]
+    out_dir = out if out is not None else new_run_dir(Path("reports"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    writer = SummaryWriter(out_dir, kept)
+    bad_input = infra = False
+    for n, (f, exc) in enumerate(bad_files):
+        _error(exc)
+        writer.add_error(str(f), f.stem, str(exc), position=-1.0 - len(bad_files) + n)
+        rows[-1.0 - len(bad_files) + n] = (f.stem, "error", "", str(exc).splitlines()[0])
+        bad_input = True
+    if resume and kept:
         typer.echo(f"resuming: {len(selected) - len(scenarios)} kept, {len(scenarios)} to run",
                    err=True)  # fmt: skip
     hardware = choice.controller == "hardware" or any(s.controller == "hardware" for s in scenarios)
@@ -420,7 +433,16 @@ def _run_all(
         try:
             for fut in as_completed(futures):
                 i = futures[fut]
-                yield i, scenarios[i], fut.result()
+                try:
+                    outcome = fut.result()
+                except Exception as exc:  # a worker that died must not cost the report
+                    from gbtest.errors import SimulationError
+
+                    sc = scenarios[i]
+                    outcome = SimulationError(
+                        f"{sc.file}: worker failed: {type(exc).__name__}: {exc}"
+                    )
+                yield i, scenarios[i], outcome
         finally:
             for fut in futures:
                 fut.cancel()
@@ -454,6 +476,9 @@ def diff(
     against virtual EGS, causal against acausal): RMS, maximum, where, tube verdict."""
     from gbtest.golden import diff_runs
 
+    if not (p_tol >= 0.0 and time_tol >= 0.0):
+        typer.echo("gbtest: error: --p-tol, --time-tol: expected values >= 0", err=True)
+        raise typer.Exit(2)
     result = _guarded(lambda: diff_runs(run_a, run_b, p_tol, time_tol))
     if as_json:
         typer.echo(json.dumps(result, indent=2))
@@ -675,6 +700,7 @@ app.add_typer(reference_app, name="reference")
 def _build_one(sc: Any, folder: Path) -> Any:
     """One golden trace, in a worker: the stored path, or the gbtest error."""
     from gbtest import golden
+    from gbtest.errors import SimulationError
     from gbtest.runner import run_scenario
 
     try:
@@ -682,6 +708,8 @@ def _build_one(sc: Any, folder: Path) -> Any:
         return golden.store(folder, sc.name, r.trace, golden.provenance(sc, r.stats))
     except GbtestError as exc:
         return exc
+    except Exception as exc:  # a bug in one build must not stop the others
+        return SimulationError(f"{sc.file}: internal error: {type(exc).__name__}: {exc}")
 
 
 @reference_app.command("build")

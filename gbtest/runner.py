@@ -32,6 +32,7 @@ class ScenarioResult:
     stats: dict[str, Any] = field(default_factory=dict)
     shifts: list[dict[str, Any]] = field(default_factory=list)  # KPIs per shift
     seed: int = 0  # the seed the run used
+    controller: str = "none"  # the controller it ran against
     # written where the scenario ran (a worker process), so the trace need not travel back
     trace_file: Any = None  # Path of the stored trace
     plot_svg: str | None = None  # its plots for report.html
@@ -180,4 +181,5 @@ def run_scenario(
         shifts,
         can_messages=can_messages,
         seed=seed,
+        controller=controller,
     )

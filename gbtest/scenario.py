@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
+import math
 import tomllib
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -122,14 +123,18 @@ class Scenario:
     variant: dict[str, Any] = field(default_factory=dict)  # swept values of this variant
     doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
 
-    def run_id(self, seed: int | None = None) -> str:
-        """A stable id of this run from its inputs: the scenario document, the seed, the
-        gbtest version and the reference parameters. Same inputs, same id."""
+    def run_id(
+        self, seed: int | None = None, model: str | None = None, controller: str | None = None
+    ) -> str:
+        """A stable id of this run from its inputs: the scenario document, the seed, the plant
+        model and controller it ran with, the gbtest version and the reference parameters.
+        Same inputs, same id."""
         from gbtest import __version__
         from gbtest.golden import parameter_hash
 
         used = self.seed if seed is None else seed
-        key = f"{self.doc_sha256}|{used}|{__version__}|{parameter_hash()}"
+        how = f"{model or self.model}|{controller or self.controller}"
+        key = f"{self.doc_sha256}|{used}|{how}|{__version__}|{parameter_hash()}"
         return hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
@@ -381,7 +386,8 @@ def _head(sc: dict[str, Any], file: str) -> tuple[str, str, Path, float, list[In
     with errs.section():
         if not _misspelt(sc, "duration", allowed):
             duration = _get(sc, "duration", (int, float), file, "scenario.")
-        if not duration > 0.0 and "duration" in sc:
+        if "duration" in sc and not 0.0 < duration < math.inf:
+            duration = 0.0
             raise InputError(file, "scenario.duration", "expected a duration > 0 s")
     model = sc.get("model", "drivetrain")
     network = Path()
@@ -636,7 +642,7 @@ def _selector(spec: Any, file: str, closed_loop: bool) -> tuple[Signal, Signal |
     codes: list[float] = []
     gears: list[float] = []
     for t, pos in spec:
-        if pos not in SELECTOR_CODE and pos not in MANUAL_GATES:
+        if not isinstance(pos, str) or (pos not in SELECTOR_CODE and pos not in MANUAL_GATES):
             raise InputError(
                 file, where, f"lever position {pos!r}: expected P, R, N, D or M1-M5 (manual gate)"
             )

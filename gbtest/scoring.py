@@ -60,11 +60,19 @@ def shift_times(trace: dict[str, np.ndarray], frm: str, to: str) -> list[tuple[f
     else:  # open loop: the old gear lets go
         starts = [i for i in range(1, len(t)) if actual[i - 1] == frm and actual[i] != frm]
     dwell = settings()["gear_sequence"]["min_dwell_s"]
-    held = _held_from(t, actual, to, dwell)
+    held = sorted((j, g) for g in set(actual) if g != "-" for j in _held_from(t, actual, g, dwell))
+    by_sync: dict[int, int] = {}
+    commanded = "egs/gear_target" in trace
     for i in starts:
-        done = next((j for j in held if j >= i), None)
-        if done is not None and (not out or t[i] > out[-1][0] + out[-1][1]):
-            out.append((float(t[i]), float(t[done] - t[i])))
+        # The shift ends where the next gear is held; it is this shift only if that gear is
+        # the new one. Of several starts before one synchronisation, a controller's last
+        # command counts (the ones before were withdrawn); open loop, the first letting go
+        # (a momentary re-lock of the old gear is part of the same shift).
+        nxt = next(((j, g) for j, g in held if j >= i and g != frm), None)
+        if nxt is not None and nxt[1] == to and (commanded or nxt[0] not in by_sync):
+            by_sync[nxt[0]] = i
+    for j, i in sorted(by_sync.items()):
+        out.append((float(t[i]), float(t[j] - t[i])))
     return out
 
 

@@ -31,8 +31,11 @@ def _values(spec: Any, file: str, where: str) -> list[Any]:
         if extra or not all(k in spec for k in ("from", "to", "step")):
             raise InputError(file, where, "expected a list or { from = a, to = b, step = s }")
         lo, hi, step = spec["from"], spec["to"], spec["step"]
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (lo, hi, step)):
-            raise InputError(file, where, "from, to and step must be numbers")
+        if not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in (lo, hi, step)
+        ):
+            raise InputError(file, where, "from, to and step must be finite numbers")
         if not step > 0 or hi < lo:
             raise InputError(file, where, "expected step > 0 and to >= from")
         n = math.floor((hi - lo) / step + 1e-9) + 1

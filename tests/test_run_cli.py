@@ -129,6 +129,14 @@ def test_resume_runs_only_what_the_folder_lacks(tmp_path: Path) -> None:
     entries = json.loads((out / "summary.json").read_text())["scenarios"]
     assert [e["name"] for e in entries] == ["stall_test", "paper_n12"]  # the file order
     assert entries[0] == first  # kept as it was
+    # what a resumed run does not select stays as it was
+    res = CliRunner().invoke(
+        app, ["run", paper, "--out", str(out), "--resume", "--model", "acausal"]
+    )
+    assert "resuming: 0 kept, 1 to run" in res.stderr  # another model: another id, run again
+    entries = json.loads((out / "summary.json").read_text())["scenarios"]
+    assert [(e["name"], e["model"]) for e in entries] == [("paper_n12", "acausal"),
+                                                          ("stall_test", "drivetrain")]  # fmt: skip
     # other inputs, other id: a changed seed runs it again
     res = CliRunner().invoke(app, ["run", stall, "--out", str(out), "--resume", "--seed", "5"])
     assert "resuming: 0 kept, 1 to run" in res.stderr and "[1/1] pass  stall_test" in res.stderr

@@ -29,6 +29,12 @@ SENSOR_EFFECTS = ("offset", "gain", "drift", "freeze", "dropout", "noise")
 BUS_EFFECTS = ("frame_loss", "timeout", "frozen_counter", "wrong_crc", "wrong_length", "delay")
 
 
+def PLANT_FAULTS_OF() -> dict[str, Any]:
+    from gbtest.plant import PLANT_FAULTS
+
+    return dict(PLANT_FAULTS)
+
+
 def rng_for(seed: int, fault: FaultInstance) -> np.random.Generator:
     return np.random.default_rng([seed, fault.index])
 
@@ -63,7 +69,14 @@ class Injection:
             out.append((f.start, kind, f.target, float(value(f.params))))
             if math.isfinite(f.end):
                 out.append((f.end, kind, f.target, PLANT_FAULTS[kind].neutral))
-        return sorted(out, key=lambda e: e[0])
+        # at one instant a fault's end comes before the next one's start on the same target
+        neutral = {k: v.neutral for k, v in PLANT_FAULTS_OF().items()}
+
+        def order(e: tuple[float, str, str, float]) -> tuple[float, int]:
+            ending = e[3] == neutral[e[1]] or (math.isnan(e[3]) and math.isnan(neutral[e[1]]))
+            return (e[0], 0 if ending else 1)
+
+        return sorted(out, key=order)
 
     # -- I/O unit ---------------------------------------------------------------------------
     def actuators(self, values: dict[str, float], now: float) -> None:

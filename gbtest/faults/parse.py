@@ -72,9 +72,16 @@ def parse_faults(
             out.append(_one(i, entry, file, duration, circuit, cat))
         except InputError as exc:
             errors.append(exc)
+
+    def acts_as(f: FaultInstance) -> str:
+        # two catalogue faults may act through one plant fault (pump wear, low oil level)
+        from gbtest.faults.inject import PLANT_EFFECTS
+
+        return PLANT_EFFECTS[f.spec.key][0] if f.spec.key in PLANT_EFFECTS else f.spec.key
+
     for a in out:
         for b in out:
-            same = (a.spec.key, a.target) == (b.spec.key, b.target)
+            same = (acts_as(a), a.target) == (acts_as(b), b.target)
             if a.index < b.index and same and a.start < b.end and b.start < a.end:
                 reason = f"overlaps fault[{a.index}] ({a.label}); give them disjoint windows"
                 errors.append(InputError(file, f"fault[{b.index}]", reason))

@@ -10,6 +10,7 @@ import bisect
 import json
 import re
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,13 +36,18 @@ def safe_name(name: str) -> str:
 
 
 class SummaryWriter:
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, kept: Sequence[tuple[float, dict[str, Any]]] = ()) -> None:
+        """``kept``: (position, entry) of an earlier run that --resume keeps, in the file
+        from the first write on, so that no moment leaves them out."""
         self.out = out
         self.entries: list[dict[str, Any]] = []
         self._order: list[float] = []  # the scenarios' positions in the run, for a stable order
         self.write_s = 0.0  # wall time spent writing reports
         self.plots: dict[str, str] = {}  # scenario -> its plots, drawn where it ran
         (out / "traces").mkdir(parents=True, exist_ok=True)
+        for position, entry in sorted(kept, key=lambda pe: pe[0]):
+            self._order.append(position)
+            self.entries.append(entry)
         self._write()
 
     def add(self, r: ScenarioResult, position: float | None = None) -> None:
@@ -54,7 +60,7 @@ class SummaryWriter:
             position,
             {
                 "name": sc.name,
-                "id": sc.run_id(r.seed),
+                "id": sc.run_id(r.seed, r.model, r.controller),
                 "file": sc.file,
                 "model": r.model,
                 "tags": sc.tags,
