@@ -350,7 +350,8 @@ def _run_one(
 
             t0 = time.perf_counter()
             r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
-            r.plot_svg = scenario_plots(sc.name, r.shifts, _fault_windows(sc), r.trace)
+            faults = [f.as_dict() for f in sc.faults]
+            r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace)
             if rerun:
                 from gbtest.report.summary import safe_name
                 from gbtest.viz import write_rrd
@@ -398,10 +399,6 @@ def _timeline(sc: Any, r: Any) -> tuple[list[tuple[float, str]], list[tuple[floa
             side = "rx" if m.is_rx else "tx"
             frames.append((m.timestamp, f"{side} {label} {bytes(m.data).hex(' ')}"))
     return sorted(events), frames
-
-
-def _fault_windows(sc: Any) -> list[dict[str, Any]]:
-    return [{"fault": f.spec.key, "start": f.start, "end": f.end} for f in sc.faults]
 
 
 def _progress(done: int, total: int, name: str, verdict: str, wall_s: float | None) -> None:

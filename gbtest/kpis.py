@@ -15,7 +15,7 @@ import numpy as np
 
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
-from gbtest.scoring import jerk, shift_times, tie_ups_in
+from gbtest.scoring import blocked, jerk, settings, shift_times
 
 RPM = 2.0 * np.pi / 60.0
 
@@ -36,8 +36,6 @@ DEFINITIONS = {
     "slip_energy_j": "per element: integral of |torque x slip speed|, J",
     "peak_slip_power_w": "per element: largest |torque x slip speed|, W",
 }
-WINDOW_AFTER_S = 0.3  # the shift window extends this far past synchronisation
-PRE_S = 0.1  # the acceleration before the command: mean over this long
 
 
 @dataclass
@@ -87,6 +85,12 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
         return []
     a = trace["a/vehicle"]
     j = np.abs(jerk(t, a))
+    cfg = settings()["kpi"]
+    after_s, pre_s = cfg["window_after_s"], cfg["pre_s"]
+    post_s, near_s = cfg["post_s"], cfg["near_sync_s"]
+    tied = blocked(trace, net)  # once per run: the tie-up time of every shift reads it
+    dt = float(np.median(np.diff(t)))
+    elements = _shift_elements(gb)
     w_in, w_out = trace[f"w/{gb.input}"], trace[f"w/{gb.output}"]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(np.abs(w_out) > 1.0, w_in / w_out, np.nan)
@@ -99,24 +103,24 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
             r0, r1 = gb.ratio(frm), gb.ratio(to)
             for t0, dur in shift_times(trace, frm, to):
                 t_sync = t0 + dur
-                win = (t >= t0) & (t <= t_sync + WINDOW_AFTER_S)
+                win = (t >= t0) & (t <= t_sync + after_s)
                 shift = (t >= t0) & (t <= t_sync)
                 tw, rw = t[shift], ratio[shift]
                 t05 = _fraction_time(tw, rw, r0, r1, 0.05)
                 t10 = _fraction_time(tw, rw, r0, r1, 0.10)
                 t90 = _fraction_time(tw, rw, r0, r1, 0.90)
-                pre = (t >= t0 - PRE_S) & (t < t0)
+                pre = (t >= t0 - pre_s) & (t < t0)
                 a_pre = float(a[pre].mean()) if pre.any() else float(a[win][0])
                 torque_phase = (t >= t0) & (t <= (t90 if t90 is not None else t_sync))
-                post = (t > t_sync + 0.2) & (t <= t_sync + 0.4)
+                post = (t > t_sync + post_s[0]) & (t <= t_sync + post_s[1])
                 a_post = float(a[post].mean()) if post.any() else float(a[win][-1])
-                near_sync = (t >= t_sync - 0.05) & (t <= t_sync + 0.2)
+                near_sync = (t >= t_sync - near_s[0]) & (t <= t_sync + near_s[1])
                 sync_rpm = r0 if int(to) > int(frm) else r1
                 flare = np.max((w_in - sync_rpm * w_out)[shift], initial=0.0) / RPM
                 energy: dict[str, float] = {}
                 peak: dict[str, float] = {}
                 for e in net.friction:
-                    if f"tau/{e.name}" not in trace or e.name not in _shift_elements(gb):
+                    if f"tau/{e.name}" not in trace or e.name not in elements:
                         continue
                     wa = trace[f"w/{net.shafts[e.a].name}"] if e.a >= 0 else 0.0
                     w_rel = trace[f"w/{net.shafts[e.b].name}"] - wa
@@ -135,7 +139,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                         max(a_pre - float(a[torque_phase].min()), 0.0),
                         max(float(a[near_sync].max()) - a_post, 0.0),
                         float(max(flare, 0.0)),
-                        tie_ups_in(trace, net, t0, t_sync + WINDOW_AFTER_S),
+                        float(np.count_nonzero(tied & win) * dt),
                         {e: round(float(trace[f"p/{e}"][shift].max()) / 1e5, 4)
                          for e in sorted(set(gb.engaged(to)) - set(gb.engaged(frm)))
                          if f"p/{e}" in trace},

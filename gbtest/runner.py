@@ -86,14 +86,11 @@ def _forced(sc: Scenario, inject: Any) -> dict[str, Signal]:
     from gbtest.hydraulics.circuit import load_circuit
     from gbtest.signals import Constant
 
-    circuit = load_circuit(sc.network)
-    full = {e.name: e.i_high for e in circuit.eds}
+    inject.full_current = {e.name: e.i_high for e in load_circuit(sc.network).eds}
     inputs = dict(sc.inputs)
     for f in inject.of("io"):
-        key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
-        on = 1.0 if key.startswith("mv/") else full[f.target]
-        forced = on if f.spec.name == "short_to_ground" else 0.0
-        inputs[key] = Override(inputs.get(key, Constant(0.0)), forced, f.start, f.end)
+        key, value = inject.forced(f)
+        inputs[key] = Override(inputs.get(key, Constant(0.0)), value, f.start, f.end)
     return inputs
 
 

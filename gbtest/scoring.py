@@ -124,13 +124,9 @@ def _blocked(
     return bad, keys, names
 
 
-def tie_ups_in(trace: dict[str, np.ndarray], net: Network, t0: float, t1: float) -> float:
-    """Seconds within [t0, t1] in which loaded elements together block the gearbox."""
-    bad, _, _ = _blocked(trace, net)
-    t = trace["t"]
-    sel = (t >= t0) & (t <= t1) & bad
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    return float(sel.sum() * dt)
+def blocked(trace: dict[str, np.ndarray], net: Network) -> np.ndarray:
+    """Per sample: do loaded shift elements together block the gearbox (a tie-up)?"""
+    return _blocked(trace, net)[0]
 
 
 def tie_ups(trace: dict[str, np.ndarray], net: Network) -> list[tuple[float, float, str]]:

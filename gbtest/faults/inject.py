@@ -29,12 +29,6 @@ SENSOR_EFFECTS = ("offset", "gain", "drift", "freeze", "dropout", "noise")
 BUS_EFFECTS = ("frame_loss", "timeout", "frozen_counter", "wrong_crc", "wrong_length", "delay")
 
 
-def PLANT_FAULTS_OF() -> dict[str, Any]:
-    from gbtest.plant import PLANT_FAULTS
-
-    return dict(PLANT_FAULTS)
-
-
 def rng_for(seed: int, fault: FaultInstance) -> np.random.Generator:
     return np.random.default_rng([seed, fault.index])
 
@@ -61,34 +55,33 @@ class Injection:
     # -- plant ------------------------------------------------------------------------------
     def plant_schedule(self) -> list[tuple[float, str, str, float]]:
         """(t, plant fault kind, target, value), sorted: on at start, back to neutral at end."""
-        out: list[tuple[float, str, str, float]] = []
+        from gbtest.plant import PLANT_FAULTS
+
+        # (t, 0 for an end / 1 for a start, ...): at one instant a fault's end comes before
+        # the next one's start on the same target
+        steps: list[tuple[float, int, str, str, float]] = []
         for f in self.of("plant"):
-            from gbtest.plant import PLANT_FAULTS
-
             kind, value = PLANT_EFFECTS[f.spec.key]
-            out.append((f.start, kind, f.target, float(value(f.params))))
+            steps.append((f.start, 1, kind, f.target, float(value(f.params))))
             if math.isfinite(f.end):
-                out.append((f.end, kind, f.target, PLANT_FAULTS[kind].neutral))
-        # at one instant a fault's end comes before the next one's start on the same target
-        neutral = {k: v.neutral for k, v in PLANT_FAULTS_OF().items()}
-
-        def order(e: tuple[float, str, str, float]) -> tuple[float, int]:
-            ending = e[3] == neutral[e[1]] or (math.isnan(e[3]) and math.isnan(neutral[e[1]]))
-            return (e[0], 0 if ending else 1)
-
-        return sorted(out, key=order)
+                steps.append((f.end, 0, kind, f.target, PLANT_FAULTS[kind].neutral))
+        steps.sort(key=lambda s: (s[0], s[1]))
+        return [(t, kind, target, v) for t, _, kind, target, v in steps]
 
     # -- I/O unit ---------------------------------------------------------------------------
+    def forced(self, f: FaultInstance) -> tuple[str, float]:
+        """The plant input an electrical fault forces, and its value."""
+        key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
+        if f.spec.name == "short_to_ground":  # on at full current whatever is commanded
+            return key, 1.0 if key.startswith("mv/") else self.full_current[f.target]
+        return key, 0.0  # open circuit, short to battery: no current through the coil
+
     def actuators(self, values: dict[str, float], now: float) -> None:
         """The currents and solenoid states that flow, given what the controller commands."""
         for f in self.of("io"):
-            if not f.active(now):
-                continue
-            key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
-            if f.spec.name == "short_to_ground":
-                values[key] = 1.0 if key.startswith("mv/") else self.full_current[f.target]
-            else:  # open circuit, short to battery: no current through the coil
-                values[key] = 0.0
+            if f.active(now):
+                key, value = self.forced(f)
+                values[key] = value
 
     def diagnosis(self, now: float) -> dict[str, float]:
         """GBX_DIAG flags the output stage sets."""

@@ -26,6 +26,12 @@ class FaultInstance:
     def active(self, t: float) -> bool:
         return self.start <= t < self.end
 
+    def as_dict(self) -> dict[str, Any]:
+        """For reports: the fault, its target, its window (end None: to the end), parameters."""
+        end = self.end if math.isfinite(self.end) else None
+        return {"fault": self.spec.key, "target": self.target, "start": self.start, "end": end,
+                **self.params}  # fmt: skip
+
     @property
     def label(self) -> str:
         return f"{self.spec.key} on {self.target}"

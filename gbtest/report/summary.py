@@ -66,16 +66,7 @@ class SummaryWriter:
                 "tags": sc.tags,
                 "variant": sc.variant,
                 "seed": r.seed,
-                "faults": [
-                    {
-                        "fault": f.spec.key,
-                        "target": f.target,
-                        "start": f.start,
-                        "end": f.end if f.end != float("inf") else None,
-                        **f.params,
-                    }
-                    for f in sc.faults
-                ],
+                "faults": [f.as_dict() for f in sc.faults],
                 "verdict": r.verdict,
                 "failures": r.failures,
                 "gear_sequence": r.gear_sequence,
