@@ -29,6 +29,7 @@ from gbtest.errors import InputError
 from gbtest.faults.inject import Injection
 from gbtest.faults.parse import FaultInstance
 from gbtest.mechanics.engine import Engine
+from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import reference_file
 from gbtest.plant import AcausalPlant, CausalPlant, Trace
@@ -40,6 +41,7 @@ LEVER_MANUAL = 4  # DBC lever code of the manual gate
 # What the I/O unit reported to the controller (frame units: rpm, °C), faults included.
 SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
 _channels = itertools.count()
+POWER_ON_S = 0.3  # s of wall time another controller node gets to answer the initial state
 
 
 @dataclass
@@ -48,6 +50,7 @@ class LoopOptions:
     faults: list[FaultInstance] = field(default_factory=list)
     seed: int = 0  # for the faults that draw random numbers
     oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)
+    initial: InitialState | None = None  # a rolling start (None: at rest)
 
 
 class ControllerSilent(BusUnavailable):
@@ -160,6 +163,8 @@ class ClosedLoop:
         self._request = 1e9
         self._readings = (0.0, 0.0, self.opts.oil_temp_c)
         self._last_answer = -1.0  # wall time of the controller's last actuator frame
+        self.source = source
+        self.unapplied: list[str] = []  # elements of the initial gear the controller left open
         self.timing = Timing()
 
     def close(self) -> None:
@@ -181,9 +186,10 @@ class ClosedLoop:
         p = self.plant
 
         def out(name: str) -> float:
-            return p.output(row, name) if row is not None else 0.0
+            # before the first step: the plant's initial speeds
+            return p.output(row, name) if row is not None else float(p.w[p.net.index[name[2:]]])
 
-        w_e = out("w/engine") if row is not None else float(p.w[p.net.index["engine"]])
+        w_e = out("w/engine")
         pedal = self.driver.get("pedal")
         ped = pedal.value(now) if pedal is not None else 0.0
         t_drv = self.engine.driver_torque(w_e, ped)
@@ -283,6 +289,32 @@ class ClosedLoop:
         self.status.append((now, *(st.get(key, 0.0) for key in keys), *self._readings))
         return values
 
+    def _power_on(self) -> dict[str, float]:
+        """A rolling start: the controller's first answer to the plant's initial state (the
+        rest bus at t = 0, for a few cycles when the controller is another node), under which
+        the plant's hydraulics settle. The plant faults due at t = 0 act from the start."""
+        state = self.opts.initial
+        assert state is not None
+        try:
+            self.plant.start(state)
+        except ValueError as exc:
+            raise InputError(self.source, "initial", str(exc)) from None
+        values = self._cycle(0, 0.0, None)
+        if self.egs is None:
+            deadline = time.perf_counter() + POWER_ON_S
+            while time.perf_counter() < deadline:
+                time.sleep(self.cal.cycle_s)
+                values |= self._cycle(0, 0.0, None)
+        self.unapplied = self.plant.settle(values)
+        if self.unapplied and not any(f.active(0.0) for f in self.opts.faults):
+            raise InputError(
+                self.source,
+                "initial.gear",
+                f"the controller's first commands leave {', '.join(self.unapplied)} of gear "
+                f"{state.gear} open: it did not take the gear at power-on",
+            )
+        return values
+
     def run(self, duration: float, realtime: bool = False) -> Trace:
         """Lock-step (as fast as possible, deterministic) or paced to the wall clock."""
         if realtime or self.controller == "hardware":
@@ -293,8 +325,9 @@ class ClosedLoop:
         row: np.ndarray | None = None
         self.plant.reserve(duration)
         try:
+            first = self._power_on() if self.opts.initial is not None else None
             for k in range(round(duration / h)):
-                values = self._cycle(k, k * h, row)
+                values = first if k == 0 and first is not None else self._cycle(k, k * h, row)
                 row = self.plant.advance((k + 1) * h, values)
         finally:
             self.close()
@@ -307,6 +340,11 @@ class ClosedLoop:
         row: np.ndarray | None = None
         self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
+        try:
+            first = self._power_on() if self.opts.initial is not None else None
+        except BaseException:
+            self.close()
+            raise
         threaded = self.harness_bus.reader is not None
         steps = round(duration / h_plant)
         self.timing.reserve(steps)
@@ -327,7 +365,9 @@ class ClosedLoop:
                 start = time.perf_counter()
                 late = start - due
                 values: dict[str, float] = {}
-                if j % per_cycle == 0:
+                if j == 0 and first is not None:
+                    values = first
+                elif j % per_cycle == 0:
                     values = self._cycle(j // per_cycle, j * h_plant, row)
                     self._watch_answers(start, j * h_plant, grace)
                 row = self.plant.advance((j + 1) * h_plant, values)

@@ -35,6 +35,7 @@ from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
 from gbtest.hydraulics.circuit import Circuit, check_against, load_circuit
 from gbtest.mechanics.friction import FORWARD, STUCK, W_ZERO, FrictionElement
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
+from gbtest.mechanics.initial import InitialState, RollingStart, rolling_start
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import Simulator
@@ -44,6 +45,9 @@ from gbtest.signals import Constant, Held, InputRef, Signal
 Trace = dict[str, np.ndarray]
 MODELS = ("causal", "acausal")
 NO_GEAR = np.nan
+# s a rolling start lets the hydraulics settle with the drivetrain held: several fill times of
+# the largest cylinder and EDS lags, so that every engaged element starts at its pressure
+SETTLE_S = 1.0
 
 DEFAULT_INPUTS: dict[str, float] = {
     "pedal": 0.0,
@@ -193,6 +197,8 @@ class Plant(ABC):
         self.signals.update(inputs)
         self.stats: dict[str, Any] = {}
         self.faults: dict[tuple[str, str], float] = {}  # active: (kind, target) -> value
+        self._rolling: RollingStart | None = None
+        self._rolling_gear = "N"
 
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         """Simulate from t = 0 to t_end (s); outputs every dt_out."""
@@ -202,6 +208,47 @@ class Plant(ABC):
     @abstractmethod
     def time(self) -> float:
         """The plant's current time, s."""
+
+    # -- a rolling start ---------------------------------------------------------------------
+    def start(self, state: InitialState) -> None:
+        """Start at this state instead of at rest (before the first step): the speeds of the
+        rolling start (``gbtest.mechanics.initial``) and the gear's elements engaged; then
+        ``settle`` the hydraulics. Raises ValueError (one sentence) for a state the
+        drivetrain cannot take."""
+        if self.time != 0.0:
+            raise ValueError(f"a plant starts at t = 0, not at {self.time:g} s")
+        self._rolling = rolling_start(self.net, state)
+        self._rolling_gear = state.gear
+        self._start(self._rolling)
+
+    def settle(self, values: Mapping[str, float] | None = None) -> list[str]:
+        """After ``start``: the hydraulics settled with the drivetrain held, under the inputs
+        at t = 0 (in a closed loop: the controller's first commands, ``values``, held from
+        t = 0). Returns the hydraulically applied elements of the start's gear that those
+        inputs leave without pack force (they will slip)."""
+        if self._rolling is None or self.time != 0.0:
+            raise ValueError("a plant settles after start(), before its first step")
+        self._settle(self._rolling, dict(values or {}))
+        open_ = []
+        for name in gearbox_of(self.net).engaged(self._rolling_gear):
+            if self.net.element(name).freewheel == name:
+                continue  # a freewheel locks by itself
+            c, cyl = next((c, y) for c, y in enumerate(self.circuit.cylinders) if y.element == name)
+            if cyl.pack_force(self._piston(c))[0] <= 0.0:
+                open_.append(name)
+        return open_
+
+    @abstractmethod
+    def _start(self, rs: RollingStart) -> None:
+        """Take the speeds and engaged elements of rs."""
+
+    @abstractmethod
+    def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
+        """Hold values from t = 0; settle the hydraulics at the speeds of rs."""
+
+    @abstractmethod
+    def _piston(self, c: int) -> float:
+        """Position of cylinder c's piston now, m."""
 
     # -- plant faults --------------------------------------------------------------------------
     def _checked_fault(self, kind: str, target: str, value: float) -> float:
@@ -271,6 +318,16 @@ class Plant(ABC):
         for name in ("pedal", "brake", "selector", "road/grade", "T/request"):
             tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
         return tr
+
+
+def _start_modes(net: Network, rs: RollingStart) -> np.ndarray:
+    """Modes at a rolling start: the gear's elements stuck, the rest by their slip (as at
+    rest: an unpressurised element at zero slip is freed by the first step)."""
+    from gbtest.hydraulics.causal import initial_modes
+
+    modes = initial_modes(net, rs.w)
+    modes[list(rs.stuck)] = STUCK
+    return modes
 
 
 def _road(net: Network) -> RoadLoad | None:
@@ -367,6 +424,18 @@ class AcausalPlant(Plant):
             # capacities changed: the modes are resolved again where the next segment starts
             self.sim.changed()
 
+    def _start(self, rs: RollingStart) -> None:
+        self.sim.y[: self.net.n] = rs.w
+        self.sim.modes = _start_modes(self.net, rs).tolist()
+
+    def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
+        for name, v in values.items():
+            self.held[name].start_at(v)
+        self.sim.y[self.sim.ih :] = self.hyd.settled(rs.w, SETTLE_S, rtol=self.sim.rtol)
+
+    def _piston(self, c: int) -> float:
+        return float(self.sim.y[self.sim.ih + self.hyd.ix0 + c])
+
     # -- closed loop (the plant advances between controller instants) ---------------------
     def reserve(self, duration: float) -> None:
         return None
@@ -386,7 +455,13 @@ class AcausalPlant(Plant):
         """Hold these input values from now to t_end; the newest outputs (speeds)."""
         now = self.sim.t
         for name, v in values.items():
-            self.held[name].set(now, v)
+            held = self.held[name]
+            if v != held.value(now) and not name.startswith("i/"):
+                # A step at the segment's start is no time event of it: the normal forces
+                # that the driver's inputs set (brake, grade) and the routing that the lever
+                # and the MVs set are made consistent there instead.
+                self.sim.changed()
+            held.set(now, v)
         k0, k1 = round(now / self.h), round(t_end / self.h)
         grid = np.asarray(self.h * np.arange(k0 + 1, k1 + 1), dtype=np.float64)
         res = self.sim.run(t_end, t_eval=grid)
@@ -550,7 +625,12 @@ class CausalPlant(Plant):
         return nsteps, stride
 
     def _kernel(
-        self, inputs: np.ndarray, stride: int, out: np.ndarray | None = None, phase: int = 0
+        self,
+        inputs: np.ndarray,
+        stride: int,
+        out: np.ndarray | None = None,
+        phase: int = 0,
+        frozen: bool = False,
     ) -> np.ndarray:
         """Step the compiled model over the input rows; the recorded outputs (into ``out``
         when given, so that a paced loop allocates nothing per step). ``phase``: steps taken
@@ -571,6 +651,7 @@ class CausalPlant(Plant):
             ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
             ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
             ar["cyl_r"], ar["route"], self.mv_r, self.mv_s, pk.pl2, out, stride, phase, unsettled,
+            frozen,
         )  # fmt: skip
         self.step_index += nsteps
         if unsettled[0]:
@@ -646,6 +727,23 @@ class CausalPlant(Plant):
                 # locked, it joins the constraints at once (the kernel projects only when a
                 # mode changes inside a step)
                 self.w[:] = self.net.project(self.w, self.net.stuck_of(self.modes.tolist()))
+
+    def _start(self, rs: RollingStart) -> None:
+        self.w[:] = rs.w
+        self.modes[:] = _start_modes(self.net, rs)
+
+    def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
+        for name, v in values.items():
+            self.held[self.column[name]] = v
+        for j, name in enumerate(self.circuit.routing.mvs):
+            m0 = 1.0 if self.held[self.column[f"mv/{name}"]] > 0.5 else 0.0
+            self.mv_s[j] = (m0, m0, -1.0)  # settled at the first command
+        n = round(SETTLE_S / self.h)
+        self._kernel(np.tile(self.held, (n, 1)), n, frozen=True)
+        self.step_index = 0  # the settling took no time of the run
+
+    def _piston(self, c: int) -> float:
+        return float(self.xcyl[c])
 
     def reserve(self, duration: float) -> None:
         """Allocate the record of a closed-loop run of this duration up front (what is

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.errors import InputError
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
@@ -94,6 +95,23 @@ def _forced(sc: Scenario, inject: Any) -> dict[str, Signal]:
     return inputs
 
 
+def _start(plant: Any, sc: Scenario) -> None:
+    """Open loop from a rolling start: the scenario's inputs at t = 0 must apply the gear."""
+    assert sc.initial is not None
+    try:
+        plant.start(sc.initial)
+    except ValueError as exc:
+        raise InputError(sc.file, "initial", str(exc)) from None
+    unapplied = plant.settle()
+    if unapplied and not any(f.active(0.0) for f in sc.faults):
+        raise InputError(
+            sc.file,
+            "initial.gear",
+            f"the inputs at t = 0 leave {', '.join(unapplied)} of gear {sc.initial.gear} "
+            "without pack force: they do not apply the gear",
+        )
+
+
 @dataclass
 class LoopChoice:
     """How to close the loop, from the command line (None: as the scenario says)."""
@@ -122,7 +140,7 @@ def run_scenario(
     elif controller in ("virtual", "hardware"):
         from gbtest.loop import ClosedLoop, LoopOptions
 
-        opts = LoopOptions(sc.calibration, sc.faults, seed, sc.oil_temp_c)
+        opts = LoopOptions(sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial)
         bus = loop.bus
         if bus is None and sc.bus is not None and controller == "hardware":
             from gbtest.can.bus import parse_bus
@@ -146,6 +164,11 @@ def run_scenario(
         inject = Injection(sc.faults, seed)
         plant = make_plant(model, sc.network, _forced(sc, inject), sc.file, **sc.plant)
         schedule = inject.plant_schedule()
+        if sc.initial is not None:
+            # the faults there from the start act while the hydraulics settle, as in the loop
+            while schedule and schedule[0][0] <= 0.0:
+                plant.set_fault(*schedule.pop(0)[1:])
+            _start(plant, sc)
         if model == "causal":  # the fixed-step model switches on its step
             h = float(sc.plant.get("step", 1e-3))
             schedule = [(round(t / h) * h, kind, target, v) for t, kind, target, v in schedule]

@@ -20,7 +20,11 @@ from typing import Any
 from gbtest.errors import InputError, InputErrors
 from gbtest.faults.parse import FaultInstance, parse_faults
 from gbtest.hydraulics.actuation import SELECTOR_CODE
+from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.friction import MODE_NAMES
+from gbtest.mechanics.gearbox import gearbox_of
+from gbtest.mechanics.initial import InitialState, rolling_start
+from gbtest.mechanics.loader import load_network
 from gbtest.paths import reference_dir, shown
 from gbtest.plant import MODELS as PLANT_MODELS
 from gbtest.plant import plant_inputs
@@ -120,6 +124,7 @@ class Scenario:
     seed: int = 0
     bus: str | None = None  # INTERFACE:CHANNEL for a hardware controller
     oil_temp_c: float = 80.0  # what the oil temperature sensor reads (the plant is isothermal)
+    initial: InitialState | None = None  # a rolling start: speed and gear (None: at rest)
     variant: dict[str, Any] = field(default_factory=dict)  # swept values of this variant
     doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
 
@@ -325,9 +330,11 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     inputs: dict[str, Signal] = {}
     with errs.section():
         inputs = _inputs(data.get("inputs", {}), file, model, network, controller, errs)
-    oil_temp_c = 80.0
+    oil_temp_c, initial = 80.0, None
     with errs.section():
-        oil_temp_c = _initial(data.get("initial", {}), file, inputs, controller)
+        oil_temp_c, initial = _initial(
+            data.get("initial", {}), file, inputs, controller, model, network
+        )
     expect = Expectations()
     with errs.section():
         expect = _expectations(data.get("expect", {}), file, float(duration), controller, errs)
@@ -335,8 +342,6 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     with errs.section():
         circuit = None
         if model != "drivetrain":
-            from gbtest.hydraulics.circuit import load_circuit
-
             circuit = load_circuit(network)
         faults, fault_errors = parse_faults(data.get("fault"), file, float(duration), circuit)
         errs.items += fault_errors
@@ -369,6 +374,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
         int(seed),
         bus,
         oil_temp_c,
+        initial=initial,
     )
 
 
@@ -462,11 +468,16 @@ def _inputs(
     return inputs
 
 
-def _initial(raw: Any, file: str, inputs: dict[str, Signal], controller: str) -> float:
-    """The [initial] conditions: oil temperature (what its sensor reads) and road grade."""
+def _initial(
+    raw: Any, file: str, inputs: dict[str, Signal], controller: str, model: str, network: Path
+) -> tuple[float, InitialState | None]:
+    """The [initial] conditions: oil temperature (what its sensor reads), road grade, and
+    a rolling start (speed and gear)."""
     if not isinstance(raw, dict):
-        raise InputError(file, "initial", "expected a table: oil_temp_c, grade_pct")
-    _only(raw, {"oil_temp_c", "grade_pct"}, file, "initial.")
+        raise InputError(
+            file, "initial", "expected a table: oil_temp_c, grade_pct, speed_kmh, gear"
+        )
+    _only(raw, {"oil_temp_c", "grade_pct", "speed_kmh", "gear"}, file, "initial.")
     oil = 80.0
     if "oil_temp_c" in raw:
         oil = _number(raw["oil_temp_c"], file, "initial.oil_temp_c", "a temperature in °C")
@@ -485,7 +496,45 @@ def _initial(raw: Any, file: str, inputs: dict[str, Signal], controller: str) ->
                 file, "initial.grade_pct", "the inputs give road/grade already: give one of them"
             )
         inputs["road/grade"] = Constant(g / 100.0)
-    return oil
+    if "speed_kmh" not in raw and "gear" not in raw:
+        return oil, None
+    return oil, _rolling_start(raw, file, inputs, model, network)
+
+
+def _rolling_start(
+    raw: dict[str, Any], file: str, inputs: dict[str, Signal], model: str, network: Path
+) -> InitialState:
+    """initial.speed_kmh and initial.gear, checked against the drivetrain and the lever."""
+    where = "initial.speed_kmh" if "speed_kmh" in raw else "initial.gear"
+    if model == "drivetrain":
+        raise InputError(file, where, "a rolling start needs the causal or acausal plant model")
+    speed = 0.0
+    if "speed_kmh" in raw:
+        speed = _number(raw["speed_kmh"], file, "initial.speed_kmh", "a road speed in km/h")
+        if not 0.0 <= speed <= 300.0:
+            raise InputError(file, "initial.speed_kmh", "expected 0 to 300 km/h")
+    gear = raw.get("gear")
+    if gear is None:
+        raise InputError(file, "initial.gear", 'expected the gear the run starts in, e.g. "4"')
+    if isinstance(gear, int) and not isinstance(gear, bool):
+        gear = str(gear)
+    net = load_network(load_circuit(network).mechanics)
+    gears = list(gearbox_of(net).gears)
+    if not isinstance(gear, str) or gear not in gears:
+        raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")
+    lever = {"R": "R"}.get(gear, "D" if gear.isdigit() else None)
+    sel = inputs.get("selector")
+    at_0 = sel.value(0.0) if sel is not None else SELECTOR_CODE["N"]
+    if lever is not None and at_0 != SELECTOR_CODE[lever]:
+        raise InputError(
+            file, "initial.gear", f"gear {gear} needs the selector in {lever} at t = 0"
+        )
+    state = InitialState(speed / 3.6, gear)
+    try:
+        rolling_start(net, state)
+    except ValueError as exc:
+        raise InputError(file, where, str(exc)) from None
+    return state
 
 
 def _expectations(
@@ -616,11 +665,7 @@ def _emergency(v: Any, file: str, duration: float, controller: str) -> Emergency
 def _known_inputs(model: str, network: Path) -> set[str]:
     """The inputs the scenario's plant or network has."""
     if model == "drivetrain":
-        from gbtest.mechanics.loader import load_network
-
         return set(load_network(network).meta["inputs"])
-    from gbtest.hydraulics.circuit import load_circuit
-
     return plant_inputs(load_circuit(network))
 
 

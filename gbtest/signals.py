@@ -239,6 +239,11 @@ class Held(Signal):
     values: list[float] | None = None
     version: int = 0
 
+    def start_at(self, v: float) -> None:
+        """Hold v from the start (before the run: no change at t = 0)."""
+        self.initial = v
+        self.version += 1
+
     def set(self, t: float, v: float) -> None:
         if self.times is None or self.values is None:
             self.times, self.values = [], []

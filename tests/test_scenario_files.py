@@ -100,9 +100,26 @@ MALFORMED: dict[str, tuple[str, str]] = {
         BASE + "\n[initial]\noil_temp_c = 353.0\n",
         "initial.oil_temp_c: expected -40 to 150 °C",
     ),
-    "initial_speed_unsupported": (
+    "initial_speed_without_gear": (
         BASE + "\n[initial]\nspeed_kmh = 80.0\n",
-        "initial.speed_kmh: unknown field; expected grade_pct, oil_temp_c",
+        'initial.gear: expected the gear the run starts in, e.g. "4"',
+    ),
+    "initial_speed_in_mph": (
+        BASE + '\n[initial]\nspeed_mph = 50.0\ngear = "4"\n',
+        "initial.speed_mph: unknown field",
+    ),
+    "initial_gear_unknown": (
+        BASE.replace('[[0.0, "N"], [0.5, "D"]]', '"D"') + '\n[initial]\ngear = "6"\n',
+        "initial.gear: expected one of R, N, 1, 2, 3, 4, 5",
+    ),
+    "initial_gear_with_the_lever_in_n": (
+        BASE + '\n[initial]\nspeed_kmh = 80.0\ngear = "4"\n',
+        "initial.gear: gear 4 needs the selector in D at t = 0",
+    ),
+    "initial_speed_over_revs_the_engine": (
+        BASE.replace('[[0.0, "N"], [0.5, "D"]]', '"D"')
+        + "\n[initial]\nspeed_kmh = 150.0\ngear = 1\n",
+        "initial.speed_kmh: 150 km/h in gear 1 turns the engine at 12676 rpm, above the 6500 rpm",
     ),
     "calibration_typo": (
         BASE + "\n[calibration.fill.E]\nfast_bars = 6.0\n",

@@ -49,6 +49,7 @@ class Calibration:
     line: dict[str, float]
     watchdog: dict[str, float]
     lockup: dict[str, float]
+    startup: dict[str, float]
 
 
 def _num(file: str, where: str, v: Any) -> float:
@@ -137,6 +138,7 @@ def _load(path: Path, overrides: dict[str, Any] | None) -> Calibration:
         line=numbers("line"),
         watchdog=numbers("watchdog"),
         lockup=numbers("lockup"),
+        startup=numbers("startup"),
     )  # fmt: skip
     for g in ("1", "2", "3", "4", "5"):
         if g not in cal.ratio or g not in cal.mv_gear:

@@ -36,6 +36,7 @@ class Sensors:
     oil_temp: float = 80.0  # °C
     selector: str = "N"
     manual_gear: int = 0  # the gear asked for in the manual gate (0: automatic)
+    valid: bool = False  # a sensor frame has arrived since power-on
 
 
 @dataclass
@@ -79,6 +80,7 @@ class EgsController:
         self.fault = 0
         self.last_selector = "N"
         self.lockup_since: float | None = None  # when the lock-up clutch began to close
+        self.awake = False  # the first sensor values have been seen
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -106,6 +108,9 @@ class EgsController:
             self.emergency, self.fault = True, fault
         if self.emergency:
             return self._emergency(s)
+        if not self.awake and s.valid:
+            self.awake = True
+            self._power_on(s)
         full = self.cal.hw["line_max_bar"] + 1.0  # more than line: the channel opens fully
         pressures: dict[str, float] = {}
         sel = s.selector
@@ -132,6 +137,19 @@ class EgsController:
         if self.shift is not None:
             pressures.update(self._run_shift(now, s, full))
         return self._commands(now, s, pressures)
+
+    def _power_on(self, s: Sensors) -> None:
+        """Start-up gear recognition: powered up in D with the car rolling, the EGS takes the
+        gear whose ratio the turbine and output speeds show (no garage shift into 1st at
+        speed); otherwise it starts in N as at rest."""
+        st = self.cal.startup
+        if s.selector != "D" or s.output_speed < st["min_output_rpm"] * RPM:
+            return
+        ratio = s.turbine_speed / s.output_speed
+        gears = [g for g in self.cal.ratio if g.isdigit()]
+        best = min(gears, key=lambda g: abs(ratio - self.cal.ratio[g]))
+        if abs(ratio - self.cal.ratio[best]) <= st["ratio_tol_pct"] / 100.0 * self.cal.ratio[best]:
+            self.gear, self.last_selector = best, "D"
 
     def _selector_change(self, now: float, sel: str) -> None:
         self.shift = None
@@ -186,6 +204,8 @@ class EgsController:
         assert sh is not None
         t = now - sh.start
         p: dict[str, float] = {}
+        if sh.phase in (FAST_FILL, LOW_FILL):
+            sh.p_off = full  # the off-going element holds the old gear until the torque phase
         fill = cal.fill.get(sh.on) if sh.on else None
         # cold oil fills the cylinder more slowly: the fast fill lasts longer
         cold = max(ph["cold_fill_below_c"] - s.oil_temp, 0.0) * ph["cold_fill_per_c"]

@@ -74,6 +74,7 @@ class VirtualEgs:
             self.open_load_frames = self.open_load_frames + 1 if bad else 0
         elif name == "GBX_SENSORS":
             s.turbine_speed = v["TurbineSpeed"] * RPM
+            s.valid = True
             s.output_speed = v["OutputSpeed"] * RPM
             wd = self.cal.watchdog
             oil = v["OilTemperature"]

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.errors import SimulationError
 from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder
 from gbtest.mechanics.network import Network, Vector
@@ -120,6 +121,37 @@ class AcausalHydraulics:
         for c, cyl in enumerate(self.cyl):
             # At rest against the back stop: A·0 - F0 = k_stop·x.
             h[self.ix0 + c] = -cyl.spring_preload / (cyl.spring_rate + cyl.pack_stiffness)
+        return h
+
+    def settled(self, w: Vector, seconds: float, rtol: float = 1e-6) -> Vector:
+        """The state after ``seconds`` under the inputs at t = 0, from y0, with the drivetrain
+        held at the speeds w (a rolling start: the pump turns, the cylinders fill); the
+        cumulative volumes start again from 0."""
+        from scipy.integrate import solve_ivp
+
+        nq = self.iq0
+
+        def rhs(t: float, h: Vector) -> Vector:
+            out = np.zeros(self.n_states)
+            self._eval(0.0, w, h, out, None, None)
+            out[nq:] = 0.0
+            return out
+
+        def jac(t: float, h: Vector) -> Vector:
+            Jh = np.zeros((self.n_states, self.n_states))
+            self._eval(0.0, w, h, np.zeros(self.n_states), Jh, np.zeros((self.n_states, len(w))))
+            Jh[nq:] = 0.0
+            return Jh
+
+        sol = solve_ivp(
+            rhs, (0.0, seconds), self.y0(), method="BDF", jac=jac, rtol=rtol, atol=self.atol()
+        )
+        if sol.status < 0:
+            raise SimulationError(f"{self.circuit.file}: the start did not settle: {sol.message}")
+        h = np.asarray(sol.y[:, -1], dtype=float).copy()
+        h[nq:] = 0.0
+        for c, cyl in enumerate(self.cyl):
+            self.free[c] = not float(h[self.ix0 + c]) > cyl.stroke
         return h
 
     def atol(self) -> Vector:

@@ -118,6 +118,7 @@ def run_steps(
     out_stride: int,
     out_phase: int,  # steps since the last output instant when the call starts
     unsettled: np.ndarray,  # [1]: steps whose mode iteration ran out
+    frozen: bool = False,  # hydraulics only: speeds, angles and modes held, nothing recorded
 ) -> None:
     n = w.shape[0]
     nf = modes.shape[0]
@@ -293,6 +294,8 @@ def run_steps(
             fp = kpack * (x - stroke) if x > stroke else (kpack * x if x < 0.0 else 0.0)
             pcyl[c] = (f0 + kspr * x + fp) / area - pcf
             q_seal += leak * max(pcyl[c], 0.0)
+        if frozen:
+            continue  # the drivetrain stands still in time: a start settles its valves
 
         # --- normal forces ------------------------------------------------------------------
         for k in range(nf):

@@ -1,0 +1,240 @@
+"""A rolling start (scenario ``[initial] speed_kmh, gear``): consistent speeds, settled
+hydraulics on both plant models, and the EGS taking the gear at power-on."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+from gbtest.cli import app
+from gbtest.egs.calibration import RPM, load_calibration
+from gbtest.egs.controller import FAST_FILL, LOW_FILL, EgsController, Sensors
+from gbtest.hydraulics.actuation import SELECTOR_CODE
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.mechanics.initial import InitialState, rolling_start
+from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.network import Network
+from gbtest.paths import reference_file
+from gbtest.plant import AcausalPlant, make_plant
+from gbtest.runner import run_scenario
+from gbtest.scenario import load_scenario
+from gbtest.schema import read_toml
+from gbtest.scoring import jerk
+from gbtest.signals import Constant
+
+CIRCUIT = reference_file("hydraulics", "zf5hp24.toml")
+# The 5HP24's published ratios (notes/mechanics.md §1.3), independent of the network file.
+PUBLISHED_RATIOS = {"1": 3.571, "2": 2.200, "3": 1.505, "4": 1.000, "5": 0.804}
+FINAL_DRIVE = 2.81
+RADIUS = 0.315
+# 4th gear, held as the EGS holds it: A (EDS2) and B (EDS5) channels full, C/D (EDS3) empty,
+# line at about 11.5 bar (EDS1), lock-up open, every MV off.
+IN_4TH = {
+    "selector": Constant(SELECTOR_CODE["D"]),
+    "i/EDS1": Constant(0.5),
+    "i/EDS2": Constant(0.1),
+    "i/EDS3": Constant(0.1),
+    "i/EDS4": Constant(0.1),
+    "i/EDS5": Constant(0.1),
+    "pedal": Constant(0.2),
+}
+
+
+def _net() -> Network:
+    return load_network(load_circuit(CIRCUIT).mechanics)
+
+
+@pytest.mark.parametrize("gear", ["1", "2", "3", "4", "5"])
+def test_speeds_follow_the_gear_ratio_and_the_wheels(gear: str) -> None:
+    net = _net()
+    v = 60 / 3.6
+    rs = rolling_start(net, InitialState(v, gear))
+    w = {name: float(rs.w[i]) for name, i in net.index.items()}
+    assert w["wheels"] == pytest.approx(v / RADIUS, rel=1e-12)
+    assert w["axle"] == pytest.approx(w["wheels"], rel=1e-12)  # driveline unwound
+    assert w["OUT"] == pytest.approx(FINAL_DRIVE * w["axle"], rel=1e-12)
+    assert w["IN"] / w["OUT"] == pytest.approx(PUBLISHED_RATIOS[gear], abs=5e-4)
+    idle = 650.0 * RPM
+    # lock-up open and the converter without slip, or the engine at idle if that is higher
+    assert w["engine"] == pytest.approx(max(w["turbine"], idle), rel=1e-9)
+    for k in rs.stuck:
+        e = net.friction[k]
+        assert abs(e.w_rel(rs.w.tolist())) < 1e-9, e.name
+
+
+def test_neutral_and_low_speeds_idle_the_engine() -> None:
+    net = _net()
+    idle = 650.0 * RPM
+    n = rolling_start(net, InitialState(50 / 3.6, "N"))
+    assert n.w[net.index["engine"]] == pytest.approx(idle)
+    assert n.w[net.index["turbine"]] == pytest.approx(idle)  # nothing loads it in N
+    slow = rolling_start(net, InitialState(5 / 3.6, "5"))
+    assert slow.w[net.index["engine"]] == pytest.approx(idle)
+    assert slow.w[net.index["turbine"]] < 0.2 * idle  # the converter slips
+    r = rolling_start(net, InitialState(5 / 3.6, "R"))
+    assert r.w[net.index["wheels"]] < 0.0  # backwards
+
+
+def test_a_speed_the_engine_cannot_reach_is_refused() -> None:
+    with pytest.raises(ValueError, match="turns the engine at 12676 rpm"):
+        rolling_start(_net(), InitialState(150 / 3.6, "1"))
+
+
+@pytest.mark.parametrize("model", ["causal", "acausal"])
+def test_both_models_start_in_gear_with_the_hydraulics_settled(model: str) -> None:
+    plant = make_plant(model, CIRCUIT, IN_4TH)
+    v = 100 / 3.6
+    plant.start(InitialState(v, "4"))
+    assert plant.settle() == []  # the inputs apply A and B
+    tr = plant.run(0.5)
+    line = tr["p/line"][0]
+    assert line > 10e5
+    for c in ("A", "B"):  # engaged at line pressure from the first instant ...
+        assert tr[f"p/{c}"][0] == pytest.approx(line, abs=0.05e5)
+        # ... and settled: nothing left to fill
+        assert abs(tr[f"p/{c}"][-1] - tr[f"p/{c}"][0]) < 0.05e5
+    for c in ("C", "D", "E"):
+        assert abs(tr[f"p/{c}"][0]) < 0.01e5
+    assert np.all(tr["gear/actual"] == 4.0)
+    assert tr["v/vehicle"][0] == pytest.approx(v, rel=1e-3)
+    # Nothing is wound up at t = 0, so the wheels decelerate under the road load alone, on
+    # the vehicle mass and the wheels' inertia (powertrain file: m, J_wheels, c_w·A, f_r).
+    veh = read_toml(reference_file("powertrain", "e39_540i.toml"), None)["vehicle"][0]
+    m, r = veh["mass"], veh["radius"]
+    f_road = 0.5 * 1.2 * veh["c_w"] * veh["A_f"] * v * v + veh["f_r"] * m * 9.80665
+    a0 = -f_road / (m + veh["J_wheels"] / r**2)
+    assert tr["a/vehicle"][0] == pytest.approx(a0, rel=0.02)
+
+
+def test_the_two_models_start_alike() -> None:
+    first = {}
+    for model in ("causal", "acausal"):
+        plant = make_plant(model, CIRCUIT, IN_4TH)
+        plant.start(InitialState(100 / 3.6, "4"))
+        plant.settle()
+        first[model] = plant.run(0.2)
+    for name in ("p/A", "p/B", "p/line"):
+        assert abs(first["causal"][name][-1] - first["acausal"][name][-1]) < 0.3e5, name
+    for name in ("w/engine", "w/IN"):
+        assert first["causal"][name][-1] == pytest.approx(first["acausal"][name][-1], rel=2e-3)
+
+
+def test_a_plant_starts_only_before_its_first_step() -> None:
+    plant = make_plant("causal", CIRCUIT, IN_4TH)
+    plant.run(0.01)
+    with pytest.raises(ValueError, match="starts at t = 0"):
+        plant.start(InitialState(10.0, "4"))
+
+
+def test_the_egs_takes_the_gear_it_sees_at_power_on() -> None:
+    cal = load_calibration(reference_file("egs", "calibration.toml"))
+    w_out = 2000 * RPM
+
+    def first(turbine: float, out: float, selector: str = "D") -> str:
+        """The gear the EGS holds after its first cycle, and a garage shift if it starts one."""
+        ctrl = EgsController(cal)
+        s = Sensors(turbine_speed=turbine, output_speed=out, selector=selector, valid=True)
+        s.pedal = 0.6  # between the shift lines at this output speed: no shift by the map
+        ctrl.step(0.0, s)
+        garage = ctrl.shift is not None and ctrl.shift.kind == "garage"
+        return f"{ctrl.gear}->{ctrl.shift.to}" if garage and ctrl.shift else ctrl.gear
+
+    assert first(cal.ratio["3"] * w_out, w_out) == "3"
+    assert first(1.03 * cal.ratio["2"] * w_out, w_out) == "2"  # within the tolerance
+    assert first(1.3 * w_out, w_out) == "N->1"  # no gear's ratio: a garage shift, as at rest
+    assert first(0.0, 0.0) == "N->1"  # standing: at rest
+    assert first(cal.ratio["3"] * w_out, w_out, "N") == "N"
+
+
+def test_the_off_going_element_holds_through_the_fill() -> None:
+    """Regression: the off-going element was dumped at the start of the fill, so the engine
+    flared before the on-coming element could take the torque."""
+    cal = load_calibration(reference_file("egs", "calibration.toml"))
+    ctrl = EgsController(cal)
+    ctrl.gear = ctrl.last_selector = "4"
+    ctrl.last_selector, ctrl.awake = "D", True
+    w_out = 3000 * RPM  # above the 4-5 line
+    s = Sensors(turbine_speed=w_out, output_speed=w_out, selector="D", pedal=0.1, valid=True)
+    full = cal.hw["line_max_bar"] + 1.0
+    seen = set()
+    for k in range(30):
+        ctrl.step(0.01 * k, s)
+        sh = ctrl.shift
+        if sh is not None and sh.phase in (FAST_FILL, LOW_FILL):
+            seen.add(sh.phase)
+            assert sh.off == "A" and sh.p_off == full
+    assert seen == {FAST_FILL, LOW_FILL}
+
+
+def _scenario(tmp_path: Path, initial: str, extra: str = "", inputs: str = "") -> Path:
+    text = f"""
+[scenario]
+name = "rolling"
+model = "causal"
+controller = "virtual"
+duration = 2.0
+
+[initial]
+{initial}
+
+[inputs]
+selector = "D"
+pedal = 0.2
+{inputs}
+
+[expect]
+{extra}
+"""
+    path = tmp_path / "rolling.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_closed_loop_run_starts_in_the_gear_without_a_shift(tmp_path: Path) -> None:
+    path = _scenario(tmp_path, 'speed_kmh = 100.0\ngear = "5"', 'gear_sequence = ["5"]')
+    res = run_scenario(load_scenario(path))
+    assert res.verdict == "pass", res.failures
+    tr = res.trace
+    assert tr["egs/gear_actual"][0] == 5.0  # from the first controller cycle
+    assert np.all(tr["gear/actual"] == 5.0)
+    # The converter starts without slip and takes up the engine's torque in about 0.1 s: the
+    # road-load deceleration (0.25 m/s²) fades that fast. Its filtered jerk, as scored, must
+    # stay below the gentlest shift's (5-15 m/s³); an unsettled start (empty cylinders,
+    # a wound-up driveline) jolts far harder.
+    early = tr["t"] < 0.3
+    assert float(np.max(np.abs(jerk(tr["t"], tr["a/vehicle"])[early]))) < 5.0
+
+
+def test_an_open_loop_start_whose_inputs_do_not_apply_the_gear_is_refused(
+    tmp_path: Path,
+) -> None:
+    text = (ROOT / "scenarios" / "paper_n12.toml").read_text()
+    lines = [ln for ln in text.splitlines() if not ln.startswith("selector")]
+    text = "\n".join(lines).replace("[inputs]", '[inputs]\nselector = "D"')
+    path = tmp_path / "open.toml"
+    path.write_text(text + '\n[initial]\nspeed_kmh = 60.0\ngear = "4"\n')
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "out")])
+    assert res.exit_code != 0
+    err = [ln for ln in res.stderr.splitlines() if ln.startswith("gbtest: error:")]
+    assert len(err) == 1 and "initial.gear: the inputs at t = 0 leave" in err[0], res.stderr
+    assert "Traceback" not in res.stdout + res.stderr
+
+
+def test_the_reference_engages_a_brake_applied_between_events() -> None:
+    """Regression: a held input that steps at the start of a segment was no time event, so
+    the acausal plant never engaged a brake applied while nothing else happened."""
+    plant = AcausalPlant(CIRCUIT, {"selector": Constant(SELECTOR_CODE["N"])}, held=True)
+    plant.start(InitialState(50 / 3.6, "N"))
+    plant.settle()
+    for k in range(40):
+        plant.advance((k + 1) * 0.01, {"brake": 0.0 if k < 20 else 0.3})
+    tr = plant.trace()
+    late = tr["t"] > 0.25
+    assert np.all(tr["mode/service_brake"][late] != 2.0)  # not free
+    assert float(np.mean(tr["a/vehicle"][late])) < -2.0
+    assert math.isfinite(float(tr["a/vehicle"][-1]))
