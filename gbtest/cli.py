@@ -51,16 +51,8 @@ def _error(exc: Exception) -> None:
 
 def _load_all(files: list[Path]) -> tuple[list[Any], list[tuple[Path, GbtestError]]]:
     """Every scenario (sweeps expanded) of the files, and the files that are bad."""
-    from gbtest.scenario import load_scenarios
-
-    scenarios: list[Any] = []
-    bad: list[tuple[Path, GbtestError]] = []
-    for f in files:
-        try:
-            scenarios += load_scenarios(f)
-        except GbtestError as exc:
-            bad.append((f, exc))
-    return scenarios, bad
+    variants, bad, _ = _load_variants(files)
+    return [v.scenario for v in variants], bad
 
 
 @app.command()
@@ -100,11 +92,17 @@ def gearbox(
 @app.command()
 def run(
     paths: Annotated[
-        list[str], typer.Argument(help="Scenario files, folders of them, or glob patterns.")
+        list[str], typer.Argument(help="Scenario files, sweep files, folders of them, or globs.")
     ],
     keyword: Annotated[
         str | None,
-        typer.Option("-k", help="Run only scenarios whose name or tags contain this text."),
+        typer.Option("-k", help="Run only scenarios whose name, tags or id contain this text."),
+    ] = None,
+    variant: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--variant", help="Run only the variant with this id (or id prefix); repeatable."
+        ),
     ] = None,
     out: Annotated[
         Path | None,
@@ -130,6 +128,17 @@ def run(
         bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
     ] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes.")] = 1,
+    cluster: Annotated[
+        str | None,
+        typer.Option(
+            "--cluster",
+            help="Run on a Dask cluster: tcp://HOST:PORT of its scheduler, or local for a "
+            'LocalCluster on this machine (needs the extra: pip install -e ".[cluster]").',
+        ),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="--cluster local: worker processes.")
+    ] = 2,
     model: Annotated[
         str | None,
         typer.Option("--model", help="Plant model for every plant scenario: causal or acausal."),
@@ -166,26 +175,34 @@ def run(
         ),
     ] = False,
 ) -> None:
-    """Run scenarios, print a results table, write the reports (summary.json, junit.xml,
-    report.html, traces, CAN logs).
+    """Run scenarios and sweeps, print a results table, write the reports (summary.json,
+    junit.xml, report.html with a heat map per sweep, traces, CAN logs).
 
-    A scenario with a [sweep] runs as one variant per combination of the swept values.
+    A scenario with a [sweep] runs as one variant per combination of the swept values; a
+    sweep file ([matrix]) crosses scenarios, faults, parameters and seeds. Each variant has
+    a stable id (printed as it finishes, in summary.json): --variant ID runs it again.
 
     Exit code 0 when every scenario passed (or failed as expected), 1 when one failed,
-    2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened or
-    the controller stops answering, 130 when interrupted (the reports of the scenarios that
-    finished stay, in every case).
+    2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened,
+    the controller stops answering or the cluster does not answer, 130 when interrupted (the
+    reports of the scenarios that finished stay, in every case).
     """
     from gbtest.can.bus import bus_from_config, parse_bus
-    from gbtest.report.summary import SummaryWriter, new_run_dir
+    from gbtest.report.html import MAX_SWEEP_PLOTS
+    from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
     from gbtest.runner import LoopChoice
     from gbtest.scenario import collect
+    from gbtest.variant import RunOptions, Task, how
 
     if controller not in (None, "virtual", "hardware"):
         typer.echo("gbtest: error: --controller: expected virtual or hardware", err=True)
         raise typer.Exit(2)
     if model not in (None, "causal", "acausal"):
         typer.echo("gbtest: error: --model: expected causal or acausal", err=True)
+        raise typer.Exit(2)
+    if cluster is not None and jobs > 1:
+        typer.echo("gbtest: error: -j: with --cluster the cluster's workers run the variants "
+                   "(--workers N for a local one)", err=True)  # fmt: skip
         raise typer.Exit(2)
     spec = None
     if bus:
@@ -215,44 +232,54 @@ def run(
         typer.echo("gbtest: error: --resume: name the run folder to resume with --out", err=True)
         raise typer.Exit(2)
     earlier: dict[str, tuple[int, dict[str, Any]]] = {}  # id -> (position, entry)
-    if resume and out is not None and (out / "summary.json").is_file():
-        try:
-            old = json.loads((out / "summary.json").read_text())["scenarios"]
-        except (ValueError, KeyError, TypeError):
-            typer.echo(f"gbtest: error: {out / 'summary.json'}: not a gbtest summary", err=True)
-            raise typer.Exit(2) from None
-        for j, e in enumerate(old):
-            if isinstance(e, dict) and e.get("id"):
-                earlier[e["id"]] = (j, e)
-    loaded, bad_files = _load_all(files)
+    old_sweeps: dict[str, Any] = {}
+    if resume and out is not None:
+        old, old_sweeps = _guarded(lambda: read_earlier(out))
+        earlier = {e["id"]: (j, e) for j, e in enumerate(old)}
+    base = RunOptions(choice, model, None, vs, rerun)
+    loaded, bad_files, layouts = _load_variants(files)
+    ids = [v.scenario.run_id(seed, *how(v.scenario, base)) for v in loaded]
+    wanted = [w.lower() for w in variant or []]
     selected = [
-        sc
-        for sc in loaded
-        if not keyword or keyword in sc.name or any(keyword in t for t in sc.tags)
+        (v, rid)
+        for v, rid in zip(loaded, ids, strict=True)
+        if _selected(v.scenario, rid, keyword) and (not wanted or any(map(rid.startswith, wanted)))
     ]
+    if wanted and not selected:
+        typer.echo(f"gbtest: error: --variant: no variant with id {', '.join(wanted)} in "
+                   f"{' '.join(paths)}", err=True)  # fmt: skip
+        raise typer.Exit(2)
     rows: dict[float, tuple[str, str, str, str]] = {}
-    scenarios, position = [], []  # what runs now, and where each stands in the file order
+    todo: list[tuple[int, Any, str]] = []  # (position in the file order, variant, id)
     kept: list[tuple[float, dict[str, Any]]] = []
-    for k, sc in enumerate(selected):
-        how = (model if sc.model != "drivetrain" else None,
-               choice.controller if sc.controller != "none" else None)  # fmt: skip
-        rid = sc.run_id(seed, *how)
+    for k, (v, rid) in enumerate(selected):
         before = earlier.pop(rid, None)
         if before is None or before[1].get("verdict") not in ("pass", "fail", "xfail"):
-            scenarios.append(sc)
-            position.append(k)
+            todo.append((k, v, rid))
             continue
         kept.append((k, before[1]))
         notes = "; ".join(before[1].get("failures", []))
         gears = " ".join(before[1].get("gear_sequence", []))
-        rows[k] = (sc.name, before[1]["verdict"], gears, f"(kept) {notes}".strip())
+        rows[k] = (v.scenario.name, before[1]["verdict"], gears, f"(kept) {notes}".strip())
     # what this run does not select stays as the earlier run left it, after the rest; a
     # scenario run again under other settings replaces its old entry (and trace file)
-    running = {sc.name for sc in scenarios}
+    running = {v.scenario.name for _, v, _ in todo}
     kept += [(1e6 + j, e) for j, e in earlier.values() if e.get("name") not in running]
+    hardware = choice.controller == "hardware" or any(
+        v.scenario.controller == "hardware" for _, v, _ in todo
+    )
+    if (jobs > 1 or cluster is not None) and (hardware or realtime):
+        typer.echo("gbtest: error: -j/--cluster: hardware and real-time runs are serial (one "
+                   "bus, paced to the wall clock): run them without -j and --cluster",
+                   err=True)  # fmt: skip
+        raise typer.Exit(2)
+    from gbtest.executors import make_executor
+
+    executor = _guarded(lambda: make_executor(jobs, cluster, workers))
     out_dir = out if out is not None else new_run_dir(Path("reports"))
     out_dir.mkdir(parents=True, exist_ok=True)
-    writer = SummaryWriter(out_dir, kept)
+    sweeps = {**old_sweeps, **{name: info.as_dict() for name, info in layouts.items()}}
+    writer = SummaryWriter(out_dir, kept, sweeps)
     bad_input = infra = False
     for n, (f, exc) in enumerate(bad_files):
         _error(exc)
@@ -260,41 +287,54 @@ def run(
         rows[-1.0 - len(bad_files) + n] = (f.stem, "error", "", str(exc).splitlines()[0])
         bad_input = True
     if resume and kept:
-        typer.echo(f"resuming: {len(selected) - len(scenarios)} kept, {len(scenarios)} to run",
-                   err=True)  # fmt: skip
-    hardware = choice.controller == "hardware" or any(s.controller == "hardware" for s in scenarios)
-    if jobs > 1 and (hardware or realtime):
-        typer.echo("gbtest: error: -j: hardware and real-time runs are serial", err=True)
-        raise typer.Exit(2)
+        typer.echo(f"resuming: {len(selected) - len(todo)} kept, {len(todo)} to run", err=True)
+    sizes = {name: sum(1 for v in loaded if v.sweep == name) for name in layouts}
+    options = {
+        plots: RunOptions(choice, model, out_dir, vs, rerun, executor.ships, plots)
+        for plots in ("all", "failed")
+    }
+    tasks = [
+        Task(i, v.doc, v.scenario.file, v.scenario.name, v.scenario.variant, rid,
+             options["failed" if sizes.get(v.sweep or "", 0) > MAX_SWEEP_PLOTS else "all"])
+        for i, (_, v, rid) in enumerate(todo)
+    ]  # fmt: skip
     done = 0
     interrupted = False
     work_s = report_s = 0.0  # the scenarios' run time, and the reports' share of it
+    t_loop = time.perf_counter()
     try:
-        for i, sc, outcome in _run_all(scenarios, choice, jobs, model, out_dir, vs, rerun):
+        for outcome in executor.run(tasks):
             done += 1
-            if isinstance(outcome, GbtestError):
-                err = outcome
+            k, v, rid = todo[outcome.index]
+            sc = v.scenario
+            left = _eta(time.perf_counter() - t_loop, done, len(todo))
+            _store(out_dir, outcome.files)
+            if outcome.error is not None:
+                err = outcome.error
                 _error(err)
-                writer.add_error(
-                    sc.file, sc.name, str(err), getattr(err, "trace", None), position[i]
-                )
-                rows[position[i]] = (sc.name, "error", "", str(err).splitlines()[0])
-                _progress(done, len(scenarios), sc.name, "error", None)
+                writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), k)
+                rows[k] = (sc.name, "error", "", str(err).splitlines()[0])
+                _progress(done, len(todo), sc.name, "error", None, rid, left)
                 if err.exit_code == 3:
                     infra = True
                     break  # the bus or the controller is gone: the rest cannot run either
                 bad_input = bad_input or err.exit_code == 2
                 continue
-            r = outcome
-            writer.add(r, position[i])
+            r = outcome.result
+            ran = {"worker": outcome.worker, "started": round(outcome.started, 4),
+                   "compute_s": round(outcome.compute_s, 4)}  # fmt: skip
+            writer.add(r, k, {"run": ran, **({"sweep": v.sweep} if v.sweep else {})})
             work_s += r.wall_s
             report_s += r.stats.get("report_s", 0.0)
             gears = " ".join(r.gear_sequence)
-            rows[position[i]] = (sc.name, r.verdict, gears, "; ".join(r.failures))
-            _progress(done, len(scenarios), sc.name, r.verdict, r.wall_s)
+            rows[k] = (sc.name, r.verdict, gears, "; ".join(r.failures))
+            _progress(done, len(todo), sc.name, r.verdict, r.wall_s, rid, left)
     except KeyboardInterrupt:
-        typer.echo(f"gbtest: interrupted: {done} of {len(scenarios)} scenarios ran", err=True)
+        typer.echo(f"gbtest: interrupted: {done} of {len(todo)} scenarios ran", err=True)
         interrupted = True
+    finally:
+        executor.close()
+        writer.close()
     rows = dict(sorted(rows.items()))
     from gbtest.report.html import build_html
 
@@ -322,127 +362,62 @@ def run(
         raise typer.Exit(1)
 
 
-def _run_one(
-    sc: Any,
-    choice: Any,
-    model: str | None = None,
-    out: Path | None = None,
-    against: tuple[Path, float, float] | None = None,
-    rerun: bool = False,
-) -> Any:
-    """One scenario in a worker process: its result, or the gbtest error it raised. With a
-    report folder, the worker stores the trace and draws the plots itself: in parallel, and
-    without sending the trace back."""
-    from gbtest.errors import SimulationError
-    from gbtest.runner import run_scenario
+def _load_variants(files: list[Path]) -> tuple[list[Any], list[tuple[Path, GbtestError]], Any]:
+    """Every variant of the files (sweeps expanded), the files that are bad, and the layout
+    of each sweep by name."""
+    from gbtest.matrix import load_variants
 
-    try:
-        r = run_scenario(sc, model if sc.model != "drivetrain" else None, loop=choice)
-        if against is not None:
-            from gbtest import golden
-
-            found = golden.load(against[0], sc.name)
-            if found is not None:
-                r.against = golden.score(r.trace, *found, against[1], against[2])
-        if out is not None:
-            from gbtest.report.html import scenario_plots
-            from gbtest.report.summary import save_trace, trace_path
-
-            t0 = time.perf_counter()
-            r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
-            faults = [f.as_dict() for f in sc.faults]
-            r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace)
-            if rerun:
-                from gbtest.report.summary import safe_name
-                from gbtest.viz import write_rrd
-
-                events, frames = _timeline(sc, r)
-                write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events,
-                          frames)  # fmt: skip
-            r.trace = {}
-            if r.can_messages:
-                from gbtest.can.record import write_log
-
-                r.can_log = write_log(out / "can" / f"{trace_path(out, sc.name).stem}.blf",
-                                      r.can_messages)  # fmt: skip
-                r.can_messages = []
-            r.stats["report_s"] = time.perf_counter() - t0
-        return r
-    except GbtestError as exc:
-        return exc
-    except Exception as exc:  # a bug must not cost the reports of the other scenarios
-        return SimulationError(f"{sc.file}: internal error: {type(exc).__name__}: {exc}")
-
-
-def _timeline(sc: Any, r: Any) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
-    """The text logs of a recording: fault, shift, emergency and mode events; CAN frames."""
-    events: list[tuple[float, str]] = []
-    for f in sc.faults:
-        events.append((f.start, f"FAULT {f.label} on"))
-        if f.end != float("inf"):
-            events.append((f.end, f"FAULT {f.label} off"))
-    for s in r.shifts:
-        events.append((s["t_command"], f"shift {s['frm']}->{s['to']} commanded"))
-        events.append((s["t_command"] + s["shift_s"], f"shift {s['frm']}->{s['to']} synchronised"))
-    if r.emergency is not None:
-        events.append((r.emergency, "EMERGENCY program entered"))
-    events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
-    frames: list[tuple[float, str]] = []
-    if r.can_messages:
-        from gbtest.can.dbc import Codec
-        from gbtest.paths import reference_file
-
-        codec = Codec(reference_file("gearbox.dbc"))
-        for m in r.can_messages:
-            fr = codec.by_id.get(m.arbitration_id)
-            label = fr.name if fr else hex(m.arbitration_id)
-            side = "rx" if m.is_rx else "tx"
-            frames.append((m.timestamp, f"{side} {label} {bytes(m.data).hex(' ')}"))
-    return sorted(events), frames
-
-
-def _progress(done: int, total: int, name: str, verdict: str, wall_s: float | None) -> None:
-    took = f"  {wall_s:.1f} s" if wall_s is not None else ""
-    typer.echo(f"[{done}/{total}] {verdict:<5} {name}{took}", err=True)
-
-
-def _run_all(
-    scenarios: list[Any],
-    choice: Any,
-    jobs: int,
-    model: str | None,
-    out: Path | None,
-    against: tuple[Path, float, float] | None = None,
-    rerun: bool = False,
-) -> Any:
-    """(index, scenario, result or error) as each finishes, with jobs worker processes."""
-    if jobs == 1:
-        for i, sc in enumerate(scenarios):
-            yield i, sc, _run_one(sc, choice, model, out, against, rerun)
-        return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {
-            pool.submit(_run_one, sc, choice, model, out, against, rerun): i
-            for i, sc in enumerate(scenarios)
-        }
+    variants: list[Any] = []
+    bad: list[tuple[Path, GbtestError]] = []
+    layouts: dict[str, Any] = {}
+    for f in files:
         try:
-            for fut in as_completed(futures):
-                i = futures[fut]
-                try:
-                    outcome = fut.result()
-                except Exception as exc:  # a worker that died must not cost the report
-                    from gbtest.errors import SimulationError
+            found, info = load_variants(f)
+        except GbtestError as exc:
+            bad.append((f, exc))
+            continue
+        variants += found
+        if info is not None:
+            layouts[info.name] = info
+    return variants, bad, layouts
 
-                    sc = scenarios[i]
-                    outcome = SimulationError(
-                        f"{sc.file}: worker failed: {type(exc).__name__}: {exc}"
-                    )
-                yield i, scenarios[i], outcome
-        finally:
-            for fut in futures:
-                fut.cancel()
+
+def _selected(sc: Any, rid: str, keyword: str | None) -> bool:
+    """-k: the text in the scenario's name, one of its tags, or its id."""
+    return not keyword or keyword in sc.name or keyword in rid or any(keyword in t for t in sc.tags)
+
+
+def _store(out: Path, files: dict[str, bytes]) -> None:
+    """Files a remote worker shipped back, into the run folder (and nowhere else)."""
+    for rel, data in files.items():
+        path = Path(rel)
+        if path.is_absolute() or ".." in path.parts:
+            continue
+        (out / path).parent.mkdir(parents=True, exist_ok=True)
+        (out / path).write_bytes(data)
+
+
+def _eta(elapsed: float, done: int, total: int) -> float | None:
+    """Time left at the pace so far (None when nothing is left or nothing is known)."""
+    return elapsed / done * (total - done) if 0 < done < total else None
+
+
+def _progress(
+    done: int,
+    total: int,
+    name: str,
+    verdict: str,
+    wall_s: float | None,
+    rid: str = "",
+    left: float | None = None,
+) -> None:
+    took = f"  {wall_s:.1f} s" if wall_s is not None else ""
+    ident = f"  id {rid}" if rid else ""
+    eta = ""
+    if left is not None:
+        m, s = divmod(round(left), 60)
+        eta = f"  ~{m} min {s:02d} s left" if m else f"  ~{s} s left"
+    typer.echo(f"[{done}/{total}] {verdict:<5} {name}{took}{ident}{eta}", err=True)
 
 
 @app.command()
@@ -530,16 +505,22 @@ def check(
 
     Exit code 0 when every file is valid, 2 when one is not.
     """
-    from gbtest.scenario import collect, load_scenarios
+    from gbtest.matrix import load_variants
+    from gbtest.scenario import collect
 
     files = _guarded(lambda: collect(paths))
     bad = 0
     for f in files:
         try:
-            variants = load_scenarios(f)
+            found, info = load_variants(f)
         except GbtestError as exc:
             _error(exc)
             bad += 1
+            continue
+        variants = [v.scenario for v in found]
+        if info is not None and info.matrix:  # a sweep file: its variants come from others
+            axes = ", ".join(f"{a} ({len(v)})" for a, v in info.axes.items())
+            typer.echo(f"ok  {info.file}  (sweep {info.name}: {axes}; {len(found)} variants)")
             continue
         sc = variants[0]
         more = f", {len(variants)} variants" if len(variants) > 1 else ""
@@ -563,7 +544,8 @@ def list_scenarios(
 ) -> None:
     """List the scenarios (model, controller, tags, description) and the fault catalogue
     (each fault with what it targets, its parameters and the reaction it should provoke)."""
-    from gbtest.scenario import collect, load_scenarios
+    from gbtest.matrix import load_variants
+    from gbtest.scenario import collect
 
     if what not in ("scenarios", "faults", "all"):
         typer.echo("gbtest: error: --what: expected scenarios, faults or all", err=True)
@@ -573,9 +555,14 @@ def list_scenarios(
         typer.echo("scenarios:")
         for f in files:
             try:
-                variants = load_scenarios(f)
+                found, info = load_variants(f)
             except GbtestError as exc:
                 typer.echo(f"  {f}: invalid: {str(exc).splitlines()[0]}")
+                continue
+            variants = [v.scenario for v in found]
+            if info is not None and info.matrix:
+                typer.echo(f"  {info.name:<30} {'sweep':<17} {info.description} "
+                           f"({len(found)} variants)")  # fmt: skip
                 continue
             sc = variants[0]
             flag = "  [xfail]" if sc.xfail else ""

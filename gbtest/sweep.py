@@ -21,7 +21,8 @@ MAX_VARIANTS = 10_000
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
 
-def _values(spec: Any, file: str, where: str) -> list[Any]:
+def values_of(spec: Any, file: str, where: str) -> list[Any]:
+    """The values of one axis: a list, or { from, to, step } (both ends included)."""
     if isinstance(spec, list):
         if not spec or not all(isinstance(v, int | float | str | bool) for v in spec):
             raise InputError(file, where, "expected a non-empty list of values")
@@ -45,7 +46,8 @@ def _values(spec: Any, file: str, where: str) -> list[Any]:
     raise InputError(file, where, "expected a list of values or { from, to, step }")
 
 
-def _tokens(path: str, file: str, where: str) -> list[str | int]:
+def field_path(path: str, file: str, where: str) -> list[str | int]:
+    """``fault[0].factor`` -> ["fault", 0, "factor"]."""
     out: list[str | int] = []
     pos = 0
     for m in _TOKEN.finditer(path):
@@ -58,7 +60,10 @@ def _tokens(path: str, file: str, where: str) -> list[str | int]:
     return out
 
 
-def _set(doc: dict[str, Any], tokens: list[str | int], value: Any, file: str, where: str) -> None:
+def set_field(
+    doc: dict[str, Any], tokens: list[str | int], value: Any, file: str, where: str
+) -> None:
+    """Set the field at ``tokens`` of a scenario document, making missing tables."""
     node: Any = doc
     for i, tok in enumerate(tokens[:-1]):
         nxt = tokens[i + 1]
@@ -97,7 +102,7 @@ def expand(data: dict[str, Any], file: str) -> Iterator[tuple[dict[str, Any], di
         try:
             if path.startswith("sweep") or path == "scenario.name":
                 raise InputError(file, where, "cannot sweep this field")
-            axes.append((path, _tokens(path, file, where), _values(spec, file, where)))
+            axes.append((path, field_path(path, file, where), values_of(spec, file, where)))
         except InputError as exc:
             errors.append(exc)
     if errors:
@@ -110,6 +115,11 @@ def expand(data: dict[str, Any], file: str) -> Iterator[tuple[dict[str, Any], di
         doc = copy.deepcopy(base)
         values: dict[str, Any] = {}
         for (path, tokens, _), value in zip(axes, combo, strict=True):
-            _set(doc, tokens, value, file, f"sweep.{path}")
+            set_field(doc, tokens, value, file, f"sweep.{path}")
             values[path] = value
         yield values, doc
+
+
+def variant_label(values: dict[str, Any]) -> str:
+    """What a variant's name carries in brackets: the last part of each swept path."""
+    return ",".join(f"{k.split('.')[-1]}={v}" for k, v in values.items())

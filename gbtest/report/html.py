@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.report.heatmap import sweep_sections
 from gbtest.report.svgplot import Panel, Shade, subplots
 
 BAR, RPM = 1e5, 2.0 * np.pi / 60.0
@@ -28,6 +29,24 @@ th { background: #f0f0f0; }
 section { margin-bottom: 2.5em; } svg { max-width: 100%; height: auto; }
 .kpi td { font-size: 90%; }
 """
+# A sweep of more variants than this gets plots only for its variants that did not pass (and
+# at most this many): a plot is ~400 kB of SVG, and the heat maps show the rest.
+MAX_SWEEP_PLOTS = 24
+
+
+def plotted(entries: list[dict[str, Any]]) -> set[str]:
+    """The entries that get plots in report.html (by name)."""
+    by_sweep: dict[str | None, list[dict[str, Any]]] = {}
+    for e in entries:
+        by_sweep.setdefault(e.get("sweep"), []).append(e)
+    out = set()
+    for sweep, members in by_sweep.items():
+        if sweep is None or len(members) <= MAX_SWEEP_PLOTS:
+            out |= {e["name"] for e in members}
+        else:
+            failed = [e["name"] for e in members if e["verdict"] != "pass"]
+            out |= set(failed[:MAX_SWEEP_PLOTS])
+    return out
 
 
 def _shades(shifts: list[dict[str, Any]], faults: list[dict[str, Any]]) -> list[Shade]:
@@ -138,9 +157,10 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
             f"<td>{'' if em is None else f'{em:.2f} s'}</td><td>{html.escape(notes)}</td></tr>"
         )
     sections = []
+    drawn = plotted(entries)
     for e in entries:
-        body = (plots or {}).get(e["name"], "")
-        if not body and e.get("trace"):
+        body = (plots or {}).get(e["name"], "") if e["name"] in drawn else ""
+        if not body and e.get("trace") and e["name"] in drawn:
             trace = load_trace(run_dir / e["trace"])
             body = scenario_plots(e["name"], e.get("shifts", []), e.get("faults", []), trace)
         faults = ", ".join(f"{f['fault']} on {f['target']} from {f['start']:g} s"
@@ -162,7 +182,7 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>gbtest report {html.escape(run_dir.name)}</title><style>{CSS}</style></head>"
         f"<body><h1>gbtest report {html.escape(run_dir.name)}</h1><p>{html.escape(counts)}</p>"
-        "<table><tr><th>scenario</th><th>verdict</th><th>gears</th><th>emergency</th>"
+        f"{sweep_sections(doc)}<table><tr><th>scenario</th><th>verdict</th><th>gears</th><th>emergency</th>"
         f"<th>notes</th></tr>{''.join(rows)}</table>{''.join(sections)}"
         f"<h2>KPI definitions</h2><dl>{defs}</dl></body></html>\n"
     )

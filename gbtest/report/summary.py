@@ -1,7 +1,10 @@
 """summary.json (every verdict, machine-readable) and the traces (NPZ, one file per scenario).
 
-Each scenario's entry is written as soon as it finishes, so an interrupted run keeps the
-results of the scenarios that completed.
+Each scenario's entry is appended to the journal ``results.jsonl`` as soon as it finishes (one
+line, flushed), so an interrupted run, even a killed one, keeps the results of the scenarios
+that completed; ``summary.json`` and ``junit.xml`` are rewritten from the entries at most once
+a second and at the end, as rewriting them for each of a sweep's hundreds of variants would
+cost the client more than the scheduling does.
 """
 
 from __future__ import annotations
@@ -35,22 +38,69 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
 
+JOURNAL = "results.jsonl"
+WRITE_EVERY_S = 1.0
+
+
+def read_earlier(out: Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The entries of an earlier run in this folder (summary.json, then what the journal
+    adds: a killed run's last results are there only), and its sweeps."""
+    entries: dict[str, dict[str, Any]] = {}
+    sweeps: dict[str, Any] = {}
+    summary = out / "summary.json"
+    if summary.is_file():
+        try:
+            doc = json.loads(summary.read_text())
+            old, sweeps = doc["scenarios"], dict(doc.get("sweeps", {}))
+        except (ValueError, KeyError, TypeError):
+            from gbtest.errors import InputError
+
+            raise InputError(str(summary), "", "not a gbtest summary") from None
+        entries = {e["id"]: e for e in old if isinstance(e, dict) and e.get("id")}
+    journal = out / JOURNAL
+    if journal.is_file():
+        for line in journal.read_text().splitlines():
+            try:
+                e = json.loads(line)["entry"]
+            except (ValueError, KeyError, TypeError):
+                continue  # the line a kill cut short
+            if isinstance(e, dict) and e.get("id"):
+                entries.pop(e["id"], None)  # the later result, at the end
+                entries[e["id"]] = e
+    return list(entries.values()), sweeps
+
+
 class SummaryWriter:
-    def __init__(self, out: Path, kept: Sequence[tuple[float, dict[str, Any]]] = ()) -> None:
+    def __init__(
+        self,
+        out: Path,
+        kept: Sequence[tuple[float, dict[str, Any]]] = (),
+        sweeps: dict[str, Any] | None = None,
+    ) -> None:
         """``kept``: (position, entry) of an earlier run that --resume keeps, in the file
-        from the first write on, so that no moment leaves them out."""
+        from the first write on, so that no moment leaves them out. ``sweeps``: the layout
+        (axes, heat maps) of each sweep in the run, for the report."""
         self.out = out
         self.entries: list[dict[str, Any]] = []
         self._order: list[float] = []  # the scenarios' positions in the run, for a stable order
         self.write_s = 0.0  # wall time spent writing reports
         self.plots: dict[str, str] = {}  # scenario -> its plots, drawn where it ran
+        self.sweeps = dict(sweeps or {})
+        self._written = 0.0  # when summary.json was last written
         (out / "traces").mkdir(parents=True, exist_ok=True)
         for position, entry in sorted(kept, key=lambda pe: pe[0]):
             self._order.append(position)
             self.entries.append(entry)
         self._write()
+        # the summary holds the kept entries now: the journal starts afresh after it
+        self._journal = (out / JOURNAL).open("w", encoding="utf-8")
 
-    def add(self, r: ScenarioResult, position: float | None = None) -> None:
+    def add(
+        self,
+        r: ScenarioResult,
+        position: float | None = None,
+        extra: dict[str, Any] | None = None,
+    ) -> None:
         t0 = time.perf_counter()
         trace_file = r.trace_file or save_trace(trace_path(self.out, r.scenario.name), r.trace)
         if r.plot_svg is not None:
@@ -77,8 +127,10 @@ class SummaryWriter:
                 ],
                 "wall_s": round(r.wall_s, 4),
                 "trace": str(trace_file.relative_to(self.out)),
+                "trace_sha256": r.stats.get("trace_sha256"),
                 "can_log": str(r.can_log.relative_to(self.out)) if r.can_log else None,
                 "against": r.against,
+                **(extra or {}),
             },
         )
         self.write_s += time.perf_counter() - t0
@@ -99,16 +151,20 @@ class SummaryWriter:
             entry["trace"] = str(path.relative_to(self.out))
         self._insert(position, entry)
 
-    def keep(self, entry: dict[str, Any], position: float) -> None:
-        """An entry of an earlier, interrupted run that --resume does not run again."""
-        self._insert(position, entry)
-
     def _insert(self, position: float | None, entry: dict[str, Any]) -> None:
         pos = float(len(self.entries)) if position is None else position
         k = bisect.bisect_right(self._order, pos)
         self._order.insert(k, pos)
         self.entries.insert(k, entry)
+        self._journal.write(json.dumps({"position": pos, "entry": entry}) + "\n")
+        self._journal.flush()
+        if time.monotonic() - self._written >= WRITE_EVERY_S:
+            self._write()
+
+    def close(self) -> None:
+        """Write summary.json and junit.xml with every entry (at the end, or interrupted)."""
         self._write()
+        self._journal.close()
 
     def _write(self) -> None:
         counts: dict[str, int] = {}
@@ -120,12 +176,14 @@ class SummaryWriter:
             "gbtest": __version__,
             "counts": counts,
             "kpi_definitions": DEFINITIONS,
+            "sweeps": self.sweeps,
             "scenarios": self.entries,
         }
         tmp = self.out / "summary.json.tmp"
         tmp.write_text(json.dumps(doc, indent=2))
         tmp.replace(self.out / "summary.json")
         write_junit(self.out, self.entries)
+        self._written = time.monotonic()
 
 
 def trace_path(out: Path, name: str) -> Path:

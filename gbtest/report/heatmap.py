@@ -1,0 +1,186 @@
+"""Heat maps of a sweep for report.html: one axis along the rows, the other axes crossed
+along the columns, each cell a variant's verdict or a value (a shift KPI, the emergency
+entry). Self-contained SVG like the plots; a cell's tooltip (``<title>``) names its variant
+and id, so a result can be found again and rerun with ``--variant ID``."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from gbtest.report.svgplot import CHAR_W, FONT, _esc
+
+VERDICT_COLOURS = {"pass": "#4daf4a", "fail": "#e41a1c", "xfail": "#ffbf00", "error": "#984ea3"}
+EMPTY = "#eeeeee"  # no such variant in the run (filtered out, not run yet)
+# a sequential scale, light to dark (the ends of matplotlib's viridis, reversed)
+SCALE = ("#fde725", "#7ad151", "#22a884", "#2a788e", "#414487", "#440154")
+CELL_W, CELL_H, PAD = 64, 22, 8
+
+
+@dataclass
+class HeatmapData:
+    sweep: str
+    value: str
+    rows_axis: str
+    col_axes: list[str]
+    rows: list[Any]  # the row axis's values
+    cols: list[tuple[Any, ...]]  # the column axes' values, crossed
+    cells: list[list[Any]]  # [row][col]: verdict, number, None (no value) or ... (no variant)
+    names: list[list[str]]  # [row][col]: the variant's name ("": no variant)
+    ids: list[list[str]]  # [row][col]: its id
+
+
+def cell_value(entry: dict[str, Any], value: str) -> Any:
+    """A summary entry's value for a heat map: its verdict, its emergency-program entry (s,
+    None: never), its wall time, or a KPI of its first FROM-TO shift (None: no such shift)."""
+    if value in ("verdict", "emergency", "wall_s"):
+        return entry.get(value)
+    shift, _, path = value.partition(".")
+    frm, _, to = shift.partition("-")
+    for s in entry.get("shifts", []):
+        if s.get("frm") == frm and s.get("to") == to:
+            v: Any = s
+            for part in path.split("."):
+                v = v.get(part) if isinstance(v, dict) else None
+            return v
+    return None
+
+
+def _key(v: Any) -> str:
+    return json.dumps(v, sort_keys=True)
+
+
+def heatmap_data(
+    entries: list[dict[str, Any]], sweep: str, layout: dict[str, Any], heatmap: dict[str, str]
+) -> HeatmapData:
+    """The cells of one heat map of a sweep, from the run's summary entries."""
+    axes: dict[str, list[Any]] = layout["axes"]
+    rows_axis = heatmap["rows"]
+    col_axes = [a for a in axes if a != rows_axis and len(axes[a]) > 1]
+    found: dict[tuple[str, tuple[str, ...]], dict[str, Any]] = {}
+    for e in entries:
+        if e.get("sweep") != sweep:
+            continue
+        var = e.get("variant", {})
+        found[(_key(var.get(rows_axis)), tuple(_key(var.get(a)) for a in col_axes))] = e
+    rows = list(axes.get(rows_axis, []))
+    cols = list(itertools.product(*(axes[a] for a in col_axes)))
+    cells: list[list[Any]] = []
+    names: list[list[str]] = []
+    ids: list[list[str]] = []
+    for r in rows:
+        hits = [found.get((_key(r), tuple(_key(v) for v in c))) for c in cols]
+        cells.append([... if h is None else cell_value(h, heatmap["value"]) for h in hits])
+        names.append(["" if h is None else h["name"] for h in hits])
+        ids.append(["" if h is None else h.get("id", "") for h in hits])
+    return HeatmapData(sweep, heatmap["value"], rows_axis, col_axes, rows, cols, cells, names, ids)
+
+
+def _label(axis: str, v: Any) -> str:
+    return str(v) if axis in ("scenario", "fault") else f"{axis.split('.')[-1]}={v}"
+
+
+def _colour(v: Any, lo: float, hi: float) -> str:
+    if v is ... or v is None:
+        return EMPTY
+    if isinstance(v, str):
+        return VERDICT_COLOURS.get(v, EMPTY)
+    x = 0.0 if hi <= lo else (float(v) - lo) / (hi - lo)
+    return SCALE[min(len(SCALE) - 1, int(x * len(SCALE)))]
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _text(v: Any) -> str:
+    if v is ...:
+        return ""
+    if v is None:
+        return "–"
+    if isinstance(v, str):
+        return v
+    return f"{float(v):.3g}"
+
+
+def heatmap_svg(d: HeatmapData) -> str:
+    """The heat map as SVG: row labels left, column labels slanted on top, a value scale."""
+    numbers = [float(v) for row in d.cells for v in row if _finite(v)]
+    lo, hi = (min(numbers), max(numbers)) if numbers else (0.0, 1.0)
+    row_labels = [_label(d.rows_axis, r) for r in d.rows]
+    col_labels = [" · ".join(_label(a, v) for a, v in zip(d.col_axes, c, strict=True))
+                  for c in d.cols]  # fmt: skip
+    left = PAD + CHAR_W * max([len(s) for s in row_labels] + [len(d.rows_axis)]) + PAD
+    head = PAD + 0.72 * CHAR_W * max([len(s) for s in col_labels] + [1]) + 30
+    width = int(left + CELL_W * max(1, len(d.cols)) + 200)
+    height = int(head + CELL_H * len(d.rows) + 3 * PAD + 20)
+    out = [
+        f'<svg class="heatmap" xmlns="http://www.w3.org/2000/svg" width="{width}" '
+        f'height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" '
+        f'font-size="{FONT - 1}">',
+        f'<rect width="{width}" height="{height}" fill="white"/>',
+        f'<text x="{PAD}" y="18" font-size="{FONT + 2}" font-weight="bold">'
+        f"{_esc(f'{d.sweep}: {d.value} by {d.rows_axis}')}</text>",
+    ]
+    for j, label in enumerate(col_labels):
+        x, y = left + CELL_W * (j + 0.5), head - 6
+        out.append(f'<text class="col" x="{x:.1f}" y="{y:.1f}" transform="rotate(-45 {x:.1f} '
+                   f'{y:.1f})">{_esc(label)}</text>')  # fmt: skip
+    for i, (label, row) in enumerate(zip(row_labels, d.cells, strict=True)):
+        y = head + CELL_H * i
+        out.append(f'<text class="row" x="{left - PAD:.1f}" y="{y + CELL_H / 2:.1f}" '
+                   f'dy="0.35em" text-anchor="end">{_esc(label)}</text>')  # fmt: skip
+        for j, v in enumerate(row):
+            x = left + CELL_W * j
+            fill = _colour(v, lo, hi)
+            ink = "white" if fill in SCALE[3:] or fill in ("#e41a1c", "#984ea3") else "#222"
+            name = d.names[i][j]
+            tip = f"{name} (id {d.ids[i][j]}): {_text(v)}" if name else "not run"
+            cell = (
+                f'<g class="cell"><title>{_esc(tip)}</title><rect x="{x:.1f}" y="{y:.1f}" '
+                f'width="{CELL_W - 1}" height="{CELL_H - 1}" fill="{fill}"/><text '
+                f'x="{x + CELL_W / 2:.1f}" y="{y + CELL_H / 2:.1f}" dy="0.35em" '
+                f'text-anchor="middle" fill="{ink}">{_esc(_text(v))}</text></g>'
+            )
+            # a cell links to its variant's section of the report
+            out.append(f'<a href="#{_esc(name)}">{cell}</a>' if name else cell)
+    if numbers:
+        out += _scale_bar(left + CELL_W * max(1, len(d.cols)) + 20, head, lo, hi)
+    out.append("</svg>")
+    return "\n".join(out) + "\n"
+
+
+def _scale_bar(x: float, y: float, lo: float, hi: float) -> list[str]:
+    out = []
+    for k, colour in enumerate(reversed(SCALE)):
+        out.append(f'<rect x="{x:.1f}" y="{y + 16 * k:.1f}" width="16" height="16" '
+                   f'fill="{colour}"/>')  # fmt: skip
+    out.append(f'<text x="{x + 22:.1f}" y="{y + 12:.1f}">{_esc(_text(hi))}</text>')
+    out.append(f'<text x="{x + 22:.1f}" y="{y + 16 * len(SCALE) - 4:.1f}">'
+               f"{_esc(_text(lo))}</text>")  # fmt: skip
+    return out
+
+
+def sweep_sections(doc: dict[str, Any]) -> str:
+    """Every sweep of a run summary with its heat maps, as HTML."""
+    parts = []
+    for name, layout in doc.get("sweeps", {}).items():
+        entries = [e for e in doc.get("scenarios", []) if e.get("sweep") == name]
+        if not entries:
+            continue
+        counts: dict[str, int] = {}
+        for e in entries:
+            counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
+        summary = ", ".join(f"{n} {v}" for v, n in counts.items())
+        maps = "".join(
+            heatmap_svg(heatmap_data(entries, name, layout, h)) for h in layout.get("heatmaps", [])
+        )
+        parts.append(
+            f'<section class="sweep"><h2>Sweep {_esc(name)}</h2><p>{_esc(layout.get("file", ""))}'
+            f" — {_esc(layout.get('description', ''))} — {len(entries)} variants: "
+            f"{_esc(summary)}</p>{maps}</section>"
+        )
+    return "".join(parts)
