@@ -84,3 +84,31 @@ def test_killing_the_egs_ends_the_run_with_exit_3_and_keeps_the_report(
     entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
     assert entry["verdict"] == "error" and "trace" in entry
     assert (out / entry["trace"]).is_file()  # what was recorded before the EGS died stays
+
+
+def test_a_rolling_start_against_an_egs_in_another_process(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The harness shows the other node the rolling state first and settles the plant under
+    its answer; that EGS takes 5th at power-on (it has run, without frames, before)."""
+    a, b = pty_pair
+    scenario = tmp_path / "rolling.toml"
+    scenario.write_text(
+        '[scenario]\nname = "rolling"\nmodel = "causal"\ncontroller = "virtual"\n'
+        'duration = 3.0\n\n[initial]\nspeed_kmh = 100.0\ngear = "5"\n\n'
+        '[inputs]\nselector = "D"\npedal = 0.2\n\n[expect]\ngear_sequence = ["5"]\n'
+        "no_tie_up = true\n"
+    )
+    egs = _egs(b, 10.0)
+    try:
+        time.sleep(0.5)  # powered up before the harness starts sending
+        out = tmp_path / "r"
+        res = subprocess.run(
+            [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}", str(scenario),
+             "--out", str(out)],
+            cwd=ROOT, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        egs.kill()
+        egs.wait(5)
+    assert res.returncode == 0, res.stdout + res.stderr
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert entry["gear_sequence"] == ["5"]
