@@ -198,7 +198,7 @@ class Plant(ABC):
         self.stats: dict[str, Any] = {}
         self.faults: dict[tuple[str, str], float] = {}  # active: (kind, target) -> value
         self._rolling: RollingStart | None = None
-        self._rolling_gear = "N"
+        self._state = InitialState()
 
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
         """Simulate from t = 0 to t_end (s); outputs every dt_out."""
@@ -218,7 +218,7 @@ class Plant(ABC):
         if self.time != 0.0:
             raise ValueError(f"a plant starts at t = 0, not at {self.time:g} s")
         self._rolling = rolling_start(self.net, state)
-        self._rolling_gear = state.gear
+        self._state = state
         self._start(self._rolling)
 
     def settle(self, values: Mapping[str, float] | None = None) -> list[str]:
@@ -229,8 +229,11 @@ class Plant(ABC):
         if self._rolling is None or self.time != 0.0:
             raise ValueError("a plant settles after start(), before its first step")
         self._settle(self._rolling, dict(values or {}))
+        # the settled line pressure loads the engine through the pump: its steady slip again
+        self._rolling = rolling_start(self.net, self._state, self._pump_torque())
+        self._start(self._rolling)
         open_ = []
-        for name in gearbox_of(self.net).engaged(self._rolling_gear):
+        for name in gearbox_of(self.net).engaged(self._state.gear):
             if self.net.element(name).freewheel == name:
                 continue  # a freewheel locks by itself
             c, cyl = next((c, y) for c, y in enumerate(self.circuit.cylinders) if y.element == name)
@@ -249,6 +252,17 @@ class Plant(ABC):
     @abstractmethod
     def _piston(self, c: int) -> float:
         """Position of cylinder c's piston now, m."""
+
+    def _pump_torque(self) -> float:
+        """What the pumps take from their shaft now, N·m: D/2π · p_out / η_hm."""
+        return sum(
+            p.displacement / (2.0 * math.pi) * self._pressure(p.out) / p.efficiency_hm
+            for p in self.circuit.pumps
+        )
+
+    @abstractmethod
+    def _pressure(self, node: str) -> float:
+        """Pressure at a circuit node now, Pa."""
 
     # -- plant faults --------------------------------------------------------------------------
     def _checked_fault(self, kind: str, target: str, value: float) -> float:
@@ -425,8 +439,13 @@ class AcausalPlant(Plant):
             self.sim.changed()
 
     def _start(self, rs: RollingStart) -> None:
-        self.sim.y[: self.net.n] = rs.w
+        n = self.net.n
+        self.sim.y[:n] = rs.w
+        self.sim.y[n : 2 * n] = rs.phi
         self.sim.modes = _start_modes(self.net, rs).tolist()
+
+    def _pressure(self, node: str) -> float:
+        return float(self.sim.y[self.sim.ih + self.hyd.node_ix[node]])
 
     def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
         for name, v in values.items():
@@ -730,7 +749,11 @@ class CausalPlant(Plant):
 
     def _start(self, rs: RollingStart) -> None:
         self.w[:] = rs.w
+        self.phi[:] = rs.phi
         self.modes[:] = _start_modes(self.net, rs)
+
+    def _pressure(self, node: str) -> float:
+        return float(self.pnode[self.packed.nodes.index(node)])
 
     def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
         for name, v in values.items():

@@ -16,8 +16,11 @@ from gbtest.egs.calibration import RPM, load_calibration
 from gbtest.egs.controller import FAST_FILL, LOW_FILL, EgsController, Sensors
 from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import load_circuit
+from gbtest.mechanics.converter import TorqueConverter
+from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network
 from gbtest.paths import reference_file
 from gbtest.plant import AcausalPlant, make_plant
@@ -45,37 +48,72 @@ IN_4TH = {
 }
 
 
-def _net() -> Network:
-    return load_network(load_circuit(CIRCUIT).mechanics)
+def _net(pedal: float = 0.0) -> Network:
+    return load_network(load_circuit(CIRCUIT).mechanics, inputs={"pedal": Constant(pedal)})
+
+
+def _parts(net: Network) -> tuple[Engine, TorqueConverter, SpringDamper]:
+    engine = next(ld for ld in net.loads if isinstance(ld, Engine))
+    conv = next(ld for ld in net.loads if isinstance(ld, TorqueConverter))
+    spring = next(ld for ld in net.loads if isinstance(ld, SpringDamper))
+    return engine, conv, spring
+
+
+def _rigid_body(net: Network, w: np.ndarray, v: float) -> tuple[float, float]:
+    """Independent of the start's saddle-point solve, by power and kinetic energy: the
+    vehicle's acceleration (m/s²) when everything behind the converter turns as one body
+    driven by the turbine torque against the road load, and the torque the driveline
+    spring then carries (N·m): the road load plus what accelerates the wheel shaft."""
+    _, conv, _ = _parts(net)
+    veh = read_toml(reference_file("powertrain", "e39_540i.toml"), None)["vehicle"][0]
+    m, r = veh["mass"], veh["radius"]
+    f_road = 0.5 * 1.2 * veh["c_w"] * veh["A_f"] * v * v + veh["f_r"] * m * 9.80665
+    ww, wt = w[net.index["wheels"]], w[net.index["turbine"]]
+    t_turbine = conv.torques(float(w[net.index["impeller"]]), float(wt))[1]
+    engine_side = {net.index["engine"]}
+    J = net.J()
+    j_total = sum(J[i] * (w[i] / ww) ** 2 for i in range(net.n) if i not in engine_side)
+    alpha = (t_turbine * wt / ww - f_road * r) / j_total
+    return alpha * r, f_road * r + J[net.index["wheels"]] * alpha
 
 
 @pytest.mark.parametrize("gear", ["1", "2", "3", "4", "5"])
-def test_speeds_follow_the_gear_ratio_and_the_wheels(gear: str) -> None:
-    net = _net()
+@pytest.mark.parametrize("pedal", [0.0, 0.3])
+def test_a_rolling_start_is_in_gear_and_in_steady_slip(gear: str, pedal: float) -> None:
+    net = _net(pedal)
+    engine, conv, spring = _parts(net)
     v = 60 / 3.6
     rs = rolling_start(net, InitialState(v, gear))
     w = {name: float(rs.w[i]) for name, i in net.index.items()}
     assert w["wheels"] == pytest.approx(v / RADIUS, rel=1e-12)
-    assert w["axle"] == pytest.approx(w["wheels"], rel=1e-12)  # driveline unwound
+    assert w["axle"] == pytest.approx(w["wheels"], rel=1e-12)
     assert w["OUT"] == pytest.approx(FINAL_DRIVE * w["axle"], rel=1e-12)
     assert w["IN"] / w["OUT"] == pytest.approx(PUBLISHED_RATIOS[gear], abs=5e-4)
-    idle = 650.0 * RPM
-    # lock-up open and the converter without slip, or the engine at idle if that is higher
-    assert w["engine"] == pytest.approx(max(w["turbine"], idle), rel=1e-9)
     for k in rs.stuck:
         e = net.friction[k]
         assert abs(e.w_rel(rs.w.tolist())) < 1e-9, e.name
+    # the engine's torque at the pedal is what the converter takes at that slip
+    t_engine = engine.torque_at(w["engine"], pedal, 1e9)[0]
+    t_impeller = conv.torques(w["impeller"], w["turbine"])[0]
+    assert t_engine == pytest.approx(t_impeller, abs=1e-6)
+    assert (w["engine"] > w["turbine"]) == (pedal > 0.0)  # driving or coasting
+    # the driveline spring is wound to the torque it carries as the car accelerates
+    _, t_spring = _rigid_body(net, rs.w, v)
+    wound = spring.c * (rs.phi[spring.b] - rs.phi[spring.a] - spring.phi_rel0)
+    assert -wound == pytest.approx(t_spring, rel=1e-6)
 
 
-def test_neutral_and_low_speeds_idle_the_engine() -> None:
+def test_neutral_and_low_speeds() -> None:
     net = _net()
     idle = 650.0 * RPM
     n = rolling_start(net, InitialState(50 / 3.6, "N"))
     assert n.w[net.index["engine"]] == pytest.approx(idle)
     assert n.w[net.index["turbine"]] == pytest.approx(idle)  # nothing loads it in N
+    assert not np.any(n.phi)  # no torque to carry
     slow = rolling_start(net, InitialState(5 / 3.6, "5"))
-    assert slow.w[net.index["engine"]] == pytest.approx(idle)
-    assert slow.w[net.index["turbine"]] < 0.2 * idle  # the converter slips
+    # the converter slips: the idling engine sags under its load, the governor holds it
+    assert 0.9 * idle < slow.w[net.index["engine"]] < idle
+    assert slow.w[net.index["turbine"]] < 0.2 * idle
     r = rolling_start(net, InitialState(5 / 3.6, "R"))
     assert r.w[net.index["wheels"]] < 0.0  # backwards
 
@@ -102,13 +140,13 @@ def test_both_models_start_in_gear_with_the_hydraulics_settled(model: str) -> No
         assert abs(tr[f"p/{c}"][0]) < 0.01e5
     assert np.all(tr["gear/actual"] == 4.0)
     assert tr["v/vehicle"][0] == pytest.approx(v, rel=1e-3)
-    # Nothing is wound up at t = 0, so the wheels decelerate under the road load alone, on
-    # the vehicle mass and the wheels' inertia (powertrain file: m, J_wheels, c_w·A, f_r).
-    veh = read_toml(reference_file("powertrain", "e39_540i.toml"), None)["vehicle"][0]
-    m, r = veh["mass"], veh["radius"]
-    f_road = 0.5 * 1.2 * veh["c_w"] * veh["A_f"] * v * v + veh["f_r"] * m * 9.80665
-    a0 = -f_road / (m + veh["J_wheels"] / r**2)
-    assert tr["a/vehicle"][0] == pytest.approx(a0, rel=0.02)
+    # steady from the start: the acceleration is the rigid body's, and stays
+    w0 = np.array([tr[f"w/{s.name}"][0] for s in plant.net.shafts])
+    a0, _ = _rigid_body(plant.net, w0, v)
+    a = tr["a/vehicle"]
+    assert a[0] == pytest.approx(a0, abs=0.01)
+    assert float(np.ptp(a[tr["t"] < 0.3])) < 0.01  # m/s²
+    assert float(np.ptp(tr["w/engine"][tr["t"] < 0.3])) < 0.5  # rad/s
 
 
 def test_the_two_models_start_alike() -> None:
@@ -202,12 +240,11 @@ def test_a_closed_loop_run_starts_in_the_gear_without_a_shift(tmp_path: Path) ->
     tr = res.trace
     assert tr["egs/gear_actual"][0] == 5.0  # from the first controller cycle
     assert np.all(tr["gear/actual"] == 5.0)
-    # The converter starts without slip and takes up the engine's torque in about 0.1 s: the
-    # road-load deceleration (0.25 m/s²) fades that fast. Its filtered jerk, as scored, must
-    # stay below the gentlest shift's (5-15 m/s³); an unsettled start (empty cylinders,
-    # a wound-up driveline) jolts far harder.
+    # No jolt until the lock-up closes (0.45 s): the converter starts in steady slip and the
+    # driveline wound up. A start with the converter at zero slip gave 3.5 m/s³ (filtered,
+    # as scored), one with empty cylinders 18 m/s³; a gentle shift gives 5-15.
     early = tr["t"] < 0.3
-    assert float(np.max(np.abs(jerk(tr["t"], tr["a/vehicle"])[early]))) < 5.0
+    assert float(np.max(np.abs(jerk(tr["t"], tr["a/vehicle"])[early]))) < 0.1
 
 
 def test_an_open_loop_start_whose_inputs_do_not_apply_the_gear_is_refused(

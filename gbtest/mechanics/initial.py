@@ -1,16 +1,22 @@
-"""A rolling start: the drivetrain at a road speed in a gear, kinematically consistent.
+"""A rolling start: the drivetrain at a road speed in a gear, as if it had been driving.
 
-The speeds solve the network's kinematic rows (planetary sets, gears, joined shafts) with
+Kinematics: the speeds solve the network's kinematic rows (planetary sets, gears, joined
+shafts) with
 
     w_b - w_a = 0      for every element the gear engages (the gearbox's shift table),
-    w_b - w_a = 0      across every driveline compliance (spring-dampers unwound),
+    w_b - w_a = 0      across every driveline compliance (no relative speed),
     w_wheels  = ±v/r   (backwards in R),
     w_turbine = w_impeller    (the converter without slip, lock-up open),
 
 unless the converter row would hold the engine below idle (low speed in a high gear, or
-neutral): then the engine idles and the turbine turns as the gear makes it. Nothing is wound
-up and the converter passes no torque at t = 0; the engine and the road load build the
-driveline torques in the first tenths of a second, as after a rolling power-on of a bench.
+neutral): then the engine idles and the turbine turns as the gear makes it.
+
+Torques (in gear): the engine speed is then moved to where the engine's torque at the pedal
+of t = 0, less the load on it (the pump), equals what the converter takes at that slip
+(brentq on the engine's acceleration), and every compliance is wound up to the torque it
+carries when the whole drivetrain accelerates as one body: its multiplier as a rigid
+constraint, so phi_b - phi_a = phi_rel0 + tau/c. The run then starts in steady slip, with no
+torque to build up and no shuffle to ring out.
 """
 
 from __future__ import annotations
@@ -18,9 +24,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
+from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
@@ -39,6 +47,7 @@ class InitialState:
 @dataclass
 class RollingStart:
     w: Vector  # rad/s, every shaft
+    phi: Vector  # rad, every shaft: the compliances wound up to their torque
     stuck: tuple[int, ...]  # friction elements engaged by the gear (indices)
     engine_rpm: float
 
@@ -67,9 +76,61 @@ def _solve(net: Network, rows: list[Vector], pins: dict[int, float]) -> Vector |
     return np.asarray(w, dtype=float)
 
 
-def rolling_start(net: Network, state: InitialState) -> RollingStart:
-    """The shaft speeds of the state; ValueError (one sentence) if the network or the state
-    does not allow it (no such gear, the engine would over-rev, speeds left undetermined)."""
+def _balance(
+    net: Network, w: Vector, stuck: tuple[int, ...], engine: Engine, load_nm: float
+) -> tuple[Vector, Vector]:
+    """Accelerations (rad/s²) at t = 0 with the stuck elements and every compliance rigid,
+    and the compliances' torques (N·m, their multipliers as rigid rows)."""
+    n = net.n
+    springs = [ld for ld in net.loads if isinstance(ld, SpringDamper)]
+    phi = np.zeros(n)
+    modes, free = [], []
+    for k, e in enumerate(net.friction):
+        w_rel = e.w_rel(w.tolist())
+        md = FORWARD if w_rel > 0.0 else (BACKWARD if w_rel < 0.0 and not e.one_way else STUCK)
+        modes.append(STUCK if k in stuck else md)
+        free.append(k not in stuck and e.fn(0.0) <= 0.0)
+    F, _, _ = net.forces(0.0, w, phi, modes, free)
+    F[engine.shaft] -= load_nm
+    rows = net.rows(net.stuck_of(modes))
+    rigid = [net.constraint_row({ld.b: 1.0, ld.a: -1.0}) for ld in springs]
+    G = np.vstack([rows, *rigid]) if rigid else rows
+    m = G.shape[0]
+    K = np.zeros((n + m, n + m))
+    K[:n, :n] = np.diag(net.J())
+    K[:n, n:] = G.T
+    K[n:, :n] = G
+    sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
+    return sol[:n], sol[n + m - len(rigid) : n + m]
+
+
+def _steady(
+    net: Network, w: Vector, stuck: tuple[int, ...], engine: Engine, load_nm: float
+) -> tuple[Vector, Vector]:
+    """The engine in steady slip and the compliances wound up (speeds, angles)."""
+    e = engine.shaft
+
+    def accel(w_e: float) -> float:
+        v = w.copy()
+        v[e] = w_e
+        return float(_balance(net, v, stuck, engine, load_nm)[0][e])
+
+    lo, hi = max(engine.w_stall, 0.5 * engine.w_idle), engine.full_load.x[-1]
+    w = w.copy()
+    if accel(lo) > 0.0 > accel(hi):
+        w[e] = brentq(accel, lo, hi, xtol=1e-9)
+    tau = _balance(net, w, stuck, engine, load_nm)[1]
+    phi = np.zeros(net.n)
+    springs = [ld for ld in net.loads if isinstance(ld, SpringDamper)]
+    for ld, t in zip(springs, tau, strict=True):
+        phi[ld.b] = (phi[ld.a] if ld.a >= 0 else 0.0) + ld.phi_rel0 + float(t) / ld.c
+    return w, phi
+
+
+def rolling_start(net: Network, state: InitialState, engine_load_nm: float = 0.0) -> RollingStart:
+    """The shaft speeds and angles of the state (``engine_load_nm``: what else loads the
+    engine, e.g. the gearbox pump, N·m); ValueError (one sentence) if the network or the
+    state does not allow it (no such gear, the engine would over-rev, speeds undetermined)."""
     gb = gearbox_of(net)
     if state.gear not in gb.gears:
         raise ValueError(f"expected a gear of the shift table: {', '.join(gb.gears)}")
@@ -99,6 +160,9 @@ def rolling_start(net: Network, state: InitialState) -> RollingStart:
         w = _solve(net, [*rows, *extra], {**pins, engine.shaft: engine.w_idle})
     if w is None:
         raise ValueError(f"gear {state.gear} leaves shaft speeds undetermined at a rolling start")
+    phi = np.zeros(net.n)
+    if not gear.neutral:
+        w, phi = _steady(net, w, stuck, engine, engine_load_nm)
     w_max = engine.full_load.x[-1]
     rpm = float(w[engine.shaft]) / RPM
     if w[engine.shaft] > w_max:
@@ -106,4 +170,4 @@ def rolling_start(net: Network, state: InitialState) -> RollingStart:
             f"{3.6 * state.speed_mps:g} km/h in gear {state.gear} turns the engine at "
             f"{rpm:.0f} rpm, above the {w_max / RPM:.0f} rpm of its full-load curve"
         )
-    return RollingStart(w, stuck, rpm)
+    return RollingStart(w, phi, stuck, rpm)
