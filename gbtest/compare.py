@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from gbtest.deviation import SignalDeviation, compare_traces
-from gbtest.plant import Trace, make_plant
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.plant import Trace
 from gbtest.report.summary import save_trace
 from gbtest.report.svgplot import subplots
 from gbtest.scenario import Scenario
@@ -105,13 +106,14 @@ def compare_models(
     """Run both models and measure their deviations (the first model is the reference)."""
     traces: dict[str, Trace] = {}
     wall: dict[str, float] = {}
-    stroke = 0.0
+    from gbtest.runner import run_scenario
+
+    stroke = load_circuit(sc.network).cylinder(dip_filling).stroke
     for m in models:
+        # as `gbtest run --model` runs it: closed loop with its controller, faults, start
         t0 = time.perf_counter()
-        plant = make_plant(m, sc.network, sc.inputs, sc.file, **sc.plant)
-        traces[m] = plant.run(sc.duration)
+        traces[m] = run_scenario(sc, model=m).trace
         wall[m] = time.perf_counter() - t0
-        stroke = plant.circuit.cylinder(dip_filling).stroke
     ref, other = traces[models[0]], traces[models[1]]
     signals = compared_signals(ref, other)
     tols = {s: tolerance_for(s, p_tol) for s in signals}

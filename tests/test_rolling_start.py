@@ -275,3 +275,19 @@ def test_the_reference_engages_a_brake_applied_between_events() -> None:
     assert np.all(tr["mode/service_brake"][late] != 2.0)  # not free
     assert float(np.mean(tr["a/vehicle"][late])) < -2.0
     assert math.isfinite(float(tr["a/vehicle"][-1]))
+
+
+def test_compare_runs_a_closed_loop_scenario_with_its_controller(tmp_path: Path) -> None:
+    """`gbtest compare` on a closed-loop rolling start: both models with the virtual EGS
+    (before, it drove the plants open loop with no commands: hydraulic 4th at full line)."""
+    from gbtest.compare import compare_models
+
+    path = _scenario(tmp_path, 'speed_kmh = 100.0\ngear = "5"')
+    res = compare_models(load_scenario(path))
+    for model in ("causal", "acausal"):
+        tr = res["traces"][model]
+        assert np.all(tr["egs/gear_actual"] == 5.0)
+        assert tr["p/B"][100] == pytest.approx(tr["p/line"][100], abs=0.05e5)
+    devs = res["deviations"]
+    for name in ("p/B", "p/D", "p/line", "w/engine", "a/vehicle"):
+        assert devs[name].tube_ok, (name, devs[name].violations)
