@@ -51,6 +51,7 @@ class LoopOptions:
     seed: int = 0  # for the faults that draw random numbers
     oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)
     initial: InitialState | None = None  # a rolling start (None: at rest)
+    vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
 
 
 class ControllerSilent(BusUnavailable):
@@ -111,11 +112,12 @@ class ClosedLoop:
         # the manual-gate gear is for the controller only: the valve body sees D
         inputs = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
         self.plant: Any
+        vehicle = self.opts.vehicle
         if model == "acausal":
             # The reference advances between controller instants, in lock-step only.
-            self.plant = AcausalPlant(circuit, inputs, source=source, held=True)
+            self.plant = AcausalPlant(circuit, inputs, source=source, held=True, vehicle=vehicle)
         else:
-            self.plant = CausalPlant(circuit, inputs, source=source)
+            self.plant = CausalPlant(circuit, inputs, source=source, vehicle=vehicle)
         self.model = model
         self.codec = Codec(reference_file("gearbox.dbc"))
         self.cal = load_calibration(

@@ -334,6 +334,11 @@ class Plant(ABC):
         return tr
 
 
+def _vehicle(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, float]] | None:
+    """A scenario's [vehicle] values as overrides of the network's vehicle."""
+    return {"vehicle": fields} if fields else None
+
+
 def _start_modes(net: Network, rs: RollingStart) -> np.ndarray:
     """Modes at a rolling start: the gear's elements stuck, the rest by their slip (as at
     rest: an unpressurised element at zero slip is freed by the first step)."""
@@ -362,6 +367,7 @@ class AcausalPlant(Plant):
         atol: float = 1e-6,
         source: str = "<inputs>",
         held: bool = False,
+        vehicle: Mapping[str, float] | None = None,
     ) -> None:
         super().__init__(circuit, inputs, source)
         self.h = 1e-3  # output interval in the closed loop
@@ -376,7 +382,7 @@ class AcausalPlant(Plant):
         self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
         net_inputs: dict[str, Signal] = dict(self.signals)
         net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
-        self.net = load_network(self.circuit.mechanics, inputs=net_inputs)
+        self.net = load_network(self.circuit.mechanics, net_inputs, _vehicle(vehicle))
         check_against(self.circuit, self.net)
         for name, force in self.forces.items():
             e = self.net.element(name)
@@ -564,12 +570,13 @@ class CausalPlant(Plant):
         inputs: Mapping[str, Signal],
         step: float = 1e-3,
         source: str = "<inputs>",
+        vehicle: Mapping[str, float] | None = None,
     ) -> None:
         super().__init__(circuit, inputs, source)
         from gbtest.hydraulics.causal import initial_modes, pack
 
         self.h = step
-        self.net = load_network(self.circuit.mechanics, inputs=dict(self.signals))
+        self.net = load_network(self.circuit.mechanics, dict(self.signals), _vehicle(vehicle))
         check_against(self.circuit, self.net)
         self.act = Actuation(self.circuit, self.signals)
         self.packed = pack(self.circuit, self.net, step)
@@ -837,9 +844,9 @@ def make_plant(
 ) -> Plant:
     """A plant of the named model; options that belong to the other model are ignored."""
     if model == "acausal":
-        keep = {k: v for k, v in opts.items() if k in ("method", "rtol", "atol")}
+        keep = {k: v for k, v in opts.items() if k in ("method", "rtol", "atol", "vehicle")}
         return AcausalPlant(circuit, inputs, source=source, **keep)
     if model == "causal":
-        keep = {k: v for k, v in opts.items() if k == "step"}
+        keep = {k: v for k, v in opts.items() if k in ("step", "vehicle")}
         return CausalPlant(circuit, inputs, source=source, **keep)
     raise InputError(source, "model", f"expected one of {', '.join(MODELS)}")

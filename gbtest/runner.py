@@ -74,7 +74,7 @@ def mode_events(trace: Trace, net: Network) -> list[Event]:
 
 
 def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str, Any]]:
-    net = load_network(sc.network, inputs=sc.inputs)
+    net = load_network(sc.network, sc.inputs, {"vehicle": sc.vehicle} if sc.vehicle else None)
     res = simulate(net, sc.duration, dt_out=1e-3)
     trace: Trace = {"t": res.t}
     _mech_trace(trace, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
@@ -140,7 +140,9 @@ def run_scenario(
     elif controller in ("virtual", "hardware"):
         from gbtest.loop import ClosedLoop, LoopOptions
 
-        opts = LoopOptions(sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial)
+        opts = LoopOptions(
+            sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle)
+        )
         bus = loop.bus
         if bus is None and sc.bus is not None and controller == "hardware":
             from gbtest.can.bus import parse_bus
@@ -162,7 +164,9 @@ def run_scenario(
         from gbtest.faults.inject import Injection
 
         inject = Injection(sc.faults, seed)
-        plant = make_plant(model, sc.network, _forced(sc, inject), sc.file, **sc.plant)
+        plant = make_plant(
+            model, sc.network, _forced(sc, inject), sc.file, vehicle=sc.vehicle, **sc.plant
+        )
         schedule = inject.plant_schedule()
         if sc.initial is not None:
             # the faults there from the start act while the hydraulics settle, as in the loop

@@ -125,6 +125,7 @@ class Scenario:
     bus: str | None = None  # INTERFACE:CHANNEL for a hardware controller
     oil_temp_c: float = 80.0  # what the oil temperature sensor reads (the plant is isothermal)
     initial: InitialState | None = None  # a rolling start: speed and gear (None: at rest)
+    vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
     variant: dict[str, Any] = field(default_factory=dict)  # swept values of this variant
     doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
 
@@ -265,7 +266,8 @@ def _parse(data: dict[str, Any], file: str) -> Scenario:
 
 def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     errs = _Errors()
-    allowed = {"scenario", "inputs", "expect", "plant", "calibration", "fault", "initial", "sweep"}
+    allowed = {"scenario", "inputs", "expect", "plant", "calibration", "fault", "initial", "sweep",
+               "vehicle"}  # fmt: skip
     with errs.section():
         _only(data, allowed, file, "")
     sc = data.get("scenario")
@@ -330,10 +332,13 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     inputs: dict[str, Signal] = {}
     with errs.section():
         inputs = _inputs(data.get("inputs", {}), file, model, network, controller, errs)
+    vehicle: dict[str, float] = {}
+    with errs.section():
+        vehicle = _vehicle(data.get("vehicle", {}), file)
     oil_temp_c, initial = 80.0, None
     with errs.section():
         oil_temp_c, initial = _initial(
-            data.get("initial", {}), file, inputs, controller, model, network
+            data.get("initial", {}), file, inputs, controller, model, network, vehicle
         )
     expect = Expectations()
     with errs.section():
@@ -375,6 +380,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
         bus,
         oil_temp_c,
         initial=initial,
+        vehicle=vehicle,
     )
 
 
@@ -468,8 +474,38 @@ def _inputs(
     return inputs
 
 
+# [vehicle]: what a scenario may change of the network's vehicle (its fields there), and
+# whether 0 is allowed
+VEHICLE_FIELDS = {"mass": ("kg", False), "radius": ("m", False), "J_wheels": ("kg·m²", True),
+                  "c_w": ("", True), "A_f": ("m²", True), "f_r": ("", True),
+                  "rho_air": ("kg/m³", False)}  # fmt: skip
+
+
+def _vehicle(raw: Any, file: str) -> dict[str, float]:
+    """[vehicle]: values that replace the network's vehicle's (a loaded car, other tyres)."""
+    if not isinstance(raw, dict):
+        raise InputError(file, "vehicle", f"expected a table: {', '.join(VEHICLE_FIELDS)}")
+    _only(raw, set(VEHICLE_FIELDS), file, "vehicle.")
+    out = {}
+    for key, val in raw.items():
+        unit, zero_ok = VEHICLE_FIELDS[key]
+        v = _number(val, file, f"vehicle.{key}", f"a number{' in ' + unit if unit else ''}")
+        if not (v >= 0.0 if zero_ok else v > 0.0):
+            raise InputError(
+                file, f"vehicle.{key}", f"expected a number {'>=' if zero_ok else '>'} 0"
+            )
+        out[key] = v
+    return out
+
+
 def _initial(
-    raw: Any, file: str, inputs: dict[str, Signal], controller: str, model: str, network: Path
+    raw: Any,
+    file: str,
+    inputs: dict[str, Signal],
+    controller: str,
+    model: str,
+    network: Path,
+    vehicle: dict[str, float],
 ) -> tuple[float, InitialState | None]:
     """The [initial] conditions: oil temperature (what its sensor reads), road grade, and
     a rolling start (speed and gear)."""
@@ -498,11 +534,16 @@ def _initial(
         inputs["road/grade"] = Constant(g / 100.0)
     if "speed_kmh" not in raw and "gear" not in raw:
         return oil, None
-    return oil, _rolling_start(raw, file, inputs, model, network)
+    return oil, _rolling_start(raw, file, inputs, model, network, vehicle)
 
 
 def _rolling_start(
-    raw: dict[str, Any], file: str, inputs: dict[str, Signal], model: str, network: Path
+    raw: dict[str, Any],
+    file: str,
+    inputs: dict[str, Signal],
+    model: str,
+    network: Path,
+    vehicle: dict[str, float],
 ) -> InitialState:
     """initial.speed_kmh and initial.gear, checked against the drivetrain and the lever."""
     where = "initial.speed_kmh" if "speed_kmh" in raw else "initial.gear"
@@ -518,7 +559,9 @@ def _rolling_start(
         raise InputError(file, "initial.gear", 'expected the gear the run starts in, e.g. "4"')
     if isinstance(gear, int) and not isinstance(gear, bool):
         gear = str(gear)
-    net = load_network(load_circuit(network).mechanics)
+    net = load_network(
+        load_circuit(network).mechanics, None, {"vehicle": vehicle} if vehicle else None
+    )
     gears = list(gearbox_of(net).gears)
     if not isinstance(gear, str) or gear not in gears:
         raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")

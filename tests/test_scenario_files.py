@@ -121,6 +121,14 @@ MALFORMED: dict[str, tuple[str, str]] = {
         + "\n[initial]\nspeed_kmh = 150.0\ngear = 1\n",
         "initial.speed_kmh: 150 km/h in gear 1 turns the engine at 12676 rpm, above the 6500 rpm",
     ),
+    "vehicle_weight_not_mass": (
+        BASE + "\n[vehicle]\nweight = 2300.0\n",
+        "vehicle.weight: unknown field",
+    ),
+    "vehicle_negative_mass": (
+        BASE + "\n[vehicle]\nmass = -2300.0\n",
+        "vehicle.mass: expected a number > 0",
+    ),
     "calibration_typo": (
         BASE + "\n[calibration.fill.E]\nfast_bars = 6.0\n",
         "calibration.fill.E.fast_bars: no such calibration value to override",

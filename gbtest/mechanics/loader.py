@@ -261,14 +261,24 @@ def _ensure_components() -> None:
     import gbtest.mechanics.vehicle  # noqa: F401
 
 
-def load_network(path: str | Path, inputs: Mapping[str, Signal] | None = None) -> Network:
-    """Load and validate a network file; bind named inputs to the given signals."""
+def load_network(
+    path: str | Path,
+    inputs: Mapping[str, Signal] | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Network:
+    """Load and validate a network file; bind named inputs to the given signals.
+    ``overrides``: by element type, fields that replace the file's in every element of that
+    type (a scenario's ``[vehicle]``: ``{"vehicle": {"mass": 2300.0}}``)."""
     _ensure_components()
     path = Path(path)
     top = str(shown(path))
     if not path.is_file():
         raise InputError(top, "", "no such network file")
     items = _collect(path, None, set())
+    for type_name, fields in (overrides or {}).items():
+        if not any(t == type_name for _, t, _, _ in items):
+            raise InputError(top, type_name, f"the network has no [[{type_name}]] to override")
+        items = [(f, t, {**sp, **fields} if t == type_name else sp, i) for f, t, sp, i in items]
     meta_raw = read_toml(path.resolve(), None).get("network", {})
     specs: list[tuple[str, str, dict[str, Any], ElementType]] = []
     names: dict[str, str] = {}
