@@ -808,6 +808,26 @@ def egs(
     _guarded(run)
 
 
+@bench_app.command("sweep")
+def bench_sweep_cmd(
+    sweep: Annotated[Path, typer.Option("--sweep", help="Sweep file to run.")] = Path(
+        "sweeps/failure_matrix.toml"
+    ),
+    workers: Annotated[
+        int, typer.Option("--workers", min=2, help="Worker processes (-j, LocalCluster).")
+    ] = 2,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """A sweep end to end in-process, with -j N and on a LocalCluster of N workers:
+    throughput, speed-ups, overhead per variant. Needs the extra: pip install -e ".[cluster]"."""
+    from gbtest.benchsweep import bench_sweep
+
+    def run() -> None:
+        _figures(bench_sweep(sweep, workers), as_json)
+
+    _guarded(run)
+
+
 @bench_app.command("realtime")
 def bench_realtime_cmd(
     seconds: Annotated[float, typer.Option("--seconds", min=0.1, help="Wall-clock run.")] = 60.0,

@@ -97,10 +97,11 @@ class DaskCluster:
             ) from None
         self.cluster: Any = None
         if address == "local":
-            # one thread per worker process: a variant is CPU-bound Python
+            # one thread per worker process: a variant is CPU-bound Python. The scheduler's
+            # HTTP server takes any free port (its default 8787 may be another cluster's).
             self.cluster = distributed.LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=logging.ERROR,
+                dashboard_address=":0", silence_logs=logging.ERROR,
             )  # fmt: skip
             address = self.cluster.scheduler_address
             self.ships = False  # its workers share this machine's run folder

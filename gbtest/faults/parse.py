@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 from gbtest.errors import InputError
@@ -56,10 +58,17 @@ def targets(kind: str, circuit: Any) -> list[str]:
 
 
 def _freewheels(circuit: Any) -> list[str]:
+    return list(_freewheels_of(str(circuit.mechanics)))
+
+
+@cache
+def _freewheels_of(mechanics: str) -> tuple[str, ...]:
+    """Once per network file and process: a sweep validates hundreds of faults against it,
+    and loading the network is most of a scenario's validation time."""
     from gbtest.mechanics.loader import load_network
 
-    net = load_network(circuit.mechanics)
-    return [e.freewheel for e in net.friction if e.one_way and e.freewheel]
+    net = load_network(Path(mechanics))
+    return tuple(e.freewheel for e in net.friction if e.one_way and e.freewheel)
 
 
 def parse_faults(
