@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import logging
 import re
+import signal
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from typing import Any, Protocol
 
 from gbtest.errors import GbtestError, SimulationError
@@ -81,6 +83,22 @@ class Processes:
         pass
 
 
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Processes started inside inherit SIGINT ignored. A terminal's Ctrl-C reaches the whole
+    process group: the client alone should handle it (cancel, close the cluster, keep the
+    reports), not each worker with a traceback of its own."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: leave the signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 class DaskCluster:
     """A Dask scheduler's workers: a LocalCluster of worker processes on loopback, or any
     scheduler at tcp://HOST:PORT whose workers have gbtest installed."""
@@ -99,10 +117,16 @@ class DaskCluster:
         if address == "local":
             # one thread per worker process: a variant is CPU-bound Python. The scheduler's
             # HTTP server takes any free port (its default 8787 may be another cluster's).
-            self.cluster = distributed.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=":0", silence_logs=logging.ERROR,
-            )  # fmt: skip
+            try:
+                with _sigint_ignored():
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True,
+                        host="127.0.0.1", dashboard_address=":0", silence_logs=logging.ERROR,
+                    )  # fmt: skip
+            except (OSError, RuntimeError, TimeoutError) as exc:
+                raise ClusterUnavailable(
+                    f"--cluster local: the LocalCluster did not start ({type(exc).__name__}: {exc})"
+                ) from None
             address = self.cluster.scheduler_address
             self.ships = False  # its workers share this machine's run folder
         elif _ADDRESS.fullmatch(address):
