@@ -309,10 +309,12 @@ def run(
             sc = v.scenario
             left = _eta(time.perf_counter() - t_loop, done, len(todo))
             _store(out_dir, outcome.files)
+            of_sweep = {"sweep": v.sweep} if v.sweep else {}  # the heat maps find it by this
             if outcome.error is not None:
                 err = outcome.error
                 _error(err)
-                writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), k)
+                where = {"id": rid, "variant": sc.variant, **of_sweep}
+                writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), k, where)
                 rows[k] = (sc.name, "error", "", str(err).splitlines()[0])
                 _progress(done, len(todo), sc.name, "error", None, rid, left)
                 if err.exit_code == 3:
@@ -323,7 +325,7 @@ def run(
             r = outcome.result
             ran = {"worker": outcome.worker, "started": round(outcome.started, 4),
                    "compute_s": round(outcome.compute_s, 4)}  # fmt: skip
-            writer.add(r, k, {"run": ran, **({"sweep": v.sweep} if v.sweep else {})})
+            writer.add(r, k, {"run": ran, **of_sweep})
             work_s += r.wall_s
             report_s += r.stats.get("report_s", 0.0)
             gears = " ".join(r.gear_sequence)

@@ -142,8 +142,10 @@ class SummaryWriter:
         message: str,
         trace: dict[str, np.ndarray] | None = None,
         position: float | None = None,
+        extra: dict[str, Any] | None = None,
     ) -> None:
-        entry: dict[str, Any] = {"name": name, "file": file, "verdict": "error"}
+        """``extra``: e.g. the variant's id, swept values and sweep, for its heat-map cell."""
+        entry: dict[str, Any] = {"name": name, "file": file, "verdict": "error", **(extra or {})}
         entry["failures"] = [message]
         if trace is not None and len(trace.get("t", ())):
             # what was recorded before the run broke off stays
