@@ -87,39 +87,49 @@ def _results(out: Path) -> list[tuple[Any, ...]]:
     ]
 
 
-def bench_sweep(sweep: Path, workers: int = 2) -> dict[str, Any]:
-    """The sweep in-process, with -j workers and on a LocalCluster of that many workers."""
+def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> dict[str, Any]:
+    """The sweep in-process, with -j workers and on a LocalCluster of that many workers;
+    with repeats, the modes take turns and each keeps its fastest run (the machine may be
+    shared: the slower runs are the ones something else got in the way of)."""
     modes = {
         "serial": [],
         "processes": ["-j", str(workers)],
         "local_cluster": ["--cluster", "local", "--workers", str(workers)],
     }
-    res: dict[str, Any] = {"sweep": str(sweep), "workers": workers}
+    res: dict[str, Any] = {"sweep": str(sweep), "workers": workers, "repeats": repeats}
     res["cpus_available_before"] = parallel_capacity(workers)
+    best: dict[str, tuple[float, dict[str, float]]] = {}
     results: dict[str, list[tuple[Any, ...]]] = {}
     with tempfile.TemporaryDirectory(prefix="gbtest-bench-") as tmp:
-        for mode, args in modes.items():
-            out = Path(tmp) / mode
-            wall = _run(sweep, out, args)
-            entries = json.loads((out / "summary.json").read_text())["scenarios"]
-            t = task_timings(entries)
-            results[mode] = _results(out)
-            n = int(t["n"])
-            res["variants"] = n
-            res[f"{mode}_wall_s"] = wall
-            res[f"{mode}_variants_per_s"] = n / wall
-            res[f"{mode}_sweep_span_s"] = t["span_s"]  # first variant's start to last's end
-            res[f"{mode}_mean_variant_s"] = t["compute_s"] / n
-            if mode != "serial":
-                res[f"{mode}_speedup"] = res["serial_wall_s"] / wall
-                res[f"{mode}_span_speedup"] = res["serial_sweep_span_s"] / t["span_s"]
-                per = t["gaps_s"] / n
-                res[f"{mode}_overhead_ms_per_variant"] = 1e3 * per
-                res[f"{mode}_overhead_pct_of_variant"] = 100.0 * per / res["serial_mean_variant_s"]
-                # everything that is not variant work, start-up and idle tail included
-                idle = (wall * t["workers"] - t["compute_s"]) / n
-                res[f"{mode}_all_overhead_ms_per_variant"] = 1e3 * idle
-            shutil.rmtree(out)  # a sweep's traces take ~1 MB a variant
+        for _ in range(repeats):
+            for mode, args in modes.items():
+                out = Path(tmp) / mode
+                wall = _run(sweep, out, args)
+                entries = json.loads((out / "summary.json").read_text())["scenarios"]
+                if mode not in best or wall < best[mode][0]:
+                    best[mode] = (wall, task_timings(entries))
+                results[mode] = _results(out)
+                shutil.rmtree(out)  # a sweep's traces take ~1 MB a variant
     res["cpus_available_after"] = parallel_capacity(workers)
+    serial_wall, serial = best["serial"]
+    n = int(serial["n"])
+    mean = serial["compute_s"] / n
+    res["variants"] = n
+    for mode, (wall, t) in best.items():
+        res[f"{mode}_wall_s"] = wall
+        res[f"{mode}_variants_per_s"] = n / wall
+        res[f"{mode}_sweep_span_s"] = t["span_s"]  # first variant's start to last's end
+        res[f"{mode}_mean_variant_s"] = t["compute_s"] / n
+        if mode == "serial":
+            continue
+        res[f"{mode}_speedup"] = serial_wall / wall
+        res[f"{mode}_span_speedup"] = serial["span_s"] / t["span_s"]
+        per = t["gaps_s"] / n
+        res[f"{mode}_overhead_ms_per_variant"] = 1e3 * per
+        res[f"{mode}_overhead_pct_of_variant"] = 100.0 * per / mean
+        # everything that is not variant work, start-up and idle tail included
+        res[f"{mode}_all_overhead_ms_per_variant"] = (
+            1e3 * (wall * t["workers"] - t["compute_s"]) / n
+        )
     res["identical_results"] = all(r == results["serial"] for r in results.values())
     return res

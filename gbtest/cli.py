@@ -818,6 +818,9 @@ def bench_sweep_cmd(
     workers: Annotated[
         int, typer.Option("--workers", min=2, help="Worker processes (-j, LocalCluster).")
     ] = 2,
+    repeats: Annotated[
+        int, typer.Option("--repeats", min=1, help="Rounds; each mode keeps its fastest.")
+    ] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """A sweep end to end in-process, with -j N and on a LocalCluster of N workers:
@@ -825,7 +828,7 @@ def bench_sweep_cmd(
     from gbtest.benchsweep import bench_sweep
 
     def run() -> None:
-        _figures(bench_sweep(sweep, workers), as_json)
+        _figures(bench_sweep(sweep, workers, repeats), as_json)
 
     _guarded(run)
 
