@@ -133,8 +133,9 @@ def load_variants(path: str | Path) -> tuple[list[Variant], SweepInfo | None]:
         out.append(Variant(sc, doc, base))
         _extend_axes(axes, values)
     errs.raise_any()
-    name = out[0].sweep or ""
-    return out, SweepInfo(name, file, "", axes, [Heatmap("verdict", next(iter(axes)))])
+    first = out[0]
+    heatmaps = [Heatmap("verdict", next(iter(axes)))]
+    return out, SweepInfo(first.sweep or "", file, first.scenario.description, axes, heatmaps)
 
 
 def _extend_axes(axes: dict[str, list[Any]], values: dict[str, Any]) -> None:
@@ -217,7 +218,8 @@ def _name(v: Variant, own: dict[str, Any], scenarios: list[Any]) -> None:
     """Name the variant ``scenario[fault=..,oil_temp_c=..,seed=..]``; note its scenario."""
     sc = v.scenario
     values = {**own, **sc.variant}
-    base, sc.name = sc.name, f"{sc.name}[{variant_label(values)}]"
+    label = variant_label(values)  # empty for a matrix of scenarios alone
+    base, sc.name = sc.name, f"{sc.name}[{label}]" if label else sc.name
     sc.variant = {"scenario": base, **values}
     if base not in scenarios:
         scenarios.append(base)
