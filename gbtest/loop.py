@@ -35,6 +35,7 @@ from gbtest.paths import reference_file
 from gbtest.plant import AcausalPlant, CausalPlant, Trace
 from gbtest.scenario import DRIVER_INPUTS, MANUAL_GEAR
 from gbtest.signals import Signal
+from gbtest.start import rolling
 
 SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> DBC lever codes
 LEVER_MANUAL = 4  # DBC lever code of the manual gate
@@ -42,6 +43,7 @@ LEVER_MANUAL = 4  # DBC lever code of the manual gate
 SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
 _channels = itertools.count()
 POWER_ON_S = 0.3  # s of wall time another controller node gets to answer the initial state
+GRACE_S = 2.0  # s for an external controller to start answering
 
 
 @dataclass
@@ -166,7 +168,6 @@ class ClosedLoop:
         self._readings = (0.0, 0.0, self.opts.oil_temp_c)
         self._last_answer = -1.0  # wall time of the controller's last actuator frame
         self.source = source
-        self.unapplied: list[str] = []  # elements of the initial gear the controller left open
         self.timing = Timing()
 
     def close(self) -> None:
@@ -297,24 +298,33 @@ class ClosedLoop:
         the plant's hydraulics settle. The plant faults due at t = 0 act from the start."""
         state = self.opts.initial
         assert state is not None
-        try:
-            self.plant.start(state)
-        except ValueError as exc:
-            raise InputError(self.source, "initial", str(exc)) from None
+        values = rolling(
+            self.plant, state, self.opts.faults, self.source, self._first_answer,
+            "the controller's first commands",
+        )  # fmt: skip
+        return dict(values or {})
+
+    def _first_answer(self) -> dict[str, float]:
+        """The controller's answer to the rest bus at t = 0. Another node may still be
+        waking up (up to the grace time) and may answer first to older frames: it gets
+        POWER_ON_S of the rolling state after its first answer."""
         values = self._cycle(0, 0.0, None)
-        if self.egs is None:
-            deadline = time.perf_counter() + POWER_ON_S
-            while time.perf_counter() < deadline:
-                time.sleep(self.cal.cycle_s)
-                values |= self._cycle(0, 0.0, None)
-        self.unapplied = self.plant.settle(values)
-        if self.unapplied and not any(f.active(0.0) for f in self.opts.faults):
-            raise InputError(
-                self.source,
-                "initial.gear",
-                f"the controller's first commands leave {', '.join(self.unapplied)} of gear "
-                f"{state.gear} open: it did not take the gear at power-on",
-            )
+        if self.egs is not None:
+            return values
+        start = time.perf_counter()
+        while self._last_answer < 0.0:
+            if time.perf_counter() - start > GRACE_S:
+                raise ControllerSilent(
+                    f"bus {self.bus_name}: the controller did not answer within "
+                    f"{GRACE_S:g} s of power-on",
+                    {},
+                )
+            time.sleep(self.cal.cycle_s)
+            values |= self._cycle(0, 0.0, None)
+        deadline = time.perf_counter() + POWER_ON_S
+        while time.perf_counter() < deadline:
+            time.sleep(self.cal.cycle_s)
+            values |= self._cycle(0, 0.0, None)
         return values
 
     def run(self, duration: float, realtime: bool = False) -> Trace:
@@ -338,15 +348,10 @@ class ClosedLoop:
     def _run_realtime(self, duration: float) -> Trace:
         h_plant, h_ctrl = self.plant.h, self.cal.cycle_s
         per_cycle = round(h_ctrl / h_plant)
-        grace = 2.0  # s for an external controller to start answering
+        grace = GRACE_S
         row: np.ndarray | None = None
         self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
-        try:
-            first = self._power_on() if self.opts.initial is not None else None
-        except BaseException:
-            self.close()
-            raise
         threaded = self.harness_bus.reader is not None
         steps = round(duration / h_plant)
         self.timing.reserve(steps)
@@ -355,6 +360,13 @@ class ClosedLoop:
         # acyclic (freed by reference counting), so collecting before the clock is enough.
         gc.collect()
         gc.disable()
+        try:
+            # last before the clock: the controller times out 0.1 s after the power-on frames
+            first = self._power_on() if self.opts.initial is not None else None
+        except BaseException:
+            gc.enable()
+            self.close()
+            raise
         t0 = time.perf_counter()
         try:
             for j in range(steps):

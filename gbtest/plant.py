@@ -35,7 +35,7 @@ from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
 from gbtest.hydraulics.circuit import Circuit, check_against, load_circuit
 from gbtest.mechanics.friction import FORWARD, STUCK, W_ZERO, FrictionElement
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
-from gbtest.mechanics.initial import InitialState, RollingStart, rolling_start
+from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import Simulator
@@ -221,25 +221,36 @@ class Plant(ABC):
         self._state = state
         self._start(self._rolling)
 
-    def settle(self, values: Mapping[str, float] | None = None) -> list[str]:
+    def settle(self, values: Mapping[str, float] | None = None) -> StartCheck:
         """After ``start``: the hydraulics settled with the drivetrain held, under the inputs
         at t = 0 (in a closed loop: the controller's first commands, ``values``, held from
-        t = 0). Returns the hydraulically applied elements of the start's gear that those
-        inputs leave without pack force (they will slip)."""
+        t = 0); then the engine's slip again with the pump's load, and the lock-up clutch
+        closed if those inputs apply it. Says which elements of the gear the inputs leave
+        open and which others they apply (a shift under way, a tie-up). Raises ValueError
+        (one sentence) for a state the drivetrain cannot take with those elements."""
         if self._rolling is None or self.time != 0.0:
             raise ValueError("a plant settles after start(), before its first step")
         self._settle(self._rolling, dict(values or {}))
-        # the settled line pressure loads the engine through the pump: its steady slip again
-        self._rolling = rolling_start(self.net, self._state, self._pump_torque())
+        net, gear = self.net, gearbox_of(self.net).gears[self._state.gear]
+        applied = {
+            net.element_index(cyl.element)
+            for c, cyl in enumerate(self.circuit.cylinders)
+            if cyl.pack_force(self._piston(c))[0] > 0.0
+        }
+        engaged = {net.element_index(name) for name in gear.elements}
+        lockups = lockup_clutches(net)
+        check = StartCheck(
+            # a freewheel locks by itself
+            [n for n in gear.elements if net.element(n).freewheel != n
+             and net.element_index(n) not in applied],
+            [net.friction[k].name for k in sorted(applied - engaged - lockups)],
+        )  # fmt: skip
+        # the settled line pressure loads the engine through the pump: its slip again
+        self._rolling = rolling_start(
+            net, self._state, self._pump_torque(), bool(applied & lockups), applied
+        )
         self._start(self._rolling)
-        open_ = []
-        for name in gearbox_of(self.net).engaged(self._state.gear):
-            if self.net.element(name).freewheel == name:
-                continue  # a freewheel locks by itself
-            c, cyl = next((c, y) for c, y in enumerate(self.circuit.cylinders) if y.element == name)
-            if cyl.pack_force(self._piston(c))[0] <= 0.0:
-                open_.append(name)
-        return open_
+        return check
 
     @abstractmethod
     def _start(self, rs: RollingStart) -> None:
@@ -332,6 +343,14 @@ class Plant(ABC):
         for name in ("pedal", "brake", "selector", "road/grade", "T/request"):
             tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
         return tr
+
+
+@dataclass
+class StartCheck:
+    """What the inputs at t = 0 of a rolling start do to the gear's elements."""
+
+    open: list[str]  # elements of the gear left without pack force (they slip)
+    extra: list[str]  # elements applied besides the gear's and the lock-up (a tie-up)
 
 
 def _vehicle(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, float]] | None:

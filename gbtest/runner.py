@@ -8,7 +8,6 @@ from typing import Any
 
 import numpy as np
 
-from gbtest.errors import InputError
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
@@ -17,6 +16,7 @@ from gbtest.plant import Trace, _mech_trace, make_plant
 from gbtest.scenario import Scenario
 from gbtest.scoring import Event, check_expectations, emergency_entry, gear_name, settings
 from gbtest.signals import Override, Signal
+from gbtest.start import rolling
 
 
 @dataclass
@@ -95,23 +95,6 @@ def _forced(sc: Scenario, inject: Any) -> dict[str, Signal]:
     return inputs
 
 
-def _start(plant: Any, sc: Scenario) -> None:
-    """Open loop from a rolling start: the scenario's inputs at t = 0 must apply the gear."""
-    assert sc.initial is not None
-    try:
-        plant.start(sc.initial)
-    except ValueError as exc:
-        raise InputError(sc.file, "initial", str(exc)) from None
-    unapplied = plant.settle()
-    if unapplied and not any(f.active(0.0) for f in sc.faults):
-        raise InputError(
-            sc.file,
-            "initial.gear",
-            f"the inputs at t = 0 leave {', '.join(unapplied)} of gear {sc.initial.gear} "
-            "without pack force: they do not apply the gear",
-        )
-
-
 @dataclass
 class LoopChoice:
     """How to close the loop, from the command line (None: as the scenario says)."""
@@ -172,7 +155,7 @@ def run_scenario(
             # the faults there from the start act while the hydraulics settle, as in the loop
             while schedule and schedule[0][0] <= 0.0:
                 plant.set_fault(*schedule.pop(0)[1:])
-            _start(plant, sc)
+            rolling(plant, sc.initial, sc.faults, sc.file, lambda: None, "the inputs at t = 0")
         if model == "causal":  # the fixed-step model switches on its step
             h = float(sc.plant.get("step", 1e-3))
             schedule = [(round(t / h) * h, kind, target, v) for t, kind, target, v in schedule]

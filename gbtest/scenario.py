@@ -338,8 +338,9 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     oil_temp_c, initial = 80.0, None
     with errs.section():
         oil_temp_c, initial = _initial(
-            data.get("initial", {}), file, inputs, controller, model, network, vehicle
-        )
+            data.get("initial", {}), file, inputs, (controller, calibration), model, network,
+            vehicle,
+        )  # fmt: skip
     expect = Expectations()
     with errs.section():
         expect = _expectations(data.get("expect", {}), file, float(duration), controller, errs)
@@ -490,7 +491,7 @@ def _vehicle(raw: Any, file: str) -> dict[str, float]:
     for key, val in raw.items():
         unit, zero_ok = VEHICLE_FIELDS[key]
         v = _number(val, file, f"vehicle.{key}", f"a number{' in ' + unit if unit else ''}")
-        if not (v >= 0.0 if zero_ok else v > 0.0):
+        if not math.isfinite(v) or not (v >= 0.0 if zero_ok else v > 0.0):
             raise InputError(
                 file, f"vehicle.{key}", f"expected a number {'>=' if zero_ok else '>'} 0"
             )
@@ -502,13 +503,14 @@ def _initial(
     raw: Any,
     file: str,
     inputs: dict[str, Signal],
-    controller: str,
+    control: tuple[str, dict[str, Any]],
     model: str,
     network: Path,
     vehicle: dict[str, float],
 ) -> tuple[float, InitialState | None]:
     """The [initial] conditions: oil temperature (what its sensor reads), road grade, and
-    a rolling start (speed and gear)."""
+    a rolling start (speed and gear). ``control``: the controller and its calibration."""
+    controller = control[0]
     if not isinstance(raw, dict):
         raise InputError(
             file, "initial", "expected a table: oil_temp_c, grade_pct, speed_kmh, gear"
@@ -534,13 +536,14 @@ def _initial(
         inputs["road/grade"] = Constant(g / 100.0)
     if "speed_kmh" not in raw and "gear" not in raw:
         return oil, None
-    return oil, _rolling_start(raw, file, inputs, model, network, vehicle)
+    return oil, _rolling_start(raw, file, inputs, control, model, network, vehicle)
 
 
 def _rolling_start(
     raw: dict[str, Any],
     file: str,
     inputs: dict[str, Signal],
+    control: tuple[str, dict[str, Any]],
     model: str,
     network: Path,
     vehicle: dict[str, float],
@@ -560,7 +563,7 @@ def _rolling_start(
     if isinstance(gear, int) and not isinstance(gear, bool):
         gear = str(gear)
     net = load_network(
-        load_circuit(network).mechanics, None, {"vehicle": vehicle} if vehicle else None
+        load_circuit(network).mechanics, inputs, {"vehicle": vehicle} if vehicle else None
     )
     gears = list(gearbox_of(net).gears)
     if not isinstance(gear, str) or gear not in gears:
@@ -574,10 +577,40 @@ def _rolling_start(
         )
     state = InitialState(speed / 3.6, gear)
     try:
-        rolling_start(net, state)
+        rs = rolling_start(net, state)
     except ValueError as exc:
         raise InputError(file, where, str(exc)) from None
+    if control[0] == "virtual" and gear != "N":
+        _recognisable(rs.w[net.index[gearbox_of(net).output]], gear, control[1], file)
     return state
+
+
+def _recognisable(w_out: float, gear: str, calibration: dict[str, Any], file: str) -> None:
+    """The virtual EGS takes a gear at power-on only where it can tell it from its speed
+    sensors (forward, above its start-up output speed); else it starts in N."""
+    from gbtest.egs.calibration import RPM, load_calibration
+    from gbtest.paths import reference_file
+
+    base = reference_file("egs", "calibration.toml")
+    try:
+        cal = load_calibration(base, calibration, file)
+    except InputError:  # reported with the calibration table
+        cal = load_calibration(base)
+    least = cal.startup["min_output_rpm"]
+    if gear == "R":
+        raise InputError(
+            file,
+            "initial.gear",
+            "the virtual EGS's speed sensors have no direction, so it cannot take R at "
+            "power-on: start at rest in N and shift to R",
+        )
+    if w_out < least * RPM:
+        raise InputError(
+            file,
+            "initial.speed_kmh",
+            f"the virtual EGS takes a gear at power-on only rolling, above {least:g} rpm "
+            f"output speed ({abs(w_out) / RPM:.0f} rpm here): start faster, or at rest in N",
+        )
 
 
 def _expectations(

@@ -77,8 +77,11 @@ def _rigid_body(net: Network, w: np.ndarray, v: float) -> tuple[float, float]:
     return alpha * r, f_road * r + J[net.index["wheels"]] * alpha
 
 
-@pytest.mark.parametrize("gear", ["1", "2", "3", "4", "5"])
-@pytest.mark.parametrize("pedal", [0.0, 0.3])
+@pytest.mark.parametrize(
+    ("gear", "pedal"),
+    # coasting in 1st needs the brake F beside the freewheel: see the test after this one
+    [(g, p) for g in ("1", "2", "3", "4", "5") for p in (0.0, 0.3) if (g, p) != ("1", 0.0)],
+)
 def test_a_rolling_start_is_in_gear_and_in_steady_slip(gear: str, pedal: float) -> None:
     net = _net(pedal)
     engine, conv, spring = _parts(net)
@@ -103,13 +106,40 @@ def test_a_rolling_start_is_in_gear_and_in_steady_slip(gear: str, pedal: float) 
     assert -wound == pytest.approx(t_spring, rel=1e-6)
 
 
+def test_coasting_in_first_needs_the_brake_beside_the_freewheel() -> None:
+    net = _net(0.0)
+    f = net.element_index("F")
+    state = InitialState(40 / 3.6, "1")
+    with pytest.raises(ValueError, match="freewheel FF of gear 1 would overrun"):
+        rolling_start(net, state, applied=set())
+    held = rolling_start(net, state, applied={f})  # brake F applied: it takes the coast torque
+    assert held.w[net.index["engine"]] < held.w[net.index["turbine"]]  # engine braking
+    assert rolling_start(_net(0.3), state, applied=set()).engine_rpm > 0.0  # driving: FF locks
+
+
+def test_a_closed_lock_up_clutch_couples_engine_and_turbine() -> None:
+    net = _net(0.2)
+    rs = rolling_start(net, InitialState(100 / 3.6, "4"), lockup=True)
+    assert rs.w[net.index["engine"]] == pytest.approx(rs.w[net.index["turbine"]], rel=1e-12)
+    assert net.element_index("TCC") in rs.stuck
+    _, _, spring = _parts(net)
+    assert spring.c * (rs.phi[spring.b] - rs.phi[spring.a]) < 0.0  # the engine drives
+
+
+def test_a_pedal_the_converter_cannot_hold_is_refused() -> None:
+    with pytest.raises(ValueError, match="at 100 % pedal the engine would run past the 6500"):
+        rolling_start(_net(1.0), InitialState(76 / 3.6, "1"))
+
+
 def test_neutral_and_low_speeds() -> None:
     net = _net()
     idle = 650.0 * RPM
     n = rolling_start(net, InitialState(50 / 3.6, "N"))
     assert n.w[net.index["engine"]] == pytest.approx(idle)
     assert n.w[net.index["turbine"]] == pytest.approx(idle)  # nothing loads it in N
-    assert not np.any(n.phi)  # no torque to carry
+    _, _, spring = _parts(net)
+    # no drive: the spring only slows the output side of the gearbox with the wheels
+    assert abs(spring.c * (n.phi[spring.b] - n.phi[spring.a])) < 2.0
     slow = rolling_start(net, InitialState(5 / 3.6, "5"))
     # the converter slips: the idling engine sags under its load, the governor holds it
     assert 0.9 * idle < slow.w[net.index["engine"]] < idle
@@ -128,7 +158,8 @@ def test_both_models_start_in_gear_with_the_hydraulics_settled(model: str) -> No
     plant = make_plant(model, CIRCUIT, IN_4TH)
     v = 100 / 3.6
     plant.start(InitialState(v, "4"))
-    assert plant.settle() == []  # the inputs apply A and B
+    check = plant.settle()
+    assert check.open == [] and check.extra == []  # the inputs apply A and B, and no other
     tr = plant.run(0.5)
     line = tr["p/line"][0]
     assert line > 10e5
@@ -187,6 +218,21 @@ def test_the_egs_takes_the_gear_it_sees_at_power_on() -> None:
     assert first(1.3 * w_out, w_out) == "N->1"  # no gear's ratio: a garage shift, as at rest
     assert first(0.0, 0.0) == "N->1"  # standing: at rest
     assert first(cal.ratio["3"] * w_out, w_out, "N") == "N"
+
+
+def test_the_egs_holds_a_recognised_gear_before_the_map_may_shift() -> None:
+    """Its first commands hold the gear, so the plant does not settle under a fast fill."""
+    cal = load_calibration(reference_file("egs", "calibration.toml"))
+    ctrl = EgsController(cal)
+    w_out = 3000 * RPM  # far above the 3-4 line
+    s = Sensors(turbine_speed=cal.ratio["3"] * w_out, output_speed=w_out, selector="D")
+    s.valid = True
+    hold = cal.startup["hold_s"]
+    for k in range(int(hold / 0.01)):
+        ctrl.step(0.01 * k, s)
+        assert ctrl.gear == "3" and ctrl.shift is None
+    ctrl.step(hold + 0.01, s)
+    assert ctrl.shift is not None and ctrl.shift.to == "4"
 
 
 def test_the_off_going_element_holds_through_the_fill() -> None:
@@ -291,3 +337,19 @@ def test_compare_runs_a_closed_loop_scenario_with_its_controller(tmp_path: Path)
     devs = res["deviations"]
     for name in ("p/B", "p/D", "p/line", "w/engine", "a/vehicle"):
         assert devs[name].tube_ok, (name, devs[name].violations)
+
+
+def test_open_loop_inputs_that_apply_another_element_are_refused(tmp_path: Path) -> None:
+    """4th with D applied too (EDS3 full): A, B and D would tie the gearbox up."""
+    plant = make_plant("causal", CIRCUIT, {**IN_4TH, "i/EDS3": Constant(0.9)})
+    plant.start(InitialState(100 / 3.6, "4"))
+    check = plant.settle()
+    assert check.open == [] and "D" in check.extra
+
+
+def test_a_controller_that_never_answers_the_rolling_start_is_silent(tmp_path: Path) -> None:
+    path = _scenario(tmp_path, 'speed_kmh = 100.0\ngear = "5"')
+    args = ["run", str(path), "--controller", "hardware", "--bus", "virtual:nobody-home"]
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "out")])
+    assert res.exit_code == 3, res.stdout + res.stderr
+    assert "did not answer within 2 s of power-on" in res.stderr

@@ -116,6 +116,19 @@ MALFORMED: dict[str, tuple[str, str]] = {
         BASE + '\n[initial]\nspeed_kmh = 80.0\ngear = "4"\n',
         "initial.gear: gear 4 needs the selector in D at t = 0",
     ),
+    "initial_gear_at_a_standstill_for_the_virtual_egs": (
+        BASE.replace('[[0.0, "N"], [0.5, "D"]]', '"D"') + '\n[initial]\ngear = "2"\n',
+        "initial.speed_kmh: the virtual EGS takes a gear at power-on only rolling, above 150",
+    ),
+    "initial_reverse_for_the_virtual_egs": (
+        BASE.replace('[[0.0, "N"], [0.5, "D"]]', '"R"')
+        + '\n[initial]\nspeed_kmh = 5.0\ngear = "R"\n',
+        "initial.gear: the virtual EGS's speed sensors have no direction",
+    ),
+    "vehicle_mass_infinite": (
+        BASE + "\n[vehicle]\nmass = inf\n",
+        "vehicle.mass: expected a number > 0",
+    ),
     "initial_speed_over_revs_the_engine": (
         BASE.replace('[[0.0, "N"], [0.5, "D"]]', '"D"')
         + "\n[initial]\nspeed_kmh = 150.0\ngear = 1\n",

@@ -81,6 +81,7 @@ class EgsController:
         self.last_selector = "N"
         self.lockup_since: float | None = None  # when the lock-up clutch began to close
         self.awake = False  # the first sensor values have been seen
+        self.taken_at: float | None = None  # when the gear was recognised at power-on
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -110,7 +111,7 @@ class EgsController:
             return self._emergency(s)
         if not self.awake and s.valid:
             self.awake = True
-            self._power_on(s)
+            self._power_on(now, s)
         full = self.cal.hw["line_max_bar"] + 1.0  # more than line: the channel opens fully
         pressures: dict[str, float] = {}
         sel = s.selector
@@ -138,10 +139,11 @@ class EgsController:
             pressures.update(self._run_shift(now, s, full))
         return self._commands(now, s, pressures)
 
-    def _power_on(self, s: Sensors) -> None:
+    def _power_on(self, now: float, s: Sensors) -> None:
         """Start-up gear recognition: powered up in D with the car rolling, the EGS takes the
         gear whose ratio the turbine and output speeds show (no garage shift into 1st at
-        speed); otherwise it starts in N as at rest."""
+        speed) and holds it for ``startup.hold_s`` before the map may shift; otherwise it
+        starts in N as at rest. (Its speed sensors have no direction: R is not recognised.)"""
         st = self.cal.startup
         if s.selector != "D" or s.output_speed < st["min_output_rpm"] * RPM:
             return
@@ -150,6 +152,7 @@ class EgsController:
         best = min(gears, key=lambda g: abs(ratio - self.cal.ratio[g]))
         if abs(ratio - self.cal.ratio[best]) <= st["ratio_tol_pct"] / 100.0 * self.cal.ratio[best]:
             self.gear, self.last_selector = best, "D"
+            self.taken_at = now
 
     def _selector_change(self, now: float, sel: str) -> None:
         self.shift = None
@@ -160,6 +163,8 @@ class EgsController:
         g = self.gear
         if not g.isdigit():
             return
+        if self.taken_at is not None and now - self.taken_at < self.cal.startup["hold_s"]:
+            return  # a gear recognised at power-on is confirmed before the map may shift
         n = int(g)
         w_out, pedal = s.output_speed, s.pedal
         if s.manual_gear:

@@ -21,6 +21,7 @@ torque to build up and no shuffle to ring out.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ from scipy.optimize import brentq
 
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
-from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK
+from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, STUCK
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
@@ -76,23 +77,31 @@ def _solve(net: Network, rows: list[Vector], pins: dict[int, float]) -> Vector |
     return np.asarray(w, dtype=float)
 
 
+@dataclass
+class _Balance:
+    a: Vector  # rad/s², every shaft
+    springs: Vector  # N·m each compliance carries (its multiplier as a rigid row)
+    stuck: dict[int, float]  # N·m, the multiplier of every stuck element (MSL sign)
+
+
 def _balance(
     net: Network, w: Vector, stuck: tuple[int, ...], engine: Engine, load_nm: float
-) -> tuple[Vector, Vector]:
-    """Accelerations (rad/s²) at t = 0 with the stuck elements and every compliance rigid,
-    and the compliances' torques (N·m, their multipliers as rigid rows)."""
+) -> _Balance:
+    """Accelerations and torques at t = 0 with the given elements and every compliance rigid
+    (the other elements slide, or are free without normal force)."""
     n = net.n
     springs = [ld for ld in net.loads if isinstance(ld, SpringDamper)]
-    phi = np.zeros(n)
     modes, free = [], []
     for k, e in enumerate(net.friction):
         w_rel = e.w_rel(w.tolist())
+        open_ = k not in stuck and e.fn(0.0) <= 0.0
         md = FORWARD if w_rel > 0.0 else (BACKWARD if w_rel < 0.0 and not e.one_way else STUCK)
-        modes.append(STUCK if k in stuck else md)
-        free.append(k not in stuck and e.fn(0.0) <= 0.0)
-    F, _, _ = net.forces(0.0, w, phi, modes, free)
+        modes.append(STUCK if k in stuck else FREE if open_ else md)
+        free.append(open_)
+    F, _, _ = net.forces(0.0, w, np.zeros(n), modes, free)
     F[engine.shaft] -= load_nm
-    rows = net.rows(net.stuck_of(modes))
+    held = net.stuck_of(modes)
+    rows = net.rows(held)
     rigid = [net.constraint_row({ld.b: 1.0, ld.a: -1.0}) for ld in springs]
     G = np.vstack([rows, *rigid]) if rigid else rows
     m = G.shape[0]
@@ -101,36 +110,72 @@ def _balance(
     K[:n, n:] = G.T
     K[n:, :n] = G
     sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
-    return sol[:n], sol[n + m - len(rigid) : n + m]
+    nc = len(net.constraints)
+    lam = {k: float(sol[n + nc + j]) for j, k in enumerate(held)}
+    return _Balance(sol[:n], sol[n + m - len(rigid) : n + m], lam)
 
 
-def _steady(
+def _engine_in_slip(
     net: Network, w: Vector, stuck: tuple[int, ...], engine: Engine, load_nm: float
-) -> tuple[Vector, Vector]:
-    """The engine in steady slip and the compliances wound up (speeds, angles)."""
+) -> Vector:
+    """The speeds with the engine where its acceleration is 0: its torque at the pedal of
+    t = 0, less the load, is what the converter takes at that slip."""
     e = engine.shaft
 
     def accel(w_e: float) -> float:
         v = w.copy()
         v[e] = w_e
-        return float(_balance(net, v, stuck, engine, load_nm)[0][e])
+        return float(_balance(net, v, stuck, engine, load_nm).a[e])
 
     lo, hi = max(engine.w_stall, 0.5 * engine.w_idle), engine.full_load.x[-1]
+    pedal = 100.0 * engine.pedal.value(0.0)
+    if accel(hi) >= 0.0:
+        raise ValueError(
+            f"at {pedal:g} % pedal the engine would run past the {hi / RPM:.0f} rpm of its "
+            "full-load curve before the converter takes its torque: start faster or in a "
+            "lower gear"
+        )
+    if accel(lo) <= 0.0:
+        raise ValueError(
+            f"at {pedal:g} % pedal the converter takes more than the engine gives even at "
+            f"{lo / RPM:.0f} rpm: the engine would stall"
+        )
     w = w.copy()
-    if accel(lo) > 0.0 > accel(hi):
-        w[e] = brentq(accel, lo, hi, xtol=1e-9)
-    tau = _balance(net, w, stuck, engine, load_nm)[1]
+    w[e] = brentq(accel, lo, hi, xtol=1e-9)
+    return w
+
+
+def _wound(net: Network, bal: _Balance) -> Vector:
+    """Angles that wind every compliance to the torque it carries: tau = c·(phi_b - phi_a -
+    phi_rel0), the spring acting +tau on a and -tau on b as a rigid row's multiplier does."""
     phi = np.zeros(net.n)
     springs = [ld for ld in net.loads if isinstance(ld, SpringDamper)]
-    for ld, t in zip(springs, tau, strict=True):
-        phi[ld.b] = (phi[ld.a] if ld.a >= 0 else 0.0) + ld.phi_rel0 + float(t) / ld.c
-    return w, phi
+    for ld, tau in zip(springs, bal.springs, strict=True):
+        phi[ld.b] = (phi[ld.a] if ld.a >= 0 else 0.0) + ld.phi_rel0 + float(tau) / ld.c
+    return phi
 
 
-def rolling_start(net: Network, state: InitialState, engine_load_nm: float = 0.0) -> RollingStart:
-    """The shaft speeds and angles of the state (``engine_load_nm``: what else loads the
-    engine, e.g. the gearbox pump, N·m); ValueError (one sentence) if the network or the
-    state does not allow it (no such gear, the engine would over-rev, speeds undetermined)."""
+def lockup_clutches(net: Network) -> set[int]:
+    """The friction elements that bridge the torque converter (impeller to turbine)."""
+    conv = _one(net, TorqueConverter, "torque converter")
+    assert isinstance(conv, TorqueConverter)
+    pair = {conv.impeller, conv.turbine}
+    return {k for k, e in enumerate(net.friction) if {e.a, e.b} == pair}
+
+
+def rolling_start(
+    net: Network,
+    state: InitialState,
+    engine_load_nm: float = 0.0,
+    lockup: bool = False,
+    applied: Collection[int] | None = None,
+) -> RollingStart:
+    """The shaft speeds and angles of the state. ``engine_load_nm``: what else loads the
+    engine (the gearbox pump), N·m; ``lockup``: the converter's lock-up clutch closed;
+    ``applied``: the elements known to have a normal force (once the hydraulics settled),
+    so that a freewheel that would overrun, with no brake beside it, is found. ValueError
+    (one sentence) if the network or the state does not allow it (no such gear, the engine
+    would over-rev or stall, a freewheel would overrun, speeds undetermined)."""
     gb = gearbox_of(net)
     if state.gear not in gb.gears:
         raise ValueError(f"expected a gear of the shift table: {', '.join(gb.gears)}")
@@ -142,9 +187,11 @@ def rolling_start(net: Network, state: InitialState, engine_load_nm: float = 0.0
     assert isinstance(road, RoadLoad) and isinstance(engine, Engine)
     assert isinstance(conv, TorqueConverter)
     gear = gb.gears[state.gear]
-    stuck = tuple(sorted({net.element_index(e) for e in gear.elements}))
+    engaged = {net.element_index(e) for e in gear.elements}
+    locked = lockup_clutches(net) if lockup else set()
+    stuck = tuple(sorted(engaged | locked))
     rows = [net.constraint_row(c.coefs) for c in net.constraints]
-    rows += [net.friction_row(net.friction[k]) for k in stuck]
+    rows += [net.friction_row(net.friction[k]) for k in sorted(engaged)]
     rows += [
         net.constraint_row({ld.b: 1.0, ld.a: -1.0})
         for ld in net.loads
@@ -154,15 +201,12 @@ def rolling_start(net: Network, state: InitialState, engine_load_nm: float = 0.0
     sign = -1.0 if state.gear == "R" else 1.0
     pins = {road.shaft: sign * state.speed_mps / road.radius}
     w = None if gear.neutral else _solve(net, [*rows, coupled], pins)
-    if w is None or w[engine.shaft] < engine.w_idle:
+    if w is None or (w[engine.shaft] < engine.w_idle and not lockup):
         # neutral: the turbine runs with the idling engine; in gear: the converter slips
-        extra = [coupled] if gear.neutral else []
+        extra = [coupled] if gear.neutral or lockup else []
         w = _solve(net, [*rows, *extra], {**pins, engine.shaft: engine.w_idle})
     if w is None:
         raise ValueError(f"gear {state.gear} leaves shaft speeds undetermined at a rolling start")
-    phi = np.zeros(net.n)
-    if not gear.neutral:
-        w, phi = _steady(net, w, stuck, engine, engine_load_nm)
     w_max = engine.full_load.x[-1]
     rpm = float(w[engine.shaft]) / RPM
     if w[engine.shaft] > w_max:
@@ -170,4 +214,19 @@ def rolling_start(net: Network, state: InitialState, engine_load_nm: float = 0.0
             f"{3.6 * state.speed_mps:g} km/h in gear {state.gear} turns the engine at "
             f"{rpm:.0f} rpm, above the {w_max / RPM:.0f} rpm of its full-load curve"
         )
-    return RollingStart(w, phi, stuck, rpm)
+    if not gear.neutral and not lockup:
+        w = _engine_in_slip(net, w, stuck, engine, engine_load_nm)
+    bal = _balance(net, w, stuck, engine, engine_load_nm)
+    pressed = set(applied or ())
+    for name in gear.elements if applied is not None else ():
+        k = net.element_index(name)
+        e = net.friction[k]
+        # a freewheel carries torque one way only: its multiplier > 0 means it overruns,
+        # unless the brake beside it is applied
+        if name == e.freewheel and bal.stuck[k] > 0.0 and k not in pressed:
+            pedal = 100.0 * engine.pedal.value(0.0)
+            raise ValueError(
+                f"at {pedal:g} % pedal the freewheel {e.freewheel} of gear {state.gear} would "
+                "overrun (the car coasts): start with the pedal pressed or in another gear"
+            )
+    return RollingStart(w, _wound(net, bal), stuck, float(w[engine.shaft]) / RPM)
