@@ -96,7 +96,11 @@ def run(
     ],
     keyword: Annotated[
         str | None,
-        typer.Option("-k", help="Run only scenarios whose name, tags or id contain this text."),
+        typer.Option(
+            "-k",
+            help="Run only scenarios whose name or tags contain this text, or whose id "
+            "starts with it.",
+        ),
     ] = None,
     variant: Annotated[
         list[str] | None,
@@ -385,8 +389,14 @@ def _load_variants(files: list[Path]) -> tuple[list[Any], list[tuple[Path, Gbtes
 
 
 def _selected(sc: Any, rid: str, keyword: str | None) -> bool:
-    """-k: the text in the scenario's name, one of its tags, or its id."""
-    return not keyword or keyword in sc.name or keyword in rid or any(keyword in t for t in sc.tags)
+    """-k: the text in the scenario's name or one of its tags, or the start of its id (a
+    number inside an id would pick unrelated variants)."""
+    return (
+        not keyword
+        or keyword in sc.name
+        or rid.startswith(keyword)
+        or any(keyword in t for t in sc.tags)
+    )
 
 
 def _store(out: Path, files: dict[str, bytes]) -> None:

@@ -33,6 +33,27 @@ def parameter_hash() -> str:
     return _parameter_hash(str(reference_dir()))
 
 
+def inputs_hash() -> str:
+    """SHA-256 over what a run depends on besides its scenario: the reference parameters,
+    the fault catalogue (its defaults) and gbtest's own source (a changed model or
+    controller is another run)."""
+    import gbtest
+    from gbtest.faults.catalogue import faults_dir
+
+    return _inputs_hash(str(reference_dir()), str(faults_dir()), str(Path(gbtest.__file__).parent))
+
+
+@cache
+def _inputs_hash(reference: str, faults: str, package: str) -> str:
+    h = hashlib.sha256(_parameter_hash(reference).encode())
+    for folder, pattern in ((faults, "*.toml"), (package, "*.py")):
+        root = Path(folder)
+        for path in sorted(root.rglob(pattern)):
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 @cache
 def _parameter_hash(folder: str) -> str:
     h = hashlib.sha256()

@@ -133,14 +133,15 @@ class Scenario:
         self, seed: int | None = None, model: str | None = None, controller: str | None = None
     ) -> str:
         """A stable id of this run from its inputs: the scenario document, the seed, the plant
-        model and controller it ran with, the gbtest version and the reference parameters.
-        Same inputs, same id."""
+        model and controller it ran with, the gbtest version, and the reference parameters,
+        the fault catalogue and gbtest's source (``golden.inputs_hash``). Same inputs, same
+        id."""
         from gbtest import __version__
-        from gbtest.golden import parameter_hash
+        from gbtest.golden import inputs_hash
 
         used = self.seed if seed is None else seed
         how = f"{model or self.model}|{controller or self.controller}"
-        key = f"{self.doc_sha256}|{used}|{how}|{__version__}|{parameter_hash()}"
+        key = f"{self.doc_sha256}|{used}|{how}|{__version__}|{inputs_hash()}"
         return hashlib.sha256(key.encode()).hexdigest()[:16]
 
 

@@ -51,3 +51,17 @@ def test_task_timings_count_the_gaps_between_a_workers_variants() -> None:
     assert t["n"] == 4 and t["workers"] == 2
     assert abs(t["compute_s"] - 4.4) < 1e-12 and abs(t["span_s"] - 3.0) < 1e-12
     assert abs(t["gaps_s"] - 0.6) < 1e-12  # 1.0 -> 1.5 and 2.5 -> 2.6 on a; none on b
+
+
+def test_the_value_scale_fits_beside_a_single_row() -> None:
+    import re
+
+    entries = [_entry("none", 20.0, "pass", 5.0), _entry("none", 80.0, "pass", 6.5)]
+    layout = {"axes": {"scenario": ["s"], "fault": ["none"], "oil": [20.0, 80.0]}}
+    d = heatmap_data(entries, "m", layout, {"value": "1-2.oncoming_peak_bar.E", "rows": "fault"})
+    svg = heatmap_svg(d)
+    found = re.search(r'<svg[^>]* height="([\d.]+)"', svg)
+    assert found is not None
+    swatch = r'<rect x="[\d.]+" y="([\d.]+)" width="16" height="16"'
+    bottoms = [float(y) + 16.0 for y in re.findall(swatch, svg)]
+    assert len(bottoms) == 6 and max(bottoms) <= float(found.group(1))

@@ -18,6 +18,7 @@ EMPTY = "#eeeeee"  # no such variant in the run (filtered out, not run yet)
 # a sequential scale, light to dark (the ends of matplotlib's viridis, reversed)
 SCALE = ("#fde725", "#7ad151", "#22a884", "#2a788e", "#414487", "#440154")
 CELL_W, CELL_H, PAD = 64, 22, 8
+SCALE_H = 16  # px, one step of the value scale
 
 
 @dataclass
@@ -116,7 +117,8 @@ def heatmap_svg(d: HeatmapData) -> str:
     left = PAD + CHAR_W * max([len(s) for s in row_labels] + [len(d.rows_axis)]) + PAD
     head = PAD + 0.72 * CHAR_W * max([len(s) for s in col_labels] + [1]) + 30
     width = int(left + CELL_W * max(1, len(d.cols)) + 200)
-    height = int(head + CELL_H * len(d.rows) + 3 * PAD + 20)
+    # tall enough for the value scale beside one or two rows too
+    height = int(head + max(CELL_H * len(d.rows), SCALE_H * len(SCALE)) + 3 * PAD + 20)
     out = [
         f'<svg class="heatmap" xmlns="http://www.w3.org/2000/svg" width="{width}" '
         f'height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" '
@@ -156,10 +158,10 @@ def heatmap_svg(d: HeatmapData) -> str:
 def _scale_bar(x: float, y: float, lo: float, hi: float) -> list[str]:
     out = []
     for k, colour in enumerate(reversed(SCALE)):
-        out.append(f'<rect x="{x:.1f}" y="{y + 16 * k:.1f}" width="16" height="16" '
-                   f'fill="{colour}"/>')  # fmt: skip
+        out.append(f'<rect x="{x:.1f}" y="{y + SCALE_H * k:.1f}" width="{SCALE_H}" '
+                   f'height="{SCALE_H}" fill="{colour}"/>')  # fmt: skip
     out.append(f'<text x="{x + 22:.1f}" y="{y + 12:.1f}">{_esc(_text(hi))}</text>')
-    out.append(f'<text x="{x + 22:.1f}" y="{y + 16 * len(SCALE) - 4:.1f}">'
+    out.append(f'<text x="{x + 22:.1f}" y="{y + SCALE_H * len(SCALE) - 4:.1f}">'
                f"{_esc(_text(lo))}</text>")  # fmt: skip
     return out
 
