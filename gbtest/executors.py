@@ -99,6 +99,19 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
+# On two cores every background task of a worker slows the variants it runs beside.
+LOCAL_CLUSTER_CONFIG = {
+    # forked, not spawned, workers start with gbtest, numpy and scipy imported, as -j's pool
+    # workers do (spawned ones import them again: about 1 s each)
+    "distributed.worker.multiprocessing-method": "fork",
+    # the nannies' memory checks (10 Hz), the system monitor (2 Hz) and the statistical
+    # profiler (100 Hz) take CPU beside the variants; a sweep needs none of them
+    "distributed.worker.memory.monitor-interval": "2s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.profile.enabled": False,
+}
+
+
 class DaskCluster:
     """A Dask scheduler's workers: a LocalCluster of worker processes on loopback, or any
     scheduler at tcp://HOST:PORT whose workers have gbtest installed."""
@@ -117,8 +130,9 @@ class DaskCluster:
         if address == "local":
             # one thread per worker process: a variant is CPU-bound Python. The scheduler's
             # HTTP server takes any free port (its default 8787 may be another cluster's).
+            dask: Any = importlib.import_module("dask")
             try:
-                with _sigint_ignored():
+                with _sigint_ignored(), dask.config.set(LOCAL_CLUSTER_CONFIG):
                     self.cluster = distributed.LocalCluster(
                         n_workers=workers, threads_per_worker=1, processes=True,
                         host="127.0.0.1", dashboard_address=":0", silence_logs=logging.ERROR,
