@@ -242,6 +242,11 @@ def run(
         earlier = {e["id"]: (j, e) for j, e in enumerate(old)}
     base = RunOptions(choice, model, None, vs, rerun)
     loaded, bad_files, layouts = _load_variants(files)
+    seeded = next((v for v in loaded if "seed" in v.scenario.variant), None)
+    if seed is not None and seeded is not None:
+        typer.echo(f"gbtest: error: --seed: the sweep {seeded.sweep} has a seed axis of its "
+                   "own (matrix.seeds): leave --seed out", err=True)  # fmt: skip
+        raise typer.Exit(2)
     ids = [v.scenario.run_id(seed, *how(v.scenario, base)) for v in loaded]
     wanted = [w.lower() for w in variant or []]
     selected = [

@@ -359,6 +359,10 @@ def _faults(spec: Any, file: str, errs: _Collected) -> list[_Fault]:
             errs.add(InputError(file, f"{where}.label", "expected a name without , [ ] ="))
         elif any(f.label == label for f in out):
             errs.add(InputError(file, f"{where}.label", f"{label!r} twice: give each a label"))
+        elif any(f.table == (None if kind == "none" else table) and f.expect == expect
+                 for f in out):  # fmt: skip
+            # the same variants twice, with one id each: --resume could not tell them apart
+            errs.add(InputError(file, where, "the same fault and expectations as an earlier entry"))
         elif expect is not None and not isinstance(expect, dict):
             errs.add(InputError(file, f"{where}.expect", "expected a table like [expect]"))
         elif kind == "none" and len(table) > 1:

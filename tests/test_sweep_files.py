@@ -121,6 +121,11 @@ BAD = {
         "matrix.fault[1].expect.gears: unknown field",
     ),
     "duplicate_label": (_field(GOOD, 'label = "loss"', 'label = "none"'), "matrix.fault[1].label"),
+    "same_fault_twice": (
+        GOOD + '\n[[matrix.fault]]\nlabel = "loss2"\nfault = "can.frame_loss"\n'
+        'target = "GBX_SENSORS"\nprobability = 0.2\nstart = 1.0\n',
+        "matrix.fault[2]: the same fault and expectations as an earlier entry",
+    ),
     "no_scenario": (
         _field(GOOD, 'garage_n_r.toml"]', 'garage_n_x.toml"]'),
         "matrix.scenarios[1]: no scenario file",
@@ -237,3 +242,11 @@ def test_a_cluster_that_cannot_be_had_is_one_line(
     assert res.stderr.strip() == (
         'gbtest: error: --cluster: needs Dask\'s distributed scheduler: pip install -e ".[cluster]"'
     )
+
+
+def test_seed_on_the_command_line_and_a_seed_axis_are_refused(tmp_path: Path) -> None:
+    path = _write(tmp_path, GOOD)
+    res = CliRunner().invoke(app, ["run", str(path), "--seed", "3", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "--seed: the sweep small has a seed axis of its own" in res.stderr
+    assert not (tmp_path / "o").exists()
