@@ -34,6 +34,7 @@ import copy
 import itertools
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -206,10 +207,14 @@ def _matrix(data: dict[str, Any], file: str, path: Path) -> tuple[list[Variant],
     for dup in sorted({n for n in names if names.count(n) > 1}):
         errs.add(InputError(file, "matrix.scenarios", f"two variants named {dup}: give the "
                             "scenarios different names"))  # fmt: skip
+    heatmaps: list[Heatmap] = []
+    try:  # reported with the variants' errors: check names every error of a file
+        heatmaps = _heatmaps(m.get("heatmap"), file, {**own, **axes}, bool(faults))
+    except InputError as exc:
+        errs.add(exc)
     errs.raise_any()
     for v in out:
         v.sweep = str(name)
-    heatmaps = _heatmaps(m.get("heatmap"), file, {**own, **axes}, bool(faults))
     layout = {"scenario": axes.pop("scenario"), **own, **axes}
     return out, SweepInfo(str(name), file, str(description), layout, heatmaps, matrix=True)
 
@@ -382,19 +387,31 @@ def _heatmaps(spec: Any, file: str, axes: dict[str, list[Any]], faults: bool) ->
     out = []
     for i, h in enumerate(spec):
         where = f"matrix.heatmap[{i}]"
-        try:
-            if not isinstance(h, dict):
-                raise InputError(file, where, "expected a table: value, rows")
-            _only(h, {"value", "rows"}, file, f"{where}.")
-            value, along = h.get("value", "verdict"), h.get("rows")
-            check_value(value, file, f"{where}.value")
-            if along not in axes:
-                raise InputError(file, f"{where}.rows", f"expected an axis: {', '.join(axes)}")
+        if not isinstance(h, dict):
+            errs.add(InputError(file, where, "expected a table: value, rows"))
+            continue
+        value, along = h.get("value", "verdict"), h.get("rows")
+        ok = True
+        checks: list[tuple[Callable[..., None], tuple[Any, ...]]] = [
+            (_only, (h, {"value", "rows"}, file, f"{where}.")),
+            (check_value, (value, file, f"{where}.value")),
+            (_axis, (along, axes, file, f"{where}.rows")),
+        ]
+        for check, args in checks:
+            try:
+                check(*args)
+            except InputError as exc:
+                errs.add(exc)
+                ok = False
+        if ok:
             out.append(Heatmap(str(value), str(along)))
-        except InputError as exc:
-            errs.add(exc)
     errs.raise_any()
     return out
+
+
+def _axis(along: Any, axes: dict[str, list[Any]], file: str, where: str) -> None:
+    if along not in axes:
+        raise InputError(file, where, f"expected an axis: {', '.join(axes)}")
 
 
 def check_value(value: Any, file: str, where: str) -> None:

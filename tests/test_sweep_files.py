@@ -250,3 +250,14 @@ def test_seed_on_the_command_line_and_a_seed_axis_are_refused(tmp_path: Path) ->
     assert res.exit_code == 2
     assert "--seed: the sweep small has a seed axis of its own" in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_check_reports_the_heat_map_errors_with_the_variants(tmp_path: Path) -> None:
+    text = _field(GOOD, '"initial.oil_temp_c"', '"initial.oil_tmp"')
+    text += '[[matrix.heatmap]]\nvalue = "1-2.peak_jerks"\nrows = "oil"\n'
+    res = CliRunner().invoke(app, ["check", str(_write(tmp_path, text))])
+    assert res.exit_code == 2
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("gbtest: error:")]
+    fields = ['matrix.parameters."initial.oil_tmp"', "matrix.heatmap[0].value",
+              "matrix.heatmap[0].rows"]  # fmt: skip
+    assert len(errors) == 3 and all(any(f in e for e in errors) for f in fields), errors
