@@ -40,6 +40,7 @@ from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import Simulator
 from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.signals import Constant, Held, InputRef, Signal
 
 Trace = dict[str, np.ndarray]
@@ -353,11 +354,6 @@ class StartCheck:
     extra: list[str]  # elements applied besides the gear's and the lock-up (a tie-up)
 
 
-def _vehicle(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, float]] | None:
-    """A scenario's [vehicle] values as overrides of the network's vehicle."""
-    return {"vehicle": fields} if fields else None
-
-
 def _start_modes(net: Network, rs: RollingStart) -> np.ndarray:
     """Modes at a rolling start: the gear's elements stuck, the rest by their slip (as at
     rest: an unpressurised element at zero slip is freed by the first step)."""
@@ -401,7 +397,7 @@ class AcausalPlant(Plant):
         self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
         net_inputs: dict[str, Signal] = dict(self.signals)
         net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
-        self.net = load_network(self.circuit.mechanics, net_inputs, _vehicle(vehicle))
+        self.net = load_network(self.circuit.mechanics, net_inputs, vehicle_overrides(vehicle))
         check_against(self.circuit, self.net)
         for name, force in self.forces.items():
             e = self.net.element(name)
@@ -595,7 +591,9 @@ class CausalPlant(Plant):
         from gbtest.hydraulics.causal import initial_modes, pack
 
         self.h = step
-        self.net = load_network(self.circuit.mechanics, dict(self.signals), _vehicle(vehicle))
+        self.net = load_network(
+            self.circuit.mechanics, dict(self.signals), vehicle_overrides(vehicle)
+        )
         check_against(self.circuit, self.net)
         self.act = Actuation(self.circuit, self.signals)
         self.packed = pack(self.circuit, self.net, step)

@@ -12,6 +12,7 @@ from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import simulate
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant import Trace, _mech_trace, make_plant
 from gbtest.scenario import Scenario
 from gbtest.scoring import Event, check_expectations, emergency_entry, gear_name, settings
@@ -74,7 +75,7 @@ def mode_events(trace: Trace, net: Network) -> list[Event]:
 
 
 def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str, Any]]:
-    net = load_network(sc.network, sc.inputs, {"vehicle": sc.vehicle} if sc.vehicle else None)
+    net = load_network(sc.network, sc.inputs, vehicle_overrides(sc.vehicle))
     res = simulate(net, sc.duration, dt_out=1e-3)
     trace: Trace = {"t": res.t}
     _mech_trace(trace, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)

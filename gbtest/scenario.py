@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gbtest.egs.calibration import Calibration
 from gbtest.errors import InputError, InputErrors
 from gbtest.faults.parse import FaultInstance, parse_faults
 from gbtest.hydraulics.actuation import SELECTOR_CODE
@@ -25,6 +26,7 @@ from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.paths import reference_dir, shown
 from gbtest.plant import MODELS as PLANT_MODELS
 from gbtest.plant import plant_inputs
@@ -314,6 +316,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
         if xfail is not None and not isinstance(xfail, str):
             raise InputError(file, "scenario.xfail", "expected the reason (a string)")
     calibration: dict[str, Any] = {}
+    cal: Calibration | None = None  # loaded with the overrides, if there are any
     with errs.section():
         calibration = data.get("calibration", {})
         if not isinstance(calibration, dict):
@@ -326,7 +329,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
             from gbtest.egs.calibration import load_calibration
             from gbtest.paths import reference_file
 
-            load_calibration(reference_file("egs", "calibration.toml"), calibration, file)
+            cal = load_calibration(reference_file("egs", "calibration.toml"), calibration, file)
     plant: dict[str, Any] = {}
     with errs.section():
         plant = _plant_options(data.get("plant", {}), file)
@@ -339,7 +342,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     oil_temp_c, initial = 80.0, None
     with errs.section():
         oil_temp_c, initial = _initial(
-            data.get("initial", {}), file, inputs, (controller, calibration), model, network,
+            data.get("initial", {}), file, inputs, (controller, cal), model, network,
             vehicle,
         )  # fmt: skip
     expect = Expectations()
@@ -504,13 +507,14 @@ def _initial(
     raw: Any,
     file: str,
     inputs: dict[str, Signal],
-    control: tuple[str, dict[str, Any]],
+    control: tuple[str, Calibration | None],
     model: str,
     network: Path,
     vehicle: dict[str, float],
 ) -> tuple[float, InitialState | None]:
     """The [initial] conditions: oil temperature (what its sensor reads), road grade, and
-    a rolling start (speed and gear). ``control``: the controller and its calibration."""
+    a rolling start (speed and gear). ``control``: the controller and its calibration (None:
+    the reference one)."""
     controller = control[0]
     if not isinstance(raw, dict):
         raise InputError(
@@ -544,7 +548,7 @@ def _rolling_start(
     raw: dict[str, Any],
     file: str,
     inputs: dict[str, Signal],
-    control: tuple[str, dict[str, Any]],
+    control: tuple[str, Calibration | None],
     model: str,
     network: Path,
     vehicle: dict[str, float],
@@ -563,9 +567,7 @@ def _rolling_start(
         raise InputError(file, "initial.gear", 'expected the gear the run starts in, e.g. "4"')
     if isinstance(gear, int) and not isinstance(gear, bool):
         gear = str(gear)
-    net = load_network(
-        load_circuit(network).mechanics, inputs, {"vehicle": vehicle} if vehicle else None
-    )
+    net = load_network(load_circuit(network).mechanics, inputs, vehicle_overrides(vehicle))
     gears = list(gearbox_of(net).gears)
     if not isinstance(gear, str) or gear not in gears:
         raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")
@@ -586,17 +588,14 @@ def _rolling_start(
     return state
 
 
-def _recognisable(w_out: float, gear: str, calibration: dict[str, Any], file: str) -> None:
+def _recognisable(w_out: float, gear: str, cal: Calibration | None, file: str) -> None:
     """The virtual EGS takes a gear at power-on only where it can tell it from its speed
     sensors (forward, above its start-up output speed); else it starts in N."""
     from gbtest.egs.calibration import RPM, load_calibration
     from gbtest.paths import reference_file
 
-    base = reference_file("egs", "calibration.toml")
-    try:
-        cal = load_calibration(base, calibration, file)
-    except InputError:  # reported with the calibration table
-        cal = load_calibration(base)
+    if cal is None:
+        cal = load_calibration(reference_file("egs", "calibration.toml"))
     least = cal.startup["min_output_rpm"]
     if gear == "R":
         raise InputError(

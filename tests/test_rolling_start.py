@@ -67,7 +67,8 @@ def _rigid_body(net: Network, w: np.ndarray, v: float) -> tuple[float, float]:
     _, conv, _ = _parts(net)
     veh = read_toml(reference_file("powertrain", "e39_540i.toml"), None)["vehicle"][0]
     m, r = veh["mass"], veh["radius"]
-    f_road = 0.5 * 1.2 * veh["c_w"] * veh["A_f"] * v * v + veh["f_r"] * m * 9.80665
+    rho = veh.get("rho_air", 1.2)  # kg/m³, the vehicle's default
+    f_road = 0.5 * rho * veh["c_w"] * veh["A_f"] * v * v + veh["f_r"] * m * 9.80665
     ww, wt = w[net.index["wheels"]], w[net.index["turbine"]]
     t_turbine = conv.torques(float(w[net.index["impeller"]]), float(wt))[1]
     engine_side = {net.index["engine"]}

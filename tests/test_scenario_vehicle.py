@@ -49,7 +49,8 @@ def test_the_vehicle_mass_of_a_scenario_sets_the_coast_down(
     assert sc.vehicle == {"mass": mass, "radius": radius}
     tr = run_scenario(sc).trace
     v = 100 / 3.6
-    f_road = 0.5 * 1.2 * VEH["c_w"] * VEH["A_f"] * v * v + VEH["f_r"] * mass * 9.80665
+    rho = VEH.get("rho_air", 1.2)  # kg/m³, the vehicle's default
+    f_road = 0.5 * rho * VEH["c_w"] * VEH["A_f"] * v * v + VEH["f_r"] * mass * 9.80665
     a0 = -f_road / (mass + VEH["J_wheels"] / radius**2)
     assert tr["a/vehicle"][0] == pytest.approx(a0, rel=0.01)
     assert tr["v/vehicle"][0] == pytest.approx(v, rel=1e-3)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import ROOT
@@ -44,21 +45,34 @@ def _egs(end: Path, seconds: float) -> subprocess.Popen[bytes]:
     )
 
 
-def test_paper_scenario_against_an_egs_in_another_process(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def _against_egs(
+    pty_pair: tuple[Path, Path],
+    scenario: Path,
+    out: Path,
+    egs_s: float,
+    head_start_s: float = 0.0,
+) -> dict[str, Any]:
+    """Run the scenario against `gbtest egs` on the other end; its summary entry (exit 0)."""
     a, b = pty_pair
-    egs = _egs(b, 12.0)
+    egs = _egs(b, egs_s)
     try:
-        out = tmp_path / "r"
+        time.sleep(head_start_s)
         res = subprocess.run(
-            [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}",
-             str(ROOT / "scenarios" / "paper_n12_closed_loop.toml"), "--out", str(out)],
+            [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}", str(scenario),
+             "--out", str(out)],
             cwd=ROOT, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
     finally:
         egs.kill()
         egs.wait(5)
     assert res.returncode == 0, res.stdout + res.stderr
-    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    entry: dict[str, Any] = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    return entry
+
+
+def test_paper_scenario_against_an_egs_in_another_process(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    scenario = ROOT / "scenarios" / "paper_n12_closed_loop.toml"
+    entry = _against_egs(pty_pair, scenario, tmp_path / "r", egs_s=12.0)
     assert entry["gear_sequence"] == ["N", "1", "2"]
 
 
@@ -89,7 +103,6 @@ def test_killing_the_egs_ends_the_run_with_exit_3_and_keeps_the_report(
 def test_a_rolling_start_against_an_egs_in_another_process(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """The harness shows the other node the rolling state first and settles the plant under
     its answer; that EGS takes 5th at power-on (it has run, without frames, before)."""
-    a, b = pty_pair
     scenario = tmp_path / "rolling.toml"
     scenario.write_text(
         '[scenario]\nname = "rolling"\nmodel = "causal"\ncontroller = "virtual"\n'
@@ -97,18 +110,6 @@ def test_a_rolling_start_against_an_egs_in_another_process(pty_pair, tmp_path: P
         '[inputs]\nselector = "D"\npedal = 0.2\n\n[expect]\ngear_sequence = ["5"]\n'
         "no_tie_up = true\n"
     )
-    egs = _egs(b, 10.0)
-    try:
-        time.sleep(0.5)  # powered up before the harness starts sending
-        out = tmp_path / "r"
-        res = subprocess.run(
-            [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}", str(scenario),
-             "--out", str(out)],
-            cwd=ROOT, capture_output=True, text=True, timeout=60,
-        )  # fmt: skip
-    finally:
-        egs.kill()
-        egs.wait(5)
-    assert res.returncode == 0, res.stdout + res.stderr
-    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    # powered up before the harness starts sending
+    entry = _against_egs(pty_pair, scenario, tmp_path / "r", egs_s=10.0, head_start_s=0.5)
     assert entry["gear_sequence"] == ["5"]

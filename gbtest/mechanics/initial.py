@@ -105,11 +105,7 @@ def _balance(
     rigid = [net.constraint_row({ld.b: 1.0, ld.a: -1.0}) for ld in springs]
     G = np.vstack([rows, *rigid]) if rigid else rows
     m = G.shape[0]
-    K = np.zeros((n + m, n + m))
-    K[:n, :n] = np.diag(net.J())
-    K[:n, n:] = G.T
-    K[n:, :n] = G
-    sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
+    sol = np.linalg.lstsq(net.saddle(G), np.concatenate([F, np.zeros(m)]), rcond=None)[0]
     nc = len(net.constraints)
     lam = {k: float(sol[n + nc + j]) for j, k in enumerate(held)}
     return _Balance(sol[:n], sol[n + m - len(rigid) : n + m], lam)

@@ -121,18 +121,25 @@ class Network:
             self._systems[stuck] = sys
         return sys
 
-    def _build_system(self, stuck: tuple[int, ...]) -> ModeSystem:
-        n = self.n
-        G = self.rows(stuck)
-        m = G.shape[0]
+    def saddle(self, G: Vector) -> Vector:
+        """The saddle-point matrix [[J, G^T], [G, 0]] of the constraint rows G: it maps
+        (accelerations, multipliers) to (torques, 0)."""
+        n, m = self.n, G.shape[0]
         K = np.zeros((n + m, n + m))
         K[:n, :n] = np.diag(self.J())
         K[:n, n:] = G.T  # J·a = F - G^T·lambda: a stuck element applies +tau on a, -tau on b
         K[n:, :n] = G
+        return K
+
+    def _build_system(self, stuck: tuple[int, ...]) -> ModeSystem:
+        n = self.n
+        G = self.rows(stuck)
+        m = G.shape[0]
+        K = self.saddle(G)
         rank_g = int(np.linalg.matrix_rank(G)) if m else 0
         # Redundant constraints (a stuck element closing a loop) leave the split of their
         # torques indeterminate, as in MSL; the pseudo-inverse picks the least-norm split.
-        Kinv = np.linalg.pinv(K, rcond=1e-13)
+        Kinv = np.asarray(np.linalg.pinv(K, rcond=1e-13), dtype=np.float64)
         # A massless shaft that no constraint determines makes the model ill-posed.
         if np.linalg.matrix_rank(K) < n + rank_g:
             names = [self.shafts[i].name for i in range(n) if self.shafts[i].J == 0.0]

@@ -13,6 +13,7 @@ drive torque exceeds it, instead of being pushed backwards by a sign function.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,6 +59,11 @@ class RoadLoad:
         ws = float(w[self.shaft])
         r = self.radius
         dFdw[self.shaft, self.shaft] -= self.rho_air * self.cw_area * abs(ws) * r**3
+
+
+def overrides(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, float]] | None:
+    """A scenario's [vehicle] values as ``load_network`` overrides of the network's vehicle."""
+    return {"vehicle": fields} if fields else None
 
 
 def _build(spec: dict[str, Any], ctx: BuildContext) -> list[Any]:
