@@ -194,9 +194,9 @@ def run(
     from gbtest.can.bus import bus_from_config, parse_bus
     from gbtest.report.html import MAX_SWEEP_PLOTS
     from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
-    from gbtest.runner import LoopChoice
-    from gbtest.scenario import collect
-    from gbtest.variant import RunOptions, Task, how
+    from gbtest.run.runner import LoopChoice
+    from gbtest.scenario.load import collect
+    from gbtest.session.variant import RunOptions, Task, how
 
     if controller not in (None, "virtual", "hardware"):
         typer.echo("gbtest: error: --controller: expected virtual or hardware", err=True)
@@ -216,7 +216,7 @@ def run(
     t_start = time.perf_counter()
     choice = LoopChoice(controller, spec, realtime, seed)
     if rerun:
-        from gbtest.viz import _rr
+        from gbtest.report.rerun import _rr
 
         _guarded(_rr)  # the SDK is an extra: say so before running anything
     vs = None
@@ -282,7 +282,7 @@ def run(
                    "bus, paced to the wall clock): run them without -j and --cluster",
                    err=True)  # fmt: skip
         raise typer.Exit(2)
-    from gbtest.executors import make_executor
+    from gbtest.session.executors import make_executor
 
     executor = _guarded(lambda: make_executor(jobs, cluster, workers))
     out_dir = out if out is not None else new_run_dir(Path("reports"))
@@ -376,7 +376,7 @@ def run(
 def _load_variants(files: list[Path]) -> tuple[list[Any], list[tuple[Path, GbtestError]], Any]:
     """Every variant of the files (sweeps expanded), the files that are bad, and the layout
     of each sweep by name."""
-    from gbtest.matrix import load_variants
+    from gbtest.session.matrix import load_variants
 
     variants: list[Any] = []
     bad: list[tuple[Path, GbtestError]] = []
@@ -463,7 +463,7 @@ def diff(
 ) -> None:
     """Pressure and speed deviations between two runs, scenario by scenario (e.g. hardware
     against virtual EGS, causal against acausal): RMS, maximum, where, tube verdict."""
-    from gbtest.golden import diff_runs
+    from gbtest.scoring.golden import diff_runs
 
     if not (p_tol >= 0.0 and time_tol >= 0.0):
         typer.echo("gbtest: error: --p-tol, --time-tol: expected values >= 0", err=True)
@@ -494,7 +494,7 @@ def view(
     import subprocess
 
     from gbtest.errors import InputError
-    from gbtest.report.summary import safe_name
+    from gbtest.paths import safe_name
 
     def run() -> None:
         files = sorted((run_dir / "rerun").glob("*.rrd"))
@@ -522,8 +522,8 @@ def check(
 
     Exit code 0 when every file is valid, 2 when one is not.
     """
-    from gbtest.matrix import load_variants
-    from gbtest.scenario import collect
+    from gbtest.scenario.load import collect
+    from gbtest.session.matrix import load_variants
 
     files = _guarded(lambda: collect(paths))
     bad = 0
@@ -561,8 +561,8 @@ def list_scenarios(
 ) -> None:
     """List the scenarios (model, controller, tags, description) and the fault catalogue
     (each fault with what it targets, its parameters and the reaction it should provoke)."""
-    from gbtest.matrix import load_variants
-    from gbtest.scenario import collect
+    from gbtest.scenario.load import collect
+    from gbtest.session.matrix import load_variants
 
     if what not in ("scenarios", "faults", "all"):
         typer.echo("gbtest: error: --what: expected scenarios, faults or all", err=True)
@@ -631,10 +631,10 @@ def compare(
     acausal model shows). Writes both traces, compare.json and pA_pE.svg (the paper's
     Figs. 13/14). SI units in JSON; bar in the table.
     """
-    from gbtest.compare import compare_models, to_json, write
-    from gbtest.plant import MODELS
+    from gbtest.plant.models import MODELS
     from gbtest.report.summary import new_run_dir
-    from gbtest.scenario import load_scenario
+    from gbtest.scenario.load import load_scenario
+    from gbtest.session.compare import compare_models, to_json, write
 
     def run() -> None:
         from gbtest.errors import InputError
@@ -700,9 +700,9 @@ app.add_typer(reference_app, name="reference")
 
 def _build_one(sc: Any, folder: Path) -> Any:
     """One golden trace, in a worker: the stored path, or the gbtest error."""
-    from gbtest import golden
     from gbtest.errors import SimulationError
-    from gbtest.runner import run_scenario
+    from gbtest.run.runner import run_scenario
+    from gbtest.scoring import golden
 
     try:
         r = run_scenario(sc, "acausal")
@@ -729,7 +729,7 @@ def reference_build(
     hash, solver tolerances. `gbtest run --against FOLDER` scores runs against them."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from gbtest.scenario import collect
+    from gbtest.scenario.load import collect
 
     files = _guarded(lambda: collect(paths or ["scenarios"]))
     scenarios, bad = _load_all(files)
@@ -759,7 +759,7 @@ def bench_plant_cmd(
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
 ) -> None:
     """Causal plant RTF at 1 kHz; acausal RTF with BDF and LSODA and their solver effort."""
-    from gbtest.bench import bench_plant
+    from gbtest.bench.runs import bench_plant
 
     def run() -> None:
         res = bench_plant(scenario, repeats)
@@ -777,7 +777,7 @@ def bench_loop_cmd(
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs to time.")] = 3,
 ) -> None:
     """Closed loop in lock-step (causal plant, virtual EGS, CAN on the virtual bus): RTF."""
-    from gbtest.bench import bench_loop
+    from gbtest.bench.runs import bench_loop
 
     def run() -> None:
         res = bench_loop(scenario, repeats)
@@ -840,7 +840,7 @@ def bench_sweep_cmd(
 ) -> None:
     """A sweep end to end in-process, with -j N and on a LocalCluster of N workers:
     throughput, speed-ups, overhead per variant. Needs the extra: pip install -e ".[cluster]"."""
-    from gbtest.benchsweep import bench_sweep
+    from gbtest.bench.sweep import bench_sweep
 
     def run() -> None:
         _figures(bench_sweep(sweep, workers, repeats), as_json)
@@ -857,7 +857,7 @@ def bench_realtime_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles."""
-    from gbtest.bench import bench_realtime
+    from gbtest.bench.runs import bench_realtime
 
     def run() -> None:
         res = bench_realtime(scenario, seconds)

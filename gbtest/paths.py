@@ -8,6 +8,7 @@ package (an editable install).
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from gbtest.errors import InputError
@@ -43,3 +44,8 @@ def shown(path: Path) -> Path:
         return path.resolve().relative_to(Path.cwd().resolve())
     except ValueError:
         return path
+
+
+def safe_name(name: str) -> str:
+    """A name as a file name: anything but letters, digits, _ . - becomes _."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)

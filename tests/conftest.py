@@ -1,14 +1,11 @@
-"""Shared test helpers: where the reference data and the shared validation results are."""
+"""Shared fixtures: the Modelica reference results where shared/ is present."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
-REFERENCE = ROOT / "reference"
-MSL_RESULTS = ROOT.parent / "shared" / "validation" / "msl"
+from support import MSL_RESULTS
 
 
 @pytest.fixture

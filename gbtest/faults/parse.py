@@ -90,7 +90,7 @@ def parse_faults(
 
     def acts_as(f: FaultInstance) -> str:
         # two catalogue faults may act through one plant fault (pump wear, low oil level)
-        from gbtest.faults.inject import PLANT_EFFECTS
+        from gbtest.faults.effects import PLANT_EFFECTS
 
         return PLANT_EFFECTS[f.spec.key][0] if f.spec.key in PLANT_EFFECTS else f.spec.key
 

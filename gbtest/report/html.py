@@ -141,7 +141,7 @@ def _against_table(entry: dict[str, Any]) -> str:
 def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
     """Write report.html into the run folder from its summary.json and traces (or the plots
     already drawn, by scenario)."""
-    from gbtest.report.summary import load_trace
+    from gbtest.trace import load_trace
 
     doc = json.loads((run_dir / "summary.json").read_text())
     entries = doc["scenarios"]
@@ -172,7 +172,7 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
             f"<p>{html.escape(e.get('file', '') + faults)}"
             f"</p>{_kpi_table(e)}{_against_table(e)}{body}</section>"
         )
-    from gbtest.kpis import DEFINITIONS
+    from gbtest.scoring.kpis import DEFINITIONS
 
     defs = "".join(
         f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>"

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import bisect
 import json
-import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,7 +20,8 @@ import numpy as np
 
 from gbtest import __version__
 from gbtest.report.junit import write_junit
-from gbtest.runner import ScenarioResult
+from gbtest.run.runner import ScenarioResult
+from gbtest.trace import save_trace, trace_path
 
 
 def new_run_dir(base: Path, prefix: str = "") -> Path:
@@ -32,10 +32,6 @@ def new_run_dir(base: Path, prefix: str = "") -> Path:
             d.mkdir(parents=True)
             return d
     raise RuntimeError("could not create a run folder")
-
-
-def safe_name(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
 
 JOURNAL = "results.jsonl"
@@ -172,7 +168,7 @@ class SummaryWriter:
         counts: dict[str, int] = {}
         for e in self.entries:
             counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
-        from gbtest.kpis import DEFINITIONS
+        from gbtest.scoring.kpis import DEFINITIONS
 
         doc = {
             "gbtest": __version__,
@@ -186,28 +182,3 @@ class SummaryWriter:
         tmp.replace(self.out / "summary.json")
         write_junit(self.out, self.entries)
         self._written = time.monotonic()
-
-
-def trace_path(out: Path, name: str) -> Path:
-    return out / "traces" / f"{safe_name(name)}.npz"
-
-
-def save_trace(path: Path, trace: dict[str, np.ndarray], level: int = 1) -> Path:
-    """A trace as NPZ (numpy's format, read by ``np.load``); signal names keep their slashes
-    as double underscores. Deflate at level 1: a third of the raw size at a tenth of the time
-    of numpy's default level."""
-    import zipfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".npz.tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level) as z:
-        for key, v in trace.items():
-            with z.open(key.replace("/", "__") + ".npy", "w", force_zip64=True) as f:
-                np.lib.format.write_array(f, np.asanyarray(v), allow_pickle=False)
-    tmp.replace(path)
-    return path
-
-
-def load_trace(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path) as z:
-        return {k.replace("__", "/"): z[k] for k in z.files}

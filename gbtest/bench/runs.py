@@ -1,0 +1,90 @@
+"""Benchmarks (figures, never asserted in tests): plant real-time factors and solver effort."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+from gbtest.errors import InputError
+from gbtest.plant.acausal import AcausalPlant
+from gbtest.plant.causal import CausalPlant
+from gbtest.scenario.load import load_scenario
+
+
+def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
+    """Causal plant alone at its step, and the acausal reference with BDF and LSODA."""
+    sc = load_scenario(scenario)
+    if sc.model == "drivetrain":
+        raise InputError(sc.file, "scenario.model", "bench plant needs a plant scenario")
+    T = sc.duration
+    # The first causal run loads the compiled kernel from numba's cache (or compiles it).
+    t0 = time.perf_counter()
+    CausalPlant(sc.network, sc.inputs).run(T)
+    first_s = time.perf_counter() - t0
+    walls, kernels = [], []
+    for _ in range(repeats):
+        p = CausalPlant(sc.network, sc.inputs)
+        t0 = time.perf_counter()
+        p.run(T)
+        walls.append(time.perf_counter() - t0)
+        kernels.append(p.stats["kernel_s"])
+    out: dict[str, Any] = {
+        "scenario": sc.name,
+        "simulated_s": T,
+        "causal_step_s": p.h,
+        "causal_rtf": T / statistics.median(walls),
+        "causal_kernel_rtf": T / statistics.median(kernels),
+        "causal_us_per_step": 1e6 * statistics.median(kernels) / p.stats["steps"],
+        "causal_first_run_s": first_s,
+    }
+    for method in ("BDF", "LSODA"):
+        ap = AcausalPlant(sc.network, sc.inputs, method=method)
+        t0 = time.perf_counter()
+        ap.sim.run(T, dt_out=1e-3)
+        wall = time.perf_counter() - t0
+        st = ap.sim.stats
+        key = "acausal" if method == "BDF" else "acausal_lsoda"
+        out[f"{key}_rtf"] = T / wall
+        out[f"{key}_steps"] = st["steps"]
+        out[f"{key}_rhs_evals"] = st["nfev"]
+        out[f"{key}_jac_evals"] = st["njev"]
+        out[f"{key}_segments"] = st["segments"]
+    out["causal_over_acausal"] = out["causal_rtf"] / out["acausal_rtf"]
+    return out
+
+
+def bench_realtime(scenario: Path, seconds: float) -> dict[str, Any]:
+    """Real-time mode: the closed loop paced to the wall clock at 1 kHz for ``seconds``."""
+    from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+
+    sc = load_scenario(scenario)
+    loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
+    loop.run(seconds, realtime=True)
+    return {"scenario": sc.name, "seconds": seconds, **loop.timing.summary()}
+
+
+def bench_loop(scenario: Path, repeats: int = 3) -> dict[str, Any]:
+    """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
+    from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+
+    sc = load_scenario(scenario)
+    if sc.controller != "virtual":
+        raise InputError(sc.file, "scenario.controller", "bench loop needs controller = 'virtual'")
+    ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration)).run(min(sc.duration, 1.0))
+    walls = []
+    for _ in range(repeats):
+        loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
+        t0 = time.perf_counter()
+        loop.run(sc.duration)
+        walls.append(time.perf_counter() - t0)
+    wall = statistics.median(walls)
+    cycles = round(sc.duration / loop.cal.cycle_s)
+    return {
+        "scenario": sc.name,
+        "simulated_s": sc.duration,
+        "closed_loop_rtf": sc.duration / wall,
+        "us_per_controller_cycle": 1e6 * wall / cycles,
+        "frames_per_s": 13 * cycles / wall,
+    }

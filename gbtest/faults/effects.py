@@ -1,0 +1,118 @@
+"""How each catalogue fault acts, at the place its class names: on the plant (a plant fault
+switched on and off), at the I/O unit (actuator currents and the output-stage diagnosis), on the
+sensor readings, or on the bus (``gbtest.can.faultbus``). Random faults draw from generators
+seeded by the run's seed and the fault's position, so a run is reproducible."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gbtest.faults.parse import FaultInstance
+
+# catalogue fault -> (plant fault kind, its value from the fault's parameters)
+PLANT_EFFECTS: dict[str, tuple[str, Any]] = {
+    "hydraulic.eds_stuck": ("eds_stuck", lambda p: 1e5 * p["pressure_bar"]),
+    "hydraulic.slow_response": ("eds_lag", lambda p: p["factor"]),
+    "hydraulic.spool_stuck": ("mv_stuck", lambda p: p["position"]),
+    "hydraulic.seal_leakage": ("leak", lambda p: p["coefficient"]),
+    "hydraulic.pump_wear": ("pump_delivery", lambda p: p["efficiency"]),
+    "hydraulic.low_oil_level": ("pump_delivery", lambda p: 1.0 - p["aeration"]),
+    "mechanical.friction_loss": ("mu_factor", lambda p: p["factor"]),
+    "mechanical.freewheel_failure": ("freewheel_failed", lambda p: 1.0),
+}
+IO_EFFECTS = ("open_circuit", "short_to_ground", "short_to_battery")
+SENSOR_EFFECTS = ("offset", "gain", "drift", "freeze", "dropout", "noise")
+BUS_EFFECTS = ("frame_loss", "timeout", "frozen_counter", "wrong_crc", "wrong_length", "delay")
+
+
+def rng_for(seed: int, fault: FaultInstance) -> np.random.Generator:
+    return np.random.default_rng([seed, fault.index])
+
+
+@dataclass
+class Injection:
+    """The faults of one run, ready to act."""
+
+    faults: list[FaultInstance]
+    seed: int = 0
+    full_current: dict[str, float] = field(default_factory=dict)  # EDS -> saturation current, A
+    sensor_floor: dict[str, float] = field(default_factory=dict)  # signal -> bottom of its range
+
+    def __post_init__(self) -> None:
+        self._rng = {f.index: rng_for(self.seed, f) for f in self.faults}
+        self._frozen: dict[int, float] = {}
+        # by where they act, once: the loop asks every 10 ms
+        self._of = {acts: [f for f in self.faults if f.spec.acts == acts]
+                    for acts in ("io", "plant", "sensor", "bus")}  # fmt: skip
+
+    def of(self, acts: str) -> list[FaultInstance]:
+        return self._of[acts]
+
+    # -- plant ------------------------------------------------------------------------------
+    def plant_schedule(self) -> list[tuple[float, str, str, float]]:
+        """(t, plant fault kind, target, value), sorted: on at start, back to neutral at end."""
+        from gbtest.plant.faults import PLANT_FAULTS
+
+        # (t, 0 for an end / 1 for a start, ...): at one instant a fault's end comes before
+        # the next one's start on the same target
+        steps: list[tuple[float, int, str, str, float]] = []
+        for f in self.of("plant"):
+            kind, value = PLANT_EFFECTS[f.spec.key]
+            steps.append((f.start, 1, kind, f.target, float(value(f.params))))
+            if math.isfinite(f.end):
+                steps.append((f.end, 0, kind, f.target, PLANT_FAULTS[kind].neutral))
+        steps.sort(key=lambda s: (s[0], s[1]))
+        return [(t, kind, target, v) for t, _, kind, target, v in steps]
+
+    # -- I/O unit ---------------------------------------------------------------------------
+    def forced(self, f: FaultInstance) -> tuple[str, float]:
+        """The plant input an electrical fault forces, and its value."""
+        key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
+        if f.spec.name == "short_to_ground":  # on at full current whatever is commanded
+            return key, 1.0 if key.startswith("mv/") else self.full_current[f.target]
+        return key, 0.0  # open circuit, short to battery: no current through the coil
+
+    def actuators(self, values: dict[str, float], now: float) -> None:
+        """The currents and solenoid states that flow, given what the controller commands."""
+        for f in self.of("io"):
+            if f.active(now):
+                key, value = self.forced(f)
+                values[key] = value
+
+    def diagnosis(self, now: float) -> dict[str, float]:
+        """GBX_DIAG flags the output stage sets."""
+        flags: dict[str, float] = {}
+        for f in self.of("io"):
+            if f.active(now):
+                flag = "OpenLoad" if f.spec.name == "open_circuit" else "Short"
+                flags[f"{flag}{f.target}"] = 1.0
+        return flags
+
+    # -- sensors ----------------------------------------------------------------------------
+    def sensors(self, values: dict[str, float], now: float) -> None:
+        """The readings the I/O unit reports, from the true values (in the frame's units)."""
+        for f in self.of("sensor"):
+            if not f.active(now):
+                continue
+            v = values[f.target]
+            name, p = f.spec.name, f.params
+            if name == "offset":
+                v += p["value"]
+            elif name == "gain":
+                v *= p["factor"]
+            elif name == "drift":
+                v += p["rate"] * (now - f.start)
+            elif name == "freeze":
+                v = self._frozen.setdefault(f.index, v)
+            elif name == "dropout":
+                v = self.sensor_floor.get(f.target, 0.0)
+            else:  # noise
+                v += float(self._rng[f.index].normal(0.0, p["sigma"]))
+            values[f.target] = v
+
+    def rng(self, fault: FaultInstance) -> np.random.Generator:
+        return self._rng[fault.index]

@@ -1,0 +1,204 @@
+"""The acausal reference: lumped oil volumes at every node, scipy solve_ivp (BDF by default),
+events at stick/slip and pack contact."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbtest.errors import InputError
+from gbtest.hydraulics.acausal import AcausalHydraulics, NormalForce
+from gbtest.hydraulics.actuation import Actuation
+from gbtest.hydraulics.circuit import check_against
+from gbtest.mechanics.initial import RollingStart
+from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.simulate import Simulator
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.plant.base import SETTLE_S, Plant, mech_trace, plant_inputs, start_modes
+from gbtest.plant.faults import FaultSchedule, plant_fault_targets, relock_mode, set_element_fault
+from gbtest.signals import Held, InputRef, Signal
+from gbtest.trace import Trace
+
+
+class AcausalPlant(Plant):
+    """The reference: lumped volumes at every node, scipy solve_ivp (BDF by default)."""
+
+    model = "acausal"
+
+    def __init__(
+        self,
+        circuit: str | Path,
+        inputs: Mapping[str, Signal],
+        method: str = "BDF",
+        rtol: float = 1e-6,
+        atol: float = 1e-6,
+        source: str = "<inputs>",
+        held: bool = False,
+        vehicle: Mapping[str, float] | None = None,
+    ) -> None:
+        super().__init__(circuit, inputs, source)
+        self.h = 1e-3  # output interval in the closed loop
+        if held:
+            # Closed loop: every input is set from outside as the run goes on.
+            self.held = {k: Held(sig.value(0.0)) for k, sig in self.signals.items()}
+            for name in plant_inputs(self.circuit):
+                self.held.setdefault(name, Held(0.0))
+            self.signals = dict(self.held)
+        self._results: list[Any] = []
+        # The pack forces drive the elements through their f/<element> inputs.
+        self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
+        net_inputs: dict[str, Signal] = dict(self.signals)
+        net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
+        self.net = load_network(self.circuit.mechanics, net_inputs, vehicle_overrides(vehicle))
+        check_against(self.circuit, self.net)
+        for name, force in self.forces.items():
+            e = self.net.element(name)
+            force.fn_max = e.fn_max
+            if not (isinstance(e.f_normalized, InputRef) and e.f_normalized.target is force):
+                raise InputError(
+                    self.net.file,
+                    f"{e.kind} {name!r}.f_normalized",
+                    f"a hydraulically applied element needs the input 'f/{name}'",
+                )
+        self.act = Actuation(self.circuit, self.signals)
+        self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act)
+        self.sim = Simulator(
+            self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd, track_work=False
+        )
+
+    @property
+    def time(self) -> float:
+        return self.sim.t
+
+    def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
+        # Each switch ends an integration segment: the solver restarts on the changed model.
+        t0 = time.perf_counter()
+        grid = np.linspace(0.0, t_end, round(t_end / dt_out) + 1)  # as Simulator.run's own
+        results: list[Any] = []
+        for t_stop, fault in [*((sw[0], sw) for sw in schedule), (t_end, None)]:
+            if t_stop > self.sim.t or (fault is None and not results):
+                # the first segment records from the start, as run() does; the later ones
+                # after the instant the one before recorded last
+                t_eval = grid if not results else grid[grid > self.sim.t + 1e-9]
+                results.append(self.sim.run(t_stop, t_eval=t_eval))
+            if fault is not None:
+                self.set_fault(*fault[1:])
+        res = _joined(results)
+        self.stats.update(res.stats, wall_s=time.perf_counter() - t0)
+        return self._trace_of(res)
+
+    def _apply_fault(self, kind: str, target: str, value: float) -> None:
+        hyd, c = self.hyd, self.circuit
+        names = plant_fault_targets(c, kind, self.net)
+        i = names.index(target)
+        if kind == "eds_lag":
+            hyd.eds_tau[i] = c.eds[i].tau * value
+        elif kind == "eds_stuck":
+            hyd.eds_stuck[i] = value
+        elif kind == "mv_stuck":
+            self.act.stick_mv(target, self.sim.t, value)
+        elif kind == "leak":
+            hyd.leakage[i] = c.cylinders[i].leakage + value
+        elif kind == "pump_delivery":
+            hyd.pump_delivery[i] = value
+        else:  # mu_factor, freewheel_failed: the friction element itself
+            k = self.net.element_index(target)
+            e = self.net.friction[k]
+            locked_before = e.one_way
+            set_element_fault(e, kind, value)
+            if e.one_way and not locked_before:
+                self.sim.modes[k] = relock_mode(e, self.sim.y[: self.net.n])
+            # capacities changed: the modes are resolved again where the next segment starts
+            self.sim.changed()
+
+    def _start(self, rs: RollingStart) -> None:
+        n = self.net.n
+        self.sim.y[:n] = rs.w
+        self.sim.y[n : 2 * n] = rs.phi
+        self.sim.modes = start_modes(self.net, rs).tolist()
+
+    def _pressure(self, node: str) -> float:
+        return float(self.sim.y[self.sim.ih + self.hyd.node_ix[node]])
+
+    def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
+        for name, v in values.items():
+            self.held[name].start_at(v)
+        self.sim.y[self.sim.ih :] = self.hyd.settled(rs.w, SETTLE_S, rtol=self.sim.rtol)
+
+    def _piston(self, c: int) -> float:
+        return float(self.sim.y[self.sim.ih + self.hyd.ix0 + c])
+
+    # -- closed loop (the plant advances between controller instants) ---------------------
+    def reserve(self, duration: float) -> None:
+        return None
+
+    def warm_up(self) -> None:
+        return None
+
+    @property
+    def w(self) -> np.ndarray:
+        return np.asarray(self.sim.y[: self.net.n])
+
+    @property
+    def recorded_steps(self) -> int:
+        return sum(len(r.t) for r in self._results)
+
+    def advance(self, t_end: float, values: Mapping[str, float]) -> dict[str, float]:
+        """Hold these input values from now to t_end; the newest outputs (speeds)."""
+        now = self.sim.t
+        for name, v in values.items():
+            held = self.held[name]
+            if v != held.value(now) and not name.startswith("i/"):
+                # A step at the segment's start is no time event of it: the normal forces
+                # that the driver's inputs set (brake, grade) and the routing that the lever
+                # and the MVs set are made consistent there instead.
+                self.sim.changed()
+            held.set(now, v)
+        k0, k1 = round(now / self.h), round(t_end / self.h)
+        grid = np.asarray(self.h * np.arange(k0 + 1, k1 + 1), dtype=np.float64)
+        res = self.sim.run(t_end, t_eval=grid)
+        self._results.append(res)
+        self.stats.update(res.stats)
+        return {f"w/{name}": float(res.w[-1, i]) for name, i in self.net.index.items()}
+
+    def output(self, row: Mapping[str, float], name: str) -> float:
+        return float(row[name])
+
+    def trace(self) -> Trace:
+        if not self._results:
+            return {"t": np.zeros(0)}
+        return self._trace_of(_joined(self._results))
+
+    def _trace_of(self, res: Any) -> Trace:
+        net, hyd = self.net, self.hyd
+        assert res.extra is not None
+        H = res.extra
+        tr: Trace = {"t": res.t}
+        for i, name in enumerate(hyd.nodes):
+            key = name.replace("cyl/", "")
+            tr[f"p/{key}"] = H[:, i]
+        for c, cyl in enumerate(hyd.cyl):
+            tr[f"x/{cyl.name}"] = H[:, hyd.ix0 + c]
+        tr["V/pump"] = H[:, hyd.iq0]
+        tr["V/tank"] = H[:, hyd.iq0 + 1]
+        mech_trace(tr, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
+        tr.update(self._input_trace(res.t, self.act))
+        return tr
+
+
+def _joined(rs: list[Any]) -> Any:
+    """Consecutive simulator results as one (events and statistics of the last)."""
+    from dataclasses import replace
+
+    if len(rs) == 1:
+        return rs[0]
+    cat = {
+        key: np.concatenate([getattr(r, key) for r in rs])
+        for key in ("t", "w", "phi", "a", "modes", "tau", "constraint_torques",
+                    "work_loads", "work_friction", "extra")
+    }  # fmt: skip
+    return replace(rs[-1], **cat)

@@ -1,0 +1,302 @@
+"""The Plant contract: what every plant formulation takes (inputs as signals of time), gives
+(named outputs, SI) and does (open-loop runs, closed-loop steps, rolling starts, plant faults).
+
+Inputs:
+
+    i/EDS1..i/EDS5   EDS currents, A            mv/MV1..mv/MV3   shift solenoids, 0/1
+    selector         lever P/R/N/D (codes 0-3)  pedal            accelerator, 0..1
+    brake            service brake, 0..1        road/grade       rise/run
+    T/request        engine torque limit from the controller, N·m
+
+Outputs: ``p/<cylinder>``, ``p/line``, ``p/<node>``, ``x/<cylinder>``, ``w/<shaft>``,
+``mode/<element>``, ``tau/<element>``, ``T/out`` (gearbox output torque), ``a/vehicle``,
+``v/vehicle``, ``gear/actual``, and the inputs themselves.
+
+Plant faults (``gbtest.plant.faults``) act the same way on every formulation:
+``set_fault(kind, target, value)`` switches one from the plant's current time on (its
+neutral value clears it), and ``run_faulted`` runs open loop with faults switched at given
+times.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbtest.errors import InputError
+from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
+from gbtest.hydraulics.circuit import Circuit, load_circuit
+from gbtest.mechanics.friction import STUCK
+from gbtest.mechanics.gearbox import Gearbox, gearbox_of
+from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
+from gbtest.mechanics.network import Network
+from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.plant.faults import (
+    _FAULT_VALUES,
+    PLANT_FAULTS,
+    FaultSchedule,
+    is_neutral,
+    plant_fault_targets,
+)
+from gbtest.signals import Constant, Signal
+from gbtest.trace import Trace
+
+NO_GEAR = np.nan
+# s a rolling start lets the hydraulics settle with the drivetrain held: several fill times of
+# the largest cylinder and EDS lags, so that every engaged element starts at its pressure
+SETTLE_S = 1.0
+
+DEFAULT_INPUTS: dict[str, float] = {
+    "pedal": 0.0,
+    "brake": 0.0,
+    "road/grade": 0.0,
+    "T/request": 1e9,
+    "selector": SELECTOR_CODE["N"],
+}
+
+
+def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
+    """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
+    shifting)."""
+    stuck = modes == STUCK
+    order = sorted(
+        gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements))
+    )  # driving gears first, the ones with more elements first
+    out = np.full(len(modes), NO_GEAR)
+    for g in reversed(order):
+        cols = [net.element_index(e) for e in g.elements]
+        hit = np.all(stuck[:, cols], axis=1)
+        code = -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name)  # names checked
+        out[hit] = code
+    return out
+
+
+def plant_inputs(circuit: Circuit) -> set[str]:
+    """The names of every input of a plant built on this circuit."""
+    known = set(DEFAULT_INPUTS) | {f"i/{e.name}" for e in circuit.eds}
+    return known | {f"mv/{m.name}" for m in circuit.mvs}
+
+
+class Plant(ABC):
+    """Gearbox hydraulics and drivetrain, driven by actuator and driver inputs."""
+
+    model = ""
+    net: Network
+
+    def __init__(
+        self, circuit: str | Path, inputs: Mapping[str, Signal], source: str = "<inputs>"
+    ) -> None:
+        self.circuit: Circuit = load_circuit(circuit)
+        self.source = source
+        known = plant_inputs(self.circuit)
+        for name in inputs:
+            if name not in known:
+                raise InputError(
+                    source,
+                    f"inputs.{name}",
+                    f"unknown plant input; expected {', '.join(sorted(known))}",
+                )
+        self.signals: dict[str, Signal] = {k: Constant(v) for k, v in DEFAULT_INPUTS.items()}
+        self.signals.update(inputs)
+        self.stats: dict[str, Any] = {}
+        self.faults: dict[tuple[str, str], float] = {}  # active: (kind, target) -> value
+        self._rolling: RollingStart | None = None
+        self._state = InitialState()
+
+    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+        """Simulate from t = 0 to t_end (s); outputs every dt_out."""
+        return self._run_schedule(t_end, [], dt_out)
+
+    @property
+    @abstractmethod
+    def time(self) -> float:
+        """The plant's current time, s."""
+
+    # -- a rolling start ---------------------------------------------------------------------
+    def start(self, state: InitialState) -> None:
+        """Start at this state instead of at rest (before the first step): the speeds of the
+        rolling start (``gbtest.mechanics.initial``) and the gear's elements engaged; then
+        ``settle`` the hydraulics. Raises ValueError (one sentence) for a state the
+        drivetrain cannot take."""
+        if self.time != 0.0:
+            raise ValueError(f"a plant starts at t = 0, not at {self.time:g} s")
+        self._rolling = rolling_start(self.net, state)
+        self._state = state
+        self._start(self._rolling)
+
+    def settle(self, values: Mapping[str, float] | None = None) -> StartCheck:
+        """After ``start``: the hydraulics settled with the drivetrain held, under the inputs
+        at t = 0 (in a closed loop: the controller's first commands, ``values``, held from
+        t = 0); then the engine's slip again with the pump's load, and the lock-up clutch
+        closed if those inputs apply it. Says which elements of the gear the inputs leave
+        open and which others they apply (a shift under way, a tie-up). Raises ValueError
+        (one sentence) for a state the drivetrain cannot take with those elements."""
+        if self._rolling is None or self.time != 0.0:
+            raise ValueError("a plant settles after start(), before its first step")
+        self._settle(self._rolling, dict(values or {}))
+        net, gear = self.net, gearbox_of(self.net).gears[self._state.gear]
+        applied = {
+            net.element_index(cyl.element)
+            for c, cyl in enumerate(self.circuit.cylinders)
+            if cyl.pack_force(self._piston(c))[0] > 0.0
+        }
+        engaged = {net.element_index(name) for name in gear.elements}
+        lockups = lockup_clutches(net)
+        check = StartCheck(
+            # a freewheel locks by itself
+            [n for n in gear.elements if net.element(n).freewheel != n
+             and net.element_index(n) not in applied],
+            [net.friction[k].name for k in sorted(applied - engaged - lockups)],
+        )  # fmt: skip
+        # the settled line pressure loads the engine through the pump: its slip again
+        self._rolling = rolling_start(
+            net, self._state, self._pump_torque(), bool(applied & lockups), applied
+        )
+        self._start(self._rolling)
+        return check
+
+    @abstractmethod
+    def _start(self, rs: RollingStart) -> None:
+        """Take the speeds and engaged elements of rs."""
+
+    @abstractmethod
+    def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
+        """Hold values from t = 0; settle the hydraulics at the speeds of rs."""
+
+    @abstractmethod
+    def _piston(self, c: int) -> float:
+        """Position of cylinder c's piston now, m."""
+
+    def _pump_torque(self) -> float:
+        """What the pumps take from their shaft now, N·m: D/2π · p_out / η_hm."""
+        return sum(
+            p.displacement / (2.0 * math.pi) * self._pressure(p.out) / p.efficiency_hm
+            for p in self.circuit.pumps
+        )
+
+    @abstractmethod
+    def _pressure(self, node: str) -> float:
+        """Pressure at a circuit node now, Pa."""
+
+    # -- plant faults --------------------------------------------------------------------------
+    def _checked_fault(self, kind: str, target: str, value: float) -> float:
+        valid = plant_fault_targets(self.circuit, kind, self.net)
+        if target not in valid:
+            what = PLANT_FAULTS[kind].target
+            raise ValueError(
+                f"plant fault {kind} acts on a {what}: {target!r} is none, "
+                f"expected one of {', '.join(valid)}"
+            )
+        v = float(value)
+        ok, expected = _FAULT_VALUES[kind]
+        if not (ok(v) or (math.isnan(v) and math.isnan(PLANT_FAULTS[kind].neutral))):
+            raise ValueError(f"plant fault {kind} on {target} needs {expected}, not {value!r}")
+        return v
+
+    def set_fault(self, kind: str, target: str, value: float) -> None:
+        """From the plant's current time on, fault `kind` acts on `target` with `value`;
+        the kind's neutral value clears it. Raises ValueError (one sentence, listing the
+        valid targets) for an unknown kind or target."""
+        v = self._checked_fault(kind, target, value)
+        self._apply_fault(kind, target, v)
+        if is_neutral(kind, v):
+            self.faults.pop((kind, target), None)
+        else:
+            self.faults[(kind, target)] = v
+
+    def run_faulted(self, t_end: float, schedule: FaultSchedule, dt_out: float = 1e-3) -> Trace:
+        """Open loop with faults switched at the given times (t, kind, target, value), sorted by t;
+        one trace for the whole run, identical to run() when the schedule is empty."""
+        now = self.time
+        if not t_end > now:
+            raise ValueError(f"the run must end after the plant's time {now:g} s, not {t_end:g} s")
+        last = now
+        for t, kind, target, value in schedule:
+            self._checked_fault(kind, target, value)
+            if not last - 1e-12 <= t <= t_end + 1e-12:
+                raise ValueError(
+                    f"fault switch {kind} on {target} at {t:g} s: the schedule must be sorted "
+                    f"by time, within the run ({now:g} s to {t_end:g} s)"
+                )
+            last = t
+        return self._run_schedule(t_end, schedule, dt_out)
+
+    @abstractmethod
+    def _apply_fault(self, kind: str, target: str, value: float) -> None:
+        """Make the model's equations carry the (checked) fault from now on."""
+
+    @abstractmethod
+    def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
+        """Open loop to t_end, switching the (checked) faults of the schedule on the way."""
+
+    def _input_trace(
+        self, t: np.ndarray, act: Actuation, sampled: dict[str, np.ndarray] | None = None
+    ) -> Trace:
+        """The inputs at the output instants (or as already sampled by the caller)."""
+        tr: Trace = {}
+        have = sampled or {}
+        for e, sig in zip(self.circuit.eds, act.eds, strict=True):
+            key = f"i/{e.name}"
+            tr[key] = have[key] if key in have else sig.sample(t)
+        for name in self.circuit.routing.mvs:
+            cmd, pos = f"mv/{name}", f"pos/{name}"
+            tr[cmd] = have[cmd] if cmd in have else act.mv[name].command.sample(t)
+            # the valve position after dead time and travel
+            tr[pos] = have[pos] if pos in have else act.mv[name].sample(t)
+        for name in ("pedal", "brake", "selector", "road/grade", "T/request"):
+            tr[f"in/{name}"] = have[name] if name in have else self.signals[name].sample(t)
+        return tr
+
+
+@dataclass
+class StartCheck:
+    """What the inputs at t = 0 of a rolling start do to the gear's elements."""
+
+    open: list[str]  # elements of the gear left without pack force (they slip)
+    extra: list[str]  # elements applied besides the gear's and the lock-up (a tie-up)
+
+
+def start_modes(net: Network, rs: RollingStart) -> np.ndarray:
+    """Modes at a rolling start: the gear's elements stuck, the rest by their slip (as at
+    rest: an unpressurised element at zero slip is freed by the first step)."""
+    from gbtest.plant.causal_pack import initial_modes
+
+    modes = initial_modes(net, rs.w)
+    modes[list(rs.stuck)] = STUCK
+    return modes
+
+
+def road_of(net: Network) -> RoadLoad | None:
+    return next((ld for ld in net.loads if isinstance(ld, RoadLoad)), None)
+
+
+def mech_trace(
+    tr: Trace,
+    net: Network,
+    w: np.ndarray,
+    a: np.ndarray,
+    modes: np.ndarray,
+    tau: np.ndarray,
+    lam: np.ndarray,
+) -> None:
+    for name, i in net.index.items():
+        tr[f"w/{name}"] = w[:, i]
+    for k, e in enumerate(net.friction):
+        tr[f"mode/{e.name}"] = modes[:, k].astype(float)
+        tr[f"tau/{e.name}"] = tau[:, k]
+    gb = gearbox_of(net)
+    for j, con in enumerate(net.constraints):
+        tr[f"T/{con.name}"] = lam[:, j]
+        if net.index[gb.output] in con.coefs and len(con.coefs) == 2:
+            tr["T/out"] = lam[:, j]
+    road = road_of(net)
+    if road is not None:
+        tr["v/vehicle"] = w[:, road.shaft] * road.radius
+        tr["a/vehicle"] = a[:, road.shaft] * road.radius
+    tr["gear/actual"] = gear_numbers(modes, net, gb)

@@ -1,0 +1,301 @@
+"""The real-time model: fixed causality, fixed step (1 ms by default), one compiled step
+(``gbtest.plant.causal_kernel``) over arrays packed from the circuit and network
+(``gbtest.plant.causal_pack``)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from gbtest.errors import InputError, SimulationError
+from gbtest.hydraulics.actuation import Actuation
+from gbtest.hydraulics.circuit import check_against
+from gbtest.mechanics.initial import RollingStart
+from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.plant.base import SETTLE_S, Plant, mech_trace, start_modes
+from gbtest.plant.faults import FaultSchedule, plant_fault_targets, relock_mode, set_element_fault
+from gbtest.signals import Constant, Signal
+from gbtest.trace import Trace
+
+
+class CausalPlant(Plant):
+    """The real-time model: fixed causality, fixed step (1 ms by default), compiled step."""
+
+    model = "causal"
+
+    def __init__(
+        self,
+        circuit: str | Path,
+        inputs: Mapping[str, Signal],
+        step: float = 1e-3,
+        source: str = "<inputs>",
+        vehicle: Mapping[str, float] | None = None,
+    ) -> None:
+        super().__init__(circuit, inputs, source)
+        from gbtest.plant.causal_pack import initial_modes, pack
+
+        self.h = step
+        self.net = load_network(
+            self.circuit.mechanics, dict(self.signals), vehicle_overrides(vehicle)
+        )
+        check_against(self.circuit, self.net)
+        self.act = Actuation(self.circuit, self.signals)
+        self.packed = pack(self.circuit, self.net, step)
+        self.step_index = 0  # steps taken: time is step_index * h, exactly, across runs
+        self.w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
+        self.phi = np.array([s.phi0 for s in self.net.shafts], dtype=float)
+        self.modes = initial_modes(self.net, self.w)
+        self.xcyl = np.array(
+            [-c.spring_preload / (c.spring_rate + c.pack_stiffness) for c in self.circuit.cylinders]
+        )
+        self.pcmd = np.zeros(len(self.circuit.eds))
+        self.pnode = np.zeros(len(self.packed.nodes))
+        self.pcyl = np.zeros(len(self.circuit.cylinders))
+        mvs = [
+            next(m for m in self.circuit.mvs if m.name == name) for name in self.circuit.routing.mvs
+        ]
+        # dead times and travel, s; the position a stuck spool sits at (NaN: free)
+        rows = [[m.on_delay, m.off_delay, m.travel, math.nan] for m in mvs]
+        self.mv_r = np.array(rows, dtype=float).reshape(len(mvs), 4)
+        self.mv_s = np.zeros((len(mvs), 3))
+        for j, name in enumerate(self.circuit.routing.mvs):
+            m0 = 1.0 if self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0) > 0.5 else 0.0
+            self.mv_s[j] = (m0, m0, -1.0)  # settled at the initial command
+        from gbtest.plant.causal_pack import INPUT_COLUMNS
+
+        names = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
+        names += [f"mv/{name}" for name in self.circuit.routing.mvs]
+        self.column = {name: j for j, name in enumerate(names)}
+        self.held = np.array(
+            [self.signals[k].value(0.0) if k in self.signals else 0.0 for k in names]
+        )
+        # Output columns, as the kernel records them.
+        self.out_col: dict[str, int] = {}
+        col = 1
+        for name in self.packed.nodes:
+            self.out_col[f"p/{name}"] = col
+            col += 1
+        for cyl in self.circuit.cylinders:
+            self.out_col[f"p/{cyl.name}"], self.out_col[f"x/{cyl.name}"] = col, col + 1
+            col += 2
+        w0 = col
+        col += 2 * self.net.n
+        for name, i in self.net.index.items():  # every name of a shaft, joined ones too
+            self.out_col[f"w/{name}"] = w0 + 2 * i
+        for name in self.circuit.routing.mvs:
+            self.out_col[f"pos/{name}"] = col
+            col += 1
+        nf = len(self.net.friction)
+        self.nout = col + 2 * nf + self.packed.nc
+        self._unsettled = np.zeros(1, dtype=np.int64)
+        self._out_buf = np.zeros((0, self.nout))
+        self._in_buf = np.zeros((0, len(self.column)))
+        self._filled = 0
+
+    def _steps(self, t_end: float, dt_out: float) -> tuple[int, int]:
+        h = self.h
+        end_index = round(t_end / h)
+        stride = round(dt_out / h)
+        for what, value, n_h in (
+            ("duration", t_end, end_index),
+            ("output interval", dt_out, stride),
+        ):
+            if n_h < 1 or abs(n_h * h - value) > 1e-9 * max(1.0, value):
+                raise InputError(
+                    self.source,
+                    "plant.step",
+                    f"the step {h:g} s must divide the {what} {value:g} s",
+                )
+        nsteps = end_index - self.step_index
+        if nsteps % stride:
+            raise InputError(self.source, "plant.step", "runs must end on an output instant")
+        return nsteps, stride
+
+    def _kernel(
+        self,
+        inputs: np.ndarray,
+        stride: int,
+        out: np.ndarray | None = None,
+        phase: int = 0,
+        frozen: bool = False,
+    ) -> np.ndarray:
+        """Step the compiled model over the input rows; the recorded outputs (into ``out``
+        when given, so that a paced loop allocates nothing per step). ``phase``: steps taken
+        since the last output instant, for a run continued off the output grid."""
+        from gbtest.plant.causal_kernel import run_steps
+
+        pk, ar = self.packed, self.packed.arrays
+        nsteps = inputs.shape[0]
+        if out is None:
+            out = np.zeros((nsteps // stride, self.nout))
+        unsettled = self._unsettled
+        unsettled[0] = 0
+        run_steps(
+            nsteps, self.h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
+            self.pnode, self.pcyl,
+            inputs, ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"], pk.nc,
+            ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
+            ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
+            ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
+            ar["cyl_r"], ar["route"], self.mv_r, self.mv_s, pk.pl2, out, stride, phase, unsettled,
+            frozen,
+        )  # fmt: skip
+        self.step_index += nsteps
+        if unsettled[0]:
+            raise SimulationError(
+                f"{self.net.file}: the friction modes did not settle in {unsettled[0]} steps"
+            )
+        return out
+
+    def warm_up(self) -> None:
+        """Load the compiled step now (a zero-step call), not inside a paced loop."""
+        self._kernel(np.zeros((0, len(self.column))), 1)
+
+    @property
+    def time(self) -> float:
+        return self.step_index * self.h
+
+    def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
+        """Open loop: the inputs are the signals given at construction; the run is stepped in
+        pieces between the fault switches (chunked runs are bit-identical to one run)."""
+        from gbtest.plant.causal_pack import sample_inputs
+
+        h, k0 = self.h, self.step_index
+        nsteps, stride = self._steps(t_end, dt_out)
+        cuts = []
+        for t, kind, target, _ in schedule:
+            k = round(t / h)
+            if abs(k * h - t) > 1e-9 * max(1.0, t):
+                raise ValueError(
+                    f"fault switch {kind} on {target} at {t:g} s: the causal plant switches "
+                    f"faults on its steps, multiples of {h:g} s"
+                )
+            cuts.append(k - k0)
+        ts = h * (k0 + np.arange(nsteps))
+        t0 = time.perf_counter()
+        inputs = sample_inputs(self.act, self.signals, ts)
+        t1 = time.perf_counter()
+        out = np.zeros((nsteps // stride, self.nout))
+        a = 0  # steps of this run taken
+        for b, switch in [*zip(cuts, schedule, strict=True), (nsteps, None)]:
+            if b > a:
+                self._kernel(inputs[a:b], stride, out[a // stride : b // stride], a % stride)
+                a = b
+            if switch is not None:
+                self.set_fault(*switch[1:])
+        t2 = time.perf_counter()
+        self.stats.update(steps=nsteps, kernel_s=t2 - t1, wall_s=t2 - t0)
+        return self._trace(out, inputs[stride - 1 :: stride])
+
+    def _apply_fault(self, kind: str, target: str, value: float) -> None:
+        from gbtest.plant.causal_pack import eds_decay, pack_friction
+
+        ar, c = self.packed.arrays, self.circuit
+        names = plant_fault_targets(c, kind, self.net)
+        i = names.index(target)
+        if kind == "eds_lag":
+            ar["eds_r"][i, 4] = eds_decay(self.h, c.eds[i].tau * value)
+        elif kind == "eds_stuck":
+            ar["eds_r"][i, 5] = value
+        elif kind == "mv_stuck":
+            self.mv_r[i, 3] = value
+        elif kind == "leak":
+            ar["cyl_r"][i, 5] = c.cylinders[i].leakage + value
+        elif kind == "pump_delivery":
+            ar["pump_r"][3] = value  # the causal model has one pump (checked when packed)
+        else:  # mu_factor, freewheel_failed: the friction element, packed again
+            k = self.net.element_index(target)
+            e = self.net.friction[k]
+            locked_before = e.one_way
+            set_element_fault(e, kind, value)
+            pack_friction(e, k, ar["fint"], ar["freal"], ar["fmu"])
+            if e.one_way and not locked_before:
+                self.modes[k] = relock_mode(e, self.w)
+                # locked, it joins the constraints at once (the kernel projects only when a
+                # mode changes inside a step)
+                self.w[:] = self.net.project(self.w, self.net.stuck_of(self.modes.tolist()))
+
+    def _start(self, rs: RollingStart) -> None:
+        self.w[:] = rs.w
+        self.phi[:] = rs.phi
+        self.modes[:] = start_modes(self.net, rs)
+
+    def _pressure(self, node: str) -> float:
+        return float(self.pnode[self.packed.nodes.index(node)])
+
+    def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
+        for name, v in values.items():
+            self.held[self.column[name]] = v
+        for j, name in enumerate(self.circuit.routing.mvs):
+            m0 = 1.0 if self.held[self.column[f"mv/{name}"]] > 0.5 else 0.0
+            self.mv_s[j] = (m0, m0, -1.0)  # settled at the first command
+        n = round(SETTLE_S / self.h)
+        self._kernel(np.tile(self.held, (n, 1)), n, frozen=True)
+        self.step_index = 0  # the settling took no time of the run
+
+    def _piston(self, c: int) -> float:
+        return float(self.xcyl[c])
+
+    def reserve(self, duration: float) -> None:
+        """Allocate the record of a closed-loop run of this duration up front (what is
+        recorded already is kept)."""
+        n = max(round(duration / self.h) + 1, self._filled)
+        # Filled, not np.zeros: zeros are mapped lazily, and touching a fresh page in a paced
+        # run costs a page fault on the clock (milliseconds in a virtual machine).
+        out, inp = np.full((n, self.nout), 0.0), np.full((n, len(self.column)), 0.0)
+        out[: self._filled] = self._out_buf[: self._filled]
+        inp[: self._filled] = self._in_buf[: self._filled]
+        self._out_buf, self._in_buf = out, inp
+
+    @property
+    def recorded_steps(self) -> int:
+        return self._filled
+
+    def advance(self, t_end: float, values: Mapping[str, float]) -> np.ndarray:
+        """Closed loop: hold these input values (the rest as before) up to t_end; the newest
+        output row. The rows are kept; ``trace()`` assembles them."""
+        nsteps, _ = self._steps(t_end, self.h)
+        for name, v in values.items():
+            self.held[self.column[name]] = v
+        i0 = self._filled
+        if i0 + nsteps > len(self._out_buf):
+            self.reserve(2.0 * max(t_end, 1.0))
+        inputs = self._in_buf[i0 : i0 + nsteps]
+        inputs[:] = self.held
+        out = self._kernel(inputs, 1, self._out_buf[i0 : i0 + nsteps])
+        self._filled = i0 + nsteps
+        return np.asarray(out[-1])
+
+    def output(self, row: np.ndarray, name: str) -> float:
+        """One named output (``p/line``, ``w/IN``, ...) from an output row."""
+        return float(row[self.out_col[name]])
+
+    def trace(self) -> Trace:
+        n = self._filled
+        return self._trace(self._out_buf[:n].copy(), self._in_buf[:n].copy())
+
+    def _trace(self, out: np.ndarray, held_inputs: np.ndarray) -> Trace:
+        pk = self.packed
+        n, nf = self.net.n, len(self.net.friction)
+        tr: Trace = {"t": out[:, 0]}
+        for name, col in self.out_col.items():
+            tr[name] = out[:, col]
+        col = self.out_col["w/" + self.net.shafts[0].name]
+        w = out[:, col : col + 2 * n : 2]
+        a = out[:, col + 1 : col + 2 * n : 2]
+        col += 2 * n + len(self.circuit.routing.mvs)
+        modes = out[:, col : col + 2 * nf : 2].astype(int)
+        tau = out[:, col + 1 : col + 2 * nf : 2]
+        col += 2 * nf
+        lam = out[:, col : col + pk.nc]
+        mech_trace(tr, self.net, w, a, modes, tau, lam)
+        # The inputs held over each step, recorded at the step's end (the output instant).
+        held = {name: held_inputs[: len(tr["t"]), j] for name, j in self.column.items()}
+        held |= {k: v for k, v in tr.items() if k.startswith("pos/")}
+        tr.update(self._input_trace(tr["t"], self.act, held))
+        return tr

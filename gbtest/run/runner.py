@@ -1,0 +1,201 @@
+"""Run one scenario on its plant and record the trace under the common signal names."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gbtest.mechanics.friction import MODE_NAMES
+from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.network import Network
+from gbtest.mechanics.simulate import simulate
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.plant.base import mech_trace
+from gbtest.plant.models import make_plant
+from gbtest.run.start import rolling
+from gbtest.scenario.model import Scenario
+from gbtest.scoring.expectations import (
+    Event,
+    check_expectations,
+    emergency_entry,
+    gear_name,
+    settings,
+)
+from gbtest.signals import Override, Signal
+from gbtest.trace import Trace
+
+
+@dataclass
+class ScenarioResult:
+    scenario: Scenario
+    model: str
+    verdict: str  # pass | fail | xfail | error
+    failures: list[str]
+    gear_sequence: list[str]
+    trace: Trace
+    events: list[Event] = field(default_factory=list)
+    wall_s: float = 0.0
+    emergency: float | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+    shifts: list[dict[str, Any]] = field(default_factory=list)  # KPIs per shift
+    seed: int = 0  # the seed the run used
+    controller: str = "none"  # the controller it ran against
+    # written where the scenario ran (a worker process), so the trace need not travel back
+    trace_file: Any = None  # Path of the stored trace
+    plot_svg: str | None = None  # its plots for report.html
+    can_messages: list[Any] = field(default_factory=list)  # the closed loop's bus traffic
+    can_log: Any = None  # Path of the stored CAN log
+    against: dict[str, Any] | None = None  # deviations from the golden trace
+
+
+def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
+    """The gears engaged, in order (shifting samples left out). With the sample times, a gear
+    counts only when it holds for the minimum dwell of ``reference/scoring.toml``: the
+    freewheel may lock for a moment inside a shift without 1st being engaged."""
+    names = [gear_name(float(c)) for c in gear_codes]
+    dwell = settings()["gear_sequence"]["min_dwell_s"] if t is not None else 0.0
+    seq: list[str] = []
+    i = 0
+    while i < len(names):
+        j = i
+        while j + 1 < len(names) and names[j + 1] == names[i]:
+            j += 1
+        held = float(t[j] - t[i]) if t is not None else 0.0
+        last = j == len(names) - 1
+        if names[i] != "-" and (held >= dwell or last) and (not seq or seq[-1] != names[i]):
+            seq.append(names[i])
+        i = j + 1
+    return seq
+
+
+def mode_events(trace: Trace, net: Network) -> list[Event]:
+    """Mode changes of every friction element, from the sampled trace."""
+    out: list[Event] = []
+    t = trace["t"]
+    for e in net.friction:
+        m = trace[f"mode/{e.name}"]
+        for i in np.flatnonzero(np.diff(m) != 0) + 1:
+            out.append((float(t[i]), e.name, MODE_NAMES[int(m[i - 1])], MODE_NAMES[int(m[i])]))
+    return sorted(out)
+
+
+def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str, Any]]:
+    net = load_network(sc.network, sc.inputs, vehicle_overrides(sc.vehicle))
+    res = simulate(net, sc.duration, dt_out=1e-3)
+    trace: Trace = {"t": res.t}
+    mech_trace(trace, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
+    events = [(ev.t, ev.element, MODE_NAMES[ev.old], MODE_NAMES[ev.new]) for ev in res.events]
+    return trace, events, net, dict(res.stats)
+
+
+def _forced(sc: Scenario, inject: Any) -> dict[str, Signal]:
+    """Open loop: the input signals with the electrical faults forcing their values."""
+    from gbtest.hydraulics.circuit import load_circuit
+    from gbtest.signals import Constant
+
+    inject.full_current = {e.name: e.i_high for e in load_circuit(sc.network).eds}
+    inputs = dict(sc.inputs)
+    for f in inject.of("io"):
+        key, value = inject.forced(f)
+        inputs[key] = Override(inputs.get(key, Constant(0.0)), value, f.start, f.end)
+    return inputs
+
+
+@dataclass
+class LoopChoice:
+    """How to close the loop, from the command line (None: as the scenario says)."""
+
+    controller: str | None = None  # virtual | hardware
+    bus: Any = None  # BusSpec
+    realtime: bool = False
+    seed: int | None = None  # overrides the scenario's seed
+
+
+def run_scenario(
+    sc: Scenario, model: str | None = None, loop: LoopChoice | None = None
+) -> ScenarioResult:
+    """Run the scenario on its model (or the one given) and check its expectations."""
+    t0 = time.perf_counter()
+    model = model or sc.model
+    loop = loop or LoopChoice()
+    # The command line chooses the controller of closed-loop scenarios only; an open-loop
+    # scenario drives its actuators itself.
+    controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
+    emergency = None
+    can_messages: list[Any] = []
+    seed = loop.seed if loop.seed is not None else sc.seed
+    if model == "drivetrain":
+        trace, events, net, stats = _run_drivetrain(sc)
+    elif controller in ("virtual", "hardware"):
+        from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+
+        opts = LoopOptions(
+            sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle)
+        )
+        bus = loop.bus
+        if bus is None and sc.bus is not None and controller == "hardware":
+            from gbtest.can.bus import parse_bus
+
+            bus = parse_bus(sc.bus)
+        closed = ClosedLoop(sc.network, sc.inputs, opts, sc.file, controller, bus, model)
+        trace = closed.run(sc.duration, realtime=loop.realtime)
+        net = closed.plant.net
+        events = mode_events(trace, net)
+        stats = dict(closed.plant.stats)
+        if closed.timing.steps:
+            stats.update(closed.timing.summary())
+        if closed.fault_bus is not None:
+            stats["can_frames_dropped"] = len(closed.fault_bus.dropped)
+            stats["can_frames_delayed"] = closed.fault_bus.delayed
+        emergency = emergency_entry(trace)
+        can_messages = closed.recorder.messages
+    else:
+        from gbtest.faults.effects import Injection
+
+        inject = Injection(sc.faults, seed)
+        plant = make_plant(
+            model, sc.network, _forced(sc, inject), sc.file, vehicle=sc.vehicle, **sc.plant
+        )
+        schedule = inject.plant_schedule()
+        if sc.initial is not None:
+            # the faults there from the start act while the hydraulics settle, as in the loop
+            while schedule and schedule[0][0] <= 0.0:
+                plant.set_fault(*schedule.pop(0)[1:])
+            rolling(plant, sc.initial, sc.faults, sc.file, lambda: None, "the inputs at t = 0")
+        if model == "causal":  # the fixed-step model switches on its step
+            h = float(sc.plant.get("step", 1e-3))
+            schedule = [(round(t / h) * h, kind, target, v) for t, kind, target, v in schedule]
+        trace = plant.run_faulted(sc.duration, schedule) if schedule else plant.run(sc.duration)
+        net = plant.net
+        events = mode_events(trace, net)
+        stats = dict(plant.stats)
+    seq = sequence(trace["gear/actual"], trace["t"])
+    failures = check_expectations(sc, trace, seq, events, net)
+    from gbtest.scoring.kpis import shift_kpis
+
+    shifts = [k.as_dict() for k in shift_kpis(trace, net)]
+    if sc.xfail:
+        verdict = "xfail" if failures else "fail"
+        if not failures:
+            failures = [f"expected to fail ({sc.xfail}) but passed"]
+    else:
+        verdict = "fail" if failures else "pass"
+    return ScenarioResult(
+        sc,
+        model,
+        verdict,
+        failures,
+        seq,
+        trace,
+        events,
+        time.perf_counter() - t0,
+        emergency,
+        stats,
+        shifts,
+        can_messages=can_messages,
+        seed=seed,
+        controller=controller,
+    )

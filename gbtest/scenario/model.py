@@ -1,0 +1,124 @@
+"""The scenario model: which plant, which inputs over time, what must happen (the types a
+scenario file is parsed into, and the names it uses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gbtest.faults.parse import FaultInstance
+from gbtest.mechanics.friction import MODE_NAMES
+from gbtest.mechanics.initial import InitialState
+from gbtest.plant.models import MODELS as PLANT_MODELS
+from gbtest.scenario.ids import run_id
+from gbtest.signals import Signal
+
+MODELS = (*PLANT_MODELS, "drivetrain")
+CONTROLLERS = ("none", "virtual", "hardware")
+DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver does in closed loop
+MANUAL_GEAR = "lever/manual_gear"  # the gear asked for in the manual gate (0: not in it)
+MANUAL_GATES = {f"M{n}": n for n in range(1, 6)}  # the lever in the manual gate, gear n
+PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
+DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
+MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
+GEARS = ("R", "N", "1", "2", "3", "4", "5")
+
+
+@dataclass
+class EventExpectation:
+    """Element ``element`` enters mode ``to`` at some instant in [after, before]."""
+
+    element: str
+    to: str
+    after: float
+    before: float
+
+
+@dataclass
+class LimitExpectation:
+    """Signal ``signal`` stays within [min, max] over [after, before]."""
+
+    signal: str
+    min: float | None
+    max: float | None
+    after: float
+    before: float
+
+
+@dataclass
+class ShiftExpectation:
+    """Every shift ``frm`` -> ``to`` takes between min_s and max_s, from the command (the
+    controller's target gear; open loop: the old gear letting go) to synchronisation."""
+
+    frm: str
+    to: str
+    min_s: float
+    max_s: float
+
+
+@dataclass
+class WindowMax:
+    """A score stays at most ``max`` over [after, before]."""
+
+    max: float
+    after: float
+    before: float
+
+
+@dataclass
+class EmergencyExpectation:
+    """The emergency program: never (``never``), or entered in [after, after + within],
+    optionally with a fault code."""
+
+    never: bool = False
+    after: float = 0.0
+    within: float = 0.0
+    fault_code: int | None = None
+
+
+@dataclass
+class Expectations:
+    gear_sequence: list[str] | None = None
+    events: list[EventExpectation] = field(default_factory=list)
+    limits: list[LimitExpectation] = field(default_factory=list)
+    shifts: list[ShiftExpectation] = field(default_factory=list)
+    max_jerk: WindowMax | None = None  # m/s³
+    emergency: EmergencyExpectation | None = None
+    no_shift_in_emergency: bool = False
+    no_tie_up: bool = False
+
+
+@dataclass
+class Scenario:
+    file: str
+    name: str
+    description: str
+    tags: list[str]
+    model: str
+    network: Path  # the drivetrain network (model "drivetrain") or the hydraulic circuit
+    duration: float  # s
+    inputs: dict[str, Signal]
+    expect: Expectations
+    xfail: str | None = None  # why this scenario is expected to fail
+    plant: dict[str, Any] = field(default_factory=dict)  # solver / step options
+    controller: str = "none"  # none: inputs drive the actuators; virtual: gbtest's EGS over CAN
+    calibration: dict[str, Any] = field(default_factory=dict)  # EGS calibration overrides
+    faults: list[FaultInstance] = field(default_factory=list)
+    seed: int = 0
+    bus: str | None = None  # INTERFACE:CHANNEL for a hardware controller
+    oil_temp_c: float = 80.0  # what the oil temperature sensor reads (the plant is isothermal)
+    initial: InitialState | None = None  # a rolling start: speed and gear (None: at rest)
+    vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
+    variant: dict[str, Any] = field(default_factory=dict)  # swept values of this variant
+    doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
+
+    def run_id(
+        self, seed: int | None = None, model: str | None = None, controller: str | None = None
+    ) -> str:
+        """A stable id of this run from its inputs: the scenario document, the seed, the plant
+        model and controller it ran with, the gbtest version, and the reference parameters,
+        the fault catalogue and gbtest's source (``gbtest.scenario.ids``). Same inputs, same
+        id."""
+        used = self.seed if seed is None else seed
+        return run_id(self.doc_sha256, used, model or self.model, controller or self.controller)

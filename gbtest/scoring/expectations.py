@@ -1,0 +1,267 @@
+"""Verdicts: a scenario's expectations checked against its trace and events."""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import Any
+
+import numpy as np
+from scipy.linalg import null_space
+from scipy.signal import butter, sosfiltfilt
+
+from gbtest.errors import InputError
+from gbtest.mechanics.gearbox import gearbox_of
+from gbtest.mechanics.network import Network
+from gbtest.paths import reference_file
+from gbtest.scenario.model import Scenario
+from gbtest.schema import read_toml
+
+Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one definition)
+EGS_GEAR = {0: "N", 14: "R", 1: "1", 2: "2", 3: "3", 4: "4", 5: "5"}  # EGS_STATUS codes
+
+
+@cache
+def settings() -> dict[str, Any]:
+    return read_toml(reference_file("scoring.toml"), None)
+
+
+def gear_name(code: float) -> str:
+    """gear/actual code -> name ('-' while shifting)."""
+    if np.isnan(code):
+        return "-"
+    return "R" if code < -0.5 else "N" if abs(code) < 0.5 else str(round(code))
+
+
+def jerk(t: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """da/dt of the low-pass filtered vehicle acceleration, m/s³."""
+    if len(t) < 16:
+        return np.zeros_like(a)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    sos = butter(2, settings()["jerk"]["filter_hz"], fs=fs, output="sos")
+    return np.asarray(np.gradient(sosfiltfilt(sos, a), t))
+
+
+def emergency_entry(trace: dict[str, np.ndarray]) -> float | None:
+    em = trace.get("egs/emergency")
+    if em is None:
+        return None
+    hit = np.flatnonzero(em > 0.5)
+    return float(trace["t"][hit[0]]) if len(hit) else None
+
+
+def shift_times(trace: dict[str, np.ndarray], frm: str, to: str) -> list[tuple[float, float]]:
+    """(command instant, shift time) of every shift frm -> to."""
+    t = trace["t"]
+    actual = [gear_name(c) for c in trace["gear/actual"]]
+    out: list[tuple[float, float]] = []
+    if "egs/gear_target" in trace:
+        target = [EGS_GEAR.get(round(c), "?") for c in trace["egs/gear_target"]]
+        starts = [i for i in range(1, len(t)) if target[i] == to and target[i - 1] == frm]
+    else:  # open loop: the old gear lets go
+        starts = [i for i in range(1, len(t)) if actual[i - 1] == frm and actual[i] != frm]
+    dwell = settings()["gear_sequence"]["min_dwell_s"]
+    held = sorted((j, g) for g in set(actual) if g != "-" for j in _held_from(t, actual, g, dwell))
+    by_sync: dict[int, int] = {}
+    commanded = "egs/gear_target" in trace
+    for i in starts:
+        # The shift ends where the next gear is held; it is this shift only if that gear is
+        # the new one. Of several starts before one synchronisation, a controller's last
+        # command counts (the ones before were withdrawn); open loop, the first letting go
+        # (a momentary re-lock of the old gear is part of the same shift).
+        nxt = next(((j, g) for j, g in held if j >= i and g != frm), None)
+        if nxt is not None and nxt[1] == to and (commanded or nxt[0] not in by_sync):
+            by_sync[nxt[0]] = i
+    for j, i in sorted(by_sync.items()):
+        out.append((float(t[i]), float(t[j] - t[i])))
+    return out
+
+
+def _held_from(t: np.ndarray, names: list[str], gear: str, dwell: float) -> list[int]:
+    """Indices where ``gear`` is reached and then held for at least ``dwell`` (or to the end):
+    a momentary lock inside a shift is not synchronisation."""
+    out: list[int] = []
+    i = 0
+    while i < len(names):
+        if names[i] != gear:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(names) and names[j + 1] == gear:
+            j += 1
+        if t[j] - t[i] >= dwell or j == len(names) - 1:
+            out.append(i)
+        i = j + 1
+    return out
+
+
+def _blocked(
+    trace: dict[str, np.ndarray], net: Network
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Per sample: do the torque-carrying shift elements together block the gearbox (the
+    input cannot turn)? With the carrying set as bits of ``names``."""
+    cfg = settings()["tie_up"]
+    gb = gearbox_of(net)
+    shift_elements = sorted({e for g in gb.gears.values() for e in g.elements})
+    names = [e.name for e in net.friction if e.name in shift_elements]
+    if not names:
+        n = len(trace["t"])
+        return np.zeros(n, dtype=bool), np.zeros(n, dtype=int), names
+    carrying = np.column_stack([np.abs(trace[f"tau/{n}"]) > cfg["torque_nm"] for n in names])
+    keys = carrying @ (1 << np.arange(len(names)))
+    blocked_of: dict[int, bool] = {}
+    inp = net.index[gb.input]
+
+    def blocked(key: int) -> bool:
+        if key not in blocked_of:
+            stuck = [names[k] for k in range(len(names)) if key >> k & 1]
+            rows = [net.constraint_row(c.coefs) for c in net.constraints]
+            rows += [net.friction_row(net.element(n)) for n in stuck]
+            ns = null_space(np.array(rows, dtype=float).reshape(len(rows), net.n))
+            blocked_of[key] = bool(ns.size == 0 or np.all(np.abs(ns[inp]) < 1e-9))
+        return blocked_of[key]
+
+    bad = np.array([blocked(int(k)) for k in keys], dtype=bool)
+    return bad, keys, names
+
+
+def blocked(trace: dict[str, np.ndarray], net: Network) -> np.ndarray:
+    """Per sample: do loaded shift elements together block the gearbox (a tie-up)?"""
+    return _blocked(trace, net)[0]
+
+
+def tie_ups(trace: dict[str, np.ndarray], net: Network) -> list[tuple[float, float, str]]:
+    """(start, duration, elements) of each interval where torque-carrying shift elements
+    together block the gearbox, longer than the allowed overlap."""
+    cfg = settings()["tie_up"]
+    bad, keys, names = _blocked(trace, net)
+    t = trace["t"]
+    out: list[tuple[float, float, str]] = []
+    edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        dur = float(t[b - 1] - t[a])
+        if dur > cfg["max_s"]:
+            els = {names[k] for i in range(a, b) for k in range(len(names)) if keys[i] >> k & 1}
+            out.append((float(t[a]), dur, "+".join(sorted(els))))
+    return out
+
+
+def check_expectations(
+    sc: Scenario,
+    trace: dict[str, np.ndarray],
+    gear_sequence: list[str],
+    events: list[Event],
+    net: Network,
+) -> list[str]:
+    """Failures, one sentence each; an empty list is a pass."""
+    failures: list[str] = []
+    ex = sc.expect
+    if ex.gear_sequence is not None and gear_sequence != ex.gear_sequence:
+        failures.append(f"gear sequence {gear_sequence}, expected {ex.gear_sequence}")
+    for i, ev in enumerate(ex.events):
+        try:
+            name = net.element(ev.element).name
+        except KeyError:
+            names = {e.name for e in net.friction} | {e.freewheel for e in net.friction}
+            known = ", ".join(sorted(n for n in names if n))
+            raise InputError(
+                sc.file,
+                f"expect.event[{i}].element",
+                f"unknown element {ev.element!r}; expected one of {known}",
+            ) from None
+        hits = [t for t, el, _, new in events if el == name and new == ev.to]
+        if not any(ev.after <= t <= ev.before for t in hits):
+            seen = ", ".join(f"{t:.3f} s" for t in hits) or "never"
+            failures.append(
+                f"{ev.element} -> {ev.to} expected in [{ev.after:g}, {ev.before:g}] s, seen {seen}"
+            )
+    t = trace["t"]
+    for i, lim in enumerate(ex.limits):
+        if lim.signal not in trace:
+            raise InputError(
+                sc.file,
+                f"expect.limit[{i}].signal",
+                f"unknown signal {lim.signal!r}; expected one of {', '.join(sorted(trace))}",
+            )
+        failures += _limit(t, trace[lim.signal], lim.signal, lim.min, lim.max, lim.after,
+                           lim.before)  # fmt: skip
+    for sh in ex.shifts:
+        shifts = shift_times(trace, sh.frm, sh.to)
+        if not shifts:
+            failures.append(f"no shift {sh.frm}->{sh.to} completed")
+        for start, dur in shifts:
+            if not sh.min_s <= dur <= sh.max_s:
+                failures.append(
+                    f"shift {sh.frm}->{sh.to} at {start:.2f} s took {dur:.3f} s, expected "
+                    f"{sh.min_s:g} to {sh.max_s:g} s"
+                )
+    if ex.max_jerk is not None and "a/vehicle" in trace:
+        j = ex.max_jerk
+        failures += _limit(t, np.abs(jerk(t, trace["a/vehicle"])), "|jerk|", None, j.max,
+                           j.after, j.before)  # fmt: skip
+    failures += _emergency(sc, trace)
+    if ex.no_tie_up:
+        for start, dur, els in tie_ups(trace, net):
+            failures.append(f"tie-up of {els} at {start:.2f} s for {dur:.2f} s")
+    return failures
+
+
+def _limit(
+    t: np.ndarray,
+    y_all: np.ndarray,
+    name: str,
+    lo: float | None,
+    hi: float | None,
+    after: float,
+    before: float,
+) -> list[str]:
+    sel = (t >= after) & (t <= before)
+    y = y_all[sel]
+    window = f"[{after:g}, {before:g}] s"
+    if y.size == 0:
+        return [f"{name}: no samples in {window}"]
+    if np.isnan(y).any():
+        return [f"{name} is not a number in {window} (the run diverged?)"]
+    out = []
+    if hi is not None and float(y.max()) > hi:
+        k = int(np.argmax(y))
+        out.append(f"{name} = {y[k]:.4g} at {t[sel][k]:.3f} s exceeds max {hi:g}")
+    if lo is not None and float(y.min()) < lo:
+        k = int(np.argmin(y))
+        out.append(f"{name} = {y[k]:.4g} at {t[sel][k]:.3f} s is below min {lo:g}")
+    return out
+
+
+def _emergency(sc: Scenario, trace: dict[str, np.ndarray]) -> list[str]:
+    ex, out = sc.expect, []
+    entered = emergency_entry(trace)
+    em = ex.emergency
+    if em is not None:
+        if em.never and entered is not None:
+            out.append(f"emergency program entered at {entered:.3f} s, expected never")
+        elif not em.never:
+            hi = em.after + em.within
+            if entered is None or not em.after <= entered <= hi:
+                seen = "never" if entered is None else f"at {entered:.3f} s"
+                out.append(
+                    f"emergency program expected in [{em.after:g}, {hi:g}] s, entered {seen}"
+                )
+            elif em.fault_code is not None:
+                t = trace["t"]
+                k = min(int(np.searchsorted(t, entered)) + 2, len(t) - 1)
+                code = int(trace["egs/fault"][k])
+                if code != em.fault_code:
+                    out.append(f"emergency with fault code {code}, expected {em.fault_code}")
+    if ex.no_shift_in_emergency and entered is not None:
+        t = trace["t"]
+        after = t > entered + 0.02
+        targets = trace["egs/gear_target"][after]
+        if len(targets) and np.any(targets != targets[0]):
+            k = int(np.argmax(targets != targets[0]))
+            out.append(f"the EGS commanded a shift at {t[after][k]:.2f} s in the emergency program")
+        settled = t > entered + settings()["emergency"]["settle_s"]
+        gears = [gear_name(c) for c in trace["gear/actual"][settled]]
+        changed = [i for i in range(1, len(gears)) if gears[i] != gears[0]]
+        if changed:
+            when = float(t[settled][changed[0]])
+            out.append(f"the gearbox left {gears[0]} at {when:.2f} s in the emergency program")
+    return out

@@ -1,0 +1,198 @@
+"""Where the variants of a run execute: in this process (``-j 1``), in local worker
+processes (``-j N``), or on a Dask cluster (``--cluster tcp://HOST:8786``, or ``--cluster
+local`` for a ``distributed.LocalCluster`` on this machine).
+
+Every executor runs the same pure function, ``variant.run_task``, and yields each outcome as
+it finishes; what differs is only where the function runs. The distributed engine is Dask's,
+an optional extra (``pip install -e ".[cluster]"``): gbtest does not grow a scheduler of its
+own.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import signal
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from typing import Any, Protocol
+
+from gbtest.errors import GbtestError, SimulationError
+from gbtest.session.variant import Outcome, Task, run_task
+
+CONNECT_TIMEOUT_S = 10.0  # for a scheduler (and its first worker) to answer
+_ADDRESS = re.compile(r"tcp://[^:/\s]+:\d+")
+
+
+class ClusterUnavailable(GbtestError):
+    """The Dask scheduler does not answer or has no workers (exit code 3: infrastructure)."""
+
+    exit_code = 3
+
+
+class Executor(Protocol):
+    ships: bool  # its workers do not share this machine's run folder: they return the files
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]: ...
+
+    def close(self) -> None: ...
+
+
+class InProcess:
+    """One variant after the other, here (and the only choice for hardware runs)."""
+
+    ships = False
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        for t in tasks:
+            yield run_task(t)
+
+    def close(self) -> None:
+        pass
+
+
+def _failed(task: Task, exc: BaseException) -> Outcome:
+    """A worker that died (or could not take the task) must not cost the run its report."""
+    err = SimulationError(f"{task.file}: worker failed: {type(exc).__name__}: {exc}")
+    return Outcome(task.index, error=err)
+
+
+class Processes:
+    """Worker processes on this machine (concurrent.futures)."""
+
+    ships = False
+
+    def __init__(self, jobs: int) -> None:
+        self.jobs = jobs
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        with ProcessPoolExecutor(max_workers=self.jobs) as pool:
+            futures: dict[Future[Outcome], Task] = {pool.submit(run_task, t): t for t in tasks}
+            try:
+                for fut in as_completed(futures):
+                    try:
+                        yield fut.result()
+                    except Exception as exc:
+                        yield _failed(futures[fut], exc)
+            finally:
+                for fut in futures:
+                    fut.cancel()
+
+    def close(self) -> None:
+        pass
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Processes started inside inherit SIGINT ignored. A terminal's Ctrl-C reaches the whole
+    process group: the client alone should handle it (cancel, close the cluster, keep the
+    reports), not each worker with a traceback of its own."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: leave the signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+# On two cores every background task of a worker slows the variants it runs beside.
+LOCAL_CLUSTER_CONFIG = {
+    # forked, not spawned, workers start with gbtest, numpy and scipy imported, as -j's pool
+    # workers do (spawned ones import them again: about 1 s each)
+    "distributed.worker.multiprocessing-method": "fork",
+    # the nannies' memory checks (10 Hz), the system monitor (2 Hz) and the statistical
+    # profiler (100 Hz) take CPU beside the variants; a sweep needs none of them
+    "distributed.worker.memory.monitor-interval": "2s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.profile.enabled": False,
+}
+
+
+class DaskCluster:
+    """A Dask scheduler's workers: a LocalCluster of worker processes on loopback, or any
+    scheduler at tcp://HOST:PORT whose workers have gbtest installed."""
+
+    def __init__(self, address: str, workers: int = 2) -> None:
+        try:
+            import importlib
+
+            # untyped for mypy: Dask's constructors carry no annotations
+            distributed: Any = importlib.import_module("distributed")
+        except ImportError:
+            raise GbtestError(
+                '--cluster: needs Dask\'s distributed scheduler: pip install -e ".[cluster]"'
+            ) from None
+        self.cluster: Any = None
+        if address == "local":
+            # one thread per worker process: a variant is CPU-bound Python. The scheduler's
+            # HTTP server takes any free port (its default 8787 may be another cluster's).
+            dask: Any = importlib.import_module("dask")
+            try:
+                with _sigint_ignored(), dask.config.set(LOCAL_CLUSTER_CONFIG):
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True,
+                        host="127.0.0.1", dashboard_address=":0", silence_logs=logging.ERROR,
+                    )  # fmt: skip
+            except (OSError, RuntimeError, TimeoutError) as exc:
+                raise ClusterUnavailable(
+                    f"--cluster local: the LocalCluster did not start ({type(exc).__name__}: {exc})"
+                ) from None
+            address = self.cluster.scheduler_address
+            self.ships = False  # its workers share this machine's run folder
+        elif _ADDRESS.fullmatch(address):
+            self.ships = True  # a remote worker's file system is not ours
+        else:
+            raise GbtestError(f"--cluster: {address!r}: expected tcp://HOST:PORT or local")
+        self.address = address
+        try:
+            self.client: Any = distributed.Client(address, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            self.close()
+            raise ClusterUnavailable(
+                f"--cluster {address}: no Dask scheduler answers "
+                f"within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__})"
+            ) from None
+        try:
+            self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError):
+            self.close()
+            raise ClusterUnavailable(
+                f"--cluster {address}: the scheduler has no workers after {CONNECT_TIMEOUT_S:g} s"
+            ) from None
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+        import importlib
+
+        dask_completed: Any = importlib.import_module("distributed").as_completed
+        # keys from the variant ids: the scheduler's view names what runs
+        futures = {
+            self.client.submit(run_task, t, key=f"gbtest-{t.run_id}-{t.index}", pure=False): t
+            for t in tasks
+        }
+        try:
+            for fut in dask_completed(list(futures)):
+                try:
+                    yield fut.result()
+                except Exception as exc:
+                    yield _failed(futures[fut], exc)
+        finally:
+            self.client.cancel(list(futures))
+
+    def close(self) -> None:
+        client = getattr(self, "client", None)
+        if client is not None:
+            client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+
+def make_executor(jobs: int, cluster: str | None, workers: int) -> Executor:
+    """-j N worker processes, or a Dask cluster (local, or tcp://HOST:PORT)."""
+    if cluster is not None:
+        return DaskCluster(cluster, workers)
+    return Processes(jobs) if jobs > 1 else InProcess()

@@ -1,0 +1,207 @@
+"""One variant as a pure function of its inputs: ``run_task(task) -> Outcome``.
+
+A ``Task`` carries everything a run depends on (the scenario document, the seed and the
+options of the command line) and the id the client derived from them; the worker parses the
+document itself, so it needs nothing but the installed package and the task. It checks that
+it derives the same id: a worker with another gbtest version or other reference parameters
+would return results that do not belong to that id.
+
+The worker writes the trace, plots, CAN log and recording into the run folder where it
+shares the client's file system (in-process, local processes, a LocalCluster); a remote
+worker writes them into a temporary folder and ships the files back in the outcome.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import socket
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gbtest.errors import GbtestError, SimulationError
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The command line's part of every task of a run."""
+
+    loop: Any  # runner.LoopChoice
+    model: str | None = None  # --model for plant scenarios
+    out: Path | None = None  # the run folder
+    against: tuple[Path, float, float] | None = None  # golden folder, p_tol, time_tol
+    rerun: bool = False
+    ship: bool = False  # the worker does not share the run folder: return the files
+    plots: str = "all"  # all | failed: which variants get plots (a sweep's passes need none)
+
+
+@dataclass(frozen=True)
+class Task:
+    index: int  # position in the run's list of tasks
+    doc: dict[str, Any]  # the scenario document (a sweep variant's own)
+    file: str  # where it came from, for messages
+    name: str
+    variant: dict[str, Any]  # the swept values
+    run_id: str  # as the client derived it
+    options: RunOptions
+
+
+@dataclass
+class Outcome:
+    """What a worker returns: the result or the error, and where and when it ran."""
+
+    index: int
+    result: Any = None  # runner.ScenarioResult
+    error: GbtestError | None = None
+    files: dict[str, bytes] = field(default_factory=dict)  # shipped: path in the run folder
+    worker: str = ""  # host:pid
+    started: float = 0.0  # time.time() on the worker
+    compute_s: float = 0.0  # the whole task on the worker, parse to written reports
+
+
+def how(sc: Any, options: RunOptions) -> tuple[str | None, str | None]:
+    """The plant model and the controller the command line chooses for this scenario, as the
+    run id takes them."""
+    model = options.model if sc.model != "drivetrain" else None
+    controller = options.loop.controller if sc.controller != "none" else None
+    return model, controller
+
+
+def run_task(task: Task) -> Outcome:
+    """Run one variant: parse, check the id, run, score, write (or ship) its reports."""
+    started, t0 = time.time(), time.perf_counter()
+    out = Outcome(task.index, worker=f"{socket.gethostname()}:{os.getpid()}", started=started)
+    try:
+        sc = _scenario(task)
+        opts = task.options
+        if opts.ship and opts.out is not None:
+            with tempfile.TemporaryDirectory(prefix="gbtest-") as tmp:
+                out.result = _run(sc, opts, Path(tmp))
+                out.files = _collect(Path(tmp))
+                _relocate(out.result, Path(tmp), opts.out)
+        else:
+            out.result = _run(sc, opts, opts.out)
+    except GbtestError as exc:
+        out.error = _portable(exc)
+    except Exception as exc:  # a bug in one variant must not cost the others their reports
+        out.error = SimulationError(f"{task.file}: internal error: {type(exc).__name__}: {exc}")
+    out.compute_s = time.perf_counter() - t0
+    return out
+
+
+def _portable(exc: GbtestError) -> GbtestError:
+    """The error as one that survives pickling (InputError's constructor takes three
+    arguments, which unpickling would not give it), with its exit code and partial trace."""
+    e = GbtestError(str(exc))
+    e.exit_code = exc.exit_code
+    if getattr(exc, "trace", None) is not None:
+        e.trace = exc.trace  # type: ignore[attr-defined]
+    return e
+
+
+def _scenario(task: Task) -> Any:
+    from gbtest.scenario.load import _parse
+
+    sc = _parse(task.doc, task.file)
+    sc.name, sc.variant = task.name, task.variant
+    rid = sc.run_id(task.options.loop.seed, *how(sc, task.options))
+    if rid != task.run_id:
+        raise GbtestError(
+            f"{task.file}: {task.name}: this worker derives id {rid}, the client {task.run_id}: "
+            "install the same gbtest and reference data on every worker"
+        )
+    return sc
+
+
+def trace_digest(trace: dict[str, Any]) -> str:
+    """SHA-256 over every signal's name, dtype, shape and bytes: equal traces, equal digest."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    for key in sorted(trace):
+        a = np.ascontiguousarray(trace[key])
+        h.update(f"{key}|{a.dtype.str}|{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def _run(sc: Any, opts: RunOptions, out: Path | None) -> Any:
+    """The scenario run, scored; with a report folder its trace, plots, CAN log and
+    recording written there (and dropped from the result: they need not travel back)."""
+    from gbtest.run.runner import run_scenario
+
+    r = run_scenario(sc, opts.model if sc.model != "drivetrain" else None, loop=opts.loop)
+    r.stats["trace_sha256"] = trace_digest(r.trace)
+    if opts.against is not None:
+        from gbtest.scoring import golden
+
+        found = golden.load(opts.against[0], sc.name)
+        if found is not None:
+            r.against = golden.score(r.trace, *found, opts.against[1], opts.against[2])
+    if out is None:
+        return r
+    from gbtest.paths import safe_name
+    from gbtest.report.html import scenario_plots
+    from gbtest.trace import save_trace, trace_path
+
+    t0 = time.perf_counter()
+    r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
+    if opts.plots == "all" or r.verdict != "pass":
+        faults = [f.as_dict() for f in sc.faults]
+        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace)
+    if opts.rerun:
+        from gbtest.report.rerun import write_rrd
+
+        events, frames = _timeline(sc, r)
+        write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)
+    r.trace = {}
+    if r.can_messages:
+        from gbtest.can.record import write_log
+
+        r.can_log = write_log(out / "can" / f"{trace_path(out, sc.name).stem}.blf",
+                              r.can_messages)  # fmt: skip
+        r.can_messages = []
+    r.stats["report_s"] = time.perf_counter() - t0
+    return r
+
+
+def _collect(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def _relocate(r: Any, tmp: Path, out: Path) -> None:
+    """The result's file paths, from the worker's temporary folder to the run folder."""
+    for attr in ("trace_file", "can_log"):
+        path = getattr(r, attr)
+        if path is not None:
+            setattr(r, attr, out / Path(path).relative_to(tmp))
+
+
+def _timeline(sc: Any, r: Any) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
+    """The text logs of a recording: fault, shift, emergency and mode events; CAN frames."""
+    events: list[tuple[float, str]] = []
+    for f in sc.faults:
+        events.append((f.start, f"FAULT {f.label} on"))
+        if f.end != float("inf"):
+            events.append((f.end, f"FAULT {f.label} off"))
+    for s in r.shifts:
+        events.append((s["t_command"], f"shift {s['frm']}->{s['to']} commanded"))
+        events.append((s["t_command"] + s["shift_s"], f"shift {s['frm']}->{s['to']} synchronised"))
+    if r.emergency is not None:
+        events.append((r.emergency, "EMERGENCY program entered"))
+    events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
+    frames: list[tuple[float, str]] = []
+    if r.can_messages:
+        from gbtest.can.dbc import Codec
+        from gbtest.paths import reference_file
+
+        codec = Codec(reference_file("gearbox.dbc"))
+        for m in r.can_messages:
+            fr = codec.by_id.get(m.arbitration_id)
+            label = fr.name if fr else hex(m.arbitration_id)
+            side = "rx" if m.is_rx else "tx"
+            frames.append((m.timestamp, f"{side} {label} {bytes(m.data).hex(' ')}"))
+    return sorted(events), frames

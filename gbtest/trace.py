@@ -1,0 +1,36 @@
+"""The trace: every signal of a run by name (``p/A``, ``w/IN``, ...), sampled at the instants
+``t``, and its file format (NPZ, one file per scenario)."""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from gbtest.paths import safe_name
+
+Trace = dict[str, np.ndarray]
+
+
+def trace_path(out: Path, name: str) -> Path:
+    return out / "traces" / f"{safe_name(name)}.npz"
+
+
+def save_trace(path: Path, trace: Trace, level: int = 1) -> Path:
+    """A trace as NPZ (numpy's format, read by ``np.load``); signal names keep their slashes
+    as double underscores. Deflate at level 1: a third of the raw size at a tenth of the time
+    of numpy's default level."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".npz.tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level) as z:
+        for key, v in trace.items():
+            with z.open(key.replace("/", "__") + ".npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(v), allow_pickle=False)
+    tmp.replace(path)
+    return path
+
+
+def load_trace(path: Path) -> Trace:
+    with np.load(path) as z:
+        return {k.replace("__", "/"): z[k] for k in z.files}

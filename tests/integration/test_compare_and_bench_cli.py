@@ -1,0 +1,67 @@
+"""`gbtest compare` and `gbtest bench plant` output; a bad circuit through the CLI keeps the other
+scenarios."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+from support import REFERENCE, ROOT
+from typer.testing import CliRunner
+
+from gbtest.cli import app
+
+GOOD = (REFERENCE / "hydraulics" / "zf5hp24.toml").read_text()
+
+
+def _edit(old: str, new: str) -> str:
+    assert old in GOOD, old
+    return GOOD.replace(old, new, 1)
+
+
+def test_bad_circuit_through_the_cli_keeps_other_scenarios(tmp_path: Path) -> None:
+    ref = tmp_path / "reference"
+    shutil.copytree(REFERENCE, ref)
+    (ref / "hydraulics" / "zf5hp24.toml").write_text(
+        _edit('supply = "pilot"\nout = "eds1"', 'supply = "pilot2"\nout = "eds1"')
+    )
+    shutil.copy(ROOT / "scenarios" / "paper_n12.toml", tmp_path / "a.toml")
+    shutil.copy(ROOT / "scenarios" / "stall_test.toml", tmp_path / "b.toml")
+    args = ["run", str(tmp_path / "a.toml"), str(tmp_path / "b.toml"), "--out", str(tmp_path / "r")]
+    res = CliRunner().invoke(app, args, env={"GBTEST_REFERENCE": str(ref)})
+    assert res.exit_code == 2
+    assert "node 'pilot2' has no volume" in res.stderr and "Traceback" not in res.output
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert {s["name"]: s["verdict"] for s in summary["scenarios"]}["stall_test"] == "pass"
+
+
+def test_compare_json_names_the_dip_window(tmp_path: Path) -> None:
+    res = CliRunner().invoke(
+        app, ["compare", "acausal", "causal", "--json", "--out", str(tmp_path)]
+    )
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    pa = data["signals"]["p/A"]
+    assert set(pa) >= {"rms", "max", "t_max", "window", "tube_ok"}
+    dip = data["dip"]["acausal"]
+    assert dip["window"][0] <= pa["t_max"] <= dip["window"][1]
+    assert dip["depth"] > 5e4 and data["dip"]["causal"]["depth"] < 0.1 * dip["depth"]
+    assert {p.name for p in tmp_path.iterdir()} >= {"acausal.npz", "causal.npz", "pA_pE.svg"}
+    svg = (tmp_path / "pA_pE.svg").read_text()
+    assert svg.count("<polyline") >= 4 and "p_A acausal" in svg
+
+
+def test_compare_refuses_an_unknown_model() -> None:
+    res = CliRunner().invoke(app, ["compare", "acausal", "quantum"])
+    assert res.exit_code == 2 and "'quantum' is no plant model" in res.stderr
+
+
+def test_bench_plant_json_keys() -> None:
+    res = CliRunner().invoke(app, ["bench", "plant", "--json", "--repeats", "1"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    for key in ("causal_rtf", "acausal_rtf", "acausal_steps", "acausal_rhs_evals",
+                "acausal_jac_evals", "acausal_lsoda_rtf"):  # fmt: skip
+        assert key in data and np.isfinite(data[key]) and data[key] > 0

@@ -1,0 +1,241 @@
+"""Reports of a run: junit.xml as a JUnit consumer reads it, its counts those of summary.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from junitparser import Error, Failure, JUnitXml, Skipped
+from support import ROOT
+from typer.testing import CliRunner
+
+from gbtest.cli import app
+
+
+def test_junit_xml_parses_and_matches_the_summary(tmp_path: Path) -> None:
+    (tmp_path / "s").mkdir()
+    for name in ("stall_test.toml", "paper_fig15_e_overfill.toml"):
+        (tmp_path / "s" / name).write_text((ROOT / "scenarios" / name).read_text())
+    failing = (ROOT / "scenarios" / "launch_1_2_by_hand.toml").read_text()
+    (tmp_path / "s" / "late.toml").write_text(
+        failing.replace('name = "launch_1_2_by_hand"', 'name = "late"').replace(
+            "after = 3.0\nbefore = 3.4", "after = 4.0\nbefore = 4.5"
+        )
+    )
+    (tmp_path / "s" / "bad.toml").write_text("[scenario]\nname = 1\n")
+    out = tmp_path / "r"
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "s"), "--out", str(out)])
+    assert res.exit_code == 2  # a bad file
+    summary = json.loads((out / "summary.json").read_text())
+    xml = JUnitXml.fromfile(str(out / "junit.xml"))
+    cases = {case.name: case for suite in xml for case in suite}
+    assert set(cases) == {s["name"] for s in summary["scenarios"]}
+    kinds = {name: {type(r) for r in case.result} for name, case in cases.items()}
+    assert kinds["stall_test"] == set()
+    assert kinds["paper_fig15_e_overfill"] == {Skipped}
+    assert kinds["late"] == {Failure} and kinds["bad"] == {Error}
+    assert xml.tests == len(summary["scenarios"])
+    assert xml.failures == summary["counts"].get("fail", 0) == 1
+    assert xml.errors == summary["counts"].get("error", 0) == 1
+    assert xml.skipped == summary["counts"].get("xfail", 0) == 1
+    failure = next(iter(cases["late"].result))
+    assert "FF -> forward expected in [4, 4.5] s" in failure.message
+
+
+def _chromium() -> str | None:
+    import shutil
+
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+ARTEFACTS = ROOT / "reports" / "test-artefacts"
+
+
+def test_report_html_renders_in_headless_chromium(tmp_path: Path) -> None:
+    import subprocess
+
+    import pytest
+
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("chromium not installed (Debian package chromium; .ci/run installs it)")
+    out = tmp_path / "r"
+    scen = [str(ROOT / "scenarios" / n) for n in ("paper_n12.toml", "paper_fig15_e_overfill.toml")]
+    assert CliRunner().invoke(app, ["run", *scen, "--out", str(out)]).exit_code == 0
+    page = out / "report.html"
+    text = page.read_text()
+    assert "<script" not in text and "http://" not in text.replace(
+        "http://www.w3.org/2000/svg", ""
+    )  # self-contained
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--window-size=1200,2400"]
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120
+    ).stdout
+    assert dom.count("<svg") == 2 and 'class="xfail"' in dom and "paper_fig15_e_overfill" in dom
+    ARTEFACTS.mkdir(parents=True, exist_ok=True)
+    shot = ARTEFACTS / "report.png"
+    shot.unlink(missing_ok=True)
+    subprocess.run([browser, *flags, f"--screenshot={shot}", page.as_uri()],
+                   capture_output=True, timeout=120, check=True)  # fmt: skip
+    png = shot.read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert (width, height) == (1200, 2400)
+    assert len(png) > 50_000  # plots drawn: a blank page compresses to a few kB
+
+
+def test_gbtest_report_rebuilds_the_html(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    scen = str(ROOT / "scenarios" / "stall_test.toml")
+    assert CliRunner().invoke(app, ["run", scen, "--out", str(out)]).exit_code == 0
+    (out / "report.html").unlink()
+    res = CliRunner().invoke(app, ["report", str(out)])
+    assert res.exit_code == 0 and (out / "report.html").is_file()
+    assert "stall_test" in (out / "report.html").read_text()
+    res = CliRunner().invoke(app, ["report", str(tmp_path / "nothing")])
+    assert res.exit_code == 2 and "no summary.json" in res.stderr
+
+
+def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path) -> None:
+    import can
+    import numpy as np
+
+    from gbtest.can.dbc import Codec
+    from gbtest.trace import load_trace
+
+    out = tmp_path / "r"
+    scen = str(ROOT / "scenarios" / "paper_n12_closed_loop.toml")
+    assert CliRunner().invoke(app, ["run", scen, "--out", str(out)]).exit_code == 0
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    codec = Codec(ROOT / "reference" / "gearbox.dbc")
+    frames = list(can.BLFReader(str(out / entry["can_log"])))
+    names = [codec.by_id[m.arbitration_id].name for m in frames]
+    cycles = 6.0 / 0.01
+    assert names.count("ENG_1") == cycles and names.count("EGS_ACT_1") == cycles
+    assert names.count("HEALTH_ECM") == cycles / 10
+    assert all(m.is_rx == (n.startswith("EGS_")) for m, n in zip(frames, names, strict=True))
+    trace = load_trace(out / entry["trace"])
+    eng = [(m.timestamp, codec.decode(m.arbitration_id, bytes(m.data))) for m in frames
+           if codec.by_id[m.arbitration_id].name == "ENG_1"]  # fmt: skip
+    assert all(d is not None and d.crc_ok for _, d in eng)
+    t_frame = np.array([t for t, _ in eng[1:]])
+    rpm = np.array([d.signals["EngineSpeed"] for _, d in eng[1:] if d is not None])
+    idx = np.searchsorted(trace["t"], t_frame - 1e-9)  # the plant state at the frame's instant
+    expected = trace["w/engine"][idx] * 60.0 / (2.0 * np.pi)
+    scale = codec.frame("ENG_1").message.get_signal_by_name("EngineSpeed").scale
+    assert np.max(np.abs(rpm - expected)) <= scale  # within the signal's resolution
+
+
+def test_golden_reference_build_and_a_run_scored_against_it(tmp_path: Path) -> None:
+    golden = tmp_path / "golden"
+    scen = str(ROOT / "scenarios" / "paper_n12.toml")
+    res = CliRunner().invoke(app, ["reference", "build", scen, "--out", str(golden)])
+    assert res.exit_code == 0, res.output
+    prov = json.loads((golden / "paper_n12.json").read_text())
+    assert prov["model"] == "acausal" and prov["solver"]["method"] == "BDF"
+    assert len(prov["parameters_sha256"]) == 64 and prov["scenario"] == "paper_n12"
+    for model in ("acausal", "causal"):
+        out = tmp_path / model
+        args = ["run", scen, "--model", model, "--against", str(golden), "--out", str(out)]
+        assert CliRunner().invoke(app, args).exit_code == 0
+        against = json.loads((out / "summary.json").read_text())["scenarios"][0]["against"]
+        assert against["parameters_match"]
+        sig = against["signals"]
+        if model == "acausal":  # the same model: nothing but the storage quantum (1 mbar)
+            assert all(s["max"] <= 0.0005 + 1e-9 for s in sig.values() if s["unit"] == "bar")
+            assert all(s["tube_ok"] for s in sig.values())
+        else:  # the causal model misses the dip of p_A while E fills (the paper's point)
+            assert not sig["p/A"]["tube_ok"] and 3.0 < sig["p/A"]["t_max"] < 3.2
+            assert sig["p/A"]["violations"] and sig["p/A"]["max"] > 0.5
+    res = CliRunner().invoke(app, ["run", scen, "--against", str(tmp_path / "none")])
+    assert res.exit_code == 2 and "--against: no folder" in res.stderr
+
+
+def test_golden_encoding_round_trips_within_half_a_quantum() -> None:
+    import numpy as np
+
+    from gbtest.scoring.golden import QUANTA, decode, encode
+
+    rng = np.random.default_rng(1)
+    t = np.arange(1, 5001) * 1e-3
+    trace = {"t": t, "p/A": 1e5 * (5.0 + rng.normal(size=t.size)), "w/IN": 300.0 * np.sin(t),
+             "gear/actual": np.where(t % 1.0 < 0.1, np.nan, np.floor(t))}  # fmt: skip
+    back = decode(encode(trace))
+    assert np.max(np.abs(back["t"] - t)) <= QUANTA["t"] / 2
+    assert np.max(np.abs(back["p/A"] - trace["p/A"])) <= QUANTA["p/"] / 2 + 1e-6
+    assert np.max(np.abs(back["w/IN"] - trace["w/IN"])) <= QUANTA["w/"] / 2 + 1e-9
+    assert np.array_equal(back["gear/actual"], trace["gear/actual"], equal_nan=True)
+
+
+def test_rerun_recording_holds_the_traced_pressures_and_the_events(tmp_path: Path) -> None:
+    import numpy as np
+
+    from gbtest.report.rerun import read_scalars, read_text
+    from gbtest.trace import load_trace
+
+    out = tmp_path / "r"
+    scen = str(ROOT / "scenarios" / "faults" / "can_engine_timeout.toml")
+    assert CliRunner().invoke(app, ["run", scen, "--rerun", "--out", str(out)]).exit_code == 0
+    rrd = out / "rerun" / "can_engine_timeout.rrd"
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    trace = load_trace(out / entry["trace"])
+    logged = read_scalars(rrd)
+    for element in ("line", "A", "E", "B"):
+        t, v = logged[f"/pressure/{element}"]
+        assert np.max(np.abs(t - trace["t"])) < 1.5e-9  # the timeline is in whole ns
+        assert np.array_equal(v, trace[f"p/{element}"])  # exactly what the trace holds
+    assert {"/speed/engine", "/torque/E", "/mode/A", "/gear/actual", "/vehicle/v"} <= set(logged)
+    events = read_text(rrd, "/events")
+    assert "FAULT can.timeout on ENG_1 on" in events and "EMERGENCY program entered" in events
+    assert any(e.startswith("shift 1->2 commanded") for e in events)
+    frames = read_text(rrd, "/can")
+    assert any(f.startswith("tx ENG_1") for f in frames) and any(
+        "rx EGS_ACT_1" in f for f in frames
+    )
+    res = CliRunner().invoke(app, ["view", str(tmp_path / "r"), "no_such_scenario"])
+    assert res.exit_code == 2 and "no rerun recording" in res.stderr
+
+
+def test_an_interrupted_run_keeps_the_reports_of_the_finished_scenarios(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "r"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gbtest.cli", "run", str(ROOT / "scenarios"), "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        summary = out / "summary.json"
+        if summary.is_file() and len(json.loads(summary.read_text())["scenarios"]) >= 2:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    entries = json.loads((out / "summary.json").read_text())["scenarios"]
+    assert 2 <= len(entries) < 29
+    assert all((out / e["trace"]).is_file() for e in entries)
+    assert (out / "report.html").is_file() and (out / "junit.xml").is_file()
+
+
+def test_gbtest_diff_shows_where_two_runs_differ(tmp_path: Path) -> None:
+    scen = str(ROOT / "scenarios" / "paper_n12.toml")
+    for model in ("acausal", "causal"):
+        args = ["run", scen, "--model", model, "--out", str(tmp_path / model)]
+        assert CliRunner().invoke(app, args).exit_code == 0
+    res = CliRunner().invoke(
+        app, ["diff", str(tmp_path / "acausal"), str(tmp_path / "causal"), "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    sig = json.loads(res.stdout)["scenarios"]["paper_n12"]
+    assert 3.0 < sig["p/A"]["t_max"] < 3.2 and not sig["p/A"]["tube_ok"]  # the dip of p_A
+    assert sig["p/C"]["max"] < 1e-9  # C is not used on the way N->1->2: no difference
+    same = CliRunner().invoke(
+        app, ["diff", str(tmp_path / "causal"), str(tmp_path / "causal"), "--json"]
+    )
+    assert all(d["max"] == 0.0 for d in json.loads(same.stdout)["scenarios"]["paper_n12"].values())

@@ -1,0 +1,182 @@
+"""The DBC contract, E2E protection and bus profiles."""
+
+from __future__ import annotations
+
+import errno
+import socket
+
+import can
+import pytest
+from support import REFERENCE
+
+from gbtest.can.bus import BusUnavailable, open_bus, parse_bus
+from gbtest.can.dbc import Codec, E2EReceiver
+from gbtest.errors import InputError
+
+DBC = REFERENCE / "gearbox.dbc"
+
+
+def crc8_autosar(data: bytes) -> int:
+    """CRC-8/AUTOSAR written out (poly 0x2F, init 0xFF, xorout 0xFF): independent of cantools."""
+    crc = 0xFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x2F) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def socketcan_available(channel: str = "vcan0") -> tuple[bool, str]:
+    if not hasattr(socket, "AF_CAN"):
+        return False, "no AF_CAN in this Python"
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except OSError as e:
+        return False, f"kernel without CAN support ({errno.errorcode.get(e.errno, e.errno)})"
+    try:
+        s.bind((channel,))
+        return True, "ok"
+    except OSError as e:
+        return False, f"{channel}: {errno.errorcode.get(e.errno, e.errno)}"
+    finally:
+        s.close()
+
+
+def test_table_crc_equals_cantools_profile2() -> None:
+    from cantools.autosar.end_to_end import compute_profile2_crc
+
+    from gbtest.can.dbc import profile2_crc
+
+    rng = __import__("random").Random(4)
+    for _ in range(200):
+        payload = bytes(rng.randrange(256) for _ in range(rng.choice((2, 4, 8))))
+        data_id = rng.randrange(256)
+        assert profile2_crc(payload, data_id) == compute_profile2_crc(payload, data_id)
+
+
+def test_dbc_frames_cycle_times_and_e2e_ids() -> None:
+    codec = Codec(DBC)
+    egs = {f.name for f in codec.sent_by("EGS")}
+    assert egs == {"EGS_ACT_1", "EGS_ACT_2", "EGS_STATUS", "EGS_TORQUE_REQ"}
+    read = {f.name for f in codec.by_name.values()} - egs
+    assert read == {"ENG_1", "CHASSIS_1", "GBX_SENSORS", "GBX_DIAG", "HEALTH_ECM", "HEALTH_DSC"}
+    assert codec.frame("ENG_1").cycle_s == 0.010 and codec.frame("HEALTH_ECM").cycle_s == 0.100
+    ids = [f.data_id for f in codec.by_name.values()]
+    assert len(set(ids)) == len(ids) and all(ids)
+
+
+def test_round_trip_scaling_counter_and_crc() -> None:
+    codec = Codec(DBC)
+    values = {"EngineSpeed": 2512.25, "EngineTorqueActual": -37.5, "DriverDemandTorque": 120.0,
+              "PedalPosition": 31.2, "TorqueInterventionAck": 1.0}  # fmt: skip
+    raw = codec.encode("ENG_1", values, counter=7, strict=True)
+    assert raw[1] & 0x0F == 7
+    assert raw[0] == crc8_autosar(raw[1:] + bytes([codec.frame("ENG_1").data_id]))
+    d = codec.decode(0x100, raw)
+    assert d is not None and d.crc_ok and d.counter == 7
+    assert d.signals["EngineSpeed"] == 2512.25 and d.signals["EngineTorqueActual"] == -37.5
+    assert d.signals["PedalPosition"] == pytest.approx(31.2)
+    bad = bytes([raw[0], raw[1], raw[2] ^ 0x01, *raw[3:]])
+    assert not codec.decode(0x100, bad).crc_ok  # type: ignore[union-attr]
+    assert codec.decode(0x7FF, raw) is None
+    short = codec.decode(0x100, raw[:7])
+    assert short is not None and not short.crc_ok
+
+
+def test_range_clamped_in_the_loop_refused_at_the_boundary() -> None:
+    codec = Codec(DBC)
+    mv = {"MV1": 0.0, "MV2": 1.0, "MV3": 0.0}
+    raw = codec.encode("EGS_ACT_1", {"I_EDS1": 5000.0, "I_EDS2": -3.0, "I_EDS3": 700.0, **mv}, 0)
+    d = codec.decode(0x200, raw)
+    assert d is not None and d.signals["I_EDS1"] == 4095 and d.signals["I_EDS2"] == 0
+    with pytest.raises(InputError, match=r"EGS_ACT_1\.I_EDS1: 5000 is outside \[0, 4095\]"):
+        codec.encode(
+            "EGS_ACT_1", {"I_EDS1": 5e3, "I_EDS2": 0.0, "I_EDS3": 0.0, **mv}, 0, strict=True
+        )
+
+
+def test_e2e_receiver_counts_lost_frozen_and_corrupt_frames() -> None:
+    codec = Codec(DBC)
+    rx = E2EReceiver()
+    frames = [codec.encode("HEALTH_ECM", {}, c) for c in (0, 1, 2, 4, 4, 5)]
+    oks = [rx.check(codec.decode(0x130, f)) for f in frames]  # type: ignore[arg-type]
+    assert oks == [True, True, True, False, False, True]
+    assert rx.counter_errors == 2 and rx.crc_errors == 0
+    corrupt = bytearray(codec.encode("HEALTH_ECM", {}, 6))
+    corrupt[0] ^= 0xFF
+    assert not rx.check(codec.decode(0x130, bytes(corrupt)))  # type: ignore[arg-type]
+    assert rx.crc_errors == 1 and rx.consecutive_errors == 1
+
+
+def test_bad_dbc_is_refused_with_one_line(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    text = DBC.read_text()
+    bad = tmp_path / "bad.dbc"
+    bad.write_text(
+        text.replace(
+            ' SG_ AliveCounter : 8|4@1+ (1,0) [0|15] "" EGS\n SG_ BrakePressed',
+            " SG_ BrakePressed",
+            1,
+        )
+    )
+    with pytest.raises(
+        InputError, match="CHASSIS_1: every frame needs the signals CRC and AliveCounter"
+    ):
+        Codec(bad)
+    broken = tmp_path / "broken.dbc"
+    broken.write_text("BO_ nonsense")
+    with pytest.raises(InputError, match="not a valid DBC"):
+        Codec(broken)
+
+
+def test_bus_profiles_parse_and_virtual_round_trip() -> None:
+    spec = parse_bus("virtual:unit-test", bitrate=500000)
+    assert spec.lock_step and str(spec) == "virtual:unit-test"
+    with pytest.raises(InputError, match="--bus: expected INTERFACE:CHANNEL"):
+        parse_bus("vcan0")
+    a, b = open_bus(spec), open_bus(spec)
+    try:
+        a.send(can.Message(arbitration_id=0x100, data=bytes(8), is_extended_id=False))
+        msg = b.recv(1.0)
+        assert msg is not None and msg.arbitration_id == 0x100
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+@pytest.mark.parametrize(
+    "text", ["socketcan:vcan_missing", "serial:/dev/does-not-exist", "nosuchiface:x"]
+)
+def test_unavailable_bus_is_one_line_infrastructure_error(text: str) -> None:
+    if text.startswith("socketcan") and socketcan_available("vcan_missing")[0]:
+        pytest.skip("a vcan_missing interface exists here")
+    with pytest.raises(BusUnavailable) as exc:
+        open_bus(parse_bus(text))
+    assert exc.value.exit_code == 3 and "\n" not in str(exc.value) and text in str(exc.value)
+
+
+def test_bus_from_a_config_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from gbtest.can.bus import bus_from_config
+
+    cfg = tmp_path / "gbtest.toml"
+    cfg.write_text('[bus]\ninterface = "pcan"\nchannel = "PCAN_USBBUS1"\nbitrate = 500000\n')
+    spec = bus_from_config(str(cfg))
+    assert (spec.interface, spec.channel, spec.bitrate) == ("pcan", "PCAN_USBBUS1", 500000)
+    cfg.write_text('[bus]\ninterface = "socketcan"\nchanel = "can0"\n')
+    with pytest.raises(InputError, match=r"gbtest\.toml: bus\.chanel: unknown field"):
+        bus_from_config(str(cfg))
+    cfg.write_text('[bus]\ninterface = "socketcan"\n')
+    with pytest.raises(InputError, match=r"bus\.channel: expected the channel"):
+        bus_from_config(str(cfg))
+
+
+@pytest.mark.vcan
+@pytest.mark.skipif(not socketcan_available()[0], reason=f"vcan0: {socketcan_available()[1]}")
+def test_vcan_round_trip() -> None:
+    a, b = open_bus(parse_bus("socketcan:vcan0")), open_bus(parse_bus("socketcan:vcan0"))
+    try:
+        a.send(can.Message(arbitration_id=0x210, data=bytes(8), is_extended_id=False))
+        msg = b.recv(1.0)
+        assert msg is not None and msg.arbitration_id == 0x210
+    finally:
+        a.shutdown()
+        b.shutdown()

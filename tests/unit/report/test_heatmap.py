@@ -1,0 +1,67 @@
+"""Heat-map cells from summary entries, their SVG, and the benchmark's task timings."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from gbtest.bench.sweep import task_timings
+from gbtest.report.heatmap import cell_value, heatmap_data, heatmap_svg
+
+LAYOUT = {"axes": {"scenario": ["s"], "fault": ["none", "open"], "oil": [20.0, 80.0]}}
+
+
+def _entry(fault: str, oil: float, verdict: str, peak: float | None) -> dict[str, Any]:
+    shifts = [] if peak is None else [
+        {"frm": "1", "to": "2", "peak_jerk": 3.0, "oncoming_peak_bar": {"E": peak}},
+        {"frm": "2", "to": "3", "peak_jerk": 9.0, "oncoming_peak_bar": {"D": 1.0}},
+    ]  # fmt: skip
+    return {"name": f"s[fault={fault},oil={oil}]", "id": f"id-{fault}-{oil}", "sweep": "m",
+            "verdict": verdict, "variant": {"scenario": "s", "fault": fault, "oil": oil},
+            "shifts": shifts, "emergency": None}  # fmt: skip
+
+
+def test_cells_follow_the_axes_and_leave_what_did_not_run_empty() -> None:
+    entries = [_entry("none", 20.0, "pass", 5.0), _entry("open", 80.0, "fail", None),
+               _entry("none", 80.0, "pass", 6.5), {**_entry("open", 20.0, "pass", 1.0),
+                                                   "sweep": "other"}]  # fmt: skip
+    d = heatmap_data(entries, "m", LAYOUT, {"value": "1-2.oncoming_peak_bar.E", "rows": "fault"})
+    assert d.rows == ["none", "open"] and d.col_axes == ["oil"]  # one-valued axes left out
+    assert d.cells == [[5.0, 6.5], [..., None]]  # another sweep's entry is not this one's
+    assert d.ids[0] == ["id-none-20.0", "id-none-80.0"] and d.names[1][0] == ""
+    verdicts = heatmap_data(entries, "m", LAYOUT, {"value": "verdict", "rows": "oil"})
+    assert verdicts.rows == [20.0, 80.0] and verdicts.cells == [["pass", ...], ["pass", "fail"]]
+    svg = heatmap_svg(d)
+    assert svg.count('class="cell"') == 4 and ">6.5</text>" in svg and ">–</text>" in svg
+    assert 'href="#s[fault=none,oil=20.0]"' in svg and "id-none-80.0" in svg
+
+
+def test_a_kpi_is_the_first_matching_shifts() -> None:
+    e = _entry("none", 20.0, "pass", 5.0)
+    assert cell_value(e, "1-2.peak_jerk") == 3.0
+    assert cell_value(e, "2-3.oncoming_peak_bar.D") == 1.0
+    assert cell_value(e, "2-3.oncoming_peak_bar.E") is None  # no such element
+    assert cell_value(e, "3-4.peak_jerk") is None  # no such shift
+    assert cell_value(e, "verdict") == "pass"
+
+
+def test_task_timings_count_the_gaps_between_a_workers_variants() -> None:
+    runs = [("a", 0.0, 1.0), ("a", 1.5, 1.0), ("b", 0.2, 2.0), ("a", 2.6, 0.4)]
+    entries = [{"run": {"worker": w, "started": t, "compute_s": c}} for w, t, c in runs]
+    t = task_timings(entries)
+    assert t["n"] == 4 and t["workers"] == 2
+    assert abs(t["compute_s"] - 4.4) < 1e-12 and abs(t["span_s"] - 3.0) < 1e-12
+    assert abs(t["gaps_s"] - 0.6) < 1e-12  # 1.0 -> 1.5 and 2.5 -> 2.6 on a; none on b
+
+
+def test_the_value_scale_fits_beside_a_single_row() -> None:
+    import re
+
+    entries = [_entry("none", 20.0, "pass", 5.0), _entry("none", 80.0, "pass", 6.5)]
+    layout = {"axes": {"scenario": ["s"], "fault": ["none"], "oil": [20.0, 80.0]}}
+    d = heatmap_data(entries, "m", layout, {"value": "1-2.oncoming_peak_bar.E", "rows": "fault"})
+    svg = heatmap_svg(d)
+    found = re.search(r'<svg[^>]* height="([\d.]+)"', svg)
+    assert found is not None
+    swatch = r'<rect x="[\d.]+" y="([\d.]+)" width="16" height="16"'
+    bottoms = [float(y) + 16.0 for y in re.findall(swatch, svg)]
+    assert len(bottoms) == 6 and max(bottoms) <= float(found.group(1))
