@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from gbtest.bench import bench_loop
+from gbtest.bench.runs import bench_loop
 
 if __name__ == "__main__":
     root = Path(__file__).resolve().parent.parent

@@ -6,7 +6,7 @@ reference (BDF and LSODA, 5 s simulated) with its solver statistics.
 
 from pathlib import Path
 
-from gbtest.bench import bench_plant
+from gbtest.bench.runs import bench_plant
 
 if __name__ == "__main__":
     res = bench_plant(Path(__file__).resolve().parent.parent / "scenarios" / "paper_n12.toml")

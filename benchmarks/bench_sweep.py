@@ -4,7 +4,7 @@
 import sys
 from pathlib import Path
 
-from gbtest.benchsweep import bench_sweep
+from gbtest.bench.sweep import bench_sweep
 
 if __name__ == "__main__":
     root = Path(__file__).resolve().parent.parent
