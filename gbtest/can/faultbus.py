@@ -12,7 +12,7 @@ from typing import Any
 import can
 
 from gbtest.can.dbc import Codec, profile2_crc
-from gbtest.faults.parse import FaultInstance
+from gbtest.faults.catalogue import FaultInstance
 
 
 class FaultBus:

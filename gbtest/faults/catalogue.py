@@ -136,3 +136,26 @@ def _catalogue_at(folder: str) -> dict[str, FaultSpec]:
 def catalogue() -> dict[str, FaultSpec]:
     """Every fault of the catalogue by ``class.name`` (e.g. ``electrical.open_circuit``)."""
     return _catalogue_at(str(faults_dir()))
+
+
+@dataclass(frozen=True)
+class FaultInstance:
+    spec: FaultSpec
+    target: str
+    params: dict[str, float]
+    start: float  # s
+    end: float  # s (math.inf: to the end of the run)
+    index: int  # position in the scenario: names the fault in messages and seeds its noise
+
+    def active(self, t: float) -> bool:
+        return self.start <= t < self.end
+
+    def as_dict(self) -> dict[str, Any]:
+        """For reports: the fault, its target, its window (end None: to the end), parameters."""
+        end = self.end if math.isfinite(self.end) else None
+        return {"fault": self.spec.key, "target": self.target, "start": self.start, "end": end,
+                **self.params}  # fmt: skip
+
+    @property
+    def label(self) -> str:
+        return f"{self.spec.key} on {self.target}"

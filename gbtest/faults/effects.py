@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from gbtest.faults.parse import FaultInstance
+from gbtest.faults.catalogue import FaultInstance
+from gbtest.plant.faults import PLANT_FAULTS
 
 # catalogue fault -> (plant fault kind, its value from the fault's parameters)
 PLANT_EFFECTS: dict[str, tuple[str, Any]] = {
@@ -55,8 +56,6 @@ class Injection:
     # -- plant ------------------------------------------------------------------------------
     def plant_schedule(self) -> list[tuple[float, str, str, float]]:
         """(t, plant fault kind, target, value), sorted: on at start, back to neutral at end."""
-        from gbtest.plant.faults import PLANT_FAULTS
-
         # (t, 0 for an end / 1 for a start, ...): at one instant a fault's end comes before
         # the next one's start on the same target
         steps: list[tuple[float, int, str, str, float]] = []

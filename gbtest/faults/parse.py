@@ -4,39 +4,16 @@ activation window, validated against the catalogue and the plant's components.""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 from gbtest.errors import InputError
-from gbtest.faults.catalogue import FaultSpec, catalogue
+from gbtest.faults.catalogue import FaultInstance, FaultSpec, catalogue
+from gbtest.faults.effects import PLANT_EFFECTS
 
 SENSORS = ("TurbineSpeed", "OutputSpeed", "OilTemperature")  # signals of GBX_SENSORS
 FRAMES = ("ENG_1", "CHASSIS_1", "GBX_SENSORS", "GBX_DIAG", "HEALTH_ECM", "HEALTH_DSC")
-
-
-@dataclass(frozen=True)
-class FaultInstance:
-    spec: FaultSpec
-    target: str
-    params: dict[str, float]
-    start: float  # s
-    end: float  # s (math.inf: to the end of the run)
-    index: int  # position in the scenario: names the fault in messages and seeds its noise
-
-    def active(self, t: float) -> bool:
-        return self.start <= t < self.end
-
-    def as_dict(self) -> dict[str, Any]:
-        """For reports: the fault, its target, its window (end None: to the end), parameters."""
-        end = self.end if math.isfinite(self.end) else None
-        return {"fault": self.spec.key, "target": self.target, "start": self.start, "end": end,
-                **self.params}  # fmt: skip
-
-    @property
-    def label(self) -> str:
-        return f"{self.spec.key} on {self.target}"
 
 
 def targets(kind: str, circuit: Any) -> list[str]:
@@ -90,8 +67,6 @@ def parse_faults(
 
     def acts_as(f: FaultInstance) -> str:
         # two catalogue faults may act through one plant fault (pump wear, low oil level)
-        from gbtest.faults.effects import PLANT_EFFECTS
-
         return PLANT_EFFECTS[f.spec.key][0] if f.spec.key in PLANT_EFFECTS else f.spec.key
 
     for a in out:

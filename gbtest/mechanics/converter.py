@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from gbtest.errors import InputError
-from gbtest.mechanics.loader import BuildContext, ElementType, register
 from gbtest.mechanics.network import Vector
+from gbtest.mechanics.registry import BuildContext, ElementType, register
 from gbtest.schema import Field
 from gbtest.tables import Curve
 from gbtest.units import RPM

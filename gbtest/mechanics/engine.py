@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from gbtest.mechanics.loader import BuildContext, ElementType, register
 from gbtest.mechanics.network import Vector
+from gbtest.mechanics.registry import BuildContext, ElementType, register
 from gbtest.schema import Field
 from gbtest.signals import Signal
 from gbtest.tables import Curve

@@ -4,208 +4,29 @@ A network file is a set of arrays of tables, one array per element type (``[[sha
 ``[[clutch]]``, ``[[planetary]]``, ...), plus optional ``[network]`` metadata, ``[[include]]``
 of other network files (paths relative to the including file), and, for a gearbox, a
 ``[gearbox]`` table with the input and output shafts and the shift table. The field schema of
-every element type lives in :data:`ELEMENT_TYPES`; SI units throughout.
+every element type lives in :data:`gbtest.mechanics.registry.ELEMENT_TYPES`; SI units
+throughout.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+# The powertrain components register their element types on import.
+import gbtest.mechanics.converter
+import gbtest.mechanics.engine
+import gbtest.mechanics.vehicle  # noqa: F401
 from gbtest.errors import InputError
-from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
-from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
+from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
+from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
 from gbtest.paths import shown
-from gbtest.schema import Field, check_fields, fail, label_of, read_toml
+from gbtest.schema import check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
 
-HOUSING_NAME = "housing"
-
-
-@dataclass
-class BuildContext:
-    """What a component builder sees: shaft lookup, the file, and the signal registry."""
-
-    file: str
-    index: dict[str, int]
-    signals: list[Signal] = field(default_factory=list)
-    inputs: dict[str, list[InputRef]] = field(default_factory=dict)
-    added_inertia: dict[int, float] = field(default_factory=dict)
-
-    def shaft(self, name: str) -> int:
-        return HOUSING if name == HOUSING_NAME else self.index[name]
-
-    def add_inertia(self, shaft: int, J: float) -> None:
-        """A component that carries inertia of its own (a vehicle's mass) adds it to a shaft."""
-        self.added_inertia[shaft] = self.added_inertia.get(shaft, 0.0) + J
-
-    def input(self, name: str, default: float) -> InputRef:
-        ref = InputRef(name, default)
-        self.signals.append(ref)
-        self.inputs.setdefault(name, []).append(ref)
-        return ref
-
-
-Builder = Callable[[dict[str, Any], BuildContext], Any]
-
-
-@dataclass
-class ElementType:
-    fields: dict[str, Field]
-    build: Builder  # returns a Constraint, a Load, a FrictionElement, or a list of them
-    doc: str = ""
-
-
-FRICTION_FIELDS = {
-    "fn_max": Field("positive", doc="maximum normal force, N"),
-    "cgeo": Field("positive", False, 1.0, "geometry constant: faces x mean radius, m"),
-    "peak": Field("number", False, 1.0, "static/kinetic friction ratio at zero slip (>= 1)"),
-    "mu": Field("table", False, [[0.0, 0.5]], "[[slip rad/s, mu], ...] for slip >= 0"),
-    "f_normalized": Field("signal", False, 0.0, "normal force / fn_max, 0..1"),
-}
-
-
-def _friction(kind: str) -> Builder:
-    """Builder of a clutch, brake (flange a = housing) or one-way clutch."""
-
-    def build(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
-        pts = spec["mu"]
-        return FrictionElement(
-            spec["name"],
-            kind,
-            HOUSING if kind == "brake" else ctx.shaft(spec["a"]),
-            ctx.shaft(spec["shaft" if kind == "brake" else "b"]),
-            spec["fn_max"],
-            spec["cgeo"],
-            spec["peak"],
-            MuTable([p[0] for p in pts], [p[1] for p in pts]),
-            spec["f_normalized"],
-            freewheel=spec.get("freewheel"),
-        )
-
-    return build
-
-
-def _build_gear(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
-    # w_a = ratio * w_b
-    return Constraint(
-        spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]}
-    )
-
-
-def _build_planetary(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
-    # Willis: w_sun + k*w_ring - (1+k)*w_carrier = 0
-    k = spec["ratio"]
-    coefs: dict[int, float] = {}
-    for member, c in (("sun", 1.0), ("ring", k), ("carrier", -(1.0 + k))):
-        i = ctx.shaft(spec[member])
-        coefs[i] = coefs.get(i, 0.0) + c
-    return Constraint(spec["name"], coefs)
-
-
-ELEMENT_TYPES: dict[str, ElementType] = {
-    "shaft": ElementType(
-        {
-            "name": Field("name"),
-            "J": Field("nonneg", doc="inertia, kg·m²"),
-            "w0": Field("number", False, 0.0, "initial speed, rad/s"),
-            "phi0": Field("number", False, 0.0, "initial angle, rad"),
-            "estimate": Field("bool", False, False, "the value is an engineering estimate"),
-        },
-        lambda s, c: Shaft(s["name"], s["J"], s["w0"], s["phi0"]),
-        "a rigid rotating member with inertia",
-    ),
-    "joint": ElementType(
-        {"a": Field("shaft"), "b": Field("shaft")},
-        lambda s, c: None,
-        "a rigid connection: a and b become one shaft",
-    ),
-    "gear": ElementType(
-        {
-            "name": Field("name"),
-            "a": Field("shaft"),
-            "b": Field("shaft"),
-            "ratio": Field("number", doc="w_a / w_b"),
-        },
-        _build_gear,
-        "an ideal gear, w_a = ratio * w_b",
-    ),
-    "planetary": ElementType(
-        {
-            "name": Field("name"),
-            "sun": Field("shaft_or_housing"),
-            "carrier": Field("shaft_or_housing"),
-            "ring": Field("shaft_or_housing"),
-            "ratio": Field("number", doc="ring teeth / sun teeth (> 1)"),
-        },
-        _build_planetary,
-        "a simple planetary set (Willis equation)",
-    ),
-    "spring_damper": ElementType(
-        {
-            "name": Field("name"),
-            "a": Field("shaft_or_housing"),
-            "b": Field("shaft"),
-            "c": Field("nonneg", doc="stiffness, N·m/rad"),
-            "d": Field("nonneg", False, 0.0, "damping, N·m·s/rad"),
-            "phi_rel0": Field("number", False, 0.0, "unstretched relative angle, rad"),
-            "estimate": Field("bool", False, False, "the values are engineering estimates"),
-        },
-        lambda s, c: SpringDamper(
-            s["name"], c.shaft(s["a"]), c.shaft(s["b"]), s["c"], s["d"], s["phi_rel0"]
-        ),
-        "a torsional spring and damper in parallel",
-    ),
-    "torque": ElementType(
-        {"name": Field("name"), "shaft": Field("shaft"), "tau": Field("signal", doc="N·m")},
-        lambda s, c: TorqueSource(s["name"], c.shaft(s["shaft"]), s["tau"]),
-        "a torque source tau(t) accelerating the shaft",
-    ),
-    "quadratic_torque": ElementType(
-        {
-            "name": Field("name"),
-            "shaft": Field("shaft"),
-            "tau_nominal": Field("number", doc="torque at w_nominal, N·m"),
-            "w_nominal": Field("positive", doc="rad/s"),
-            "both_directions": Field("bool", False, False, "sign follows the speed"),
-        },
-        lambda s, c: QuadraticSpeedTorque(
-            s["name"], c.shaft(s["shaft"]), s["tau_nominal"], s["w_nominal"], s["both_directions"]
-        ),
-        "a speed-dependent torque tau_nominal * (w/w_nominal)^2",
-    ),
-    "clutch": ElementType(
-        {"name": Field("name"), "a": Field("shaft"), "b": Field("shaft"), **FRICTION_FIELDS},
-        _friction("clutch"),
-        "a friction clutch between shafts a and b",
-    ),
-    "brake": ElementType(
-        {"name": Field("name"), "shaft": Field("shaft"), **FRICTION_FIELDS},
-        _friction("brake"),
-        "a friction brake between a shaft and the housing",
-    ),
-    "one_way_clutch": ElementType(
-        {
-            "name": Field("name"),
-            "a": Field("shaft_or_housing"),
-            "b": Field("shaft"),
-            "freewheel": Field("str", False, None, "name of the freewheel in the shift table"),
-            **FRICTION_FIELDS,
-        },
-        _friction("one_way_clutch"),
-        "a freewheel (w_b >= w_a) in parallel with a clutch",
-    ),
-}
-
 RESERVED = {"network", "include", "gearbox"}
-
-
-def register(type_name: str, etype: ElementType) -> None:
-    """Add a component type (the powertrain modules register engine, converter, road load)."""
-    ELEMENT_TYPES[type_name] = etype
 
 
 def _collect(
@@ -254,13 +75,6 @@ def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
     return None
 
 
-def _ensure_components() -> None:
-    # The powertrain components register their element types on import.
-    import gbtest.mechanics.converter
-    import gbtest.mechanics.engine
-    import gbtest.mechanics.vehicle  # noqa: F401
-
-
 def load_network(
     path: str | Path,
     inputs: Mapping[str, Signal] | None = None,
@@ -269,7 +83,6 @@ def load_network(
     """Load and validate a network file; bind named inputs to the given signals.
     ``overrides``: by element type, fields that replace the file's in every element of that
     type (a scenario's ``[vehicle]``: ``{"vehicle": {"mass": 2300.0}}``)."""
-    _ensure_components()
     path = Path(path)
     top = str(shown(path))
     if not path.is_file():

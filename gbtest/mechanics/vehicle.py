@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
-from gbtest.mechanics.loader import BuildContext, ElementType, register
 from gbtest.mechanics.network import Vector
+from gbtest.mechanics.registry import BuildContext, ElementType, register
 from gbtest.schema import Field
 from gbtest.signals import Signal
 from gbtest.units import G

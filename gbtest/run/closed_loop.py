@@ -26,8 +26,8 @@ from gbtest.can.record import RecordingPort
 from gbtest.egs.calibration import RPM, load_calibration
 from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
+from gbtest.faults.catalogue import FaultInstance
 from gbtest.faults.effects import Injection
-from gbtest.faults.parse import FaultInstance
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.vehicle import RoadLoad

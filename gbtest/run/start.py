@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from gbtest.errors import InputError
-from gbtest.faults.parse import FaultInstance
+from gbtest.faults.catalogue import FaultInstance
 from gbtest.mechanics.initial import InitialState
 
 # faults that may leave a gear's element without pressure from the start, by design

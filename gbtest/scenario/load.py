@@ -18,7 +18,8 @@ from typing import Any
 
 from gbtest.egs.calibration import Calibration
 from gbtest.errors import InputError, InputErrors
-from gbtest.faults.parse import FaultInstance, parse_faults
+from gbtest.faults.catalogue import FaultInstance
+from gbtest.faults.parse import parse_faults
 from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.gearbox import gearbox_of

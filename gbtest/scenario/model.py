@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gbtest.faults.parse import FaultInstance
+from gbtest.faults.catalogue import FaultInstance
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.initial import InitialState
 from gbtest.plant.models import MODELS as PLANT_MODELS
