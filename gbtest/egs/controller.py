@@ -2,7 +2,7 @@
 commands out. It knows the gearbox only through its calibration (ratios, elements, how the
 valve body is driven), never the plant model, and it is reached only over CAN (``node.py``).
 
-Shifts run through the phases of notes/hydraulics.md §2.3: fast fill and low fill of the
+Shifts run through the phases of docs/hydraulics.md §2.3: fast fill and low fill of the
 on-coming element, a torque phase (on-coming ramps to the pressure that carries its torque
 share, off-going ramps out), an inertia phase (off-going open, on-coming rising, engine torque
 reduced) until the turbine is synchronous with the new gear, and an end phase (on-coming to

@@ -7,7 +7,7 @@ cylinder chamber), every piston position and every EDS set-point lag. Each node 
 
 where the flows come from the components on the node (pump, orifices, regulator, reducing
 valves, EDS, shift valves, cylinders). The pistons are massless with seal damping (the
-piston/oil-column mode is removed, notes/performance.md): c·dx/dt = A·(p + p_cf) − F0 − k·x −
+piston/oil-column mode is removed, docs/performance.md §5.1): c·dx/dt = A·(p + p_cf) − F0 − k·x −
 F_pack(x). The spool valves are quasi-static (opening proportional to their pressure error).
 Every flow is written once, with its derivatives, for the analytic dense Jacobian.
 """

@@ -1,11 +1,11 @@
 """Oil properties and the orifice law, each with its derivative (for the analytic Jacobian).
 
-Effective bulk modulus with entrained air (Simscape/MapleSim form, notes/hydraulics.md §1.1),
+Effective bulk modulus with entrained air (Simscape/MapleSim form, docs/hydraulics.md §1.1),
 p gauge, p_a = 101325 Pa, n the polytropic index:
 
     E(p) = E_l · (1 + α·(p_a/(p_a+p))^(1/n)) / (1 + α·p_a^(1/n) / (n·(p_a+p)^((n+1)/n)) · E_l)
 
-Turbulent orifice with laminar regularisation (Modelica regRoot, notes §1.3):
+Turbulent orifice with laminar regularisation (Modelica regRoot, docs/hydraulics.md §1.3):
 
     q = Cd·A·sqrt(2/ρ) · Δp / (Δp² + p_l²)^(1/4)
 """

@@ -1,7 +1,7 @@
 """Hydrodynamic torque converter between impeller (pump) and turbine shafts.
 
 Capacity factor K = w_p / sqrt(T_p) and torque ratio TR = T_t / T_p over the speed ratio
-SR = w_t / w_p (notes/hydraulics.md §4, ADVISOR TX_AUTO4):
+SR = w_t / w_p (docs/hydraulics.md §4, ADVISOR TX_AUTO4):
 
     T_p = C(SR) * w_p²,  C = 1/K²,   T_t = TR(SR) * T_p        (drive, w_t <= w_p)
     T_p = T_t = -C(w_p/w_t) * w_t²                              (overrun: coupling, TR = 1)

@@ -29,7 +29,7 @@ from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, MODE_NAMES, STUCK
 from gbtest.mechanics.network import Network, Vector
 
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
-# before the threshold (notes/mechanics.md §2.8, lesson 1).
+# before the threshold (docs/mechanics.md §2.8, lesson 1).
 BREAKAWAY_RTOL = 1e-6
 # ... and only under a torque above this (N·m): below it the torque of a stuck element is
 # round-off of the mode solve. A brake applied with zero normal force on a shaft at rest

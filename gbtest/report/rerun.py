@@ -2,7 +2,7 @@
 (pressures; speeds and torques; gear and element modes; vehicle motion; the CAN frames and the
 fault, shift and mode events as text logs), on the simulated-time timeline ``sim_time``.
 
-rerun's Python API changes between releases; this module pins 0.41 (shared/notes/ecosystem.md
+rerun's Python API changes between releases; this module pins 0.41 (docs/ecosystem.md
 §3) and is the one place that touches it.
 """
 

@@ -5,6 +5,8 @@ gbtest's source). Same inputs, same id."""
 from __future__ import annotations
 
 import hashlib
+import json
+import tomllib
 from functools import cache
 from pathlib import Path
 
@@ -50,5 +52,18 @@ def _parameter_hash(folder: str) -> str:
     for path in sorted(root.rglob("*")):
         if path.is_file() and "golden" not in path.relative_to(root).parts:
             h.update(str(path.relative_to(root)).encode())
-            h.update(path.read_bytes())
+            h.update(_content(path))
     return h.hexdigest()
+
+
+def _content(path: Path) -> bytes:
+    """What a parameter file says: a TOML file's values (its comments and layout are no
+    parameters: a reworded source note must not make every golden trace stale), any other
+    file's bytes."""
+    if path.suffix != ".toml":
+        return path.read_bytes()
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return path.read_bytes()  # a broken file is refused where it is read
+    return json.dumps(data, sort_keys=True, default=str).encode()

@@ -1,4 +1,4 @@
-"""Shift-quality KPIs, per shift, from a run's trace (shared/notes/hydraulics.md §3).
+"""Shift-quality KPIs, per shift, from a run's trace (docs/hydraulics.md §3).
 
 A shift runs from its command (the controller's target gear; open loop: the old gear
 letting go) to synchronisation (the new gear's elements all stuck, and held for the minimum

@@ -32,7 +32,7 @@ from gbtest.scoring.expectations import jerk
 from gbtest.signals import Constant
 
 CIRCUIT = reference_file("hydraulics", "zf5hp24.toml")
-# The 5HP24's published ratios (notes/mechanics.md §1.3), independent of the network file.
+# The 5HP24's published ratios (docs/mechanics.md §1.1), independent of the network file.
 PUBLISHED_RATIOS = {"1": 3.571, "2": 2.200, "3": 1.505, "4": 1.000, "5": 0.804}
 FINAL_DRIVE = 2.81
 RADIUS = 0.315

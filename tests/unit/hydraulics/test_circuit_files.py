@@ -55,7 +55,7 @@ def test_centrifugal_pressure_closed_form_and_switch() -> None:
     w = 4000 * 2 * math.pi / 60
     p, dp = cf.pressure(850.0, w)
     assert p == pytest.approx(850.0 * w**2 * (0.09**2 - 0.06**2) / 2)
-    assert p == pytest.approx(3.4e5, rel=0.03)  # notes/hydraulics.md §1.4: 3.4 bar at 4000 rpm
+    assert p == pytest.approx(3.4e5, rel=0.03)  # docs/hydraulics.md §1.4: 3.4 bar at 4000 rpm
     assert dp == pytest.approx(2 * p / w)
     assert Centrifugal("IN", 0.09, 0.06, False).pressure(850.0, w) == (0.0, 0.0)
     circ = load_circuit(REFERENCE / "hydraulics" / "zf5hp24.toml")

@@ -1,4 +1,4 @@
-"""5HP24 kinematics from the topology against the closed forms of notes/mechanics.md §1.4-1.5."""
+"""5HP24 kinematics from the topology against the closed forms of docs/mechanics.md §1.4-1.5."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from gbtest.mechanics.loader import load_network
 GEARBOX = REFERENCE / "gearbox" / "zf5hp24.toml"
 k1, k2, k3 = Fraction(31, 12), Fraction(25, 8), Fraction(18, 7)
 a = (1 + k1 + k2) / (1 + k1)
-# Closed forms of the Willis equations for each gear's constraints (notes §1.4).
+# Closed forms of the Willis equations for each gear's constraints (docs/mechanics.md §1.4).
 CLOSED = {
     "1": 1 + k3,
     "2": (1 + k3) * (1 + k2) / (1 + k2 + k3),

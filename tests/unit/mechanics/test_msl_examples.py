@@ -20,7 +20,7 @@ from gbtest.mechanics.simulate import Result, simulate
 
 NETWORKS = REFERENCE / "networks" / "msl"
 
-# element -> [(instant s, new mode)], from the reference CSV mode columns / notes §3.
+# element -> [(instant s, new mode)], from the reference CSV mode columns / docs/mechanics.md §3.
 EVENTS = {
     "coupled_clutches": {
         "clutch1": [

@@ -43,7 +43,7 @@ def test_stall_against_the_closed_form_operating_point() -> None:
     wheel_torque = conv.torque_ratio(0.0) * t_pump * I1 * FINAL_DRIVE
     held = res.torque("service_brake")[-1] + res.torque("vehicle.rolling")[-1]
     assert held == pytest.approx(wheel_torque, rel=1e-6)
-    # notes/hydraulics.md §4: the scaled converter stalls near 2300 rpm at 440 N·m.
+    # docs/hydraulics.md §4: the scaled converter stalls near 2300 rpm at 440 N·m.
     assert 2100 < w_stall * 60 / (2 * np.pi) < 2500
 
 
@@ -62,7 +62,8 @@ def test_launch_in_first_on_the_freewheel(shift: Result) -> None:
     assert np.all(shift.mode("FF")[i] == STUCK)
     ratio = shift.speed("IN")[i] / shift.speed("OUT")[i]
     assert np.max(np.abs(ratio - I1)) < 1e-6
-    # FF carries the reaction: +2.571 x the input torque on x (notes §1.5 statics, inertia aside)
+    # FF carries the reaction: +2.571 x the input torque on x (docs/mechanics.md §1.5
+    # statics, inertia aside)
     assert np.all(shift.torque("F")[i] < 0.0)
     v_kmh = shift.speed("wheels") * 0.315 * 3.6
     assert v_kmh[np.searchsorted(shift.t, 3.0)] > 40.0
