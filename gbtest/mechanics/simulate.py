@@ -29,7 +29,10 @@ from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, MODE_NAMES, STUCK
 from gbtest.mechanics.network import Network, Vector
 
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
-# before the threshold (docs/mechanics.md §2.8, lesson 1).
+# before the threshold (docs/mechanics.md §2.8, lesson 1). A group whose own breakaway event
+# ended the segment breaks away whatever the margin left: the root finder resolves time only
+# to a few ulps, and where the capacity collapses (a piston leaving its pack) that is more
+# than this fraction of it.
 BREAKAWAY_RTOL = 1e-6
 # ... and only under a torque above this (N·m): below it the torque of a stuck element is
 # round-off of the mode solve. A brake applied with zero normal force on a shaft at rest
@@ -339,10 +342,19 @@ class Simulator:
             events += self.coupling.state_events(self)
         return events
 
-    def _resolve(self, t: float, t_probe: float, triggered: Sequence[int]) -> None:
-        """Event iteration: make the modes consistent at time t."""
+    def _resolve(
+        self,
+        t: float,
+        t_probe: float,
+        triggered: Sequence[int],
+        at_capacity: Sequence[int] = (),
+    ) -> None:
+        """Event iteration: make the modes consistent at time t. ``triggered``: the elements
+        whose state event ended the segment; ``at_capacity``: the stuck elements whose
+        breakaway event did (the root finder found their torque at their capacity)."""
         net = self.net
         before = list(self.modes)
+        located = set(at_capacity)
         self._evaluate(t, self.y)  # the coupling's normal forces at this state
         self.free = [self._is_free(k, t_probe) for k in range(len(net.friction))]
         for k in triggered:
@@ -392,6 +404,13 @@ class Simulator:
                 tau = sum(float(lam[nc + j]) for j in rows)
                 cap = sum(net.friction[k].tau0_max(t, self.free[k]) for k in members)
                 limit = max(cap * (1.0 - BREAKAWAY_RTOL), TAU_ZERO)
+                if located.intersection(members) and self.modes == before:
+                    # Its breakaway event ended the segment and the configuration is still
+                    # the one the root was found in: the crossing has happened (as a relation
+                    # at its event in Modelica), however far short of the capacity the root
+                    # finder stopped in torque. Tested against the margin instead, the
+                    # element stays stuck, and the next segment finds the same root at once.
+                    limit = TAU_ZERO
                 if one_way:
                     over = tau > limit
                     direction = FORWARD
@@ -480,12 +499,15 @@ class Simulator:
             self.y = np.asarray(sol.y[:, -1], dtype=float).copy()
             self.t = t_stop
             triggered: list[int] = []
+            at_capacity: list[int] = []
             if sol.status == 1:
                 for fnc, te in zip(events, sol.t_events, strict=True):
                     if len(te) and abs(float(te[-1]) - t_stop) <= 1e-12 * max(1.0, t_stop):
                         k = fnc.trigger()
                         if k is not None:
                             triggered.append(k)
+                        if isinstance(fnc, _Breakaway):
+                            at_capacity += [k for k, _ in fnc.members]
             same_instant = same_instant + 1 if self.t - last_t < 1e-12 else 0
             last_t = self.t
             if same_instant > MAX_EVENTS_AT_ONE_INSTANT:
@@ -495,7 +517,7 @@ class Simulator:
                 )
             if self.t < t_end:
                 t_following = next(x for x in breaks if x > self.t)
-                self._resolve(self.t, 0.5 * (self.t + t_following), triggered)
+                self._resolve(self.t, 0.5 * (self.t + t_following), triggered, at_capacity)
         if out_i < len(t_eval) and t_eval[out_i] <= self.t + 1e-12:
             rows.append((float(t_eval[out_i]), self.y.copy(), list(self.modes), list(self.free)))
         return self._result(rows)
