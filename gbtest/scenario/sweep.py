@@ -1,9 +1,14 @@
-"""Sweeps: a scenario's ``[sweep]`` table gives field paths with a list of values or a range;
-their cross product expands into variants, each a scenario of its own in the results.
+"""Sweeps: axes of values crossed into variants, each a scenario document of its own.
+
+One engine (``cross``) for both kinds of sweep: a scenario's own ``[sweep]`` table, whose axes
+are field paths with a list of values or a range,
 
     [sweep]
     "calibration.fill.E.fast_bar" = [4.0, 6.0, 8.0]
     "fault[0].factor" = { from = 0.2, to = 1.0, step = 0.4 }
+
+and a sweep file's ``[matrix]`` (``session/matrix.py``), whose axes are faults, field paths
+and seeds. An axis says how each of its values goes into a variant's document.
 """
 
 from __future__ import annotations
@@ -12,13 +17,70 @@ import copy
 import itertools
 import math
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
-from gbtest.errors import InputError, InputErrors
+from gbtest.errors import InputError
+from gbtest.schema import Errors, Number
 
 MAX_VARIANTS = 10_000
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+_FINITE = Number()
+
+# puts the axis's k-th value into a document; returns the fields of the document it set, each
+# with the field of the sweep that set it (for messages), and raises InputError where it cannot
+Apply = Callable[[dict[str, Any], int], dict[str, str]]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One axis of a sweep: its name in a variant's values, the values a variant records
+    (a fault's label, a seed), and how the k-th goes into a document."""
+
+    name: str
+    values: list[Any]
+    apply: Apply
+
+
+@dataclass
+class Draft:
+    """A variant's document before it is parsed: the swept values, the fields the sweep set
+    in it (document field -> sweep field), or the error that kept it from being made."""
+
+    values: dict[str, Any]
+    doc: dict[str, Any]
+    touched: dict[str, str]
+    error: InputError | None = None
+
+
+def cross(doc: dict[str, Any], axes: list[Axis]) -> Iterator[Draft]:
+    """Every combination of the axes' values (the last axis varying fastest), applied to a
+    copy of ``doc``."""
+    for combo in itertools.product(*(range(len(a.values)) for a in axes)):
+        draft = Draft({}, copy.deepcopy(doc), {})
+        for axis, k in zip(axes, combo, strict=True):
+            try:
+                draft.touched |= axis.apply(draft.doc, k)
+            except InputError as exc:
+                draft.error = exc
+                break
+            draft.values[axis.name] = axis.values[k]
+        yield draft
+
+
+def field_axis(path: str, spec: Any, file: str, where: str) -> Axis:
+    """An axis that sets the field at ``path`` (``fault[0].factor``) of a scenario document
+    to each of the values ``spec`` gives (``values_of``); ``where``: the sweep's field, where
+    its errors are reported."""
+    tokens = field_path(path, file, where)
+    values = values_of(spec, file, where)
+
+    def apply(doc: dict[str, Any], k: int) -> dict[str, str]:
+        set_field(doc, tokens, values[k], file, where)
+        return {path: where}
+
+    return Axis(path, values, apply)
 
 
 def values_of(spec: Any, file: str, where: str) -> list[Any]:
@@ -31,11 +93,9 @@ def values_of(spec: Any, file: str, where: str) -> list[Any]:
         extra = set(spec) - {"from", "to", "step"}
         if extra or not all(k in spec for k in ("from", "to", "step")):
             raise InputError(file, where, "expected a list or { from = a, to = b, step = s }")
-        lo, hi, step = spec["from"], spec["to"], spec["step"]
-        if not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in (lo, hi, step)
-        ):
+        lo, hi, step = spec["from"], spec["to"], spec["step"]  # ints stay ints (seeds)
+        bounds = Errors(file)
+        if any(_FINITE.read(v, where, bounds) is None for v in (lo, hi, step)):
             raise InputError(file, where, "from, to and step must be finite numbers")
         if not step > 0 or hi < lo:
             raise InputError(file, where, "expected step > 0 and to >= from")
@@ -90,34 +150,35 @@ def set_field(
         raise InputError(file, where, f"{last!r} is not inside a table")
 
 
-def expand(data: dict[str, Any], file: str) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
-    """(swept values, the scenario document of that variant) for every variant."""
+def sweep_axes(data: dict[str, Any], file: str) -> list[Axis]:
+    """The axes of a scenario's own [sweep], all of its errors together."""
     sweep = data.get("sweep")
     if not isinstance(sweep, dict) or not sweep:
         raise InputError(file, "sweep", "expected a table of field path = values")
-    errors: list[InputError] = []
-    axes: list[tuple[str, list[str | int], list[Any]]] = []
+    errs = Errors(file)
+    axes: list[Axis] = []
     for path, spec in sweep.items():
         where = f"sweep.{path}"
-        try:
+        with errs.section():
             if path.startswith("sweep") or path == "scenario.name":
                 raise InputError(file, where, "cannot sweep this field")
-            axes.append((path, field_path(path, file, where), values_of(spec, file, where)))
-        except InputError as exc:
-            errors.append(exc)
-    if errors:
-        raise InputErrors(errors)
-    total = math.prod(len(v) for _, _, v in axes)
+            axes.append(field_axis(path, spec, file, where))
+    errs.raise_any()
+    total = math.prod(len(a.values) for a in axes)
     if total > MAX_VARIANTS:
         raise InputError(file, "sweep", f"{total} variants: at most {MAX_VARIANTS}")
+    return axes
+
+
+def expand(data: dict[str, Any], file: str) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
+    """(swept values, the scenario document of that variant) for every variant of a
+    scenario's own [sweep]. Its errors name the variant's fields, as the scenario gives them."""
+    axes = sweep_axes(data, file)
     base = {k: v for k, v in data.items() if k != "sweep"}
-    for combo in itertools.product(*(v for _, _, v in axes)):
-        doc = copy.deepcopy(base)
-        values: dict[str, Any] = {}
-        for (path, tokens, _), value in zip(axes, combo, strict=True):
-            set_field(doc, tokens, value, file, f"sweep.{path}")
-            values[path] = value
-        yield values, doc
+    for draft in cross(base, axes):
+        if draft.error is not None:
+            raise draft.error
+        yield draft.values, draft.doc
 
 
 def variant_label(values: dict[str, Any]) -> str:

@@ -103,9 +103,9 @@ def _portable(exc: GbtestError) -> GbtestError:
 
 
 def _scenario(task: Task) -> Any:
-    from gbtest.scenario.load import _parse
+    from gbtest.scenario.load import parse_scenario
 
-    sc = _parse(task.doc, task.file)
+    sc = parse_scenario(task.doc, task.file)
     sc.name, sc.variant = task.name, task.variant
     rid = sc.run_id(task.options.loop.seed, *how(sc, task.options))
     if rid != task.run_id:

@@ -1,0 +1,78 @@
+"""The drivetrain checks of a parsed scenario: what its fields cannot say alone, because the
+answer needs the drivetrain built and solved. A pass of its own after parsing, which
+``gbtest check`` and ``gbtest run`` both go through (``load.load_document``).
+
+A rolling start (``[initial]`` speed and gear): the gear is one of the network's gearbox, the
+lever at t = 0 matches it, the drivetrain can take it (``mechanics.initial.rolling_start``:
+the engine neither over-revs nor stalls, no freewheel overruns), and the virtual EGS can tell
+it from its speed sensors at power-on.
+"""
+
+from __future__ import annotations
+
+from gbtest.egs.calibration import RPM, Calibration, load_calibration
+from gbtest.errors import InputError
+from gbtest.hydraulics.actuation import SELECTOR_CODE
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.mechanics.gearbox import gearbox_of
+from gbtest.mechanics.initial import InitialState, rolling_start
+from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.paths import reference_file
+from gbtest.scenario.model import Scenario
+from gbtest.schema import Errors
+
+
+def check_scenario(sc: Scenario) -> None:
+    """Every drivetrain check of the scenario; its errors raised together."""
+    errs = Errors(sc.file)
+    if sc.initial is not None:
+        with errs.section():
+            rolling(sc, sc.initial)
+    errs.raise_any()
+
+
+def rolling(sc: Scenario, state: InitialState) -> None:
+    """A rolling start, checked against the drivetrain, the lever and the controller."""
+    file = sc.file
+    net = load_network(load_circuit(sc.network).mechanics, sc.inputs,
+                       vehicle_overrides(sc.vehicle))  # fmt: skip
+    gears = list(gearbox_of(net).gears)
+    if state.gear not in gears:
+        raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")
+    lever = {"R": "R"}.get(state.gear, "D" if state.gear.isdigit() else None)
+    sel = sc.inputs.get("selector")
+    at_0 = sel.value(0.0) if sel is not None else SELECTOR_CODE["N"]
+    if lever is not None and at_0 != SELECTOR_CODE[lever]:
+        raise InputError(
+            file, "initial.gear", f"gear {state.gear} needs the selector in {lever} at t = 0"
+        )
+    try:
+        rs = rolling_start(net, state)
+    except ValueError as exc:
+        # at rest, what the drivetrain cannot take is the gear; rolling, the speed
+        where = "initial.speed_kmh" if state.speed_mps > 0.0 else "initial.gear"
+        raise InputError(file, where, str(exc)) from None
+    if sc.controller == "virtual" and state.gear != "N":
+        cal = load_calibration(reference_file("egs", "calibration.toml"), sc.calibration, file)
+        recognisable(rs.w[net.index[gearbox_of(net).output]], state.gear, cal, file)
+
+
+def recognisable(w_out: float, gear: str, cal: Calibration, file: str) -> None:
+    """The virtual EGS takes a gear at power-on only where it can tell it from its speed
+    sensors (forward, above its start-up output speed); else it starts in N."""
+    least = cal.startup["min_output_rpm"]
+    if gear == "R":
+        raise InputError(
+            file,
+            "initial.gear",
+            "the virtual EGS's speed sensors have no direction, so it cannot take R at "
+            "power-on: start at rest in N and shift to R",
+        )
+    if w_out < least * RPM:
+        raise InputError(
+            file,
+            "initial.speed_kmh",
+            f"the virtual EGS takes a gear at power-on only rolling, above {least:g} rpm "
+            f"output speed ({abs(w_out) / RPM:.0f} rpm here): start faster, or at rest in N",
+        )

@@ -1,0 +1,272 @@
+"""The fields of a scenario file, said once as data (``gbtest.schema``): what each table holds,
+its types, ranges and units, and the checks across its fields. ``load.py`` reads a file with
+them; what needs the drivetrain (a rolling start) is checked apart, in ``checks.py``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+from gbtest.scenario.model import CONTROLLERS, DEFAULT_CIRCUIT, GEARS, MODE_BY_NAME, MODELS
+from gbtest.schema import (
+    Choice,
+    CrossCheck,
+    Errors,
+    Field,
+    Flag,
+    Integer,
+    Invalid,
+    ListOf,
+    Number,
+    Spec,
+    Table,
+    Text,
+    optional,
+)
+
+# the tables of a scenario file, in the order they are read
+DOCUMENT = ("scenario", "inputs", "initial", "vehicle", "plant", "calibration", "fault",
+            "expect", "sweep")  # fmt: skip
+
+HEAD = Table(
+    {
+        "name": Field(Text()),
+        "description": optional(Text(), ""),
+        "tags": optional(ListOf(Text(), "a list of strings"), []),
+        "model": optional(Choice(MODELS), "drivetrain"),
+        "network": optional(
+            Text()
+        ),  # the drivetrain model's; a plant model's comes with its circuit
+        "circuit": optional(Text("a circuit file in reference/"), DEFAULT_CIRCUIT),
+        "duration": Field(Number("a duration", "s", above=0.0, what="a number")),
+        "controller": optional(Choice(CONTROLLERS), "none"),
+        "seed": optional(Integer(min=0, what="an integer >= 0"), 0),
+        "bus": optional(Text("INTERFACE:CHANNEL")),
+        "xfail": optional(Text("the reason (a string)")),
+    },
+    what="the [scenario] table",
+    partial=True,
+)
+
+PLANT = Table(
+    {
+        "step": optional(Number(above=0.0)),  # s, the causal model's
+        "method": optional(Choice(("BDF", "LSODA", "Radau"))),  # the acausal model's solver
+        "rtol": optional(Number(above=0.0)),
+        "atol": optional(Number(above=0.0)),
+    },
+    what="a table of solver options",
+    unknown="unknown option",
+)
+
+
+def _vehicle_field(unit: str, zero: bool) -> Field:
+    at_least = Number(unit=unit, min=0.0) if zero else Number(unit=unit, above=0.0)
+    return optional(at_least)
+
+
+# [vehicle]: what a scenario may change of the network's vehicle (its fields there)
+VEHICLE_FIELDS = {
+    "mass": _vehicle_field("kg", False),
+    "radius": _vehicle_field("m", False),
+    "J_wheels": _vehicle_field("kg·m²", True),
+    "c_w": _vehicle_field("", True),
+    "A_f": _vehicle_field("m²", True),
+    "f_r": _vehicle_field("", True),
+    "rho_air": _vehicle_field("kg/m³", False),
+}
+VEHICLE = Table(VEHICLE_FIELDS, what=f"a table: {', '.join(VEHICLE_FIELDS)}")
+
+
+@dataclass(frozen=True)
+class GearName(Spec[str]):
+    """A gear by its name, ``"4"``, or its number, ``4``."""
+
+    what: str = 'the gear the run starts in, e.g. "4"'
+
+    def parse(self, value: object) -> str:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return str(value)
+        if not isinstance(value, str):
+            raise Invalid(f"expected {self.what}")
+        return value
+
+
+INITIAL = Table(
+    {
+        "oil_temp_c": optional(Number("a temperature", "°C", min=-40.0, max=150.0)),
+        "grade_pct": optional(
+            Number("a grade", "%", min=-40.0, max=40.0, what="a grade in % (rise/run)")
+        ),
+        "speed_kmh": optional(Number("a road speed", "km/h", min=0.0, max=300.0)),
+        "gear": optional(GearName()),
+    },
+    what="a table: oil_temp_c, grade_pct, speed_kmh, gear",
+)
+
+TIME = Number("a time", "s")
+
+
+def _window_fields(duration: float) -> dict[str, Field]:
+    return {"after": optional(TIME, 0.0), "before": optional(TIME, duration)}
+
+
+def _window(duration: float) -> CrossCheck:
+    def check(t: dict[str, Any], where: str, errs: Errors) -> None:
+        after, before = t["after"], t["before"]
+        if not 0.0 <= after <= before <= duration:
+            errs.add(where, f"time window [{after:g}, {before:g}] s must lie within the run "
+                     f"[0, {duration:g}] s")  # fmt: skip
+
+    return check
+
+
+def _limit_check(duration: float) -> CrossCheck:
+    window = _window(duration)
+
+    def check(t: dict[str, Any], where: str, errs: Errors) -> None:
+        for key in ("min", "max"):
+            si, bar = t[key], t[f"{key}_bar"]
+            if si is not None and bar is not None:
+                errs.add(f"{where}.{key}_bar", f"give {key} (SI) or {key}_bar, not both")
+            elif bar is not None and not t["signal"].startswith("p/"):
+                errs.add(f"{where}.{key}_bar", "bar is for pressures (p/...); use SI units")
+        if all(t[k] is None for k in ("min", "max", "min_bar", "max_bar")):
+            errs.add(where, "a limit needs min, max or both")
+        window(t, where, errs)
+
+    return check
+
+
+def _shift_check(t: dict[str, Any], where: str, errs: Errors) -> None:
+    if not 0.0 <= t["min_s"] < t["max_s"]:
+        errs.add(where, "expected 0 <= min_s < max_s")
+
+
+def _emergency_check(duration: float) -> CrossCheck:
+    def check(t: dict[str, Any], where: str, errs: Errors) -> None:
+        if not 0.0 <= t["after"] < duration or t["within"] <= 0.0:
+            errs.add(where, f"expected 0 <= after < {duration:g} s and within > 0 s")
+
+    return check
+
+
+@dataclass(frozen=True)
+class NumberOrTable(Spec[dict[str, Any]]):
+    """A bound given as a number alone or as a table with it (and a window): the number is
+    the table's ``key``."""
+
+    table: Table
+    key: str
+    number: Number
+    what: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "what", self.what or self.number.what)
+
+    def read(self, value: object, where: str, errs: Errors) -> dict[str, Any] | None:
+        if isinstance(value, dict):
+            return self.table.read(value, where, errs)
+        mark = len(errs)
+        self.number.read(value, where, errs)
+        return self.table.read({self.key: value}, where, errs) if len(errs) == mark else None
+
+
+@dataclass(frozen=True)
+class FalseOrTable(Spec[dict[str, Any]]):
+    """``false`` (read as ``{}``) or a table."""
+
+    table: Table
+    what: str
+
+    def read(self, value: object, where: str, errs: Errors) -> dict[str, Any] | None:
+        if value is False:
+            return {}
+        if not isinstance(value, dict):
+            errs.add(where, f"expected {self.what}")
+            return None
+        return self.table.read(value, where, errs)
+
+
+def _tables_of(item: Table, key: str) -> Field:
+    return optional(ListOf(item, f"[[expect.{key}]] tables", each=True), [])
+
+
+@cache
+def expect_table(duration: float) -> Table:
+    """[expect], for a run of ``duration`` s (the time windows lie within it)."""
+    window = _window_fields(duration)
+    jerk = Number("a jerk", "m/s³", above=0.0)
+    return Table(
+        {
+            "gear_sequence": optional(
+                ListOf(Choice(GEARS), 'a list of gears ["N", "1", "2"]', min_len=1)
+            ),
+            "event": _tables_of(
+                Table(
+                    {
+                        "element": Field(Text()),
+                        "to": Field(Choice(tuple(MODE_BY_NAME), "a mode")),
+                        **window,
+                    },
+                    check=_window(duration),
+                ),
+                "event",
+            ),
+            "limit": _tables_of(
+                Table(
+                    {
+                        "signal": Field(Text()),
+                        "min": optional(Number(what="a number (SI units)")),
+                        "max": optional(Number(what="a number (SI units)")),
+                        "min_bar": optional(Number("a pressure", "bar")),
+                        "max_bar": optional(Number("a pressure", "bar")),
+                        **window,
+                    },
+                    check=_limit_check(duration),
+                ),
+                "limit",
+            ),
+            "shift": _tables_of(
+                Table(
+                    {
+                        "from": Field(Choice(GEARS, "a gear")),
+                        "to": Field(Choice(GEARS, "a gear")),
+                        "min_s": optional(TIME, 0.0),
+                        "max_s": Field(TIME),
+                    },
+                    check=_shift_check,
+                ),
+                "shift",
+            ),
+            "max_jerk": optional(
+                NumberOrTable(
+                    Table({"max": Field(jerk), **window}, check=_window(duration)), "max", jerk
+                )
+            ),
+            "emergency": optional(
+                FalseOrTable(
+                    Table(
+                        {
+                            "after": Field(TIME),
+                            "within": Field(TIME),
+                            "fault_code": optional(Integer(what="an integer fault code")),
+                        },
+                        check=_emergency_check(duration),
+                    ),
+                    "false or { after = s, within = s }",
+                )
+            ),
+            "no_shift_in_emergency": optional(Flag(), False),
+            "no_tie_up": optional(Flag(), False),
+        },
+        partial=True,
+    )
+
+
+# what a closed-loop [expect] field needs: the controller
+NEEDS_CONTROLLER = {
+    "emergency": "the emergency program needs controller = 'virtual'",
+    "no_shift_in_emergency": "needs controller = 'virtual'",
+}
