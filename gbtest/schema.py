@@ -323,7 +323,7 @@ class Field:
     required: bool = True
     default: Any = None
     doc: str = ""
-    missing: str = ""  # the reason when absent, on the table (default: "expected ..." on it)
+    missing: str = ""  # the reason when absent, on the table (default: the spec's, on the field)
 
     @property
     def spec(self) -> Spec[Any]:
@@ -371,8 +371,8 @@ class Table(Spec[dict[str, Any]]):
                     continue  # reported once, as the unknown key it is a misspelling of
                 if fd.missing:
                     errs.add(where, fd.missing)
-                else:
-                    errs.add(path + key, f"expected {fd.spec.what}")
+                else:  # absent reads as None: each spec says what it expected
+                    fd.spec.read(None, path + key, errs)
             else:
                 out[key] = fd.spec.fill(fd.default, errs.file, path + key)
         if self.rest is not None:

@@ -14,7 +14,7 @@ from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.paths import _PACKAGE_ROOT, shown
-from gbtest.schema import read_toml
+from gbtest.schema import Choice, Errors, Field, ListOf, Number, Table, Text, optional, read_toml
 
 ACTS = ("io", "plant", "sensor", "bus")  # where a class of faults acts
 TARGET_KINDS = ("actuator", "eds", "mv", "cylinder", "pump", "element", "freewheel", "sensor",
@@ -55,73 +55,68 @@ def faults_dir() -> Path:
     raise InputError("faults/", "", "fault catalogue not found; run from the gbtest checkout")
 
 
-def _number(v: Any, file: str, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise InputError(file, where, "expected a finite number")
-    return float(v)
+FINITE = Number(what="a finite number")
 
 
-def _param(name: str, spec: Any, file: str, where: str) -> FaultParam:
-    if not isinstance(spec, dict):
-        raise InputError(file, where, "expected a table with unit, min, max, doc")
-    extra = set(spec) - {"unit", "min", "max", "default", "doc"}
-    if extra:
-        raise InputError(file, f"{where}.{sorted(extra)[0]}", "unknown field")
-    unit, doc = spec.get("unit"), spec.get("doc", "")
-    if not isinstance(unit, str) or not isinstance(doc, str):
-        raise InputError(file, f"{where}.unit", "expected the unit (a string)")
-    lo, hi = (
-        _number(spec.get("min"), file, f"{where}.min"),
-        _number(spec.get("max"), file, f"{where}.max"),
-    )
+def _param_range(p: dict[str, Any], where: str, errs: Errors) -> None:
+    lo, hi, default = p["min"], p["max"], p["default"]
     if not lo <= hi:
-        raise InputError(file, where, "min must not exceed max")
-    default = spec.get("default")
-    if default is not None:
-        default = _number(default, file, f"{where}.default")
-        if not lo <= default <= hi:
-            raise InputError(file, f"{where}.default", f"expected a value in [{lo:g}, {hi:g}]")
-    return FaultParam(name, unit, lo, hi, default, doc)
+        errs.add(where, "min must not exceed max")
+    elif default is not None and not lo <= default <= hi:
+        errs.add(f"{where}.default", f"expected a value in [{lo:g}, {hi:g}], got {default:g}")
+
+
+PARAM = Table(
+    {
+        "unit": Field(Text("the unit (a string)")),
+        "min": Field(FINITE),
+        "max": Field(FINITE),
+        "default": optional(FINITE),  # None: the scenario must give it
+        "doc": optional(Text(), ""),
+    },
+    what="a table with unit, min, max, doc",
+    check=_param_range,
+)
+FAULT = Table(
+    {
+        "name": Field(Text(empty=False)),
+        "description": Field(Text(empty=False)),
+        "targets": Field(Choice(TARGET_KINDS)),
+        "reaction": Field(Text(empty=False)),
+        "params": optional(Table(rest=PARAM, what="a table of parameters"), {}),
+    }
+)
+CLASS_FILE = Table(
+    {
+        "class": Field(
+            Table(
+                {
+                    "name": Field(Text(empty=False)),
+                    "description": optional(Text(), ""),
+                    "acts": Field(Choice(ACTS)),
+                },
+                what="the [class] table with its name",
+            )
+        ),
+        "fault": Field(ListOf(FAULT, "[[fault]] entries", min_len=1, each=True)),
+    },
+    unknown="unknown table",
+)
 
 
 def load_class(path: Path) -> list[FaultSpec]:
-    """The faults of one catalogue file."""
+    """The faults of one catalogue file (all of its errors together)."""
     file = str(shown(path))
-    data = read_toml(path, None)
-    extra = set(data) - {"class", "fault"}
-    if extra:
-        raise InputError(file, sorted(extra)[0], "unknown table; expected [class] and [[fault]]")
-    cls = data.get("class")
-    if not isinstance(cls, dict) or not isinstance(cls.get("name"), str):
-        raise InputError(file, "class", "missing the [class] table with its name")
-    acts = cls.get("acts")
-    if acts not in ACTS:
-        raise InputError(file, "class.acts", f"expected one of {', '.join(ACTS)}")
-    out: list[FaultSpec] = []
-    entries = data.get("fault", [])
-    if not isinstance(entries, list) or not entries:
-        raise InputError(file, "fault", "expected [[fault]] entries")
-    for i, f in enumerate(entries):
-        where = f"fault[{i}]"
-        if not isinstance(f, dict):
-            raise InputError(file, where, "expected a table")
-        extra = set(f) - {"name", "description", "targets", "reaction", "params"}
-        if extra:
-            raise InputError(file, f"{where}.{sorted(extra)[0]}", "unknown field")
-        for key in ("name", "description", "reaction"):
-            if not isinstance(f.get(key), str) or not f[key]:
-                raise InputError(file, f"{where}.{key}", "expected a string")
-        if f.get("targets") not in TARGET_KINDS:
-            raise InputError(file, f"{where}.targets", f"expected one of {', '.join(TARGET_KINDS)}")
-        params_raw = f.get("params", {})
-        if not isinstance(params_raw, dict):
-            raise InputError(file, f"{where}.params", "expected a table of parameters")
-        params = {k: _param(k, v, file, f"{where}.params.{k}") for k, v in params_raw.items()}
-        out.append(
-            FaultSpec(cls["name"], f["name"], f["description"], f["targets"], acts,
-                      f["reaction"], params)
-        )  # fmt: skip
-    return out
+    errs = Errors(file)
+    data = CLASS_FILE.read(read_toml(path, None), "", errs)
+    errs.raise_any()
+    assert data is not None
+    cls = data["class"]
+    return [
+        FaultSpec(cls["name"], f["name"], f["description"], f["targets"], cls["acts"],
+                  f["reaction"], {k: FaultParam(k, **v) for k, v in f["params"].items()})
+        for f in data["fault"]
+    ]  # fmt: skip
 
 
 @cache

@@ -4,6 +4,7 @@ activation window, validated against the catalogue and the plant's components.""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -11,12 +12,15 @@ from typing import Any
 from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance, FaultSpec, catalogue
 from gbtest.faults.effects import PLANT_EFFECTS
+from gbtest.hydraulics.circuit import Circuit
+from gbtest.mechanics.loader import load_network
+from gbtest.schema import Errors, Field, Invalid, Number, Spec, Table, Text, did_you_mean, optional
 
 SENSORS = ("TurbineSpeed", "OutputSpeed", "OilTemperature")  # signals of GBX_SENSORS
 FRAMES = ("ENG_1", "CHASSIS_1", "GBX_SENSORS", "GBX_DIAG", "HEALTH_ECM", "HEALTH_DSC")
 
 
-def targets(kind: str, circuit: Any) -> list[str]:
+def targets(kind: str, circuit: Circuit) -> list[str]:
     """The names a fault of this target kind can act on, in this plant."""
     eds = [e.name for e in circuit.eds]
     mvs = list(circuit.routing.mvs)
@@ -34,7 +38,7 @@ def targets(kind: str, circuit: Any) -> list[str]:
     return by_kind[kind]
 
 
-def _freewheels(circuit: Any) -> list[str]:
+def _freewheels(circuit: Circuit) -> list[str]:
     return list(_freewheels_of(str(circuit.mechanics)))
 
 
@@ -42,14 +46,12 @@ def _freewheels(circuit: Any) -> list[str]:
 def _freewheels_of(mechanics: str) -> tuple[str, ...]:
     """Once per network file and process: a sweep validates hundreds of faults against it,
     and loading the network is most of a scenario's validation time."""
-    from gbtest.mechanics.loader import load_network
-
     net = load_network(Path(mechanics))
     return tuple(e.freewheel for e in net.friction if e.one_way and e.freewheel)
 
 
 def parse_faults(
-    entries: Any, file: str, duration: float, circuit: Any | None
+    entries: Any, file: str, duration: float, circuit: Circuit | None
 ) -> tuple[list[FaultInstance], list[InputError]]:
     """The faults of a scenario and the errors found in them (all of them, not just the first)."""
     if entries is None:
@@ -78,8 +80,59 @@ def parse_faults(
     return out, errors
 
 
+@dataclass(frozen=True)
+class _Target(Spec[str]):
+    """One of the names a fault can act on in this plant."""
+
+    valid: tuple[str, ...]
+    what: str  # "can.timeout acts on a frame: one of ENG_1, ..."
+
+    def parse(self, value: object) -> str:
+        if isinstance(value, str) and value in self.valid:
+            return value
+        hint = did_you_mean(value, self.valid)
+        raise Invalid(self.what + (f"; {hint.rstrip()}" if hint else ""))
+
+
+def _end_after_start(f: dict[str, Any], where: str, errs: Errors) -> None:
+    if not f["end"] > f["start"]:
+        errs.add(f"{where}.end", f"expected a time after start ({f['start']:g} s)")
+
+
+def _fields(spec: FaultSpec, duration: float, circuit: Circuit) -> Table:
+    """The fields of a [[fault]] entry of this catalogue fault, in a run of ``duration`` s."""
+    valid = tuple(targets(spec.targets, circuit))
+    what = f"{spec.key} acts on a {spec.targets}: one of {', '.join(valid)}"
+    params = {
+        name: Field(
+            Number(p.unit, min=p.min, max=p.max, interval=True, what=f"{p.unit} in "
+                   f"[{p.min:g}, {p.max:g}]"),
+            required=p.default is None,
+            default=p.default,
+            missing=f"{spec.key} needs {name} ({p.unit}: {p.doc})",
+        )
+        for name, p in spec.params.items()
+    }  # fmt: skip
+    return Table(
+        {
+            "fault": Field(Text()),
+            "target": Field(_Target(valid, what)),
+            "start": optional(Number("a time", "s", min=0.0, below=duration), 0.0),
+            "end": optional(Number("a time", "s", finite=False), math.inf),
+            **params,
+        },
+        unknown=f"unknown field for {spec.key}",
+        check=_end_after_start,
+    )
+
+
 def _one(
-    i: int, entry: Any, file: str, duration: float, circuit: Any, cat: dict[str, FaultSpec]
+    i: int,
+    entry: Any,
+    file: str,
+    duration: float,
+    circuit: Circuit | None,
+    cat: dict[str, FaultSpec],
 ) -> FaultInstance:
     where = f"fault[{i}]"
     if not isinstance(entry, dict):
@@ -94,41 +147,14 @@ def _one(
         raise InputError(
             file, f"{where}.fault", f"unknown fault {name!r}{hint}; `gbtest list` shows them"
         )
-    allowed = {"fault", "target", "start", "end", *spec.params}
-    for key in entry:
-        if key not in allowed:
-            expected = ", ".join(sorted(allowed))
-            raise InputError(
-                file, f"{where}.{key}", f"unknown field for {name}; expected {expected}"
-            )
     if circuit is None:
         raise InputError(file, where, "faults need a plant model (causal or acausal)")
-    target = entry.get("target")
-    valid = targets(spec.targets, circuit)
-    if not isinstance(target, str) or target not in valid:
-        raise InputError(
-            file, f"{where}.target", f"{name} acts on a {spec.targets}: one of {', '.join(valid)}"
-        )
-    start = entry.get("start", 0.0)
-    end = entry.get("end", math.inf)
-    for key, v in (("start", start), ("end", end)):
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise InputError(file, f"{where}.{key}", "expected a time in s")
-    if not 0.0 <= start < duration:
-        raise InputError(file, f"{where}.start", f"expected a time in [0, {duration:g}) s")
-    if not end > start:
-        raise InputError(file, f"{where}.end", f"expected a time after start ({start:g} s)")
-    params: dict[str, float] = {}
-    for pname, p in spec.params.items():
-        v = entry.get(pname, p.default)
-        if v is None:
-            raise InputError(file, where, f"{name} needs {pname} ({p.unit}: {p.doc})")
-        if isinstance(v, bool) or not isinstance(v, int | float) or not p.min <= v <= p.max:
-            raise InputError(
-                file, f"{where}.{pname}", f"expected {p.unit} in [{p.min:g}, {p.max:g}]"
-            )
-        params[pname] = float(v)
-    return FaultInstance(spec, target, params, float(start), float(end), i)
+    errs = Errors(file)
+    f = _fields(spec, duration, circuit).read(entry, where, errs)
+    errs.raise_any()
+    assert f is not None
+    params = {k: f[k] for k in spec.params}
+    return FaultInstance(spec, f["target"], params, f["start"], f["end"], i)
 
 
 def make_fault(
