@@ -1,4 +1,5 @@
-"""The virtual EGS's calibration (``reference/egs/calibration.toml``), validated."""
+"""The virtual EGS's calibration (``reference/egs/calibration.toml``), read against its fields
+(``gbtest.schema``), every error of the file together."""
 
 from __future__ import annotations
 
@@ -6,12 +7,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gbtest.errors import InputError
+from gbtest.errors import InputError, InputErrors
 from gbtest.paths import shown
-from gbtest.schema import fail, read_toml
+from gbtest.schema import (
+    Errors,
+    Field,
+    Flag,
+    Integer,
+    ListOf,
+    Number,
+    Table,
+    Text,
+    fail,
+    optional,
+    read_toml,
+)
 from gbtest.tables import Curve
-
-RPM = 2.0 * 3.141592653589793 / 60.0
+from gbtest.units import RPM as RPM  # the EGS's speeds are in rpm
 
 
 @dataclass
@@ -52,121 +64,159 @@ class Calibration:
     startup: dict[str, float]
 
 
-def _num(file: str, where: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise fail(file, where, "expected a number")
-    return float(v)
+NUMBER = Number(finite=False)
+FILL_FIELDS = ("fast_bar", "fast_s", "low_bar", "low_s")
+NUMBERS = Table(rest=NUMBER, what="a table of numbers")
+SPEEDS = ListOf(NUMBER, "a list of output speeds (rpm), one per pedal position")
 
 
-def _table(file: str, data: dict[str, Any], key: str) -> dict[str, Any]:
-    t = data.get(key)
-    if not isinstance(t, dict):
-        raise fail(file, key, "missing table")
-    return t
+def _curves_match_pedal(sm: dict[str, Any], where: str, errs: Errors) -> None:
+    n = len(sm["pedal_pct"])
+    for kind in ("up", "down"):
+        for key, rpm in sm[kind].items():
+            if len(rpm) != n:
+                errs.add(f"{where}.{kind}.{key}", f"expected {n} speeds (rpm)")
+
+
+CALIBRATION = Table(
+    {
+        "egs": Field(Table({"cycle_s": Field(Number(unit="s", above=0.0))})),
+        "hardware": Field(
+            Table(
+                {
+                    "eds": Field(
+                        Table(
+                            rest=Table(
+                                {"eds": Field(Text()), "rising": optional(Flag(), False)},
+                                what="{ eds = 'EDSk', rising = bool }",
+                            )
+                        )
+                    ),
+                    "mv": Field(
+                        Table(
+                            {
+                                "gear": Field(Table(rest=ListOf(Integer(), "solenoid states"))),
+                                "shift": Field(Table(rest=ListOf(Integer(), "solenoid states"))),
+                            }
+                        )
+                    ),
+                },
+                rest=NUMBER,
+            )
+        ),
+        "gears": Field(
+            Table(
+                rest=Table(
+                    {
+                        "ratio": Field(NUMBER),
+                        "elements": optional(ListOf(Text(), "a list of elements"), []),
+                    }
+                )
+            )
+        ),
+        "elements": Field(
+            Table(rest=Table({"spring_bar": Field(NUMBER), "nm_per_bar": Field(NUMBER)}))
+        ),
+        "shares": Field(NUMBERS),
+        "shift_map": Field(
+            Table(
+                {
+                    "pedal_pct": Field(ListOf(NUMBER, "at least two pedal positions", min_len=2)),
+                    "up": Field(Table(rest=SPEEDS)),
+                    "down": Field(Table(rest=SPEEDS)),
+                    "kickdown_pct": Field(NUMBER),
+                },
+                check=_curves_match_pedal,
+            )
+        ),
+        "fill": Field(Table(rest=Table({k: Field(NUMBER) for k in FILL_FIELDS}))),
+        **{key: Field(NUMBERS) for key in ("phases", "line", "watchdog", "lockup", "startup")},
+    },
+    unknown="unknown table",
+)
 
 
 def load_calibration(
     path: str | Path, overrides: dict[str, Any] | None = None, origin: str | None = None
 ) -> Calibration:
     """Read the calibration; ``overrides`` (e.g. from a scenario) replace values by table.
-    With ``origin`` (the file the overrides come from), an error names that file."""
-    if origin is None or not overrides:
-        return _load(Path(path), overrides)
-    try:
-        return _load(Path(path), overrides)
-    except InputError as exc:
-        where = exc.field if exc.field.startswith("calibration.") else f"calibration.{exc.field}"
-        raise InputError(origin, where, exc.reason) from None
-
-
-def _load(path: Path, overrides: dict[str, Any] | None) -> Calibration:
+    With ``origin`` (the file the overrides come from), an error names that file, and where
+    an override has the wrong type, the calibration's own value."""
     path = Path(path)
     file = str(shown(path))
     data = read_toml(path, None)
-    for key, val in (overrides or {}).items():
-        if key not in data or not isinstance(data[key], dict) or not isinstance(val, dict):
-            raise fail(file, f"calibration.{key}", "no such calibration table to override")
-        _merge(data[key], val, f"calibration.{key}", file)
-    hw = _table(file, data, "hardware")
-    eds_of = {}
-    for name, spec in _table(file, hw, "eds").items():
-        if not isinstance(spec, dict) or not isinstance(spec.get("eds"), str):
-            raise fail(file, f"hardware.eds.{name}", "expected { eds = 'EDSk', rising = bool }")
-        eds_of[name] = EdsOf(spec["eds"], bool(spec.get("rising", False)))
-    mv = _table(file, hw, "mv")
-    gears = _table(file, data, "gears")
-    sm = _table(file, data, "shift_map")
-    pedal = [p / 100.0 for p in sm.get("pedal_pct", [])]
-    if len(pedal) < 2:
-        raise fail(file, "shift_map.pedal_pct", "expected at least two pedal positions")
+    replaced: dict[str, Any] = {}  # calibration.path -> the value an override replaced
+    try:
+        for key, val in (overrides or {}).items():
+            if key not in data or not isinstance(data[key], dict) or not isinstance(val, dict):
+                raise fail(file, f"calibration.{key}", "no such calibration table to override")
+            _merge(data[key], val, f"calibration.{key}", file, replaced)
+        return _build(data, file)
+    except InputError as exc:
+        if origin is None or not overrides:
+            raise
+        raise _in_origin(exc, origin, replaced) from None
 
-    def curves(kind: str) -> dict[str, Curve]:
-        out = {}
-        for key, rpm in _table(file, sm, kind).items():
-            if not isinstance(rpm, list) or len(rpm) != len(pedal):
-                raise fail(file, f"shift_map.{kind}.{key}", f"expected {len(pedal)} speeds (rpm)")
-            out[key] = Curve(pedal, [_num(file, f"shift_map.{kind}.{key}", r) * RPM for r in rpm])
-        return out
 
-    def numbers(key: str, sub: str | None = None) -> dict[str, float]:
-        tab = _table(file, data, key)
-        if sub is None:
-            return {k: _num(file, f"{key}.{k}", v) for k, v in tab.items()}
-        return {k: _num(file, f"{key}.{k}.{sub}", v.get(sub)) for k, v in tab.items()}
+def _in_origin(exc: InputError, origin: str, replaced: dict[str, Any]) -> InputError:
+    """The errors of overridden values, on the file the overrides come from."""
+    errors = []
+    for e in exc.errors if isinstance(exc, InputErrors) else [exc]:
+        where = e.field if e.field.startswith("calibration.") else f"calibration.{e.field}"
+        like = f" like the calibration's {replaced[where]!r}" if where in replaced else ""
+        errors.append(InputError(origin, where, e.reason + like))
+    return errors[0] if len(errors) == 1 else InputErrors(errors)
 
-    fills = {}
-    for name, spec in _table(file, data, "fill").items():
-        fills[name] = Fill(*(_num(file, f"fill.{name}.{k}", spec.get(k)) for k in
-                             ("fast_bar", "fast_s", "low_bar", "low_s")))  # fmt: skip
-    cal = Calibration(
+
+def _build(data: dict[str, Any], file: str) -> Calibration:
+    errs = Errors(file)
+    cal = CALIBRATION.read(data, "", errs)
+    errs.raise_any()
+    assert cal is not None
+    hw, sm, gears = cal["hardware"], cal["shift_map"], cal["gears"]
+    pedal = [p / 100.0 for p in sm["pedal_pct"]]
+    out = Calibration(
         file=file,
-        cycle_s=_num(file, "egs.cycle_s", _table(file, data, "egs").get("cycle_s")),
-        hw={k: _num(file, f"hardware.{k}", v) for k, v in hw.items() if not isinstance(v, dict)},
-        eds_of=eds_of,
-        mv_gear={str(k): list(v) for k, v in _table(file, mv, "gear").items()},
-        mv_shift={str(k): list(v) for k, v in _table(file, mv, "shift").items()},
-        ratio={str(k): _num(file, f"gears.{k}.ratio", v.get("ratio")) for k, v in gears.items()},
-        elements={str(k): list(v.get("elements", [])) for k, v in gears.items()},
-        spring_bar=numbers("elements", "spring_bar"),
-        nm_per_bar=numbers("elements", "nm_per_bar"),
-        shares=numbers("shares"),
-        up=curves("up"),
-        down=curves("down"),
-        kickdown=_num(file, "shift_map.kickdown_pct", sm.get("kickdown_pct")) / 100.0,
-        fill=fills,
-        phases=numbers("phases"),
-        line=numbers("line"),
-        watchdog=numbers("watchdog"),
-        lockup=numbers("lockup"),
-        startup=numbers("startup"),
-    )  # fmt: skip
+        cycle_s=cal["egs"]["cycle_s"],
+        hw={k: v for k, v in hw.items() if not isinstance(v, dict)},
+        eds_of={k: EdsOf(v["eds"], v["rising"]) for k, v in hw["eds"].items()},
+        mv_gear={k: list(v) for k, v in hw["mv"]["gear"].items()},
+        mv_shift={k: list(v) for k, v in hw["mv"]["shift"].items()},
+        ratio={k: v["ratio"] for k, v in gears.items()},
+        elements={k: list(v["elements"]) for k, v in gears.items()},
+        spring_bar={k: v["spring_bar"] for k, v in cal["elements"].items()},
+        nm_per_bar={k: v["nm_per_bar"] for k, v in cal["elements"].items()},
+        shares=cal["shares"],
+        up={k: Curve(pedal, [r * RPM for r in v]) for k, v in sm["up"].items()},
+        down={k: Curve(pedal, [r * RPM for r in v]) for k, v in sm["down"].items()},
+        kickdown=sm["kickdown_pct"] / 100.0,
+        fill={k: Fill(**v) for k, v in cal["fill"].items()},
+        phases=cal["phases"],
+        line=cal["line"],
+        watchdog=cal["watchdog"],
+        lockup=cal["lockup"],
+        startup=cal["startup"],
+    )
     for g in ("1", "2", "3", "4", "5"):
-        if g not in cal.ratio or g not in cal.mv_gear:
+        if g not in out.ratio or g not in out.mv_gear:
             raise fail(file, f"gears.{g}", "every forward gear needs a ratio and MV states")
     for a, b in (("1", "2"), ("2", "3"), ("3", "4"), ("4", "5")):
-        for key, tab in ((f"{a}-{b}", cal.up), (f"{b}-{a}", cal.down)):
+        for key, tab in ((f"{a}-{b}", out.up), (f"{b}-{a}", out.down)):
             if key not in tab:
                 raise fail(file, "shift_map", f"missing the line {key}")
-    return cal
+    return out
 
 
-def _merge(base: dict[str, Any], new: dict[str, Any], where: str, file: str) -> None:
+def _merge(
+    base: dict[str, Any], new: dict[str, Any], where: str, file: str, replaced: dict[str, Any]
+) -> None:
+    """The overrides into the calibration's tables: only values it has (their types are the
+    schema's to check, once merged); ``replaced`` notes what each replaced."""
     for k, v in new.items():
         if k not in base:
             raise fail(file, f"{where}.{k}", "no such calibration value to override")
         if isinstance(base[k], dict) and isinstance(v, dict):
-            _merge(base[k], v, f"{where}.{k}", file)
-        elif (
-            isinstance(base[k], dict)
-            or (
-                type(v) is not type(base[k])
-                and not (isinstance(v, int | float) and isinstance(base[k], int | float))
-            )
-            or isinstance(v, bool) != isinstance(base[k], bool)
-        ):
-            kinds = {dict: "a table", float: "a number", int: "a number", list: "a list",
-                     str: "a string", bool: "true or false"}  # fmt: skip
-            kind = kinds.get(type(base[k]), type(base[k]).__name__)
-            raise fail(file, f"{where}.{k}", f"expected {kind} like the calibration's {base[k]!r}")
+            _merge(base[k], v, f"{where}.{k}", file, replaced)
         else:
+            replaced[f"{where}.{k}"] = base[k]
             base[k] = v
