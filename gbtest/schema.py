@@ -40,14 +40,18 @@ class Errors:
         self.file = file
         self.unique = unique
         self.items: list[InputError] = []
+        self.count = 0  # every error recorded, a repeated one too: what a check compares
+        self._lines: set[str] = set()
 
     def add(self, where: str, reason: str) -> None:
         self.extend(InputError(self.file, where, reason))
 
     def extend(self, exc: InputError) -> None:
         for e in exc.errors if isinstance(exc, InputErrors) else [exc]:
-            if not (self.unique and any(str(e) == str(o) for o in self.items)):
+            self.count += 1
+            if not (self.unique and str(e) in self._lines):
                 self.items.append(e)
+                self._lines.add(str(e))
 
     @contextmanager
     def section(self) -> Iterator[None]:
@@ -356,7 +360,7 @@ class Table(Spec[dict[str, Any]]):
         if not isinstance(value, dict):
             errs.add(where, f"expected {self.what}")
             return None
-        mark = len(errs)
+        mark = errs.count
         path = f"{where}." if where else ""
         out: dict[str, Any] = {}
         unknown = [] if self.rest is not None else check_keys(value, self.fields, where, errs,
@@ -381,9 +385,9 @@ class Table(Spec[dict[str, Any]]):
                     got = self.rest.read(value[key], path + key, errs)
                     if got is not None:
                         out[key] = got
-        if len(errs) == mark and self.check is not None:
+        if errs.count == mark and self.check is not None:
             self.check(out, where, errs)
-        return out if len(errs) == mark or self.partial else None
+        return out if errs.count == mark or self.partial else None
 
 
 @cache

@@ -8,7 +8,14 @@ from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
-from gbtest.scenario.model import CONTROLLERS, DEFAULT_CIRCUIT, GEARS, MODE_BY_NAME, MODELS
+from gbtest.scenario.model import (
+    CONTROLLERS,
+    DEFAULT_CIRCUIT,
+    GEARS,
+    MODE_BY_NAME,
+    MODELS,
+    PLANT_OPTIONS,
+)
 from gbtest.schema import (
     Choice,
     CrossCheck,
@@ -35,9 +42,7 @@ HEAD = Table(
         "description": optional(Text(), ""),
         "tags": optional(ListOf(Text(), "a list of strings"), []),
         "model": optional(Choice(MODELS), "drivetrain"),
-        "network": optional(
-            Text()
-        ),  # the drivetrain model's; a plant model's comes with its circuit
+        "network": optional(Text()),  # the drivetrain model's (a plant's: its circuit's)
         "circuit": optional(Text("a circuit file in reference/"), DEFAULT_CIRCUIT),
         "duration": Field(Number("a duration", "s", above=0.0, what="a number")),
         "controller": optional(Choice(CONTROLLERS), "none"),
@@ -50,11 +55,9 @@ HEAD = Table(
 )
 
 PLANT = Table(
-    {
-        "step": optional(Number(above=0.0)),  # s, the causal model's
-        "method": optional(Choice(("BDF", "LSODA", "Radau"))),  # the acausal model's solver
-        "rtol": optional(Number(above=0.0)),
-        "atol": optional(Number(above=0.0)),
+    {  # the acausal model's solver method, else step or tolerances
+        key: optional(Choice(("BDF", "LSODA", "Radau")) if key == "method" else Number(above=0.0))
+        for key in PLANT_OPTIONS
     },
     what="a table of solver options",
     unknown="unknown option",
@@ -168,9 +171,9 @@ class NumberOrTable(Spec[dict[str, Any]]):
     def read(self, value: object, where: str, errs: Errors) -> dict[str, Any] | None:
         if isinstance(value, dict):
             return self.table.read(value, where, errs)
-        mark = len(errs)
-        self.number.read(value, where, errs)
-        return self.table.read({self.key: value}, where, errs) if len(errs) == mark else None
+        if self.number.read(value, where, errs) is None:
+            return None
+        return self.table.read({self.key: value}, where, errs)
 
 
 @dataclass(frozen=True)
