@@ -196,7 +196,7 @@ def run(
     from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
     from gbtest.run.runner import LoopChoice
     from gbtest.scenario.load import collect
-    from gbtest.session.variant import RunOptions, Task, how
+    from gbtest.session.variant import RunOptions, Task, how, run_task
 
     if controller not in (None, "virtual", "hardware"):
         typer.echo("gbtest: error: --controller: expected virtual or hardware", err=True)
@@ -312,7 +312,7 @@ def run(
     work_s = report_s = 0.0  # the scenarios' run time, and the reports' share of it
     t_loop = time.perf_counter()
     try:
-        for outcome in executor.run(tasks):
+        for outcome in executor.run(run_task, tasks):
             done += 1
             k, v, rid = todo[outcome.index]
             sc = v.scenario

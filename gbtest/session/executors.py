@@ -2,24 +2,26 @@
 processes (``-j N``), or on a Dask cluster (``--cluster tcp://HOST:8786``, or ``--cluster
 local`` for a ``distributed.LocalCluster`` on this machine).
 
-Every executor runs the same pure function, ``variant.run_task``, and yields each outcome as
-it finishes; what differs is only where the function runs. The distributed engine is Dask's,
-an optional extra (``pip install -e ".[cluster]"``): gbtest does not grow a scheduler of its
-own.
+Every executor runs a pure function of one job (``variant.run_task`` for a variant of
+``gbtest run``, ``build.build_task`` for a golden trace of ``gbtest reference build``) and
+yields each outcome as it finishes; what differs is only where the function runs. The
+distributed engine is Dask's, an optional extra (``pip install -e ".[cluster]"``): gbtest
+does not grow a scheduler of its own.
 """
 
 from __future__ import annotations
 
+import importlib
 import logging
 import re
 import signal
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from typing import Any, Protocol
+from dataclasses import dataclass, field
+from typing import Any, Protocol, TypeVar
 
 from gbtest.errors import GbtestError, SimulationError
-from gbtest.session.variant import Outcome, Task, run_task
 
 CONNECT_TIMEOUT_S = 10.0  # for a scheduler (and its first worker) to answer
 _ADDRESS = re.compile(r"tcp://[^:/\s]+:\d+")
@@ -31,10 +33,49 @@ class ClusterUnavailable(GbtestError):
     exit_code = 3
 
 
+@dataclass
+class Outcome:
+    """What a worker returns: the result or the error, and where and when it ran."""
+
+    index: int
+    result: Any = None  # what the job's function made (a ScenarioResult, a golden trace's path)
+    error: GbtestError | None = None
+    files: dict[str, bytes] = field(default_factory=dict)  # shipped: path in the run folder
+    worker: str = ""  # host:pid
+    started: float = 0.0  # time.time() on the worker
+    compute_s: float = 0.0  # the whole job on the worker, parse to written reports
+
+
+def portable(exc: GbtestError) -> GbtestError:
+    """The error as one that survives pickling (InputError's constructor takes three
+    arguments, which unpickling would not give it), with its exit code and partial trace."""
+    e = GbtestError(str(exc))
+    e.exit_code = exc.exit_code
+    if getattr(exc, "trace", None) is not None:
+        e.trace = exc.trace  # type: ignore[attr-defined]
+    return e
+
+
+class Job(Protocol):
+    """What an executor needs of a job besides the function that runs it."""
+
+    @property
+    def index(self) -> int: ...  # its position in the list of jobs, returned in its outcome
+
+    @property
+    def file(self) -> str: ...  # where it came from, for the message when its worker dies
+
+    @property
+    def key(self) -> str: ...  # its name on a Dask scheduler
+
+
+J = TypeVar("J", bound=Job)
+
+
 class Executor(Protocol):
     ships: bool  # its workers do not share this machine's run folder: they return the files
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]: ...
+    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]: ...
 
     def close(self) -> None: ...
 
@@ -44,18 +85,18 @@ class InProcess:
 
     ships = False
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
-        for t in tasks:
-            yield run_task(t)
+    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
+        for job in jobs:
+            yield work(job)
 
     def close(self) -> None:
         pass
 
 
-def _failed(task: Task, exc: BaseException) -> Outcome:
-    """A worker that died (or could not take the task) must not cost the run its report."""
-    err = SimulationError(f"{task.file}: worker failed: {type(exc).__name__}: {exc}")
-    return Outcome(task.index, error=err)
+def _failed(job: Job, exc: BaseException) -> Outcome:
+    """A worker that died (or could not take the job) must not cost the run its report."""
+    err = SimulationError(f"{job.file}: worker failed: {type(exc).__name__}: {exc}")
+    return Outcome(job.index, error=err)
 
 
 class Processes:
@@ -66,9 +107,9 @@ class Processes:
     def __init__(self, jobs: int) -> None:
         self.jobs = jobs
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
         with ProcessPoolExecutor(max_workers=self.jobs) as pool:
-            futures: dict[Future[Outcome], Task] = {pool.submit(run_task, t): t for t in tasks}
+            futures: dict[Future[Outcome], J] = {pool.submit(work, job): job for job in jobs}
             try:
                 for fut in as_completed(futures):
                     try:
@@ -118,8 +159,6 @@ class DaskCluster:
 
     def __init__(self, address: str, workers: int = 2) -> None:
         try:
-            import importlib
-
             # untyped for mypy: Dask's constructors carry no annotations
             distributed: Any = importlib.import_module("distributed")
         except ImportError:
@@ -164,15 +203,10 @@ class DaskCluster:
                 f"--cluster {address}: the scheduler has no workers after {CONNECT_TIMEOUT_S:g} s"
             ) from None
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
-        import importlib
-
+    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
         dask_completed: Any = importlib.import_module("distributed").as_completed
-        # keys from the variant ids: the scheduler's view names what runs
-        futures = {
-            self.client.submit(run_task, t, key=f"gbtest-{t.run_id}-{t.index}", pure=False): t
-            for t in tasks
-        }
+        # the jobs' keys name what runs in the scheduler's view
+        futures = {self.client.submit(work, job, key=job.key, pure=False): job for job in jobs}
         try:
             for fut in dask_completed(list(futures)):
                 try:

@@ -18,18 +18,31 @@ import os
 import socket
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from gbtest.can.dbc import Codec
+from gbtest.can.record import write_log
 from gbtest.errors import GbtestError, SimulationError
+from gbtest.paths import reference_file, safe_name
+from gbtest.report.html import scenario_plots
+from gbtest.report.rerun import write_rrd
+from gbtest.run.runner import LoopChoice, ScenarioResult, run_scenario
+from gbtest.scenario.load import _parse
+from gbtest.scenario.model import Scenario
+from gbtest.scoring import golden
+from gbtest.session.executors import Outcome, portable
+from gbtest.trace import Trace, save_trace, trace_path
 
 
 @dataclass(frozen=True)
 class RunOptions:
     """The command line's part of every task of a run."""
 
-    loop: Any  # runner.LoopChoice
+    loop: LoopChoice
     model: str | None = None  # --model for plant scenarios
     out: Path | None = None  # the run folder
     against: tuple[Path, float, float] | None = None  # golden folder, p_tol, time_tol
@@ -48,21 +61,13 @@ class Task:
     run_id: str  # as the client derived it
     options: RunOptions
 
-
-@dataclass
-class Outcome:
-    """What a worker returns: the result or the error, and where and when it ran."""
-
-    index: int
-    result: Any = None  # runner.ScenarioResult
-    error: GbtestError | None = None
-    files: dict[str, bytes] = field(default_factory=dict)  # shipped: path in the run folder
-    worker: str = ""  # host:pid
-    started: float = 0.0  # time.time() on the worker
-    compute_s: float = 0.0  # the whole task on the worker, parse to written reports
+    @property
+    def key(self) -> str:
+        """Its name on a Dask scheduler: the variant's id says what runs."""
+        return f"gbtest-{self.run_id}-{self.index}"
 
 
-def how(sc: Any, options: RunOptions) -> tuple[str | None, str | None]:
+def how(sc: Scenario, options: RunOptions) -> tuple[str | None, str | None]:
     """The plant model and the controller the command line chooses for this scenario, as the
     run id takes them."""
     model = options.model if sc.model != "drivetrain" else None
@@ -85,26 +90,14 @@ def run_task(task: Task) -> Outcome:
         else:
             out.result = _run(sc, opts, opts.out)
     except GbtestError as exc:
-        out.error = _portable(exc)
+        out.error = portable(exc)
     except Exception as exc:  # a bug in one variant must not cost the others their reports
         out.error = SimulationError(f"{task.file}: internal error: {type(exc).__name__}: {exc}")
     out.compute_s = time.perf_counter() - t0
     return out
 
 
-def _portable(exc: GbtestError) -> GbtestError:
-    """The error as one that survives pickling (InputError's constructor takes three
-    arguments, which unpickling would not give it), with its exit code and partial trace."""
-    e = GbtestError(str(exc))
-    e.exit_code = exc.exit_code
-    if getattr(exc, "trace", None) is not None:
-        e.trace = exc.trace  # type: ignore[attr-defined]
-    return e
-
-
-def _scenario(task: Task) -> Any:
-    from gbtest.scenario.load import _parse
-
+def _scenario(task: Task) -> Scenario:
     sc = _parse(task.doc, task.file)
     sc.name, sc.variant = task.name, task.variant
     rid = sc.run_id(task.options.loop.seed, *how(sc, task.options))
@@ -116,10 +109,8 @@ def _scenario(task: Task) -> Any:
     return sc
 
 
-def trace_digest(trace: dict[str, Any]) -> str:
+def trace_digest(trace: Trace) -> str:
     """SHA-256 over every signal's name, dtype, shape and bytes: equal traces, equal digest."""
-    import numpy as np
-
     h = hashlib.sha256()
     for key in sorted(trace):
         a = np.ascontiguousarray(trace[key])
@@ -128,39 +119,27 @@ def trace_digest(trace: dict[str, Any]) -> str:
     return h.hexdigest()[:16]
 
 
-def _run(sc: Any, opts: RunOptions, out: Path | None) -> Any:
+def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     """The scenario run, scored; with a report folder its trace, plots, CAN log and
     recording written there (and dropped from the result: they need not travel back)."""
-    from gbtest.run.runner import run_scenario
-
     r = run_scenario(sc, opts.model if sc.model != "drivetrain" else None, loop=opts.loop)
     r.stats["trace_sha256"] = trace_digest(r.trace)
     if opts.against is not None:
-        from gbtest.scoring import golden
-
         found = golden.load(opts.against[0], sc.name)
         if found is not None:
             r.against = golden.score(r.trace, *found, opts.against[1], opts.against[2])
     if out is None:
         return r
-    from gbtest.paths import safe_name
-    from gbtest.report.html import scenario_plots
-    from gbtest.trace import save_trace, trace_path
-
     t0 = time.perf_counter()
     r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
     if opts.plots == "all" or r.verdict != "pass":
         faults = [f.as_dict() for f in sc.faults]
         r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace)
     if opts.rerun:
-        from gbtest.report.rerun import write_rrd
-
         events, frames = _timeline(sc, r)
         write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)
     r.trace = {}
     if r.can_messages:
-        from gbtest.can.record import write_log
-
         r.can_log = write_log(out / "can" / f"{trace_path(out, sc.name).stem}.blf",
                               r.can_messages)  # fmt: skip
         r.can_messages = []
@@ -172,7 +151,7 @@ def _collect(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
 
 
-def _relocate(r: Any, tmp: Path, out: Path) -> None:
+def _relocate(r: ScenarioResult, tmp: Path, out: Path) -> None:
     """The result's file paths, from the worker's temporary folder to the run folder."""
     for attr in ("trace_file", "can_log"):
         path = getattr(r, attr)
@@ -180,7 +159,9 @@ def _relocate(r: Any, tmp: Path, out: Path) -> None:
             setattr(r, attr, out / Path(path).relative_to(tmp))
 
 
-def _timeline(sc: Any, r: Any) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
+def _timeline(
+    sc: Scenario, r: ScenarioResult
+) -> tuple[list[tuple[float, str]], list[tuple[float, str]]]:
     """The text logs of a recording: fault, shift, emergency and mode events; CAN frames."""
     events: list[tuple[float, str]] = []
     for f in sc.faults:
@@ -195,9 +176,6 @@ def _timeline(sc: Any, r: Any) -> tuple[list[tuple[float, str]], list[tuple[floa
     events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
     frames: list[tuple[float, str]] = []
     if r.can_messages:
-        from gbtest.can.dbc import Codec
-        from gbtest.paths import reference_file
-
         codec = Codec(reference_file("gearbox.dbc"))
         for m in r.can_messages:
             fr = codec.by_id.get(m.arbitration_id)
