@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 
 from gbtest import __version__
+from gbtest.errors import InputError
 from gbtest.report.junit import write_junit
 from gbtest.run.runner import ScenarioResult
+from gbtest.scoring.kpis import DEFINITIONS
 from gbtest.trace import save_trace, trace_path
 
 
@@ -49,8 +51,6 @@ def read_earlier(out: Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
             doc = json.loads(summary.read_text())
             old, sweeps = doc["scenarios"], dict(doc.get("sweeps", {}))
         except (ValueError, KeyError, TypeError):
-            from gbtest.errors import InputError
-
             raise InputError(str(summary), "", "not a gbtest summary") from None
         entries = {e["id"]: e for e in old if isinstance(e, dict) and e.get("id")}
     journal = out / JOURNAL
@@ -70,15 +70,16 @@ class SummaryWriter:
     def __init__(
         self,
         out: Path,
-        kept: Sequence[tuple[float, dict[str, Any]]] = (),
+        kept: Sequence[tuple[int, dict[str, Any]]] = (),
         sweeps: dict[str, Any] | None = None,
     ) -> None:
         """``kept``: (position, entry) of an earlier run that --resume keeps, in the file
         from the first write on, so that no moment leaves them out. ``sweeps``: the layout
-        (axes, heat maps) of each sweep in the run, for the report."""
+        (axes, heat maps) of each sweep in the run, for the report. Positions order the
+        entries (``session.resume``); an entry added without one goes after the others."""
         self.out = out
         self.entries: list[dict[str, Any]] = []
-        self._order: list[float] = []  # the scenarios' positions in the run, for a stable order
+        self._order: list[int] = []  # the scenarios' positions in the run, for a stable order
         self.write_s = 0.0  # wall time spent writing reports
         self.plots: dict[str, str] = {}  # scenario -> its plots, drawn where it ran
         self.sweeps = dict(sweeps or {})
@@ -94,7 +95,7 @@ class SummaryWriter:
     def add(
         self,
         r: ScenarioResult,
-        position: float | None = None,
+        position: int | None = None,
         extra: dict[str, Any] | None = None,
     ) -> None:
         t0 = time.perf_counter()
@@ -137,7 +138,7 @@ class SummaryWriter:
         name: str,
         message: str,
         trace: dict[str, np.ndarray] | None = None,
-        position: float | None = None,
+        position: int | None = None,
         extra: dict[str, Any] | None = None,
     ) -> None:
         """``extra``: e.g. the variant's id, swept values and sweep, for its heat-map cell."""
@@ -149,8 +150,8 @@ class SummaryWriter:
             entry["trace"] = str(path.relative_to(self.out))
         self._insert(position, entry)
 
-    def _insert(self, position: float | None, entry: dict[str, Any]) -> None:
-        pos = float(len(self.entries)) if position is None else position
+    def _insert(self, position: int | None, entry: dict[str, Any]) -> None:
+        pos = (self._order[-1] + 1 if self._order else 0) if position is None else position
         k = bisect.bisect_right(self._order, pos)
         self._order.insert(k, pos)
         self.entries.insert(k, entry)
@@ -168,8 +169,6 @@ class SummaryWriter:
         counts: dict[str, int] = {}
         for e in self.entries:
             counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
-        from gbtest.scoring.kpis import DEFINITIONS
-
         doc = {
             "gbtest": __version__,
             "counts": counts,

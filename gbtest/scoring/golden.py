@@ -109,32 +109,6 @@ def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], dict[str, Any]
     return decode(load_trace(npz)), prov
 
 
-def diff_runs(
-    run_a: Path, run_b: Path, p_tol_bar: float = 0.3, time_tol_s: float = 0.01
-) -> dict[str, Any]:
-    """Deviations, scenario by scenario, of run B's traces from run A's (the reference)."""
-    from gbtest.errors import InputError
-    from gbtest.trace import load_trace
-
-    def entries(run: Path) -> dict[str, dict[str, Any]]:
-        path = run / "summary.json"
-        if not path.is_file():
-            raise InputError(str(run), "", "no summary.json: not a gbtest run folder")
-        doc = json.loads(path.read_text())
-        return {e["name"]: e for e in doc["scenarios"] if e.get("trace")}
-
-    a, b = entries(run_a), entries(run_b)
-    common = [n for n in a if n in b]
-    if not common:
-        raise InputError(str(run_b), "", f"no scenario in common with {run_a}")
-    out: dict[str, Any] = {"reference": str(run_a), "other": str(run_b), "scenarios": {}}
-    for name in common:
-        ta, tb = load_trace(run_a / a[name]["trace"]), load_trace(run_b / b[name]["trace"])
-        prov = {"parameters_sha256": parameter_hash(), "built": None}
-        out["scenarios"][name] = score(tb, ta, prov, p_tol_bar, time_tol_s)["signals"]
-    return out
-
-
 def score(
     trace: dict[str, np.ndarray],
     ref: dict[str, np.ndarray],

@@ -18,6 +18,7 @@ import numpy as np
 
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.report.svgplot import subplots
+from gbtest.run.runner import run_scenario
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.deviation import SignalDeviation, compare_traces
 from gbtest.trace import Trace, save_trace
@@ -105,8 +106,6 @@ def compare_models(
     """Run both models and measure their deviations (the first model is the reference)."""
     traces: dict[str, Trace] = {}
     wall: dict[str, float] = {}
-    from gbtest.run.runner import run_scenario
-
     stroke = load_circuit(sc.network).cylinder(dip_filling).stroke
     for m in models:
         # as `gbtest run --model` runs it: closed loop with its controller, faults, start

@@ -1,0 +1,95 @@
+"""The variants of a command's files, and which of them a run selects (``-k``,
+``--variant``)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from gbtest.errors import GbtestError
+from gbtest.scenario.model import Scenario
+from gbtest.session.matrix import SweepInfo, Variant, load_variants
+
+
+@dataclass
+class Loaded:
+    """Every variant of the files (sweeps expanded), in the files' order; the files that
+    are bad, each with its error; the layout of each sweep by name."""
+
+    variants: list[Variant] = field(default_factory=list)
+    bad: list[tuple[Path, GbtestError]] = field(default_factory=list)
+    sweeps: dict[str, SweepInfo] = field(default_factory=dict)
+
+    def size(self, sweep: str | None) -> int:
+        """How many variants the sweep has (0 for a plain scenario)."""
+        return sum(1 for v in self.variants if sweep is not None and v.sweep == sweep)
+
+
+@dataclass(frozen=True)
+class Surveyed:
+    """One file: its variants and its sweep's layout, or the error that makes it bad."""
+
+    file: Path
+    variants: list[Variant] = field(default_factory=list)
+    sweep: SweepInfo | None = None  # None: a plain scenario (or a bad file)
+    error: GbtestError | None = None
+
+
+def survey(files: Sequence[Path]) -> Iterator[Surveyed]:
+    """Load each file in turn (``check`` and ``list`` show each as it loads)."""
+    for f in files:
+        try:
+            found, info = load_variants(f)
+        except GbtestError as exc:
+            yield Surveyed(f, error=exc)
+            continue
+        yield Surveyed(f, found, info)
+
+
+def load_files(files: Sequence[Path]) -> Loaded:
+    """Load each file; a bad one is kept aside with its error, the others still load."""
+    out = Loaded()
+    for s in survey(files):
+        if s.error is not None:
+            out.bad.append((s.file, s.error))
+            continue
+        out.variants += s.variants
+        if s.sweep is not None:
+            out.sweeps[s.sweep.name] = s.sweep
+    return out
+
+
+@dataclass(frozen=True)
+class Pick:
+    """A selected variant and its run id."""
+
+    variant: Variant
+    run_id: str
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.variant.scenario
+
+
+def matches(sc: Scenario, run_id: str, keyword: str | None) -> bool:
+    """-k: the text in the scenario's name or one of its tags, or the start of its id (a
+    number inside an id would pick unrelated variants)."""
+    return (
+        not keyword
+        or keyword in sc.name
+        or run_id.startswith(keyword)
+        or any(keyword in t for t in sc.tags)
+    )
+
+
+def select(
+    variants: Sequence[Variant], ids: Sequence[str], keyword: str | None, wanted: Sequence[str]
+) -> list[Pick]:
+    """The variants -k selects and, if any ids are wanted (--variant, lower case), whose id
+    starts with one of them; in the files' order."""
+    return [
+        Pick(v, rid)
+        for v, rid in zip(variants, ids, strict=True)
+        if matches(v.scenario, rid, keyword) and (not wanted or any(map(rid.startswith, wanted)))
+    ]

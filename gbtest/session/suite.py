@@ -1,0 +1,320 @@
+"""``gbtest run``: many scenarios and sweeps from the command line's options to a report
+folder, as two steps.
+
+``prepare(request)`` checks the options and the files, selects the variants (-k,
+--variant), plans a resumed run and chooses the executor; every refusal is a
+``GbtestError`` raised before anything is written. ``execute(suite, emit)`` runs the
+variants, writes summary.json, junit.xml and report.html, tells ``emit`` what happens as it
+happens (the events below) and returns the results table and the timings;
+``exit_code(report)`` says what the shell gets.
+
+A Ctrl-C stops the run and keeps the reports of what finished (exit code 130).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gbtest.errors import GbtestError
+from gbtest.plant.models import MODELS
+from gbtest.report.html import MAX_SWEEP_PLOTS, build_html
+from gbtest.report.rerun import _rr as rerun_sdk
+from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
+from gbtest.run.runner import LoopChoice
+from gbtest.scenario.load import collect
+from gbtest.session import resume
+from gbtest.session.executors import Executor, Outcome, make_executor
+from gbtest.session.options import bus_choice, check_tolerances, one_of
+from gbtest.session.selection import Loaded, Pick, load_files, select
+from gbtest.session.variant import RunOptions, Task, how, run_task
+
+CONTROLLERS = ("virtual", "hardware")
+VERDICTS = ("pass", "fail", "xfail", "error")  # the order of the counts line
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    """The options of ``gbtest run`` (None: not given)."""
+
+    paths: list[str]
+    keyword: str | None = None  # -k
+    variants: tuple[str, ...] = ()  # --variant, ids or id prefixes
+    out: Path | None = None
+    controller: str | None = None
+    bus: str | None = None
+    bitrate: int | None = None
+    config: Path | None = None
+    realtime: bool = False
+    jobs: int = 1
+    cluster: str | None = None
+    workers: int = 2
+    model: str | None = None
+    seed: int | None = None
+    against: Path | None = None
+    p_tol: float = 0.3  # bar
+    time_tol: float = 0.01  # s
+    resume: bool = False
+    rerun: bool = False
+
+
+# What execute tells as it goes.
+@dataclass(frozen=True)
+class FileRefused:
+    """A file that did not load (the others run)."""
+
+    file: Path
+    error: GbtestError
+
+
+@dataclass(frozen=True)
+class Resuming:
+    kept: int
+    to_run: int
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A variant finished: its verdict (or error), and the run's progress."""
+
+    done: int
+    total: int
+    name: str
+    verdict: str  # pass | fail | xfail | error
+    run_id: str
+    wall_s: float | None = None  # None for an error
+    left_s: float | None = None  # at the pace so far; None when nothing is known
+    error: GbtestError | None = None
+
+
+@dataclass(frozen=True)
+class Interrupted:
+    done: int
+    total: int
+
+
+Event = FileRefused | Resuming | Finished | Interrupted
+
+
+@dataclass(frozen=True)
+class Row:
+    """A line of the results table."""
+
+    name: str
+    verdict: str
+    gears: str
+    notes: str
+
+
+@dataclass
+class RunReport:
+    rows: list[Row]  # bad files first, then the selected variants in the files' order
+    out: Path
+    total_s: float  # the whole run, from the options checked to report.html written
+    work_s: float  # the scenarios' run time
+    writing_s: float  # the reports' share of it, and the client's writing
+    interrupted: bool = False
+    infra: bool = False  # the bus, the controller or the cluster went away
+    bad_input: bool = False  # a bad file, or a variant with bad input
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return {v: sum(1 for r in self.rows if r.verdict == v) for v in VERDICTS}
+
+
+def exit_code(report: RunReport) -> int:
+    """130 interrupted (128 + SIGINT, as shells report it), 3 infrastructure, 2 bad input,
+    1 a scenario failed or broke off, else 0."""
+    if report.interrupted:
+        return 130
+    if report.infra:
+        return 3
+    if report.bad_input:
+        return 2
+    counts = report.counts
+    return 1 if counts["fail"] or counts["error"] else 0
+
+
+@dataclass
+class Suite:
+    """A run checked and planned, its executor ready."""
+
+    request: RunRequest
+    loaded: Loaded
+    picks: list[Pick]
+    plan: resume.Plan
+    options: RunOptions  # the command line's part of the tasks, without the run folder
+    executor: Executor
+    sweeps: dict[str, Any]  # each sweep's layout for the report, earlier ones included
+    t_start: float  # when the options were taken
+
+
+def prepare(req: RunRequest) -> Suite:
+    """Check the options and the files, select and plan; nothing is written yet."""
+    t_start = time.perf_counter()
+    one_of("--controller", req.controller, CONTROLLERS)
+    one_of("--model", req.model, MODELS)
+    if req.cluster is not None and req.jobs > 1:
+        raise GbtestError("-j: with --cluster the cluster's workers run the variants "
+                          "(--workers N for a local one)")  # fmt: skip
+    choice = LoopChoice(req.controller, bus_choice(req.bus, req.bitrate, req.config),
+                        req.realtime, req.seed)  # fmt: skip
+    if req.rerun:
+        rerun_sdk()  # the SDK is an extra: say so before running anything
+    against = None
+    if req.against is not None:
+        if not req.against.is_dir():
+            raise GbtestError(f"--against: no folder {req.against}")
+        check_tolerances(req.p_tol, req.time_tol)
+        against = (req.against, req.p_tol, req.time_tol)
+    files = collect(req.paths)
+    if not files:
+        raise GbtestError(f"no scenario files in {' '.join(req.paths)}")
+    if req.resume and req.out is None:
+        raise GbtestError("--resume: name the run folder to resume with --out")
+    earlier: list[dict[str, Any]] = []
+    old_sweeps: dict[str, Any] = {}
+    if req.resume and req.out is not None:
+        earlier, old_sweeps = read_earlier(req.out)
+    options = RunOptions(choice, req.model, None, against, req.rerun)
+    loaded = load_files(files)
+    seeded = next((v for v in loaded.variants if "seed" in v.scenario.variant), None)
+    if req.seed is not None and seeded is not None:
+        raise GbtestError(f"--seed: the sweep {seeded.sweep} has a seed axis of its own "
+                          "(matrix.seeds): leave --seed out")  # fmt: skip
+    ids = [v.scenario.run_id(req.seed, *how(v.scenario, options)) for v in loaded.variants]
+    wanted = [w.lower() for w in req.variants]
+    picks = select(loaded.variants, ids, req.keyword, wanted)
+    if wanted and not picks:
+        raise GbtestError(f"--variant: no variant with id {', '.join(wanted)} in "
+                          f"{' '.join(req.paths)}")  # fmt: skip
+    planned = resume.plan(picks, earlier, first=len(loaded.bad))
+    hardware = choice.controller == "hardware" or any(
+        s.pick.scenario.controller == "hardware" for s in planned.todo
+    )
+    if (req.jobs > 1 or req.cluster is not None) and (hardware or req.realtime):
+        raise GbtestError(
+            "-j/--cluster: hardware and real-time runs are serial (one bus, paced to the wall "
+            "clock): run them without -j and --cluster"
+        )
+    executor = make_executor(req.jobs, req.cluster, req.workers)
+    sweeps = {**old_sweeps, **{name: info.as_dict() for name, info in loaded.sweeps.items()}}
+    return Suite(req, loaded, picks, planned, options, executor, sweeps, t_start)
+
+
+def run_suite(req: RunRequest, emit: Callable[[Event], None]) -> RunReport:
+    return execute(prepare(req), emit)
+
+
+def execute(suite: Suite, emit: Callable[[Event], None]) -> RunReport:
+    """Run the planned variants, write the reports, tell ``emit`` as it goes."""
+    req, todo, executor = suite.request, suite.plan.todo, suite.executor
+    try:
+        out = req.out if req.out is not None else new_run_dir(Path("reports"))
+        out.mkdir(parents=True, exist_ok=True)
+        writer = SummaryWriter(out, suite.plan.entries(), suite.sweeps)
+    except BaseException:
+        executor.close()
+        raise
+    rows = {k.position: _kept_row(k) for k in suite.plan.kept}
+    report = RunReport([], out, 0.0, 0.0, 0.0)
+    for n, (f, exc) in enumerate(suite.loaded.bad):
+        emit(FileRefused(f, exc))
+        writer.add_error(str(f), f.stem, str(exc), position=n)
+        rows[n] = Row(f.stem, "error", "", str(exc).splitlines()[0])
+        report.bad_input = True
+    if req.resume and suite.plan.entries():  # also when only unselected entries stay
+        emit(Resuming(len(suite.picks) - len(todo), len(todo)))
+    tasks = _tasks(suite, out)
+    done = 0
+    report_s = 0.0  # the reports' share of the scenarios' run time
+    t_loop = time.perf_counter()
+    try:
+        for outcome in executor.run(run_task, tasks):
+            done += 1
+            slot = todo[outcome.index]
+            left = _eta(time.perf_counter() - t_loop, done, len(todo))
+            _store(out, outcome.files)
+            row = rows[slot.position] = _record(writer, slot, outcome)
+            wall_s = outcome.result.wall_s if outcome.error is None else None
+            emit(Finished(done, len(todo), row.name, row.verdict, slot.pick.run_id, wall_s,
+                          left, outcome.error))  # fmt: skip
+            if outcome.error is not None:
+                if outcome.error.exit_code == 3:
+                    report.infra = True
+                    break  # the bus or the controller is gone: the rest cannot run either
+                report.bad_input = report.bad_input or outcome.error.exit_code == 2
+                continue
+            report.work_s += outcome.result.wall_s
+            report_s += outcome.result.stats.get("report_s", 0.0)
+    except KeyboardInterrupt:
+        emit(Interrupted(done, len(todo)))
+        report.interrupted = True
+    finally:
+        executor.close()
+        writer.close()
+    t_html = time.perf_counter()
+    build_html(out, writer.plots)
+    report.writing_s = report_s + writer.write_s + time.perf_counter() - t_html
+    report.total_s = time.perf_counter() - suite.t_start
+    report.rows = [rows[k] for k in sorted(rows)]
+    return report
+
+
+def _kept_row(kept: resume.Kept) -> Row:
+    e = kept.entry
+    notes = "; ".join(e.get("failures", []))
+    gears = " ".join(e.get("gear_sequence", []))
+    return Row(kept.pick.scenario.name, e["verdict"], gears, f"(kept) {notes}".strip())
+
+
+def _tasks(suite: Suite, out: Path) -> list[Task]:
+    """One task per variant to run; a large sweep's passes get no plots (report.html shows
+    at most MAX_SWEEP_PLOTS of a sweep's variants)."""
+    ships = suite.executor.ships
+    options = {
+        plots: dataclasses.replace(suite.options, out=out, ship=ships, plots=plots)
+        for plots in ("all", "failed")
+    }
+    tasks = []
+    for i, slot in enumerate(suite.plan.todo):
+        v, sc = slot.pick.variant, slot.pick.scenario
+        plots = "failed" if suite.loaded.size(v.sweep) > MAX_SWEEP_PLOTS else "all"
+        tasks.append(Task(i, v.doc, sc.file, sc.name, sc.variant, slot.pick.run_id,
+                          options[plots]))  # fmt: skip
+    return tasks
+
+
+def _record(writer: SummaryWriter, slot: resume.Slot, outcome: Outcome) -> Row:
+    """One finished variant into the summary; its line of the table."""
+    v, sc, rid, k = slot.pick.variant, slot.pick.scenario, slot.pick.run_id, slot.position
+    of_sweep = {"sweep": v.sweep} if v.sweep else {}  # the heat maps find it by this
+    if outcome.error is not None:
+        err = outcome.error
+        where = {"id": rid, "variant": sc.variant, **of_sweep}
+        writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), k, where)
+        return Row(sc.name, "error", "", str(err).splitlines()[0])
+    r = outcome.result
+    ran = {"worker": outcome.worker, "started": round(outcome.started, 4),
+           "compute_s": round(outcome.compute_s, 4)}  # fmt: skip
+    writer.add(r, k, {"run": ran, **of_sweep})
+    return Row(sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures))
+
+
+def _store(out: Path, files: dict[str, bytes]) -> None:
+    """Files a remote worker shipped back, into the run folder (and nowhere else)."""
+    for rel, data in files.items():
+        path = Path(rel)
+        if path.is_absolute() or ".." in path.parts:
+            continue
+        (out / path).parent.mkdir(parents=True, exist_ok=True)
+        (out / path).write_bytes(data)
+
+
+def _eta(elapsed: float, done: int, total: int) -> float | None:
+    """Time left at the pace so far (None when nothing is left or nothing is known)."""
+    return elapsed / done * (total - done) if 0 < done < total else None
