@@ -1,0 +1,56 @@
+"""Executors run any job's function: in this process or in worker processes, and a job
+that breaks its worker costs that job an error, not the run."""
+
+from __future__ import annotations
+
+import os
+import pickle
+from dataclasses import dataclass
+
+import pytest
+
+from gbtest.errors import InputError
+from gbtest.session.executors import InProcess, Outcome, Processes, make_executor, portable
+
+
+@dataclass(frozen=True)
+class _Job:
+    index: int
+    file: str = "job.toml"
+
+    @property
+    def key(self) -> str:
+        return f"job-{self.index}"
+
+
+def _square(job: _Job) -> Outcome:
+    if job.index == 2:
+        raise RuntimeError("the worker lost this job")
+    return Outcome(job.index, result=(job.index**2, os.getpid()))
+
+
+def test_in_process_runs_in_order_here() -> None:
+    ex = make_executor(1, None, 2)
+    assert isinstance(ex, InProcess) and not ex.ships
+    outcomes = list(ex.run(_square, [_Job(0), _Job(1), _Job(3)]))
+    assert [o.result for o in outcomes] == [(0, os.getpid()), (1, os.getpid()), (9, os.getpid())]
+
+
+def test_processes_turn_a_lost_job_into_its_error() -> None:
+    ex = make_executor(2, None, 2)
+    assert isinstance(ex, Processes)
+    outcomes = {o.index: o for o in ex.run(_square, [_Job(k) for k in range(4)])}
+    assert set(outcomes) == {0, 1, 2, 3}
+    lost = outcomes.pop(2).error
+    assert lost is not None and lost.exit_code == 1
+    assert str(lost) == "job.toml: worker failed: RuntimeError: the worker lost this job"
+    assert all(o.error is None and o.result[0] == o.index**2 for o in outcomes.values())
+    assert all(o.result[1] != os.getpid() for o in outcomes.values())  # they ran elsewhere
+
+
+def test_an_error_travels_between_processes_with_its_exit_code() -> None:
+    err = InputError("s.toml", "scenario.name", "expected a string")
+    with pytest.raises(TypeError):
+        pickle.loads(pickle.dumps(err))  # the reason portable() exists
+    back = pickle.loads(pickle.dumps(portable(err)))
+    assert str(back) == str(err) and back.exit_code == 2
