@@ -20,6 +20,7 @@ from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
 from gbtest.paths import default_gearbox
 from gbtest.scenario.load import collect
+from gbtest.session import suite
 from gbtest.session.build import Built, build_references
 from gbtest.session.compare import to_json
 from gbtest.session.compare_run import run_comparison
@@ -28,17 +29,6 @@ from gbtest.session.folders import open_recordings, rebuild_report
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
 from gbtest.session.selection import survey
-from gbtest.session.suite import (
-    Event,
-    FileRefused,
-    Finished,
-    Interrupted,
-    Resuming,
-    RunReport,
-    RunRequest,
-    exit_code,
-    run_suite,
-)
 
 app = typer.Typer(
     help="gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers. "
@@ -218,31 +208,31 @@ def run(
     the controller stops answering or the cluster does not answer, 130 when interrupted (the
     reports of the scenarios that finished stay, in every case).
     """
-    request = RunRequest(
+    request = suite.RunRequest(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun,
     )  # fmt: skip
-    report = _guarded(lambda: run_suite(request, _told))
+    report = _guarded(lambda: suite.run_suite(request, _told))
     _table(report)
-    _exit(exit_code(report))
+    _exit(suite.exit_code(report))
 
 
-def _told(event: Event) -> None:
+def _told(event: suite.Event) -> None:
     """What a run tells as it goes, on stderr."""
     match event:
-        case FileRefused(error=err):
+        case suite.FileRefused(error=err):
             _error(err)
-        case Resuming(kept=kept, to_run=to_run):
+        case suite.Resuming(kept=kept, to_run=to_run):
             typer.echo(f"resuming: {kept} kept, {to_run} to run", err=True)
-        case Finished():
+        case suite.Finished():
             if event.error is not None:
                 _error(event.error)
             _progress(event)
-        case Interrupted(done=done, total=total):
+        case suite.Interrupted(done=done, total=total):
             typer.echo(f"gbtest: interrupted: {done} of {total} scenarios ran", err=True)
 
 
-def _progress(ev: Finished) -> None:
+def _progress(ev: suite.Finished) -> None:
     took = f"  {ev.wall_s:.1f} s" if ev.wall_s is not None else ""
     ident = f"  id {ev.run_id}" if ev.run_id else ""
     eta = ""
@@ -252,7 +242,7 @@ def _progress(ev: Finished) -> None:
     typer.echo(f"[{ev.done}/{ev.total}] {ev.verdict:<5} {ev.name}{took}{ident}{eta}", err=True)
 
 
-def _table(report: RunReport) -> None:
+def _table(report: suite.RunReport) -> None:
     """The results table and the counts line, on stdout."""
     width = max([len(r.name) for r in report.rows] + [8])
     typer.echo(f"{'scenario':<{width}}  {'verdict':<7}  {'gears':<12}  notes")

@@ -129,8 +129,10 @@ def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path
 def test_golden_reference_build_and_a_run_scored_against_it(tmp_path: Path) -> None:
     golden = tmp_path / "golden"
     scen = str(ROOT / "scenarios" / "paper_n12.toml")
-    res = CliRunner().invoke(app, ["reference", "build", scen, "--out", str(golden)])
+    # -j 2: the build runs in a worker process of the session's executors
+    res = CliRunner().invoke(app, ["reference", "build", scen, "-j", "2", "--out", str(golden)])
     assert res.exit_code == 0, res.output
+    assert f"[1/1] paper_n12 -> {golden / 'paper_n12.npz'}" in res.stderr
     prov = json.loads((golden / "paper_n12.json").read_text())
     assert prov["model"] == "acausal" and prov["solver"]["method"] == "BDF"
     assert len(prov["parameters_sha256"]) == 64 and prov["scenario"] == "paper_n12"
@@ -239,3 +241,8 @@ def test_gbtest_diff_shows_where_two_runs_differ(tmp_path: Path) -> None:
         app, ["diff", str(tmp_path / "causal"), str(tmp_path / "causal"), "--json"]
     )
     assert all(d["max"] == 0.0 for d in json.loads(same.stdout)["scenarios"]["paper_n12"].values())
+    res = CliRunner().invoke(
+        app, ["diff", str(tmp_path / "causal"), str(tmp_path), "--p-tol", "-1"]
+    )
+    assert res.exit_code == 2
+    assert res.stderr == "gbtest: error: --p-tol: expected a pressure >= 0 bar, got -1\n"
