@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from gbtest.errors import InputError
-from gbtest.plant.acausal import AcausalPlant
-from gbtest.plant.causal import CausalPlant
+from gbtest.plant.models import make_plant
+from gbtest.run.closed_loop import ClosedLoop, LoopOptions
 from gbtest.scenario.load import load_scenario
 
 
@@ -21,11 +21,11 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
     T = sc.duration
     # The first causal run loads the compiled kernel from numba's cache (or compiles it).
     t0 = time.perf_counter()
-    CausalPlant(sc.network, sc.inputs).run(T)
+    make_plant("causal", sc.network, sc.inputs).run(T)
     first_s = time.perf_counter() - t0
     walls, kernels = [], []
     for _ in range(repeats):
-        p = CausalPlant(sc.network, sc.inputs)
+        p = make_plant("causal", sc.network, sc.inputs)
         t0 = time.perf_counter()
         p.run(T)
         walls.append(time.perf_counter() - t0)
@@ -40,11 +40,11 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
         "causal_first_run_s": first_s,
     }
     for method in ("BDF", "LSODA"):
-        ap = AcausalPlant(sc.network, sc.inputs, method=method)
-        t0 = time.perf_counter()
-        ap.sim.run(T, dt_out=1e-3)
-        wall = time.perf_counter() - t0
-        st = ap.sim.stats
+        ap = make_plant("acausal", sc.network, sc.inputs, options={"method": method})
+        ap.run(T)
+        # the solver's time (the run's own clock), not the trace's assembly after it
+        st = ap.stats
+        wall = st["wall_s"]
         key = "acausal" if method == "BDF" else "acausal_lsoda"
         out[f"{key}_rtf"] = T / wall
         out[f"{key}_steps"] = st["steps"]
@@ -57,8 +57,6 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
 
 def bench_realtime(scenario: Path, seconds: float) -> dict[str, Any]:
     """Real-time mode: the closed loop paced to the wall clock at 1 kHz for ``seconds``."""
-    from gbtest.run.closed_loop import ClosedLoop, LoopOptions
-
     sc = load_scenario(scenario)
     loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
     loop.run(seconds, realtime=True)
@@ -67,8 +65,6 @@ def bench_realtime(scenario: Path, seconds: float) -> dict[str, Any]:
 
 def bench_loop(scenario: Path, repeats: int = 3) -> dict[str, Any]:
     """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
-    from gbtest.run.closed_loop import ClosedLoop, LoopOptions
-
     sc = load_scenario(scenario)
     if sc.controller != "virtual":
         raise InputError(sc.file, "scenario.controller", "bench loop needs controller = 'virtual'")

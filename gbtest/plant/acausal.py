@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
 
@@ -16,39 +17,50 @@ from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import check_against
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
-from gbtest.mechanics.simulate import Simulator
+from gbtest.mechanics.simulate import Result, Simulator
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
-from gbtest.plant.base import SETTLE_S, Plant, mech_trace, plant_inputs, start_modes
+from gbtest.plant.base import (
+    SETTLE_S,
+    SWITCH_TOL,
+    Outputs,
+    Plant,
+    mech_trace,
+    plant_inputs,
+    start_modes,
+)
 from gbtest.plant.faults import FaultSchedule, plant_fault_targets, relock_mode, set_element_fault
 from gbtest.signals import Held, InputRef, Signal
 from gbtest.trace import Trace
+
+METHOD, RTOL, ATOL = "BDF", 1e-6, 1e-6
 
 
 class AcausalPlant(Plant):
     """The reference: lumped volumes at every node, scipy solve_ivp (BDF by default)."""
 
     model = "acausal"
+    OPTIONS: ClassVar[Mapping[str, float | str]] = {"method": METHOD, "rtol": RTOL, "atol": ATOL}
 
     def __init__(
         self,
         circuit: str | Path,
         inputs: Mapping[str, Signal],
-        method: str = "BDF",
-        rtol: float = 1e-6,
-        atol: float = 1e-6,
         source: str = "<inputs>",
-        held: bool = False,
+        closed_loop: bool = False,
         vehicle: Mapping[str, float] | None = None,
+        method: str = METHOD,
+        rtol: float = RTOL,
+        atol: float = ATOL,
     ) -> None:
-        super().__init__(circuit, inputs, source)
+        super().__init__(circuit, inputs, source, closed_loop, vehicle)
         self.h = 1e-3  # output interval in the closed loop
-        if held:
-            # Closed loop: every input is set from outside as the run goes on.
+        if closed_loop:
+            # Every input is set from outside as the run goes on.
             self.held = {k: Held(sig.value(0.0)) for k, sig in self.signals.items()}
             for name in plant_inputs(self.circuit):
                 self.held.setdefault(name, Held(0.0))
             self.signals = dict(self.held)
-        self._results: list[Any] = []
+        self._results: list[Result] = []
         # The pack forces drive the elements through their f/<element> inputs.
         self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
         net_inputs: dict[str, Signal] = dict(self.signals)
@@ -69,6 +81,7 @@ class AcausalPlant(Plant):
         self.sim = Simulator(
             self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd, track_work=False
         )
+        self._columns = self._output_columns()
 
     @property
     def time(self) -> float:
@@ -78,7 +91,7 @@ class AcausalPlant(Plant):
         # Each switch ends an integration segment: the solver restarts on the changed model.
         t0 = time.perf_counter()
         grid = np.linspace(0.0, t_end, round(t_end / dt_out) + 1)  # as Simulator.run's own
-        results: list[Any] = []
+        results: list[Result] = []
         for t_stop, fault in [*((sw[0], sw) for sw in schedule), (t_end, None)]:
             if t_stop > self.sim.t or (fault is None and not results):
                 # the first segment records from the start, as run() does; the later ones
@@ -133,22 +146,14 @@ class AcausalPlant(Plant):
         return float(self.sim.y[self.sim.ih + self.hyd.ix0 + c])
 
     # -- closed loop (the plant advances between controller instants) ---------------------
-    def reserve(self, duration: float) -> None:
-        return None
-
-    def warm_up(self) -> None:
-        return None
-
-    @property
-    def w(self) -> np.ndarray:
+    def _speeds(self) -> np.ndarray:
         return np.asarray(self.sim.y[: self.net.n])
 
     @property
     def recorded_steps(self) -> int:
         return sum(len(r.t) for r in self._results)
 
-    def advance(self, t_end: float, values: Mapping[str, float]) -> dict[str, float]:
-        """Hold these input values from now to t_end; the newest outputs (speeds)."""
+    def _advance(self, t_end: float, values: Mapping[str, float]) -> Outputs:
         now = self.sim.t
         for name, v in values.items():
             held = self.held[name]
@@ -160,20 +165,35 @@ class AcausalPlant(Plant):
             held.set(now, v)
         k0, k1 = round(now / self.h), round(t_end / self.h)
         grid = np.asarray(self.h * np.arange(k0 + 1, k1 + 1), dtype=np.float64)
-        res = self.sim.run(t_end, t_eval=grid)
+        # a fault switch before t_end ends a segment (the solver restarts on the changed
+        # model), as in an open-loop run
+        while self._pending and self._pending[0][0] < t_end - SWITCH_TOL:
+            t_switch, kind, target, value = self._pending.pop(0)
+            self._record(self.sim.run(t_switch, t_eval=grid[grid > self.sim.t + 1e-9]))
+            self.set_fault(kind, target, value)
+        res = self._record(self.sim.run(t_end, t_eval=grid[grid > self.sim.t + 1e-9]))
+        assert res.extra is not None
+        return Outputs(np.concatenate((res.w[-1], res.extra[-1])), self._columns)
+
+    def _record(self, res: Result) -> Result:
         self._results.append(res)
         self.stats.update(res.stats)
-        return {f"w/{name}": float(res.w[-1, i]) for name, i in self.net.index.items()}
+        return res
 
-    def output(self, row: Mapping[str, float], name: str) -> float:
-        return float(row[name])
+    def _output_columns(self) -> dict[str, int]:
+        """Where each output is in a row of the speeds followed by the hydraulic state."""
+        n, hyd = self.net.n, self.hyd
+        cols = {f"w/{name}": i for name, i in self.net.index.items()}
+        cols |= {f"p/{name.replace('cyl/', '')}": n + i for i, name in enumerate(hyd.nodes)}
+        cols |= {f"x/{cyl.name}": n + hyd.ix0 + c for c, cyl in enumerate(hyd.cyl)}
+        return cols
 
     def trace(self) -> Trace:
         if not self._results:
             return {"t": np.zeros(0)}
         return self._trace_of(_joined(self._results))
 
-    def _trace_of(self, res: Any) -> Trace:
+    def _trace_of(self, res: Result) -> Trace:
         net, hyd = self.net, self.hyd
         assert res.extra is not None
         H = res.extra
@@ -190,15 +210,16 @@ class AcausalPlant(Plant):
         return tr
 
 
-def _joined(rs: list[Any]) -> Any:
+def _joined(rs: list[Result]) -> Result:
     """Consecutive simulator results as one (events and statistics of the last)."""
-    from dataclasses import replace
-
     if len(rs) == 1:
         return rs[0]
-    cat = {
-        key: np.concatenate([getattr(r, key) for r in rs])
-        for key in ("t", "w", "phi", "a", "modes", "tau", "constraint_torques",
-                    "work_loads", "work_friction", "extra")
-    }  # fmt: skip
-    return replace(rs[-1], **cat)
+
+    def cat(key: str) -> np.ndarray:
+        return np.concatenate([getattr(r, key) for r in rs])
+
+    return replace(
+        rs[-1], t=cat("t"), w=cat("w"), phi=cat("phi"), a=cat("a"), modes=cat("modes"),
+        tau=cat("tau"), constraint_torques=cat("constraint_torques"),
+        work_loads=cat("work_loads"), work_friction=cat("work_friction"), extra=cat("extra"),
+    )  # fmt: skip

@@ -12,20 +12,34 @@ Outputs: ``p/<cylinder>``, ``p/line``, ``p/<node>``, ``x/<cylinder>``, ``w/<shaf
 ``mode/<element>``, ``tau/<element>``, ``T/out`` (gearbox output torque), ``a/vehicle``,
 ``v/vehicle``, ``gear/actual``, and the inputs themselves.
 
+The contract, the same for every formulation (the models by name: ``gbtest.plant.models``):
+
+    run(t_end)                   open loop on the input signals given at construction
+    advance(t_end, values)       closed loop (a plant made with closed_loop=True): hold these
+                                 input values up to t_end; the newest ``Outputs``
+    output(name), outputs        the newest value of one output, all of them
+    trace()                      what the advances recorded, as one trace
+    reserve(duration), warm_up() make a paced closed loop allocate and compile nothing on the
+                                 clock (nothing to do where a formulation needs nothing)
+    time, h, recorded_steps      the plant's time, its output interval in the closed loop, and
+                                 the instants the advances recorded
+
 Plant faults (``gbtest.plant.faults``) act the same way on every formulation:
 ``set_fault(kind, target, value)`` switches one from the plant's current time on (its
-neutral value clears it), and ``run_faulted`` runs open loop with faults switched at given
-times.
+neutral value clears it), ``run_faulted`` runs open loop with faults switched at given
+times, and ``schedule_faults`` hands the plant the switches of a whole run, which ``run``
+and ``advance`` then make on the way. When a switch happens is the plant's business: a
+fixed-step formulation makes it on its step nearest the instant asked for.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -37,6 +51,7 @@ from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.plant.causal_pack import initial_modes
 from gbtest.plant.faults import (
     _FAULT_VALUES,
     PLANT_FAULTS,
@@ -48,6 +63,9 @@ from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
 
 NO_GEAR = np.nan
+# s within which a fault switch counts as due at the plant's time: the closed loop's instants
+# are sums of steps, the switch instants decimal numbers from a scenario file
+SWITCH_TOL = 1e-9
 # s a rolling start lets the hydraulics settle with the drivetrain held: several fill times of
 # the largest cylinder and EDS lags, so that every engaged element starts at its pressure
 SETTLE_S = 1.0
@@ -83,17 +101,52 @@ def plant_inputs(circuit: Circuit) -> set[str]:
     return known | {f"mv/{m.name}" for m in circuit.mvs}
 
 
+class Outputs(Mapping[str, float]):
+    """The named outputs of one instant (``p/line``, ``w/IN``, ...), read-only: a row of
+    values and the column of each name, both the plant's own and not copied (the record of a
+    run keeps its rows), so that the 1 kHz loop pays for a lookup, not for a dict."""
+
+    __slots__ = ("_columns", "_row")
+
+    def __init__(self, row: np.ndarray, columns: Mapping[str, int]) -> None:
+        self._row = row
+        self._columns = columns
+
+    def __getitem__(self, name: str) -> float:
+        return float(self._row[self._columns[name]])
+
+    output = __getitem__
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+
 class Plant(ABC):
     """Gearbox hydraulics and drivetrain, driven by actuator and driver inputs."""
 
-    model = ""
+    model: ClassVar[str] = ""
+    # the options a model takes (beside circuit, inputs, source, closed_loop and vehicle),
+    # with their defaults: ``gbtest.plant.models`` refuses the others
+    OPTIONS: ClassVar[Mapping[str, float | str]] = {}
+    realtime: ClassVar[bool] = False  # fast enough to be paced to the wall clock
     net: Network
+    h: float  # s, the output interval of the closed loop (one recorded instant per h)
 
     def __init__(
-        self, circuit: str | Path, inputs: Mapping[str, Signal], source: str = "<inputs>"
+        self,
+        circuit: str | Path,
+        inputs: Mapping[str, Signal],
+        source: str = "<inputs>",
+        closed_loop: bool = False,
+        vehicle: Mapping[str, float] | None = None,
     ) -> None:
         self.circuit: Circuit = load_circuit(circuit)
         self.source = source
+        self.closed_loop = closed_loop
+        self.vehicle = dict(vehicle or {})  # overrides of the network's vehicle parameters
         known = plant_inputs(self.circuit)
         for name in inputs:
             if name not in known:
@@ -108,15 +161,74 @@ class Plant(ABC):
         self.faults: dict[tuple[str, str], float] = {}  # active: (kind, target) -> value
         self._rolling: RollingStart | None = None
         self._state = InitialState()
+        self._pending: list[tuple[float, str, str, float]] = []  # fault switches to make
+        self._outputs: Outputs | None = None  # the last advance's
 
     def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
-        """Simulate from t = 0 to t_end (s); outputs every dt_out."""
-        return self._run_schedule(t_end, [], dt_out)
+        """Open loop from the plant's time (t = 0 but for a continued run) to t_end (s);
+        outputs every dt_out. The scheduled fault switches due by t_end are made on the way."""
+        due = [sw for sw in self._pending if sw[0] <= t_end + 1e-12]
+        del self._pending[: len(due)]
+        return self._run_schedule(t_end, due, dt_out)
 
     @property
     @abstractmethod
     def time(self) -> float:
         """The plant's current time, s."""
+
+    # -- the closed loop -----------------------------------------------------------------------
+    def advance(self, t_end: float, values: Mapping[str, float]) -> Outputs:
+        """Hold these input values (the others as before) from the plant's time to t_end;
+        the newest outputs. The fault switches scheduled on the way are made at their
+        instants. Only a plant made with closed_loop=True advances."""
+        if not self.closed_loop:
+            raise ValueError(
+                f"a {self.model} plant made for the open loop runs, it does not advance: "
+                "make it with closed_loop=True"
+            )
+        if self._pending:
+            self._switch_due()
+        self._outputs = self._advance(t_end, values)
+        return self._outputs
+
+    @abstractmethod
+    def _advance(self, t_end: float, values: Mapping[str, float]) -> Outputs:
+        """advance, the switches due now made: hold the values from now on, make the
+        scheduled switches due before t_end at their instants."""
+
+    @property
+    def outputs(self) -> Outputs:
+        """The newest outputs: the last advance's, before the first the speeds of the
+        plant's initial (or rolling-start) state."""
+        if self._outputs is not None:
+            return self._outputs
+        return Outputs(self._speeds(), {f"w/{name}": i for name, i in self.net.index.items()})
+
+    def output(self, name: str) -> float:
+        """The newest value of one named output."""
+        return self.outputs[name]
+
+    @abstractmethod
+    def _speeds(self) -> np.ndarray:
+        """The shaft speeds now, rad/s, by shaft index."""
+
+    @abstractmethod
+    def trace(self) -> Trace:
+        """What the advances recorded, as one trace (with the inputs held)."""
+
+    @property
+    @abstractmethod
+    def recorded_steps(self) -> int:
+        """The instants the advances recorded so far."""
+
+    def reserve(self, duration: float) -> None:
+        """Make room for the record of a closed-loop run of this duration now, not on the
+        clock (a formulation that records in lists needs nothing)."""
+        return None
+
+    def warm_up(self) -> None:
+        """Load or compile what the first step needs now, not on the clock."""
+        return None
 
     # -- a rolling start ---------------------------------------------------------------------
     def start(self, state: InitialState) -> None:
@@ -168,6 +280,35 @@ class Plant(ABC):
     @abstractmethod
     def _settle(self, rs: RollingStart, values: dict[str, float]) -> None:
         """Hold values from t = 0; settle the hydraulics at the speeds of rs."""
+
+    # -- when fault switches happen ------------------------------------------------------------
+    def schedule_faults(self, schedule: FaultSchedule) -> None:
+        """Hand the plant the fault switches (t, kind, target, value) of a whole run, sorted
+        by t: those due now act at once (before a rolling start: while it settles), the
+        others on the way of ``run`` and ``advance``, each at ``_switch_time(t)``. Raises
+        ValueError (one sentence) for an unknown fault or an unsorted schedule."""
+        last = self._pending[-1][0] if self._pending else self.time
+        for t, kind, target, value in schedule:
+            self._checked_fault(kind, target, value)
+            if not t >= last - 1e-12:
+                raise ValueError(
+                    f"fault switch {kind} on {target} at {t:g} s: the schedule must be sorted "
+                    f"by time, from the plant's time {self.time:g} s on"
+                )
+            last = t
+        self._pending += schedule
+        self._switch_due()
+
+    def _switch_time(self, t: float) -> float:
+        """The instant the plant makes a switch asked for at t (exactly t: a variable-step
+        formulation ends a segment there)."""
+        return t
+
+    def _switch_due(self) -> None:
+        """Make the scheduled switches due at the plant's time."""
+        now = self.time + SWITCH_TOL
+        while self._pending and self._switch_time(self._pending[0][0]) <= now:
+            self.set_fault(*self._pending.pop(0)[1:])
 
     @abstractmethod
     def _piston(self, c: int) -> float:
@@ -265,8 +406,6 @@ class StartCheck:
 def start_modes(net: Network, rs: RollingStart) -> np.ndarray:
     """Modes at a rolling start: the gear's elements stuck, the rest by their slip (as at
     rest: an unpressurised element at zero slip is freed by the first step)."""
-    from gbtest.plant.causal_pack import initial_modes
-
     modes = initial_modes(net, rs.w)
     modes[list(rs.stuck)] = STUCK
     return modes

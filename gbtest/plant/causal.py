@@ -8,6 +8,7 @@ import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -17,28 +18,32 @@ from gbtest.hydraulics.circuit import check_against
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
-from gbtest.plant.base import SETTLE_S, Plant, mech_trace, start_modes
+from gbtest.plant.base import SETTLE_S, SWITCH_TOL, Outputs, Plant, mech_trace, start_modes
+from gbtest.plant.causal_pack import INPUT_COLUMNS, initial_modes, pack, sample_inputs
 from gbtest.plant.faults import FaultSchedule, plant_fault_targets, relock_mode, set_element_fault
 from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
+
+STEP = 1e-3  # s
 
 
 class CausalPlant(Plant):
     """The real-time model: fixed causality, fixed step (1 ms by default), compiled step."""
 
     model = "causal"
+    OPTIONS: ClassVar[Mapping[str, float | str]] = {"step": STEP}
+    realtime = True
 
     def __init__(
         self,
         circuit: str | Path,
         inputs: Mapping[str, Signal],
-        step: float = 1e-3,
         source: str = "<inputs>",
+        closed_loop: bool = False,
         vehicle: Mapping[str, float] | None = None,
+        step: float = STEP,
     ) -> None:
-        super().__init__(circuit, inputs, source)
-        from gbtest.plant.causal_pack import initial_modes, pack
-
+        super().__init__(circuit, inputs, source, closed_loop, vehicle)
         self.h = step
         self.net = load_network(
             self.circuit.mechanics, dict(self.signals), vehicle_overrides(vehicle)
@@ -66,8 +71,6 @@ class CausalPlant(Plant):
         for j, name in enumerate(self.circuit.routing.mvs):
             m0 = 1.0 if self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0) > 0.5 else 0.0
             self.mv_s[j] = (m0, m0, -1.0)  # settled at the initial command
-        from gbtest.plant.causal_pack import INPUT_COLUMNS
-
         names = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
         names += [f"mv/{name}" for name in self.circuit.routing.mvs]
         self.column = {name: j for j, name in enumerate(names)}
@@ -160,22 +163,17 @@ class CausalPlant(Plant):
     def time(self) -> float:
         return self.step_index * self.h
 
+    def _switch_time(self, t: float) -> float:
+        """A fault switch happens on the step nearest the instant asked for."""
+        return round(t / self.h) * self.h
+
     def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
         """Open loop: the inputs are the signals given at construction; the run is stepped in
-        pieces between the fault switches (chunked runs are bit-identical to one run)."""
-        from gbtest.plant.causal_pack import sample_inputs
-
+        pieces between the fault switches, each on the step nearest its instant (chunked runs
+        are bit-identical to one run)."""
         h, k0 = self.h, self.step_index
         nsteps, stride = self._steps(t_end, dt_out)
-        cuts = []
-        for t, kind, target, _ in schedule:
-            k = round(t / h)
-            if abs(k * h - t) > 1e-9 * max(1.0, t):
-                raise ValueError(
-                    f"fault switch {kind} on {target} at {t:g} s: the causal plant switches "
-                    f"faults on its steps, multiples of {h:g} s"
-                )
-            cuts.append(k - k0)
+        cuts = [round(t / h) - k0 for t, *_ in schedule]
         ts = h * (k0 + np.arange(nsteps))
         t0 = time.perf_counter()
         inputs = sample_inputs(self.act, self.signals, ts)
@@ -256,9 +254,12 @@ class CausalPlant(Plant):
     def recorded_steps(self) -> int:
         return self._filled
 
-    def advance(self, t_end: float, values: Mapping[str, float]) -> np.ndarray:
-        """Closed loop: hold these input values (the rest as before) up to t_end; the newest
-        output row. The rows are kept; ``trace()`` assembles them."""
+    def _speeds(self) -> np.ndarray:
+        return self.w
+
+    def _advance(self, t_end: float, values: Mapping[str, float]) -> Outputs:
+        """The output rows are kept (``trace()`` assembles them); the newest is the outputs,
+        not copied."""
         nsteps, _ = self._steps(t_end, self.h)
         for name, v in values.items():
             self.held[self.column[name]] = v
@@ -267,13 +268,29 @@ class CausalPlant(Plant):
             self.reserve(2.0 * max(t_end, 1.0))
         inputs = self._in_buf[i0 : i0 + nsteps]
         inputs[:] = self.held
-        out = self._kernel(inputs, 1, self._out_buf[i0 : i0 + nsteps])
+        out = self._out_buf[i0 : i0 + nsteps]
+        if self._pending and self._pending[0][0] < t_end - SWITCH_TOL:
+            a = self._steps_to_switches(inputs, out)
+            self._kernel(inputs[a:], 1, out[a:])
+        else:
+            self._kernel(inputs, 1, out)
         self._filled = i0 + nsteps
-        return np.asarray(out[-1])
+        return Outputs(out[-1], self.out_col)
 
-    def output(self, row: np.ndarray, name: str) -> float:
-        """One named output (``p/line``, ``w/IN``, ...) from an output row."""
-        return float(row[self.out_col[name]])
+    def _steps_to_switches(self, inputs: np.ndarray, out: np.ndarray) -> int:
+        """The steps of an advance up to each scheduled fault switch inside it, then the
+        switch (chunked runs are bit-identical to one run); the steps taken."""
+        a, k0 = 0, self.step_index
+        while self._pending:
+            b = round(self._pending[0][0] / self.h) - k0
+            if b >= len(inputs):
+                break
+            if b > a:
+                self._kernel(inputs[a:b], 1, out[a:b])
+                a = b
+            _, kind, target, value = self._pending.pop(0)
+            self.set_fault(kind, target, value)
+        return a
 
     def trace(self) -> Trace:
         n = self._filled

@@ -14,6 +14,7 @@ import itertools
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import can
@@ -32,8 +33,8 @@ from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import reference_file
-from gbtest.plant.acausal import AcausalPlant
-from gbtest.plant.causal import CausalPlant
+from gbtest.plant.base import Plant
+from gbtest.plant.models import make_plant
 from gbtest.run.start import rolling
 from gbtest.scenario.model import DRIVER_INPUTS, MANUAL_GEAR
 from gbtest.signals import Signal
@@ -103,7 +104,7 @@ class ClosedLoop:
 
     def __init__(
         self,
-        circuit: Any,
+        circuit: str | Path,
         inputs: Mapping[str, Signal],
         options: LoopOptions | None = None,
         source: str = "<inputs>",
@@ -115,14 +116,10 @@ class ClosedLoop:
         self.driver = dict(inputs)
         # the manual-gate gear is for the controller only: the valve body sees D
         inputs = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
-        self.plant: Any
-        vehicle = self.opts.vehicle
-        if model == "acausal":
-            # The reference advances between controller instants, in lock-step only.
-            self.plant = AcausalPlant(circuit, inputs, source=source, held=True, vehicle=vehicle)
-        else:
-            self.plant = CausalPlant(circuit, inputs, source=source, vehicle=vehicle)
-        self.model = model
+        # The reference advances between controller instants too, in lock-step only.
+        self.plant: Plant = make_plant(
+            model, circuit, inputs, source, closed_loop=True, vehicle=self.opts.vehicle
+        )
         self.codec = Codec(reference_file("gearbox.dbc"))
         self.cal = load_calibration(
             reference_file("egs", "calibration.toml"), self.opts.calibration
@@ -133,7 +130,8 @@ class ClosedLoop:
             {e.name: e.i_high for e in self.plant.circuit.eds},
             {k: lo for k, (lo, _) in self.codec.frame("GBX_SENSORS").limits.items()},
         )
-        self._plant_faults = self.inject.plant_schedule()
+        # the plant faults due at t = 0 act from the start (of a rolling start too)
+        self.plant.schedule_faults(self.inject.plant_schedule())
         self._io_faults, self._sensor_faults = self.inject.of("io"), self.inject.of("sensor")
         self._diag_signals = self.codec.frame("GBX_DIAG").signals
         self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
@@ -187,13 +185,8 @@ class ClosedLoop:
             can.Message(arbitration_id=fr.frame_id, data=data, is_extended_id=False, timestamp=now)
         )
 
-    def _rest_bus(self, k: int, now: float, row: np.ndarray | None, request: float) -> None:
-        p = self.plant
-
-        def out(name: str) -> float:
-            # before the first step: the plant's initial speeds
-            return p.output(row, name) if row is not None else float(p.w[p.net.index[name[2:]]])
-
+    def _rest_bus(self, k: int, now: float, request: float) -> None:
+        out = self.plant.output  # before the first step: the plant's initial speeds
         w_e = out("w/engine")
         pedal = self.driver.get("pedal")
         ped = pedal.value(now) if pedal is not None else 0.0
@@ -273,17 +266,14 @@ class ClosedLoop:
             elif d.name == "EGS_STATUS":
                 self._status = v
 
-    def _cycle(self, k: int, now: float, row: np.ndarray | None) -> dict[str, float]:
+    def _cycle(self, k: int, now: float) -> dict[str, float]:
         """One controller cycle: rest bus out, the controller's answer in."""
-        self._rest_bus(k, now, row, self._request)
+        self._rest_bus(k, now, self._request)
         if self.egs is not None:
             self.egs.cycle(now)
         values, request = self._actuators()
         if self._io_faults:
             self.inject.actuators(values, now)
-        while self._plant_faults and self._plant_faults[0][0] <= now + 1e-9:
-            _, kind, target, value = self._plant_faults.pop(0)
-            self.plant.set_fault(kind, target, value)
         for name in DRIVER_INPUTS:
             sig = self.driver.get(name)
             if sig is not None:
@@ -297,7 +287,7 @@ class ClosedLoop:
     def _power_on(self) -> dict[str, float]:
         """A rolling start: the controller's first answer to the plant's initial state (the
         rest bus at t = 0, for a few cycles when the controller is another node), under which
-        the plant's hydraulics settle. The plant faults due at t = 0 act from the start."""
+        the plant's hydraulics settle (under the plant faults due at t = 0)."""
         state = self.opts.initial
         assert state is not None
         values = rolling(
@@ -310,7 +300,7 @@ class ClosedLoop:
         """The controller's answer to the rest bus at t = 0. Another node may still be
         waking up (up to the grace time) and may answer first to older frames: it gets
         POWER_ON_S of the rolling state after its first answer."""
-        values = self._cycle(0, 0.0, None)
+        values = self._cycle(0, 0.0)
         if self.egs is not None:
             return values
         start = time.perf_counter()
@@ -322,27 +312,26 @@ class ClosedLoop:
                     {},
                 )
             time.sleep(self.cal.cycle_s)
-            values |= self._cycle(0, 0.0, None)
+            values |= self._cycle(0, 0.0)
         deadline = time.perf_counter() + POWER_ON_S
         while time.perf_counter() < deadline:
             time.sleep(self.cal.cycle_s)
-            values |= self._cycle(0, 0.0, None)
+            values |= self._cycle(0, 0.0)
         return values
 
     def run(self, duration: float, realtime: bool = False) -> Trace:
         """Lock-step (as fast as possible, deterministic) or paced to the wall clock."""
         if realtime or self.controller == "hardware":
-            if self.model == "acausal":
+            if not self.plant.realtime:
                 raise InputError("", "--realtime", "the acausal reference runs in lock-step only")
             return self._run_realtime(duration)
         h = self.cal.cycle_s
-        row: np.ndarray | None = None
         self.plant.reserve(duration)
         try:
             first = self._power_on() if self.opts.initial is not None else None
             for k in range(round(duration / h)):
-                values = first if k == 0 and first is not None else self._cycle(k, k * h, row)
-                row = self.plant.advance((k + 1) * h, values)
+                values = first if k == 0 and first is not None else self._cycle(k, k * h)
+                self.plant.advance((k + 1) * h, values)
         finally:
             self.close()
         return self._trace()
@@ -351,7 +340,6 @@ class ClosedLoop:
         h_plant, h_ctrl = self.plant.h, self.cal.cycle_s
         per_cycle = round(h_ctrl / h_plant)
         grace = GRACE_S
-        row: np.ndarray | None = None
         self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
         threaded = self.harness_bus.reader is not None
@@ -384,9 +372,9 @@ class ClosedLoop:
                 if j == 0 and first is not None:
                     values = first
                 elif j % per_cycle == 0:
-                    values = self._cycle(j // per_cycle, j * h_plant, row)
+                    values = self._cycle(j // per_cycle, j * h_plant)
                     self._watch_answers(start, j * h_plant, grace)
-                row = self.plant.advance((j + 1) * h_plant, values)
+                self.plant.advance((j + 1) * h_plant, values)
                 late_ms[j] = 1e3 * late
                 step_ms[j] = 1e3 * (time.perf_counter() - start)
                 self.timing.steps = j + 1

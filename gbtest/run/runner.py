@@ -14,7 +14,7 @@ from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import simulate
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import mech_trace
-from gbtest.plant.models import make_plant
+from gbtest.plant.models import make_plant, options_for
 from gbtest.run.start import rolling
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.expectations import (
@@ -157,18 +157,14 @@ def run_scenario(
 
         inject = Injection(sc.faults, seed)
         plant = make_plant(
-            model, sc.network, _forced(sc, inject), sc.file, vehicle=sc.vehicle, **sc.plant
-        )
-        schedule = inject.plant_schedule()
+            model, sc.network, _forced(sc, inject), sc.file, vehicle=sc.vehicle,
+            options=options_for(model, sc.plant),
+        )  # fmt: skip
+        # those due at t = 0 act at once: while the hydraulics settle, as in the closed loop
+        plant.schedule_faults(inject.plant_schedule())
         if sc.initial is not None:
-            # the faults there from the start act while the hydraulics settle, as in the loop
-            while schedule and schedule[0][0] <= 0.0:
-                plant.set_fault(*schedule.pop(0)[1:])
             rolling(plant, sc.initial, sc.faults, sc.file, lambda: None, "the inputs at t = 0")
-        if model == "causal":  # the fixed-step model switches on its step
-            h = float(sc.plant.get("step", 1e-3))
-            schedule = [(round(t / h) * h, kind, target, v) for t, kind, target, v in schedule]
-        trace = plant.run_faulted(sc.duration, schedule) if schedule else plant.run(sc.duration)
+        trace = plant.run(sc.duration)
         net = plant.net
         events = mode_events(trace, net)
         stats = dict(plant.stats)

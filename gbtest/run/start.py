@@ -5,17 +5,17 @@ first commands leave open, the others that they apply besides."""
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.mechanics.initial import InitialState
+from gbtest.plant.base import Plant
 
 # faults that may leave a gear's element without pressure from the start, by design
 _ACTING_ON_THE_GEAR = ("plant", "io")
 
 
-def start(plant: Any, state: InitialState, source: str) -> None:
+def start(plant: Plant, state: InitialState, source: str) -> None:
     """Put the plant at the state's speeds (before the controller sees it)."""
     try:
         plant.start(state)
@@ -24,7 +24,7 @@ def start(plant: Any, state: InitialState, source: str) -> None:
 
 
 def settle(
-    plant: Any,
+    plant: Plant,
     state: InitialState,
     faults: Sequence[FaultInstance],
     source: str,
@@ -54,7 +54,7 @@ def settle(
 
 
 def rolling(
-    plant: Any,
+    plant: Plant,
     state: InitialState,
     faults: Sequence[FaultInstance],
     source: str,

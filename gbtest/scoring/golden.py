@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from gbtest import __version__
+from gbtest.plant.models import option_defaults
 from gbtest.scenario.ids import parameter_hash
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.deviation import compare_traces
@@ -45,12 +46,7 @@ def provenance(sc: Scenario, stats: dict[str, Any]) -> dict[str, Any]:
 def _solver(sc: Scenario) -> dict[str, Any]:
     """The acausal solver settings the run used: the plant's defaults, and the scenario's
     [plant] options where it runs open loop (the closed loop takes the defaults)."""
-    import inspect
-
-    from gbtest.plant.acausal import AcausalPlant
-
-    params = inspect.signature(AcausalPlant.__init__).parameters
-    used = {k: params[k].default for k in ("method", "rtol", "atol")}
+    used: dict[str, Any] = option_defaults("acausal")
     if sc.controller == "none":
         used |= {k: v for k, v in sc.plant.items() if k in used}
     return used

@@ -23,7 +23,6 @@ from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network
 from gbtest.paths import reference_file
-from gbtest.plant.acausal import AcausalPlant
 from gbtest.plant.models import make_plant
 from gbtest.run.runner import run_scenario
 from gbtest.scenario.load import load_scenario
@@ -313,7 +312,8 @@ def test_an_open_loop_start_whose_inputs_do_not_apply_the_gear_is_refused(
 def test_the_reference_engages_a_brake_applied_between_events() -> None:
     """Regression: a held input that steps at the start of a segment was no time event, so
     the acausal plant never engaged a brake applied while nothing else happened."""
-    plant = AcausalPlant(CIRCUIT, {"selector": Constant(SELECTOR_CODE["N"])}, held=True)
+    inputs = {"selector": Constant(SELECTOR_CODE["N"])}
+    plant = make_plant("acausal", CIRCUIT, inputs, closed_loop=True)
     plant.start(InitialState(50 / 3.6, "N"))
     plant.settle()
     for k in range(40):

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 from support import ROOT
 
-from gbtest.plant.acausal import AcausalPlant
-from gbtest.plant.causal import CausalPlant
+from gbtest.plant.models import make_plant
 from gbtest.scenario.load import load_scenario
 
 PAPER_FILE = ROOT / "scenarios" / "paper_n12.toml"
@@ -32,7 +31,7 @@ def test_pack_contact_of_f_does_not_lock_the_overrunning_freewheel(tmp_path: Pat
     by tens of rad/s within one event (second differences of 18-24 rad/s)."""
     (tmp_path / "coast.toml").write_text(COAST)
     sc = load_scenario(tmp_path / "coast.toml")
-    for plant in (AcausalPlant(sc.network, sc.inputs), CausalPlant(sc.network, sc.inputs)):
+    for plant in (make_plant(m, sc.network, sc.inputs) for m in ("acausal", "causal")):
         tr = plant.run(sc.duration)
         late = tr["t"][1:-1] > 3.9
         for shaft in ("w/OUT", "w/x"):

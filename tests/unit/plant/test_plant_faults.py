@@ -378,9 +378,9 @@ def test_freewheel_failed_leaves_brake_f_working_as_a_plain_brake(model: str) ->
 def test_set_fault_between_advance_calls_acts_from_the_next_chunk(model: str) -> None:
     p: Plant
     if model == "causal":
-        p = CausalPlant(PAPER.network, INPUTS["paper"])
+        p = CausalPlant(PAPER.network, INPUTS["paper"], closed_loop=True)
     else:
-        p = AcausalPlant(PAPER.network, INPUTS["paper"], held=True)
+        p = AcausalPlant(PAPER.network, INPUTS["paper"], closed_loop=True)
     for k in range(30):
         p.advance((k + 1) * 0.01, {})
     assert p.time == pytest.approx(0.3)
@@ -400,5 +400,12 @@ def test_acausal_switches_off_the_output_grid_as_a_segment_boundary() -> None:
     tr = faulted("acausal", "paper", 0.52, ((0.5005, "eds_stuck", "EDS5", 1.0 * BAR),))
     assert at(tr, "p/eds5", 0.5) == pytest.approx(at(nom, "p/eds5", 0.5), rel=1e-6)
     assert at(tr, "p/eds5", 0.51) == pytest.approx(1.0 * BAR, rel=0.02)
-    with pytest.raises(ValueError, match=r"multiples of 0\.001 s"):
-        plant("causal", "paper").run_faulted(0.52, [(0.5005, "eds_stuck", "EDS5", 1.0 * BAR)])
+
+
+def test_causal_switches_on_the_step_nearest_the_instant() -> None:
+    on_step = {t: faulted("causal", "paper", 0.52, ((t, "eds_stuck", "EDS5", 1.0 * BAR),))
+               for t in (0.5, 0.501)}  # fmt: skip
+    assert not np.array_equal(on_step[0.5]["p/eds5"], on_step[0.501]["p/eds5"])
+    for t, nearest in ((0.5004, 0.5), (0.5006, 0.501)):
+        tr = faulted("causal", "paper", 0.52, ((t, "eds_stuck", "EDS5", 1.0 * BAR),))
+        assert np.array_equal(tr["p/eds5"], on_step[nearest]["p/eds5"]), t
