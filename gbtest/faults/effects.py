@@ -1,12 +1,13 @@
 """How each catalogue fault acts, at the place its class names: on the plant (a plant fault
-switched on and off), at the I/O unit (actuator currents and the output-stage diagnosis), on the
-sensor readings, or on the bus (``gbtest.can.faultbus``). Random faults draw from generators
-seeded by the run's seed and the fault's position, so a run is reproducible."""
+switched on and off: ``PLANT_EFFECTS``, ``Injection.plant_schedule``), at the I/O unit
+(actuator currents, the output-stage diagnosis and the sensor readings:
+``gbtest.run.io_unit``), or on the bus (``gbtest.can.faultbus``). Random faults draw from
+generators seeded by the run's seed and the fault's position, so a run is reproducible."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,12 +41,9 @@ class Injection:
 
     faults: list[FaultInstance]
     seed: int = 0
-    full_current: dict[str, float] = field(default_factory=dict)  # EDS -> saturation current, A
-    sensor_floor: dict[str, float] = field(default_factory=dict)  # signal -> bottom of its range
 
     def __post_init__(self) -> None:
         self._rng = {f.index: rng_for(self.seed, f) for f in self.faults}
-        self._frozen: dict[int, float] = {}
         # by where they act, once: the loop asks every 10 ms
         self._of = {acts: [f for f in self.faults if f.spec.acts == acts]
                     for acts in ("io", "plant", "sensor", "bus")}  # fmt: skip
@@ -66,52 +64,6 @@ class Injection:
                 steps.append((f.end, 0, kind, f.target, PLANT_FAULTS[kind].neutral))
         steps.sort(key=lambda s: (s[0], s[1]))
         return [(t, kind, target, v) for t, _, kind, target, v in steps]
-
-    # -- I/O unit ---------------------------------------------------------------------------
-    def forced(self, f: FaultInstance) -> tuple[str, float]:
-        """The plant input an electrical fault forces, and its value."""
-        key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
-        if f.spec.name == "short_to_ground":  # on at full current whatever is commanded
-            return key, 1.0 if key.startswith("mv/") else self.full_current[f.target]
-        return key, 0.0  # open circuit, short to battery: no current through the coil
-
-    def actuators(self, values: dict[str, float], now: float) -> None:
-        """The currents and solenoid states that flow, given what the controller commands."""
-        for f in self.of("io"):
-            if f.active(now):
-                key, value = self.forced(f)
-                values[key] = value
-
-    def diagnosis(self, now: float) -> dict[str, float]:
-        """GBX_DIAG flags the output stage sets."""
-        flags: dict[str, float] = {}
-        for f in self.of("io"):
-            if f.active(now):
-                flag = "OpenLoad" if f.spec.name == "open_circuit" else "Short"
-                flags[f"{flag}{f.target}"] = 1.0
-        return flags
-
-    # -- sensors ----------------------------------------------------------------------------
-    def sensors(self, values: dict[str, float], now: float) -> None:
-        """The readings the I/O unit reports, from the true values (in the frame's units)."""
-        for f in self.of("sensor"):
-            if not f.active(now):
-                continue
-            v = values[f.target]
-            name, p = f.spec.name, f.params
-            if name == "offset":
-                v += p["value"]
-            elif name == "gain":
-                v *= p["factor"]
-            elif name == "drift":
-                v += p["rate"] * (now - f.start)
-            elif name == "freeze":
-                v = self._frozen.setdefault(f.index, v)
-            elif name == "dropout":
-                v = self.sensor_floor.get(f.target, 0.0)
-            else:  # noise
-                v += float(self._rng[f.index].normal(0.0, p["sigma"]))
-            values[f.target] = v
 
     def rng(self, fault: FaultInstance) -> np.random.Generator:
         return self._rng[fault.index]

@@ -1,10 +1,11 @@
-"""The closed loop over CAN, in lock-step: plant at 1 kHz, controller at 100 Hz, rest-bus
-frames at their DBC cycle times, all on simulated time (deterministic, as fast as possible).
+"""The closed loop over CAN, its scheduling: plant at 1 kHz, controller at 100 Hz, in
+lock-step on simulated time (deterministic, as fast as possible) or paced to the wall clock;
+the power-on of a rolling start; watching that the controller answers.
 
-Each 10 ms: the rest bus sends the frames that are due, encoded from the plant's newest
-outputs (timestamps are simulated time); the controller runs its cycle on what it received and
-answers with its actuator frames; the harness decodes them and holds them on the plant's
-inputs for the next 10 ms (zero-order hold, like a HIL output stage).
+Each 10 ms: the I/O unit (``gbtest.run.io_unit``) sends the frames that are due, encoded from
+the plant's newest outputs (timestamps are simulated time); the controller runs its cycle on
+what it received and answers with its actuator frames; the I/O unit decodes them into the
+plant's inputs for the next 10 ms. The plant makes its fault switches itself, on its step.
 """
 
 from __future__ import annotations
@@ -15,38 +16,41 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-import can
 import numpy as np
 
 from gbtest.can.bus import BusSpec, BusUnavailable, open_port
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
 from gbtest.can.record import RecordingPort
-from gbtest.egs.calibration import RPM, load_calibration
+from gbtest.egs.calibration import load_calibration
 from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.faults.effects import Injection
-from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.initial import InitialState
-from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import reference_file
 from gbtest.plant.base import Plant
 from gbtest.plant.models import make_plant
+from gbtest.run.io_unit import FramePort, IoBus, IoUnit
 from gbtest.run.start import rolling
-from gbtest.scenario.model import DRIVER_INPUTS, MANUAL_GEAR
+from gbtest.scenario.model import MANUAL_GEAR
 from gbtest.signals import Signal
 from gbtest.trace import Trace
 
-SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> DBC lever codes
-LEVER_MANUAL = 4  # DBC lever code of the manual gate
-# What the I/O unit reported to the controller (frame units: rpm, °C), faults included.
-SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
 _channels = itertools.count()
 POWER_ON_S = 0.3  # s of wall time another controller node gets to answer the initial state
 GRACE_S = 2.0  # s for an external controller to start answering
+
+
+class HarnessPort(FramePort, Protocol):
+    """The harness's side of the bus: a port, recorded, perhaps wrapped for CAN faults."""
+
+    @property
+    def reader(self) -> object: ...  # a bus reader thread's buffer (None: polled in place)
+
+    def shutdown(self) -> None: ...
 
 
 @dataclass
@@ -113,33 +117,31 @@ class ClosedLoop:
         model: str = "causal",
     ) -> None:
         self.opts = options or LoopOptions()
-        self.driver = dict(inputs)
         # the manual-gate gear is for the controller only: the valve body sees D
-        inputs = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
+        plant_in = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
         # The reference advances between controller instants too, in lock-step only.
         self.plant: Plant = make_plant(
-            model, circuit, inputs, source, closed_loop=True, vehicle=self.opts.vehicle
+            model, circuit, plant_in, source, closed_loop=True, vehicle=self.opts.vehicle
         )
         self.codec = Codec(reference_file("gearbox.dbc"))
         self.cal = load_calibration(
             reference_file("egs", "calibration.toml"), self.opts.calibration
         )
-        self.inject = Injection(
-            self.opts.faults,
-            self.opts.seed,
-            {e.name: e.i_high for e in self.plant.circuit.eds},
-            {k: lo for k, (lo, _) in self.codec.frame("GBX_SENSORS").limits.items()},
+        self.inject = Injection(self.opts.faults, self.opts.seed)
+        floor = {k: lo for k, (lo, _) in self.codec.frame("GBX_SENSORS").limits.items()}
+        self.io = IoBus(
+            IoUnit(self.plant.circuit, self.inject, floor),
+            self.codec,
+            self.plant.net,
+            inputs,
+            self.opts.oil_temp_c,
         )
         # the plant faults due at t = 0 act from the start (of a rolling start too)
         self.plant.schedule_faults(self.inject.plant_schedule())
-        self._io_faults, self._sensor_faults = self.inject.of("io"), self.inject.of("sensor")
-        self._diag_signals = self.codec.frame("GBX_DIAG").signals
-        self.engine = next(ld for ld in self.plant.net.loads if isinstance(ld, Engine))
-        self.radius = next(ld.radius for ld in self.plant.net.loads if isinstance(ld, RoadLoad))
         # buses last: nothing below may fail and leave them open
         self.controller = controller
         self.egs: VirtualEgs | None = None
-        self.harness_bus: Any  # a port, or the fault-injecting wrapper around it
+        self.harness_bus: HarnessPort  # a port, or the fault-injecting wrapper around it
         if controller == "virtual":
             spec = bus or BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
             self.harness_bus = open_port(spec)
@@ -161,11 +163,6 @@ class ClosedLoop:
                 self.harness_bus, self.codec, self.inject.of("bus"), self.inject.rng
             )
             self.harness_bus = self.fault_bus
-        self.counters: dict[str, int] = {}
-        self.status: list[tuple[float, ...]] = []
-        self._status: dict[str, float] = {}
-        self._request = 1e9
-        self._readings = (0.0, 0.0, self.opts.oil_temp_c)
         self._last_answer = -1.0  # wall time of the controller's last actuator frame
         self.source = source
         self.timing = Timing()
@@ -175,113 +172,14 @@ class ClosedLoop:
         if self.egs is not None:
             self.egs.bus.shutdown()
 
-    # -- rest bus ------------------------------------------------------------------------------
-    def _send(self, name: str, values: dict[str, float], now: float) -> None:
-        c = self.counters.get(name, 0)
-        self.counters[name] = (c + 1) & 0x0F
-        fr = self.codec.frame(name)
-        data = self.codec.encode(name, values, c)
-        self.harness_bus.send(
-            can.Message(arbitration_id=fr.frame_id, data=data, is_extended_id=False, timestamp=now)
-        )
-
-    def _rest_bus(self, k: int, now: float, request: float) -> None:
-        out = self.plant.output  # before the first step: the plant's initial speeds
-        w_e = out("w/engine")
-        pedal = self.driver.get("pedal")
-        ped = pedal.value(now) if pedal is not None else 0.0
-        t_drv = self.engine.driver_torque(w_e, ped)
-        t_act = self.engine.torque_at(w_e, ped, request)[0]
-        sel = self.driver.get("selector")
-        code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
-        manual_sig = self.driver.get(MANUAL_GEAR)
-        manual = round(manual_sig.value(now)) if manual_sig is not None else 0
-        if manual:
-            code = LEVER_MANUAL
-        w_wheels = out("w/wheels")
-        radius = self.radius
-        brake = self.driver.get("brake")
-        brake_on = brake is not None and brake.value(now) > 0.05
-        eng = {
-            "EngineSpeed": w_e / RPM,
-            "EngineTorqueActual": t_act,
-            "DriverDemandTorque": t_drv,
-            "PedalPosition": 100.0 * ped,
-            "TorqueInterventionAck": float(request < 1e8),
-        }
-        chassis = {
-            "VehicleSpeed": 3.6 * w_wheels * radius,
-            "WheelSpeedFront": w_wheels / RPM,
-            "WheelSpeedRear": w_wheels / RPM,
-            "BrakePressed": float(brake_on),
-        }
-        sensors = {
-            "TurbineSpeed": out("w/IN") / RPM,
-            "OutputSpeed": out("w/OUT") / RPM,
-            "OilTemperature": self.opts.oil_temp_c,
-            "SelectorLever": float(code),
-            "ManualGear": float(manual),
-        }
-        if self._sensor_faults:
-            self.inject.sensors(sensors, now)
-        self._readings = (
-            sensors["TurbineSpeed"],
-            sensors["OutputSpeed"],
-            sensors["OilTemperature"],
-        )
-        self._send("ENG_1", eng, now)
-        self._send("CHASSIS_1", chassis, now)
-        self._send("GBX_SENSORS", sensors, now)
-        diag = dict.fromkeys(self._diag_signals, 0.0)
-        if self._io_faults:
-            diag |= self.inject.diagnosis(now)
-        self._send("GBX_DIAG", diag, now)
-        if k % 10 == 0:
-            self._send("HEALTH_ECM", {}, now)
-            self._send("HEALTH_DSC", {}, now)
-
-    def _actuators(self) -> tuple[dict[str, float], float]:
-        """Decode the controller's answer into plant inputs and the engine torque limit."""
-        values: dict[str, float] = {}
-        while True:
-            msg = self.harness_bus.poll()
-            if msg is None:
-                return values, self._request
-            d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
-            if d is None or not d.crc_ok:
-                continue
-            v = d.signals
-            if d.name == "EGS_ACT_1":
-                self._last_answer = time.perf_counter()
-                for j in (1, 2, 3):
-                    values[f"mv/MV{j}"] = v[f"MV{j}"]
-                for j in (1, 2, 3):
-                    values[f"i/EDS{j}"] = v[f"I_EDS{j}"] / 1000.0
-            elif d.name == "EGS_ACT_2":
-                values["i/EDS4"] = v["I_EDS4"] / 1000.0
-                values["i/EDS5"] = v["I_EDS5"] / 1000.0
-            elif d.name == "EGS_TORQUE_REQ":
-                active = v["TorqueRequestActive"] > 0.5
-                self._request = v["TorqueLimit"] if active else 1e9
-            elif d.name == "EGS_STATUS":
-                self._status = v
-
     def _cycle(self, k: int, now: float) -> dict[str, float]:
-        """One controller cycle: rest bus out, the controller's answer in."""
-        self._rest_bus(k, now, self._request)
+        """One controller cycle: the I/O unit's frames out, the controller's answer in."""
+        self.io.send(self.harness_bus, k, now, self.plant.outputs)
         if self.egs is not None:
             self.egs.cycle(now)
-        values, request = self._actuators()
-        if self._io_faults:
-            self.inject.actuators(values, now)
-        for name in DRIVER_INPUTS:
-            sig = self.driver.get(name)
-            if sig is not None:
-                values[name] = sig.value(now)
-        values["T/request"] = request
-        st = self._status
-        keys = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
-        self.status.append((now, *(st.get(key, 0.0) for key in keys), *self._readings))
+        values = self.io.receive(self.harness_bus, now)
+        if self.io.answered:
+            self._last_answer = time.perf_counter()
         return values
 
     def _power_on(self) -> dict[str, float]:
@@ -403,11 +301,5 @@ class ClosedLoop:
         if not self.plant.recorded_steps:
             return {"t": np.zeros(0)}
         tr: Trace = self.plant.trace()
-        status = np.array(self.status)
-        idx = np.searchsorted(status[:, 0], tr["t"], side="right") - 1
-        idx = np.clip(idx, 0, len(status) - 1)
-        names = ("egs/gear_actual", "egs/gear_target", "egs/phase", "egs/emergency", "egs/fault",
-                 *SENSOR_TRACE)  # fmt: skip
-        for j, name in enumerate(names, 1):
-            tr[name] = status[idx, j]
+        self.io.annotate(tr)
         return tr

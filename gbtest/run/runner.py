@@ -8,6 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.can.bus import BusSpec, parse_bus
+from gbtest.faults.effects import Injection
+from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
@@ -15,6 +18,8 @@ from gbtest.mechanics.simulate import simulate
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import mech_trace
 from gbtest.plant.models import make_plant, options_for
+from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+from gbtest.run.io_unit import IoUnit
 from gbtest.run.start import rolling
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.expectations import (
@@ -24,7 +29,7 @@ from gbtest.scoring.expectations import (
     gear_name,
     settings,
 )
-from gbtest.signals import Override, Signal
+from gbtest.scoring.kpis import shift_kpis
 from gbtest.trace import Trace
 
 
@@ -91,27 +96,30 @@ def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str
     return trace, events, net, dict(res.stats)
 
 
-def _forced(sc: Scenario, inject: Any) -> dict[str, Signal]:
-    """Open loop: the input signals with the electrical faults forcing their values."""
-    from gbtest.hydraulics.circuit import load_circuit
-    from gbtest.signals import Constant
-
-    inject.full_current = {e.name: e.i_high for e in load_circuit(sc.network).eds}
-    inputs = dict(sc.inputs)
-    for f in inject.of("io"):
-        key, value = inject.forced(f)
-        inputs[key] = Override(inputs.get(key, Constant(0.0)), value, f.start, f.end)
-    return inputs
-
-
 @dataclass
 class LoopChoice:
     """How to close the loop, from the command line (None: as the scenario says)."""
 
     controller: str | None = None  # virtual | hardware
-    bus: Any = None  # BusSpec
+    bus: BusSpec | None = None
     realtime: bool = False
     seed: int | None = None  # overrides the scenario's seed
+
+
+def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network, dict[str, Any]]:
+    """The plant driven by the scenario's input signals through the I/O unit (its electrical
+    faults force the actuator inputs); the plant makes the plant faults' switches."""
+    inject = Injection(sc.faults, seed)
+    io = IoUnit(load_circuit(sc.network), inject)
+    plant = make_plant(
+        model, sc.network, io.input_signals(sc.inputs), sc.file, vehicle=sc.vehicle,
+        options=options_for(model, sc.plant),
+    )  # fmt: skip
+    # those due at t = 0 act at once: while the hydraulics settle, as in the closed loop
+    plant.schedule_faults(inject.plant_schedule())
+    if sc.initial is not None:
+        rolling(plant, sc.initial, sc.faults, sc.file, lambda: None, "the inputs at t = 0")
+    return plant.run(sc.duration), plant.net, dict(plant.stats)
 
 
 def run_scenario(
@@ -130,15 +138,11 @@ def run_scenario(
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
     elif controller in ("virtual", "hardware"):
-        from gbtest.run.closed_loop import ClosedLoop, LoopOptions
-
         opts = LoopOptions(
             sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle)
         )
         bus = loop.bus
         if bus is None and sc.bus is not None and controller == "hardware":
-            from gbtest.can.bus import parse_bus
-
             bus = parse_bus(sc.bus)
         closed = ClosedLoop(sc.network, sc.inputs, opts, sc.file, controller, bus, model)
         trace = closed.run(sc.duration, realtime=loop.realtime)
@@ -153,25 +157,10 @@ def run_scenario(
         emergency = emergency_entry(trace)
         can_messages = closed.recorder.messages
     else:
-        from gbtest.faults.effects import Injection
-
-        inject = Injection(sc.faults, seed)
-        plant = make_plant(
-            model, sc.network, _forced(sc, inject), sc.file, vehicle=sc.vehicle,
-            options=options_for(model, sc.plant),
-        )  # fmt: skip
-        # those due at t = 0 act at once: while the hydraulics settle, as in the closed loop
-        plant.schedule_faults(inject.plant_schedule())
-        if sc.initial is not None:
-            rolling(plant, sc.initial, sc.faults, sc.file, lambda: None, "the inputs at t = 0")
-        trace = plant.run(sc.duration)
-        net = plant.net
+        trace, net, stats = _run_open_loop(sc, model, seed)
         events = mode_events(trace, net)
-        stats = dict(plant.stats)
     seq = sequence(trace["gear/actual"], trace["t"])
     failures = check_expectations(sc, trace, seq, events, net)
-    from gbtest.scoring.kpis import shift_kpis
-
     shifts = [k.as_dict() for k in shift_kpis(trace, net)]
     if sc.xfail:
         verdict = "xfail" if failures else "fail"
