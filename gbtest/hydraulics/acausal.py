@@ -109,11 +109,6 @@ class AcausalHydraulics:
         ]
         self.ex_area = math.pi * circuit.routing.exhaust_diameter**2 / 4.0
         self._p_line = 0.0
-        # Plant faults (gbtest.plant.PLANT_FAULTS), neutral as built; the plant sets them.
-        self.eds_tau = [e.tau for e in circuit.eds]  # s, lag time constant (x eds_lag)
-        self.eds_stuck = [math.nan] * self.ne  # Pa: the set point a stuck spool holds
-        self.leakage = [c.leakage for c in self.cyl]  # m³/(s·Pa): seal, nominal + extra
-        self.pump_delivery = [1.0] * len(circuit.pumps)  # factor on the delivered flow
 
     # -- initial state --------------------------------------------------------------------
     def y0(self) -> Vector:
@@ -271,9 +266,9 @@ class AcausalHydraulics:
 
         # Pump: geometric flow minus leakage into its outlet, both scaled by the delivered
         # share (a worn or aerated pump fills its chambers with that share of oil).
-        for i, (pump, s) in enumerate(zip(self.circuit.pumps, self.pump_shaft, strict=True)):
+        for pump, s in zip(self.circuit.pumps, self.pump_shaft, strict=True):
             o = self.node_ix[pump.out]
-            share = self.pump_delivery[i]
+            share = pump.delivery  # a plant fault's, like the EDS's and cylinders' below
             geo = share * (pump.displacement / TWO_PI * float(w[s]))
             leak = share * (pump.leakage * p[o])
             pump_geo += geo
@@ -329,7 +324,7 @@ class AcausalHydraulics:
         for k, eds in enumerate(self.circuit.eds):
             j = self.ie0 + k
             pcmd = float(h[j])
-            stuck = self.eds_stuck[k]
+            stuck = eds.stuck
             # A stuck spool holds its stuck set point; the lag behind it runs on regardless.
             free = math.isnan(stuck)
             self._three_way(
@@ -346,7 +341,7 @@ class AcausalHydraulics:
                 p,
             )
             target = eds.setpoint(self.act.current(k, t))
-            tau = self.eds_tau[k]
+            tau = eds.lag
             out[j] = (target - pcmd) / tau
             if Jh is not None:
                 Jh[j, j] = -1.0 / tau
@@ -372,7 +367,7 @@ class AcausalHydraulics:
                 if ex > 1e-12:
                     q, dq = oil.orifice(self.ex_area, p[node])
                     flow(node, -1, ex * q, ex * dq, 0.0)
-            leakage = self.leakage[c]
+            leakage = cyl.seal_leakage
             flow(node, -1, leakage * p[node], leakage, 0.0)
             ixc = self.ix0 + c
             x = float(h[ixc])

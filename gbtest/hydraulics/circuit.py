@@ -9,6 +9,7 @@ components whose output lands on it; a cylinder's chamber is a node of its own.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,8 @@ class Pump:
     leakage: float  # m³/(s·Pa)
     efficiency_hm: float
     port_volume: float  # m³
+    # plant fault pump_delivery: the share of its flow it delivers (wear, low oil level, air)
+    delivery: float = 1.0
 
 
 @dataclass
@@ -94,6 +97,15 @@ class Eds:
     band: float  # Pa
     area_max: float  # m²
     port_volume: float  # m³
+    # plant faults: eds_lag, a factor on tau; eds_stuck, the output pressure (Pa) at which
+    # the spool sticks (NaN: free)
+    lag_factor: float = 1.0
+    stuck: float = math.nan
+
+    @property
+    def lag(self) -> float:
+        """The set point's lag time constant now, s."""
+        return self.tau * self.lag_factor
 
     def setpoint(self, i: float) -> float:
         frac = min(max((i - self.i_low) / (self.i_high - self.i_low), 0.0), 1.0)
@@ -108,6 +120,7 @@ class Mv:
     on_delay: float  # s
     off_delay: float  # s
     travel: float  # s
+    stuck: float = math.nan  # plant fault mv_stuck: where the spool sits, 0..1 (NaN: free)
 
 
 @dataclass
@@ -140,10 +153,16 @@ class Cylinder:
     seal_damping: float  # N·s/m
     leakage: float  # m³/(s·Pa)
     centrifugal: Centrifugal | None = None
+    extra_leakage: float = 0.0  # plant fault leak: seal leakage besides the nominal, m³/(s·Pa)
 
     @property
     def node(self) -> str:
         return f"cyl/{self.name}"
+
+    @property
+    def seal_leakage(self) -> float:
+        """Leakage to the sump now, nominal and extra, m³/(s·Pa)."""
+        return self.leakage + self.extra_leakage
 
     def pack_force(self, x: float) -> tuple[float, float]:
         """Pack force (N, the element's normal force) and its slope; the back stop below 0."""

@@ -13,13 +13,14 @@ import numpy as np
 from gbtest.errors import InputError
 from gbtest.hydraulics.acausal import AcausalHydraulics, NormalForce
 from gbtest.hydraulics.actuation import Actuation
-from gbtest.hydraulics.circuit import check_against
+from gbtest.hydraulics.circuit import Mv, check_against
+from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.simulate import Simulator
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import SETTLE_S, Plant, mech_trace, plant_inputs, start_modes
-from gbtest.plant.faults import FaultSchedule, plant_fault_targets, relock_mode, set_element_fault
+from gbtest.plant.faults import FaultSchedule, relock_mode, set_fault_state
 from gbtest.signals import Held, InputRef, Signal
 from gbtest.trace import Trace
 
@@ -92,26 +93,15 @@ class AcausalPlant(Plant):
         return self._trace_of(res)
 
     def _apply_fault(self, kind: str, target: str, value: float) -> None:
-        hyd, c = self.hyd, self.circuit
-        names = plant_fault_targets(c, kind, self.net)
-        i = names.index(target)
-        if kind == "eds_lag":
-            hyd.eds_tau[i] = c.eds[i].tau * value
-        elif kind == "eds_stuck":
-            hyd.eds_stuck[i] = value
-        elif kind == "mv_stuck":
-            self.act.stick_mv(target, self.sim.t, value)
-        elif kind == "leak":
-            hyd.leakage[i] = c.cylinders[i].leakage + value
-        elif kind == "pump_delivery":
-            hyd.pump_delivery[i] = value
-        else:  # mu_factor, freewheel_failed: the friction element itself
-            k = self.net.element_index(target)
-            e = self.net.friction[k]
-            locked_before = e.one_way
-            set_element_fault(e, kind, value)
-            if e.one_way and not locked_before:
-                self.sim.modes[k] = relock_mode(e, self.sim.y[: self.net.n])
+        comp, relocked = set_fault_state(self.circuit, self.net, kind, target, value)
+        # The right-hand side reads the EDS, cylinder and pump fields as they are; a shift
+        # valve's stuck spool and a friction element change the model at this instant.
+        if isinstance(comp, Mv):
+            self.act.stick_mv(comp.name, self.sim.t, comp.stuck)
+        elif isinstance(comp, FrictionElement):
+            k = self.net.friction.index(comp)
+            if relocked:
+                self.sim.modes[k] = relock_mode(comp, self.sim.y[: self.net.n])
             # capacities changed: the modes are resolved again where the next segment starts
             self.sim.changed()
 

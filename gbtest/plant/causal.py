@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -14,11 +13,22 @@ import numpy as np
 from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import check_against
+from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import SETTLE_S, Plant, mech_trace, start_modes
-from gbtest.plant.faults import FaultSchedule, plant_fault_targets, relock_mode, set_element_fault
+from gbtest.plant.causal_kernel import run_steps
+from gbtest.plant.causal_layout import INPUT_COLUMNS, MVS_WIDTH, OUT_T
+from gbtest.plant.causal_pack import (
+    drivetrain_outputs,
+    initial_modes,
+    mv_settled,
+    output_columns,
+    pack,
+    sample_inputs,
+)
+from gbtest.plant.faults import FaultSchedule, relock_mode, set_fault_state
 from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
 
@@ -37,8 +47,6 @@ class CausalPlant(Plant):
         vehicle: Mapping[str, float] | None = None,
     ) -> None:
         super().__init__(circuit, inputs, source)
-        from gbtest.plant.causal_pack import initial_modes, pack
-
         self.h = step
         self.net = load_network(
             self.circuit.mechanics, dict(self.signals), vehicle_overrides(vehicle)
@@ -56,42 +64,17 @@ class CausalPlant(Plant):
         self.pcmd = np.zeros(len(self.circuit.eds))
         self.pnode = np.zeros(len(self.packed.nodes))
         self.pcyl = np.zeros(len(self.circuit.cylinders))
-        mvs = [
-            next(m for m in self.circuit.mvs if m.name == name) for name in self.circuit.routing.mvs
-        ]
-        # dead times and travel, s; the position a stuck spool sits at (NaN: free)
-        rows = [[m.on_delay, m.off_delay, m.travel, math.nan] for m in mvs]
-        self.mv_r = np.array(rows, dtype=float).reshape(len(mvs), 4)
-        self.mv_s = np.zeros((len(mvs), 3))
+        self.mv_s = np.zeros((len(self.circuit.routing.mvs), MVS_WIDTH))
         for j, name in enumerate(self.circuit.routing.mvs):
-            m0 = 1.0 if self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0) > 0.5 else 0.0
-            self.mv_s[j] = (m0, m0, -1.0)  # settled at the initial command
-        from gbtest.plant.causal_pack import INPUT_COLUMNS
-
+            # settled at the initial command
+            self.mv_s[j] = mv_settled(self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0))
         names = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
         names += [f"mv/{name}" for name in self.circuit.routing.mvs]
         self.column = {name: j for j, name in enumerate(names)}
         self.held = np.array(
             [self.signals[k].value(0.0) if k in self.signals else 0.0 for k in names]
         )
-        # Output columns, as the kernel records them.
-        self.out_col: dict[str, int] = {}
-        col = 1
-        for name in self.packed.nodes:
-            self.out_col[f"p/{name}"] = col
-            col += 1
-        for cyl in self.circuit.cylinders:
-            self.out_col[f"p/{cyl.name}"], self.out_col[f"x/{cyl.name}"] = col, col + 1
-            col += 2
-        w0 = col
-        col += 2 * self.net.n
-        for name, i in self.net.index.items():  # every name of a shaft, joined ones too
-            self.out_col[f"w/{name}"] = w0 + 2 * i
-        for name in self.circuit.routing.mvs:
-            self.out_col[f"pos/{name}"] = col
-            col += 1
-        nf = len(self.net.friction)
-        self.nout = col + 2 * nf + self.packed.nc
+        self.out_col, self.nout = output_columns(self.packed)
         self._unsettled = np.zeros(1, dtype=np.int64)
         self._out_buf = np.zeros((0, self.nout))
         self._in_buf = np.zeros((0, len(self.column)))
@@ -127,8 +110,6 @@ class CausalPlant(Plant):
         """Step the compiled model over the input rows; the recorded outputs (into ``out``
         when given, so that a paced loop allocates nothing per step). ``phase``: steps taken
         since the last output instant, for a run continued off the output grid."""
-        from gbtest.plant.causal_kernel import run_steps
-
         pk, ar = self.packed, self.packed.arrays
         nsteps = inputs.shape[0]
         if out is None:
@@ -142,8 +123,8 @@ class CausalPlant(Plant):
             ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
             ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
             ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
-            ar["cyl_r"], ar["route"], self.mv_r, self.mv_s, pk.pl2, out, stride, phase, unsettled,
-            frozen,
+            ar["cyl_r"], ar["route"], ar["mv_r"], self.mv_s, pk.pl2, out, stride, phase,
+            unsettled, frozen,
         )  # fmt: skip
         self.step_index += nsteps
         if unsettled[0]:
@@ -163,8 +144,6 @@ class CausalPlant(Plant):
     def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
         """Open loop: the inputs are the signals given at construction; the run is stepped in
         pieces between the fault switches (chunked runs are bit-identical to one run)."""
-        from gbtest.plant.causal_pack import sample_inputs
-
         h, k0 = self.h, self.step_index
         nsteps, stride = self._steps(t_end, dt_out)
         cuts = []
@@ -193,32 +172,15 @@ class CausalPlant(Plant):
         return self._trace(out, inputs[stride - 1 :: stride])
 
     def _apply_fault(self, kind: str, target: str, value: float) -> None:
-        from gbtest.plant.causal_pack import eds_decay, pack_friction
-
-        ar, c = self.packed.arrays, self.circuit
-        names = plant_fault_targets(c, kind, self.net)
-        i = names.index(target)
-        if kind == "eds_lag":
-            ar["eds_r"][i, 4] = eds_decay(self.h, c.eds[i].tau * value)
-        elif kind == "eds_stuck":
-            ar["eds_r"][i, 5] = value
-        elif kind == "mv_stuck":
-            self.mv_r[i, 3] = value
-        elif kind == "leak":
-            ar["cyl_r"][i, 5] = c.cylinders[i].leakage + value
-        elif kind == "pump_delivery":
-            ar["pump_r"][3] = value  # the causal model has one pump (checked when packed)
-        else:  # mu_factor, freewheel_failed: the friction element, packed again
-            k = self.net.element_index(target)
-            e = self.net.friction[k]
-            locked_before = e.one_way
-            set_element_fault(e, kind, value)
-            pack_friction(e, k, ar["fint"], ar["freal"], ar["fmu"])
-            if e.one_way and not locked_before:
-                self.modes[k] = relock_mode(e, self.w)
-                # locked, it joins the constraints at once (the kernel projects only when a
-                # mode changes inside a step)
-                self.w[:] = self.net.project(self.w, self.net.stuck_of(self.modes.tolist()))
+        comp, relocked = set_fault_state(self.circuit, self.net, kind, target, value)
+        self.packed.repack(comp)
+        if relocked:
+            assert isinstance(comp, FrictionElement)
+            k = self.net.friction.index(comp)
+            self.modes[k] = relock_mode(comp, self.w)
+            # locked, it joins the constraints at once (the kernel projects only when a
+            # mode changes inside a step)
+            self.w[:] = self.net.project(self.w, self.net.stuck_of(self.modes.tolist()))
 
     def _start(self, rs: RollingStart) -> None:
         self.w[:] = rs.w
@@ -232,8 +194,7 @@ class CausalPlant(Plant):
         for name, v in values.items():
             self.held[self.column[name]] = v
         for j, name in enumerate(self.circuit.routing.mvs):
-            m0 = 1.0 if self.held[self.column[f"mv/{name}"]] > 0.5 else 0.0
-            self.mv_s[j] = (m0, m0, -1.0)  # settled at the first command
+            self.mv_s[j] = mv_settled(self.held[self.column[f"mv/{name}"]])  # at the first command
         n = round(SETTLE_S / self.h)
         self._kernel(np.tile(self.held, (n, 1)), n, frozen=True)
         self.step_index = 0  # the settling took no time of the run
@@ -280,20 +241,10 @@ class CausalPlant(Plant):
         return self._trace(self._out_buf[:n].copy(), self._in_buf[:n].copy())
 
     def _trace(self, out: np.ndarray, held_inputs: np.ndarray) -> Trace:
-        pk = self.packed
-        n, nf = self.net.n, len(self.net.friction)
-        tr: Trace = {"t": out[:, 0]}
+        tr: Trace = {"t": out[:, OUT_T]}
         for name, col in self.out_col.items():
             tr[name] = out[:, col]
-        col = self.out_col["w/" + self.net.shafts[0].name]
-        w = out[:, col : col + 2 * n : 2]
-        a = out[:, col + 1 : col + 2 * n : 2]
-        col += 2 * n + len(self.circuit.routing.mvs)
-        modes = out[:, col : col + 2 * nf : 2].astype(int)
-        tau = out[:, col + 1 : col + 2 * nf : 2]
-        col += 2 * nf
-        lam = out[:, col : col + pk.nc]
-        mech_trace(tr, self.net, w, a, modes, tau, lam)
+        mech_trace(tr, self.net, *drivetrain_outputs(self.packed, out))
         # The inputs held over each step, recorded at the step's end (the output instant).
         held = {name: held_inputs[: len(tr["t"]), j] for name, j in self.column.items()}
         held |= {k: v for k, v in tr.items() if k.startswith("pos/")}

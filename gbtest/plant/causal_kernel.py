@@ -17,7 +17,7 @@ One fixed step h of plant = hydraulics then mechanics:
   torque exceeds their capacity break away, and the speeds are projected onto the
   constraints when the configuration changes.
 
-All arrays are prepared by ``causal.py``; the layout of each is documented there.
+All arrays are packed by ``causal_pack.py``; their columns are named in ``causal_layout.py``.
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ import numpy as np
 from numba import njit
 
 from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, STUCK, W_ZERO
+from gbtest.plant import causal_layout as L
+from gbtest.plant.causal_layout import out_columns
+from gbtest.units import G
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -57,15 +60,15 @@ def _orifice(k: float, pl2: float, dp: float) -> tuple[float, float]:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _mu(fmu: np.ndarray, k: int, x: float) -> float:
-    # fmu[k] = [n, w0..w7, mu0..mu7]; linear with linear extrapolation (MSL v4.0)
-    n = int(fmu[k, 0])
+    # linear with linear extrapolation (MSL v4.0)
+    n = int(fmu[k, L.MU_N])
     if n == 1:
-        return float(fmu[k, 9])
+        return float(fmu[k, L.MU_MU])
     i = 0
-    while i < n - 2 and x > fmu[k, 1 + i + 1]:
+    while i < n - 2 and x > fmu[k, L.MU_W + i + 1]:
         i += 1
-    w0, w1 = fmu[k, 1 + i], fmu[k, 2 + i]
-    m0, m1 = fmu[k, 9 + i], fmu[k, 10 + i]
+    w0, w1 = fmu[k, L.MU_W + i], fmu[k, L.MU_W + i + 1]
+    m0, m1 = fmu[k, L.MU_MU + i], fmu[k, L.MU_MU + i + 1]
     return float(m0 + (m1 - m0) * (x - w0) / (w1 - w0))
 
 
@@ -82,37 +85,36 @@ def run_steps(
     pcmd: np.ndarray,
     pnode: np.ndarray,
     pcyl: np.ndarray,  # chamber pressures at the end of the last step (Pa)
-    # inputs per step: pedal, T_request, brake, grade, selector, i/EDS...
-    inputs: np.ndarray,
+    inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
     # mechanics
     A_all: np.ndarray,
     B_all: np.ndarray,
     P_all: np.ndarray,
     G_all: np.ndarray,
     nc: int,
-    fint: np.ndarray,  # per element: a, b, one_way, source kind, source index
-    freal: np.ndarray,  # per element: cgeo, peak, fn_max, low capacity
+    # the model, packed (columns in causal_layout)
+    fint: np.ndarray,
+    freal: np.ndarray,
     fmu: np.ndarray,
-    eng_i: np.ndarray,  # shaft, n_full, n_drag, n_pedal
-    eng_r: np.ndarray,  # w_idle, k_idle, w_stall
-    eng_tab: np.ndarray,  # [6, 32]: full x,y, drag x,y, pedal x,y
-    conv_i: np.ndarray,  # impeller, turbine, n_cap, n_tr
-    conv_tab: np.ndarray,  # [4, 32]: cap x,y, tr x,y
-    veh_i: np.ndarray,  # shaft
-    veh_r: np.ndarray,  # mass, radius, cw*A, rho
-    sd_i: np.ndarray,  # [nsd, 2] a, b
-    sd_r: np.ndarray,  # [nsd, 3] c, d, phi_rel0
-    pump_i: np.ndarray,  # shaft, line node
-    pump_r: np.ndarray,  # torque/Pa, m³/rad, leakage, share, k_drain, k_drain·√p_max, p_max
-    # hydraulics
-    ops_i: np.ndarray,  # [nops, 4] kind, out, supply, pilot
-    ops_r: np.ndarray,  # [nops, 4] p0/set, gain, p_max/offset, eds index
-    eds_r: np.ndarray,  # [ne, 6] rising, i_low, i_high, p_max, decay exp(-h/tau), stuck (Pa|NaN)
-    cyl_i: np.ndarray,  # [ncyl, 2] fixed feed node (-1 routed), centrifugal shaft (-1 none)
-    cyl_r: np.ndarray,  # [ncyl, 9] area, F0, k, stroke, k_pack, leak, k_feed, cf coef, k_ex
-    route: np.ndarray,  # [4 + 2^nmv, ncyl] channel node or -1 (rows P R N D..., D by MV bits)
-    mv_r: np.ndarray,  # [nmv, 4] pull-in delay, drop-out delay, travel (s), stuck (0..1|NaN)
-    mv_s: np.ndarray,  # [nmv, 3] state: position, target, start of the motion (s)
+    eng_i: np.ndarray,
+    eng_r: np.ndarray,
+    eng_tab: np.ndarray,
+    conv_i: np.ndarray,
+    conv_tab: np.ndarray,
+    veh_i: np.ndarray,
+    veh_r: np.ndarray,
+    sd_i: np.ndarray,
+    sd_r: np.ndarray,
+    pump_i: np.ndarray,
+    pump_r: np.ndarray,
+    ops_i: np.ndarray,
+    ops_r: np.ndarray,
+    eds_r: np.ndarray,
+    cyl_i: np.ndarray,
+    cyl_r: np.ndarray,
+    route: np.ndarray,
+    mv_r: np.ndarray,
+    mv_s: np.ndarray,  # the shift valves' state (updated in place)
     pl2: float,
     out: np.ndarray,  # [nsteps, nout]
     out_stride: int,
@@ -136,20 +138,23 @@ def run_steps(
     mpos = np.zeros(nmv)
     g = np.zeros(nc + nf)
     mpos[:] = -1.0
-    line = pump_i[1]
+    line = pump_i[L.PUMP_NODE]
     p_laminar = math.sqrt(pl2)  # Pa: floor of the line pressure in g_seal (an empty line)
     q_seal = 0.0  # m³/s through the cylinder seals at the last step's chamber pressures
     for c in range(ncyl):
-        q_seal += cyl_r[c, 5] * max(pcyl[c], 0.0)
+        q_seal += cyl_r[c, L.CYL_LEAK] * max(pcyl[c], 0.0)
     last_sel = -1
     row = 0
+    c_nodes, c_cyl, c_shafts, c_mvs, c_elements, c_constraints, _ = out_columns(
+        nnode, ncyl, n, nmv, nf, nc
+    )
     for step in range(nsteps):
         t = (step0 + step) * h  # from the step count: chunked runs stay bit-identical
-        pedal = inputs[step, 0]
-        t_req = inputs[step, 1]
-        brake = inputs[step, 2]
-        grade = inputs[step, 3]
-        sel = int(inputs[step, 4] + 0.5)
+        pedal = inputs[step, L.IN_PEDAL]
+        t_req = inputs[step, L.IN_T_REQUEST]
+        brake = inputs[step, L.IN_BRAKE]
+        grade = inputs[step, L.IN_GRADE]
+        sel = int(inputs[step, L.IN_SELECTOR] + 0.5)
 
         # --- line: the most the pump's delivery sustains ---------------------------------
         # Quasi-static flow balance at the line node: the pump delivers
@@ -160,38 +165,43 @@ def run_steps(
         # with the seals as a conductance on the line, g_seal = Σ L_c·p_c / p_line at the last
         # step: linearly implicit, so that a leaking cylinder that draws more as the line
         # rises cannot make it oscillate from step to step (the loop gain stays below 1).
-        share = pump_r[3]
-        q_pump = share * pump_r[1] * w[pump_i[0]]
-        a_l = share * pump_r[2] + q_seal / max(pnode[line], p_laminar)
-        if q_pump >= a_l * pump_r[6] + pump_r[5]:
+        share = pump_r[L.PUMP_SHARE]
+        q_pump = share * pump_r[L.PUMP_DISPLACEMENT] * w[pump_i[L.PUMP_SHAFT]]
+        a_l = share * pump_r[L.PUMP_LEAKAGE] + q_seal / max(pnode[line], p_laminar)
+        if q_pump >= a_l * pump_r[L.PUMP_P_MAX] + pump_r[L.PUMP_Q_DRAIN_MAX]:
             p_sus = math.inf  # it sustains even the regulator's maximum (the common case)
         elif q_pump <= 0.0:
             p_sus = 0.0
         else:
             # √p = 2q/(k + sqrt(k² + 4aq)): the root of a·s² + k·s = q without cancellation
-            k_d = pump_r[4]
+            k_d = pump_r[L.PUMP_K_DRAIN]
             den = k_d + math.sqrt(k_d * k_d + 4.0 * a_l * q_pump)
             p_sus = (2.0 * q_pump / den) ** 2 if den > 0.0 else math.inf
 
         # --- valves: command and supply give the output pressure ----------------------
         for k in range(ne):
-            frac = (inputs[step, 5 + k] - eds_r[k, 1]) / (eds_r[k, 2] - eds_r[k, 1])
+            i_low, i_high = eds_r[k, L.EDS_I_LOW], eds_r[k, L.EDS_I_HIGH]
+            frac = (inputs[step, L.IN_EDS + k] - i_low) / (i_high - i_low)
             frac = min(max(frac, 0.0), 1.0)
-            target = eds_r[k, 3] * (frac if eds_r[k, 0] > 0.5 else 1.0 - frac)
-            pcmd[k] = target + (pcmd[k] - target) * eds_r[k, 4]
+            rising = eds_r[k, L.EDS_RISING] > 0.5
+            target = eds_r[k, L.EDS_P_MAX] * (frac if rising else 1.0 - frac)
+            pcmd[k] = target + (pcmd[k] - target) * eds_r[k, L.EDS_DECAY]
         for o in range(ops_i.shape[0]):
-            kind, node, sup, pil = ops_i[o, 0], ops_i[o, 1], ops_i[o, 2], ops_i[o, 3]
-            if kind == 0:  # regulator: p0 + gain * p(pilot), at most p_max
-                pnode[node] = min(ops_r[o, 0] + ops_r[o, 1] * pnode[pil], ops_r[o, 2])
+            kind, node = ops_i[o, L.OP_KIND], ops_i[o, L.OP_OUT]
+            sup, pil = ops_i[o, L.OP_SUPPLY], ops_i[o, L.OP_PILOT]
+            if kind == L.OP_REGULATOR:  # p0 + gain * p(pilot), at most p_max
+                p0, gain, p_max = ops_r[o, L.OPR_P0], ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_P_MAX]
+                pnode[node] = min(p0 + gain * pnode[pil], p_max)
                 if node == line:
                     pnode[node] = min(pnode[node], p_sus)
-            elif kind == 1:  # reducing valve, fixed set point
-                pnode[node] = min(ops_r[o, 0], pnode[sup])
-            elif kind == 2:  # reducing valve on a pilot: gain * p(pilot) + offset
-                pnode[node] = min(max(ops_r[o, 1] * pnode[pil] + ops_r[o, 2], 0.0), pnode[sup])
+            elif kind == L.OP_REDUCING:  # fixed set point
+                pnode[node] = min(ops_r[o, L.OPR_SET], pnode[sup])
+            elif kind == L.OP_PILOTED:  # gain * p(pilot) + offset
+                gain, offset = ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_OFFSET]
+                pnode[node] = min(max(gain * pnode[pil] + offset, 0.0), pnode[sup])
             else:  # EDS: lagged set point (or where a stuck spool holds), limited by its supply
-                ke = int(ops_r[o, 3])
-                stuck = eds_r[ke, 5]
+                ke = int(ops_r[o, L.OPR_EDS])
+                stuck = eds_r[ke, L.EDS_STUCK]
                 p_set = pcmd[ke] if math.isnan(stuck) else stuck
                 pnode[node] = min(max(p_set, 0.0), pnode[sup])
 
@@ -199,29 +209,30 @@ def run_steps(
         # MV valves: dead time after a command change, then a linear travel
         same = sel == last_sel
         for j in range(nmv):
-            cmd = 1.0 if inputs[step, 5 + ne + j] > 0.5 else 0.0
-            if cmd != mv_s[j, 1]:
-                mv_s[j, 1] = cmd
-                mv_s[j, 2] = t + (mv_r[j, 0] if cmd > 0.5 else mv_r[j, 1])
+            cmd = 1.0 if inputs[step, L.IN_EDS + ne + j] > 0.5 else 0.0
+            if cmd != mv_s[j, L.MVS_TARGET]:
+                mv_s[j, L.MVS_TARGET] = cmd
+                delay = mv_r[j, L.MV_ON_DELAY] if cmd > 0.5 else mv_r[j, L.MV_OFF_DELAY]
+                mv_s[j, L.MVS_START] = t + delay
             # a stuck spool sits where it sticks; the solenoid's target and dead time run on,
             # so that freed it travels on from there
-            stuck = mv_r[j, 3]
+            stuck = mv_r[j, L.MV_STUCK]
             if not math.isnan(stuck):
-                mv_s[j, 0] = stuck
-            mj = mv_s[j, 0]
+                mv_s[j, L.MVS_POSITION] = stuck
+            mj = mv_s[j, L.MVS_POSITION]
             if mj != mpos[j]:
                 same = False
             mpos[j] = mj
-            moving = t + h - max(t, mv_s[j, 2])
-            if moving > 0.0 and mj != mv_s[j, 1] and math.isnan(stuck):
-                dm = moving / mv_r[j, 2]
-                if mv_s[j, 1] > mj:
-                    mv_s[j, 0] = min(mj + dm, 1.0)
+            moving = t + h - max(t, mv_s[j, L.MVS_START])
+            if moving > 0.0 and mj != mv_s[j, L.MVS_TARGET] and math.isnan(stuck):
+                dm = moving / mv_r[j, L.MV_TRAVEL]
+                if mv_s[j, L.MVS_TARGET] > mj:
+                    mv_s[j, L.MVS_POSITION] = min(mj + dm, 1.0)
                 else:
-                    mv_s[j, 0] = max(mj - dm, 0.0)
+                    mv_s[j, L.MVS_POSITION] = max(mj - dm, 0.0)
         if same:
             pass  # the valves have not moved: the weights stand
-        elif sel != 3:
+        elif sel != L.SEL_D:
             W[:, :] = 0.0
             for c in range(ncyl):
                 if route[sel, c] >= 0:
@@ -237,24 +248,21 @@ def run_steps(
                 if wgt <= 0.0:
                     continue
                 for c in range(ncyl):
-                    if route[4 + bits, c] >= 0:
-                        W[c, route[4 + bits, c]] += wgt
+                    ch = route[L.ROUTE_BY_MVS + bits, c]
+                    if ch >= 0:
+                        W[c, ch] += wgt
         last_sel = sel
 
         # --- cylinders: point-implicit piston update ---------------------------------------
         q_seal = 0.0  # summed again at the new chamber pressures, for the next step's line
         for c in range(ncyl):
-            area, f0, kspr, stroke, kpack = (
-                cyl_r[c, 0],
-                cyl_r[c, 1],
-                cyl_r[c, 2],
-                cyl_r[c, 3],
-                cyl_r[c, 4],
-            )
-            leak, kfeed, cfc, kex = cyl_r[c, 5], cyl_r[c, 6], cyl_r[c, 7], cyl_r[c, 8]
+            area, f0, kspr = cyl_r[c, L.CYL_AREA], cyl_r[c, L.CYL_F0], cyl_r[c, L.CYL_K]
+            stroke, kpack = cyl_r[c, L.CYL_STROKE], cyl_r[c, L.CYL_K_PACK]
+            leak, kfeed = cyl_r[c, L.CYL_LEAK], cyl_r[c, L.CYL_K_FEED]
+            cfc, kex = cyl_r[c, L.CYL_CF], cyl_r[c, L.CYL_K_EXHAUST]
             pcf = 0.0
-            if cyl_i[c, 1] >= 0:
-                wc = w[cyl_i[c, 1]]
+            if cyl_i[c, L.CYL_CF_SHAFT] >= 0:
+                wc = w[cyl_i[c, L.CYL_CF_SHAFT]]
                 pcf = cfc * wc * wc
             x = xcyl[c]
             kx = kspr
@@ -270,8 +278,8 @@ def run_steps(
             q = -leak * p
             dq = -leak
             routed = 0.0
-            if cyl_i[c, 0] >= 0:
-                qq, dd = _orifice(kfeed, pl2, pnode[cyl_i[c, 0]] - p)
+            if cyl_i[c, L.CYL_FEED] >= 0:
+                qq, dd = _orifice(kfeed, pl2, pnode[cyl_i[c, L.CYL_FEED]] - p)
                 q += qq
                 dq -= dd
             else:
@@ -299,68 +307,77 @@ def run_steps(
 
         # --- normal forces ------------------------------------------------------------------
         for k in range(nf):
-            src, idx = fint[k, 3], fint[k, 4]
-            if src == 0:
+            src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
+            if src == L.SRC_CYLINDER:
                 x = xcyl[idx]
-                st = cyl_r[idx, 3]
-                fn[k] = cyl_r[idx, 4] * (x - st) if x > st else 0.0
-            elif src == 1:
-                fn[k] = freal[k, 2] * brake
+                st = cyl_r[idx, L.CYL_STROKE]
+                fn[k] = cyl_r[idx, L.CYL_K_PACK] * (x - st) if x > st else 0.0
+            elif src == L.SRC_BRAKE:
+                fn[k] = freal[k, L.FR_FN_MAX] * brake
             else:
-                fn[k] = freal[k, 2] * math.cos(math.atan(grade))
+                fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
 
         # --- drivetrain loads -------------------------------------------------------------
         F[:] = 0.0
-        es = eng_i[0]
+        es = eng_i[L.ENG_SHAFT]
         we = w[es]
-        if we < eng_r[2]:
-            te = _interp(eng_tab[2], eng_tab[3], eng_i[2], we)[0] if we > 0.0 else 0.0
+        full_x, full_y = eng_tab[L.ENG_TAB_FULL], eng_tab[L.ENG_TAB_FULL + 1]
+        drag_x, drag_y = eng_tab[L.ENG_TAB_DRAG], eng_tab[L.ENG_TAB_DRAG + 1]
+        ped_x, ped_y = eng_tab[L.ENG_TAB_PEDAL], eng_tab[L.ENG_TAB_PEDAL + 1]
+        if we < eng_r[L.ENG_W_STALL]:
+            te = _interp(drag_x, drag_y, eng_i[L.ENG_N_DRAG], we)[0] if we > 0.0 else 0.0
         else:
-            full = _interp(eng_tab[0], eng_tab[1], eng_i[1], we)[0]
-            drag = _interp(eng_tab[2], eng_tab[3], eng_i[2], we)[0]
+            full = _interp(full_x, full_y, eng_i[L.ENG_N_FULL], we)[0]
+            drag = _interp(drag_x, drag_y, eng_i[L.ENG_N_DRAG], we)[0]
             span = full - drag
-            driver = drag + _interp(eng_tab[4], eng_tab[5], eng_i[3], pedal)[0] * span
-            gov = min(max(eng_r[1] * (eng_r[0] - we), 0.0), span)
+            driver = drag + _interp(ped_x, ped_y, eng_i[L.ENG_N_PEDAL], pedal)[0] * span
+            gov = eng_r[L.ENG_K_IDLE] * (eng_r[L.ENG_W_IDLE] - we)
+            gov = min(max(gov, 0.0), span)
             te = min(max(driver, drag + gov), max(t_req, drag))
         F[es] += te
-        wp, wt = w[conv_i[0]], w[conv_i[1]]
+        cap_x, cap_y = conv_tab[L.CONV_TAB_CAPACITY], conv_tab[L.CONV_TAB_CAPACITY + 1]
+        tr_x, tr_y = conv_tab[L.CONV_TAB_RATIO], conv_tab[L.CONV_TAB_RATIO + 1]
+        n_cap, n_tr = conv_i[L.CONV_N_CAPACITY], conv_i[L.CONV_N_RATIO]
+        wp, wt = w[conv_i[L.CONV_IMPELLER]], w[conv_i[L.CONV_TURBINE]]
         tp, tt = 0.0, 0.0
         if wp > 0.0 or wt > 0.0:
             if wt <= wp:
                 sr = max(wt, 0.0) / wp
-                tp = _interp(conv_tab[0], conv_tab[1], conv_i[2], sr)[0] * wp * wp
-                tt = _interp(conv_tab[2], conv_tab[3], conv_i[3], sr)[0] * tp
+                tp = _interp(cap_x, cap_y, n_cap, sr)[0] * wp * wp
+                tt = _interp(tr_x, tr_y, n_tr, sr)[0] * tp
             else:
                 sr = max(wp, 0.0) / wt
-                tp = -_interp(conv_tab[0], conv_tab[1], conv_i[2], sr)[0] * wt * wt
+                tp = -_interp(cap_x, cap_y, n_cap, sr)[0] * wt * wt
                 tt = tp
-        F[conv_i[0]] -= tp
-        F[conv_i[1]] += tt
-        vs = veh_i[0]
-        v = w[vs] * veh_r[1]
+        F[conv_i[L.CONV_IMPELLER]] -= tp
+        F[conv_i[L.CONV_TURBINE]] += tt
+        vs = veh_i[L.VEH_SHAFT]
+        radius, rho, cw = veh_r[L.VEH_RADIUS], veh_r[L.VEH_RHO_AIR], veh_r[L.VEH_CW_AREA]
+        v = w[vs] * radius
         F[vs] -= (
-            0.5 * veh_r[3] * veh_r[2] * v * abs(v) + veh_r[0] * 9.80665 * math.sin(math.atan(grade))
-        ) * veh_r[1]
+            0.5 * rho * cw * v * abs(v) + veh_r[L.VEH_MASS] * G * math.sin(math.atan(grade))
+        ) * radius
         for s in range(sd_i.shape[0]):
-            ia, ib = sd_i[s, 0], sd_i[s, 1]
+            ia, ib = sd_i[s, L.SD_A], sd_i[s, L.SD_B]
             pa = phi[ia] if ia >= 0 else 0.0
             wa = w[ia] if ia >= 0 else 0.0
-            tau = sd_r[s, 0] * (phi[ib] - pa - sd_r[s, 2]) + sd_r[s, 1] * (w[ib] - wa)
+            c_sd, d_sd, phi0 = sd_r[s, L.SD_C], sd_r[s, L.SD_D], sd_r[s, L.SD_PHI_REL0]
+            tau = c_sd * (phi[ib] - pa - phi0) + d_sd * (w[ib] - wa)
             if ia >= 0:
                 F[ia] += tau
             F[ib] -= tau
-        F[pump_i[0]] -= pump_r[0] * pnode[pump_i[1]]
+        F[pump_i[L.PUMP_SHAFT]] -= pump_r[L.PUMP_TORQUE] * pnode[pump_i[L.PUMP_NODE]]
 
         # --- friction modes and the step ------------------------------------------------------
         changed = False
         for k in range(nf):
-            if fint[k, 2] == 0:  # clutch / brake
+            if fint[k, L.FI_ONE_WAY] == 0:  # clutch / brake
                 if fn[k] <= 0.0:
                     if modes[k] != FREE:
                         modes[k] = FREE
                         changed = True
                 elif modes[k] == FREE:
-                    ia, ib = fint[k, 0], fint[k, 1]
+                    ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
                     modes[k] = FORWARD if wr > W_ZERO else (BACKWARD if wr < -W_ZERO else STUCK)
                     changed = True
@@ -376,12 +393,12 @@ def run_steps(
             for k in range(nf):
                 md = modes[k]
                 if md in (FORWARD, BACKWARD):
-                    ia, ib = fint[k, 0], fint[k, 1]
+                    ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
                     if md == FORWARD:
-                        tau = freal[k, 0] * fn[k] * _mu(fmu, k, wr)
+                        tau = freal[k, L.FR_CGEO] * fn[k] * _mu(fmu, k, wr)
                     else:
-                        tau = -freal[k, 0] * fn[k] * _mu(fmu, k, -wr)
+                        tau = -freal[k, L.FR_CGEO] * fn[k] * _mu(fmu, k, -wr)
                     if fn[k] <= 0.0:
                         tau = 0.0
                     if ia >= 0:
@@ -398,7 +415,7 @@ def run_steps(
             for k in range(nf):
                 md = modes[k]
                 if (md in (FORWARD, BACKWARD)) and not (broke >> k) & 1:
-                    ia, ib = fint[k, 0], fint[k, 1]
+                    ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
                     ar = a[ib] - (a[ia] if ia >= 0 else 0.0)
                     wnext = wr + h * ar
@@ -419,9 +436,10 @@ def run_steps(
                 for j in range(n):
                     s_ += Bm[r, j] * Ft[j]
                 lam[r] = s_
-                cap = freal[k, 1] * _mu(fmu, k, 0.0) * freal[k, 0] * max(fn[k], 0.0)
-                if fint[k, 2] == 1:
-                    cap = max(cap, freal[k, 3]) if fn[k] > 0.0 else freal[k, 3]
+                peak, cgeo, low = freal[k, L.FR_PEAK], freal[k, L.FR_CGEO], freal[k, L.FR_LOW]
+                cap = peak * _mu(fmu, k, 0.0) * cgeo * max(fn[k], 0.0)
+                if fint[k, L.FI_ONE_WAY] == 1:
+                    cap = max(cap, low) if fn[k] > 0.0 else low
                     ratio = s_ / cap if cap > 0.0 else (1e30 if s_ > 0.0 else 0.0)
                     d = FORWARD
                 else:
@@ -459,27 +477,23 @@ def run_steps(
 
         # --- record -------------------------------------------------------------------------
         if (step + 1 + out_phase) % out_stride == 0 and row < out.shape[0]:
-            col = 0
-            out[row, col] = (step0 + step + 1) * h
-            col += 1
+            out[row, L.OUT_T] = (step0 + step + 1) * h
             for i in range(nnode):
-                out[row, col] = pnode[i]
-                col += 1
+                out[row, c_nodes + i] = pnode[i]
             for c in range(ncyl):
-                out[row, col] = pcyl[c]
-                out[row, col + 1] = xcyl[c]
-                col += 2
+                col = c_cyl + L.OUT_CYL_WIDTH * c
+                out[row, col + L.OUT_CYL_P] = pcyl[c]
+                out[row, col + L.OUT_CYL_X] = xcyl[c]
             for i in range(n):
-                out[row, col] = w[i]
-                out[row, col + 1] = a[i]
-                col += 2
+                col = c_shafts + L.OUT_SHAFT_WIDTH * i
+                out[row, col + L.OUT_SHAFT_W] = w[i]
+                out[row, col + L.OUT_SHAFT_A] = a[i]
             for j in range(nmv):
-                out[row, col] = mv_s[j, 0]
-                col += 1
+                out[row, c_mvs + j] = mv_s[j, L.MVS_POSITION]
             Bm = B_all[cfg]
             for k in range(nf):
                 md = modes[k]
-                ia, ib = fint[k, 0], fint[k, 1]
+                ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                 wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
                 if md == STUCK:
                     s_ = 0.0
@@ -487,18 +501,17 @@ def run_steps(
                         s_ += Bm[nc + k, j] * Ft[j]
                     tau = s_
                 elif md == FORWARD:
-                    tau = freal[k, 0] * max(fn[k], 0.0) * _mu(fmu, k, wr)
+                    tau = freal[k, L.FR_CGEO] * max(fn[k], 0.0) * _mu(fmu, k, wr)
                 elif md == BACKWARD:
-                    tau = -freal[k, 0] * max(fn[k], 0.0) * _mu(fmu, k, -wr)
+                    tau = -freal[k, L.FR_CGEO] * max(fn[k], 0.0) * _mu(fmu, k, -wr)
                 else:
                     tau = 0.0
-                out[row, col] = md
-                out[row, col + 1] = tau
-                col += 2
+                col = c_elements + L.OUT_ELEMENT_WIDTH * k
+                out[row, col + L.OUT_ELEMENT_MODE] = md
+                out[row, col + L.OUT_ELEMENT_TAU] = tau
             for r in range(nc):
                 s_ = 0.0
                 for j in range(n):
                     s_ += Bm[r, j] * Ft[j]
-                out[row, col] = s_
-                col += 1
+                out[row, c_constraints + r] = s_
             row += 1

@@ -7,33 +7,37 @@ The same circuit file and drivetrain network as the acausal formulation; see
   network's saddle-point solve, with the row of element k at ``nc + k``;
 * valve operations in evaluation order (each reads values computed before it in the step,
   the causal chain supply -> pilot -> EDS -> channels);
-* cylinders, routing tables by selector and MV bits, MV valve trajectories as kinks;
-* the plant faults (``gbtest.plant.PLANT_FAULTS``) as values in these arrays, neutral when
-  packed: the plant rewrites the entries of a component when a fault on it switches.
+* cylinders, routing tables by selector and MV bits, the shift valves' dead times and travel;
+* the plant faults (``gbtest.plant.faults``) as the components carry them: when a fault
+  switches, the plant re-packs the row of the component it set (``CausalArrays.repack``).
+
+The columns of every array are named in ``causal_layout.py``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.actuation import Actuation
-from gbtest.hydraulics.circuit import TANK, Circuit, Eds
+from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder, Eds, Mv, Pump
+from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.friction import BACKWARD, FORWARD, OWC_EPS0, STUCK, FrictionElement
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
+from gbtest.plant import causal_layout as L
+from gbtest.plant.causal_layout import INPUT_COLUMNS, TAB
 from gbtest.signals import InputRef, Signal
 from gbtest.tables import Curve
 
-TAB = 32
 MAX_ELEMENTS = 12  # 2^12 mode configurations are precomputed
-INPUT_COLUMNS = ("pedal", "T/request", "brake", "road/grade", "selector")
 
 
 def _curve_rows(c: Curve, tab: Vector, row: int) -> int:
@@ -49,10 +53,48 @@ def eds_decay(h: float, tau: float) -> float:
     return math.exp(-h / tau)
 
 
-def eds_row(d: Eds, h: float) -> list[float]:
-    """An EDS as the kernel reads it: rising, i_low, i_high, p_max, decay per step and the
-    output pressure (Pa) at which a stuck spool holds (NaN: free)."""
-    return [1.0 if d.rising else 0.0, d.i_low, d.i_high, d.p_max, eds_decay(h, d.tau), math.nan]
+def eds_row(d: Eds, h: float) -> np.ndarray:
+    """An EDS as the kernel reads it, its faults included."""
+    row = np.zeros(L.EDS_WIDTH)
+    row[L.EDS_RISING] = 1.0 if d.rising else 0.0
+    row[L.EDS_I_LOW], row[L.EDS_I_HIGH], row[L.EDS_P_MAX] = d.i_low, d.i_high, d.p_max
+    row[L.EDS_DECAY] = eds_decay(h, d.lag)
+    row[L.EDS_STUCK] = d.stuck
+    return row
+
+
+def mv_row(m: Mv) -> np.ndarray:
+    """A shift valve as the kernel reads it: dead times, travel and its stuck position."""
+    row = np.zeros(L.MV_R_WIDTH)
+    row[L.MV_ON_DELAY], row[L.MV_OFF_DELAY], row[L.MV_TRAVEL] = m.on_delay, m.off_delay, m.travel
+    row[L.MV_STUCK] = m.stuck
+    return row
+
+
+def mv_settled(command: float) -> np.ndarray:
+    """The state of a shift valve settled at its solenoid's command."""
+    row = np.zeros(L.MVS_WIDTH)
+    m0 = 1.0 if command > 0.5 else 0.0
+    row[L.MVS_POSITION], row[L.MVS_TARGET], row[L.MVS_START] = m0, m0, -1.0
+    return row
+
+
+def cylinder_row(cyl: Cylinder, oil: Oil, exhaust_diameter: float) -> np.ndarray:
+    """A cylinder's parameters as the kernel reads them, its extra leakage included."""
+    cf = cyl.centrifugal
+    kcoef = oil.discharge_coefficient * math.sqrt(2.0 / oil.density)
+    row = np.zeros(L.CYL_R_WIDTH)
+    row[L.CYL_AREA] = cyl.area
+    row[L.CYL_F0] = cyl.spring_preload
+    row[L.CYL_K] = cyl.spring_rate
+    row[L.CYL_STROKE] = cyl.stroke
+    row[L.CYL_K_PACK] = cyl.pack_stiffness
+    row[L.CYL_LEAK] = cyl.seal_leakage
+    row[L.CYL_K_FEED] = kcoef * math.pi * cyl.feed_diameter**2 / 4.0
+    on = cf is not None and cf.enabled
+    row[L.CYL_CF] = 0.5 * oil.density * (cf.r_outer**2 - cf.r_inner**2) if on and cf else 0.0
+    row[L.CYL_K_EXHAUST] = kcoef * (math.pi * exhaust_diameter**2 / 4.0)
+    return row
 
 
 def pack_friction(
@@ -60,33 +102,56 @@ def pack_friction(
 ) -> None:
     """Row k of the friction arrays from element e as it is now (its faults included): a
     failed freewheel is a plain brake, a mu_factor scales the mu table."""
-    fint[k, 2] = 1 if e.one_way else 0
+    fint[k, L.FI_ONE_WAY] = 1 if e.one_way else 0
     low = OWC_EPS0 * e.mu_pos(0.0) * e.cgeo * e.fn_max  # the freewheel's, not the lining's
     peak = max(e.peak, 1.0 + OWC_EPS0) if e.one_way else e.peak
-    freal[k] = (e.cgeo, peak, e.fn_max, low)
-    fmu[k, 0] = len(e.mu_pos.w)
-    fmu[k, 1 : 1 + len(e.mu_pos.w)] = e.mu_pos.w
-    fmu[k, 9 : 9 + len(e.mu_pos.mu)] = [e.mu_factor * mu for mu in e.mu_pos.mu]
+    freal[k, L.FR_CGEO], freal[k, L.FR_PEAK] = e.cgeo, peak
+    freal[k, L.FR_FN_MAX], freal[k, L.FR_LOW] = e.fn_max, low
+    npts = len(e.mu_pos.w)
+    fmu[k, L.MU_N] = npts
+    fmu[k, L.MU_W : L.MU_W + npts] = e.mu_pos.w
+    fmu[k, L.MU_MU : L.MU_MU + npts] = [e.mu_factor * mu for mu in e.mu_pos.mu]
 
 
 @dataclass
 class CausalArrays:
-    """Everything ``run_steps`` reads besides the state and inputs."""
+    """Everything ``run_steps`` reads besides the state and inputs, and what it was packed
+    from (to re-pack a component whose fault switched)."""
 
     arrays: dict[str, np.ndarray]
     nodes: list[str]
     nc: int
     pl2: float
+    circuit: Circuit
+    net: Network
+    h: float
+
+    def repack(self, comp: Eds | Mv | Cylinder | Pump | FrictionElement) -> None:
+        """Write this component's row again from its fields as they are now."""
+        ar, c = self.arrays, self.circuit
+        if isinstance(comp, Eds):
+            ar["eds_r"][_index(c.eds, comp)] = eds_row(comp, self.h)
+        elif isinstance(comp, Mv):
+            ar["mv_r"][c.routing.mvs.index(comp.name)] = mv_row(comp)
+        elif isinstance(comp, Cylinder):
+            row = cylinder_row(comp, c.oil, c.routing.exhaust_diameter)
+            ar["cyl_r"][_index(c.cylinders, comp)] = row
+        elif isinstance(comp, Pump):
+            ar["pump_r"][L.PUMP_SHARE] = comp.delivery  # one pump (checked when packed)
+        else:
+            k = _index(self.net.friction, comp)
+            pack_friction(comp, k, ar["fint"], ar["freal"], ar["fmu"])
 
 
-def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
-    """Pack the circuit and the drivetrain for the compiled step with step h (s)."""
+def _index(items: list[Any], item: object) -> int:
+    return next(i for i, x in enumerate(items) if x is item)
+
+
+def _modes(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The operators of every mode configuration (a bit mask of stuck elements), with the
+    row of element k at nc + k."""
     n, nf = net.n, len(net.friction)
     nc = len(net.constraints)
-    if nf > MAX_ELEMENTS:
-        raise InputError(
-            net.file, "friction", f"the causal model handles at most {MAX_ELEMENTS} elements"
-        )
     m = nc + nf
     ncfg = 1 << nf
     A_all = np.zeros((ncfg, n, n))
@@ -107,21 +172,27 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         B_all[cfg, rows] = sys.B
         P_all[cfg][:, rows] = sys.P
         G_all[cfg, rows] = sys.G
+    return A_all, B_all, P_all, G_all
 
+
+def _friction(circuit: Circuit, net: Network) -> dict[str, np.ndarray]:
+    nf = len(net.friction)
     cyl_of = {c.element: i for i, c in enumerate(circuit.cylinders)}
-    fint = np.zeros((nf, 5), dtype=np.int64)
-    freal = np.zeros((nf, 4))
-    fmu = np.zeros((nf, 17))
+    fint = np.zeros((nf, L.FI_WIDTH), dtype=np.int64)
+    freal = np.zeros((nf, L.FR_WIDTH))
+    fmu = np.zeros((nf, L.MU_WIDTH))
     for k, e in enumerate(net.friction):
-        if len(e.mu_pos.w) > 8:
-            raise InputError(net.file, e.name, "at most 8 points in a mu table (causal model)")
+        if len(e.mu_pos.w) > L.MU_POINTS:
+            raise InputError(
+                net.file, e.name, f"at most {L.MU_POINTS} points in a mu table (causal model)"
+            )
         sig = e.f_normalized
         if e.name in cyl_of:
-            src, idx = 0, cyl_of[e.name]
+            src, idx = L.SRC_CYLINDER, cyl_of[e.name]
         elif isinstance(sig, CosGrade):
-            src, idx = 2, 0  # rolling resistance: m·g·cos(grade)
+            src, idx = L.SRC_ROLLING, 0  # rolling resistance: m·g·cos(grade)
         elif isinstance(sig, InputRef) and sig.name == "brake":
-            src, idx = 1, 0  # the service brake pedal
+            src, idx = L.SRC_BRAKE, 0  # the service brake pedal
         else:
             raise InputError(
                 net.file,
@@ -129,9 +200,13 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
                 "the causal model drives normal forces from a cylinder, the brake pedal or the "
                 "vehicle's rolling resistance only",
             )
-        fint[k] = (e.a, e.b, 0, src, idx)
+        fint[k, L.FI_A], fint[k, L.FI_B] = e.a, e.b
+        fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX] = src, idx
         pack_friction(e, k, fint, freal, fmu)
+    return {"fint": fint, "freal": freal, "fmu": fmu}
 
+
+def _loads(net: Network) -> dict[str, np.ndarray]:
     engines = [ld for ld in net.loads if isinstance(ld, Engine)]
     convs = [ld for ld in net.loads if isinstance(ld, TorqueConverter)]
     roads = [ld for ld in net.loads if isinstance(ld, RoadLoad)]
@@ -148,38 +223,52 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
             "the causal model needs one engine, one converter, one vehicle and spring-dampers",
         )
     eng, conv, road = engines[0], convs[0], roads[0]
-    eng_tab = np.zeros((6, TAB))
-    eng_i = np.array(
-        [
-            eng.shaft,
-            _curve_rows(eng.full_load, eng_tab, 0),
-            _curve_rows(eng.drag, eng_tab, 2),
-            _curve_rows(eng.pedal_map, eng_tab, 4),
-        ],
-        dtype=np.int64,
+    eng_tab = np.zeros((L.ENG_TAB_ROWS, TAB))
+    eng_i = np.zeros(L.ENG_I_WIDTH, dtype=np.int64)
+    eng_i[L.ENG_SHAFT] = eng.shaft
+    eng_i[L.ENG_N_FULL] = _curve_rows(eng.full_load, eng_tab, L.ENG_TAB_FULL)
+    eng_i[L.ENG_N_DRAG] = _curve_rows(eng.drag, eng_tab, L.ENG_TAB_DRAG)
+    eng_i[L.ENG_N_PEDAL] = _curve_rows(eng.pedal_map, eng_tab, L.ENG_TAB_PEDAL)
+    eng_r = np.zeros(L.ENG_R_WIDTH)
+    eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE], eng_r[L.ENG_W_STALL] = (
+        eng.w_idle,
+        eng.k_idle,
+        eng.w_stall,
     )
-    eng_r = np.array([eng.w_idle, eng.k_idle, eng.w_stall])
-    conv_tab = np.zeros((4, TAB))
-    conv_i = np.array(
-        [
-            conv.impeller,
-            conv.turbine,
-            _curve_rows(conv.capacity, conv_tab, 0),
-            _curve_rows(conv.torque_ratio, conv_tab, 2),
-        ],
-        dtype=np.int64,
-    )
-    veh_i = np.array([road.shaft], dtype=np.int64)
-    veh_r = np.array([road.mass, road.radius, road.cw_area, road.rho_air])
-    sd_i = np.array([[s.a, s.b] for s in sds], dtype=np.int64).reshape(len(sds), 2)
-    sd_r = np.array([[s.c, s.d, s.phi_rel0] for s in sds], dtype=float).reshape(len(sds), 3)
+    conv_tab = np.zeros((L.CONV_TAB_ROWS, TAB))
+    conv_i = np.zeros(L.CONV_I_WIDTH, dtype=np.int64)
+    conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE] = conv.impeller, conv.turbine
+    conv_i[L.CONV_N_CAPACITY] = _curve_rows(conv.capacity, conv_tab, L.CONV_TAB_CAPACITY)
+    conv_i[L.CONV_N_RATIO] = _curve_rows(conv.torque_ratio, conv_tab, L.CONV_TAB_RATIO)
+    veh_i = np.zeros(L.VEH_I_WIDTH, dtype=np.int64)
+    veh_i[L.VEH_SHAFT] = road.shaft
+    veh_r = np.zeros(L.VEH_R_WIDTH)
+    veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS] = road.mass, road.radius
+    veh_r[L.VEH_CW_AREA], veh_r[L.VEH_RHO_AIR] = road.cw_area, road.rho_air
+    sd_i = np.zeros((len(sds), L.SD_I_WIDTH), dtype=np.int64)
+    sd_r = np.zeros((len(sds), L.SD_R_WIDTH))
+    for j, sd in enumerate(sds):
+        sd_i[j, L.SD_A], sd_i[j, L.SD_B] = sd.a, sd.b
+        sd_r[j, L.SD_C], sd_r[j, L.SD_D], sd_r[j, L.SD_PHI_REL0] = sd.c, sd.d, sd.phi_rel0
+    return {
+        "eng_i": eng_i,
+        "eng_r": eng_r,
+        "eng_tab": eng_tab,
+        "conv_i": conv_i,
+        "conv_tab": conv_tab,
+        "veh_i": veh_i,
+        "veh_r": veh_r,
+        "sd_i": sd_i,
+        "sd_r": sd_r,
+    }
 
-    nodes = list(circuit.volumes)
-    nix = {name: i for i, name in enumerate(nodes)}
+
+def _pump(circuit: Circuit, net: Network, nix: dict[str, int]) -> dict[str, np.ndarray]:
     if len(circuit.pumps) != 1:
         raise InputError(circuit.file, "pump", "the causal model needs exactly one pump")
     pump = circuit.pumps[0]
-    pump_i = np.array([net.index[pump.shaft], nix[pump.out]], dtype=np.int64)
+    pump_i = np.zeros(L.PUMP_I_WIDTH, dtype=np.int64)
+    pump_i[L.PUMP_SHAFT], pump_i[L.PUMP_NODE] = net.index[pump.shaft], nix[pump.out]
     oil = circuit.oil
     kcoef = oil.discharge_coefficient * math.sqrt(2.0 / oil.density)
     # The orifices that drain the pump's node to the sump (lube, converter feed): together
@@ -191,99 +280,146 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     )
     # the most the line regulator asks for: a delivery that sustains it needs no root
     p_max = max((r.p_max for r in circuit.regulators if r.node == pump.out), default=math.inf)
-    pump_r = np.array(
-        [
-            pump.displacement / (2.0 * math.pi) / pump.efficiency_hm,  # N·m of drive per Pa
-            pump.displacement / (2.0 * math.pi),  # m³/rad geometric flow
-            pump.leakage,  # m³/(s·Pa)
-            1.0,  # delivered share (fault pump_delivery)
-            k_drain,  # m³/(s·Pa^0.5)
-            k_drain * math.sqrt(p_max),  # m³/s drained at p_max
-            p_max,  # Pa
-        ]
-    )
+    pump_r = np.zeros(L.PUMP_R_WIDTH)
+    pump_r[L.PUMP_TORQUE] = pump.displacement / (2.0 * math.pi) / pump.efficiency_hm
+    pump_r[L.PUMP_DISPLACEMENT] = pump.displacement / (2.0 * math.pi)
+    pump_r[L.PUMP_LEAKAGE] = pump.leakage
+    pump_r[L.PUMP_SHARE] = pump.delivery
+    pump_r[L.PUMP_K_DRAIN] = k_drain
+    pump_r[L.PUMP_Q_DRAIN_MAX] = k_drain * math.sqrt(p_max)
+    pump_r[L.PUMP_P_MAX] = p_max
+    return {"pump_i": pump_i, "pump_r": pump_r}
 
-    # Valve operations in causal order: each reads what is computed before it in the step.
-    # EDS (on the pilot supply of the previous step, the one lag that the loop line -> pilot
-    # supply -> EDS1 -> line needs), then the regulators, the fixed and the piloted valves.
-    eds_index = {e.name: k for k, e in enumerate(circuit.eds)}
-    ops_i: list[list[int]] = []
-    ops_r: list[list[float]] = []
-    for eds in circuit.eds:
-        ops_i.append([3, nix[eds.out], nix[eds.supply], -1])
-        ops_r.append([0.0, 0.0, 0.0, float(eds_index[eds.name])])
-    for r in circuit.regulators:
-        ops_i.append([0, nix[r.node], -1, nix[r.pilot]])
-        ops_r.append([r.p0, r.gain, r.p_max, 0.0])
+
+def _valves(circuit: Circuit, nix: dict[str, int]) -> dict[str, np.ndarray]:
+    """Valve operations in causal order: each reads what is computed before it in the step.
+    EDS (on the pilot supply of the previous step, the one lag that the loop line -> pilot
+    supply -> EDS1 -> line needs), then the regulators, the fixed and the piloted valves."""
+    rows: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def op(kind: int, out: str, supply: str | None, pilot: str | None) -> np.ndarray:
+        i = np.full(L.OP_I_WIDTH, -1, dtype=np.int64)
+        i[L.OP_KIND], i[L.OP_OUT] = kind, nix[out]
+        if supply is not None:
+            i[L.OP_SUPPLY] = nix[supply]
+        if pilot is not None:
+            i[L.OP_PILOT] = nix[pilot]
+        r = np.zeros(L.OP_R_WIDTH)
+        rows.append((i, r))
+        return r
+
+    for k, eds in enumerate(circuit.eds):
+        op(L.OP_EDS, eds.out, eds.supply, None)[L.OPR_EDS] = k
+    for reg in circuit.regulators:
+        r = op(L.OP_REGULATOR, reg.node, None, reg.pilot)
+        r[L.OPR_P0], r[L.OPR_GAIN], r[L.OPR_P_MAX] = reg.p0, reg.gain, reg.p_max
     for v in circuit.valves:
         if v.pilot is None:
-            ops_i.append([1, nix[v.out], nix[v.supply], -1])
-            ops_r.append([v.set, 0.0, 0.0, 0.0])
+            op(L.OP_REDUCING, v.out, v.supply, None)[L.OPR_SET] = v.set
     for v in circuit.valves:
         if v.pilot is not None:
-            ops_i.append([2, nix[v.out], nix[v.supply], nix[v.pilot]])
-            ops_r.append([0.0, v.gain, v.offset, 0.0])
-    eds_r = np.array([eds_row(d, h) for d in circuit.eds])
-    ex_area = math.pi * circuit.routing.exhaust_diameter**2 / 4.0
-    ncyl = len(circuit.cylinders)
-    cyl_i = np.zeros((ncyl, 2), dtype=np.int64)
-    cyl_r = np.zeros((ncyl, 9))
-    for c, cyl in enumerate(circuit.cylinders):
-        cf = cyl.centrifugal
-        on = cf is not None and cf.enabled
-        cyl_i[c] = (
-            nix[cyl.feed] if cyl.feed else -1,
-            net.index[cf.shaft] if on and cf is not None else -1,
-        )
-        cfc = 0.5 * oil.density * (cf.r_outer**2 - cf.r_inner**2) if on and cf else 0.0
-        cyl_r[c] = (
-            cyl.area,
-            cyl.spring_preload,
-            cyl.spring_rate,
-            cyl.stroke,
-            cyl.pack_stiffness,
-            cyl.leakage,
-            kcoef * math.pi * cyl.feed_diameter**2 / 4.0,
-            cfc,
-            kcoef * ex_area,
-        )
-    nmv = len(circuit.routing.mvs)
-    route = -np.ones((4 + (1 << nmv), ncyl), dtype=np.int64)
+            r = op(L.OP_PILOTED, v.out, v.supply, v.pilot)
+            r[L.OPR_GAIN], r[L.OPR_OFFSET] = v.gain, v.offset
+    n = len(rows)
+    return {
+        "ops_i": np.array([i for i, _ in rows], dtype=np.int64).reshape(n, L.OP_I_WIDTH),
+        "ops_r": np.array([r for _, r in rows], dtype=float).reshape(n, L.OP_R_WIDTH),
+    }
+
+
+def _routing(circuit: Circuit, nix: dict[str, int]) -> np.ndarray:
+    nmv, ncyl = len(circuit.routing.mvs), len(circuit.cylinders)
+    route = -np.ones((L.ROUTE_BY_MVS + (1 << nmv), ncyl), dtype=np.int64)
     cname = {cyl.name: c for c, cyl in enumerate(circuit.cylinders)}
-    for si, sel in enumerate(("P", "R", "N")):
+    for si, sel in enumerate(L.ROUTE_FIXED):
         for cyl_name, ch in circuit.routing.fixed[sel].items():
             route[si, cname[cyl_name]] = nix[ch]
     for bits, table in circuit.routing.by_mvs.items():
         key = int("".join(map(str, bits)), 2)
         for cyl_name, ch in table.items():
-            route[4 + key, cname[cyl_name]] = nix[ch]
+            route[L.ROUTE_BY_MVS + key, cname[cyl_name]] = nix[ch]
+    return route
+
+
+def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
+    """Pack the circuit and the drivetrain for the compiled step with step h (s)."""
+    nf = len(net.friction)
+    if nf > MAX_ELEMENTS:
+        raise InputError(
+            net.file, "friction", f"the causal model handles at most {MAX_ELEMENTS} elements"
+        )
+    A_all, B_all, P_all, G_all = _modes(net)
+    nodes = list(circuit.volumes)
+    nix = {name: i for i, name in enumerate(nodes)}
+    ncyl = len(circuit.cylinders)
+    cyl_i = np.zeros((ncyl, L.CYL_I_WIDTH), dtype=np.int64)
+    cyl_r = np.zeros((ncyl, L.CYL_R_WIDTH))
+    for c, cyl in enumerate(circuit.cylinders):
+        cf = cyl.centrifugal
+        on = cf is not None and cf.enabled
+        cyl_i[c, L.CYL_FEED] = nix[cyl.feed] if cyl.feed else -1
+        cyl_i[c, L.CYL_CF_SHAFT] = net.index[cf.shaft] if on and cf is not None else -1
+        cyl_r[c] = cylinder_row(cyl, circuit.oil, circuit.routing.exhaust_diameter)
+    mvs = {m.name: m for m in circuit.mvs}
+    mv_r = np.zeros((len(circuit.routing.mvs), L.MV_R_WIDTH))
+    for j, name in enumerate(circuit.routing.mvs):
+        mv_r[j] = mv_row(mvs[name])
     arrays = {
         "A_all": A_all,
         "B_all": B_all,
         "P_all": P_all,
         "G_all": G_all,
-        "fint": fint,
-        "freal": freal,
-        "fmu": fmu,
-        "eng_i": eng_i,
-        "eng_r": eng_r,
-        "eng_tab": eng_tab,
-        "conv_i": conv_i,
-        "conv_tab": conv_tab,
-        "veh_i": veh_i,
-        "veh_r": veh_r,
-        "sd_i": sd_i,
-        "sd_r": sd_r,
-        "pump_i": pump_i,
-        "pump_r": pump_r,
-        "ops_i": np.array(ops_i, dtype=np.int64),
-        "ops_r": np.array(ops_r, dtype=float),
-        "eds_r": eds_r,
+        **_friction(circuit, net),
+        **_loads(net),
+        **_pump(circuit, net, nix),
+        **_valves(circuit, nix),
+        "eds_r": np.array([eds_row(d, h) for d in circuit.eds]).reshape(
+            len(circuit.eds), L.EDS_WIDTH
+        ),
         "cyl_i": cyl_i,
         "cyl_r": cyl_r,
-        "route": route,
+        "route": _routing(circuit, nix),
+        "mv_r": mv_r,
     }
-    return CausalArrays(arrays, nodes, nc, oil.p_laminar**2)
+    nc = len(net.constraints)
+    return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h)
+
+
+def output_columns(pk: CausalArrays) -> tuple[dict[str, int], int]:
+    """The column of each named output in a row that the kernel records, and the width."""
+    circuit, net = pk.circuit, pk.net
+    nodes, cyl, shafts, mvs, _, _, width = L.out_columns(
+        len(pk.nodes), len(circuit.cylinders), net.n, len(circuit.routing.mvs),
+        len(net.friction), pk.nc,
+    )  # fmt: skip
+    col: dict[str, int] = {}
+    for i, name in enumerate(pk.nodes):
+        col[f"p/{name}"] = nodes + i
+    for c, cylinder in enumerate(circuit.cylinders):
+        col[f"p/{cylinder.name}"] = cyl + L.OUT_CYL_WIDTH * c + L.OUT_CYL_P
+        col[f"x/{cylinder.name}"] = cyl + L.OUT_CYL_WIDTH * c + L.OUT_CYL_X
+    for name, i in net.index.items():  # every name of a shaft, joined ones too
+        col[f"w/{name}"] = shafts + L.OUT_SHAFT_WIDTH * i + L.OUT_SHAFT_W
+    for j, name in enumerate(circuit.routing.mvs):
+        col[f"pos/{name}"] = mvs + j
+    return col, width
+
+
+def drivetrain_outputs(
+    pk: CausalArrays, out: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Speeds, accelerations, modes, element torques and constraint torques of the rows
+    ``out`` that the kernel recorded."""
+    n, nf = pk.net.n, len(pk.net.friction)
+    _, _, shafts, _, elements, constraints, _ = L.out_columns(
+        len(pk.nodes), len(pk.circuit.cylinders), n, len(pk.circuit.routing.mvs), nf, pk.nc
+    )
+    sw, ew = L.OUT_SHAFT_WIDTH, L.OUT_ELEMENT_WIDTH
+    w = out[:, shafts + L.OUT_SHAFT_W : shafts + sw * n : sw]
+    a = out[:, shafts + L.OUT_SHAFT_A : shafts + sw * n : sw]
+    modes = out[:, elements + L.OUT_ELEMENT_MODE : elements + ew * nf : ew].astype(int)
+    tau = out[:, elements + L.OUT_ELEMENT_TAU : elements + ew * nf : ew]
+    return w, a, modes, tau, out[:, constraints : constraints + pk.nc]
 
 
 def initial_modes(net: Network, w: Vector) -> np.ndarray:

@@ -24,7 +24,14 @@ from gbtest.mechanics.loader import load_network
 from gbtest.plant.acausal import AcausalPlant
 from gbtest.plant.base import Plant
 from gbtest.plant.causal import CausalPlant
-from gbtest.plant.faults import PLANT_FAULTS, is_neutral, plant_fault_targets
+from gbtest.plant.causal_pack import pack
+from gbtest.plant.faults import (
+    PLANT_FAULTS,
+    components,
+    is_neutral,
+    plant_fault_targets,
+    target_names,
+)
 from gbtest.plant.models import make_plant
 from gbtest.scenario.load import load_scenario
 from gbtest.signals import Constant, Signal, Table
@@ -402,3 +409,43 @@ def test_acausal_switches_off_the_output_grid_as_a_segment_boundary() -> None:
     assert at(tr, "p/eds5", 0.51) == pytest.approx(1.0 * BAR, rel=0.02)
     with pytest.raises(ValueError, match=r"multiples of 0\.001 s"):
         plant("causal", "paper").run_faulted(0.52, [(0.5005, "eds_stuck", "EDS5", 1.0 * BAR)])
+
+
+# -- faults as component state ----------------------------------------------------------------
+ACTIVE = {"eds_lag": 2.0, "eds_stuck": 1.0 * BAR, "mv_stuck": 0.0, "leak": 1e-10,
+          "pump_delivery": 0.5, "mu_factor": 0.5, "freewheel_failed": 1.0}  # fmt: skip
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_a_plant_fault_is_a_field_of_its_component(model: str) -> None:
+    p = plant(model, "paper")
+    for kind, spec in PLANT_FAULTS.items():
+        target = plant_fault_targets(p.circuit, kind, p.net)[-1]
+        comp = components(p.circuit, spec.target, p.net)[target]
+        p.set_fault(kind, target, ACTIVE[kind])
+        assert getattr(comp, spec.field) == spec.state(ACTIVE[kind]), kind
+        p.set_fault(kind, target, spec.neutral)
+        now = getattr(comp, spec.field)
+        assert (math.isnan(now) and math.isnan(spec.neutral)) or now == spec.state(spec.neutral)
+    assert p.faults == {}
+
+
+def test_the_causal_plant_repacks_a_faulted_component_as_a_fresh_pack_would() -> None:
+    p = plant("causal", "paper")
+    for kind, value in ACTIVE.items():
+        p.set_fault(kind, plant_fault_targets(p.circuit, kind, p.net)[-1], value)
+    fresh = pack(p.circuit, p.net, p.h).arrays
+    for key, arr in fresh.items():
+        assert np.array_equal(arr, p.packed.arrays[key], equal_nan=True), key
+
+
+def test_a_failed_freewheel_stays_a_target_and_the_rule_is_one_for_scenarios() -> None:
+    p = plant("causal", "paper")
+    p.set_fault("freewheel_failed", "FF", 1.0)
+    assert not p.net.element("FF").one_way
+    assert plant_fault_targets(p.circuit, "freewheel_failed", p.net) == ["FF"]
+    assert target_names(CIRCUIT, "freewheel") == ["FF"]  # from the network file
+    for what in ("eds", "mv", "cylinder", "pump", "element"):
+        assert target_names(CIRCUIT, what) == target_names(CIRCUIT, what, NET), what
+    with pytest.raises(ValueError, match="expected one of eds, mv"):
+        target_names(CIRCUIT, "sensor")

@@ -1,0 +1,182 @@
+"""The columns of the causal model's packed arrays, named once: ``causal_pack.py`` writes
+them, the compiled step (``causal_kernel.py`` and the component functions it calls) reads
+them, ``causal.py`` reads the recorded outputs.
+
+Integer constants, so that the compiled code sees them as literals. Each group is one array;
+``*_WIDTH`` is its number of columns.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+# -- inputs, one row per step: these, then one column per EDS current (A), then one per MV
+# command (0/1), in the circuit's order --------------------------------------------------------
+INPUT_COLUMNS = ("pedal", "T/request", "brake", "road/grade", "selector")
+IN_PEDAL = 0  # 0..1
+IN_T_REQUEST = 1  # N·m, the engine torque limit
+IN_BRAKE = 2  # 0..1
+IN_GRADE = 3  # rise/run
+IN_SELECTOR = 4  # P R N D as 0 1 2 3
+IN_EDS = 5  # the first EDS current
+
+# -- friction elements: fint[k] (integers), freal[k], fmu[k] ------------------------------------
+FI_A = 0  # shaft at flange a (-1: the housing)
+FI_B = 1  # shaft at flange b
+FI_ONE_WAY = 2  # 1: a freewheel that locks
+FI_SOURCE = 3  # what drives its normal force: one of SRC_*
+FI_SOURCE_INDEX = 4  # the cylinder, for SRC_CYLINDER
+FI_WIDTH = 5
+SRC_CYLINDER = 0  # the pack force of a cylinder
+SRC_BRAKE = 1  # fn_max times the brake pedal
+SRC_ROLLING = 2  # fn_max times cos(atan(grade)): the vehicle's rolling resistance
+
+FR_CGEO = 0  # m
+FR_PEAK = 1  # static over kinetic friction at zero slip
+FR_FN_MAX = 2  # N
+FR_LOW = 3  # N·m, the capacity of a freewheel without normal force
+FR_WIDTH = 4
+
+MU_POINTS = 8  # at most this many points in a mu table
+MU_N = 0  # the number of points
+MU_W = 1  # slip speeds from here (rad/s), MU_POINTS of them
+MU_MU = MU_W + MU_POINTS  # the friction coefficients, times the fault's mu_factor
+MU_WIDTH = MU_MU + MU_POINTS
+
+# -- engine: eng_i, eng_r, and its curves as rows (x, then y) of eng_tab ------------------------
+TAB = 32  # at most this many points in a curve
+ENG_SHAFT = 0
+ENG_N_FULL = 1  # points of each curve
+ENG_N_DRAG = 2
+ENG_N_PEDAL = 3
+ENG_I_WIDTH = 4
+ENG_W_IDLE = 0  # rad/s
+ENG_K_IDLE = 1  # N·m per rad/s
+ENG_W_STALL = 2  # rad/s
+ENG_R_WIDTH = 3
+ENG_TAB_FULL = 0  # rows x, y: full-load torque over speed
+ENG_TAB_DRAG = 2  # drag torque over speed
+ENG_TAB_PEDAL = 4  # torque fraction over pedal
+ENG_TAB_ROWS = 6
+
+# -- converter: conv_i, its curves in conv_tab ------------------------------------------------
+CONV_IMPELLER = 0
+CONV_TURBINE = 1
+CONV_N_CAPACITY = 2
+CONV_N_RATIO = 3
+CONV_I_WIDTH = 4
+CONV_TAB_CAPACITY = 0  # rows x, y: capacity factor over speed ratio
+CONV_TAB_RATIO = 2  # torque ratio over speed ratio
+CONV_TAB_ROWS = 4
+
+# -- vehicle (road load): veh_i, veh_r --------------------------------------------------------
+VEH_SHAFT = 0
+VEH_I_WIDTH = 1
+VEH_MASS = 0  # kg
+VEH_RADIUS = 1  # m
+VEH_CW_AREA = 2  # m²
+VEH_RHO_AIR = 3  # kg/m³
+VEH_R_WIDTH = 4
+
+# -- spring-dampers: sd_i[s], sd_r[s] ----------------------------------------------------------
+SD_A = 0  # shaft (-1: the housing)
+SD_B = 1
+SD_I_WIDTH = 2
+SD_C = 0  # N·m/rad
+SD_D = 1  # N·m·s/rad
+SD_PHI_REL0 = 2  # rad
+SD_R_WIDTH = 3
+
+# -- pump: pump_i, pump_r ---------------------------------------------------------------------
+PUMP_SHAFT = 0
+PUMP_NODE = 1  # the line node it feeds
+PUMP_I_WIDTH = 2
+PUMP_TORQUE = 0  # N·m of drive per Pa: D/2π/η_hm
+PUMP_DISPLACEMENT = 1  # m³/rad: D/2π
+PUMP_LEAKAGE = 2  # m³/(s·Pa)
+PUMP_SHARE = 3  # the share of its flow it delivers (the fault pump_delivery)
+PUMP_K_DRAIN = 4  # m³/(s·Pa^0.5): the orifices from its node to the sump
+PUMP_Q_DRAIN_MAX = 5  # m³/s drained at PUMP_P_MAX
+PUMP_P_MAX = 6  # Pa, the most the line regulator asks for
+PUMP_R_WIDTH = 7
+
+# -- valve operations in causal order: ops_i[o], ops_r[o] -------------------------------------
+OP_KIND = 0  # one of OP_*
+OP_OUT = 1  # the node it sets
+OP_SUPPLY = 2  # the node that supplies it (-1: none)
+OP_PILOT = 3  # the node that pilots it (-1: none)
+OP_I_WIDTH = 4
+OP_REGULATOR = 0  # out = min(p0 + gain·p(pilot), p_max)
+OP_REDUCING = 1  # out = min(set, p(supply))
+OP_PILOTED = 2  # out = min(max(gain·p(pilot) + offset, 0), p(supply))
+OP_EDS = 3  # out = min(max(its lagged set point, 0), p(supply))
+OPR_P0 = 0  # Pa: a regulator's p0, a reducing valve's set pressure
+OPR_SET = 0
+OPR_GAIN = 1
+OPR_P_MAX = 2  # Pa: a regulator's
+OPR_OFFSET = 2  # Pa: a piloted valve's
+OPR_EDS = 3  # an EDS operation's EDS (its row in eds_r)
+OP_R_WIDTH = 4
+
+# -- EDS: eds_r[k] ----------------------------------------------------------------------------
+EDS_RISING = 0  # 1.0: the pressure rises with the current
+EDS_I_LOW = 1  # A, end of the dead band
+EDS_I_HIGH = 2  # A, start of saturation
+EDS_P_MAX = 3  # Pa
+EDS_DECAY = 4  # exp(-h/tau) of the set point's lag over one step (tau times eds_lag)
+EDS_STUCK = 5  # Pa, where a stuck spool holds (NaN: free)
+EDS_WIDTH = 6
+
+# -- cylinders: cyl_i[c], cyl_r[c] ------------------------------------------------------------
+CYL_FEED = 0  # its fixed feed node (-1: routed by the shift valves)
+CYL_CF_SHAFT = 1  # the shaft whose speed makes its centrifugal pressure (-1: none)
+CYL_I_WIDTH = 2
+CYL_AREA = 0  # m²
+CYL_F0 = 1  # N, spring preload
+CYL_K = 2  # N/m, spring rate
+CYL_STROKE = 3  # m
+CYL_K_PACK = 4  # N/m
+CYL_LEAK = 5  # m³/(s·Pa), nominal and the fault leak's extra
+CYL_K_FEED = 6  # orifice coefficient of its feed, m³/(s·Pa^0.5)
+CYL_CF = 7  # Pa per (rad/s)²: its centrifugal pressure coefficient
+CYL_K_EXHAUST = 8  # orifice coefficient of the exhaust it drains to when not routed
+CYL_R_WIDTH = 9
+
+# -- routing: route[row, c], the channel node feeding cylinder c (-1: exhausted) -----------------
+ROUTE_FIXED = ("P", "R", "N")  # rows 0, 1, 2 by selector; row 3 is unused (D)
+SEL_D = 3  # the selector code of D: routed by the MV positions
+ROUTE_BY_MVS = 4  # then one row per MV bit pattern (MV1 the leftmost bit)
+
+# -- shift valves: mv_r[j] (parameters), mv_s[j] (state) ----------------------------------------
+MV_ON_DELAY = 0  # s, pull-in dead time
+MV_OFF_DELAY = 1  # s, drop-out dead time
+MV_TRAVEL = 2  # s, full travel
+MV_STUCK = 3  # where a stuck spool sits, 0..1 (NaN: free)
+MV_R_WIDTH = 4
+MVS_POSITION = 0  # 0..1
+MVS_TARGET = 1  # 0/1: the solenoid's last command
+MVS_START = 2  # s, when the travel towards it starts (after the dead time)
+MVS_WIDTH = 3
+
+
+# -- outputs, one row per output instant ---------------------------------------------------------
+OUT_T = 0  # s; then the node pressures, the cylinders (p, x), the shafts (w, a), the MV
+# positions, the friction elements (mode, tau) and the constraint torques, in that order
+OUT_CYL_P, OUT_CYL_X, OUT_CYL_WIDTH = 0, 1, 2
+OUT_SHAFT_W, OUT_SHAFT_A, OUT_SHAFT_WIDTH = 0, 1, 2
+OUT_ELEMENT_MODE, OUT_ELEMENT_TAU, OUT_ELEMENT_WIDTH = 0, 1, 2
+
+
+@njit(cache=True)
+def out_columns(
+    nnode: int, ncyl: int, n: int, nmv: int, nf: int, nc: int
+) -> tuple[int, int, int, int, int, int, int]:
+    """Where each group of outputs starts (nodes, cylinders, shafts, MVs, elements,
+    constraints) and the width of a row."""
+    nodes = OUT_T + 1
+    cyl = nodes + nnode
+    shafts = cyl + OUT_CYL_WIDTH * ncyl
+    mvs = shafts + OUT_SHAFT_WIDTH * n
+    elements = mvs + nmv
+    constraints = elements + OUT_ELEMENT_WIDTH * nf
+    return nodes, cyl, shafts, mvs, elements, constraints, constraints + nc

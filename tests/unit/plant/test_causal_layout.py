@@ -1,0 +1,79 @@
+"""The one table of packed columns (gbtest.plant.causal_layout): each array's columns are
+named once, each name a column of its own, and the recorded outputs are where causal.py
+reads them."""
+
+from __future__ import annotations
+
+import numpy as np
+from support import ROOT
+
+from gbtest.plant import causal_layout as L
+from gbtest.plant.causal import CausalPlant
+from gbtest.scenario.load import load_scenario
+
+PAPER = load_scenario(ROOT / "scenarios" / "paper_n12.toml")
+
+# width constant -> the columns of that array
+GROUPS = {
+    "FI_WIDTH": ("FI_A", "FI_B", "FI_ONE_WAY", "FI_SOURCE", "FI_SOURCE_INDEX"),
+    "FR_WIDTH": ("FR_CGEO", "FR_PEAK", "FR_FN_MAX", "FR_LOW"),
+    "ENG_I_WIDTH": ("ENG_SHAFT", "ENG_N_FULL", "ENG_N_DRAG", "ENG_N_PEDAL"),
+    "ENG_R_WIDTH": ("ENG_W_IDLE", "ENG_K_IDLE", "ENG_W_STALL"),
+    "CONV_I_WIDTH": ("CONV_IMPELLER", "CONV_TURBINE", "CONV_N_CAPACITY", "CONV_N_RATIO"),
+    "VEH_I_WIDTH": ("VEH_SHAFT",),
+    "VEH_R_WIDTH": ("VEH_MASS", "VEH_RADIUS", "VEH_CW_AREA", "VEH_RHO_AIR"),
+    "SD_I_WIDTH": ("SD_A", "SD_B"),
+    "SD_R_WIDTH": ("SD_C", "SD_D", "SD_PHI_REL0"),
+    "PUMP_I_WIDTH": ("PUMP_SHAFT", "PUMP_NODE"),
+    "PUMP_R_WIDTH": ("PUMP_TORQUE", "PUMP_DISPLACEMENT", "PUMP_LEAKAGE", "PUMP_SHARE",
+                     "PUMP_K_DRAIN", "PUMP_Q_DRAIN_MAX", "PUMP_P_MAX"),
+    "OP_I_WIDTH": ("OP_KIND", "OP_OUT", "OP_SUPPLY", "OP_PILOT"),
+    "OP_R_WIDTH": ("OPR_P0", "OPR_GAIN", "OPR_P_MAX", "OPR_EDS"),
+    "EDS_WIDTH": ("EDS_RISING", "EDS_I_LOW", "EDS_I_HIGH", "EDS_P_MAX", "EDS_DECAY",
+                  "EDS_STUCK"),
+    "CYL_I_WIDTH": ("CYL_FEED", "CYL_CF_SHAFT"),
+    "CYL_R_WIDTH": ("CYL_AREA", "CYL_F0", "CYL_K", "CYL_STROKE", "CYL_K_PACK", "CYL_LEAK",
+                    "CYL_K_FEED", "CYL_CF", "CYL_K_EXHAUST"),
+    "MV_R_WIDTH": ("MV_ON_DELAY", "MV_OFF_DELAY", "MV_TRAVEL", "MV_STUCK"),
+    "MVS_WIDTH": ("MVS_POSITION", "MVS_TARGET", "MVS_START"),
+}  # fmt: skip
+
+
+def test_every_array_has_one_name_per_column() -> None:
+    for width, names in GROUPS.items():
+        cols = sorted(getattr(L, name) for name in names)
+        assert cols == list(range(getattr(L, width))), width
+    assert L.MU_WIDTH == 1 + 2 * L.MU_POINTS and L.MU_MU == L.MU_W + L.MU_POINTS
+
+
+def test_the_packed_arrays_have_the_widths_of_the_layout() -> None:
+    ar = CausalPlant(PAPER.network, PAPER.inputs).packed.arrays
+    for key, width in (("fint", "FI_WIDTH"), ("freal", "FR_WIDTH"), ("fmu", "MU_WIDTH"),
+                       ("eng_i", "ENG_I_WIDTH"), ("eng_r", "ENG_R_WIDTH"),
+                       ("conv_i", "CONV_I_WIDTH"), ("veh_r", "VEH_R_WIDTH"),
+                       ("sd_r", "SD_R_WIDTH"), ("pump_r", "PUMP_R_WIDTH"),
+                       ("ops_i", "OP_I_WIDTH"), ("ops_r", "OP_R_WIDTH"),
+                       ("eds_r", "EDS_WIDTH"), ("cyl_r", "CYL_R_WIDTH"),
+                       ("mv_r", "MV_R_WIDTH")):  # fmt: skip
+        assert ar[key].shape[-1] == getattr(L, width), key
+    assert ar["eng_tab"].shape == (L.ENG_TAB_ROWS, L.TAB)
+    assert ar["conv_tab"].shape == (L.CONV_TAB_ROWS, L.TAB)
+
+
+def test_the_named_outputs_are_the_columns_the_kernel_records() -> None:
+    p = CausalPlant(PAPER.network, PAPER.inputs)
+    row = p.advance(1.2, {})
+    assert p.output(row, "p/line") == p.pnode[p.packed.nodes.index("line")]
+    for c, cyl in enumerate(p.circuit.cylinders):
+        assert p.output(row, f"p/{cyl.name}") == p.pcyl[c]
+        assert p.output(row, f"x/{cyl.name}") == p.xcyl[c]
+    for name, i in p.net.index.items():
+        assert p.output(row, f"w/{name}") == p.w[i]
+    for j, name in enumerate(p.circuit.routing.mvs):
+        assert p.output(row, f"pos/{name}") == p.mv_s[j, L.MVS_POSITION]
+    assert row[L.OUT_T] == 1.2 and len(row) == p.nout
+    tr = p.trace()  # the drivetrain blocks, sliced by the layout
+    assert len(tr["t"]) == 1200
+    for k, e in enumerate(p.net.friction):
+        assert tr[f"mode/{e.name}"][-1] == p.modes[k], e.name
+    assert np.array_equal(tr["w/IN"][-1:], [p.w[p.net.index["IN"]]])
