@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +39,6 @@ def parallel_capacity(workers: int, n: int = 5_000_000) -> float:
     """How many CPUs' worth of work ``workers`` busy processes get right now: a pure-Python
     loop alone, then in ``workers`` processes at once (about 2.0 on an idle two-core
     machine, less when other work shares it). The speed-ups are only as good as this."""
-    from concurrent.futures import ProcessPoolExecutor
 
     alone = min(_burn(n) for _ in range(2))
     with ProcessPoolExecutor(max_workers=workers) as pool:

@@ -9,9 +9,13 @@ configuration (files, ``CAN_INTERFACE``/``CAN_CHANNEL``) decides.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+import can
+
 from gbtest.errors import GbtestError, InputError
+from gbtest.schema import read_toml
 
 DEFAULT_BUS = "virtual:gbtest"
 
@@ -54,7 +58,6 @@ def parse_bus(text: str, bitrate: int | None = None, where: str = "--bus") -> Bu
 
 def open_bus(spec: BusSpec, **extra: Any) -> Any:
     """A python-can bus for the profile; a one-line BusUnavailable if it cannot be opened."""
-    import can
 
     kwargs: dict[str, Any] = dict(extra)
     if spec.bitrate is not None:
@@ -76,7 +79,6 @@ class Port:
     may wait for its channel timeout (the serial interface does)."""
 
     def __init__(self, bus: Any, threaded: bool) -> None:
-        import can
 
         self.bus = bus
         self.reader: Any = None
@@ -86,7 +88,6 @@ class Port:
             self.notifier = can.Notifier(bus, [self.reader], timeout=0.05)
 
     def send(self, msg: Any) -> None:
-        import can
 
         try:
             self.bus.send(msg)
@@ -110,9 +111,6 @@ def open_port(spec: BusSpec) -> Port:
 
 def bus_from_config(path: str) -> BusSpec:
     """The ``[bus]`` table of a gbtest config file: interface, channel, bitrate."""
-    from pathlib import Path
-
-    from gbtest.schema import read_toml
 
     data = read_toml(Path(path), None)
     table = data.get("bus")

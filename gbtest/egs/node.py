@@ -7,6 +7,7 @@ the debounce, or when speeds are implausible; the EGS reports it in ``EGS_STATUS
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import can
@@ -178,7 +179,6 @@ class VirtualEgs:
 
 def serve(bus: Any, codec: Codec, cal: Calibration, duration: float | None = None) -> int:
     """Run the virtual EGS on a real bus, paced to the wall clock, until stopped; cycles run."""
-    import time
 
     egs = VirtualEgs(bus, codec, cal)  # bus: a Port
     t0 = time.perf_counter()

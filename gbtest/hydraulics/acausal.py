@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from gbtest.errors import SimulationError
 from gbtest.hydraulics.actuation import Actuation
@@ -122,7 +123,6 @@ class AcausalHydraulics:
         """The state after ``seconds`` under the inputs at t = 0, from y0, with the drivetrain
         held at the speeds w (a rolling start: the pump turns, the cylinders fill); the
         cumulative volumes start again from 0."""
-        from scipy.integrate import solve_ivp
 
         nq = self.iq0
 

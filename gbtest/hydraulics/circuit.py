@@ -17,7 +17,7 @@ from typing import Any
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
-from gbtest.paths import shown
+from gbtest.paths import reference_dir, shown
 from gbtest.schema import Field, check_fields, fail, label_of, read_toml
 
 TANK = "tank"
@@ -358,7 +358,6 @@ def _routing(data: Any, file: str, mv_names: list[str]) -> Routing:
 
 def load_circuit(path: str | Path) -> Circuit:
     """Read and validate a circuit file; refuse it with one line naming the component."""
-    from gbtest.paths import reference_dir
 
     path = Path(path)
     file = str(shown(path))

@@ -20,6 +20,7 @@ import gbtest.mechanics.engine
 import gbtest.mechanics.vehicle  # noqa: F401
 from gbtest.errors import InputError
 from gbtest.mechanics.friction import FrictionElement
+from gbtest.mechanics.gearbox import parse_gearbox
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
 from gbtest.paths import shown
@@ -189,8 +190,6 @@ def load_network(
     net = Network(top, merged, index, constraints, loads, friction, meta)
     gb = _gearbox_meta(path)
     if gb is not None:
-        from gbtest.mechanics.gearbox import parse_gearbox
-
         if gb[0] == str(shown(path)):
             net.meta["gearbox"] = parse_gearbox(gb[0], gb[1], net)
         else:

@@ -14,6 +14,8 @@ import numpy as np
 
 from gbtest.report.heatmap import sweep_sections
 from gbtest.report.svgplot import Panel, Shade, subplots
+from gbtest.scoring.kpis import DEFINITIONS
+from gbtest.trace import load_trace
 
 BAR, RPM = 1e5, 2.0 * np.pi / 60.0
 PRESSURES = ("p/line", "p/A", "p/B", "p/C", "p/D", "p/E", "p/F", "p/TCC")
@@ -141,7 +143,6 @@ def _against_table(entry: dict[str, Any]) -> str:
 def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
     """Write report.html into the run folder from its summary.json and traces (or the plots
     already drawn, by scenario)."""
-    from gbtest.trace import load_trace
 
     doc = json.loads((run_dir / "summary.json").read_text())
     entries = doc["scenarios"]
@@ -172,7 +173,6 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
             f"<p>{html.escape(e.get('file', '') + faults)}"
             f"</p>{_kpi_table(e)}{_against_table(e)}{body}</section>"
         )
-    from gbtest.scoring.kpis import DEFINITIONS
 
     defs = "".join(
         f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>"

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.errors import GbtestError
+
 TIMELINE = "sim_time"
 GROUPS = {"p/": "pressure", "w/": "speed", "tau/": "torque", "mode/": "mode", "gear/": "gear",
           "egs/": "egs", "v/": "vehicle", "a/": "vehicle"}  # fmt: skip
@@ -33,8 +35,6 @@ def _rr() -> Any:
     try:
         import rerun as rr
     except ImportError:
-        from gbtest.errors import GbtestError
-
         raise GbtestError(
             "--rerun needs the rerun SDK: pip install -e '.[viz]' (rerun-sdk 0.41)"
         ) from None

@@ -13,10 +13,12 @@ from typing import Any
 import numpy as np
 
 from gbtest import __version__
+from gbtest.paths import safe_name
 from gbtest.plant.models import option_defaults
 from gbtest.scenario.ids import parameter_hash
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.deviation import compare_traces
+from gbtest.trace import load_trace, save_trace
 
 # What a golden trace keeps: enough to score pressures, speeds and the gear, not every state.
 KEPT = ("p/line", "p/A", "p/B", "p/C", "p/D", "p/E", "p/F", "p/TCC", "w/engine", "w/IN", "w/OUT",
@@ -84,8 +86,6 @@ def decode(stored: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def store(folder: Path, name: str, trace: dict[str, np.ndarray], prov: dict[str, Any]) -> Path:
-    from gbtest.paths import safe_name
-    from gbtest.trace import save_trace
 
     folder.mkdir(parents=True, exist_ok=True)
     prov = {**prov, "encoding": {"delta-coded integer steps": QUANTA}}
@@ -95,8 +95,6 @@ def store(folder: Path, name: str, trace: dict[str, np.ndarray], prov: dict[str,
 
 
 def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
-    from gbtest.paths import safe_name
-    from gbtest.trace import load_trace
 
     npz, meta = folder / f"{safe_name(name)}.npz", folder / f"{safe_name(name)}.json"
     if not npz.is_file():

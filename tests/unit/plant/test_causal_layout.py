@@ -61,19 +61,19 @@ def test_the_packed_arrays_have_the_widths_of_the_layout() -> None:
 
 
 def test_the_named_outputs_are_the_columns_the_kernel_records() -> None:
-    p = CausalPlant(PAPER.network, PAPER.inputs)
-    row = p.advance(1.2, {})
-    assert p.output(row, "p/line") == p.pnode[p.packed.nodes.index("line")]
+    p = CausalPlant(PAPER.network, PAPER.inputs, closed_loop=True)
+    out = p.advance(1.2, {})
+    assert out["p/line"] == p.pnode[p.packed.nodes.index("line")]
     for c, cyl in enumerate(p.circuit.cylinders):
-        assert p.output(row, f"p/{cyl.name}") == p.pcyl[c]
-        assert p.output(row, f"x/{cyl.name}") == p.xcyl[c]
+        assert out[f"p/{cyl.name}"] == p.pcyl[c]
+        assert out[f"x/{cyl.name}"] == p.xcyl[c]
     for name, i in p.net.index.items():
-        assert p.output(row, f"w/{name}") == p.w[i]
+        assert out[f"w/{name}"] == p.w[i]
     for j, name in enumerate(p.circuit.routing.mvs):
-        assert p.output(row, f"pos/{name}") == p.mv_s[j, L.MVS_POSITION]
-    assert row[L.OUT_T] == 1.2 and len(row) == p.nout
+        assert out[f"pos/{name}"] == p.mv_s[j, L.MVS_POSITION]
+    assert set(out) == set(p.out_col)
     tr = p.trace()  # the drivetrain blocks, sliced by the layout
-    assert len(tr["t"]) == 1200
+    assert len(tr["t"]) == 1200 and tr["t"][-1] == 1.2  # the time column, OUT_T
     for k, e in enumerate(p.net.friction):
         assert tr[f"mode/{e.name}"][-1] == p.modes[k], e.name
     assert np.array_equal(tr["w/IN"][-1:], [p.w[p.net.index["IN"]]])
