@@ -7,9 +7,7 @@ import os
 import pickle
 from dataclasses import dataclass
 
-import pytest
-
-from gbtest.errors import InputError
+from gbtest.errors import GbtestError, InputError
 from gbtest.session.executors import InProcess, Outcome, Processes, make_executor, portable
 
 
@@ -48,9 +46,12 @@ def test_processes_turn_a_lost_job_into_its_error() -> None:
     assert all(o.result[1] != os.getpid() for o in outcomes.values())  # they ran elsewhere
 
 
-def test_an_error_travels_between_processes_with_its_exit_code() -> None:
+def test_an_error_travels_between_processes_with_its_exit_code_and_partial_trace() -> None:
+    # InputError's constructor takes three arguments: plain pickling would call it with one
+    # (unless a library such as distributed has patched exception pickling)
     err = InputError("s.toml", "scenario.name", "expected a string")
-    with pytest.raises(TypeError):
-        pickle.loads(pickle.dumps(err))  # the reason portable() exists
+    err.exit_code = 3
+    err.trace = {"t": [0.0, 0.001]}  # type: ignore[attr-defined]
     back = pickle.loads(pickle.dumps(portable(err)))
-    assert str(back) == str(err) and back.exit_code == 2
+    assert type(back) is GbtestError and str(back) == "s.toml: scenario.name: expected a string"
+    assert back.exit_code == 3 and back.trace == {"t": [0.0, 0.001]}
