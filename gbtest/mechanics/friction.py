@@ -76,7 +76,7 @@ class FrictionElement:
     mu_pos: MuTable
     f_normalized: Signal  # 0..1
     freewheel: str | None = None  # name of the freewheel of a one-way clutch, e.g. "FF"
-    # Plant faults (gbtest.plant.PLANT_FAULTS): worn linings scale the friction coefficient,
+    # Plant faults (gbtest.plant.faults.PLANT_FAULTS): worn linings scale the friction coefficient,
     # sliding and static alike; a failed freewheel no longer locks (the brake still works).
     mu_factor: float = 1.0
     freewheel_failed: bool = False

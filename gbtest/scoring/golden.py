@@ -1,6 +1,6 @@
 """Golden reference traces: each scenario run on the acausal reference, stored with its
 provenance (model version, parameter hash, solver tolerances), and a run scored against them
-(pressure and speed deviations with a tolerance tube, ``gbtest.deviation``)."""
+(pressure and speed deviations with a tolerance tube, ``gbtest.scoring.deviation``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Plant faults (gbtest.plant.PLANT_FAULTS) on both plant models.
+"""Plant faults (gbtest.plant.faults.PLANT_FAULTS) on both plant models.
 
 For every kind: (a) its neutral value reproduces the nominal run, (b) the fault changes the
 run the way the physics says, checked against an expectation computed here from the circuit
