@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 
 from gbtest.errors import SimulationError
 from gbtest.hydraulics.actuation import Actuation
-from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder
+from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder, pump_flow, pump_torque
 from gbtest.mechanics.network import Network, Vector
 from gbtest.signals import Signal
 
@@ -39,9 +39,6 @@ def edge(u: float) -> tuple[float, float]:
         return 1.0, 0.0
     r = math.sqrt(u * u + EDGE_SMOOTHING * EDGE_SMOOTHING)
     return 0.5 * (u + r), 0.5 * (1.0 + u / r)
-
-
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass
@@ -172,7 +169,7 @@ class AcausalHydraulics:
         # The drive torque is D/2π·p/η whatever share of its flow the pump delivers (fault
         # pump_delivery), as in the causal model.
         for p, s in zip(self.circuit.pumps, self.pump_shaft, strict=True):
-            F[s] -= p.displacement / TWO_PI * float(h[self.node_ix[p.out]]) / p.efficiency_hm
+            F[s] -= pump_torque(p.torque_per_pa, float(h[self.node_ix[p.out]]))
 
     def is_free(self, element: int) -> bool | None:
         c = self.element_cyl.get(element)
@@ -202,7 +199,7 @@ class AcausalHydraulics:
         # sliding torque of every engaged element by its piston position.
         dF = np.zeros((n, self.n_states))
         for p, s in zip(self.circuit.pumps, self.pump_shaft, strict=True):
-            dF[s, self.node_ix[p.out]] -= p.displacement / TWO_PI / p.efficiency_hm
+            dF[s, self.node_ix[p.out]] -= p.torque_per_pa
         wl = w.tolist()
         for c, cyl in enumerate(self.cyl):
             k = self.elements[c]
@@ -269,16 +266,16 @@ class AcausalHydraulics:
         for pump, s in zip(self.circuit.pumps, self.pump_shaft, strict=True):
             o = self.node_ix[pump.out]
             share = pump.delivery  # a plant fault's, like the EDS's and cylinders' below
-            geo = share * (pump.displacement / TWO_PI * float(w[s]))
+            geo = pump_flow(share, pump.flow_per_rad, float(w[s]))
             leak = share * (pump.leakage * p[o])
             pump_geo += geo
             Q[o] += geo - leak
             to_tank += leak
             if dQ is not None and dQw is not None and dtank is not None and Jw is not None:
                 dQ[o, o] -= share * pump.leakage
-                dQw[o, s] += share * (pump.displacement / TWO_PI)
+                dQw[o, s] += share * pump.flow_per_rad
                 dtank[o] += share * pump.leakage
-                Jw[self.iq0, s] += share * (pump.displacement / TWO_PI)
+                Jw[self.iq0, s] += share * pump.flow_per_rad
 
         for orf in self.circuit.orifices:
             a, b = self.ix(orf.a), self.ix(orf.b)
@@ -374,13 +371,12 @@ class AcausalHydraulics:
             pcf, dpcf = (0.0, 0.0)
             if self.cf_shaft[c] >= 0 and cyl.centrifugal is not None:
                 pcf, dpcf = cyl.centrifugal.pressure(oil.density, float(w[self.cf_shaft[c]]))
-            fpack, kpack = cyl.pack_force(x)
-            force = cyl.area * (p[node] + pcf) - cyl.spring_preload - cyl.spring_rate * x - fpack
-            xdot = force / cyl.seal_damping
+            load, dload = cyl.piston_load(x)
+            xdot = (cyl.area * (p[node] + pcf) - load) / cyl.seal_damping
             out[ixc] = xdot
             dVdt[node] = cyl.area * xdot
             if Jh is not None and Jw is not None:
-                Jh[ixc, ixc] = -(cyl.spring_rate + kpack) / cyl.seal_damping
+                Jh[ixc, ixc] = -dload / cyl.seal_damping
                 Jh[ixc, node] = cyl.area / cyl.seal_damping
                 if self.cf_shaft[c] >= 0:
                     Jw[ixc, self.cf_shaft[c]] = cyl.area * dpcf / cyl.seal_damping

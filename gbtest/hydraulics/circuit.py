@@ -1,9 +1,12 @@
 """The hydraulic circuit read from TOML: components, the nodes that join them, the routing.
 
-Every component keeps its parameters (SI) here; the equations of the two formulations live in
-``acausal.py`` and ``causal.py``. Nodes are named by the component ports that meet at them;
-"tank" is the sump at 0 Pa gauge. A node's volume is the sum of the port volumes of the
-components whose output lands on it; a cylinder's chamber is a node of its own.
+Every component keeps its parameters (SI) and its own equations here (``@equation``: the
+acausal formulation calls them in Python, the causal kernel compiled); how the components are
+connected is each formulation's own (``acausal.py``, ``gbtest.plant.causal_kernel``).
+
+Nodes are named by the component ports that meet at them; "tank" is the sump at 0 Pa gauge.
+A node's volume is the sum of the port volumes of the components whose output lands on it; a
+cylinder's chamber is a node of its own.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gbtest.equations import equation
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
@@ -22,6 +26,66 @@ from gbtest.schema import Field, check_fields, fail, label_of, read_toml
 
 TANK = "tank"
 SELECTORS = ("P", "R", "N", "D")
+
+
+# -- the components' equations (gbtest.equations: both formulations call these) ------------
+@equation
+def pump_flow(share: float, flow_per_rad: float, w: float) -> float:
+    """Geometric flow (m³/s) of a pump turning at w (rad/s) that delivers this share of it."""
+    return share * flow_per_rad * w
+
+
+@equation
+def pump_torque(torque_per_pa: float, p: float) -> float:
+    """Drive torque (N·m) the pump takes at outlet pressure p (Pa)."""
+    return torque_per_pa * p
+
+
+@equation
+def regulator_setpoint(p_pilot: float, p0: float, gain: float, p_max: float) -> float:
+    """Spill regulator set point p0 + gain·p(pilot), at most p_max (Pa)."""
+    return min(p0 + gain * p_pilot, p_max)
+
+
+@equation
+def piloted_setpoint(p_pilot: float, gain: float, offset: float) -> float:
+    """Piloted reducing valve set point gain·p(pilot) + offset (Pa)."""
+    return gain * p_pilot + offset
+
+
+@equation
+def eds_setpoint(i: float, i_low: float, i_high: float, p_max: float, rising: bool) -> float:
+    """EDS set point (Pa) at current i (A): linear between the dead band's end i_low and
+    saturation at i_high, rising or falling with the current."""
+    frac = min(max((i - i_low) / (i_high - i_low), 0.0), 1.0)
+    return p_max * (frac if rising else 1.0 - frac)
+
+
+@equation
+def centrifugal_pressure(coefficient: float, w: float) -> tuple[float, float]:
+    """Centrifugal pressure of a rotating chamber, coefficient·ω² (Pa), and its slope by ω."""
+    return coefficient * w * w, 2.0 * coefficient * w
+
+
+@equation
+def pack_force(x: float, stroke: float, k_pack: float) -> tuple[float, float]:
+    """Pack force (N, the element's normal force) at piston position x (m) past the stroke,
+    and its slope; the back stop, as stiff, below 0."""
+    if x > stroke:
+        return k_pack * (x - stroke), k_pack
+    if x < 0.0:
+        return k_pack * x, k_pack
+    return 0.0, 0.0
+
+
+@equation
+def piston_load(
+    x: float, preload: float, spring_rate: float, stroke: float, k_pack: float
+) -> tuple[float, float]:
+    """Return spring and pack against the piston at x (m): F0 + k·x + F_pack(x) (N), and
+    its slope (N/m). The massless piston's force balance is A·(p + p_cf) = this load."""
+    fp, kp = pack_force(x, stroke, k_pack)
+    return preload + spring_rate * x + fp, spring_rate + kp
 
 
 @dataclass
@@ -35,6 +99,16 @@ class Pump:
     port_volume: float  # m³
     # plant fault pump_delivery: the share of its flow it delivers (wear, low oil level, air)
     delivery: float = 1.0
+
+    @property
+    def flow_per_rad(self) -> float:
+        """Geometric flow per shaft speed, m³/rad."""
+        return self.displacement / (2.0 * math.pi)
+
+    @property
+    def torque_per_pa(self) -> float:
+        """Drive torque per outlet pressure, N·m/Pa (D/2π/η, whatever share it delivers)."""
+        return self.displacement / (2.0 * math.pi) / self.efficiency_hm
 
 
 @dataclass
@@ -60,7 +134,7 @@ class Regulator:
     port_volume: float  # m³
 
     def setpoint(self, p_pilot: float) -> float:
-        return min(self.p0 + self.gain * p_pilot, self.p_max)
+        return regulator_setpoint(p_pilot, self.p0, self.gain, self.p_max)
 
 
 @dataclass
@@ -79,7 +153,7 @@ class ReducingValve:
     port_volume: float  # m³
 
     def setpoint(self, p_pilot: float) -> float:
-        return self.set if self.pilot is None else self.gain * p_pilot + self.offset
+        return self.set if self.pilot is None else piloted_setpoint(p_pilot, self.gain, self.offset)
 
 
 @dataclass
@@ -108,8 +182,7 @@ class Eds:
         return self.tau * self.lag_factor
 
     def setpoint(self, i: float) -> float:
-        frac = min(max((i - self.i_low) / (self.i_high - self.i_low), 0.0), 1.0)
-        return self.p_max * (frac if self.rising else 1.0 - frac)
+        return eds_setpoint(i, self.i_low, self.i_high, self.p_max, self.rising)
 
 
 @dataclass
@@ -130,12 +203,13 @@ class Centrifugal:
     r_inner: float  # m
     enabled: bool
 
+    def coefficient(self, density: float) -> float:
+        """ρ·(r_o² − r_i²)/2, Pa/(rad/s)² (0 when disabled)."""
+        return 0.5 * density * (self.r_outer**2 - self.r_inner**2) if self.enabled else 0.0
+
     def pressure(self, density: float, w: float) -> tuple[float, float]:
         """p_cf = ρ·ω²·(r_o² − r_i²)/2 (Pa) and its derivative by ω."""
-        if not self.enabled:
-            return 0.0, 0.0
-        c = 0.5 * density * (self.r_outer**2 - self.r_inner**2)
-        return c * w * w, 2.0 * c * w
+        return centrifugal_pressure(self.coefficient(density), w)
 
 
 @dataclass
@@ -166,11 +240,13 @@ class Cylinder:
 
     def pack_force(self, x: float) -> tuple[float, float]:
         """Pack force (N, the element's normal force) and its slope; the back stop below 0."""
-        if x > self.stroke:
-            return self.pack_stiffness * (x - self.stroke), self.pack_stiffness
-        if x < 0.0:
-            return self.pack_stiffness * x, self.pack_stiffness
-        return 0.0, 0.0
+        return pack_force(x, self.stroke, self.pack_stiffness)
+
+    def piston_load(self, x: float) -> tuple[float, float]:
+        """Spring and pack force against the piston (N) at x, and its slope."""
+        return piston_load(
+            x, self.spring_preload, self.spring_rate, self.stroke, self.pack_stiffness
+        )
 
 
 @dataclass

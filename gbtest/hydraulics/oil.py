@@ -15,7 +15,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from gbtest.equations import equation
+
 P_ATM = 101325.0  # Pa
+
+
+@equation
+def orifice_flow(k: float, pl2: float, dp: float) -> tuple[float, float]:
+    """Flow q = k·dp/(dp² + p_l²)^(1/4) (m³/s) and dq/d(dp), with k = Cd·A·sqrt(2/ρ) and
+    pl2 = p_l² (Pa²) the laminar regularisation."""
+    r = dp * dp + pl2
+    root = math.sqrt(math.sqrt(r))
+    return k * dp / root, k * (0.5 * dp * dp + pl2) / (root * r)
 
 
 @dataclass(frozen=True)
@@ -47,12 +58,7 @@ class Oil:
     def orifice(self, area: float, dp: float) -> tuple[float, float]:
         """Flow (m³/s) through an orifice of area (m²) at pressure drop dp (Pa), and dq/d(dp)."""
         k = self.discharge_coefficient * area * math.sqrt(2.0 / self.density)
-        pl2 = self.p_laminar * self.p_laminar
-        r = dp * dp + pl2
-        root = r**0.25
-        q = k * dp / root
-        dq = k * (0.5 * dp * dp + pl2) / (root * r)
-        return q, dq
+        return orifice_flow(k, self.p_laminar * self.p_laminar, dp)
 
     def compliance_integral(self, p0: float, p1: float) -> float:
         """∫ dp / E(p) from p0 to p1 (a fixed volume's stored oil per m³), by Gauss-Legendre."""

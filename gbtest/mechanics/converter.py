@@ -16,12 +16,37 @@ import itertools
 from dataclasses import dataclass
 from typing import Any
 
+from gbtest.equations import Values, equation, interp
 from gbtest.errors import InputError
 from gbtest.mechanics.network import Vector
 from gbtest.mechanics.registry import BuildContext, ElementType, register
 from gbtest.schema import Field
 from gbtest.tables import Curve
 from gbtest.units import RPM
+
+
+@equation
+def converter_torques(
+    wp: float,
+    wt: float,
+    cap_x: Values,
+    cap_y: Values,
+    n_cap: int,
+    tr_x: Values,
+    tr_y: Values,
+    n_tr: int,
+) -> tuple[float, float]:
+    """(impeller load torque T_p, turbine torque T_t), N·m, at the impeller and turbine
+    speeds (rad/s), from the capacity C(SR) and torque ratio TR(SR) curves."""
+    if wp <= 0.0 and wt <= 0.0:
+        return 0.0, 0.0
+    if wt <= wp:
+        sr = max(wt, 0.0) / wp
+        tp = interp(cap_x, cap_y, n_cap, sr)[0] * wp * wp
+        return tp, interp(tr_x, tr_y, n_tr, sr)[0] * tp
+    sr = max(wp, 0.0) / wt
+    tp = -interp(cap_x, cap_y, n_cap, sr)[0] * wt * wt
+    return tp, tp
 
 
 @dataclass
@@ -34,15 +59,8 @@ class TorqueConverter:
 
     def torques(self, wp: float, wt: float) -> tuple[float, float]:
         """(impeller load torque T_p, turbine torque T_t), N·m."""
-        if wp <= 0.0 and wt <= 0.0:
-            return 0.0, 0.0
-        if wt <= wp:
-            sr = max(wt, 0.0) / wp
-            tp = self.capacity(sr) * wp * wp
-            return tp, self.torque_ratio(sr) * tp
-        sr = max(wp, 0.0) / wt
-        tp = -self.capacity(sr) * wt * wt
-        return tp, tp
+        c, r = self.capacity, self.torque_ratio
+        return converter_torques(wp, wt, c.x, c.y, len(c.x), r.x, r.y, len(r.x))
 
     def jacobian(self, wp: float, wt: float) -> tuple[float, float, float, float]:
         """dT_p/dw_p, dT_p/dw_t, dT_t/dw_p, dT_t/dw_t."""

@@ -11,12 +11,54 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from gbtest.equations import Values, equation, interp
 from gbtest.mechanics.network import Vector
 from gbtest.mechanics.registry import BuildContext, ElementType, register
 from gbtest.schema import Field
 from gbtest.signals import Signal
 from gbtest.tables import Curve
 from gbtest.units import RPM
+
+
+@equation
+def engine_torque(
+    w: float,
+    pedal: float,
+    limit: float,
+    full_x: Values,
+    full_y: Values,
+    n_full: int,
+    drag_x: Values,
+    drag_y: Values,
+    n_drag: int,
+    pedal_x: Values,
+    pedal_y: Values,
+    n_pedal: int,
+    w_stall: float,
+    w_idle: float,
+    k_idle: float,
+) -> tuple[float, float]:
+    """Engine torque (N·m) at crankshaft speed w (rad/s), pedal 0..1 and the torque limit
+    (N·m), and its derivative by w. The curves: full load and drag over w, the pedal map."""
+    if w < w_stall:
+        if w > 0.0:
+            return interp(drag_x, drag_y, n_drag, w)
+        return 0.0, 0.0
+    full, d_full = interp(full_x, full_y, n_full, w)
+    drag, d_drag = interp(drag_x, drag_y, n_drag, w)
+    span, d_span = full - drag, d_full - d_drag
+    m = interp(pedal_x, pedal_y, n_pedal, pedal)[0]
+    driver, d_driver = drag + m * span, d_drag + m * d_span
+    gov, d_gov = k_idle * (w_idle - w), -k_idle
+    if gov <= 0.0:
+        gov, d_gov = 0.0, 0.0
+    elif gov >= span:
+        gov, d_gov = span, d_span
+    idle, d_idle = drag + gov, d_drag + d_gov
+    best, d_best = (driver, d_driver) if driver >= idle else (idle, d_idle)
+    if limit < best:
+        return (limit, 0.0) if limit > drag else (drag, d_drag)
+    return best, d_best
 
 
 @dataclass
@@ -44,24 +86,11 @@ class Engine:
         return self.torque_at(w, pedal, 1e9)[0]
 
     def torque_at(self, w: float, pedal: float, limit: float) -> tuple[float, float]:
-        if w < self.w_stall:
-            return self.drag.with_slope(w) if w > 0.0 else (0.0, 0.0)
-        full, d_full = self.full_load.with_slope(w)
-        drag, d_drag = self.drag.with_slope(w)
-        span, d_span = full - drag, d_full - d_drag
-        m = self.pedal_map(pedal)
-        driver, d_driver = drag + m * span, d_drag + m * d_span
-        gov = self.k_idle * (self.w_idle - w)
-        if gov <= 0.0:
-            idle, d_idle = drag, d_drag
-        elif gov >= span:
-            idle, d_idle = full, d_full
-        else:
-            idle, d_idle = drag + gov, d_drag - self.k_idle
-        best, d_best = (driver, d_driver) if driver >= idle else (idle, d_idle)
-        if limit < best:
-            return (limit, 0.0) if limit > drag else (drag, d_drag)
-        return best, d_best
+        f, d, m = self.full_load, self.drag, self.pedal_map
+        return engine_torque(
+            w, pedal, limit, f.x, f.y, len(f.x), d.x, d.y, len(d.x), m.x, m.y, len(m.x),
+            self.w_stall, self.w_idle, self.k_idle,
+        )  # fmt: skip
 
     def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
         ws = float(w[self.shaft])

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gbtest.equations import Values, equation
 from gbtest.signals import Signal
 
 FREE = 2
@@ -34,6 +35,33 @@ W_ZERO = 1e-8
 OWC_EPS0 = 1e-4
 
 
+@equation
+def mu_linear(ws: Values, mus: Values, iw: int, imu: int, n: int, w_rel: float) -> float:
+    """Friction coefficient at slip speed w_rel (rad/s) from n points, the slip speeds
+    ws[iw:iw+n] and coefficients mus[imu:imu+n]: linear between them, extrapolated linearly
+    beyond (MSL v4.0). (Offsets, not slices: the kernel's packed rows stay views-free.)"""
+    if n == 1:
+        return float(mus[imu])
+    i = 0
+    while i < n - 2 and w_rel > ws[iw + i + 1]:
+        i += 1
+    w0, w1 = ws[iw + i], ws[iw + i + 1]
+    m0, m1 = mus[imu + i], mus[imu + i + 1]
+    return float(m0 + (m1 - m0) * (w_rel - w0) / (w1 - w0))
+
+
+@equation
+def engaging_mode(w_rel: float) -> int:
+    """The mode of an element whose normal force just rose above zero at slip w_rel."""
+    return FORWARD if w_rel > W_ZERO else (BACKWARD if w_rel < -W_ZERO else STUCK)
+
+
+@equation
+def holding_capacity(peak: float, mu0: float, cgeo: float, fn: float) -> float:
+    """Largest torque a stuck clutch or brake holds, N·m: peak · mu(0) · cgeo · max(fn, 0)."""
+    return peak * mu0 * cgeo * max(fn, 0.0)
+
+
 @dataclass
 class MuTable:
     """Friction coefficient over slip speed |w_rel| (rad/s), linear with linear extrapolation."""
@@ -48,11 +76,7 @@ class MuTable:
         return i
 
     def __call__(self, w_rel: float) -> float:
-        ws, ms = self.w, self.mu
-        if len(ws) == 1:
-            return ms[0]
-        i = self._segment(w_rel)
-        return ms[i] + (ms[i + 1] - ms[i]) * (w_rel - ws[i]) / (ws[i + 1] - ws[i])
+        return mu_linear(self.w, self.mu, 0, 0, len(self.w), w_rel)
 
     def slope(self, w_rel: float) -> float:
         ws, ms = self.w, self.mu
@@ -111,8 +135,9 @@ class FrictionElement:
             # MSL jumps from the low capacity to peak·tau0 on engagement; a normal force that
             # rises from zero (a cylinder filling) would then release the freewheel for an
             # instant, so the capacity stays at least the disengaged one.
-            return max(max(self.peak, 1.0 + OWC_EPS0) * self.tau0(t), low)
-        return self.peak * self.tau0(t)
+            peak = max(self.peak, 1.0 + OWC_EPS0)
+            return max(holding_capacity(peak, self.mu(0.0), self.cgeo, self.fn(t)), low)
+        return holding_capacity(self.peak, self.mu(0.0), self.cgeo, self.fn(t))
 
     def sliding_torque(self, t: float, w_rel: float, mode: int) -> float:
         """MSL ``tau = cgeo * fn * mu`` with the sign of the sliding direction, N·m."""

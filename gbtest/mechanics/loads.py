@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gbtest.equations import equation
 from gbtest.mechanics.friction import HOUSING
 from gbtest.mechanics.network import Vector
 from gbtest.signals import Signal
@@ -51,6 +52,14 @@ class QuadraticSpeedTorque:
         dFdw[self.shaft, self.shaft] += slope
 
 
+@equation
+def spring_damper_torque(
+    phi_rel: float, w_rel: float, c: float, d: float, phi_rel0: float
+) -> float:
+    """tau = c·(phi_rel − phi_rel0) + d·w_rel (N·m), acting +tau on flange a, −tau on b."""
+    return c * (phi_rel - phi_rel0) + d * w_rel
+
+
 @dataclass
 class SpringDamper:
     """Torsional spring c (N·m/rad) and damper d (N·m·s/rad) between shafts a and b
@@ -69,7 +78,7 @@ class SpringDamper:
 
     def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
         w_rel = self._rel(w)
-        tau = self.c * (self._rel(phi) - self.phi_rel0) + self.d * w_rel
+        tau = spring_damper_torque(self._rel(phi), w_rel, self.c, self.d, self.phi_rel0)
         if self.a != HOUSING:
             F[self.a] += tau
         F[self.b] -= tau

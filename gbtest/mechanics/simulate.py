@@ -25,7 +25,15 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from gbtest.errors import SimulationError
-from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, MODE_NAMES, STUCK, W_ZERO
+from gbtest.mechanics.friction import (
+    BACKWARD,
+    FORWARD,
+    FREE,
+    MODE_NAMES,
+    STUCK,
+    W_ZERO,
+    engaging_mode,
+)
 from gbtest.mechanics.network import Network, Vector
 
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
@@ -370,9 +378,7 @@ class Simulator:
                     self.modes[k] = FREE
                 elif self.modes[k] == FREE:
                     w_rel = e.w_rel(self.y[: self.n].tolist())
-                    self.modes[k] = (
-                        FORWARD if w_rel > W_ZERO else BACKWARD if w_rel < -W_ZERO else STUCK
-                    )
+                    self.modes[k] = engaging_mode(w_rel)
             stuck = net.stuck_of(self.modes)
             self.y[: self.n] = net.project(self.y[: self.n], stuck)
             a, lam, _, _ = self._evaluate(t, self.y)

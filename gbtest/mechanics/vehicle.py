@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from gbtest.equations import equation
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
 from gbtest.mechanics.network import Vector
 from gbtest.mechanics.registry import BuildContext, ElementType, register
@@ -36,6 +37,17 @@ class CosGrade(Signal):
         return self.grade.discontinuities(t0, t1)
 
 
+@equation
+def road_load_torque(
+    w: float, grade: float, mass: float, radius: float, cw_area: float, rho_air: float
+) -> float:
+    """Torque (N·m) of aerodynamic drag and grade on the wheel shaft turning at w (rad/s)."""
+    v = w * radius
+    f_aero = 0.5 * rho_air * cw_area * v * abs(v)
+    f_grade = mass * G * math.sin(math.atan(grade))
+    return -(f_aero + f_grade) * radius
+
+
 @dataclass
 class RoadLoad:
     name: str
@@ -48,10 +60,9 @@ class RoadLoad:
 
     def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
         ws = float(w[self.shaft])
-        v = ws * self.radius
-        f_aero = 0.5 * self.rho_air * self.cw_area * v * abs(v)
-        f_grade = self.mass * G * math.sin(math.atan(self.grade.value(t)))
-        tau = -(f_aero + f_grade) * self.radius
+        tau = road_load_torque(
+            ws, self.grade.value(t), self.mass, self.radius, self.cw_area, self.rho_air
+        )
         F[self.shaft] += tau
         return tau * ws
 

@@ -60,6 +60,7 @@ class CausalPlant(Plant):
         check_against(self.circuit, self.net)
         self.act = Actuation(self.circuit, self.signals)
         self.packed = pack(self.circuit, self.net, step)
+        self._kernel_args = self.packed.kernel_args()
         self.step_index = 0  # steps taken: time is step_index * h, exactly, across runs
         self.w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
         self.phi = np.array([s.phi0 for s in self.net.shafts], dtype=float)
@@ -105,6 +106,12 @@ class CausalPlant(Plant):
             raise InputError(self.source, "plant.step", "runs must end on an output instant")
         return nsteps, stride
 
+    @property
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The state arrays in the order ``run_steps`` takes them."""
+        return (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode, self.pcyl,
+                self.mv_s)  # fmt: skip
+
     def _kernel(
         self,
         inputs: np.ndarray,
@@ -116,21 +123,16 @@ class CausalPlant(Plant):
         """Step the compiled model over the input rows; the recorded outputs (into ``out``
         when given, so that a paced loop allocates nothing per step). ``phase``: steps taken
         since the last output instant, for a run continued off the output grid."""
-        pk, ar = self.packed, self.packed.arrays
+        pk = self.packed
         nsteps = inputs.shape[0]
         if out is None:
             out = np.zeros((nsteps // stride, self.nout))
         unsettled = self._unsettled
         unsettled[0] = 0
+        ops, model = self._kernel_args
         run_steps(
-            nsteps, self.h, self.step_index, self.w, self.phi, self.modes, self.xcyl, self.pcmd,
-            self.pnode, self.pcyl,
-            inputs, ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"], pk.nc,
-            ar["fint"], ar["freal"], ar["fmu"], ar["eng_i"], ar["eng_r"], ar["eng_tab"],
-            ar["conv_i"], ar["conv_tab"], ar["veh_i"], ar["veh_r"], ar["sd_i"], ar["sd_r"],
-            ar["pump_i"], ar["pump_r"], ar["ops_i"], ar["ops_r"], ar["eds_r"], ar["cyl_i"],
-            ar["cyl_r"], ar["route"], ar["mv_r"], self.mv_s, pk.pl2, out, stride, phase,
-            unsettled, frozen,
+            nsteps, self.h, self.step_index, self.state, inputs, ops, pk.nc, model, pk.pl2,
+            out, stride, phase, unsettled, frozen,
         )  # fmt: skip
         self.step_index += nsteps
         if unsettled[0]:

@@ -17,7 +17,10 @@ One fixed step h of plant = hydraulics then mechanics:
   torque exceeds their capacity break away, and the speeds are projected onto the
   constraints when the configuration changes.
 
-All arrays are packed by ``causal_pack.py``; their columns are named in ``causal_layout.py``.
+Each component's equations are its own (``@equation`` beside its parameters, in ``mechanics/``
+and ``hydraulics/``), called here compiled; what is left here is how the causal formulation
+connects them. All arrays are packed by ``causal_pack.py``; their columns are named in
+``causal_layout.py``.
 """
 
 from __future__ import annotations
@@ -27,75 +30,267 @@ import math
 import numpy as np
 from numba import njit
 
-from gbtest.mechanics.friction import BACKWARD, FORWARD, FREE, STUCK, W_ZERO
+from gbtest.equations import kernel
+from gbtest.hydraulics.circuit import (
+    centrifugal_pressure,
+    eds_setpoint,
+    piloted_setpoint,
+    piston_load,
+    pump_flow,
+    pump_torque,
+    regulator_setpoint,
+)
+from gbtest.hydraulics.oil import orifice_flow
+from gbtest.mechanics.converter import converter_torques
+from gbtest.mechanics.engine import engine_torque
+from gbtest.mechanics.friction import (
+    BACKWARD,
+    FORWARD,
+    FREE,
+    STUCK,
+    engaging_mode,
+    holding_capacity,
+    mu_linear,
+)
+from gbtest.mechanics.loads import spring_damper_torque
+from gbtest.mechanics.vehicle import road_load_torque
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import out_columns
-from gbtest.units import G
+
+# Every helper below is inlined into the step (numba IR): called, a helper costs the reference
+# counts of its array arguments. The stick/slip iteration and the recording stay written out
+# in the loop: factored into helpers too, the step measured 1.7 times slower (the compiled
+# code of so many inlined bodies optimises worse), at the same results bit for bit.
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _interp(xs: np.ndarray, ys: np.ndarray, n: int, x: float) -> tuple[float, float]:
-    """Piecewise-linear y(x) with held ends, and its slope."""
-    if x <= xs[0]:
-        return ys[0], 0.0
-    if x >= xs[n - 1]:
-        return ys[n - 1], 0.0
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xs[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    s = (ys[hi] - ys[lo]) / (xs[hi] - xs[lo])
-    return ys[lo] + s * (x - xs[lo]), s
+@njit(inline="always", error_model="numpy")
+def _mu(fmu: np.ndarray, k: int, w_rel: float) -> float:
+    """Element k's friction coefficient at slip w_rel, from its packed mu table (``fmu``
+    flat: indexing it makes no views, whose reference counts would cost in this loop)."""
+    row = k * L.MU_WIDTH
+    n = int(fmu[row + L.MU_N])
+    return mu_linear(fmu, fmu, row + L.MU_W, row + L.MU_MU, n, w_rel)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _orifice(k: float, pl2: float, dp: float) -> tuple[float, float]:
-    r = dp * dp + pl2
-    root = math.sqrt(math.sqrt(r))
-    return k * dp / root, k * (0.5 * dp * dp + pl2) / (root * r)
+@njit(inline="always", error_model="numpy")
+def _line_limit(
+    pump_r: np.ndarray, w_pump: float, q_seal: float, p_line: float, p_laminar: float
+) -> float:
+    """The most line pressure the pump's delivery sustains (Pa).
+
+    Quasi-static flow balance at the line node: the pump delivers share·(D/2π·w − L_pump·p);
+    it leaves through the drains, k_drain·√p (the laminar part of the orifice law is left
+    out: p ≫ p_laminar), and the cylinder seals. The regulator only spills what is left, so
+    the line cannot exceed the root p_sus of
+        share·D/2π·w = (share·L_pump + g_seal)·p + k_drain·√p,
+    with the seals as a conductance on the line, g_seal = Σ L_c·p_c / p_line at the last
+    step: linearly implicit, so that a leaking cylinder that draws more as the line rises
+    cannot make it oscillate from step to step (the loop gain stays below 1).
+    """
+    share = pump_r[L.PUMP_SHARE]
+    q_pump = pump_flow(share, pump_r[L.PUMP_DISPLACEMENT], w_pump)
+    a_l = share * pump_r[L.PUMP_LEAKAGE] + q_seal / max(p_line, p_laminar)
+    if q_pump >= a_l * pump_r[L.PUMP_P_MAX] + pump_r[L.PUMP_Q_DRAIN_MAX]:
+        return math.inf  # it sustains even the regulator's maximum (the common case)
+    if q_pump <= 0.0:
+        return 0.0
+    # √p = 2q/(k + sqrt(k² + 4aq)): the root of a·s² + k·s = q without cancellation
+    k_d = pump_r[L.PUMP_K_DRAIN]
+    den = k_d + math.sqrt(k_d * k_d + 4.0 * a_l * q_pump)
+    return (2.0 * q_pump / den) ** 2 if den > 0.0 else math.inf
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _mu(fmu: np.ndarray, k: int, x: float) -> float:
-    # linear with linear extrapolation (MSL v4.0)
-    n = int(fmu[k, L.MU_N])
-    if n == 1:
-        return float(fmu[k, L.MU_MU])
-    i = 0
-    while i < n - 2 and x > fmu[k, L.MU_W + i + 1]:
-        i += 1
-    w0, w1 = fmu[k, L.MU_W + i], fmu[k, L.MU_W + i + 1]
-    m0, m1 = fmu[k, L.MU_MU + i], fmu[k, L.MU_MU + i + 1]
-    return float(m0 + (m1 - m0) * (x - w0) / (w1 - w0))
-
-
-@njit(cache=True, error_model="numpy")
-def run_steps(
-    nsteps: int,
-    h: float,
-    step0: int,
-    # state (updated in place)
-    w: np.ndarray,
-    phi: np.ndarray,
-    modes: np.ndarray,
-    xcyl: np.ndarray,
+@njit(inline="always", error_model="numpy")
+def _valves(
+    inputs: np.ndarray,
+    step: int,
+    eds_r: np.ndarray,
+    ops_i: np.ndarray,
+    ops_r: np.ndarray,
     pcmd: np.ndarray,
     pnode: np.ndarray,
-    pcyl: np.ndarray,  # chamber pressures at the end of the last step (Pa)
-    inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
-    # mechanics
-    A_all: np.ndarray,
-    B_all: np.ndarray,
-    P_all: np.ndarray,
-    G_all: np.ndarray,
-    nc: int,
-    # the model, packed (columns in causal_layout)
+    line: int,
+    p_sus: float,
+) -> None:
+    """Every valve's output pressure from its command and its supply, in causal order."""
+    for k in range(eds_r.shape[0]):
+        target = eds_setpoint(
+            inputs[step, L.IN_EDS + k], eds_r[k, L.EDS_I_LOW], eds_r[k, L.EDS_I_HIGH],
+            eds_r[k, L.EDS_P_MAX], eds_r[k, L.EDS_RISING] > 0.5,
+        )  # fmt: skip
+        pcmd[k] = target + (pcmd[k] - target) * eds_r[k, L.EDS_DECAY]  # the lag, exact
+    for o in range(ops_i.shape[0]):
+        kind, node = ops_i[o, L.OP_KIND], ops_i[o, L.OP_OUT]
+        sup, pil = ops_i[o, L.OP_SUPPLY], ops_i[o, L.OP_PILOT]
+        if kind == L.OP_REGULATOR:
+            pnode[node] = regulator_setpoint(
+                pnode[pil], ops_r[o, L.OPR_P0], ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_P_MAX]
+            )
+            if node == line:
+                pnode[node] = min(pnode[node], p_sus)
+        elif kind == L.OP_REDUCING:  # fixed set point
+            pnode[node] = min(ops_r[o, L.OPR_SET], pnode[sup])
+        elif kind == L.OP_PILOTED:
+            p_set = piloted_setpoint(pnode[pil], ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_OFFSET])
+            pnode[node] = min(max(p_set, 0.0), pnode[sup])
+        else:  # EDS: lagged set point (or where a stuck spool holds), limited by its supply
+            ke = int(ops_r[o, L.OPR_EDS])
+            stuck = eds_r[ke, L.EDS_STUCK]
+            p_set = pcmd[ke] if math.isnan(stuck) else stuck
+            pnode[node] = min(max(p_set, 0.0), pnode[sup])
+
+
+@njit(inline="always", error_model="numpy")
+def _shift_valves(
+    t: float,
+    h: float,
+    inputs: np.ndarray,
+    step: int,
+    col: int,  # the first MV command's column
+    mv_r: np.ndarray,
+    mv_s: np.ndarray,
+    mpos: np.ndarray,
+) -> bool:
+    """Move the MV valves (dead time after a command change, then a linear travel); whether
+    the positions the routing reads this step (``mpos``) are those of the last step."""
+    same = True
+    for j in range(mv_r.shape[0]):
+        cmd = 1.0 if inputs[step, col + j] > 0.5 else 0.0
+        if cmd != mv_s[j, L.MVS_TARGET]:
+            mv_s[j, L.MVS_TARGET] = cmd
+            delay = mv_r[j, L.MV_ON_DELAY] if cmd > 0.5 else mv_r[j, L.MV_OFF_DELAY]
+            mv_s[j, L.MVS_START] = t + delay
+        # a stuck spool sits where it sticks; the solenoid's target and dead time run on, so
+        # that freed it travels on from there
+        stuck = mv_r[j, L.MV_STUCK]
+        if not math.isnan(stuck):
+            mv_s[j, L.MVS_POSITION] = stuck
+        mj = mv_s[j, L.MVS_POSITION]
+        if mj != mpos[j]:
+            same = False
+        mpos[j] = mj
+        moving = t + h - max(t, mv_s[j, L.MVS_START])
+        if moving > 0.0 and mj != mv_s[j, L.MVS_TARGET] and math.isnan(stuck):
+            dm = moving / mv_r[j, L.MV_TRAVEL]
+            if mv_s[j, L.MVS_TARGET] > mj:
+                mv_s[j, L.MVS_POSITION] = min(mj + dm, 1.0)
+            else:
+                mv_s[j, L.MVS_POSITION] = max(mj - dm, 0.0)
+    return same
+
+
+@njit(inline="always", error_model="numpy")
+def _routing(sel: int, route: np.ndarray, mpos: np.ndarray, W: np.ndarray) -> None:
+    """Routing weights W[cylinder, node]: fixed by the selector, in D the multilinear blend
+    of the routing tables over the MV positions."""
+    W[:, :] = 0.0
+    ncyl, nmv = W.shape[0], mpos.shape[0]
+    if sel != L.SEL_D:
+        for c in range(ncyl):
+            if route[sel, c] >= 0:
+                W[c, route[sel, c]] = 1.0
+        return
+    for bits in range(1 << nmv):
+        wgt = 1.0
+        for j in range(nmv):
+            # bit j of the routing key is MV j (MV1 is the leftmost digit)
+            on = (bits >> (nmv - 1 - j)) & 1
+            wgt *= mpos[j] if on == 1 else 1.0 - mpos[j]
+        if wgt <= 0.0:
+            continue
+        for c in range(ncyl):
+            ch = route[L.ROUTE_BY_MVS + bits, c]
+            if ch >= 0:
+                W[c, ch] += wgt
+
+
+@njit(inline="always", error_model="numpy")
+def _cylinders(
+    h: float,
+    w: np.ndarray,
+    xcyl: np.ndarray,
+    pcyl: np.ndarray,
+    pnode: np.ndarray,
+    W: np.ndarray,
+    cyl_i: np.ndarray,
+    cyl_r: np.ndarray,
+    pl2: float,
+) -> float:
+    """Point-implicit piston update x += h·f/(1 − h·f') of every cylinder, with its chamber
+    pressure from the massless piston's force balance; the seal flow at the new pressures."""
+    q_seal = 0.0
+    for c in range(xcyl.shape[0]):
+        area, f0, kspr = cyl_r[c, L.CYL_AREA], cyl_r[c, L.CYL_F0], cyl_r[c, L.CYL_K]
+        stroke, kpack = cyl_r[c, L.CYL_STROKE], cyl_r[c, L.CYL_K_PACK]
+        leak, kfeed, kex = cyl_r[c, L.CYL_LEAK], cyl_r[c, L.CYL_K_FEED], cyl_r[c, L.CYL_K_EXHAUST]
+        pcf = 0.0
+        if cyl_i[c, L.CYL_CF_SHAFT] >= 0:
+            pcf = centrifugal_pressure(cyl_r[c, L.CYL_CF], w[cyl_i[c, L.CYL_CF_SHAFT]])[0]
+        x = xcyl[c]
+        load, dload = piston_load(x, f0, kspr, stroke, kpack)
+        p = load / area - pcf
+        dpdx = dload / area
+        q = -leak * p
+        dq = -leak
+        if cyl_i[c, L.CYL_FEED] >= 0:
+            qq, dd = orifice_flow(kfeed, pl2, pnode[cyl_i[c, L.CYL_FEED]] - p)
+            q += qq
+            dq -= dd
+        else:
+            routed = 0.0
+            for nd in range(pnode.shape[0]):
+                wgt = W[c, nd]
+                if wgt > 0.0:
+                    qq, dd = orifice_flow(kfeed, pl2, pnode[nd] - p)
+                    q += wgt * qq
+                    dq -= wgt * dd
+                    routed += wgt
+            ex = 1.0 - routed
+            if ex > 1e-12:
+                qq, dd = orifice_flow(kex, pl2, p)
+                q -= ex * qq
+                dq -= ex * dd
+        f = q / area
+        fd = dq * dpdx / area
+        xcyl[c] = x + h * f / (1.0 - h * fd)
+        pcyl[c] = piston_load(xcyl[c], f0, kspr, stroke, kpack)[0] / area - pcf
+        q_seal += leak * max(pcyl[c], 0.0)
+    return q_seal
+
+
+@njit(inline="always", error_model="numpy")
+def _normal_forces(
+    fn: np.ndarray,
+    xcyl: np.ndarray,
+    brake: float,
+    grade: float,
     fint: np.ndarray,
     freal: np.ndarray,
-    fmu: np.ndarray,
+    cyl_r: np.ndarray,
+) -> None:
+    """Each element's normal force (N): its cylinder's pack force, the brake pedal's share
+    of the brake's, or the vehicle's weight normal to the road."""
+    for k in range(fn.shape[0]):
+        src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
+        if src == L.SRC_CYLINDER:
+            x = xcyl[idx]
+            st = cyl_r[idx, L.CYL_STROKE]
+            fn[k] = cyl_r[idx, L.CYL_K_PACK] * (x - st) if x > st else 0.0
+        elif src == L.SRC_BRAKE:
+            fn[k] = freal[k, L.FR_FN_MAX] * brake
+        else:
+            fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
+
+
+@njit(inline="always", error_model="numpy")
+def _loads(
+    F: np.ndarray,
+    w: np.ndarray,
+    phi: np.ndarray,
+    pedal: float,
+    t_req: float,
+    grade: float,
+    p_pump: float,
     eng_i: np.ndarray,
     eng_r: np.ndarray,
     eng_tab: np.ndarray,
@@ -107,21 +302,124 @@ def run_steps(
     sd_r: np.ndarray,
     pump_i: np.ndarray,
     pump_r: np.ndarray,
-    ops_i: np.ndarray,
-    ops_r: np.ndarray,
-    eds_r: np.ndarray,
-    cyl_i: np.ndarray,
-    cyl_r: np.ndarray,
-    route: np.ndarray,
-    mv_r: np.ndarray,
-    mv_s: np.ndarray,  # the shift valves' state (updated in place)
+) -> None:
+    """The drivetrain's load torques on each shaft (N·m): engine, converter, road load,
+    spring-dampers and the pump's drive."""
+    F[:] = 0.0
+    es = eng_i[L.ENG_SHAFT]
+    F[es] += engine_torque(
+        w[es], pedal, t_req,
+        eng_tab[L.ENG_TAB_FULL], eng_tab[L.ENG_TAB_FULL + 1], eng_i[L.ENG_N_FULL],
+        eng_tab[L.ENG_TAB_DRAG], eng_tab[L.ENG_TAB_DRAG + 1], eng_i[L.ENG_N_DRAG],
+        eng_tab[L.ENG_TAB_PEDAL], eng_tab[L.ENG_TAB_PEDAL + 1], eng_i[L.ENG_N_PEDAL],
+        eng_r[L.ENG_W_STALL], eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE],
+    )[0]  # fmt: skip
+    imp, tur = conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE]
+    tp, tt = converter_torques(
+        w[imp], w[tur],
+        conv_tab[L.CONV_TAB_CAPACITY], conv_tab[L.CONV_TAB_CAPACITY + 1], conv_i[L.CONV_N_CAPACITY],
+        conv_tab[L.CONV_TAB_RATIO], conv_tab[L.CONV_TAB_RATIO + 1], conv_i[L.CONV_N_RATIO],
+    )  # fmt: skip
+    F[imp] -= tp
+    F[tur] += tt
+    vs = veh_i[L.VEH_SHAFT]
+    F[vs] += road_load_torque(
+        w[vs], grade, veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS], veh_r[L.VEH_CW_AREA],
+        veh_r[L.VEH_RHO_AIR],
+    )  # fmt: skip
+    for s in range(sd_i.shape[0]):
+        ia, ib = sd_i[s, L.SD_A], sd_i[s, L.SD_B]
+        pa = phi[ia] if ia >= 0 else 0.0
+        wa = w[ia] if ia >= 0 else 0.0
+        tau = spring_damper_torque(
+            phi[ib] - pa, w[ib] - wa, sd_r[s, L.SD_C], sd_r[s, L.SD_D], sd_r[s, L.SD_PHI_REL0]
+        )
+        if ia >= 0:
+            F[ia] += tau
+        F[ib] -= tau
+    F[pump_i[L.PUMP_SHAFT]] -= pump_torque(pump_r[L.PUMP_TORQUE], p_pump)
+
+
+@njit(inline="always", error_model="numpy")
+def _engage(fn: np.ndarray, w: np.ndarray, modes: np.ndarray, fint: np.ndarray) -> bool:
+    """Clutches and brakes without normal force are free; those whose force rose engage.
+    Whether any mode changed."""
+    changed = False
+    for k in range(fn.shape[0]):
+        if fint[k, L.FI_ONE_WAY] != 0:
+            continue
+        if fn[k] <= 0.0:
+            if modes[k] != FREE:
+                modes[k] = FREE
+                changed = True
+        elif modes[k] == FREE:
+            ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
+            wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
+            modes[k] = engaging_mode(wr)
+            changed = True
+    return changed
+
+
+@kernel
+def run_steps(
+    nsteps: int,
+    h: float,
+    step0: int,
+    state: tuple[
+        np.ndarray, ...
+    ],  # w, phi, modes, xcyl, pcmd, pnode, pcyl, mv_s (updated in place)
+    inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
+    modes_ops: tuple[
+        np.ndarray, ...
+    ],  # A_all, B_all, P_all, G_all: the operators of every configuration
+    nc: int,
+    model: tuple[np.ndarray, ...],  # the packed model, in the order of causal_pack.KERNEL_ARRAYS
     pl2: float,
-    out: np.ndarray,  # [nsteps, nout]
+    out: np.ndarray,  # [nsteps // out_stride, nout]
     out_stride: int,
     out_phase: int,  # steps since the last output instant when the call starts
     unsettled: np.ndarray,  # [1]: steps whose mode iteration ran out
     frozen: bool = False,  # hydraulics only: speeds, angles and modes held, nothing recorded
 ) -> None:
+    """Step the plant nsteps times from step0 (step h, s), recording every out_stride-th."""
+    # The loop takes its arrays one by one, as numba passes arrays best (mypy cannot see the
+    # tuples' lengths: they are the layout's).
+    _steps(  # type: ignore[call-arg]
+        nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out,  # type: ignore[arg-type]
+        out_stride, out_phase, unsettled, frozen,
+    )  # fmt: skip
+
+
+@njit(error_model="numpy")
+def _steps(
+    nsteps: int,
+    h: float,
+    step0: int,
+    w: np.ndarray,
+    phi: np.ndarray,
+    modes: np.ndarray,
+    xcyl: np.ndarray,
+    pcmd: np.ndarray,
+    pnode: np.ndarray,
+    pcyl: np.ndarray,  # chamber pressures at the end of the last step (Pa)
+    mv_s: np.ndarray,  # the shift valves' state
+    inputs: np.ndarray,
+    A_all: np.ndarray, B_all: np.ndarray, P_all: np.ndarray, G_all: np.ndarray,
+    nc: int,
+    fint: np.ndarray, freal: np.ndarray, fmu: np.ndarray,
+    eng_i: np.ndarray, eng_r: np.ndarray, eng_tab: np.ndarray,
+    conv_i: np.ndarray, conv_tab: np.ndarray, veh_i: np.ndarray, veh_r: np.ndarray,
+    sd_i: np.ndarray, sd_r: np.ndarray, pump_i: np.ndarray, pump_r: np.ndarray,
+    ops_i: np.ndarray, ops_r: np.ndarray, eds_r: np.ndarray,
+    cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
+    pl2: float,
+    out: np.ndarray,
+    out_stride: int,
+    out_phase: int,
+    unsettled: np.ndarray,
+    frozen: bool,
+) -> None:  # fmt: skip
+    fmu = fmu.reshape(fmu.size)  # flat, see _mu
     n = w.shape[0]
     nf = modes.shape[0]
     ncyl = xcyl.shape[0]
@@ -130,7 +428,6 @@ def run_steps(
     ne = eds_r.shape[0]
     F = np.zeros(n)
     a = np.zeros(n)
-    lam = np.zeros(nc + nf)
     fn = np.zeros(nf)
     wn = np.zeros(n)
     Ft = np.zeros(n)  # loads plus sliding friction torques
@@ -148,239 +445,33 @@ def run_steps(
     c_nodes, c_cyl, c_shafts, c_mvs, c_elements, c_constraints, _ = out_columns(
         nnode, ncyl, n, nmv, nf, nc
     )
+    cfg = 0
     for step in range(nsteps):
         t = (step0 + step) * h  # from the step count: chunked runs stay bit-identical
-        pedal = inputs[step, L.IN_PEDAL]
-        t_req = inputs[step, L.IN_T_REQUEST]
-        brake = inputs[step, L.IN_BRAKE]
-        grade = inputs[step, L.IN_GRADE]
         sel = int(inputs[step, L.IN_SELECTOR] + 0.5)
 
-        # --- line: the most the pump's delivery sustains ---------------------------------
-        # Quasi-static flow balance at the line node: the pump delivers
-        # share·(D/2π·w − L_pump·p); it leaves through the drains, k_drain·√p (the laminar
-        # part of the orifice law is left out: p ≫ p_laminar), and the cylinder seals. The
-        # regulator only spills what is left, so the line cannot exceed the root p_sus of
-        #     share·D/2π·w = (share·L_pump + g_seal)·p + k_drain·√p,
-        # with the seals as a conductance on the line, g_seal = Σ L_c·p_c / p_line at the last
-        # step: linearly implicit, so that a leaking cylinder that draws more as the line
-        # rises cannot make it oscillate from step to step (the loop gain stays below 1).
-        share = pump_r[L.PUMP_SHARE]
-        q_pump = share * pump_r[L.PUMP_DISPLACEMENT] * w[pump_i[L.PUMP_SHAFT]]
-        a_l = share * pump_r[L.PUMP_LEAKAGE] + q_seal / max(pnode[line], p_laminar)
-        if q_pump >= a_l * pump_r[L.PUMP_P_MAX] + pump_r[L.PUMP_Q_DRAIN_MAX]:
-            p_sus = math.inf  # it sustains even the regulator's maximum (the common case)
-        elif q_pump <= 0.0:
-            p_sus = 0.0
-        else:
-            # √p = 2q/(k + sqrt(k² + 4aq)): the root of a·s² + k·s = q without cancellation
-            k_d = pump_r[L.PUMP_K_DRAIN]
-            den = k_d + math.sqrt(k_d * k_d + 4.0 * a_l * q_pump)
-            p_sus = (2.0 * q_pump / den) ** 2 if den > 0.0 else math.inf
-
-        # --- valves: command and supply give the output pressure ----------------------
-        for k in range(ne):
-            i_low, i_high = eds_r[k, L.EDS_I_LOW], eds_r[k, L.EDS_I_HIGH]
-            frac = (inputs[step, L.IN_EDS + k] - i_low) / (i_high - i_low)
-            frac = min(max(frac, 0.0), 1.0)
-            rising = eds_r[k, L.EDS_RISING] > 0.5
-            target = eds_r[k, L.EDS_P_MAX] * (frac if rising else 1.0 - frac)
-            pcmd[k] = target + (pcmd[k] - target) * eds_r[k, L.EDS_DECAY]
-        for o in range(ops_i.shape[0]):
-            kind, node = ops_i[o, L.OP_KIND], ops_i[o, L.OP_OUT]
-            sup, pil = ops_i[o, L.OP_SUPPLY], ops_i[o, L.OP_PILOT]
-            if kind == L.OP_REGULATOR:  # p0 + gain * p(pilot), at most p_max
-                p0, gain, p_max = ops_r[o, L.OPR_P0], ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_P_MAX]
-                pnode[node] = min(p0 + gain * pnode[pil], p_max)
-                if node == line:
-                    pnode[node] = min(pnode[node], p_sus)
-            elif kind == L.OP_REDUCING:  # fixed set point
-                pnode[node] = min(ops_r[o, L.OPR_SET], pnode[sup])
-            elif kind == L.OP_PILOTED:  # gain * p(pilot) + offset
-                gain, offset = ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_OFFSET]
-                pnode[node] = min(max(gain * pnode[pil] + offset, 0.0), pnode[sup])
-            else:  # EDS: lagged set point (or where a stuck spool holds), limited by its supply
-                ke = int(ops_r[o, L.OPR_EDS])
-                stuck = eds_r[ke, L.EDS_STUCK]
-                p_set = pcmd[ke] if math.isnan(stuck) else stuck
-                pnode[node] = min(max(p_set, 0.0), pnode[sup])
-
-        # --- shift valves: routing weights from the MV positions -------------------------
-        # MV valves: dead time after a command change, then a linear travel
-        same = sel == last_sel
-        for j in range(nmv):
-            cmd = 1.0 if inputs[step, L.IN_EDS + ne + j] > 0.5 else 0.0
-            if cmd != mv_s[j, L.MVS_TARGET]:
-                mv_s[j, L.MVS_TARGET] = cmd
-                delay = mv_r[j, L.MV_ON_DELAY] if cmd > 0.5 else mv_r[j, L.MV_OFF_DELAY]
-                mv_s[j, L.MVS_START] = t + delay
-            # a stuck spool sits where it sticks; the solenoid's target and dead time run on,
-            # so that freed it travels on from there
-            stuck = mv_r[j, L.MV_STUCK]
-            if not math.isnan(stuck):
-                mv_s[j, L.MVS_POSITION] = stuck
-            mj = mv_s[j, L.MVS_POSITION]
-            if mj != mpos[j]:
-                same = False
-            mpos[j] = mj
-            moving = t + h - max(t, mv_s[j, L.MVS_START])
-            if moving > 0.0 and mj != mv_s[j, L.MVS_TARGET] and math.isnan(stuck):
-                dm = moving / mv_r[j, L.MV_TRAVEL]
-                if mv_s[j, L.MVS_TARGET] > mj:
-                    mv_s[j, L.MVS_POSITION] = min(mj + dm, 1.0)
-                else:
-                    mv_s[j, L.MVS_POSITION] = max(mj - dm, 0.0)
-        if same:
-            pass  # the valves have not moved: the weights stand
-        elif sel != L.SEL_D:
-            W[:, :] = 0.0
-            for c in range(ncyl):
-                if route[sel, c] >= 0:
-                    W[c, route[sel, c]] = 1.0
-        else:
-            W[:, :] = 0.0
-            for bits in range(1 << nmv):
-                wgt = 1.0
-                for j in range(nmv):
-                    # bit j of the routing key is MV j (MV1 is the leftmost digit)
-                    on = (bits >> (nmv - 1 - j)) & 1
-                    wgt *= mpos[j] if on == 1 else 1.0 - mpos[j]
-                if wgt <= 0.0:
-                    continue
-                for c in range(ncyl):
-                    ch = route[L.ROUTE_BY_MVS + bits, c]
-                    if ch >= 0:
-                        W[c, ch] += wgt
+        # --- hydraulics: valves, shift valves and routing, cylinders ------------------------
+        p_sus = _line_limit(pump_r, w[pump_i[L.PUMP_SHAFT]], q_seal, pnode[line], p_laminar)
+        _valves(inputs, step, eds_r, ops_i, ops_r, pcmd, pnode, line, p_sus)
+        same = _shift_valves(t, h, inputs, step, L.IN_EDS + ne, mv_r, mv_s, mpos)
+        same = same and sel == last_sel
+        if not same:  # the valves have moved: new routing weights
+            _routing(sel, route, mpos, W)
         last_sel = sel
-
-        # --- cylinders: point-implicit piston update ---------------------------------------
-        q_seal = 0.0  # summed again at the new chamber pressures, for the next step's line
-        for c in range(ncyl):
-            area, f0, kspr = cyl_r[c, L.CYL_AREA], cyl_r[c, L.CYL_F0], cyl_r[c, L.CYL_K]
-            stroke, kpack = cyl_r[c, L.CYL_STROKE], cyl_r[c, L.CYL_K_PACK]
-            leak, kfeed = cyl_r[c, L.CYL_LEAK], cyl_r[c, L.CYL_K_FEED]
-            cfc, kex = cyl_r[c, L.CYL_CF], cyl_r[c, L.CYL_K_EXHAUST]
-            pcf = 0.0
-            if cyl_i[c, L.CYL_CF_SHAFT] >= 0:
-                wc = w[cyl_i[c, L.CYL_CF_SHAFT]]
-                pcf = cfc * wc * wc
-            x = xcyl[c]
-            kx = kspr
-            fp = 0.0
-            if x > stroke:
-                fp = kpack * (x - stroke)
-                kx += kpack
-            elif x < 0.0:
-                fp = kpack * x
-                kx += kpack
-            p = (f0 + kspr * x + fp) / area - pcf
-            dpdx = kx / area
-            q = -leak * p
-            dq = -leak
-            routed = 0.0
-            if cyl_i[c, L.CYL_FEED] >= 0:
-                qq, dd = _orifice(kfeed, pl2, pnode[cyl_i[c, L.CYL_FEED]] - p)
-                q += qq
-                dq -= dd
-            else:
-                for nd in range(nnode):
-                    wgt = W[c, nd]
-                    if wgt > 0.0:
-                        qq, dd = _orifice(kfeed, pl2, pnode[nd] - p)
-                        q += wgt * qq
-                        dq -= wgt * dd
-                        routed += wgt
-                ex = 1.0 - routed
-                if ex > 1e-12:
-                    qq, dd = _orifice(kex, pl2, p)
-                    q -= ex * qq
-                    dq -= ex * dd
-            f = q / area
-            fd = dq * dpdx / area
-            xcyl[c] = x + h * f / (1.0 - h * fd)
-            x = xcyl[c]
-            fp = kpack * (x - stroke) if x > stroke else (kpack * x if x < 0.0 else 0.0)
-            pcyl[c] = (f0 + kspr * x + fp) / area - pcf
-            q_seal += leak * max(pcyl[c], 0.0)
+        q_seal = _cylinders(h, w, xcyl, pcyl, pnode, W, cyl_i, cyl_r, pl2)
         if frozen:
             continue  # the drivetrain stands still in time: a start settles its valves
 
-        # --- normal forces ------------------------------------------------------------------
-        for k in range(nf):
-            src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
-            if src == L.SRC_CYLINDER:
-                x = xcyl[idx]
-                st = cyl_r[idx, L.CYL_STROKE]
-                fn[k] = cyl_r[idx, L.CYL_K_PACK] * (x - st) if x > st else 0.0
-            elif src == L.SRC_BRAKE:
-                fn[k] = freal[k, L.FR_FN_MAX] * brake
-            else:
-                fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
-
-        # --- drivetrain loads -------------------------------------------------------------
-        F[:] = 0.0
-        es = eng_i[L.ENG_SHAFT]
-        we = w[es]
-        full_x, full_y = eng_tab[L.ENG_TAB_FULL], eng_tab[L.ENG_TAB_FULL + 1]
-        drag_x, drag_y = eng_tab[L.ENG_TAB_DRAG], eng_tab[L.ENG_TAB_DRAG + 1]
-        ped_x, ped_y = eng_tab[L.ENG_TAB_PEDAL], eng_tab[L.ENG_TAB_PEDAL + 1]
-        if we < eng_r[L.ENG_W_STALL]:
-            te = _interp(drag_x, drag_y, eng_i[L.ENG_N_DRAG], we)[0] if we > 0.0 else 0.0
-        else:
-            full = _interp(full_x, full_y, eng_i[L.ENG_N_FULL], we)[0]
-            drag = _interp(drag_x, drag_y, eng_i[L.ENG_N_DRAG], we)[0]
-            span = full - drag
-            driver = drag + _interp(ped_x, ped_y, eng_i[L.ENG_N_PEDAL], pedal)[0] * span
-            gov = eng_r[L.ENG_K_IDLE] * (eng_r[L.ENG_W_IDLE] - we)
-            gov = min(max(gov, 0.0), span)
-            te = min(max(driver, drag + gov), max(t_req, drag))
-        F[es] += te
-        cap_x, cap_y = conv_tab[L.CONV_TAB_CAPACITY], conv_tab[L.CONV_TAB_CAPACITY + 1]
-        tr_x, tr_y = conv_tab[L.CONV_TAB_RATIO], conv_tab[L.CONV_TAB_RATIO + 1]
-        n_cap, n_tr = conv_i[L.CONV_N_CAPACITY], conv_i[L.CONV_N_RATIO]
-        wp, wt = w[conv_i[L.CONV_IMPELLER]], w[conv_i[L.CONV_TURBINE]]
-        tp, tt = 0.0, 0.0
-        if wp > 0.0 or wt > 0.0:
-            if wt <= wp:
-                sr = max(wt, 0.0) / wp
-                tp = _interp(cap_x, cap_y, n_cap, sr)[0] * wp * wp
-                tt = _interp(tr_x, tr_y, n_tr, sr)[0] * tp
-            else:
-                sr = max(wp, 0.0) / wt
-                tp = -_interp(cap_x, cap_y, n_cap, sr)[0] * wt * wt
-                tt = tp
-        F[conv_i[L.CONV_IMPELLER]] -= tp
-        F[conv_i[L.CONV_TURBINE]] += tt
-        vs = veh_i[L.VEH_SHAFT]
-        radius, rho, cw = veh_r[L.VEH_RADIUS], veh_r[L.VEH_RHO_AIR], veh_r[L.VEH_CW_AREA]
-        v = w[vs] * radius
-        F[vs] -= (
-            0.5 * rho * cw * v * abs(v) + veh_r[L.VEH_MASS] * G * math.sin(math.atan(grade))
-        ) * radius
-        for s in range(sd_i.shape[0]):
-            ia, ib = sd_i[s, L.SD_A], sd_i[s, L.SD_B]
-            pa = phi[ia] if ia >= 0 else 0.0
-            wa = w[ia] if ia >= 0 else 0.0
-            c_sd, d_sd, phi0 = sd_r[s, L.SD_C], sd_r[s, L.SD_D], sd_r[s, L.SD_PHI_REL0]
-            tau = c_sd * (phi[ib] - pa - phi0) + d_sd * (w[ib] - wa)
-            if ia >= 0:
-                F[ia] += tau
-            F[ib] -= tau
-        F[pump_i[L.PUMP_SHAFT]] -= pump_r[L.PUMP_TORQUE] * pnode[pump_i[L.PUMP_NODE]]
-
-        # --- friction modes and the step ------------------------------------------------------
-        changed = False
-        for k in range(nf):
-            if fint[k, L.FI_ONE_WAY] == 0:  # clutch / brake
-                if fn[k] <= 0.0:
-                    if modes[k] != FREE:
-                        modes[k] = FREE
-                        changed = True
-                elif modes[k] == FREE:
-                    ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
-                    wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
-                    modes[k] = FORWARD if wr > W_ZERO else (BACKWARD if wr < -W_ZERO else STUCK)
-                    changed = True
+        # --- drivetrain: normal forces, loads, friction modes and the step ------------------
+        _normal_forces(
+            fn, xcyl, inputs[step, L.IN_BRAKE], inputs[step, L.IN_GRADE], fint, freal, cyl_r
+        )
+        _loads(
+            F, w, phi, inputs[step, L.IN_PEDAL], inputs[step, L.IN_T_REQUEST],
+            inputs[step, L.IN_GRADE], pnode[line],
+            eng_i, eng_r, eng_tab, conv_i, conv_tab, veh_i, veh_r, sd_i, sd_r, pump_i, pump_r,
+        )  # fmt: skip
+        changed = _engage(fn, w, modes, fint)
         broke = 0
         settled = False
         for _it in range(2 * nf + 2):
@@ -435,10 +526,11 @@ def run_steps(
                 s_ = 0.0
                 for j in range(n):
                     s_ += Bm[r, j] * Ft[j]
-                lam[r] = s_
-                peak, cgeo, low = freal[k, L.FR_PEAK], freal[k, L.FR_CGEO], freal[k, L.FR_LOW]
-                cap = peak * _mu(fmu, k, 0.0) * cgeo * max(fn[k], 0.0)
+                cap = holding_capacity(
+                    freal[k, L.FR_PEAK], _mu(fmu, k, 0.0), freal[k, L.FR_CGEO], fn[k]
+                )
                 if fint[k, L.FI_ONE_WAY] == 1:
+                    low = freal[k, L.FR_LOW]
                     cap = max(cap, low) if fn[k] > 0.0 else low
                     ratio = s_ / cap if cap > 0.0 else (1e30 if s_ > 0.0 else 0.0)
                     d = FORWARD

@@ -91,8 +91,7 @@ def cylinder_row(cyl: Cylinder, oil: Oil, exhaust_diameter: float) -> np.ndarray
     row[L.CYL_K_PACK] = cyl.pack_stiffness
     row[L.CYL_LEAK] = cyl.seal_leakage
     row[L.CYL_K_FEED] = kcoef * math.pi * cyl.feed_diameter**2 / 4.0
-    on = cf is not None and cf.enabled
-    row[L.CYL_CF] = 0.5 * oil.density * (cf.r_outer**2 - cf.r_inner**2) if on and cf else 0.0
+    row[L.CYL_CF] = cf.coefficient(oil.density) if cf is not None else 0.0
     row[L.CYL_K_EXHAUST] = kcoef * (math.pi * exhaust_diameter**2 / 4.0)
     return row
 
@@ -113,6 +112,14 @@ def pack_friction(
     fmu[k, L.MU_MU : L.MU_MU + npts] = [e.mu_factor * mu for mu in e.mu_pos.mu]
 
 
+# The packed model in the order ``run_steps`` unpacks it (its ``model`` tuple).
+KERNEL_ARRAYS = (
+    "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
+    "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
+    "route", "mv_r",
+)  # fmt: skip
+
+
 @dataclass
 class CausalArrays:
     """Everything ``run_steps`` reads besides the state and inputs, and what it was packed
@@ -125,6 +132,13 @@ class CausalArrays:
     circuit: Circuit
     net: Network
     h: float
+
+    def kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """The mode operators and the packed model as ``run_steps`` takes them (the same
+        arrays: a re-packed row is seen by the next call)."""
+        ar = self.arrays
+        ops = (ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"])
+        return ops, tuple(ar[name] for name in KERNEL_ARRAYS)
 
     def repack(self, comp: Eds | Mv | Cylinder | Pump | FrictionElement) -> None:
         """Write this component's row again from its fields as they are now."""
@@ -281,8 +295,8 @@ def _pump(circuit: Circuit, net: Network, nix: dict[str, int]) -> dict[str, np.n
     # the most the line regulator asks for: a delivery that sustains it needs no root
     p_max = max((r.p_max for r in circuit.regulators if r.node == pump.out), default=math.inf)
     pump_r = np.zeros(L.PUMP_R_WIDTH)
-    pump_r[L.PUMP_TORQUE] = pump.displacement / (2.0 * math.pi) / pump.efficiency_hm
-    pump_r[L.PUMP_DISPLACEMENT] = pump.displacement / (2.0 * math.pi)
+    pump_r[L.PUMP_TORQUE] = pump.torque_per_pa
+    pump_r[L.PUMP_DISPLACEMENT] = pump.flow_per_rad
     pump_r[L.PUMP_LEAKAGE] = pump.leakage
     pump_r[L.PUMP_SHARE] = pump.delivery
     pump_r[L.PUMP_K_DRAIN] = k_drain

@@ -1,0 +1,152 @@
+"""Component equations are written once: the acausal formulation runs them as Python, the
+causal kernel compiled, and the two give the same numbers bit for bit; the kernel's cache
+follows an edit of any equation file."""
+
+from __future__ import annotations
+
+import ast
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from numba import njit
+from support import ROOT
+
+from gbtest import equations
+from gbtest.equations import interp
+from gbtest.hydraulics.circuit import (
+    centrifugal_pressure,
+    eds_setpoint,
+    piloted_setpoint,
+    piston_load,
+    pump_flow,
+    pump_torque,
+    regulator_setpoint,
+)
+from gbtest.hydraulics.oil import orifice_flow
+from gbtest.mechanics.converter import converter_torques
+from gbtest.mechanics.engine import engine_torque
+from gbtest.mechanics.friction import engaging_mode, holding_capacity, mu_linear
+from gbtest.mechanics.loads import spring_damper_torque
+from gbtest.mechanics.vehicle import road_load_torque
+
+RNG = np.random.default_rng(7)
+FULL = ([0.0, 100.0, 300.0, 600.0], [200.0, 350.0, 420.0, 380.0])
+DRAG = ([0.0, 100.0, 300.0, 600.0], [-10.0, -20.0, -35.0, -60.0])
+PEDAL = ([0.0, 0.5, 1.0], [0.0, 0.3, 1.0])
+CAP = ([0.0, 0.5, 0.9, 1.0], [3e-3, 2.8e-3, 1.5e-3, 0.0])
+RATIO = ([0.0, 0.5, 0.9, 1.0], [2.1, 1.5, 1.0, 1.0])
+MU = ([0.0, 50.0, 200.0], [0.13, 0.12, 0.11])
+
+
+def arrays(args: tuple[Any, ...]) -> tuple[Any, ...]:
+    """The same arguments as the kernel passes them: tables as arrays."""
+    return tuple(np.asarray(a, dtype=float) if isinstance(a, list) else a for a in args)
+
+
+def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
+    u = RNG.uniform
+    return [
+        (interp, lambda: (*FULL, 4, u(-50.0, 700.0))),
+        (
+            engine_torque,
+            lambda: (
+                u(-10.0, 700.0), u(0.0, 1.0), u(-50.0, 500.0), *FULL, 4, *DRAG, 4, *PEDAL, 3,
+                50.0, 80.0, 5.0,
+            ),
+        ),  # fmt: skip
+        (converter_torques, lambda: (u(-50.0, 400.0), u(-50.0, 400.0), *CAP, 4, *RATIO, 4)),
+        (mu_linear, lambda: (*MU, 0, 0, 3, u(-10.0, 400.0))),
+        (holding_capacity, lambda: (1.2, 0.13, 0.9, u(-100.0, 5000.0))),
+        (engaging_mode, lambda: (u(-1e-7, 1e-7),)),
+        (road_load_torque, lambda: (u(-20.0, 200.0), u(-0.3, 0.3), 1800.0, 0.31, 0.7, 1.2)),
+        (spring_damper_torque, lambda: (u(-1.0, 1.0), u(-50.0, 50.0), 1e4, 20.0, 0.01)),
+        (orifice_flow, lambda: (2e-6, 1e8, u(-1e6, 1e6))),
+        (pump_flow, lambda: (u(0.0, 1.0), 3e-6, u(0.0, 700.0))),
+        (pump_torque, lambda: (3e-6, u(0.0, 2e6))),
+        (regulator_setpoint, lambda: (u(0.0, 1e6), 3e5, 2.0, 1.6e6)),
+        (piloted_setpoint, lambda: (u(0.0, 1e6), 1.5, -2e4)),
+        (eds_setpoint, lambda: (u(0.0, 1.2), 0.1, 1.0, 5e5, bool(u() > 0.5))),
+        (centrifugal_pressure, lambda: (40.0, u(-700.0, 700.0))),
+        (piston_load, lambda: (u(-1e-4, 3e-3), 300.0, 2e4, 2e-3, 5e7)),
+    ]
+
+
+@pytest.mark.parametrize("fn, draw", cases(), ids=lambda c: getattr(c, "__name__", ""))
+def test_compiled_equals_python_bit_for_bit(
+    fn: Callable[..., Any], draw: Callable[[], tuple[Any, ...]]
+) -> None:
+    compiled = njit(fn)
+    for _ in range(400):
+        args = draw()
+        py, nb = fn(*args), compiled(*arrays(args))
+        assert np.array_equal(np.asarray(py, dtype=float), np.asarray(nb, dtype=float)), (
+            fn.__name__,
+            args,
+        )
+
+
+def test_engine_equation_matches_its_definition() -> None:
+    """Against the engine's documented law, written out independently here."""
+    for _ in range(200):
+        w, pedal, limit = RNG.uniform(50.0, 650.0), RNG.uniform(0, 1), RNG.uniform(0, 500)
+        full, drag = np.interp(w, *FULL), np.interp(w, *DRAG)
+        driver = drag + np.interp(pedal, *PEDAL) * (full - drag)
+        idle = drag + min(max(5.0 * (80.0 - w), 0.0), full - drag)
+        expected = min(max(driver, idle), max(limit, drag))
+        got = engine_torque(w, pedal, limit, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0)
+        assert got[0] == pytest.approx(expected, rel=1e-12, abs=1e-9)
+
+
+def test_equation_slopes_are_derivatives() -> None:
+    """The slopes the acausal Jacobian uses, against central differences."""
+    for fn, args, i in (
+        (engine_torque, [420.0, 0.4, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0], 0),
+        (engine_torque, [60.0, 0.0, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0], 0),
+        (orifice_flow, [2e-6, 1e8, 3e4], 2),
+        (piston_load, [2.5e-3, 300.0, 2e4, 2e-3, 5e7], 0),
+        (centrifugal_pressure, [40.0, 300.0], 1),
+    ):
+        h = 1e-6 * max(abs(args[i]), 1.0)
+        up, down = list(args), list(args)
+        up[i] += h
+        down[i] -= h
+        numeric = (fn(*up)[0] - fn(*down)[0]) / (2 * h)
+        assert fn(*args)[1] == pytest.approx(numeric, rel=1e-6), fn.__name__
+
+
+def test_no_component_equation_is_written_in_the_kernel() -> None:
+    """The kernel calls the components' equations; it spells none of their laws itself."""
+    src = (ROOT / "gbtest" / "plant" / "causal_kernel.py").read_text()
+    tree = ast.parse(src)
+    called = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)
+              and isinstance(n.func, ast.Name)}  # fmt: skip
+    for fn in (engine_torque, converter_torques, road_load_torque, spring_damper_torque,
+               holding_capacity, engaging_mode, orifice_flow, pump_flow, pump_torque,
+               eds_setpoint, regulator_setpoint, piloted_setpoint, centrifugal_pressure,
+               piston_load, mu_linear):  # fmt: skip
+        assert fn.__name__ in called, fn.__name__
+    # the literal g and 2π and the pedal map's idle law are not repeated
+    assert "9.80665" not in src and "2.0 * math.pi" not in src and "ENG_K_IDLE] * (" not in src
+
+
+def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
+    """numba stamps a cached kernel with its own file only; gbtest's stamp adds every file
+    that holds an equation, so an edited component recompiles the kernel."""
+    from gbtest.plant import causal_kernel
+
+    locator = equations._InTreeLocator(causal_kernel.run_steps.py_func, causal_kernel.__file__)
+    before = locator.get_source_stamp()
+    eq_file = next(iter(sorted(equations._SOURCES)))
+    st = os.stat(eq_file)
+    try:
+        os.utime(eq_file, (st.st_atime, st.st_mtime + 10.0))
+        assert locator.get_source_stamp() != before
+    finally:
+        os.utime(eq_file, (st.st_atime, st.st_mtime))
+    assert locator.get_source_stamp() == before
+    assert math.isfinite(len(equations._SOURCES)) and len(equations._SOURCES) >= 8
