@@ -34,6 +34,13 @@ def reference_file(*parts: str) -> Path:
     return reference_dir().joinpath(*parts)
 
 
+def beside_or_reference(file: str | Path, rel: str) -> Path:
+    """A data file that another one names: beside that file if it is there (a gearbox
+    description kept together in its own folder), else in ``reference/``."""
+    here = Path(file).parent / rel
+    return here if here.is_file() else reference_dir() / rel
+
+
 def default_gearbox() -> Path:
     return shown(reference_file("gearbox", "zf5hp24.toml"))
 

@@ -179,3 +179,23 @@ class E2EReceiver:
             self.last = d.counter
         self.consecutive_errors = 0 if ok else self.consecutive_errors + 1
         return ok
+
+
+# EGS_STATUS gear codes: a forward gear is its number, N and R have codes of their own
+GEAR_CODES = {"N": 0, "R": 14}
+UNKNOWN_GEAR = 15
+
+
+def gear_code(gear: str) -> int:
+    """A gear's code on EGS_STATUS (15: none the codes know)."""
+    if gear.isdigit() and 0 < int(gear) < GEAR_CODES["R"]:
+        return int(gear)
+    return GEAR_CODES.get(gear, UNKNOWN_GEAR)
+
+
+def gear_of_code(code: int) -> str:
+    """The gear an EGS_STATUS code stands for ("?" for none)."""
+    named = {c: g for g, c in GEAR_CODES.items()}
+    if code in named:
+        return named[code]
+    return str(code) if 0 < code < GEAR_CODES["R"] else "?"

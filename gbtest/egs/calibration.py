@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gbtest.can.actuators import Actuators
 from gbtest.errors import InputError, InputErrors
 from gbtest.paths import shown
 from gbtest.schema import (
@@ -41,11 +43,24 @@ class Fill:
 
 
 @dataclass
+class Garage:
+    gear: str  # the gear the lever selects from N at standstill
+    on: str  # the element the garage shift fills
+
+
+@dataclass
+class Freewheel:
+    element: str  # applied in ``gear`` beside a freewheel that carries the drive
+    gear: str
+
+
+@dataclass
 class Calibration:
     file: str
     cycle_s: float
     hw: dict[str, float]
     eds_of: dict[str, EdsOf]  # element (or "line", "lockup") -> EDS
+    solenoids: list[str]  # the MVs, in the order of the states in mv_gear and mv_shift
     mv_gear: dict[str, list[int]]
     mv_shift: dict[str, list[int]]
     ratio: dict[str, float]
@@ -62,6 +77,14 @@ class Calibration:
     watchdog: dict[str, float]
     lockup: dict[str, float]
     startup: dict[str, float]
+    garage: dict[str, Garage]  # lever position (R, D) -> its garage shift
+    limp_home_gear: str  # the gear the hydraulics hold in D with every solenoid off
+    freewheel: Freewheel | None = None
+
+    @property
+    def forward(self) -> list[str]:
+        """The forward gears, lowest first."""
+        return sorted((g for g in self.ratio if g.isdigit()), key=int)
 
 
 NUMBER = Number(finite=False)
@@ -95,6 +118,7 @@ CALIBRATION = Table(
                     "mv": Field(
                         Table(
                             {
+                                "solenoids": Field(ListOf(Text(), "a list of MV names")),
                                 "gear": Field(Table(rest=ListOf(Integer(), "solenoid states"))),
                                 "shift": Field(Table(rest=ListOf(Integer(), "solenoid states"))),
                             }
@@ -131,6 +155,23 @@ CALIBRATION = Table(
         ),
         "fill": Field(Table(rest=Table({k: Field(NUMBER) for k in FILL_FIELDS}))),
         **{key: Field(NUMBERS) for key in ("phases", "line", "watchdog", "lockup", "startup")},
+        "garage": Field(
+            Table(
+                {
+                    pos: Field(
+                        Table(
+                            {"gear": Field(Text("a gear")), "on": Field(Text("an element"))},
+                            what="{ gear = 'G', on = 'ELEMENT' }",
+                        )
+                    )
+                    for pos in ("R", "D")
+                }
+            )
+        ),
+        "limp_home": Field(Table({"gear": Field(Text("a gear"))})),
+        "freewheel": optional(
+            Table({"element": Field(Text("an element")), "gear": Field(Text("a gear"))})
+        ),
     },
     unknown="unknown table",
 )
@@ -180,6 +221,7 @@ def _build(data: dict[str, Any], file: str) -> Calibration:
         cycle_s=cal["egs"]["cycle_s"],
         hw={k: v for k, v in hw.items() if not isinstance(v, dict)},
         eds_of={k: EdsOf(v["eds"], v["rising"]) for k, v in hw["eds"].items()},
+        solenoids=list(hw["mv"]["solenoids"]),
         mv_gear={k: list(v) for k, v in hw["mv"]["gear"].items()},
         mv_shift={k: list(v) for k, v in hw["mv"]["shift"].items()},
         ratio={k: v["ratio"] for k, v in gears.items()},
@@ -196,15 +238,51 @@ def _build(data: dict[str, Any], file: str) -> Calibration:
         watchdog=cal["watchdog"],
         lockup=cal["lockup"],
         startup=cal["startup"],
+        garage={k: Garage(**v) for k, v in cal["garage"].items()},
+        limp_home_gear=cal["limp_home"]["gear"],
+        freewheel=Freewheel(**cal["freewheel"]) if cal.get("freewheel") else None,
     )
-    for g in ("1", "2", "3", "4", "5"):
-        if g not in out.ratio or g not in out.mv_gear:
+    _check_gears(out, file)
+    return out
+
+
+def _check_gears(cal: Calibration, file: str) -> None:
+    """The gears, their MV states and the shift lines between neighbours belong together."""
+    forward = cal.forward
+    for n, g in enumerate(forward, 1):
+        if g != str(n):
+            raise fail(file, f"gears.{n}", "the forward gears are numbered 1, 2, ... without a gap")
+    for g in forward:
+        if g not in cal.mv_gear:
             raise fail(file, f"gears.{g}", "every forward gear needs a ratio and MV states")
-    for a, b in (("1", "2"), ("2", "3"), ("3", "4"), ("4", "5")):
-        for key, tab in ((f"{a}-{b}", out.up), (f"{b}-{a}", out.down)):
+    for a, b in itertools.pairwise(forward):
+        for key, tab in ((f"{a}-{b}", cal.up), (f"{b}-{a}", cal.down)):
             if key not in tab:
                 raise fail(file, "shift_map", f"missing the line {key}")
-    return out
+    n_mv = len(cal.solenoids)
+    for kind, states in (("gear", cal.mv_gear), ("shift", cal.mv_shift)):
+        for key, bits in states.items():
+            if len(bits) != n_mv:
+                raise fail(file, f"hardware.mv.{kind}.{key}", f"expected {n_mv} solenoid states")
+    for pos, garage in cal.garage.items():
+        if garage.gear not in cal.elements or garage.on not in cal.elements[garage.gear]:
+            raise fail(file, f"garage.{pos}", "expected a gear of [gears] and one of its elements")
+    if cal.limp_home_gear not in cal.elements:
+        raise fail(file, "limp_home.gear", "expected a gear of [gears]")
+    fw = cal.freewheel
+    if fw is not None and (fw.gear not in cal.elements or fw.element not in cal.elements[fw.gear]):
+        raise fail(file, "freewheel", "expected a gear of [gears] and one of its elements")
+
+
+def check_controller(cal: Calibration, actuators: Actuators, eds: list[str]) -> None:
+    """The calibration drives the actuators the signal table puts on the bus."""
+    mvs = actuators.names("mv")
+    if sorted(cal.solenoids) != sorted(mvs):
+        raise fail(cal.file, "hardware.mv.solenoids", f"expected the MVs of {actuators.file}: "
+                   f"{', '.join(mvs) or 'none'}")  # fmt: skip
+    for key, of in cal.eds_of.items():
+        if of.eds not in eds:
+            raise fail(cal.file, f"hardware.eds.{key}.eds", f"expected one of {', '.join(eds)}")
 
 
 def _merge(

@@ -6,8 +6,9 @@ Shifts run through the phases of docs/hydraulics.md §2.3: fast fill and low fil
 on-coming element, a torque phase (on-coming ramps to the pressure that carries its torque
 share, off-going ramps out), an inertia phase (off-going open, on-coming rising, engine torque
 reduced) until the turbine is synchronous with the new gear, and an end phase (on-coming to
-line pressure). Garage shifts fill A (N->D) or C (N->R) and ramp slowly. The emergency
-program switches every solenoid off: maximum line pressure, lock-up open, hydraulic 4th.
+line pressure). Garage shifts fill the element the calibration's ``[garage]`` names (N->D,
+N->R) and ramp slowly. The emergency program switches every solenoid off: maximum line
+pressure, lock-up open, the calibration's ``[limp_home]`` gear held by the hydraulics.
 """
 
 from __future__ import annotations
@@ -17,8 +18,6 @@ from dataclasses import dataclass, field
 from gbtest.egs.calibration import RPM, Calibration
 
 NONE, FAST_FILL, LOW_FILL, TORQUE, INERTIA, END = 0, 1, 2, 3, 4, 5
-GEAR_CODE = {"N": 0, "R": 14, "1": 1, "2": 2, "3": 3, "4": 4, "5": 5}
-FREEWHEEL_GEAR_ELEMENT = "F"  # applied in 1st through the freewheel FF in drive
 
 
 @dataclass
@@ -42,7 +41,7 @@ class Sensors:
 @dataclass
 class Commands:
     currents: dict[str, float] = field(default_factory=dict)  # EDS name -> A
-    mv: list[int] = field(default_factory=lambda: [0, 0, 0])
+    mv: list[int] = field(default_factory=list)  # MV states, in the calibration's order
     lockup: int = 0  # 0 open, 1 slip, 2 closed
     gear_actual: str = "N"
     gear_target: str = "N"
@@ -118,16 +117,19 @@ class EgsController:
         if sel != self.last_selector:
             self._selector_change(now, sel)
             self.last_selector = sel
+        neutral = self.cal.elements["N"]
         if sel in ("P", "N"):
             self.gear, self.shift = "N", None
-            pressures = {"F": full}
+            pressures = dict.fromkeys(neutral, full)
         elif sel == "R":
-            if self.shift is None and self.gear != "R":
-                self.shift = Shift(now, "N", "R", "C", None, "garage")
-            pressures = {"F": full, "C": full}
+            garage = self.cal.garage["R"]
+            if self.shift is None and self.gear != garage.gear:
+                self.shift = Shift(now, "N", garage.gear, garage.on, None, "garage")
+            pressures = dict.fromkeys([*neutral, *self.cal.elements[garage.gear]], full)
         else:
+            garage = self.cal.garage["D"]
             if self.shift is None and self.gear == "N":
-                self.shift = Shift(now, "N", "1", "A", None, "garage")
+                self.shift = Shift(now, "N", garage.gear, garage.on, None, "garage")
             if self.shift is None:
                 self._decide(now, s)
             applied = set(self.cal.elements.get(self.gear, []))
@@ -165,12 +167,12 @@ class EgsController:
             return
         if self.taken_at is not None and now - self.taken_at < self.cal.startup["hold_s"]:
             return  # a gear recognised at power-on is confirmed before the map may shift
-        n = int(g)
+        n, top = int(g), len(self.cal.forward)
         w_out, pedal = s.output_speed, s.pedal
         if s.manual_gear:
             self._decide_manual(now, s, n)
             return
-        if n < 5 and w_out > self.cal.up[f"{n}-{n + 1}"](pedal) and pedal < self.cal.kickdown:
+        if n < top and w_out > self.cal.up[f"{n}-{n + 1}"](pedal) and pedal < self.cal.kickdown:
             self._start(now, g, str(n + 1), "up")
         elif n > 1 and (
             w_out < self.cal.down[f"{n}-{n - 1}"](pedal)
@@ -185,7 +187,7 @@ class EgsController:
         over-rev (no downshift above the kickdown speed limit; an upshift at the full-load
         line) or stall (a downshift below the coast line)."""
         cal, want, w_out = self.cal, s.manual_gear, s.output_speed
-        if n < 5 and w_out > cal.up[f"{n}-{n + 1}"](1.0):
+        if n < len(cal.forward) and w_out > cal.up[f"{n}-{n + 1}"](1.0):
             self._start(now, str(n), str(n + 1), "up")  # protects the engine at its limit
         elif n > 1 and w_out < cal.down[f"{n}-{n - 1}"](0.0):
             self._start(now, str(n), str(n - 1), "down")  # protects the engine from stalling
@@ -198,10 +200,12 @@ class EgsController:
         el_from, el_to = set(self.cal.elements[frm]), set(self.cal.elements[to])
         on = next(iter(el_to - el_from), None)
         off = next(iter(el_from - el_to), None)
-        # The freewheel carries 1st in drive: F is neither filled into nor released out of it.
-        if FREEWHEEL_GEAR_ELEMENT in (on, off) and "1" in (frm, to):
-            on = None if on == FREEWHEEL_GEAR_ELEMENT else on
-            off = None if off == FREEWHEEL_GEAR_ELEMENT else off
+        # A freewheel carries its gear in drive: the element beside it is neither filled in a
+        # shift into that gear nor released in one out of it.
+        fw = self.cal.freewheel
+        if fw is not None and fw.element in (on, off) and fw.gear in (frm, to):
+            on = None if on == fw.element else on
+            off = None if off == fw.element else off
         self.shift = Shift(now, frm, to, on, off, kind)
 
     def _run_shift(self, now: float, s: Sensors, full: float) -> dict[str, float]:
@@ -258,7 +262,7 @@ class EgsController:
         return p
 
     def _lockup(self, now: float, s: Sensors) -> tuple[int, float]:
-        """Lock-up mode (0 open, 2 closed) and the EDS4 pressure, bar."""
+        """Lock-up mode (0 open, 2 closed) and the lock-up EDS's pressure, bar."""
         lu = self.cal.lockup
         wanted = (
             self.shift is None
@@ -297,16 +301,16 @@ class EgsController:
             line = cal.line["reverse_bar"]
         currents[cal.eds_of["line"].eds] = self._line_current(min(line, cal.hw["line_max_bar"]))
         cmd.lockup, p_lockup = self._lockup(now, s)
-        currents[cal.eds_of["lockup"].eds] = self._eds_current(
-            p_lockup, cal.eds_of["lockup"].rising
-        )
+        if "lockup" in cal.eds_of:  # a gearbox without a lock-up clutch has no EDS for it
+            of = cal.eds_of["lockup"]
+            currents[of.eds] = self._eds_current(p_lockup, of.rising)
         cmd.currents = currents
         if sh is not None and sh.kind != "garage":
             key = f"{min(sh.frm, sh.to)}-{max(sh.frm, sh.to)}"
             cmd.mv = list(cal.mv_shift.get(key, cal.mv_gear[sh.to]))
         else:
             target = sh.to if sh is not None else self.gear
-            cmd.mv = list(cal.mv_gear.get(target, [0, 0, 0]))
+            cmd.mv = list(cal.mv_gear.get(target, [0] * len(cal.solenoids)))
         cmd.gear_actual = self.gear
         cmd.gear_target = sh.to if sh is not None else self.gear
         cmd.phase = sh.phase if sh is not None else NONE
@@ -316,12 +320,14 @@ class EgsController:
         return cmd
 
     def _emergency(self, s: Sensors) -> Commands:
-        """All solenoids off: the hydraulics hold maximum line pressure and 4th gear in D."""
+        """All solenoids off: the hydraulics hold maximum line pressure and, in D, the limp-home
+        gear."""
         cmd = Commands(
             currents={of.eds: 0.0 for of in self.cal.eds_of.values()},
-            mv=[0, 0, 0],
+            mv=[0] * len(self.cal.solenoids),
             emergency=True,
             fault=self.fault,
         )
-        cmd.gear_actual = cmd.gear_target = "4" if s.selector == "D" else "N"
+        limp = self.cal.limp_home_gear
+        cmd.gear_actual = cmd.gear_target = limp if s.selector == "D" else "N"
         return cmd

@@ -12,9 +12,10 @@ from typing import Any
 
 import can
 
-from gbtest.can.dbc import Codec, E2EReceiver
+from gbtest.can.actuators import DIAG_FRAME, Actuators
+from gbtest.can.dbc import Codec, E2EReceiver, gear_code
 from gbtest.egs.calibration import RPM, Calibration
-from gbtest.egs.controller import GEAR_CODE, Commands, EgsController, Sensors
+from gbtest.egs.controller import Commands, EgsController, Sensors
 
 WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
 FAULT_E2E, FAULT_SPEED, FAULT_LOAD = 4, 5, 6
@@ -24,8 +25,9 @@ LEVER_MANUAL = 4
 
 
 class VirtualEgs:
-    def __init__(self, bus: Any, codec: Codec, cal: Calibration) -> None:
-        self.bus, self.codec, self.cal = bus, codec, cal
+    def __init__(self, bus: Any, codec: Codec, cal: Calibration, actuators: Actuators) -> None:
+        self.bus, self.codec, self.cal, self.actuators = bus, codec, cal, actuators
+        self.flags = actuators.flags  # the diagnosis flags of its output stages
         self.ctrl = EgsController(cal)
         self.sensors = Sensors()
         # AUTOSAR E2E profile 2's MaxDeltaCounter: a counter jump of up to this many is
@@ -70,8 +72,8 @@ class VirtualEgs:
             s.vehicle_speed = v["VehicleSpeed"] / 3.6
             s.brake = v["BrakePressed"] > 0.5
             self.wheel_speed = 0.5 * (v["WheelSpeedFront"] + v["WheelSpeedRear"]) * RPM
-        elif name == "GBX_DIAG":
-            bad = any(val > 0.5 for key, val in v.items() if key.startswith(("OpenLoad", "Short")))
+        elif name == DIAG_FRAME:
+            bad = any(val > 0.5 for key, val in v.items() if key in self.flags)
             self.open_load_frames = self.open_load_frames + 1 if bad else 0
         elif name == "GBX_SENSORS":
             s.turbine_speed = v["TurbineSpeed"] * RPM
@@ -85,7 +87,7 @@ class VirtualEgs:
                 s.oil_temp, self.dtc = wd["oil_substitute_c"], FAULT_OIL_SENSOR
             s.selector = SELECTORS.get(int(v["SelectorLever"]), s.selector)
             manual = int(v["ManualGear"]) if int(v["SelectorLever"]) == LEVER_MANUAL else 0
-            s.manual_gear = manual if 1 <= manual <= 5 else 0
+            s.manual_gear = manual if 1 <= manual <= len(self.cal.forward) else 0
 
     def _watchdog(self, now: float) -> int:
         if self.started is None:
@@ -133,8 +135,9 @@ class VirtualEgs:
             return False
         expected = self.cal.ratio[c.gear] * s.output_speed
         slip = s.turbine_speed - expected
-        if c.gear == "1":
-            slip = max(slip, 0.0)  # the freewheel overruns in 1st when coasting: not a fault
+        fw = self.cal.freewheel
+        if fw is not None and c.gear == fw.gear:
+            slip = max(slip, 0.0)  # the freewheel overruns in its gear when coasting: no fault
         if max(s.turbine_speed, expected) < wd["ratio_min_rpm"] * RPM:
             return False
         return abs(slip) > max(wd["ratio_tol_rpm"] * RPM, wd["ratio_tol_pct"] / 100.0 * expected)
@@ -153,15 +156,11 @@ class VirtualEgs:
     def _send(self, now: float, cmd: Commands) -> None:
         c = self.counter
         self.counter = (c + 1) & 0x0F
-        ma = {k: 1000.0 * v for k, v in cmd.currents.items()}
-        frames: dict[str, dict[str, float]] = {
-            "EGS_ACT_1": {"MV1": cmd.mv[0], "MV2": cmd.mv[1], "MV3": cmd.mv[2],
-                          "I_EDS1": ma.get("EDS1", 0.0), "I_EDS2": ma.get("EDS2", 0.0),
-                          "I_EDS3": ma.get("EDS3", 0.0)},
-            "EGS_ACT_2": {"LockupMode": cmd.lockup, "I_EDS4": ma.get("EDS4", 0.0),
-                          "I_EDS5": ma.get("EDS5", 0.0)},
-            "EGS_STATUS": {"GearActual": GEAR_CODE.get(cmd.gear_actual, 15),
-                           "GearTarget": GEAR_CODE.get(cmd.gear_target, 15),
+        states = dict(zip(self.cal.solenoids, cmd.mv, strict=True))
+        frames = self.actuators.encode(self.codec, cmd.currents, states, cmd.lockup)
+        frames |= {
+            "EGS_STATUS": {"GearActual": gear_code(cmd.gear_actual),
+                           "GearTarget": gear_code(cmd.gear_target),
                            "ShiftPhase": cmd.phase, "EmergencyProgram": int(cmd.emergency),
                            "FaultCode": cmd.fault},
             "EGS_TORQUE_REQ": {"TorqueRequestActive": int(cmd.torque_request),
@@ -177,10 +176,12 @@ class VirtualEgs:
             )
 
 
-def serve(bus: Any, codec: Codec, cal: Calibration, duration: float | None = None) -> int:
+def serve(
+    bus: Any, codec: Codec, cal: Calibration, actuators: Actuators, duration: float | None = None
+) -> int:
     """Run the virtual EGS on a real bus, paced to the wall clock, until stopped; cycles run."""
 
-    egs = VirtualEgs(bus, codec, cal)  # bus: a Port
+    egs = VirtualEgs(bus, codec, cal, actuators)  # bus: a Port
     t0 = time.perf_counter()
     k = 0
     try:

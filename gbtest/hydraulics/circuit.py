@@ -17,11 +17,16 @@ from typing import Any
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
-from gbtest.paths import reference_dir, shown
+from gbtest.paths import beside_or_reference, shown
 from gbtest.schema import Field, check_fields, fail, label_of, read_toml
 
 TANK = "tank"
 SELECTORS = ("P", "R", "N", "D")
+# the controller's files a circuit names in [circuit] (beside it, else in reference/)
+CIRCUIT_FILES = {
+    "calibration": ("egs/calibration.toml", "EGS calibration"),
+    "actuators": ("egs/actuators.toml", "actuator signal table"),
+}
 
 
 @dataclass
@@ -199,6 +204,8 @@ class Circuit:
     cylinders: list[Cylinder]
     nodes: list[str] = field(default_factory=list)
     volumes: dict[str, float] = field(default_factory=dict)  # fixed node volumes, m³
+    calibration: Path = Path()  # the EGS calibration for this gearbox
+    actuators: Path = Path()  # the actuator signal table: EDS and MV <-> DBC signals
 
     def cylinder(self, name: str) -> Cylinder:
         return next(c for c in self.cylinders if c.name == name)
@@ -375,9 +382,18 @@ def load_circuit(path: str | Path) -> Circuit:
         raise fail(
             file, "circuit.mechanics", "expected the drivetrain network file (in reference/)"
         )
-    mechanics = reference_dir() / meta["mechanics"]
-    if not mechanics.is_file():
-        raise fail(file, "circuit.mechanics", f"no network file {meta['mechanics']!r}")
+    unknown = set(meta) - set(CIRCUIT_FILES) - {"name", "mechanics"}
+    if unknown:
+        raise fail(file, f"circuit.{sorted(unknown)[0]}", "unknown field")
+    named: dict[str, Path] = {}
+    for key, (default, what) in {"mechanics": ("", "network"), **CIRCUIT_FILES}.items():
+        rel = meta.get(key, default)
+        if not isinstance(rel, str):
+            raise fail(file, f"circuit.{key}", f"expected the {what} file (a path)")
+        named[key] = beside_or_reference(path, rel)
+        if not named[key].is_file():
+            raise fail(file, f"circuit.{key}", f"no {what} file {rel!r}")
+    mechanics = named["mechanics"]
     oil_raw = data.get("oil")
     if not isinstance(oil_raw, dict):
         raise fail(file, "oil", "missing the [oil] table")
@@ -468,6 +484,7 @@ def load_circuit(path: str | Path) -> Circuit:
                 file, where, f"node {node!r} has no volume: no pump or valve output lands on it"
             )
     circuit.volumes = volumes
+    circuit.calibration, circuit.actuators = named["calibration"], named["actuators"]
     circuit.nodes = [*volumes, *(c.node for c in cylinders)]
     return circuit
 

@@ -20,17 +20,17 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from gbtest.can.actuators import load_actuators
 from gbtest.can.bus import BusSpec, BusUnavailable, open_port
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
 from gbtest.can.record import RecordingPort
-from gbtest.egs.calibration import load_calibration
+from gbtest.egs.calibration import check_controller, load_calibration
 from gbtest.egs.node import VirtualEgs
 from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.faults.effects import Injection
 from gbtest.mechanics.initial import InitialState
-from gbtest.paths import reference_file
 from gbtest.plant.base import Plant
 from gbtest.plant.models import make_plant
 from gbtest.run.io_unit import FramePort, IoBus, IoUnit
@@ -123,14 +123,16 @@ class ClosedLoop:
         self.plant: Plant = make_plant(
             model, circuit, plant_in, source, closed_loop=True, vehicle=self.opts.vehicle
         )
-        self.codec = Codec(reference_file("gearbox.dbc"))
-        self.cal = load_calibration(
-            reference_file("egs", "calibration.toml"), self.opts.calibration
-        )
+        # the gearbox's controller files, named by its circuit
+        circ = self.plant.circuit
+        self.actuators = load_actuators(circ.actuators)
+        self.codec = Codec(self.actuators.dbc)
+        self.cal = load_calibration(circ.calibration, self.opts.calibration)
+        check_controller(self.cal, self.actuators, [e.name for e in circ.eds])
         self.inject = Injection(self.opts.faults, self.opts.seed)
         floor = {k: lo for k, (lo, _) in self.codec.frame("GBX_SENSORS").limits.items()}
         self.io = IoBus(
-            IoUnit(self.plant.circuit, self.inject, floor),
+            IoUnit(circ, self.inject, floor, self.actuators),
             self.codec,
             self.plant.net,
             inputs,
@@ -145,7 +147,7 @@ class ClosedLoop:
         if controller == "virtual":
             spec = bus or BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
             self.harness_bus = open_port(spec)
-            self.egs = VirtualEgs(open_port(spec), self.codec, self.cal)
+            self.egs = VirtualEgs(open_port(spec), self.codec, self.cal, self.actuators)
         else:
             if bus is None:
                 raise InputError(

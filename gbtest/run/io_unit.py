@@ -21,12 +21,14 @@ from typing import Protocol
 import can
 import numpy as np
 
+from gbtest.can.actuators import DIAG_FRAME, Actuators, check_circuit, load_actuators
 from gbtest.can.dbc import Codec
 from gbtest.egs.calibration import RPM
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.faults.effects import Injection
 from gbtest.hydraulics.circuit import Circuit
 from gbtest.mechanics.engine import Engine
+from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.scenario.model import DRIVER_INPUTS, MANUAL_GEAR
@@ -65,7 +67,15 @@ class IoUnit:
         circuit: Circuit,
         faults: Injection,
         sensor_floor: Mapping[str, float] | None = None,
+        actuators: Actuators | None = None,
     ) -> None:
+        # the bus side of each actuator: the circuit's table unless another is given
+        self.wiring = actuators or load_actuators(circuit.actuators)
+        check_circuit(
+            self.wiring, [e.name for e in circuit.eds], [m.name for m in circuit.mvs],
+            circuit.file,
+        )  # fmt: skip
+        self.mvs = {m.name for m in circuit.mvs}
         self.full_current = {e.name: e.i_high for e in circuit.eds}  # A, an EDS's saturation
         self.sensor_floor = dict(sensor_floor or {})  # signal -> bottom of its frame range
         self.faults = faults
@@ -76,7 +86,7 @@ class IoUnit:
     # -- actuators -----------------------------------------------------------------------------
     def forced(self, f: FaultInstance) -> tuple[str, float]:
         """The plant input an electrical fault forces, and its value."""
-        key = f"mv/{f.target}" if f.target.startswith("MV") else f"i/{f.target}"
+        key = f"mv/{f.target}" if f.target in self.mvs else f"i/{f.target}"
         if f.spec.name == "short_to_ground":  # on at full current whatever is commanded
             return key, 1.0 if key.startswith("mv/") else self.full_current[f.target]
         return key, 0.0  # open circuit, short to battery: no current through the coil
@@ -99,12 +109,12 @@ class IoUnit:
                 values[key] = value
 
     def diagnosis(self, now: float) -> dict[str, float]:
-        """GBX_DIAG flags the output stage sets."""
+        """The diagnosis flags the output stage sets."""
         flags: dict[str, float] = {}
         for f in self.io_faults:
             if f.active(now):
-                flag = "OpenLoad" if f.spec.name == "open_circuit" else "Short"
-                flags[f"{flag}{f.target}"] = 1.0
+                w = self.wiring.wire(f.target)
+                flags[w.open_load if f.spec.name == "open_circuit" else w.short] = 1.0
         return flags
 
     # -- sensors -------------------------------------------------------------------------------
@@ -153,7 +163,11 @@ class IoBus:
         self.status: list[tuple[float, ...]] = []  # (t, EGS_STATUS values..., readings...)
         self._status: dict[str, float] = {}
         self._readings = (0.0, 0.0, oil_temp_c)
-        self._diag_signals = codec.frame("GBX_DIAG").signals
+        self._diag_signals = codec.frame(DIAG_FRAME).signals
+        self._actuator_frames = set(io.wiring.frames)
+        self._answer_frame = io.wiring.frames[0]  # its arrival: the controller answers
+        self.turbine = f"w/{gearbox_of(net).input}"  # the speed sensors' shafts
+        self.output = f"w/{gearbox_of(net).output}"
 
     def _send(self, port: FramePort, name: str, values: dict[str, float], now: float) -> None:
         c = self.counters.get(name, 0)
@@ -197,8 +211,8 @@ class IoBus:
             "BrakePressed": float(brake_on),
         }
         sensors = {
-            "TurbineSpeed": outputs["w/IN"] / RPM,
-            "OutputSpeed": outputs["w/OUT"] / RPM,
+            "TurbineSpeed": outputs[self.turbine] / RPM,
+            "OutputSpeed": outputs[self.output] / RPM,
             "OilTemperature": self.oil_temp_c,
             "SelectorLever": float(code),
             "ManualGear": float(manual),
@@ -216,7 +230,7 @@ class IoBus:
         diag = dict.fromkeys(self._diag_signals, 0.0)
         if self.io.io_faults:
             diag |= self.io.diagnosis(now)
-        self._send(port, "GBX_DIAG", diag, now)
+        self._send(port, DIAG_FRAME, diag, now)
         if k % 10 == 0:
             self._send(port, "HEALTH_ECM", {}, now)
             self._send(port, "HEALTH_DSC", {}, now)
@@ -235,15 +249,9 @@ class IoBus:
             if d is None or not d.crc_ok:
                 continue
             v = d.signals
-            if d.name == "EGS_ACT_1":
-                self.answered = True
-                for j in (1, 2, 3):
-                    values[f"mv/MV{j}"] = v[f"MV{j}"]
-                for j in (1, 2, 3):
-                    values[f"i/EDS{j}"] = v[f"I_EDS{j}"] / 1000.0
-            elif d.name == "EGS_ACT_2":
-                values["i/EDS4"] = v["I_EDS4"] / 1000.0
-                values["i/EDS5"] = v["I_EDS5"] / 1000.0
+            if d.name in self._actuator_frames:
+                self.answered = self.answered or d.name == self._answer_frame
+                values.update(self.io.wiring.decode(d.name, v))
             elif d.name == "EGS_TORQUE_REQ":
                 active = v["TorqueRequestActive"] > 0.5
                 self.request = v["TorqueLimit"] if active else NO_LIMIT

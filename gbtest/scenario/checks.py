@@ -18,7 +18,6 @@ from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
-from gbtest.paths import reference_file
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Errors
 
@@ -35,8 +34,8 @@ def check_scenario(sc: Scenario) -> None:
 def rolling(sc: Scenario, state: InitialState) -> None:
     """A rolling start, checked against the drivetrain, the lever and the controller."""
     file = sc.file
-    net = load_network(load_circuit(sc.network).mechanics, sc.inputs,
-                       vehicle_overrides(sc.vehicle))  # fmt: skip
+    circuit = load_circuit(sc.network)
+    net = load_network(circuit.mechanics, sc.inputs, vehicle_overrides(sc.vehicle))
     gears = list(gearbox_of(net).gears)
     if state.gear not in gears:
         raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")
@@ -54,7 +53,7 @@ def rolling(sc: Scenario, state: InitialState) -> None:
         where = "initial.speed_kmh" if state.speed_mps > 0.0 else "initial.gear"
         raise InputError(file, where, str(exc)) from None
     if sc.controller == "virtual" and state.gear != "N":
-        cal = load_calibration(reference_file("egs", "calibration.toml"), sc.calibration, file)
+        cal = load_calibration(circuit.calibration, sc.calibration, file)
         recognisable(rs.w[net.index[gearbox_of(net).output]], state.gear, cal, file)
 
 

@@ -43,7 +43,9 @@ HEAD = Table(
         "tags": optional(ListOf(Text(), "a list of strings"), []),
         "model": optional(Choice(MODELS), "drivetrain"),
         "network": optional(Text()),  # the drivetrain model's (a plant's: its circuit's)
-        "circuit": optional(Text("a circuit file in reference/"), DEFAULT_CIRCUIT),
+        "circuit": optional(
+            Text("a circuit file (beside the scenario, or in reference/)"), DEFAULT_CIRCUIT
+        ),
         "duration": Field(Number("a duration", "s", above=0.0, what="a number")),
         "controller": optional(Choice(CONTROLLERS), "none"),
         "seed": optional(Integer(min=0, what="an integer >= 0"), 0),

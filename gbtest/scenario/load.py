@@ -25,7 +25,7 @@ from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.loader import load_network
-from gbtest.paths import reference_dir, reference_file, shown
+from gbtest.paths import beside_or_reference, reference_dir, shown
 from gbtest.plant.base import plant_inputs
 from gbtest.scenario.checks import check_scenario
 from gbtest.scenario.fields import (
@@ -136,7 +136,6 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     if bus is not None:
         with errs.section():
             parse_bus(bus, None, where=f"{file}: scenario.bus")
-    calibration = _calibration(data.get("calibration", {}), file, controller, errs)
     plant = data.get("plant", {})
     if PLANT.read(plant, "plant", errs) is None:
         plant = {}
@@ -144,6 +143,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     if model != "drivetrain":
         with errs.section():
             circuit = load_circuit(network)
+    calibration = _calibration(data.get("calibration", {}), file, controller, circuit, errs)
     inputs = _inputs(data.get("inputs", {}), model, network, circuit, controller, errs)
     vehicle_table = VEHICLE.read(data.get("vehicle", {}), "vehicle", errs) or {}
     vehicle = {k: v for k, v in vehicle_table.items() if v is not None}
@@ -205,22 +205,26 @@ def _network(raw: dict[str, Any], head: dict[str, Any], errs: Errors) -> Path | 
     circ = head.get("circuit")
     if circ is None:
         return None
-    circuit: Path = reference_dir() / circ
+    circuit = beside_or_reference(errs.file, circ)  # a gearbox of its own, or the reference's
     if not circuit.is_file():
-        errs.add("scenario.circuit", f"no circuit file {circ!r} in reference/")
+        errs.add(
+            "scenario.circuit", f"no circuit file {circ!r} beside the scenario or in reference/"
+        )
     return circuit
 
 
-def _calibration(raw: Any, file: str, controller: str, errs: Errors) -> dict[str, Any]:
+def _calibration(
+    raw: Any, file: str, controller: str, circuit: Circuit | None, errs: Errors
+) -> dict[str, Any]:
     """[calibration]: overrides of the virtual EGS's calibration, checked against it."""
     if not isinstance(raw, dict):
         errs.add("calibration", "expected tables of EGS calibration overrides")
         return {}
     if raw and controller != "virtual":
         errs.add("calibration", "calibration overrides need controller = 'virtual'")
-    elif raw:
+    elif raw and circuit is not None:  # else the circuit's error is reported
         with errs.section():
-            load_calibration(reference_file("egs", "calibration.toml"), raw, file)
+            load_calibration(circuit.calibration, raw, file)
     return raw
 
 

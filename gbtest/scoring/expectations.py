@@ -9,6 +9,7 @@ import numpy as np
 from scipy.linalg import null_space
 from scipy.signal import butter, sosfiltfilt
 
+from gbtest.can.dbc import gear_of_code
 from gbtest.errors import InputError
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
@@ -17,7 +18,6 @@ from gbtest.scenario.model import Scenario
 from gbtest.schema import read_toml
 
 Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one definition)
-EGS_GEAR = {0: "N", 14: "R", 1: "1", 2: "2", 3: "3", 4: "4", 5: "5"}  # EGS_STATUS codes
 
 
 @cache
@@ -55,7 +55,7 @@ def shift_times(trace: dict[str, np.ndarray], frm: str, to: str) -> list[tuple[f
     actual = [gear_name(c) for c in trace["gear/actual"]]
     out: list[tuple[float, float]] = []
     if "egs/gear_target" in trace:
-        target = [EGS_GEAR.get(round(c), "?") for c in trace["egs/gear_target"]]
+        target = [gear_of_code(round(c)) for c in trace["egs/gear_target"]]
         starts = [i for i in range(1, len(t)) if target[i] == to and target[i - 1] == frm]
     else:  # open loop: the old gear lets go
         starts = [i for i in range(1, len(t)) if actual[i - 1] == frm and actual[i] != frm]

@@ -95,7 +95,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(np.abs(w_out) > 1.0, w_in / w_out, np.nan)
     out: list[ShiftKpis] = []
-    forward = [g for g in ("1", "2", "3", "4", "5") if g in gb.gears]
+    forward = sorted((g for g in gb.gears if g.isdigit()), key=int)
     for frm in forward:
         for to in forward:
             if abs(int(frm) - int(to)) != 1:

@@ -7,12 +7,15 @@ import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from gbtest.can.actuators import Actuators, load_actuators
 from gbtest.can.bus import BusSpec, Port, open_port
 from gbtest.can.dbc import Codec
-from gbtest.egs.calibration import Calibration, load_calibration
+from gbtest.egs.calibration import Calibration, check_controller, load_calibration
 from gbtest.egs.node import serve
 from gbtest.errors import InputError
+from gbtest.hydraulics.circuit import load_circuit
 from gbtest.paths import reference_file
+from gbtest.scenario.model import DEFAULT_CIRCUIT
 from gbtest.session.options import bus_choice
 
 
@@ -24,19 +27,23 @@ class EgsNode:
     port: Port
     codec: Codec
     cal: Calibration
+    actuators: Actuators
 
     def serve(self, duration: float | None = None) -> None:
         """Answer on the bus, paced to the wall clock, for ``duration`` s or until Ctrl-C."""
         with contextlib.suppress(KeyboardInterrupt):
-            serve(self.port, self.codec, self.cal, duration)
+            serve(self.port, self.codec, self.cal, self.actuators, duration)
 
 
 def open_node(bus: str | None, bitrate: int | None, config: Path | None) -> EgsNode:
     """Open the bus of ``--bus`` or ``--config`` (one of them is needed) for the EGS of
-    ``reference/``: its DBC and its calibration."""
+    ``reference/`` (of its circuit): its DBC, its actuator signal table and its calibration."""
     spec = bus_choice(bus, bitrate, config)
     if spec is None:
         raise InputError("", "--bus", "expected --bus INTERFACE:CHANNEL or --config FILE")
-    codec = Codec(reference_file("gearbox.dbc"))
-    cal = load_calibration(reference_file("egs", "calibration.toml"))
-    return EgsNode(spec, open_port(spec), codec, cal)
+    circuit = load_circuit(reference_file(DEFAULT_CIRCUIT))
+    actuators = load_actuators(circuit.actuators)
+    codec = Codec(actuators.dbc)
+    cal = load_calibration(circuit.calibration)
+    check_controller(cal, actuators, [e.name for e in circuit.eds])
+    return EgsNode(spec, open_port(spec), codec, cal, actuators)
