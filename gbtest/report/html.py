@@ -15,12 +15,10 @@ import numpy as np
 from gbtest.report.heatmap import sweep_sections
 from gbtest.report.svgplot import Panel, Shade, subplots
 from gbtest.scoring.kpis import DEFINITIONS
+from gbtest.scoring.signals import SignalSets, reference_sets
 from gbtest.trace import load_trace
 
 BAR, RPM = 1e5, 2.0 * np.pi / 60.0
-PRESSURES = ("p/line", "p/A", "p/B", "p/C", "p/D", "p/E", "p/F", "p/TCC")
-SPEEDS = ("w/engine", "w/IN", "w/OUT")
-ELEMENTS = ("A", "B", "C", "D", "E", "F", "TCC")
 CSS = """
 body { font-family: sans-serif; margin: 1.5em; color: #222; }
 table { border-collapse: collapse; margin-bottom: 1.5em; }
@@ -66,8 +64,11 @@ def scenario_plots(
     shifts: list[dict[str, Any]],
     faults: list[dict[str, Any]],
     trace: dict[str, np.ndarray],
+    sets: SignalSets | None = None,
 ) -> str:
-    """The SVG of one scenario's signals, shift and fault windows shaded."""
+    """The SVG of one scenario's signals (``sets``: its gearbox's, default the reference's),
+    shift and fault windows shaded."""
+    sets = sets or reference_sets()
     t = trace["t"]
     if not len(t):
         return "<p>(no trace)</p>"
@@ -79,11 +80,11 @@ def scenario_plots(
         return [n for n in names if n in trace]
 
     panels: list[Panel] = []
-    if have(PRESSURES):
-        panels.append({"series": [(n, t, trace[n] / BAR) for n in have(PRESSURES)],
+    if have(sets.pressures):
+        panels.append({"series": [(n, t, trace[n] / BAR) for n in have(sets.pressures)],
                        "ylabel": "pressure, bar", "shade": shades})  # fmt: skip
-    if have(SPEEDS):
-        panels.append({"series": [(n, t, trace[n] / RPM) for n in have(SPEEDS)],
+    if have(sets.speeds):
+        panels.append({"series": [(n, t, trace[n] / RPM) for n in have(sets.speeds)],
                        "ylabel": "speed, rpm", "shade": shades})  # fmt: skip
     if "a/vehicle" in trace:
         panels.append({"series": [("a/vehicle", t, trace["a/vehicle"])],
@@ -92,7 +93,7 @@ def scenario_plots(
     if gears:
         panels.append({"series": [(n, t, trace[n]) for n in gears], "ylabel": "gear",
                        "shade": shades, "height": 110})  # fmt: skip
-    modes = [f"mode/{e}" for e in ELEMENTS if f"mode/{e}" in trace]
+    modes = [f"mode/{e}" for e in sets.elements if f"mode/{e}" in trace]
     if modes:
         # one lane per element: its mode (-1 backward, 0 stuck, 1 forward, 2 free) around it
         series = [(m, t, trace[m] * 0.2 + 2.0 * k) for k, m in enumerate(modes)]

@@ -295,7 +295,7 @@ class ClosedLoop:
         if silent > self.cal.watchdog["timeout_s"] * 2:
             raise ControllerSilent(
                 f"bus {self.bus_name}: the controller stopped answering at t = {now:.2f} s "
-                f"(no EGS_ACT_1 for {silent * 1e3:.0f} ms)",
+                f"(no {self.actuators.frames[0]} for {silent * 1e3:.0f} ms)",
                 {},
             )
 

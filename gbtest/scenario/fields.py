@@ -11,10 +11,11 @@ from typing import Any
 from gbtest.scenario.model import (
     CONTROLLERS,
     DEFAULT_CIRCUIT,
-    GEARS,
     MODE_BY_NAME,
     MODELS,
+    NAMED_GEARS,
     PLANT_OPTIONS,
+    is_gear,
 )
 from gbtest.schema import (
     Choice,
@@ -82,6 +83,18 @@ VEHICLE_FIELDS = {
     "rho_air": _vehicle_field("kg/m³", False),
 }
 VEHICLE = Table(VEHICLE_FIELDS, what=f"a table: {', '.join(VEHICLE_FIELDS)}")
+
+
+@dataclass(frozen=True)
+class Gear(Spec[str]):
+    """A gear by the name a shift table gives it (the network's gearbox says which exist)."""
+
+    what: str = f"a gear: {', '.join(NAMED_GEARS)} or a forward gear 1, 2, ..."
+
+    def parse(self, value: object) -> str:
+        if not isinstance(value, str) or not is_gear(value):
+            raise Invalid(f"expected {self.what}")
+        return value
 
 
 @dataclass(frozen=True)
@@ -205,9 +218,7 @@ def expect_table(duration: float) -> Table:
     jerk = Number("a jerk", "m/s³", above=0.0)
     return Table(
         {
-            "gear_sequence": optional(
-                ListOf(Choice(GEARS), 'a list of gears ["N", "1", "2"]', min_len=1)
-            ),
+            "gear_sequence": optional(ListOf(Gear(), 'a list of gears ["N", "1", "2"]', min_len=1)),
             "event": _tables_of(
                 Table(
                     {
@@ -236,8 +247,8 @@ def expect_table(duration: float) -> Table:
             "shift": _tables_of(
                 Table(
                     {
-                        "from": Field(Choice(GEARS, "a gear")),
-                        "to": Field(Choice(GEARS, "a gear")),
+                        "from": Field(Gear()),
+                        "to": Field(Gear()),
                         "min_s": optional(TIME, 0.0),
                         "max_s": Field(TIME),
                     },

@@ -39,7 +39,6 @@ from gbtest.scenario.fields import (
 )
 from gbtest.scenario.model import (
     DRIVER_INPUTS,
-    MANUAL_GATES,
     MANUAL_GEAR,
     EmergencyExpectation,
     EventExpectation,
@@ -48,6 +47,7 @@ from gbtest.scenario.model import (
     Scenario,
     ShiftExpectation,
     WindowMax,
+    manual_gate,
 )
 from gbtest.scenario.sweep import expand, variant_label
 from gbtest.schema import Errors, SignalSpec, check_keys, did_you_mean
@@ -360,11 +360,12 @@ def _selector(spec: Any, file: str, closed_loop: bool) -> tuple[Signal, Signal |
     codes: list[float] = []
     gears: list[float] = []
     for t, pos in spec:
-        if not isinstance(pos, str) or (pos not in SELECTOR_CODE and pos not in MANUAL_GATES):
+        if not isinstance(pos, str) or (pos not in SELECTOR_CODE and not manual_gate(pos)):
             raise InputError(
-                file, where, f"lever position {pos!r}: expected P, R, N, D or M1-M5 (manual gate)"
-            )
-        if pos in MANUAL_GATES and not closed_loop:
+                file, where, f"lever position {pos!r}: expected P, R, N, D or M1, M2, ... "
+                "(the manual gate: that gear)",
+            )  # fmt: skip
+        if manual_gate(pos) and not closed_loop:
             raise InputError(file, where, f"{pos}: the manual gate needs controller = 'virtual'")
         if times and t < times[-1]:
             raise InputError(file, where, "step times must not decrease")
@@ -374,7 +375,7 @@ def _selector(spec: Any, file: str, closed_loop: bool) -> tuple[Signal, Signal |
             gears.append(gears[-1])
         times.append(float(t))
         codes.append(SELECTOR_CODE.get(pos, SELECTOR_CODE["D"]))
-        gears.append(float(MANUAL_GATES.get(pos, 0)))
+        gears.append(float(manual_gate(pos)))
     manual = Table(times, gears) if any(gears) else None
     return Table(times, codes), manual
 

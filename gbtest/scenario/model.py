@@ -18,11 +18,21 @@ MODELS = (*PLANT_MODELS, "drivetrain")
 CONTROLLERS = ("none", "virtual", "hardware")
 DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver does in closed loop
 MANUAL_GEAR = "lever/manual_gear"  # the gear asked for in the manual gate (0: not in it)
-MANUAL_GATES = {f"M{n}": n for n in range(1, 6)}  # the lever in the manual gate, gear n
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
 MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
-GEARS = ("R", "N", "1", "2", "3", "4", "5")
+NAMED_GEARS = ("R", "N")  # besides the forward gears, numbered 1, 2, ...
+
+
+def is_gear(name: str) -> bool:
+    """A gear's name as a gearbox's shift table gives it: R, N or a forward gear's number."""
+    return name in NAMED_GEARS or (name.isdigit() and int(name) >= 1)
+
+
+def manual_gate(position: str) -> int:
+    """The gear a lever position in the manual gate asks for (``M3``: 3), 0 for any other."""
+    gear = position[1:]
+    return int(gear) if position.startswith("M") and gear.isdigit() and int(gear) >= 1 else 0
 
 
 @dataclass

@@ -18,15 +18,14 @@ from gbtest.plant.models import option_defaults
 from gbtest.scenario.ids import parameter_hash
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.deviation import compare_traces
+from gbtest.scoring.signals import reference_sets
 from gbtest.trace import load_trace, save_trace
 
-# What a golden trace keeps: enough to score pressures, speeds and the gear, not every state.
-KEPT = ("p/line", "p/A", "p/B", "p/C", "p/D", "p/E", "p/F", "p/TCC", "w/engine", "w/IN", "w/OUT",
-        "a/vehicle", "gear/actual")  # fmt: skip
+# What a golden trace keeps (``SignalSets.kept`` of its gearbox): enough to score pressures,
+# speeds and the gear, not every state; what it is scored by: ``SignalSets.scored``.
 # Stored as integer steps of these quanta, delta-coded (a steady signal costs nothing): far
 # finer than any tube, and a whole library of golden traces fits in about a megabyte.
 QUANTA = {"t": 1e-6, "p/": 100.0, "w/": 1e-3, "a/": 1e-4, "gear/": 1.0}  # s, Pa, rad/s, m/s²
-SCORED = ("p/line", "p/A", "p/B", "p/C", "p/D", "p/E", "p/F", "w/engine", "w/OUT")
 BAR = 1e5
 
 
@@ -58,10 +57,13 @@ def _quantum(name: str) -> float:
     return next(q for prefix, q in QUANTA.items() if name.startswith(prefix))
 
 
-def encode(trace: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Each kept signal as delta-coded integer steps of its quantum, NaN samples as a mask."""
+def encode(
+    trace: dict[str, np.ndarray], kept: tuple[str, ...] | None = None
+) -> dict[str, np.ndarray]:
+    """Each kept signal (default: the reference gearbox's) as delta-coded integer steps of
+    its quantum, NaN samples as a mask."""
     out: dict[str, np.ndarray] = {}
-    for name in ("t", *KEPT):
+    for name in ("t", *(kept or reference_sets().kept)):
         if name not in trace:
             continue
         v = np.asarray(trace[name], dtype=float)
@@ -85,11 +87,17 @@ def decode(stored: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
-def store(folder: Path, name: str, trace: dict[str, np.ndarray], prov: dict[str, Any]) -> Path:
+def store(
+    folder: Path,
+    name: str,
+    trace: dict[str, np.ndarray],
+    prov: dict[str, Any],
+    kept: tuple[str, ...] | None = None,
+) -> Path:
 
     folder.mkdir(parents=True, exist_ok=True)
     prov = {**prov, "encoding": {"delta-coded integer steps": QUANTA}}
-    path = save_trace(folder / f"{safe_name(name)}.npz", encode(trace), level=9)
+    path = save_trace(folder / f"{safe_name(name)}.npz", encode(trace, kept), level=9)
     (folder / f"{safe_name(name)}.json").write_text(json.dumps(prov, indent=2) + "\n")
     return path
 
@@ -109,9 +117,11 @@ def score(
     prov: dict[str, Any],
     p_tol_bar: float = 0.3,
     time_tol_s: float = 0.01,
+    scored: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
-    """Deviations of a run from its golden trace; pressures in bar, speeds in rad/s."""
-    signals = [s for s in SCORED if s in trace and s in ref]
+    """Deviations of a run from its golden trace (of the ``scored`` signals, default the
+    reference gearbox's); pressures in bar, speeds in rad/s."""
+    signals = [s for s in scored or reference_sets().scored if s in trace and s in ref]
     tols = {s: p_tol_bar * BAR if s.startswith("p/") else 0.02 * float(np.ptp(ref[s]) or 1.0)
             for s in signals}  # fmt: skip
     n = min(len(trace["t"]), len(ref["t"]))

@@ -16,6 +16,7 @@ from gbtest.run.runner import run_scenario
 from gbtest.scenario.load import collect
 from gbtest.scenario.model import Scenario
 from gbtest.scoring import golden
+from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, make_executor, portable
 from gbtest.session.selection import load_files
 
@@ -44,7 +45,8 @@ def build_task(task: BuildTask) -> Outcome:
     sc = task.scenario
     try:
         r = run_scenario(sc, REFERENCE_MODEL)
-        out.result = golden.store(task.folder, sc.name, r.trace, golden.provenance(sc, r.stats))
+        prov = golden.provenance(sc, r.stats)
+        out.result = golden.store(task.folder, sc.name, r.trace, prov, sets_of(sc).kept)
     except GbtestError as exc:
         out.error = portable(exc)
     except Exception as exc:  # a bug in one build must not stop the others

@@ -21,6 +21,7 @@ from gbtest.report.svgplot import subplots
 from gbtest.run.runner import run_scenario
 from gbtest.scenario.model import Scenario
 from gbtest.scoring.deviation import SignalDeviation, compare_traces
+from gbtest.scoring.expectations import settings
 from gbtest.trace import Trace, save_trace
 
 BAR = 1e5
@@ -100,10 +101,14 @@ def compare_models(
     models: tuple[str, str] = ("acausal", "causal"),
     p_tol: float = DEFAULT_TOLERANCES["p/"],
     time_tol: float = 0.01,
-    dip_cylinder: str = "A",
-    dip_filling: str = "E",
+    dip_cylinder: str | None = None,
+    dip_filling: str | None = None,
 ) -> dict[str, Any]:
-    """Run both models and measure their deviations (the first model is the reference)."""
+    """Run both models and measure their deviations (the first model is the reference);
+    the dip of ``dip_cylinder``'s pressure while ``dip_filling`` fills (default: the
+    ``[compare]`` choice of ``reference/scoring.toml``, the paper's Figs. 13/14)."""
+    dip = settings()["compare"]
+    dip_cylinder, dip_filling = dip_cylinder or dip["dip_cylinder"], dip_filling or dip["filling"]
     traces: dict[str, Trace] = {}
     wall: dict[str, float] = {}
     stroke = load_circuit(sc.network).cylinder(dip_filling).stroke

@@ -34,6 +34,7 @@ from gbtest.run.runner import LoopChoice, ScenarioResult, run_scenario
 from gbtest.scenario.load import parse_scenario
 from gbtest.scenario.model import Scenario
 from gbtest.scoring import golden
+from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, portable
 from gbtest.trace import Trace, save_trace, trace_path
 
@@ -127,14 +128,16 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     if opts.against is not None:
         found = golden.load(opts.against[0], sc.name)
         if found is not None:
-            r.against = golden.score(r.trace, *found, opts.against[1], opts.against[2])
+            r.against = golden.score(
+                r.trace, *found, opts.against[1], opts.against[2], sets_of(sc).scored
+            )
     if out is None:
         return r
     t0 = time.perf_counter()
     r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
     if opts.plots == "all" or r.verdict != "pass":
         faults = [f.as_dict() for f in sc.faults]
-        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace)
+        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc))
     if opts.rerun:
         events, frames = _timeline(sc, r)
         write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)

@@ -72,7 +72,7 @@ MALFORMED: dict[str, tuple[str, str]] = {
     ),
     "selector_word": (
         BASE.replace('[0.5, "D"]', '[0.5, "Drive"]'),
-        "inputs.selector: lever position 'Drive': expected P, R, N, D or M1-M5",
+        "inputs.selector: lever position 'Drive': expected P, R, N, D or M1, M2, ...",
     ),
     "gear_numbers_not_names": (
         BASE.replace("[expect]\n", "[expect]\ngear_sequence = [1, 2]\n"),

@@ -1,0 +1,70 @@
+"""The signals of a run that golden traces keep and score and that report.html plots, from
+its gearbox: the line pressure and each cylinder's pressure (the circuit's order), the
+cylinders' elements, and the engine, gearbox input and output speeds (the network's
+``[gearbox]``). Scored are the pressures of the gearbox's shift elements (the elements of its
+shift table) and the line, not those of the other cylinders (the lock-up clutch's).
+
+Where a run's gearbox is not known (a run folder reopened, two folders compared) the
+reference circuit's signals are taken."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.mechanics.gearbox import gearbox_of
+from gbtest.mechanics.loader import load_network
+from gbtest.paths import reference_file
+from gbtest.scenario.model import DEFAULT_CIRCUIT, Scenario
+
+ENGINE_SPEED = "w/engine"
+VEHICLE = ("a/vehicle", "gear/actual")  # besides pressures and speeds, what a golden keeps
+
+
+@dataclass(frozen=True)
+class SignalSets:
+    pressures: tuple[str, ...]  # the line's, then every cylinder's
+    scored_pressures: tuple[str, ...]  # the line's and the shift elements' cylinders'
+    speeds: tuple[str, ...]  # engine, gearbox input, gearbox output
+    elements: tuple[str, ...]  # the elements the cylinders act on
+
+    @property
+    def kept(self) -> tuple[str, ...]:
+        """What a golden trace keeps."""
+        return (*self.pressures, *self.speeds, *VEHICLE)
+
+    @property
+    def scored(self) -> tuple[str, ...]:
+        """What a run is scored by against its golden trace: the line, the shift elements'
+        pressures, the engine and output speeds."""
+        return (*self.scored_pressures, self.speeds[0], self.speeds[-1])
+
+
+@cache
+def signal_sets(circuit_file: str | Path) -> SignalSets:
+    """The signal sets of the gearbox a circuit file describes."""
+    circuit = load_circuit(circuit_file)
+    net = load_network(circuit.mechanics)
+    gb = gearbox_of(net)
+    shifting = {net.element(e).name for g in gb.gears.values() for e in g.elements}
+    lines = [f"p/{r.node}" for r in circuit.regulators]
+    return SignalSets(
+        pressures=(*lines, *(f"p/{c.name}" for c in circuit.cylinders)),
+        scored_pressures=(
+            *lines,
+            *(f"p/{c.name}" for c in circuit.cylinders if c.element in shifting),
+        ),
+        speeds=(ENGINE_SPEED, f"w/{gb.input}", f"w/{gb.output}"),
+        elements=tuple(c.element for c in circuit.cylinders),
+    )
+
+
+def reference_sets() -> SignalSets:
+    return signal_sets(reference_file(DEFAULT_CIRCUIT))
+
+
+def sets_of(sc: Scenario) -> SignalSets:
+    """A scenario's: its circuit's on a plant model, the reference's on the drivetrain alone."""
+    return reference_sets() if sc.model == "drivetrain" else signal_sets(sc.network)
