@@ -3,7 +3,8 @@
 
 Inputs:
 
-    i/EDS1..i/EDS5   EDS currents, A            mv/MV1..mv/MV3   shift solenoids, 0/1
+    i/<EDS>          EDS currents, A            mv/<MV>          shift solenoids, 0/1
+                     (the circuit's EDS and MV names: i/EDS1, mv/MV1, ... for the 5HP24)
     selector         lever P/R/N/D (codes 0-3)  pedal            accelerator, 0..1
     brake            service brake, 0..1        road/grade       rise/run
     T/request        engine torque limit from the controller, N·m

@@ -24,10 +24,12 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.can.actuators import load_actuators
 from gbtest.can.dbc import Codec
 from gbtest.can.record import write_log
 from gbtest.errors import GbtestError, SimulationError
-from gbtest.paths import reference_file, safe_name
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.paths import safe_name
 from gbtest.report.html import scenario_plots
 from gbtest.report.rerun import write_rrd
 from gbtest.run.runner import LoopChoice, ScenarioResult, run_scenario
@@ -179,7 +181,7 @@ def _timeline(
     events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
     frames: list[tuple[float, str]] = []
     if r.can_messages:
-        codec = Codec(reference_file("gearbox.dbc"))
+        codec = Codec(load_actuators(load_circuit(sc.network).actuators).dbc)  # its gearbox's
         for m in r.can_messages:
             fr = codec.by_id.get(m.arbitration_id)
             label = fr.name if fr else hex(m.arbitration_id)
