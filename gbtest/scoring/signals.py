@@ -1,15 +1,16 @@
 """The signals of a run that golden traces keep and score and that report.html plots, from
 its gearbox: the line pressure and each cylinder's pressure (the circuit's order), the
-cylinders' elements, and the engine, gearbox input and output speeds (the network's
-``[gearbox]``). Scored are the pressures of the gearbox's shift elements (the elements of its
-shift table) and the line, not those of the other cylinders (the lock-up clutch's).
+elements that shift (the network's shift table) or couple shafts (its clutches: the lock-up
+clutch), and the engine, gearbox input and output speeds (the network's ``[gearbox]``).
+Scored are the pressures of the line and of the cylinders of the gearbox's shift elements, not
+those of the other cylinders (the lock-up clutch's).
 
 Where a run's gearbox is not known (a run folder reopened, two folders compared) the
 reference circuit's signals are taken."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 
@@ -28,7 +29,7 @@ class SignalSets:
     pressures: tuple[str, ...]  # the line's, then every cylinder's
     scored_pressures: tuple[str, ...]  # the line's and the shift elements' cylinders'
     speeds: tuple[str, ...]  # engine, gearbox input, gearbox output
-    elements: tuple[str, ...]  # the elements the cylinders act on
+    elements: tuple[str, ...]  # the shift elements and the clutches
 
     @property
     def kept(self) -> tuple[str, ...]:
@@ -43,21 +44,36 @@ class SignalSets:
 
 
 @cache
-def signal_sets(circuit_file: str | Path) -> SignalSets:
-    """The signal sets of the gearbox a circuit file describes."""
-    circuit = load_circuit(circuit_file)
-    net = load_network(circuit.mechanics)
+def network_sets(network_file: str | Path) -> SignalSets:
+    """The signal sets of a drivetrain alone (no pressures): its gearbox's speeds and the
+    elements that shift or couple shafts (the shift table's and the clutches, as the lock-up
+    clutch), in the network's order."""
+    net = load_network(network_file)
     gb = gearbox_of(net)
     shifting = {net.element(e).name for g in gb.gears.values() for e in g.elements}
-    lines = [f"p/{r.node}" for r in circuit.regulators]
     return SignalSets(
+        pressures=(),
+        scored_pressures=(),
+        speeds=(ENGINE_SPEED, f"w/{gb.input}", f"w/{gb.output}"),
+        elements=tuple(e.name for e in net.friction if e.name in shifting or e.kind == "clutch"),
+    )
+
+
+@cache
+def signal_sets(circuit_file: str | Path) -> SignalSets:
+    """The signal sets of the gearbox a circuit file describes: its drivetrain's, and the
+    pressures of its line and its cylinders."""
+    circuit = load_circuit(circuit_file)
+    net = load_network(circuit.mechanics)
+    shifting = {net.element(e).name for g in gearbox_of(net).gears.values() for e in g.elements}
+    lines = [f"p/{r.node}" for r in circuit.regulators]
+    return replace(
+        network_sets(circuit.mechanics),
         pressures=(*lines, *(f"p/{c.name}" for c in circuit.cylinders)),
         scored_pressures=(
             *lines,
             *(f"p/{c.name}" for c in circuit.cylinders if c.element in shifting),
         ),
-        speeds=(ENGINE_SPEED, f"w/{gb.input}", f"w/{gb.output}"),
-        elements=tuple(c.element for c in circuit.cylinders),
     )
 
 
@@ -66,5 +82,5 @@ def reference_sets() -> SignalSets:
 
 
 def sets_of(sc: Scenario) -> SignalSets:
-    """A scenario's: its circuit's on a plant model, the reference's on the drivetrain alone."""
-    return reference_sets() if sc.model == "drivetrain" else signal_sets(sc.network)
+    """A scenario's: its circuit's on a plant model, its network's on the drivetrain alone."""
+    return network_sets(sc.network) if sc.model == "drivetrain" else signal_sets(sc.network)
