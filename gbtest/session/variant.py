@@ -24,16 +24,19 @@ from typing import Any
 
 import numpy as np
 
+from gbtest.can.actuators import load_actuators
 from gbtest.can.dbc import Codec
 from gbtest.can.record import write_log
 from gbtest.errors import GbtestError, SimulationError
-from gbtest.paths import reference_file, safe_name
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.paths import safe_name
 from gbtest.report.html import scenario_plots
 from gbtest.report.rerun import write_rrd
 from gbtest.run.runner import LoopChoice, ScenarioResult, run_scenario
 from gbtest.scenario.load import parse_scenario
 from gbtest.scenario.model import Scenario
 from gbtest.scoring import golden
+from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, portable
 from gbtest.trace import Trace, save_trace, trace_path
 
@@ -127,14 +130,16 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     if opts.against is not None:
         found = golden.load(opts.against[0], sc.name)
         if found is not None:
-            r.against = golden.score(r.trace, *found, opts.against[1], opts.against[2])
+            r.against = golden.score(
+                r.trace, *found, opts.against[1], opts.against[2], sets_of(sc).scored
+            )
     if out is None:
         return r
     t0 = time.perf_counter()
     r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
     if opts.plots == "all" or r.verdict != "pass":
         faults = [f.as_dict() for f in sc.faults]
-        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace)
+        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc))
     if opts.rerun:
         events, frames = _timeline(sc, r)
         write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)
@@ -176,7 +181,7 @@ def _timeline(
     events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
     frames: list[tuple[float, str]] = []
     if r.can_messages:
-        codec = Codec(reference_file("gearbox.dbc"))
+        codec = Codec(load_actuators(load_circuit(sc.network).actuators).dbc)  # its gearbox's
         for m in r.can_messages:
             fr = codec.by_id.get(m.arbitration_id)
             label = fr.name if fr else hex(m.arbitration_id)
