@@ -55,10 +55,20 @@ def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
         (
             engine_torque,
             lambda: (
-                u(-10.0, 700.0), u(0.0, 1.0), u(-50.0, 500.0), *FULL, 4, *DRAG, 4, *PEDAL, 3,
-                50.0, 80.0, 5.0,
+                u(-10.0, 700.0),
+                u(0.0, 1.0),
+                u(-50.0, 500.0),
+                *FULL,
+                4,
+                *DRAG,
+                4,
+                *PEDAL,
+                3,
+                50.0,
+                80.0,
+                5.0,
             ),
-        ),  # fmt: skip
+        ),
         (converter_torques, lambda: (u(-50.0, 400.0), u(-50.0, 400.0), *CAP, 4, *RATIO, 4)),
         (mu_linear, lambda: (*MU, 0, 0, 3, u(-10.0, 400.0))),
         (holding_capacity, lambda: (1.2, 0.13, 0.9, u(-100.0, 5000.0))),
