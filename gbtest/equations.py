@@ -25,7 +25,7 @@ from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import register_jitable
 from numpy.typing import NDArray
 
-F = TypeVar("F", bound=Callable[..., Any])
+Fn = TypeVar("Fn", bound=Callable[..., Any])
 Values = Sequence[float] | NDArray[np.float64]  # a table: a list in Python, an array compiled
 
 # numba's SSA self-check flags the loop variables of an equation inlined into an inlined
@@ -37,7 +37,7 @@ warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
 _SOURCES: set[str] = set()  # the files that hold equations
 
 
-def equation(fn: F) -> F:
+def equation(fn: Fn) -> Fn:
     """Mark fn as a component equation: plain Python here, compiled inline into kernels."""
     register_jitable(inline="always", error_model="numpy")(fn)
     _SOURCES.add(os.path.abspath(fn.__code__.co_filename))
