@@ -19,6 +19,7 @@ from gbtest.plant.faults import PLANT_FAULTS
 PLANT_EFFECTS: dict[str, tuple[str, Any]] = {
     "hydraulic.eds_stuck": ("eds_stuck", lambda p: 1e5 * p["pressure_bar"]),
     "hydraulic.slow_response": ("eds_lag", lambda p: p["factor"]),
+    "hydraulic.characteristic_shift": ("eds_offset", lambda p: 1e-3 * p["offset_ma"]),
     "hydraulic.spool_stuck": ("mv_stuck", lambda p: p["position"]),
     "hydraulic.seal_leakage": ("leak", lambda p: p["coefficient"]),
     "hydraulic.pump_wear": ("pump_delivery", lambda p: p["efficiency"]),

@@ -177,17 +177,25 @@ class Eds:
     area_max: float  # m²
     port_volume: float  # m³
     # plant faults: eds_lag, a factor on tau; eds_stuck, the output pressure (Pa) at which
-    # the spool sticks (NaN: free)
+    # the spool sticks (NaN: free); eds_offset, a shift of the characteristic (A)
     lag_factor: float = 1.0
     stuck: float = math.nan
+    current_offset: float = 0.0
 
     @property
     def lag(self) -> float:
         """The set point's lag time constant now, s."""
         return self.tau * self.lag_factor
 
+    @property
+    def current_band(self) -> tuple[float, float]:
+        """The currents (A) between which the set point spans its range now: the nominal
+        ones moved by the fault's offset."""
+        return self.i_low + self.current_offset, self.i_high + self.current_offset
+
     def setpoint(self, i: float) -> float:
-        return eds_setpoint(i, self.i_low, self.i_high, self.p_max, self.rising)
+        i_low, i_high = self.current_band
+        return eds_setpoint(i, i_low, i_high, self.p_max, self.rising)
 
 
 @dataclass

@@ -57,7 +57,7 @@ def eds_row(d: Eds, h: float) -> np.ndarray:
     """An EDS as the kernel reads it, its faults included."""
     row = np.zeros(L.EDS_WIDTH)
     row[L.EDS_RISING] = 1.0 if d.rising else 0.0
-    row[L.EDS_I_LOW], row[L.EDS_I_HIGH], row[L.EDS_P_MAX] = d.i_low, d.i_high, d.p_max
+    (row[L.EDS_I_LOW], row[L.EDS_I_HIGH]), row[L.EDS_P_MAX] = d.current_band, d.p_max
     row[L.EDS_DECAY] = eds_decay(h, d.lag)
     row[L.EDS_STUCK] = d.stuck
     return row

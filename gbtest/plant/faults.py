@@ -61,6 +61,16 @@ PLANT_FAULTS: dict[str, PlantFaultKind] = {
         lambda v: v >= 0.0,
         "a pressure >= 0 Pa or NaN (free)",
     ),
+    "eds_offset": PlantFaultKind(
+        "eds",
+        "current_offset",
+        0.0,
+        "A",
+        "shift of the EDS's characteristic along the current: it gives the pressure of the "
+        "current that much lower (a weakened or stiffened spool spring, a drifted magnet)",
+        math.isfinite,
+        "a current offset in A",
+    ),
     "mv_stuck": PlantFaultKind(
         "mv",
         "stuck",

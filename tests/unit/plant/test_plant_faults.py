@@ -88,8 +88,8 @@ def same_direction(effect: dict[str, float]) -> None:
 
 # -- the contract ---------------------------------------------------------------------------
 def test_the_fault_kinds_and_their_targets_come_from_the_circuit_and_network() -> None:
-    assert set(PLANT_FAULTS) == {"eds_lag", "eds_stuck", "mv_stuck", "leak", "pump_delivery",
-                                 "mu_factor", "freewheel_failed"}  # fmt: skip
+    assert set(PLANT_FAULTS) == {"eds_lag", "eds_stuck", "eds_offset", "mv_stuck", "leak",
+                                 "pump_delivery", "mu_factor", "freewheel_failed"}  # fmt: skip
     expected = {
         "eds": [e.name for e in CIRCUIT.eds],
         "mv": list(CIRCUIT.routing.mvs),
@@ -198,6 +198,27 @@ def test_eds_lag_5_makes_the_63_percent_rise_five_times_tau() -> None:
         assert nom == pytest.approx(eds.tau, abs=1.5e-3), model
         assert slow == pytest.approx(5.0 * eds.tau, abs=2e-3), model
         effect[model] = slow - nom
+    same_direction(effect)
+
+
+def test_eds_offset_moves_the_line_by_the_offset_times_the_regulators_gain() -> None:
+    """EDS1 (falling) pilots the main regulator; +50 mA on its characteristic raises its
+    output by p_max·0.05/(i_high − i_low) and the line by the regulator's gain times that.
+    (The acausal spool valves hold their set points within a small part of their band.)"""
+    eds = CIRCUIT.eds[0]
+    reg = next(r for r in CIRCUIT.regulators if r.pilot == eds.out)
+    assert eds.name == "EDS1" and not eds.rising
+    i = INPUTS["idle"]["i/EDS1"].value(0.0)
+    d_pilot = eds.p_max * 0.05 / (eds.i_high - eds.i_low)
+    effect = {}
+    for model in MODELS:
+        nom = nominal(model, "idle", 1.0)
+        tr = faulted(model, "idle", 1.0, ((0.5, "eds_offset", "EDS1", 0.05),))
+        before = at(tr, "p/eds1", 0.49)
+        assert before == pytest.approx(eds.setpoint(i), abs=0.05 * eds.band), model
+        assert at(tr, "p/eds1", 0.95) - before == pytest.approx(d_pilot, rel=1e-2), model
+        effect[model] = at(tr, "p/line", 0.95) - at(nom, "p/line", 0.95)
+        assert effect[model] == pytest.approx(reg.gain * d_pilot, rel=0.02), model
     same_direction(effect)
 
 
@@ -419,8 +440,9 @@ def test_causal_switches_on_the_step_nearest_the_instant() -> None:
 
 
 # -- faults as component state ----------------------------------------------------------------
-ACTIVE = {"eds_lag": 2.0, "eds_stuck": 1.0 * BAR, "mv_stuck": 0.0, "leak": 1e-10,
-          "pump_delivery": 0.5, "mu_factor": 0.5, "freewheel_failed": 1.0}  # fmt: skip
+ACTIVE = {"eds_lag": 2.0, "eds_stuck": 1.0 * BAR, "eds_offset": 0.05, "mv_stuck": 0.0,
+          "leak": 1e-10, "pump_delivery": 0.5, "mu_factor": 0.5,
+          "freewheel_failed": 1.0}  # fmt: skip
 
 
 @pytest.mark.parametrize("model", MODELS)
