@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -56,10 +56,10 @@ def parse_bus(text: str, bitrate: int | None = None, where: str = "--bus") -> Bu
     return BusSpec(interface, channel, bitrate)
 
 
-def open_bus(spec: BusSpec, **extra: Any) -> Any:
+def open_bus(spec: BusSpec, **extra: Any) -> can.BusABC:
     """A python-can bus for the profile; a one-line BusUnavailable if it cannot be opened."""
 
-    kwargs: dict[str, Any] = dict(extra)
+    kwargs: dict[str, Any] = dict(extra)  # options of the interface's own, passed through
     if spec.bitrate is not None:
         kwargs["bitrate"] = spec.bitrate
     if spec.interface == "virtual":
@@ -78,23 +78,23 @@ class Port:
     through python-can's reader thread (Notifier) on every other interface, whose own receive
     may wait for its channel timeout (the serial interface does)."""
 
-    def __init__(self, bus: Any, threaded: bool) -> None:
+    def __init__(self, bus: can.BusABC, threaded: bool) -> None:
 
         self.bus = bus
-        self.reader: Any = None
-        self.notifier: Any = None
+        self.reader: can.BufferedReader | None = None
+        self.notifier: can.Notifier | None = None
         if threaded:
             self.reader = can.BufferedReader()
             self.notifier = can.Notifier(bus, [self.reader], timeout=0.05)
 
-    def send(self, msg: Any) -> None:
+    def send(self, msg: can.Message) -> None:
 
         try:
             self.bus.send(msg)
         except (OSError, can.CanError) as exc:
             raise BusUnavailable(f"bus: cannot send: {exc}") from None
 
-    def poll(self) -> Any:
+    def poll(self) -> can.Message | None:
         if self.reader is not None:
             return self.reader.get_message(0.0)
         return self.bus.recv(0.0)
@@ -103,6 +103,19 @@ class Port:
         if self.notifier is not None:
             self.notifier.stop()
         self.bus.shutdown()
+
+
+class BusPort(Protocol):
+    """A ``Port`` or a wrapper around one (``RecordingPort``, ``FaultBus``)."""
+
+    @property
+    def reader(self) -> can.BufferedReader | None: ...  # None: polled in place
+
+    def send(self, msg: can.Message) -> None: ...
+
+    def poll(self) -> can.Message | None: ...
+
+    def shutdown(self) -> None: ...
 
 
 def open_port(spec: BusSpec) -> Port:

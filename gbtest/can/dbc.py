@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import cast
 
 import cantools
 
@@ -56,7 +56,7 @@ class Frame:
     cycle_s: float  # from GenMsgCycleTime
     data_id: int
     senders: list[str]
-    message: Any  # cantools Message
+    message: cantools.database.can.Message
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
@@ -149,7 +149,10 @@ class Codec:
             return None
         if len(payload) != fr.length:
             return Decoded(fr.name, {}, -1, False)
-        values = fr.message.decode(payload, decode_choices=False, scaling=True)
+        # a plain frame (no container) decodes to a dict, and without choices to numbers
+        values = cast(
+            dict[str, float], fr.message.decode(payload, decode_choices=False, scaling=True)
+        )
         counter = int(values.pop("AliveCounter"))
         ok = profile2_crc(payload, fr.data_id) == payload[0]
         values.pop("CRC", None)

@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from typing import Any
+from collections.abc import Callable
 
 import can
+import numpy as np
 
+from gbtest.can.bus import BusPort
 from gbtest.can.dbc import Codec, profile2_crc
 from gbtest.faults.catalogue import FaultInstance
 
@@ -18,7 +20,13 @@ from gbtest.faults.catalogue import FaultInstance
 class FaultBus:
     """Same interface as the port it wraps (send, poll, shutdown, reader)."""
 
-    def __init__(self, inner: Any, codec: Codec, faults: list[FaultInstance], rngs: Any) -> None:
+    def __init__(
+        self,
+        inner: BusPort,
+        codec: Codec,
+        faults: list[FaultInstance],
+        rngs: Callable[[FaultInstance], np.random.Generator],
+    ) -> None:
         self.inner, self.codec = inner, codec
         self.by_id: dict[int, list[FaultInstance]] = {}
         for f in faults:
@@ -31,7 +39,7 @@ class FaultBus:
         self.delayed = 0
 
     @property
-    def reader(self) -> Any:
+    def reader(self) -> can.BufferedReader | None:
         return self.inner.reader
 
     def send(self, msg: can.Message) -> None:
@@ -83,7 +91,7 @@ class FaultBus:
             msg.timestamp = due  # on the bus when it is released
             self.inner.send(msg)
 
-    def poll(self) -> Any:
+    def poll(self) -> can.Message | None:
         return self.inner.poll()
 
     def shutdown(self) -> None:

@@ -5,20 +5,21 @@ usual bus tools)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import can
+
+from gbtest.can.bus import BusPort
 
 
 class RecordingPort:
     """Same interface as the port it wraps (send, poll, shutdown, reader)."""
 
-    def __init__(self, inner: Any) -> None:
+    def __init__(self, inner: BusPort) -> None:
         self.inner = inner
         self.messages: list[can.Message] = []
 
     @property
-    def reader(self) -> Any:
+    def reader(self) -> can.BufferedReader | None:
         return self.inner.reader
 
     def send(self, msg: can.Message) -> None:
@@ -26,7 +27,7 @@ class RecordingPort:
         msg.is_rx = False  # sent by the harness (python-can marks new messages received)
         self.messages.append(msg)
 
-    def poll(self) -> Any:
+    def poll(self) -> can.Message | None:
         msg = self.inner.poll()
         if msg is not None:
             msg.is_rx = True

@@ -8,11 +8,11 @@ the debounce, or when speeds are implausible; the EGS reports it in ``EGS_STATUS
 from __future__ import annotations
 
 import time
-from typing import Any
 
 import can
 
 from gbtest.can.actuators import DIAG_FRAME, Actuators
+from gbtest.can.bus import BusPort
 from gbtest.can.dbc import Codec, E2EReceiver, gear_code
 from gbtest.egs.calibration import RPM, Calibration
 from gbtest.egs.controller import Commands, EgsController, Sensors
@@ -25,7 +25,7 @@ LEVER_MANUAL = 4
 
 
 class VirtualEgs:
-    def __init__(self, bus: Any, codec: Codec, cal: Calibration, actuators: Actuators) -> None:
+    def __init__(self, bus: BusPort, codec: Codec, cal: Calibration, actuators: Actuators) -> None:
         self.bus, self.codec, self.cal, self.actuators = bus, codec, cal, actuators
         self.flags = actuators.flags  # the diagnosis flags of its output stages
         self.ctrl = EgsController(cal)
@@ -177,7 +177,11 @@ class VirtualEgs:
 
 
 def serve(
-    bus: Any, codec: Codec, cal: Calibration, actuators: Actuators, duration: float | None = None
+    bus: BusPort,
+    codec: Codec,
+    cal: Calibration,
+    actuators: Actuators,
+    duration: float | None = None,
 ) -> int:
     """Run the virtual EGS on a real bus, paced to the wall clock, until stopped; cycles run."""
 
