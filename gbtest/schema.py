@@ -31,6 +31,12 @@ from gbtest.signals import Signal, parse_signal
 
 T = TypeVar("T")
 
+# A TOML document or table as read, before its schema has checked it.
+Doc = dict[str, object]
+# A table its schema has read: each value is what its field's spec made of it (a float, a
+# str, a Signal, a list, a nested table, ...), which a type checker cannot follow by key.
+Checked = dict[str, Any]
+
 
 class Errors:
     """The errors found in one file, reported together (``unique``: each line once, as when
@@ -94,7 +100,7 @@ def unknown_key(key: str, allowed: Collection[str], what: str = "unknown field")
 
 
 def check_keys(
-    table: Mapping[str, Any],
+    table: Mapping[str, object],
     allowed: Collection[str],
     where: str,
     errs: Errors,
@@ -123,7 +129,7 @@ class Spec(Generic[T]):
             errs.add(where, exc.reason)
             return None
 
-    def fill(self, default: Any, file: str, where: str) -> Any:
+    def fill(self, default: object, file: str, where: str) -> object:
         """The value of an absent optional field."""
         return default
 
@@ -313,7 +319,7 @@ class SignalSpec(Spec[Signal]):
             errs.extend(exc)
             return None
 
-    def fill(self, default: Any, file: str, where: str) -> Any:
+    def fill(self, default: object, file: str, where: str) -> Signal:
         return parse_signal(default, file, where)
 
 
@@ -323,9 +329,9 @@ class Field:
     shaft shaft_or_housing str number positive nonneg signal table rows bool names), whether
     it must be given, its default, and what it is (``doc``: for messages)."""
 
-    kind: str | Spec[Any]
+    kind: str | Spec[Any]  # a spec of whatever value type
     required: bool = True
-    default: Any = None
+    default: object = None
     doc: str = ""
     missing: str = ""  # the reason when absent, on the table (default: the spec's, on the field)
 
@@ -334,16 +340,16 @@ class Field:
         return self.kind if isinstance(self.kind, Spec) else _kind_spec(self.kind, self.doc)
 
 
-def optional(spec: Spec[Any], default: Any = None, doc: str = "") -> Field:
+def optional(spec: Spec[Any], default: object = None, doc: str = "") -> Field:
     return Field(spec, False, default, doc)
 
 
 # A table's check across its fields, once each field is right: (table, where, errors).
-CrossCheck = Callable[[dict[str, Any], str, Errors], None]
+CrossCheck = Callable[[Checked, str, Errors], None]
 
 
 @dataclass(frozen=True)
-class Table(Spec[dict[str, Any]]):
+class Table(Spec[Checked]):
     """A table of named fields; ``rest``: the spec of keys it does not name (a table of
     free keys, like ``[shares]``), else such keys are unknown. ``check`` runs once every
     field is right. The table read is None if anything in it is wrong, or with ``partial``
@@ -356,13 +362,13 @@ class Table(Spec[dict[str, Any]]):
     check: CrossCheck | None = None
     partial: bool = False
 
-    def read(self, value: object, where: str, errs: Errors) -> dict[str, Any] | None:
+    def read(self, value: object, where: str, errs: Errors) -> Checked | None:
         if not isinstance(value, dict):
             errs.add(where, f"expected {self.what}")
             return None
         mark = errs.count
         path = f"{where}." if where else ""
-        out: dict[str, Any] = {}
+        out: Checked = {}
         unknown = [] if self.rest is not None else check_keys(value, self.fields, where, errs,
                                                               self.unknown)  # fmt: skip
         for key, fd in self.fields.items():
@@ -414,14 +420,14 @@ def fail(file: str, where: str, reason: str) -> InputError:
     return InputError(file, where, reason)
 
 
-def label_of(type_name: str, spec: Mapping[str, Any], i: int) -> str:
+def label_of(type_name: str, spec: Mapping[str, object], i: int) -> str:
     name = spec.get("name")
     return f"{type_name} {name!r}" if isinstance(name, str) else f"{type_name}[{i}]"
 
 
 def check_fields(
-    file: str, label: str, spec: Mapping[str, Any], fields: dict[str, Field]
-) -> dict[str, Any]:
+    file: str, label: str, spec: Mapping[str, object], fields: dict[str, Field]
+) -> Checked:
     """A table of a network or circuit file against its fields, defaults filled, signals
     parsed; its first error raised (a missing field named on the table)."""
     errs = Errors(file)
@@ -439,7 +445,7 @@ def _doc(fd: Field) -> str:
     return fd.doc or (fd.kind if isinstance(fd.kind, str) else fd.spec.what)
 
 
-def read_toml(path: Path, origin: str | None) -> dict[str, Any]:
+def read_toml(path: Path, origin: str | None) -> Doc:
     if path.is_dir():
         raise fail(str(shown(path)), "", "is a folder, expected a data file")
     try:

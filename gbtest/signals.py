@@ -366,7 +366,7 @@ _KINDS: dict[str, tuple[type[Signal], set[str]]] = {
 }
 
 
-def parse_signal(spec: Any, file: object, field_path: str) -> Signal:
+def parse_signal(spec: object, file: object, field_path: str) -> Signal:
     """Build a signal from a TOML value: a number, a table ``{type = "step", ...}`` or a list."""
     if isinstance(spec, bool):
         raise InputError(str(file), field_path, "expected a number or a signal table, got a bool")
@@ -398,7 +398,7 @@ def parse_signal(spec: Any, file: object, field_path: str) -> Signal:
             f"{', '.join(sorted([*_KINDS, 'input']))}",
         )
     cls, allowed = _KINDS[kind]
-    kwargs: dict[str, Any] = {}
+    kwargs: dict[str, Any] = {}  # the keyword arguments of the kind's class: numbers, lists
     for key, val in spec.items():
         if key == "type":
             continue

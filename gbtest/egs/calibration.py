@@ -6,12 +6,13 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from gbtest.can.actuators import Actuators
 from gbtest.errors import InputError, InputErrors
 from gbtest.paths import shown
 from gbtest.schema import (
+    Checked,
+    Doc,
     Errors,
     Field,
     Flag,
@@ -93,7 +94,7 @@ NUMBERS = Table(rest=NUMBER, what="a table of numbers")
 SPEEDS = ListOf(NUMBER, "a list of output speeds (rpm), one per pedal position")
 
 
-def _curves_match_pedal(sm: dict[str, Any], where: str, errs: Errors) -> None:
+def _curves_match_pedal(sm: Checked, where: str, errs: Errors) -> None:
     n = len(sm["pedal_pct"])
     for kind in ("up", "down"):
         for key, rpm in sm[kind].items():
@@ -178,7 +179,7 @@ CALIBRATION = Table(
 
 
 def load_calibration(
-    path: str | Path, overrides: dict[str, Any] | None = None, origin: str | None = None
+    path: str | Path, overrides: Doc | None = None, origin: str | None = None
 ) -> Calibration:
     """Read the calibration; ``overrides`` (e.g. from a scenario) replace values by table.
     With ``origin`` (the file the overrides come from), an error names that file, and where
@@ -186,12 +187,13 @@ def load_calibration(
     path = Path(path)
     file = str(shown(path))
     data = read_toml(path, None)
-    replaced: dict[str, Any] = {}  # calibration.path -> the value an override replaced
+    replaced: dict[str, object] = {}  # calibration.path -> the value an override replaced
     try:
         for key, val in (overrides or {}).items():
-            if key not in data or not isinstance(data[key], dict) or not isinstance(val, dict):
+            table = data.get(key)
+            if not isinstance(table, dict) or not isinstance(val, dict):
                 raise fail(file, f"calibration.{key}", "no such calibration table to override")
-            _merge(data[key], val, f"calibration.{key}", file, replaced)
+            _merge(table, val, f"calibration.{key}", file, replaced)
         return _build(data, file)
     except InputError as exc:
         if origin is None or not overrides:
@@ -199,7 +201,7 @@ def load_calibration(
         raise _in_origin(exc, origin, replaced) from None
 
 
-def _in_origin(exc: InputError, origin: str, replaced: dict[str, Any]) -> InputError:
+def _in_origin(exc: InputError, origin: str, replaced: dict[str, object]) -> InputError:
     """The errors of overridden values, on the file the overrides come from."""
     errors = []
     for e in exc.errors if isinstance(exc, InputErrors) else [exc]:
@@ -209,7 +211,7 @@ def _in_origin(exc: InputError, origin: str, replaced: dict[str, Any]) -> InputE
     return errors[0] if len(errors) == 1 else InputErrors(errors)
 
 
-def _build(data: dict[str, Any], file: str) -> Calibration:
+def _build(data: Doc, file: str) -> Calibration:
     errs = Errors(file)
     cal = CALIBRATION.read(data, "", errs)
     errs.raise_any()
@@ -285,16 +287,15 @@ def check_controller(cal: Calibration, actuators: Actuators, eds: list[str]) -> 
             raise fail(cal.file, f"hardware.eds.{key}.eds", f"expected one of {', '.join(eds)}")
 
 
-def _merge(
-    base: dict[str, Any], new: dict[str, Any], where: str, file: str, replaced: dict[str, Any]
-) -> None:
+def _merge(base: Doc, new: Doc, where: str, file: str, replaced: dict[str, object]) -> None:
     """The overrides into the calibration's tables: only values it has (their types are the
     schema's to check, once merged); ``replaced`` notes what each replaced."""
     for k, v in new.items():
         if k not in base:
             raise fail(file, f"{where}.{k}", "no such calibration value to override")
-        if isinstance(base[k], dict) and isinstance(v, dict):
-            _merge(base[k], v, f"{where}.{k}", file, replaced)
+        old = base[k]
+        if isinstance(old, dict) and isinstance(v, dict):
+            _merge(old, v, f"{where}.{k}", file, replaced)
         else:
-            replaced[f"{where}.{k}"] = base[k]
+            replaced[f"{where}.{k}"] = old
             base[k] = v

@@ -15,9 +15,8 @@ Every flow is written once, with its derivatives, for the analytic dense Jacobia
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -26,6 +25,7 @@ from gbtest.errors import SimulationError
 from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder, pump_flow, pump_torque
 from gbtest.mechanics.network import Network, Vector
+from gbtest.mechanics.simulate import Simulator, StateEvent
 from gbtest.signals import Signal
 
 # Spool edges open smoothly (a hyperbola through the underlap) so that Newton iterations of
@@ -175,7 +175,7 @@ class AcausalHydraulics:
         c = self.element_cyl.get(element)
         return None if c is None else self.free[c]
 
-    def state_events(self, sim: Any) -> list[Any]:
+    def state_events(self, sim: Simulator) -> list[StateEvent]:
         return [_CylinderEvent(self, c, sim.ih) for c in range(self.nc)]
 
     def time_events(self, t0: float, t1: float) -> list[float]:
@@ -419,7 +419,7 @@ class AcausalHydraulics:
         dset: float,
         band: float,
         area_max: float,
-        flow: Any,
+        flow: Callable[[int, int, float, float, float], None],  # (a, b, q, dq/dpa, dq/dpb)
         dQ: Vector | None,
         dtank: Vector | None,
         p: list[float],

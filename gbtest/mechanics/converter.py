@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Any
 
 from gbtest.equations import Values, equation, interp
 from gbtest.errors import InputError
 from gbtest.mechanics.network import Vector
 from gbtest.mechanics.registry import BuildContext, ElementType, register
-from gbtest.schema import Field
+from gbtest.schema import Checked, Field
 from gbtest.tables import Curve
 from gbtest.units import RPM
 
@@ -100,7 +99,7 @@ class TorqueConverter:
         return -tp * wp + tt * wt
 
 
-def _build(spec: dict[str, Any], ctx: BuildContext) -> TorqueConverter:
+def _build(spec: Checked, ctx: BuildContext) -> TorqueConverter:
     rows = spec["characteristic"]
     sr = [r[0] for r in rows]
     if any(len(r) != 3 for r in rows) or any(b <= a for a, b in itertools.pairwise(sr)):

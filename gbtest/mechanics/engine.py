@@ -9,12 +9,11 @@ controller's torque-reduction request, acting on the crankshaft.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from gbtest.equations import Values, equation, interp
 from gbtest.mechanics.network import Vector
 from gbtest.mechanics.registry import BuildContext, ElementType, register
-from gbtest.schema import Field
+from gbtest.schema import Checked, Field
 from gbtest.signals import Signal
 from gbtest.tables import Curve
 from gbtest.units import RPM
@@ -102,7 +101,7 @@ class Engine:
         dFdw[self.shaft, self.shaft] += self.torque_and_slope(t, float(w[self.shaft]))[1]
 
 
-def _build(spec: dict[str, Any], ctx: BuildContext) -> Engine:
+def _build(spec: Checked, ctx: BuildContext) -> Engine:
     return Engine(
         spec["name"],
         ctx.shaft(spec["shaft"]),

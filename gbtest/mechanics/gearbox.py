@@ -9,7 +9,6 @@ element are read off that solution, never typed in.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -88,7 +87,7 @@ def analyse_gear(net: Network, gear: Gear, inp: int, out: int) -> GearKinematics
     return GearKinematics(gear.name, gear.elements, float(1.0 / w[out]), speeds, slip, dof)
 
 
-def parse_gearbox(file: str, table: Any, net: Network) -> Gearbox:
+def parse_gearbox(file: str, table: object, net: Network) -> Gearbox:
     """Validate the [gearbox] table against the network and solve every gear."""
     if not isinstance(table, dict):
         raise InputError(file, "gearbox", "expected a table with input, output and gears")

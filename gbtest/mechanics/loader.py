@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 # The powertrain components register their element types on import.
 import gbtest.mechanics.converter
@@ -24,15 +24,13 @@ from gbtest.mechanics.gearbox import parse_gearbox
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
 from gbtest.paths import shown
-from gbtest.schema import check_fields, fail, label_of, read_toml
+from gbtest.schema import Checked, Doc, check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
 
 RESERVED = {"network", "include", "gearbox"}
 
 
-def _collect(
-    path: Path, origin: str | None, seen: set[Path]
-) -> list[tuple[str, str, dict[str, Any], int]]:
+def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str, str, Doc, int]]:
     """All element tables of a file and its includes, as (file, type, spec, position)."""
     path = path.resolve()
     if path in seen:
@@ -40,8 +38,9 @@ def _collect(
     seen = seen | {path}
     data = read_toml(path, origin)
     file = str(shown(path))
-    out: list[tuple[str, str, dict[str, Any], int]] = []
-    for i, inc in enumerate(data.get("include", [])):
+    out: list[tuple[str, str, Doc, int]] = []
+    includes: Any = data.get("include", [])  # a TOML value as it is: its items are checked
+    for i, inc in enumerate(includes):
         if not isinstance(inc, dict) or not isinstance(inc.get("file"), str):
             raise fail(file, f"include[{i}]", "expected a table with file = 'path'")
         out += _collect(path.parent / inc["file"], file, seen)
@@ -63,13 +62,14 @@ def _collect(
     return out
 
 
-def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
+def _gearbox_meta(path: Path) -> tuple[str, object] | None:
     """The [gearbox] table of the file or of the first include that has one."""
     path = path.resolve()
     data = read_toml(path, None)
     if "gearbox" in data:
         return str(shown(path)), data["gearbox"]
-    for inc in data.get("include", []):
+    includes: Any = data.get("include", [])  # checked by _collect, which has read the file
+    for inc in includes:
         found = _gearbox_meta(path.parent / inc["file"])
         if found:
             return found
@@ -79,7 +79,7 @@ def _gearbox_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
 def load_network(
     path: str | Path,
     inputs: Mapping[str, Signal] | None = None,
-    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    overrides: Mapping[str, Mapping[str, object]] | None = None,
 ) -> Network:
     """Load and validate a network file; bind named inputs to the given signals.
     ``overrides``: by element type, fields that replace the file's in every element of that
@@ -94,20 +94,20 @@ def load_network(
             raise InputError(top, type_name, f"the network has no [[{type_name}]] to override")
         items = [(f, t, {**sp, **fields} if t == type_name else sp, i) for f, t, sp, i in items]
     meta_raw = read_toml(path.resolve(), None).get("network", {})
-    specs: list[tuple[str, str, dict[str, Any], ElementType]] = []
+    specs: list[tuple[str, str, Checked, ElementType]] = []
     names: dict[str, str] = {}
-    for file, type_name, spec, i in items:
+    for file, type_name, raw, i in items:
         etype = ELEMENT_TYPES[type_name]
-        checked = check_fields(file, label_of(type_name, spec, i), spec, etype.fields)
+        checked = check_fields(file, label_of(type_name, raw, i), raw, etype.fields)
         name = checked.get("name")
         if isinstance(name, str):
             if name == HOUSING_NAME:
                 raise fail(
-                    file, label_of(type_name, spec, i), "'housing' is reserved for the casing"
+                    file, label_of(type_name, raw, i), "'housing' is reserved for the casing"
                 )
             if name in names:
                 raise fail(
-                    file, label_of(type_name, spec, i), f"duplicate name (also a {names[name]})"
+                    file, label_of(type_name, raw, i), f"duplicate name (also a {names[name]})"
                 )
             names[name] = type_name
         specs.append((file, type_name, checked, etype))
@@ -176,8 +176,8 @@ def load_network(
                 constraints.append(obj)
             elif isinstance(obj, FrictionElement):
                 friction.append(obj)
-            else:
-                loads.append(obj)
+            else:  # shafts and joints, whose builders make no element, are skipped above
+                loads.append(cast(Load, obj))
     for i, extra in ctx.added_inertia.items():
         merged[i].J += extra
     for name, refs in ctx.inputs.items():

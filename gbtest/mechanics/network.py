@@ -79,6 +79,7 @@ class Network:
     constraints: list[Constraint]
     loads: list[Load]
     friction: list[FrictionElement]
+    # signals, inputs, gearbox and the [network] table's own keys: each its own type, by key
     meta: dict[str, Any] = field(default_factory=dict)
     _systems: dict[tuple[int, ...], ModeSystem] = field(default_factory=dict, repr=False)
 

@@ -6,12 +6,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
 from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
-from gbtest.mechanics.network import Constraint, Shaft
-from gbtest.schema import Field
+from gbtest.mechanics.network import Constraint, Load, Shaft
+from gbtest.schema import Checked, Field
 from gbtest.signals import InputRef, Signal
 
 HOUSING_NAME = "housing"
@@ -41,13 +40,15 @@ class BuildContext:
         return ref
 
 
-Builder = Callable[[dict[str, Any], BuildContext], Any]
+Element = Constraint | Load | FrictionElement
+# a shaft's builder makes the Shaft and a joint's nothing: the loader merges those itself
+Builder = Callable[[Checked, BuildContext], Element | list[Element] | Shaft | None]
 
 
 @dataclass
 class ElementType:
     fields: dict[str, Field]
-    build: Builder  # returns a Constraint, a Load, a FrictionElement, or a list of them
+    build: Builder
     doc: str = ""
 
 
@@ -63,7 +64,7 @@ FRICTION_FIELDS = {
 def _friction(kind: str) -> Builder:
     """Builder of a clutch, brake (flange a = housing) or one-way clutch."""
 
-    def build(spec: dict[str, Any], ctx: BuildContext) -> FrictionElement:
+    def build(spec: Checked, ctx: BuildContext) -> FrictionElement:
         pts = spec["mu"]
         return FrictionElement(
             spec["name"],
@@ -81,14 +82,14 @@ def _friction(kind: str) -> Builder:
     return build
 
 
-def _build_gear(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
+def _build_gear(spec: Checked, ctx: BuildContext) -> Constraint:
     # w_a = ratio * w_b
     return Constraint(
         spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]}
     )
 
 
-def _build_planetary(spec: dict[str, Any], ctx: BuildContext) -> Constraint:
+def _build_planetary(spec: Checked, ctx: BuildContext) -> Constraint:
     # Willis: w_sun + k*w_ring - (1+k)*w_carrier = 0
     k = spec["ratio"]
     coefs: dict[int, float] = {}

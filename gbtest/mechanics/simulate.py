@@ -146,9 +146,21 @@ class Coupling(Protocol):
     def is_free(self, element: int) -> bool | None:
         """Whether it holds this friction element free; None if it does not actuate it."""
 
-    def state_events(self, sim: Simulator) -> list[Any]: ...
+    def state_events(self, sim: Simulator) -> list[StateEvent]: ...
 
     def time_events(self, t0: float, t1: float) -> list[float]: ...
+
+
+class StateEvent(Protocol):
+    """A zero-crossing function for solve_ivp that ends the segment: the simulator's own and
+    a coupling's."""
+
+    terminal: bool
+    direction: float
+
+    def __call__(self, t: float, y: Vector) -> float: ...
+
+    def trigger(self) -> int | None: ...  # the friction element to re-check, if any
 
 
 class _StateEvent:
@@ -334,8 +346,8 @@ class Simulator:
         return a, tau, lam[:nc]
 
     # -- events ------------------------------------------------------------------------
-    def _state_events(self) -> list[_StateEvent]:
-        events: list[_StateEvent] = []
+    def _state_events(self) -> list[StateEvent]:
+        events: list[StateEvent] = []
         nc = len(self.net.constraints)
         stuck = self.net.stuck_of(self.modes)
         parallel: dict[tuple[int, int, bool], list[tuple[int, int]]] = {}
@@ -566,7 +578,7 @@ def simulate(
     t_end: float,
     t_eval: Vector | None = None,
     dt_out: float = 1e-3,
-    **solver: Any,
+    **solver: Any,  # the Simulator's keyword options, passed through
 ) -> Result:
     """Simulate ``net`` from t = 0 to ``t_end`` (s); outputs on ``t_eval`` or every ``dt_out``."""
     return Simulator(net, **solver).run(t_end, t_eval=t_eval, dt_out=dt_out)

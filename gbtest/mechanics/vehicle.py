@@ -15,13 +15,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 from gbtest.equations import equation
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
 from gbtest.mechanics.network import Vector
-from gbtest.mechanics.registry import BuildContext, ElementType, register
-from gbtest.schema import Field
+from gbtest.mechanics.registry import BuildContext, Element, ElementType, register
+from gbtest.schema import Checked, Field
 from gbtest.signals import Signal
 from gbtest.units import G
 
@@ -77,7 +76,7 @@ def overrides(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, floa
     return {"vehicle": fields} if fields else None
 
 
-def _build(spec: dict[str, Any], ctx: BuildContext) -> list[Any]:
+def _build(spec: Checked, ctx: BuildContext) -> list[Element]:
     shaft = ctx.shaft(spec["shaft"])
     m, r = spec["mass"], spec["radius"]
     ctx.add_inertia(shaft, m * r * r + spec["J_wheels"])

@@ -17,8 +17,8 @@ The columns of every array are named in ``causal_layout.py``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -157,7 +157,7 @@ class CausalArrays:
             pack_friction(comp, k, ar["fint"], ar["freal"], ar["fmu"])
 
 
-def _index(items: list[Any], item: object) -> int:
+def _index(items: Sequence[object], item: object) -> int:
     return next(i for i, x in enumerate(items) if x is item)
 
 

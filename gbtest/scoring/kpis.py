@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from gbtest.mechanics.gearbox import gearbox_of
+from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.scoring.expectations import blocked, jerk, settings, shift_times
 
@@ -149,5 +149,5 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
     return sorted(out, key=lambda k: k.t_command)
 
 
-def _shift_elements(gb: Any) -> set[str]:
+def _shift_elements(gb: Gearbox) -> set[str]:
     return {e for g in gb.gears.values() for e in g.elements}
