@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
 
 from gbtest.scenario.model import (
     CONTROLLERS,
@@ -18,6 +17,7 @@ from gbtest.scenario.model import (
     is_gear,
 )
 from gbtest.schema import (
+    Checked,
     Choice,
     CrossCheck,
     Errors,
@@ -131,7 +131,7 @@ def _window_fields(duration: float) -> dict[str, Field]:
 
 
 def _window(duration: float) -> CrossCheck:
-    def check(t: dict[str, Any], where: str, errs: Errors) -> None:
+    def check(t: Checked, where: str, errs: Errors) -> None:
         after, before = t["after"], t["before"]
         if not 0.0 <= after <= before <= duration:
             errs.add(where, f"time window [{after:g}, {before:g}] s must lie within the run "
@@ -143,7 +143,7 @@ def _window(duration: float) -> CrossCheck:
 def _limit_check(duration: float) -> CrossCheck:
     window = _window(duration)
 
-    def check(t: dict[str, Any], where: str, errs: Errors) -> None:
+    def check(t: Checked, where: str, errs: Errors) -> None:
         for key in ("min", "max"):
             si, bar = t[key], t[f"{key}_bar"]
             if si is not None and bar is not None:
@@ -157,13 +157,13 @@ def _limit_check(duration: float) -> CrossCheck:
     return check
 
 
-def _shift_check(t: dict[str, Any], where: str, errs: Errors) -> None:
+def _shift_check(t: Checked, where: str, errs: Errors) -> None:
     if not 0.0 <= t["min_s"] < t["max_s"]:
         errs.add(where, "expected 0 <= min_s < max_s")
 
 
 def _emergency_check(duration: float) -> CrossCheck:
-    def check(t: dict[str, Any], where: str, errs: Errors) -> None:
+    def check(t: Checked, where: str, errs: Errors) -> None:
         if not 0.0 <= t["after"] < duration or t["within"] <= 0.0:
             errs.add(where, f"expected 0 <= after < {duration:g} s and within > 0 s")
 
@@ -171,7 +171,7 @@ def _emergency_check(duration: float) -> CrossCheck:
 
 
 @dataclass(frozen=True)
-class NumberOrTable(Spec[dict[str, Any]]):
+class NumberOrTable(Spec[Checked]):
     """A bound given as a number alone or as a table with it (and a window): the number is
     the table's ``key``."""
 
@@ -183,7 +183,7 @@ class NumberOrTable(Spec[dict[str, Any]]):
     def __post_init__(self) -> None:
         object.__setattr__(self, "what", self.what or self.number.what)
 
-    def read(self, value: object, where: str, errs: Errors) -> dict[str, Any] | None:
+    def read(self, value: object, where: str, errs: Errors) -> Checked | None:
         if isinstance(value, dict):
             return self.table.read(value, where, errs)
         if self.number.read(value, where, errs) is None:
@@ -192,13 +192,13 @@ class NumberOrTable(Spec[dict[str, Any]]):
 
 
 @dataclass(frozen=True)
-class FalseOrTable(Spec[dict[str, Any]]):
+class FalseOrTable(Spec[Checked]):
     """``false`` (read as ``{}``) or a table."""
 
     table: Table
     what: str
 
-    def read(self, value: object, where: str, errs: Errors) -> dict[str, Any] | None:
+    def read(self, value: object, where: str, errs: Errors) -> Checked | None:
         if value is False:
             return {}
         if not isinstance(value, dict):

@@ -14,7 +14,7 @@ import hashlib
 import json
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from gbtest.can.bus import parse_bus
 from gbtest.egs.calibration import load_calibration
@@ -50,11 +50,11 @@ from gbtest.scenario.model import (
     manual_gate,
 )
 from gbtest.scenario.sweep import expand, variant_label
-from gbtest.schema import Errors, SignalSpec, check_keys, did_you_mean
+from gbtest.schema import Checked, Doc, Errors, SignalSpec, check_keys, did_you_mean
 from gbtest.signals import Constant, Signal, Table
 
 
-def read_scenario_file(path: Path) -> tuple[str, dict[str, Any]]:
+def read_scenario_file(path: Path) -> tuple[str, Doc]:
     """The file as it is shown in messages, and its TOML document."""
     file = str(shown(path))
     if path.is_dir():
@@ -83,12 +83,12 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
     return [sc for sc, _ in scenarios_of(data, file)]
 
 
-def scenarios_of(data: dict[str, Any], file: str) -> list[tuple[Scenario, dict[str, Any]]]:
+def scenarios_of(data: Doc, file: str) -> list[tuple[Scenario, Doc]]:
     """The scenario of a document, or each variant of its [sweep] (named ``name[k=v,...]``),
     each with the document it was parsed from; parsed and checked, the errors of all the
     variants together, each line once."""
     errs = Errors(file, unique=True)
-    out: list[tuple[Scenario, dict[str, Any]]] = []
+    out: list[tuple[Scenario, Doc]] = []
     docs = expand(data, file) if "sweep" in data else iter([({}, data)])
     for values, doc in docs:
         with errs.section():
@@ -100,14 +100,14 @@ def scenarios_of(data: dict[str, Any], file: str) -> list[tuple[Scenario, dict[s
     return out
 
 
-def load_document(doc: dict[str, Any], file: str) -> Scenario:
+def load_document(doc: Doc, file: str) -> Scenario:
     """A scenario document parsed and checked against the drivetrain (``checks.py``)."""
     sc = parse_scenario(doc, file)
     check_scenario(sc)
     return sc
 
 
-def parse_scenario(doc: dict[str, Any], file: str) -> Scenario:
+def parse_scenario(doc: Doc, file: str) -> Scenario:
     """A scenario document read against its fields (no physics: ``load_document`` checks it
     against the drivetrain too)."""
     sc = _parse_doc(doc, file)
@@ -116,7 +116,7 @@ def parse_scenario(doc: dict[str, Any], file: str) -> Scenario:
     return sc
 
 
-def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
+def _parse_doc(data: Doc, file: str) -> Scenario:
     errs = Errors(file)
     check_keys(data, DOCUMENT, "", errs)
     raw = data.get("scenario")
@@ -173,7 +173,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
         inputs,
         expect,
         head.get("xfail"),
-        dict(plant),
+        dict(cast(dict[str, float | str], plant)),  # read by PLANT: numbers and a method
         controller,
         dict(calibration),
         faults,
@@ -185,7 +185,7 @@ def _parse_doc(data: dict[str, Any], file: str) -> Scenario:
     )
 
 
-def _network(raw: dict[str, Any], head: dict[str, Any], errs: Errors) -> Path | None:
+def _network(raw: Doc, head: Checked, errs: Errors) -> Path | None:
     """The drivetrain model's network, or a plant model's circuit (which names its network)."""
     model = head.get("model")
     if model is None:
@@ -214,8 +214,8 @@ def _network(raw: dict[str, Any], head: dict[str, Any], errs: Errors) -> Path | 
 
 
 def _calibration(
-    raw: Any, file: str, controller: str, circuit: Circuit | None, errs: Errors
-) -> dict[str, Any]:
+    raw: object, file: str, controller: str, circuit: Circuit | None, errs: Errors
+) -> Doc:
     """[calibration]: overrides of the virtual EGS's calibration, checked against it."""
     if not isinstance(raw, dict):
         errs.add("calibration", "expected tables of EGS calibration overrides")
@@ -229,7 +229,7 @@ def _calibration(
 
 
 def _inputs(
-    raw: Any,
+    raw: object,
     model: str,
     network: Path,
     circuit: Circuit | None,
@@ -269,7 +269,7 @@ def _known_inputs(model: str, network: Path, circuit: Circuit | None) -> set[str
 
 
 def _initial(
-    t: dict[str, Any], inputs: dict[str, Signal], controller: str, model: str, errs: Errors
+    t: Checked, inputs: dict[str, Signal], controller: str, model: str, errs: Errors
 ) -> tuple[float, InitialState | None]:
     """The [initial] conditions: oil temperature (what its sensor reads), road grade, and a
     rolling start (speed and gear; ``checks.py`` checks it against the drivetrain)."""
@@ -296,7 +296,7 @@ def _initial(
     return oil, InitialState((speed or 0.0) / 3.6, gear)
 
 
-def _expectations(raw: Any, duration: float, controller: str, errs: Errors) -> Expectations:
+def _expectations(raw: object, duration: float, controller: str, errs: Errors) -> Expectations:
     if not isinstance(raw, dict):
         errs.add("expect", "expected a table")
         return Expectations()
@@ -325,7 +325,7 @@ def _expectations(raw: Any, duration: float, controller: str, errs: Errors) -> E
     )
 
 
-def _emergency(t: dict[str, Any] | None) -> EmergencyExpectation | None:
+def _emergency(t: Checked | None) -> EmergencyExpectation | None:
     """None: no expectation; {} (``emergency = false``): never; else entered in a window."""
     if t is None:
         return None
@@ -334,7 +334,7 @@ def _emergency(t: dict[str, Any] | None) -> EmergencyExpectation | None:
     return EmergencyExpectation(False, t["after"], t["within"], t["fault_code"])
 
 
-def _limit(lim: dict[str, Any]) -> LimitExpectation:
+def _limit(lim: Checked) -> LimitExpectation:
     bounds: list[float | None] = []
     for key in ("min", "max"):
         bar = lim[f"{key}_bar"]
@@ -342,7 +342,11 @@ def _limit(lim: dict[str, Any]) -> LimitExpectation:
     return LimitExpectation(lim["signal"], bounds[0], bounds[1], lim["after"], lim["before"])
 
 
-def _selector(spec: Any, file: str, closed_loop: bool) -> tuple[Signal, Signal | None]:
+def _selector(
+    spec: Any,  # a TOML value as it is: checked below
+    file: str,
+    closed_loop: bool,
+) -> tuple[Signal, Signal | None]:
     """The lever: "D" or steps [[0.0, "N"], [1.0, "D"], [9.0, "M3"]]. The valve body sees D
     in the manual gate (its shifts are electronic); the gear asked for there is a second
     signal, read only by the controller (None when the lever never goes there)."""

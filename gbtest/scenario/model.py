@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.initial import InitialState
 from gbtest.plant.models import MODELS as PLANT_MODELS
 from gbtest.scenario.ids import run_id
+from gbtest.scenario.sweep import Swept
+from gbtest.schema import Doc
 from gbtest.signals import Signal
 
 MODELS = (*PLANT_MODELS, "drivetrain")
@@ -111,16 +112,16 @@ class Scenario:
     inputs: dict[str, Signal]
     expect: Expectations
     xfail: str | None = None  # why this scenario is expected to fail
-    plant: dict[str, Any] = field(default_factory=dict)  # solver / step options
+    plant: dict[str, float | str] = field(default_factory=dict)  # solver / step options
     controller: str = "none"  # none: inputs drive the actuators; virtual: gbtest's EGS over CAN
-    calibration: dict[str, Any] = field(default_factory=dict)  # EGS calibration overrides
+    calibration: Doc = field(default_factory=dict)  # EGS calibration overrides
     faults: list[FaultInstance] = field(default_factory=list)
     seed: int = 0
     bus: str | None = None  # INTERFACE:CHANNEL for a hardware controller
     oil_temp_c: float = 80.0  # what the oil temperature sensor reads (the plant is isothermal)
     initial: InitialState | None = None  # a rolling start: speed and gear (None: at rest)
     vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
-    variant: dict[str, Any] = field(default_factory=dict)  # swept values of this variant
+    variant: dict[str, Swept] = field(default_factory=dict)  # swept values of this variant
     doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
 
     def run_id(

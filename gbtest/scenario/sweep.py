@@ -19,10 +19,9 @@ import math
 import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
 
 from gbtest.errors import InputError
-from gbtest.schema import Errors, Number
+from gbtest.schema import Doc, Errors, Number
 
 MAX_VARIANTS = 10_000
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
@@ -30,7 +29,9 @@ _FINITE = Number()
 
 # puts the axis's k-th value into a document; returns the fields of the document it set, each
 # with the field of the sweep that set it (for messages), and raises InputError where it cannot
-Apply = Callable[[dict[str, Any], int], dict[str, str]]
+Apply = Callable[[Doc, int], dict[str, str]]
+# a swept value as a sweep gives it (a TOML scalar), a fault's label or a seed
+Swept = int | float | str | bool
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ class Axis:
     (a fault's label, a seed), and how the k-th goes into a document."""
 
     name: str
-    values: list[Any]
+    values: list[Swept]
     apply: Apply
 
 
@@ -48,13 +49,13 @@ class Draft:
     """A variant's document before it is parsed: the swept values, the fields the sweep set
     in it (document field -> sweep field), or the error that kept it from being made."""
 
-    values: dict[str, Any]
-    doc: dict[str, Any]
+    values: dict[str, Swept]
+    doc: Doc
     touched: dict[str, str]
     error: InputError | None = None
 
 
-def cross(doc: dict[str, Any], axes: list[Axis]) -> Iterator[Draft]:
+def cross(doc: Doc, axes: list[Axis]) -> Iterator[Draft]:
     """Every combination of the axes' values (the last axis varying fastest), applied to a
     copy of ``doc``."""
     for combo in itertools.product(*(range(len(a.values)) for a in axes)):
@@ -69,21 +70,21 @@ def cross(doc: dict[str, Any], axes: list[Axis]) -> Iterator[Draft]:
         yield draft
 
 
-def field_axis(path: str, spec: Any, file: str, where: str) -> Axis:
+def field_axis(path: str, spec: object, file: str, where: str) -> Axis:
     """An axis that sets the field at ``path`` (``fault[0].factor``) of a scenario document
     to each of the values ``spec`` gives (``values_of``); ``where``: the sweep's field, where
     its errors are reported."""
     tokens = field_path(path, file, where)
     values = values_of(spec, file, where)
 
-    def apply(doc: dict[str, Any], k: int) -> dict[str, str]:
+    def apply(doc: Doc, k: int) -> dict[str, str]:
         set_field(doc, tokens, values[k], file, where)
         return {path: where}
 
     return Axis(path, values, apply)
 
 
-def values_of(spec: Any, file: str, where: str) -> list[Any]:
+def values_of(spec: object, file: str, where: str) -> list[Swept]:
     """The values of one axis: a list, or { from, to, step } (both ends included)."""
     if isinstance(spec, list):
         if not spec or not all(isinstance(v, int | float | str | bool) for v in spec):
@@ -120,11 +121,9 @@ def field_path(path: str, file: str, where: str) -> list[str | int]:
     return out
 
 
-def set_field(
-    doc: dict[str, Any], tokens: list[str | int], value: Any, file: str, where: str
-) -> None:
+def set_field(doc: Doc, tokens: list[str | int], value: object, file: str, where: str) -> None:
     """Set the field at ``tokens`` of a scenario document, making missing tables."""
-    node: Any = doc
+    node: object = doc
     for i, tok in enumerate(tokens[:-1]):
         nxt = tokens[i + 1]
         if isinstance(tok, int):
@@ -150,7 +149,7 @@ def set_field(
         raise InputError(file, where, f"{last!r} is not inside a table")
 
 
-def sweep_axes(data: dict[str, Any], file: str) -> list[Axis]:
+def sweep_axes(data: Doc, file: str) -> list[Axis]:
     """The axes of a scenario's own [sweep], all of its errors together."""
     sweep = data.get("sweep")
     if not isinstance(sweep, dict) or not sweep:
@@ -170,7 +169,7 @@ def sweep_axes(data: dict[str, Any], file: str) -> list[Axis]:
     return axes
 
 
-def expand(data: dict[str, Any], file: str) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
+def expand(data: Doc, file: str) -> Iterator[tuple[dict[str, Swept], Doc]]:
     """(swept values, the scenario document of that variant) for every variant of a
     scenario's own [sweep]. Its errors name the variant's fields, as the scenario gives them."""
     axes = sweep_axes(data, file)
@@ -181,6 +180,6 @@ def expand(data: dict[str, Any], file: str) -> Iterator[tuple[dict[str, Any], di
         yield draft.values, draft.doc
 
 
-def variant_label(values: dict[str, Any]) -> str:
+def variant_label(values: dict[str, Swept]) -> str:
     """What a variant's name carries in brackets: the last part of each swept path."""
     return ",".join(f"{k.split('.')[-1]}={v}" for k, v in values.items())

@@ -35,7 +35,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import cast
 
 from gbtest.errors import InputError, InputErrors
 from gbtest.scenario.load import collect, load_document, read_scenario_file, scenarios_of
@@ -44,6 +44,7 @@ from gbtest.scenario.sweep import (
     MAX_VARIANTS,
     Axis,
     Draft,
+    Swept,
     cross,
     expand,
     field_axis,
@@ -51,7 +52,9 @@ from gbtest.scenario.sweep import (
     variant_label,
 )
 from gbtest.schema import (
+    Checked,
     Choice,
+    Doc,
     Errors,
     Field,
     Invalid,
@@ -63,6 +66,7 @@ from gbtest.schema import (
     optional,
 )
 from gbtest.scoring.kpis import DEFINITIONS
+from gbtest.trace import Json
 
 MATRIX_KEYS = ("name", "description", "scenarios", "seeds", "parameters", "fault", "heatmap")
 SCALARS = ("verdict", "emergency", "wall_s")  # heat-map values every entry has
@@ -81,7 +85,7 @@ class Variant:
     worker needs) and the sweep it belongs to (None: a plain scenario)."""
 
     scenario: Scenario
-    doc: dict[str, Any]
+    doc: Doc
     sweep: str | None = None
 
 
@@ -98,11 +102,11 @@ class SweepInfo:
     name: str
     file: str
     description: str
-    axes: dict[str, list[Any]]
+    axes: dict[str, list[Swept]]
     heatmaps: list[Heatmap] = field(default_factory=list)
     matrix: bool = False  # a sweep file, not a scenario's own [sweep]
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> Json:
         return {
             "file": self.file,
             "description": self.description,
@@ -114,8 +118,8 @@ class SweepInfo:
 @dataclass
 class _Fault:
     label: str
-    table: dict[str, Any] | None  # the [[fault]] entry (None: no fault)
-    expect: dict[str, Any] | None  # replaces the manoeuvre's [expect]
+    table: Doc | None  # the [[fault]] entry (None: no fault)
+    expect: Doc | None  # replaces the manoeuvre's [expect]
 
 
 def load_variants(path: str | Path) -> tuple[list[Variant], SweepInfo | None]:
@@ -128,8 +132,9 @@ def load_variants(path: str | Path) -> tuple[list[Variant], SweepInfo | None]:
     found = scenarios_of(data, file)
     if "sweep" not in data:
         return [Variant(sc, doc) for sc, doc in found], None
-    out = [Variant(sc, doc, doc["scenario"]["name"]) for sc, doc in found]
-    axes: dict[str, list[Any]] = {}
+    # each document parsed: its [scenario] table has a name
+    out = [Variant(sc, doc, cast(Checked, doc["scenario"])["name"]) for sc, doc in found]
+    axes: dict[str, list[Swept]] = {}
     for v in out:
         _extend_axes(axes, v.scenario.variant)
     first = out[0]
@@ -137,14 +142,14 @@ def load_variants(path: str | Path) -> tuple[list[Variant], SweepInfo | None]:
     return out, SweepInfo(first.sweep or "", file, first.scenario.description, axes, heatmaps)
 
 
-def _extend_axes(axes: dict[str, list[Any]], values: dict[str, Any]) -> None:
+def _extend_axes(axes: dict[str, list[Swept]], values: dict[str, Swept]) -> None:
     for k, v in values.items():
         seen = axes.setdefault(k, [])
         if v not in seen:
             seen.append(v)
 
 
-def _matrix(data: dict[str, Any], file: str, path: Path) -> tuple[list[Variant], SweepInfo]:
+def _matrix(data: Doc, file: str, path: Path) -> tuple[list[Variant], SweepInfo]:
     errs = Errors(file, unique=True)  # 200 variants can share one mistake: each line once
     check_keys(data, ("matrix",), "", errs)
     m = data["matrix"]
@@ -158,7 +163,7 @@ def _matrix(data: dict[str, Any], file: str, path: Path) -> tuple[list[Variant],
     params = _parameters(m.get("parameters", {}), file, errs)
     faults = _faults(m.get("fault"), errs)
     errs.raise_any()
-    axes: dict[str, list[Any]] = {"scenario": []}
+    axes: dict[str, list[Swept]] = {"scenario": []}
     crossed: list[Axis] = []  # the matrix's axes, crossed with each scenario (or variant)
     if faults:
         crossed.append(_fault_axis(faults))
@@ -166,7 +171,7 @@ def _matrix(data: dict[str, Any], file: str, path: Path) -> tuple[list[Variant],
     if seeds is not None:
         crossed.append(_seed_axis(seeds))
     axes |= {a.name: list(a.values) for a in crossed}
-    own: dict[str, list[Any]] = {}  # the scenarios' own [sweep] axes
+    own: dict[str, list[Swept]] = {}  # the scenarios' own [sweep] axes
     n = math.prod(len(a.values) for a in crossed) * len(files)
     if n > MAX_VARIANTS:
         raise InputError(file, "matrix", f"{n} variants or more: at most {MAX_VARIANTS}")
@@ -203,7 +208,7 @@ def _matrix(data: dict[str, Any], file: str, path: Path) -> tuple[list[Variant],
     return out, SweepInfo(str(name), file, str(description), layout, heatmaps, matrix=True)
 
 
-def _name(v: Variant, own: dict[str, Any], scenarios: list[Any]) -> None:
+def _name(v: Variant, own: dict[str, Swept], scenarios: list[Swept]) -> None:
     """Name the variant ``scenario[fault=..,oil_temp_c=..,seed=..]``; note its scenario."""
     sc = v.scenario
     values = {**own, **sc.variant}
@@ -218,7 +223,7 @@ def _fault_axis(faults: list[_Fault]) -> Axis:
     """The fault axis: the j-th value appends its [[fault]] entry to the manoeuvre's and
     replaces its [expect] where it gives one."""
 
-    def apply(doc: dict[str, Any], j: int) -> dict[str, str]:
+    def apply(doc: Doc, j: int) -> dict[str, str]:
         f, touched = faults[j], {}
         if f.table is not None:
             entries = doc.setdefault("fault", [])
@@ -234,10 +239,11 @@ def _fault_axis(faults: list[_Fault]) -> Axis:
 
 
 def _seed_axis(seeds: list[int]) -> Axis:
-    def apply(doc: dict[str, Any], k: int) -> dict[str, str]:
-        if not isinstance(doc.get("scenario"), dict):
+    def apply(doc: Doc, k: int) -> dict[str, str]:
+        head = doc.get("scenario")
+        if not isinstance(head, dict):
             return {}  # its parse says what is wrong
-        doc["scenario"]["seed"] = seeds[k]
+        head["seed"] = seeds[k]
         return {"scenario.seed": "matrix.seeds"}
 
     return Axis("seed", list(seeds), apply)
@@ -270,7 +276,7 @@ def _blame(e: InputError, touched: dict[str, str], file: str, params: set[str]) 
     return e
 
 
-def _scenario_files(spec: Any, folder: Path, errs: Errors) -> list[Path]:
+def _scenario_files(spec: object, folder: Path, errs: Errors) -> list[Path]:
     listed = SCENARIOS.read(spec, "matrix.scenarios", errs)
     out: list[Path] = []
     for i, s in enumerate(listed or []):
@@ -284,7 +290,7 @@ def _scenario_files(spec: Any, folder: Path, errs: Errors) -> list[Path]:
     return out
 
 
-def _seeds(m: dict[str, Any], file: str, errs: Errors) -> list[int] | None:
+def _seeds(m: Doc, file: str, errs: Errors) -> list[int] | None:
     if "seeds" not in m:
         return None
     try:
@@ -298,7 +304,7 @@ def _seeds(m: dict[str, Any], file: str, errs: Errors) -> list[int] | None:
     return [int(s) for s in seeds]
 
 
-def _parameters(spec: Any, file: str, errs: Errors) -> list[Axis]:
+def _parameters(spec: object, file: str, errs: Errors) -> list[Axis]:
     if not isinstance(spec, dict):
         errs.add("matrix.parameters", "expected a table of field path = values")
         return []
@@ -313,7 +319,7 @@ def _parameters(spec: Any, file: str, errs: Errors) -> list[Axis]:
     return out
 
 
-def _faults(spec: Any, errs: Errors) -> list[_Fault]:
+def _faults(spec: object, errs: Errors) -> list[_Fault]:
     if spec is None:
         return []
     if not isinstance(spec, list) or not spec:
@@ -372,7 +378,9 @@ class HeatmapValue(Spec[str]):
         return value
 
 
-def _heatmaps(spec: Any, axes: dict[str, list[Any]], faults: bool, errs: Errors) -> list[Heatmap]:
+def _heatmaps(
+    spec: object, axes: dict[str, list[Swept]], faults: bool, errs: Errors
+) -> list[Heatmap]:
     if spec is None:
         rows = "fault" if faults else next((a for a in axes if a != "scenario"), "scenario")
         return [Heatmap("verdict", rows)]
