@@ -36,6 +36,8 @@ Doc = dict[str, object]
 # A table its schema has read: each value is what its field's spec made of it (a float, a
 # str, a Signal, a list, a nested table, ...), which a type checker cannot follow by key.
 Checked = dict[str, Any]
+# A JSON object as gbtest writes it and reads it back: a summary entry, a provenance, a result
+Json = dict[str, object]
 
 
 class Errors:

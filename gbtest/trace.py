@@ -11,8 +11,6 @@ import numpy as np
 from gbtest.paths import safe_name
 
 Trace = dict[str, np.ndarray]
-# A JSON object as a run writes it and reads it back: a summary entry, a provenance, a result
-Json = dict[str, object]
 
 
 def trace_path(out: Path, name: str) -> Path:

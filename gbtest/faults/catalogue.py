@@ -10,11 +10,22 @@ import os
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.paths import _PACKAGE_ROOT, shown
-from gbtest.schema import Choice, Errors, Field, ListOf, Number, Table, Text, optional, read_toml
+from gbtest.schema import (
+    Checked,
+    Choice,
+    Errors,
+    Field,
+    Json,
+    ListOf,
+    Number,
+    Table,
+    Text,
+    optional,
+    read_toml,
+)
 
 ACTS = ("io", "plant", "sensor", "bus")  # where a class of faults acts
 TARGET_KINDS = ("actuator", "eds", "mv", "cylinder", "pump", "element", "freewheel", "sensor",
@@ -58,7 +69,7 @@ def faults_dir() -> Path:
 FINITE = Number(what="a finite number")
 
 
-def _param_range(p: dict[str, Any], where: str, errs: Errors) -> None:
+def _param_range(p: Checked, where: str, errs: Errors) -> None:
     lo, hi, default = p["min"], p["max"], p["default"]
     if not lo <= hi:
         errs.add(where, "min must not exceed max")
@@ -145,7 +156,7 @@ class FaultInstance:
     def active(self, t: float) -> bool:
         return self.start <= t < self.end
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> Json:
         """For reports: the fault, its target, its window (end None: to the end), parameters."""
         end = self.end if math.isfinite(self.end) else None
         return {"fault": self.spec.key, "target": self.target, "start": self.start, "end": end,

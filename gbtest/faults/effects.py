@@ -7,8 +7,8 @@ generators seeded by the run's seed and the fault's position, so a run is reprod
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -16,7 +16,7 @@ from gbtest.faults.catalogue import FaultInstance
 from gbtest.plant.faults import PLANT_FAULTS
 
 # catalogue fault -> (plant fault kind, its value from the fault's parameters)
-PLANT_EFFECTS: dict[str, tuple[str, Any]] = {
+PLANT_EFFECTS: dict[str, tuple[str, Callable[[dict[str, float]], float]]] = {
     "hydraulic.eds_stuck": ("eds_stuck", lambda p: 1e5 * p["pressure_bar"]),
     "hydraulic.slow_response": ("eds_lag", lambda p: p["factor"]),
     "hydraulic.characteristic_shift": ("eds_offset", lambda p: 1e-3 * p["offset_ma"]),

@@ -7,14 +7,24 @@ import math
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance, FaultSpec, catalogue
 from gbtest.faults.effects import PLANT_EFFECTS
 from gbtest.hydraulics.circuit import Circuit
 from gbtest.mechanics.loader import load_network
-from gbtest.schema import Errors, Field, Invalid, Number, Spec, Table, Text, did_you_mean, optional
+from gbtest.schema import (
+    Checked,
+    Errors,
+    Field,
+    Invalid,
+    Number,
+    Spec,
+    Table,
+    Text,
+    did_you_mean,
+    optional,
+)
 
 SENSORS = ("TurbineSpeed", "OutputSpeed", "OilTemperature")  # signals of GBX_SENSORS
 FRAMES = ("ENG_1", "CHASSIS_1", "GBX_SENSORS", "GBX_DIAG", "HEALTH_ECM", "HEALTH_DSC")
@@ -51,7 +61,7 @@ def _freewheels_of(mechanics: str) -> tuple[str, ...]:
 
 
 def parse_faults(
-    entries: Any, file: str, duration: float, circuit: Circuit | None
+    entries: object, file: str, duration: float, circuit: Circuit | None
 ) -> tuple[list[FaultInstance], list[InputError]]:
     """The faults of a scenario and the errors found in them (all of them, not just the first)."""
     if entries is None:
@@ -94,7 +104,7 @@ class _Target(Spec[str]):
         raise Invalid(self.what + (f"; {hint.rstrip()}" if hint else ""))
 
 
-def _end_after_start(f: dict[str, Any], where: str, errs: Errors) -> None:
+def _end_after_start(f: Checked, where: str, errs: Errors) -> None:
     if not f["end"] > f["start"]:
         errs.add(f"{where}.end", f"expected a time after start ({f['start']:g} s)")
 
@@ -128,7 +138,7 @@ def _fields(spec: FaultSpec, duration: float, circuit: Circuit) -> Table:
 
 def _one(
     i: int,
-    entry: Any,
+    entry: object,
     file: str,
     duration: float,
     circuit: Circuit | None,

@@ -15,14 +15,13 @@ import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from gbtest.equations import equation
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
 from gbtest.paths import beside_or_reference, shown
-from gbtest.schema import Field, check_fields, fail, label_of, read_toml
+from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 
 TANK = "tank"
 SELECTORS = ("P", "R", "N", "D")
@@ -295,7 +294,7 @@ class Circuit:
         return next(c for c in self.cylinders if c.name == name)
 
 
-def _num(kind: str = "positive", doc: str = "", default: Any = None) -> Field:
+def _num(kind: str = "positive", doc: str = "", default: float | None = None) -> Field:
     return Field(kind, default is None, default, doc)
 
 
@@ -389,7 +388,7 @@ CENTRIFUGAL_FIELDS = {
 }
 
 
-def _items(data: dict[str, Any], kind: str, file: str) -> list[dict[str, Any]]:
+def _items(data: Doc, kind: str, file: str) -> list[Checked]:
     arr = data.get(kind, [])
     if not isinstance(arr, list) or not all(isinstance(x, dict) for x in arr):
         raise fail(file, kind, f"expected an array of tables [[{kind}]]")
@@ -416,7 +415,7 @@ def _items(data: dict[str, Any], kind: str, file: str) -> list[dict[str, Any]]:
     return out
 
 
-def _routing(data: Any, file: str, mv_names: list[str]) -> Routing:
+def _routing(data: object, file: str, mv_names: list[str]) -> Routing:
     if not isinstance(data, dict):
         raise fail(file, "routing", "missing the [routing] table")
     mvs = data.get("mvs")

@@ -58,6 +58,7 @@ from gbtest.schema import (
     Errors,
     Field,
     Invalid,
+    Json,
     ListOf,
     Spec,
     Table,
@@ -66,7 +67,6 @@ from gbtest.schema import (
     optional,
 )
 from gbtest.scoring.kpis import DEFINITIONS
-from gbtest.trace import Json
 
 MATRIX_KEYS = ("name", "description", "scenarios", "seeds", "parameters", "fault", "heatmap")
 SCALARS = ("verdict", "emergency", "wall_s")  # heat-map values every entry has
