@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, TypeVar
 
 import typer
 
@@ -20,6 +20,7 @@ from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
 from gbtest.paths import default_gearbox
 from gbtest.scenario.load import collect
+from gbtest.schema import Json
 from gbtest.session import suite
 from gbtest.session.build import Built, build_references
 from gbtest.session.compare import to_json
@@ -90,7 +91,7 @@ def gearbox(
     """Print each gear's engaged elements, ratio and open-element slips, from the topology."""
     path = file if file is not None else default_gearbox()
     gb = _guarded(lambda: gearbox_of(load_network(path)))
-    gears: dict[str, Any] = {
+    gears: Json = {
         name: {"elements": k.elements, "ratio": k.ratio, "slip": k.slip}
         for name, k in gb.kinematics.items()
     }
@@ -100,10 +101,10 @@ def gearbox(
     typer.echo(f"{path}: input {gb.input}, output {gb.output}")
     typer.echo("slip = w_b - w_a of each open element per unit input speed")
     typer.echo(f"{'gear':<5} {'elements':<10} {'ratio':>9}  slip")
-    for name, g in gears.items():
-        ratio = "neutral" if g["ratio"] is None else f"{g['ratio']:.4f}"
-        slips = "  ".join(f"{e} {v:+.4f}" for e, v in g["slip"].items())
-        typer.echo(f"{name:<5} {'+'.join(g['elements']):<10} {ratio:>9}  {slips}")
+    for name, k in gb.kinematics.items():
+        ratio = "neutral" if k.ratio is None else f"{k.ratio:.4f}"
+        slips = "  ".join(f"{e} {v:+.4f}" for e, v in k.slip.items())
+        typer.echo(f"{name:<5} {'+'.join(k.elements):<10} {ratio:>9}  {slips}")
 
 
 @app.command()
@@ -481,7 +482,7 @@ def egs(
     _guarded(lambda: node.serve(duration))
 
 
-def _figures(res: dict[str, Any], as_json: bool) -> None:
+def _figures(res: Json, as_json: bool) -> None:
     """A benchmark's figures, as JSON or one per line."""
     if as_json:
         typer.echo(json.dumps(res, indent=2))

@@ -36,8 +36,12 @@ Doc = dict[str, object]
 # A table its schema has read: each value is what its field's spec made of it (a float, a
 # str, a Signal, a list, a nested table, ...), which a type checker cannot follow by key.
 Checked = dict[str, Any]
-# A JSON object as gbtest writes it and reads it back: a summary entry, a provenance, a result
+# A JSON object as gbtest writes it: a result, a provenance, a sweep's layout, figures
 Json = dict[str, object]
+# One that gbtest writes and reads back field by field (a summary entry, a shift's KPIs): read
+# from summary.json or the journal by json.loads, checked by nothing, each reader takes a
+# field as the type it was written with, so its values stay Any
+Entry = dict[str, Any]
 
 
 class Errors:

@@ -5,15 +5,15 @@ from __future__ import annotations
 import statistics
 import time
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.plant.models import make_plant
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
 from gbtest.scenario.load import load_scenario
+from gbtest.schema import Json
 
 
-def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
+def bench_plant(scenario: Path, repeats: int = 5) -> Json:
     """Causal plant alone at its step, and the acausal reference with BDF and LSODA."""
     sc = load_scenario(scenario)
     if sc.model == "drivetrain":
@@ -30,11 +30,12 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
         p.run(T)
         walls.append(time.perf_counter() - t0)
         kernels.append(p.stats["kernel_s"])
-    out: dict[str, Any] = {
+    causal_rtf = T / statistics.median(walls)
+    out: Json = {
         "scenario": sc.name,
         "simulated_s": T,
         "causal_step_s": p.h,
-        "causal_rtf": T / statistics.median(walls),
+        "causal_rtf": causal_rtf,
         "causal_kernel_rtf": T / statistics.median(kernels),
         "causal_us_per_step": 1e6 * statistics.median(kernels) / p.stats["steps"],
         "causal_first_run_s": first_s,
@@ -47,15 +48,17 @@ def bench_plant(scenario: Path, repeats: int = 5) -> dict[str, Any]:
         wall = st["wall_s"]
         key = "acausal" if method == "BDF" else "acausal_lsoda"
         out[f"{key}_rtf"] = T / wall
+        if method == "BDF":
+            acausal_rtf = T / wall
         out[f"{key}_steps"] = st["steps"]
         out[f"{key}_rhs_evals"] = st["nfev"]
         out[f"{key}_jac_evals"] = st["njev"]
         out[f"{key}_segments"] = st["segments"]
-    out["causal_over_acausal"] = out["causal_rtf"] / out["acausal_rtf"]
+    out["causal_over_acausal"] = causal_rtf / acausal_rtf
     return out
 
 
-def bench_realtime(scenario: Path, seconds: float) -> dict[str, Any]:
+def bench_realtime(scenario: Path, seconds: float) -> Json:
     """Real-time mode: the closed loop paced to the wall clock at 1 kHz for ``seconds``."""
     sc = load_scenario(scenario)
     loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
@@ -63,7 +66,7 @@ def bench_realtime(scenario: Path, seconds: float) -> dict[str, Any]:
     return {"scenario": sc.name, "seconds": seconds, **loop.timing.summary()}
 
 
-def bench_loop(scenario: Path, repeats: int = 3) -> dict[str, Any]:
+def bench_loop(scenario: Path, repeats: int = 3) -> Json:
     """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
     sc = load_scenario(scenario)
     if sc.controller != "virtual":

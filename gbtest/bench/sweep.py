@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from gbtest.errors import GbtestError
+from gbtest.schema import Entry, Json
 
 
 def _burn(n: int) -> float:
@@ -58,7 +59,7 @@ def _run(sweep: Path, out: Path, args: list[str]) -> float:
     return wall
 
 
-def task_timings(entries: list[dict[str, Any]]) -> dict[str, float]:
+def task_timings(entries: list[Entry]) -> dict[str, float]:
     """From the summary entries' ``run`` records: the variants' summed compute time, the span
     from the first start to the last end, and the gaps between variants on each worker."""
     runs = [e["run"] for e in entries if e.get("run")]
@@ -87,7 +88,7 @@ def _results(out: Path) -> list[tuple[Any, ...]]:
     ]
 
 
-def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> dict[str, Any]:
+def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> Json:
     """The sweep in-process, with -j workers and on a LocalCluster of that many workers;
     with repeats, the modes take turns and each keeps its fastest run (the machine may be
     shared: the slower runs are the ones something else got in the way of)."""
@@ -96,7 +97,7 @@ def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> dict[str, An
         "processes": ["-j", str(workers)],
         "local_cluster": ["--cluster", "local", "--workers", str(workers)],
     }
-    res: dict[str, Any] = {"sweep": str(sweep), "workers": workers, "repeats": repeats}
+    res: Json = {"sweep": str(sweep), "workers": workers, "repeats": repeats}
     res["cpus_available_before"] = parallel_capacity(workers)
     best: dict[str, tuple[float, dict[str, float]]] = {}
     results: dict[str, list[tuple[Any, ...]]] = {}

@@ -40,7 +40,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -158,7 +158,7 @@ class Plant(ABC):
                 )
         self.signals: dict[str, Signal] = {k: Constant(v) for k, v in DEFAULT_INPUTS.items()}
         self.signals.update(inputs)
-        self.stats: dict[str, Any] = {}
+        self.stats: dict[str, float] = {}  # steps, solver counts, seconds
         self.faults: dict[tuple[str, str], float] = {}  # active: (kind, target) -> value
         self._rolling: RollingStart | None = None
         self._state = InitialState()

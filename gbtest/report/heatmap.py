@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gbtest.report.svgplot import CHAR_W, FONT, _esc
+from gbtest.schema import Entry
 
 VERDICT_COLOURS = {"pass": "#4daf4a", "fail": "#e41a1c", "xfail": "#ffbf00", "error": "#984ea3"}
 EMPTY = "#eeeeee"  # no such variant in the run (filtered out, not run yet)
@@ -34,7 +35,7 @@ class HeatmapData:
     ids: list[list[str]]  # [row][col]: its id
 
 
-def cell_value(entry: dict[str, Any], value: str) -> Any:
+def cell_value(entry: Entry, value: str) -> Any:
     """A summary entry's value for a heat map: its verdict, its emergency-program entry (s,
     None: never), its wall time, or a KPI of its first FROM-TO shift (None: no such shift)."""
     if value in ("verdict", "emergency", "wall_s"):
@@ -55,13 +56,13 @@ def _key(v: Any) -> str:
 
 
 def heatmap_data(
-    entries: list[dict[str, Any]], sweep: str, layout: dict[str, Any], heatmap: dict[str, str]
+    entries: list[Entry], sweep: str, layout: Entry, heatmap: dict[str, str]
 ) -> HeatmapData:
     """The cells of one heat map of a sweep, from the run's summary entries."""
     axes: dict[str, list[Any]] = layout["axes"]
     rows_axis = heatmap["rows"]
     col_axes = [a for a in axes if a != rows_axis and len(axes[a]) > 1]
-    found: dict[tuple[str, tuple[str, ...]], dict[str, Any]] = {}
+    found: dict[tuple[str, tuple[str, ...]], Entry] = {}
     for e in entries:
         if e.get("sweep") != sweep:
             continue
@@ -166,7 +167,7 @@ def _scale_bar(x: float, y: float, lo: float, hi: float) -> list[str]:
     return out
 
 
-def sweep_sections(doc: dict[str, Any]) -> str:
+def sweep_sections(doc: Entry) -> str:
     """Every sweep of a run summary with its heat maps, as HTML."""
     parts = []
     for name, layout in doc.get("sweeps", {}).items():

@@ -8,12 +8,12 @@ from __future__ import annotations
 import html
 import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from gbtest.report.heatmap import sweep_sections
 from gbtest.report.svgplot import Panel, Shade, subplots
+from gbtest.schema import Entry
 from gbtest.scoring.kpis import DEFINITIONS
 from gbtest.scoring.signals import SignalSets, reference_sets
 from gbtest.trace import load_trace
@@ -34,9 +34,9 @@ section { margin-bottom: 2.5em; } svg { max-width: 100%; height: auto; }
 MAX_SWEEP_PLOTS = 24
 
 
-def plotted(entries: list[dict[str, Any]]) -> set[str]:
+def plotted(entries: list[Entry]) -> set[str]:
     """The entries that get plots in report.html (by name)."""
-    by_sweep: dict[str | None, list[dict[str, Any]]] = {}
+    by_sweep: dict[str | None, list[Entry]] = {}
     for e in entries:
         by_sweep.setdefault(e.get("sweep"), []).append(e)
     out = set()
@@ -49,7 +49,7 @@ def plotted(entries: list[dict[str, Any]]) -> set[str]:
     return out
 
 
-def _shades(shifts: list[dict[str, Any]], faults: list[dict[str, Any]]) -> list[Shade]:
+def _shades(shifts: list[Entry], faults: list[Entry]) -> list[Shade]:
     out: list[Shade] = []
     for s in shifts:
         out.append((s["t_command"], s["t_command"] + s["shift_s"], f"{s['frm']}-{s['to']}"))
@@ -61,8 +61,8 @@ def _shades(shifts: list[dict[str, Any]], faults: list[dict[str, Any]]) -> list[
 
 def scenario_plots(
     name: str,
-    shifts: list[dict[str, Any]],
-    faults: list[dict[str, Any]],
+    shifts: list[Entry],
+    faults: list[Entry],
     trace: dict[str, np.ndarray],
     sets: SignalSets | None = None,
 ) -> str:
@@ -106,7 +106,7 @@ def scenario_plots(
     return subplots(panels, name, width=1000)
 
 
-def _kpi_table(entry: dict[str, Any]) -> str:
+def _kpi_table(entry: Entry) -> str:
     shifts = entry.get("shifts", [])
     if not shifts:
         return ""
@@ -123,7 +123,7 @@ def _kpi_table(entry: dict[str, Any]) -> str:
     return f'<table class="kpi"><tr>{head}</tr>{"".join(rows)}</table>'
 
 
-def _against_table(entry: dict[str, Any]) -> str:
+def _against_table(entry: Entry) -> str:
     a = entry.get("against")
     if not a:
         return ""

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any
+
+from gbtest.schema import Entry
 
 
 def _classname(file: str) -> str:
@@ -15,7 +16,7 @@ def _classname(file: str) -> str:
     return ".".join(parent.parts) or "scenarios"
 
 
-def junit_xml(entries: list[dict[str, Any]]) -> str:
+def junit_xml(entries: list[Entry]) -> str:
     counts = {"tests": len(entries), "failures": 0, "errors": 0, "skipped": 0}
     total = 0.0
     suite = ET.Element("testsuite", name="gbtest")
@@ -50,7 +51,7 @@ def junit_xml(entries: list[dict[str, Any]]) -> str:
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode")
 
 
-def write_junit(out: Path, entries: list[dict[str, Any]]) -> None:
+def write_junit(out: Path, entries: list[Entry]) -> None:
     tmp = out / "junit.xml.tmp"
     tmp.write_text(junit_xml(entries))
     tmp.replace(out / "junit.xml")

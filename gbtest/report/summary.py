@@ -14,7 +14,6 @@ import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -22,6 +21,7 @@ from gbtest import __version__
 from gbtest.errors import InputError
 from gbtest.report.junit import write_junit
 from gbtest.run.runner import ScenarioResult
+from gbtest.schema import Entry
 from gbtest.scoring.kpis import DEFINITIONS
 from gbtest.trace import save_trace, trace_path
 
@@ -40,11 +40,11 @@ JOURNAL = "results.jsonl"
 WRITE_EVERY_S = 1.0
 
 
-def read_earlier(out: Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def read_earlier(out: Path) -> tuple[list[Entry], Entry]:
     """The entries of an earlier run in this folder (summary.json, then what the journal
     adds: a killed run's last results are there only), and its sweeps."""
-    entries: dict[str, dict[str, Any]] = {}
-    sweeps: dict[str, Any] = {}
+    entries: dict[str, Entry] = {}
+    sweeps: Entry = {}
     summary = out / "summary.json"
     if summary.is_file():
         try:
@@ -70,15 +70,15 @@ class SummaryWriter:
     def __init__(
         self,
         out: Path,
-        kept: Sequence[tuple[int, dict[str, Any]]] = (),
-        sweeps: dict[str, Any] | None = None,
+        kept: Sequence[tuple[int, Entry]] = (),
+        sweeps: Entry | None = None,
     ) -> None:
         """``kept``: (position, entry) of an earlier run that --resume keeps, in the file
         from the first write on, so that no moment leaves them out. ``sweeps``: the layout
         (axes, heat maps) of each sweep in the run, for the report. Positions order the
         entries (``session.resume``); an entry added without one goes after the others."""
         self.out = out
-        self.entries: list[dict[str, Any]] = []
+        self.entries: list[Entry] = []
         self._order: list[int] = []  # the scenarios' positions in the run, for a stable order
         self.write_s = 0.0  # wall time spent writing reports
         self.plots: dict[str, str] = {}  # scenario -> its plots, drawn where it ran
@@ -96,7 +96,7 @@ class SummaryWriter:
         self,
         r: ScenarioResult,
         position: int | None = None,
-        extra: dict[str, Any] | None = None,
+        extra: Entry | None = None,
     ) -> None:
         t0 = time.perf_counter()
         trace_file = r.trace_file or save_trace(trace_path(self.out, r.scenario.name), r.trace)
@@ -139,10 +139,10 @@ class SummaryWriter:
         message: str,
         trace: dict[str, np.ndarray] | None = None,
         position: int | None = None,
-        extra: dict[str, Any] | None = None,
+        extra: Entry | None = None,
     ) -> None:
         """``extra``: e.g. the variant's id, swept values and sweep, for its heat-map cell."""
-        entry: dict[str, Any] = {"name": name, "file": file, "verdict": "error", **(extra or {})}
+        entry: Entry = {"name": name, "file": file, "verdict": "error", **(extra or {})}
         entry["failures"] = [message]
         if trace is not None and len(trace.get("t", ())):
             # what was recorded before the run broke off stays
@@ -150,7 +150,7 @@ class SummaryWriter:
             entry["trace"] = str(path.relative_to(self.out))
         self._insert(position, entry)
 
-    def _insert(self, position: int | None, entry: dict[str, Any]) -> None:
+    def _insert(self, position: int | None, entry: Entry) -> None:
         pos = (self._order[-1] + 1 if self._order else 0) if position is None else position
         k = bisect.bisect_right(self._order, pos)
         self._order.insert(k, pos)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
 
+import can
 import numpy as np
 
 from gbtest.can.bus import BusSpec, parse_bus
@@ -22,6 +23,7 @@ from gbtest.run.closed_loop import ClosedLoop, LoopOptions
 from gbtest.run.io_unit import IoUnit
 from gbtest.run.start import rolling
 from gbtest.scenario.model import Scenario
+from gbtest.schema import Entry
 from gbtest.scoring.expectations import (
     Event,
     check_expectations,
@@ -29,8 +31,12 @@ from gbtest.scoring.expectations import (
     gear_name,
     settings,
 )
+from gbtest.scoring.golden import GoldenScore
 from gbtest.scoring.kpis import shift_kpis
 from gbtest.trace import Trace
+
+# solver and timing numbers of a run, and the digest of its trace
+Stats = dict[str, float | str]
 
 
 @dataclass
@@ -44,16 +50,16 @@ class ScenarioResult:
     events: list[Event] = field(default_factory=list)
     wall_s: float = 0.0
     emergency: float | None = None
-    stats: dict[str, Any] = field(default_factory=dict)
-    shifts: list[dict[str, Any]] = field(default_factory=list)  # KPIs per shift
+    stats: Stats = field(default_factory=dict)
+    shifts: list[Entry] = field(default_factory=list)  # KPIs per shift
     seed: int = 0  # the seed the run used
     controller: str = "none"  # the controller it ran against
     # written where the scenario ran (a worker process), so the trace need not travel back
-    trace_file: Any = None  # Path of the stored trace
+    trace_file: Path | None = None  # the stored trace
     plot_svg: str | None = None  # its plots for report.html
-    can_messages: list[Any] = field(default_factory=list)  # the closed loop's bus traffic
-    can_log: Any = None  # Path of the stored CAN log
-    against: dict[str, Any] | None = None  # deviations from the golden trace
+    can_messages: list[can.Message] = field(default_factory=list)  # the closed loop's bus traffic
+    can_log: Path | None = None  # the stored CAN log
+    against: GoldenScore | None = None  # deviations from the golden trace
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -87,7 +93,7 @@ def mode_events(trace: Trace, net: Network) -> list[Event]:
     return sorted(out)
 
 
-def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, dict[str, Any]]:
+def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, Stats]:
     net = load_network(sc.network, sc.inputs, vehicle_overrides(sc.vehicle))
     res = simulate(net, sc.duration, dt_out=1e-3)
     trace: Trace = {"t": res.t}
@@ -106,7 +112,7 @@ class LoopChoice:
     seed: int | None = None  # overrides the scenario's seed
 
 
-def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network, dict[str, Any]]:
+def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network, Stats]:
     """The plant driven by the scenario's input signals through the I/O unit (its electrical
     faults force the actuator inputs); the plant makes the plant faults' switches."""
     inject = Injection(sc.faults, seed)
@@ -133,7 +139,7 @@ def run_scenario(
     # scenario drives its actuators itself.
     controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
-    can_messages: list[Any] = []
+    can_messages: list[can.Message] = []
     seed = loop.seed if loop.seed is not None else sc.seed
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)

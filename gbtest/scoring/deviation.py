@@ -18,13 +18,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from gbtest.errors import InputError
+from gbtest.schema import Json
 
 Trace = dict[str, np.ndarray]
 Array = npt.NDArray[np.float64]
@@ -45,7 +45,7 @@ class SignalDeviation:
     violations: list[tuple[float, float]] = field(default_factory=list)  # s, outside the tube
     tol: float = 0.0  # value tolerance actually applied (signal units), for the report
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> Json:
         return {
             "rms": self.rms,
             "max": self.max,

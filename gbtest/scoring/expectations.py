@@ -21,7 +21,7 @@ Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one defin
 
 
 @cache
-def settings() -> dict[str, Any]:
+def settings() -> dict[str, Any]:  # reference/scoring.toml: tables by name, read unchecked
     return read_toml(reference_file("scoring.toml"), None)
 
 

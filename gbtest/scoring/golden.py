@@ -7,8 +7,9 @@ from __future__ import annotations
 import datetime
 import hashlib
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from gbtest.paths import safe_name
 from gbtest.plant.models import option_defaults
 from gbtest.scenario.ids import parameter_hash
 from gbtest.scenario.model import Scenario
+from gbtest.schema import Json
 from gbtest.scoring.deviation import compare_traces
 from gbtest.scoring.signals import reference_sets
 from gbtest.trace import load_trace, save_trace
@@ -29,7 +31,7 @@ QUANTA = {"t": 1e-6, "p/": 100.0, "w/": 1e-3, "a/": 1e-4, "gear/": 1.0}  # s, Pa
 BAR = 1e5
 
 
-def provenance(sc: Scenario, stats: dict[str, Any]) -> dict[str, Any]:
+def provenance(sc: Scenario, stats: Mapping[str, float | str]) -> Json:
     return {
         "scenario": sc.name,
         "scenario_file": sc.file,
@@ -44,10 +46,10 @@ def provenance(sc: Scenario, stats: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _solver(sc: Scenario) -> dict[str, Any]:
+def _solver(sc: Scenario) -> dict[str, float | str]:
     """The acausal solver settings the run used: the plant's defaults, and the scenario's
     [plant] options where it runs open loop (the closed loop takes the defaults)."""
-    used: dict[str, Any] = option_defaults("acausal")
+    used = option_defaults("acausal")
     if sc.controller == "none":
         used |= {k: v for k, v in sc.plant.items() if k in used}
     return used
@@ -91,7 +93,7 @@ def store(
     folder: Path,
     name: str,
     trace: dict[str, np.ndarray],
-    prov: dict[str, Any],
+    prov: Json,
     kept: tuple[str, ...] | None = None,
 ) -> Path:
 
@@ -102,7 +104,7 @@ def store(
     return path
 
 
-def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
+def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], Json] | None:
 
     npz, meta = folder / f"{safe_name(name)}.npz", folder / f"{safe_name(name)}.json"
     if not npz.is_file():
@@ -111,14 +113,24 @@ def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], dict[str, Any]
     return decode(load_trace(npz)), prov
 
 
+class GoldenScore(TypedDict):
+    """A run's deviations from its golden trace, as summary.json keeps them."""
+
+    parameters_match: bool  # the golden trace was built with these parameters
+    reference_built: object  # when (JSON: a string, or None where not recorded)
+    p_tol_bar: float
+    time_tol_s: float
+    signals: dict[str, Json]  # by signal: unit, rms, max, t_max, tube_ok, violations
+
+
 def score(
     trace: dict[str, np.ndarray],
     ref: dict[str, np.ndarray],
-    prov: dict[str, Any],
+    prov: Mapping[str, object],
     p_tol_bar: float = 0.3,
     time_tol_s: float = 0.01,
     scored: tuple[str, ...] | None = None,
-) -> dict[str, Any]:
+) -> GoldenScore:
     """Deviations of a run from its golden trace (of the ``scored`` signals, default the
     reference gearbox's); pressures in bar, speeds in rad/s."""
     signals = [s for s in scored or reference_sets().scored if s in trace and s in ref]
@@ -128,16 +140,17 @@ def score(
     a = {k: v[:n] for k, v in ref.items()}
     b = {k: v[:n] for k, v in trace.items() if k == "t" or k in signals}
     devs = compare_traces(a, b, signals, tols, time_tol=time_tol_s, labels=("golden", "run"))
-    out: dict[str, Any] = {
+    by_signal: dict[str, Json] = {}
+    out: GoldenScore = {
         "parameters_match": prov.get("parameters_sha256") == parameter_hash(),
         "reference_built": prov.get("built"),
         "p_tol_bar": p_tol_bar,
         "time_tol_s": time_tol_s,
-        "signals": {},
+        "signals": by_signal,
     }
     for name, d in devs.items():
         scale = BAR if name.startswith("p/") else 1.0
-        out["signals"][name] = {
+        by_signal[name] = {
             "unit": "bar" if name.startswith("p/") else "SI",
             "rms": d.rms / scale,
             "max": d.max / scale,

@@ -9,12 +9,12 @@ i = w_in / w_out; its move from the old to the new gear's ratio marks the inerti
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
 
 import numpy as np
 
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.network import Network
+from gbtest.schema import Json
 from gbtest.scoring.expectations import blocked, jerk, settings, shift_times
 
 RPM = 2.0 * np.pi / 60.0
@@ -56,7 +56,7 @@ class ShiftKpis:
     slip_energy_j: dict[str, float] = field(default_factory=dict)
     peak_slip_power_w: dict[str, float] = field(default_factory=dict)
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> Json:
         return asdict(self)
 
 

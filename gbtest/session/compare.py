@@ -12,7 +12,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from gbtest.hydraulics.circuit import load_circuit
 from gbtest.report.svgplot import subplots
 from gbtest.run.runner import run_scenario
 from gbtest.scenario.model import Scenario
+from gbtest.schema import Json
 from gbtest.scoring.deviation import SignalDeviation, compare_traces
 from gbtest.scoring.expectations import settings
 from gbtest.trace import Trace, save_trace
@@ -46,7 +47,7 @@ class Dip:
     def depth(self) -> float:
         return self.before - self.minimum
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> Json:
         return {
             "cylinder": self.cylinder,
             "filling": self.filling,
@@ -96,6 +97,18 @@ def compared_signals(a: Trace, b: Trace) -> list[str]:
     return sorted(k for k in a if k in b and k != "t" and k.startswith(prefixes))
 
 
+class ModelComparison(TypedDict):
+    """What ``compare_models`` measured: both traces, their deviations and the dips."""
+
+    scenario: Scenario
+    models: tuple[str, str]  # the reference first
+    traces: dict[str, Trace]
+    deviations: dict[str, SignalDeviation]
+    dips: dict[str, Dip]
+    wall: dict[str, float]  # s, each model's run
+    time_tol: float
+
+
 def compare_models(
     sc: Scenario,
     models: tuple[str, str] = ("acausal", "causal"),
@@ -103,7 +116,7 @@ def compare_models(
     time_tol: float = 0.01,
     dip_cylinder: str | None = None,
     dip_filling: str | None = None,
-) -> dict[str, Any]:
+) -> ModelComparison:
     """Run both models and measure their deviations (the first model is the reference);
     the dip of ``dip_cylinder``'s pressure while ``dip_filling`` fills (default: the
     ``[compare]`` choice of ``reference/scoring.toml``, the paper's Figs. 13/14)."""
@@ -129,7 +142,7 @@ def compare_models(
             "wall": wall, "time_tol": time_tol}  # fmt: skip
 
 
-def to_json(result: dict[str, Any]) -> dict[str, Any]:
+def to_json(result: ModelComparison) -> Json:
     sc: Scenario = result["scenario"]
     return {
         "scenario": sc.name,
@@ -143,7 +156,7 @@ def to_json(result: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def write(result: dict[str, Any], out: Path) -> list[Path]:
+def write(result: ModelComparison, out: Path) -> list[Path]:
     """Both traces (NPZ), compare.json, and the paper's Figs. 13/14 (p_A, p_E) as SVG."""
     out.mkdir(parents=True, exist_ok=True)
     files = []

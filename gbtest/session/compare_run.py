@@ -6,14 +6,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import InputError
 from gbtest.plant.models import MODELS
 from gbtest.report.summary import new_run_dir
 from gbtest.scenario.load import load_scenario
 from gbtest.scenario.model import Scenario
-from gbtest.session.compare import compare_models, write
+from gbtest.session.compare import ModelComparison, compare_models, write
 from gbtest.session.options import check_tolerances
 
 DEFAULT_SCENARIO = Path("scenarios/paper_n12.toml")
@@ -23,7 +22,7 @@ BAR = 1e5
 @dataclass(frozen=True)
 class Comparison:
     scenario: Scenario
-    result: dict[str, Any]  # as compare_models returns it
+    result: ModelComparison
     out: Path  # where its files are
 
 

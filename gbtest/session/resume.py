@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
+from gbtest.schema import Entry
 from gbtest.session.selection import Pick
 
 FINAL = ("pass", "fail", "xfail")  # verdicts a resumed run keeps; an error runs again
@@ -31,21 +31,21 @@ class Slot:
 
 @dataclass(frozen=True)
 class Kept(Slot):
-    entry: dict[str, Any]  # its earlier summary entry
+    entry: Entry  # its earlier summary entry
 
 
 @dataclass
 class Plan:
     todo: list[Slot] = field(default_factory=list)  # to run, in the files' order
     kept: list[Kept] = field(default_factory=list)  # selected, with a result that stands
-    left: list[tuple[int, dict[str, Any]]] = field(default_factory=list)  # not selected
+    left: list[tuple[int, Entry]] = field(default_factory=list)  # not selected
 
-    def entries(self) -> list[tuple[int, dict[str, Any]]]:
+    def entries(self) -> list[tuple[int, Entry]]:
         """The earlier entries the summary keeps, at their positions."""
         return [(k.position, k.entry) for k in self.kept] + self.left
 
 
-def plan(picks: Sequence[Pick], earlier: Sequence[dict[str, Any]], first: int = 0) -> Plan:
+def plan(picks: Sequence[Pick], earlier: Sequence[Entry], first: int = 0) -> Plan:
     """Split the selected variants into those to run and those whose earlier result
     (``earlier``: summary entries, each with its ``id``) stands. Without earlier entries
     every variant runs."""

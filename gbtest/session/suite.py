@@ -18,7 +18,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import GbtestError
 from gbtest.plant.models import MODELS
@@ -27,6 +26,7 @@ from gbtest.report.rerun import _rr as rerun_sdk
 from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
 from gbtest.run.runner import LoopChoice
 from gbtest.scenario.load import collect
+from gbtest.schema import Entry, Json
 from gbtest.session import resume
 from gbtest.session.executors import Executor, Outcome, make_executor
 from gbtest.session.options import bus_choice, check_tolerances, one_of
@@ -149,7 +149,7 @@ class Suite:
     plan: resume.Plan
     options: RunOptions  # the command line's part of the tasks, without the run folder
     executor: Executor
-    sweeps: dict[str, Any]  # each sweep's layout for the report, earlier ones included
+    sweeps: Json  # each sweep's layout for the report, earlier ones included
     t_start: float  # when the options were taken
 
 
@@ -176,8 +176,8 @@ def prepare(req: RunRequest) -> Suite:
         raise GbtestError(f"no scenario files in {' '.join(req.paths)}")
     if req.resume and req.out is None:
         raise GbtestError("--resume: name the run folder to resume with --out")
-    earlier: list[dict[str, Any]] = []
-    old_sweeps: dict[str, Any] = {}
+    earlier: list[Entry] = []
+    old_sweeps: Entry = {}
     if req.resume and req.out is not None:
         earlier, old_sweeps = read_earlier(req.out)
     options = RunOptions(choice, req.model, None, against, req.rerun)

@@ -20,7 +20,6 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -35,6 +34,8 @@ from gbtest.report.rerun import write_rrd
 from gbtest.run.runner import LoopChoice, ScenarioResult, run_scenario
 from gbtest.scenario.load import parse_scenario
 from gbtest.scenario.model import Scenario
+from gbtest.scenario.sweep import Swept
+from gbtest.schema import Doc
 from gbtest.scoring import golden
 from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, portable
@@ -57,10 +58,10 @@ class RunOptions:
 @dataclass(frozen=True)
 class Task:
     index: int  # position in the run's list of tasks
-    doc: dict[str, Any]  # the scenario document (a sweep variant's own)
+    doc: Doc  # the scenario document (a sweep variant's own)
     file: str  # where it came from, for messages
     name: str
-    variant: dict[str, Any]  # the swept values
+    variant: dict[str, Swept]  # the swept values
     run_id: str  # as the client derived it
     options: RunOptions
 
