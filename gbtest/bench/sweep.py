@@ -22,7 +22,6 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import GbtestError
 from gbtest.schema import Entry, Json
@@ -81,7 +80,7 @@ def task_timings(entries: list[Entry]) -> dict[str, float]:
     }
 
 
-def _results(out: Path) -> list[tuple[Any, ...]]:
+def _results(out: Path) -> list[tuple[object, ...]]:
     entries = json.loads((out / "summary.json").read_text())["scenarios"]
     return [
         (e["id"], e["verdict"], e.get("trace_sha256"), json.dumps(e.get("shifts"))) for e in entries
@@ -100,7 +99,7 @@ def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> Json:
     res: Json = {"sweep": str(sweep), "workers": workers, "repeats": repeats}
     res["cpus_available_before"] = parallel_capacity(workers)
     best: dict[str, tuple[float, dict[str, float]]] = {}
-    results: dict[str, list[tuple[Any, ...]]] = {}
+    results: dict[str, list[tuple[object, ...]]] = {}
     with tempfile.TemporaryDirectory(prefix="gbtest-bench-") as tmp:
         for _ in range(repeats):
             for mode, args in modes.items():

@@ -22,20 +22,25 @@ CELL_W, CELL_H, PAD = 64, 22, 8
 SCALE_H = 16  # px, one step of the value scale
 
 
+# A cell's value as its summary entry holds it (an Entry's, so Any: a verdict, a number, or
+# None where the entry has no value), or ... where no variant ran
+Cell = Any
+
+
 @dataclass
 class HeatmapData:
     sweep: str
     value: str
     rows_axis: str
     col_axes: list[str]
-    rows: list[Any]  # the row axis's values
-    cols: list[tuple[Any, ...]]  # the column axes' values, crossed
-    cells: list[list[Any]]  # [row][col]: verdict, number, None (no value) or ... (no variant)
+    rows: list[object]  # the row axis's values
+    cols: list[tuple[object, ...]]  # the column axes' values, crossed
+    cells: list[list[Cell]]  # [row][col]
     names: list[list[str]]  # [row][col]: the variant's name ("": no variant)
     ids: list[list[str]]  # [row][col]: its id
 
 
-def cell_value(entry: Entry, value: str) -> Any:
+def cell_value(entry: Entry, value: str) -> Cell:
     """A summary entry's value for a heat map: its verdict, its emergency-program entry (s,
     None: never), its wall time, or a KPI of its first FROM-TO shift (None: no such shift)."""
     if value in ("verdict", "emergency", "wall_s"):
@@ -44,14 +49,14 @@ def cell_value(entry: Entry, value: str) -> Any:
     frm, _, to = shift.partition("-")
     for s in entry.get("shifts", []):
         if s.get("frm") == frm and s.get("to") == to:
-            v: Any = s
+            v: object = s
             for part in path.split("."):
                 v = v.get(part) if isinstance(v, dict) else None
             return v
     return None
 
 
-def _key(v: Any) -> str:
+def _key(v: object) -> str:
     return json.dumps(v, sort_keys=True)
 
 
@@ -59,7 +64,7 @@ def heatmap_data(
     entries: list[Entry], sweep: str, layout: Entry, heatmap: dict[str, str]
 ) -> HeatmapData:
     """The cells of one heat map of a sweep, from the run's summary entries."""
-    axes: dict[str, list[Any]] = layout["axes"]
+    axes: dict[str, list[object]] = layout["axes"]
     rows_axis = heatmap["rows"]
     col_axes = [a for a in axes if a != rows_axis and len(axes[a]) > 1]
     found: dict[tuple[str, tuple[str, ...]], Entry] = {}
@@ -70,7 +75,7 @@ def heatmap_data(
         found[(_key(var.get(rows_axis)), tuple(_key(var.get(a)) for a in col_axes))] = e
     rows = list(axes.get(rows_axis, []))
     cols = list(itertools.product(*(axes[a] for a in col_axes)))
-    cells: list[list[Any]] = []
+    cells: list[list[Cell]] = []
     names: list[list[str]] = []
     ids: list[list[str]] = []
     for r in rows:
@@ -81,11 +86,11 @@ def heatmap_data(
     return HeatmapData(sweep, heatmap["value"], rows_axis, col_axes, rows, cols, cells, names, ids)
 
 
-def _label(axis: str, v: Any) -> str:
+def _label(axis: str, v: object) -> str:
     return str(v) if axis in ("scenario", "fault") else f"{axis.split('.')[-1]}={v}"
 
 
-def _colour(v: Any, lo: float, hi: float) -> str:
+def _colour(v: Cell, lo: float, hi: float) -> str:
     if v is ... or v is None:
         return EMPTY
     if isinstance(v, str):
@@ -94,11 +99,11 @@ def _colour(v: Any, lo: float, hi: float) -> str:
     return SCALE[min(len(SCALE) - 1, int(x * len(SCALE)))]
 
 
-def _finite(v: Any) -> bool:
+def _finite(v: object) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _text(v: Any) -> str:
+def _text(v: Cell) -> str:
     if v is ...:
         return ""
     if v is None:

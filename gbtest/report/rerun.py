@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from pathlib import Path
-from typing import Any
+from types import ModuleType
 
 import numpy as np
 
@@ -31,7 +31,7 @@ def entity(signal: str) -> str | None:
     return None
 
 
-def _rr() -> Any:
+def _rr() -> ModuleType:  # the rerun SDK, an optional extra imported where used
     try:
         import rerun as rr
     except ImportError:

@@ -16,7 +16,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from gbtest.plant.models import make_plant
 from gbtest.run.io_unit import FramePort, IoBus, IoUnit
 from gbtest.run.start import rolling
 from gbtest.scenario.model import MANUAL_GEAR
+from gbtest.schema import Doc
 from gbtest.signals import Signal
 from gbtest.trace import Trace
 
@@ -55,7 +56,7 @@ class HarnessPort(FramePort, Protocol):
 
 @dataclass
 class LoopOptions:
-    calibration: dict[str, Any] = field(default_factory=dict)  # overrides by table
+    calibration: Doc = field(default_factory=dict)  # overrides by table
     faults: list[FaultInstance] = field(default_factory=list)
     seed: int = 0  # for the faults that draw random numbers
     oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)

@@ -38,7 +38,9 @@ class Outcome:
     """What a worker returns: the result or the error, and where and when it ran."""
 
     index: int
-    result: Any = None  # what the job's function made (a ScenarioResult, a golden trace's path)
+    # what the job's function made (a ScenarioResult, a golden trace's path): the executors
+    # carry any job's result, and each caller reads the one its function makes
+    result: Any = None
     error: GbtestError | None = None
     files: dict[str, bytes] = field(default_factory=dict)  # shipped: path in the run folder
     worker: str = ""  # host:pid
