@@ -22,9 +22,9 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
 
 from gbtest.errors import GbtestError
+from gbtest.schema import Entry, Json
 
 
 def _burn(n: int) -> float:
@@ -58,7 +58,7 @@ def _run(sweep: Path, out: Path, args: list[str]) -> float:
     return wall
 
 
-def task_timings(entries: list[dict[str, Any]]) -> dict[str, float]:
+def task_timings(entries: list[Entry]) -> dict[str, float]:
     """From the summary entries' ``run`` records: the variants' summed compute time, the span
     from the first start to the last end, and the gaps between variants on each worker."""
     runs = [e["run"] for e in entries if e.get("run")]
@@ -80,14 +80,14 @@ def task_timings(entries: list[dict[str, Any]]) -> dict[str, float]:
     }
 
 
-def _results(out: Path) -> list[tuple[Any, ...]]:
+def _results(out: Path) -> list[tuple[object, ...]]:
     entries = json.loads((out / "summary.json").read_text())["scenarios"]
     return [
         (e["id"], e["verdict"], e.get("trace_sha256"), json.dumps(e.get("shifts"))) for e in entries
     ]
 
 
-def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> dict[str, Any]:
+def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> Json:
     """The sweep in-process, with -j workers and on a LocalCluster of that many workers;
     with repeats, the modes take turns and each keeps its fastest run (the machine may be
     shared: the slower runs are the ones something else got in the way of)."""
@@ -96,10 +96,10 @@ def bench_sweep(sweep: Path, workers: int = 2, repeats: int = 1) -> dict[str, An
         "processes": ["-j", str(workers)],
         "local_cluster": ["--cluster", "local", "--workers", str(workers)],
     }
-    res: dict[str, Any] = {"sweep": str(sweep), "workers": workers, "repeats": repeats}
+    res: Json = {"sweep": str(sweep), "workers": workers, "repeats": repeats}
     res["cpus_available_before"] = parallel_capacity(workers)
     best: dict[str, tuple[float, dict[str, float]]] = {}
-    results: dict[str, list[tuple[Any, ...]]] = {}
+    results: dict[str, list[tuple[object, ...]]] = {}
     with tempfile.TemporaryDirectory(prefix="gbtest-bench-") as tmp:
         for _ in range(repeats):
             for mode, args in modes.items():
