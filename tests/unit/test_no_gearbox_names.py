@@ -29,6 +29,7 @@ ALLOWED = {
         "gbtest/hydraulics/circuit.py", "gbtest/run/io_unit.py",
     )},
     ("gbtest/hydraulics/circuit.py", "A"): "the unit ampere of an EDS's currents",
+    ("gbtest/plant/faults.py", "A"): "the unit ampere of the EDS current offset fault",
 }  # fmt: skip
 
 
