@@ -34,6 +34,7 @@ from gbtest.equations import kernel
 from gbtest.hydraulics.circuit import (
     centrifugal_pressure,
     eds_setpoint,
+    pack_force,
     piloted_setpoint,
     piston_load,
     pump_flow,
@@ -57,10 +58,11 @@ from gbtest.mechanics.vehicle import road_load_torque
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import out_columns
 
-# Every helper below is inlined into the step (numba IR): called, a helper costs the reference
-# counts of its array arguments. The stick/slip iteration and the recording stay written out
-# in the loop: factored into helpers too, the step measured 1.7 times slower (the compiled
-# code of so many inlined bodies optimises worse), at the same results bit for bit.
+# The hydraulic stages below are inlined into the step (numba IR): called, a helper costs the
+# reference counts of its array arguments. The drivetrain's part (normal forces, loads, the
+# stick/slip iteration, the recording) is written out in the loop, calling the components'
+# equations: factored into inlined helpers too, the step measured up to 1.7 times slower (so
+# many inlined bodies in one loop compile to worse code), at the same results bit for bit.
 
 
 @njit(inline="always", error_model="numpy")
@@ -258,108 +260,6 @@ def _cylinders(
     return q_seal
 
 
-@njit(inline="always", error_model="numpy")
-def _normal_forces(
-    fn: np.ndarray,
-    xcyl: np.ndarray,
-    brake: float,
-    grade: float,
-    fint: np.ndarray,
-    freal: np.ndarray,
-    cyl_r: np.ndarray,
-) -> None:
-    """Each element's normal force (N): its cylinder's pack force, the brake pedal's share
-    of the brake's, or the vehicle's weight normal to the road."""
-    for k in range(fn.shape[0]):
-        src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
-        if src == L.SRC_CYLINDER:
-            x = xcyl[idx]
-            st = cyl_r[idx, L.CYL_STROKE]
-            fn[k] = cyl_r[idx, L.CYL_K_PACK] * (x - st) if x > st else 0.0
-        elif src == L.SRC_BRAKE:
-            fn[k] = freal[k, L.FR_FN_MAX] * brake
-        else:
-            fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
-
-
-@njit(inline="always", error_model="numpy")
-def _loads(
-    F: np.ndarray,
-    w: np.ndarray,
-    phi: np.ndarray,
-    pedal: float,
-    t_req: float,
-    grade: float,
-    p_pump: float,
-    eng_i: np.ndarray,
-    eng_r: np.ndarray,
-    eng_tab: np.ndarray,
-    conv_i: np.ndarray,
-    conv_tab: np.ndarray,
-    veh_i: np.ndarray,
-    veh_r: np.ndarray,
-    sd_i: np.ndarray,
-    sd_r: np.ndarray,
-    pump_i: np.ndarray,
-    pump_r: np.ndarray,
-) -> None:
-    """The drivetrain's load torques on each shaft (N·m): engine, converter, road load,
-    spring-dampers and the pump's drive."""
-    F[:] = 0.0
-    es = eng_i[L.ENG_SHAFT]
-    F[es] += engine_torque(
-        w[es], pedal, t_req,
-        eng_tab[L.ENG_TAB_FULL], eng_tab[L.ENG_TAB_FULL + 1], eng_i[L.ENG_N_FULL],
-        eng_tab[L.ENG_TAB_DRAG], eng_tab[L.ENG_TAB_DRAG + 1], eng_i[L.ENG_N_DRAG],
-        eng_tab[L.ENG_TAB_PEDAL], eng_tab[L.ENG_TAB_PEDAL + 1], eng_i[L.ENG_N_PEDAL],
-        eng_r[L.ENG_W_STALL], eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE],
-    )[0]  # fmt: skip
-    imp, tur = conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE]
-    tp, tt = converter_torques(
-        w[imp], w[tur],
-        conv_tab[L.CONV_TAB_CAPACITY], conv_tab[L.CONV_TAB_CAPACITY + 1], conv_i[L.CONV_N_CAPACITY],
-        conv_tab[L.CONV_TAB_RATIO], conv_tab[L.CONV_TAB_RATIO + 1], conv_i[L.CONV_N_RATIO],
-    )  # fmt: skip
-    F[imp] -= tp
-    F[tur] += tt
-    vs = veh_i[L.VEH_SHAFT]
-    F[vs] += road_load_torque(
-        w[vs], grade, veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS], veh_r[L.VEH_CW_AREA],
-        veh_r[L.VEH_RHO_AIR],
-    )  # fmt: skip
-    for s in range(sd_i.shape[0]):
-        ia, ib = sd_i[s, L.SD_A], sd_i[s, L.SD_B]
-        pa = phi[ia] if ia >= 0 else 0.0
-        wa = w[ia] if ia >= 0 else 0.0
-        tau = spring_damper_torque(
-            phi[ib] - pa, w[ib] - wa, sd_r[s, L.SD_C], sd_r[s, L.SD_D], sd_r[s, L.SD_PHI_REL0]
-        )
-        if ia >= 0:
-            F[ia] += tau
-        F[ib] -= tau
-    F[pump_i[L.PUMP_SHAFT]] -= pump_torque(pump_r[L.PUMP_TORQUE], p_pump)
-
-
-@njit(inline="always", error_model="numpy")
-def _engage(fn: np.ndarray, w: np.ndarray, modes: np.ndarray, fint: np.ndarray) -> bool:
-    """Clutches and brakes without normal force are free; those whose force rose engage.
-    Whether any mode changed."""
-    changed = False
-    for k in range(fn.shape[0]):
-        if fint[k, L.FI_ONE_WAY] != 0:
-            continue
-        if fn[k] <= 0.0:
-            if modes[k] != FREE:
-                modes[k] = FREE
-                changed = True
-        elif modes[k] == FREE:
-            ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
-            wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
-            modes[k] = engaging_mode(wr)
-            changed = True
-    return changed
-
-
 @kernel
 def run_steps(
     nsteps: int,
@@ -463,15 +363,61 @@ def _steps(
             continue  # the drivetrain stands still in time: a start settles its valves
 
         # --- drivetrain: normal forces, loads, friction modes and the step ------------------
-        _normal_forces(
-            fn, xcyl, inputs[step, L.IN_BRAKE], inputs[step, L.IN_GRADE], fint, freal, cyl_r
-        )
-        _loads(
-            F, w, phi, inputs[step, L.IN_PEDAL], inputs[step, L.IN_T_REQUEST],
-            inputs[step, L.IN_GRADE], pnode[line],
-            eng_i, eng_r, eng_tab, conv_i, conv_tab, veh_i, veh_r, sd_i, sd_r, pump_i, pump_r,
+        brake, grade = inputs[step, L.IN_BRAKE], inputs[step, L.IN_GRADE]
+        for k in range(nf):
+            src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
+            if src == L.SRC_CYLINDER:
+                fp = pack_force(xcyl[idx], cyl_r[idx, L.CYL_STROKE], cyl_r[idx, L.CYL_K_PACK])[0]
+                fn[k] = max(fp, 0.0)  # the pack presses the plates; the back stop does not
+            elif src == L.SRC_BRAKE:
+                fn[k] = freal[k, L.FR_FN_MAX] * brake
+            else:
+                fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
+        F[:] = 0.0
+        es = eng_i[L.ENG_SHAFT]
+        F[es] += engine_torque(
+            w[es], inputs[step, L.IN_PEDAL], inputs[step, L.IN_T_REQUEST],
+            eng_tab[L.ENG_TAB_FULL], eng_tab[L.ENG_TAB_FULL + 1], eng_i[L.ENG_N_FULL],
+            eng_tab[L.ENG_TAB_DRAG], eng_tab[L.ENG_TAB_DRAG + 1], eng_i[L.ENG_N_DRAG],
+            eng_tab[L.ENG_TAB_PEDAL], eng_tab[L.ENG_TAB_PEDAL + 1], eng_i[L.ENG_N_PEDAL],
+            eng_r[L.ENG_W_STALL], eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE],
+        )[0]  # fmt: skip
+        imp, tur = conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE]
+        tp, tt = converter_torques(
+            w[imp], w[tur],
+            conv_tab[L.CONV_TAB_CAPACITY], conv_tab[L.CONV_TAB_CAPACITY + 1],
+            conv_i[L.CONV_N_CAPACITY],
+            conv_tab[L.CONV_TAB_RATIO], conv_tab[L.CONV_TAB_RATIO + 1], conv_i[L.CONV_N_RATIO],
         )  # fmt: skip
-        changed = _engage(fn, w, modes, fint)
+        F[imp] -= tp
+        F[tur] += tt
+        vs = veh_i[L.VEH_SHAFT]
+        F[vs] += road_load_torque(
+            w[vs], grade, veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS], veh_r[L.VEH_CW_AREA],
+            veh_r[L.VEH_RHO_AIR],
+        )  # fmt: skip
+        for s in range(sd_i.shape[0]):
+            ia, ib = sd_i[s, L.SD_A], sd_i[s, L.SD_B]
+            pa = phi[ia] if ia >= 0 else 0.0
+            wa = w[ia] if ia >= 0 else 0.0
+            tau = spring_damper_torque(
+                phi[ib] - pa, w[ib] - wa, sd_r[s, L.SD_C], sd_r[s, L.SD_D], sd_r[s, L.SD_PHI_REL0]
+            )
+            if ia >= 0:
+                F[ia] += tau
+            F[ib] -= tau
+        F[pump_i[L.PUMP_SHAFT]] -= pump_torque(pump_r[L.PUMP_TORQUE], pnode[line])
+        changed = False
+        for k in range(nf):
+            if fint[k, L.FI_ONE_WAY] == 0:  # clutch / brake
+                if fn[k] <= 0.0:
+                    if modes[k] != FREE:
+                        modes[k] = FREE
+                        changed = True
+                elif modes[k] == FREE:
+                    ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
+                    modes[k] = engaging_mode(w[ib] - (w[ia] if ia >= 0 else 0.0))
+                    changed = True
         broke = 0
         settled = False
         for _it in range(2 * nf + 2):

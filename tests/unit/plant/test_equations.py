@@ -21,6 +21,7 @@ from gbtest.equations import interp
 from gbtest.hydraulics.circuit import (
     centrifugal_pressure,
     eds_setpoint,
+    pack_force,
     piloted_setpoint,
     piston_load,
     pump_flow,
@@ -138,7 +139,7 @@ def test_no_component_equation_is_written_in_the_kernel() -> None:
     for fn in (engine_torque, converter_torques, road_load_torque, spring_damper_torque,
                holding_capacity, engaging_mode, orifice_flow, pump_flow, pump_torque,
                eds_setpoint, regulator_setpoint, piloted_setpoint, centrifugal_pressure,
-               piston_load, mu_linear):  # fmt: skip
+               piston_load, pack_force, mu_linear):  # fmt: skip
         assert fn.__name__ in called, fn.__name__
     # the literal g and 2π and the pedal map's idle law are not repeated
     assert "9.80665" not in src and "2.0 * math.pi" not in src and "ENG_K_IDLE] * (" not in src
