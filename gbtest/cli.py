@@ -29,7 +29,7 @@ from gbtest.session.diff import diff_runs
 from gbtest.session.folders import open_recordings, rebuild_report
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
-from gbtest.session.selection import survey
+from gbtest.session.selection import scenario_files, survey
 
 app = typer.Typer(
     help="gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers. "
@@ -117,7 +117,7 @@ def run(
         typer.Option(
             "-k",
             help="Run only scenarios whose name or tags contain this text, or whose id "
-            "starts with it.",
+            "starts with it (selecting none is an error, exit 2).",
         ),
     ] = None,
     variant: Annotated[
@@ -308,9 +308,9 @@ def check(
 ) -> None:
     """Validate scenario files without running them: one line per error.
 
-    Exit code 0 when every file is valid, 2 when one is not.
+    Exit code 0 when every file is valid, 2 when one is not or the paths name none.
     """
-    files = _guarded(lambda: collect(paths))
+    files = _guarded(lambda: scenario_files(paths))
     bad = 0
     for s in survey(files):
         if s.error is not None:

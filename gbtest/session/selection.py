@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gbtest.errors import GbtestError
+from gbtest.scenario.load import collect
 from gbtest.scenario.model import Scenario
 from gbtest.session.matrix import SweepInfo, Variant, load_variants
 
@@ -34,6 +35,15 @@ class Surveyed:
     variants: list[Variant] = field(default_factory=list)
     sweep: SweepInfo | None = None  # None: a plain scenario (or a bad file)
     error: GbtestError | None = None
+
+
+def scenario_files(paths: Sequence[str]) -> list[Path]:
+    """The scenario files the paths name (files, folders, patterns). Nothing to do is an
+    error (exit 2), not a pass: a CI job pointed at the wrong folder must not go green."""
+    files = collect(list(paths))
+    if not files:
+        raise GbtestError(f"no scenario files in {' '.join(paths)}")
+    return files
 
 
 def survey(files: Sequence[Path]) -> Iterator[Surveyed]:

@@ -25,12 +25,11 @@ from gbtest.report.html import MAX_SWEEP_PLOTS, build_html
 from gbtest.report.rerun import _rr as rerun_sdk
 from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
 from gbtest.run.runner import LoopChoice
-from gbtest.scenario.load import collect
 from gbtest.schema import Entry, Json
 from gbtest.session import resume
 from gbtest.session.executors import Executor, Outcome, make_executor
 from gbtest.session.options import bus_choice, check_tolerances, one_of
-from gbtest.session.selection import Loaded, Pick, load_files, select
+from gbtest.session.selection import Loaded, Pick, load_files, scenario_files, select
 from gbtest.session.variant import RunOptions, Task, how, run_task
 
 CONTROLLERS = ("virtual", "hardware")
@@ -171,9 +170,7 @@ def prepare(req: RunRequest) -> Suite:
             raise GbtestError(f"--against: no folder {req.against}")
         check_tolerances(req.p_tol, req.time_tol)
         against = (req.against, req.p_tol, req.time_tol)
-    files = collect(req.paths)
-    if not files:
-        raise GbtestError(f"no scenario files in {' '.join(req.paths)}")
+    files = scenario_files(req.paths)
     if req.resume and req.out is None:
         raise GbtestError("--resume: name the run folder to resume with --out")
     earlier: list[Entry] = []
@@ -192,6 +189,9 @@ def prepare(req: RunRequest) -> Suite:
     if wanted and not picks:
         raise GbtestError(f"--variant: no variant with id {', '.join(wanted)} in "
                           f"{' '.join(req.paths)}")  # fmt: skip
+    if req.keyword and not picks and not loaded.bad:
+        raise GbtestError(f"-k {req.keyword!r}: selects none of the {len(loaded.variants)} "
+                          f"scenarios in {' '.join(req.paths)} (name, tag or id)")  # fmt: skip
     planned = resume.plan(picks, earlier, first=len(loaded.bad))
     hardware = choice.controller == "hardware" or any(
         s.pick.scenario.controller == "hardware" for s in planned.todo

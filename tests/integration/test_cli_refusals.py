@@ -107,3 +107,20 @@ def test_compare_refuses_a_folder_and_bad_tolerances() -> None:
     assert res.exit_code == 2 and "is a folder" in res.stderr
     res = CliRunner().invoke(app, ["compare", "acausal", "causal", "--time-tol", "0"])
     assert res.exit_code == 2 and "--time-tol: expected a time > 0 s" in res.stderr
+
+
+def test_nothing_to_do_is_an_error_not_a_pass(tmp_path: Path) -> None:
+    """A CI job pointed at an empty folder, or a -k that selects nothing, must not go green."""
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for args in (["check", str(empty)], ["run", str(empty), "--out", str(tmp_path / "r1")]):
+        res = CliRunner().invoke(app, args)
+        assert res.exit_code == 2, (args, res.output)
+        assert res.stderr.strip() == f"gbtest: error: no scenario files in {empty}", res.stderr
+    out = tmp_path / "r2"
+    res = CliRunner().invoke(app, ["run", str(ROOT / "scenarios"), "-k", "no-such-name",
+                                   "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "-k 'no-such-name': selects none of the" in lines[0], lines
+    assert not out.exists()  # refused before anything is written
