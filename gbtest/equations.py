@@ -29,9 +29,10 @@ Fn = TypeVar("Fn", bound=Callable[..., Any])
 Values = Sequence[float] | NDArray[np.float64]  # a table: a list in Python, an array compiled
 
 # numba's SSA self-check flags the loop variables of an equation inlined into an inlined
-# function (numba issue 7802: a pedantic warning). The kernel's results are held bit for bit
-# to the traces of the kernel written without equations (tests/unit/plant/test_equations.py),
-# so the warning says nothing a user could act on.
+# function (numba issue 7802: a pedantic warning). Each equation compiled is held bit for bit
+# to its Python run (tests/unit/plant/test_equations.py), and the kernel's traces matched the
+# kernel written without equations bit for bit when they were introduced, so the warning says
+# nothing a user could act on.
 warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
 
 _SOURCES: set[str] = set()  # the files that hold equations

@@ -45,25 +45,21 @@ class Actuators:
     wires: list[Wire]
     lockup: tuple[str, str] | None = None  # (frame, signal) of the lock-up mode
     by_signal: dict[tuple[str, str], Wire] = field(default_factory=dict)
+    frames: list[str] = field(default_factory=list)  # the actuator frames, in table order
+    flags: set[str] = field(default_factory=set)  # the diagnosis flags of the output stages
 
     def __post_init__(self) -> None:
+        # derived once: encode and decode run every controller cycle
         self.by_signal = {(w.frame, w.signal): w for w in self.wires}
+        named = [w.frame for w in self.wires] + ([self.lockup[0]] if self.lockup else [])
+        self.frames = list(dict.fromkeys(named))
+        self.flags = {f for w in self.wires for f in (w.open_load, w.short)}
 
     def names(self, kind: str) -> list[str]:
         return [w.actuator for w in self.wires if w.kind == kind]
 
     def wire(self, actuator: str) -> Wire:
         return next(w for w in self.wires if w.actuator == actuator)
-
-    @property
-    def frames(self) -> list[str]:
-        """The actuator frames, in the order the table first names them."""
-        named = [w.frame for w in self.wires] + ([self.lockup[0]] if self.lockup else [])
-        return list(dict.fromkeys(named))
-
-    @property
-    def flags(self) -> set[str]:
-        return {f for w in self.wires for f in (w.open_load, w.short)}
 
     def encode(
         self,

@@ -57,6 +57,13 @@ def engaging_mode(w_rel: float) -> int:
 
 
 @equation
+def sliding_torque(cgeo: float, fn: float, mu: float) -> float:
+    """The size of a sliding element's torque, MSL tau = cgeo·fn·mu (N·m; cgeo in m, fn in N);
+    zero without normal force. It opposes the slip."""
+    return cgeo * fn * mu if fn > 0.0 else 0.0
+
+
+@equation
 def holding_capacity(peak: float, mu0: float, cgeo: float, fn: float) -> float:
     """Largest torque a stuck clutch or brake holds, N·m: peak · mu(0) · cgeo · max(fn, 0)."""
     return peak * mu0 * cgeo * max(fn, 0.0)
@@ -121,23 +128,30 @@ class FrictionElement:
     def fn(self, t: float) -> float:
         return self.fn_max * self.f_normalized.value(t)
 
-    def tau0(self, t: float) -> float:
-        """Sliding torque at zero slip, N·m (0 when free)."""
-        return self.mu(0.0) * self.cgeo * max(self.fn(t), 0.0)
+    @property
+    def holding_peak(self) -> float:
+        """Static over kinetic friction at zero slip as the element holds. MSL jumps from a
+        freewheel's low capacity to peak·tau0 on engagement; a normal force that rises from
+        zero (a cylinder filling) would then release the freewheel for an instant, so a
+        one-way clutch holds at least 1 + OWC_EPS0 times its sliding torque."""
+        return max(self.peak, 1.0 + OWC_EPS0) if self.one_way else self.peak
+
+    @property
+    def release_torque(self) -> float:
+        """A freewheel's own release threshold without normal force, N·m (not a lining: no
+        mu_factor)."""
+        return OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
 
     def tau0_max(self, t: float, free: bool) -> float:
         """Largest torque the element holds while stuck, N·m."""
         if self.one_way:
-            # the freewheel's own release threshold: not a lining, so no mu_factor
-            low = OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
+            low = self.release_torque
             if free:
                 return low
-            # MSL jumps from the low capacity to peak·tau0 on engagement; a normal force that
-            # rises from zero (a cylinder filling) would then release the freewheel for an
-            # instant, so the capacity stays at least the disengaged one.
-            peak = max(self.peak, 1.0 + OWC_EPS0)
-            return max(holding_capacity(peak, self.mu(0.0), self.cgeo, self.fn(t)), low)
-        return holding_capacity(self.peak, self.mu(0.0), self.cgeo, self.fn(t))
+            return max(
+                holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t)), low
+            )
+        return holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t))
 
     def sliding_torque(self, t: float, w_rel: float, mode: int) -> float:
         """MSL ``tau = cgeo * fn * mu`` with the sign of the sliding direction, N·m."""
@@ -145,9 +159,9 @@ class FrictionElement:
         if mode == FREE or fn <= 0.0:
             return 0.0
         if mode == FORWARD:
-            return self.cgeo * fn * self.mu(w_rel)
+            return sliding_torque(self.cgeo, fn, self.mu(w_rel))
         if mode == BACKWARD:
-            return -self.cgeo * fn * self.mu(-w_rel)
+            return -sliding_torque(self.cgeo, fn, self.mu(-w_rel))
         return 0.0
 
     def sliding_slope(self, t: float, w_rel: float, mode: int) -> float:

@@ -52,6 +52,7 @@ from gbtest.mechanics.friction import (
     engaging_mode,
     holding_capacity,
     mu_linear,
+    sliding_torque,
 )
 from gbtest.mechanics.loads import spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_torque
@@ -265,15 +266,11 @@ def run_steps(
     nsteps: int,
     h: float,
     step0: int,
-    state: tuple[
-        np.ndarray, ...
-    ],  # w, phi, modes, xcyl, pcmd, pnode, pcyl, mv_s (updated in place)
+    state: tuple[np.ndarray, ...],  # w phi modes xcyl pcmd pnode pcyl mv_s, updated in place
     inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
-    modes_ops: tuple[
-        np.ndarray, ...
-    ],  # A_all, B_all, P_all, G_all: the operators of every configuration
+    modes_ops: tuple[np.ndarray, ...],  # A_all B_all P_all G_all: every configuration's
     nc: int,
-    model: tuple[np.ndarray, ...],  # the packed model, in the order of causal_pack.KERNEL_ARRAYS
+    model: tuple[np.ndarray, ...],  # the packed model, in causal_pack.KERNEL_ARRAYS' order
     pl2: float,
     out: np.ndarray,  # [nsteps // out_stride, nout]
     out_stride: int,
@@ -282,8 +279,8 @@ def run_steps(
     frozen: bool = False,  # hydraulics only: speeds, angles and modes held, nothing recorded
 ) -> None:
     """Step the plant nsteps times from step0 (step h, s), recording every out_stride-th."""
-    # The loop takes its arrays one by one, as numba passes arrays best (mypy cannot see the
-    # tuples' lengths: they are the layout's).
+    # Callers hand over three tuples; the loop names each array (mypy cannot see the tuples'
+    # lengths: they are the layout's).
     _steps(  # type: ignore[call-arg]
         nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out,  # type: ignore[arg-type]
         out_stride, out_phase, unsettled, frozen,
@@ -433,11 +430,9 @@ def _steps(
                     ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
                     if md == FORWARD:
-                        tau = freal[k, L.FR_CGEO] * fn[k] * _mu(fmu, k, wr)
+                        tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, wr))
                     else:
-                        tau = -freal[k, L.FR_CGEO] * fn[k] * _mu(fmu, k, -wr)
-                    if fn[k] <= 0.0:
-                        tau = 0.0
+                        tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, -wr))
                     if ia >= 0:
                         Ft[ia] += tau
                     Ft[ib] -= tau
@@ -539,9 +534,9 @@ def _steps(
                         s_ += Bm[nc + k, j] * Ft[j]
                     tau = s_
                 elif md == FORWARD:
-                    tau = freal[k, L.FR_CGEO] * max(fn[k], 0.0) * _mu(fmu, k, wr)
+                    tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, wr))
                 elif md == BACKWARD:
-                    tau = -freal[k, L.FR_CGEO] * max(fn[k], 0.0) * _mu(fmu, k, -wr)
+                    tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, -wr))
                 else:
                     tau = 0.0
                 col = c_elements + L.OUT_ELEMENT_WIDTH * k

@@ -28,7 +28,7 @@ from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder, Eds, Mv, Pump
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
-from gbtest.mechanics.friction import BACKWARD, FORWARD, OWC_EPS0, STUCK, FrictionElement
+from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK, FrictionElement
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
@@ -102,10 +102,8 @@ def pack_friction(
     """Row k of the friction arrays from element e as it is now (its faults included): a
     failed freewheel is a plain brake, a mu_factor scales the mu table."""
     fint[k, L.FI_ONE_WAY] = 1 if e.one_way else 0
-    low = OWC_EPS0 * e.mu_pos(0.0) * e.cgeo * e.fn_max  # the freewheel's, not the lining's
-    peak = max(e.peak, 1.0 + OWC_EPS0) if e.one_way else e.peak
-    freal[k, L.FR_CGEO], freal[k, L.FR_PEAK] = e.cgeo, peak
-    freal[k, L.FR_FN_MAX], freal[k, L.FR_LOW] = e.fn_max, low
+    freal[k, L.FR_CGEO], freal[k, L.FR_PEAK] = e.cgeo, e.holding_peak
+    freal[k, L.FR_FN_MAX], freal[k, L.FR_LOW] = e.fn_max, e.release_torque
     npts = len(e.mu_pos.w)
     fmu[k, L.MU_N] = npts
     fmu[k, L.MU_W : L.MU_W + npts] = e.mu_pos.w

@@ -5,7 +5,6 @@ follows an edit of any equation file."""
 from __future__ import annotations
 
 import ast
-import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -31,9 +30,10 @@ from gbtest.hydraulics.circuit import (
 from gbtest.hydraulics.oil import orifice_flow
 from gbtest.mechanics.converter import converter_torques
 from gbtest.mechanics.engine import engine_torque
-from gbtest.mechanics.friction import engaging_mode, holding_capacity, mu_linear
+from gbtest.mechanics.friction import engaging_mode, holding_capacity, mu_linear, sliding_torque
 from gbtest.mechanics.loads import spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_torque
+from gbtest.plant import causal_kernel
 
 RNG = np.random.default_rng(7)
 FULL = ([0.0, 100.0, 300.0, 600.0], [200.0, 350.0, 420.0, 380.0])
@@ -73,6 +73,7 @@ def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
         (converter_torques, lambda: (u(-50.0, 400.0), u(-50.0, 400.0), *CAP, 4, *RATIO, 4)),
         (mu_linear, lambda: (*MU, 0, 0, 3, u(-10.0, 400.0))),
         (holding_capacity, lambda: (1.2, 0.13, 0.9, u(-100.0, 5000.0))),
+        (sliding_torque, lambda: (0.9, u(-100.0, 5000.0), u(0.08, 0.14))),
         (engaging_mode, lambda: (u(-1e-7, 1e-7),)),
         (road_load_torque, lambda: (u(-20.0, 200.0), u(-0.3, 0.3), 1800.0, 0.31, 0.7, 1.2)),
         (spring_damper_torque, lambda: (u(-1.0, 1.0), u(-50.0, 50.0), 1e4, 20.0, 0.01)),
@@ -137,19 +138,18 @@ def test_no_component_equation_is_written_in_the_kernel() -> None:
     called = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)
               and isinstance(n.func, ast.Name)}  # fmt: skip
     for fn in (engine_torque, converter_torques, road_load_torque, spring_damper_torque,
-               holding_capacity, engaging_mode, orifice_flow, pump_flow, pump_torque,
-               eds_setpoint, regulator_setpoint, piloted_setpoint, centrifugal_pressure,
-               piston_load, pack_force, mu_linear):  # fmt: skip
+               holding_capacity, sliding_torque, engaging_mode, orifice_flow, pump_flow,
+               pump_torque, eds_setpoint, regulator_setpoint, piloted_setpoint,
+               centrifugal_pressure, piston_load, pack_force, mu_linear):  # fmt: skip
         assert fn.__name__ in called, fn.__name__
     # the literal g and 2π and the pedal map's idle law are not repeated
     assert "9.80665" not in src and "2.0 * math.pi" not in src and "ENG_K_IDLE] * (" not in src
+    assert "FR_CGEO] * fn" not in src  # the sliding torque is friction's equation
 
 
 def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
     """numba stamps a cached kernel with its own file only; gbtest's stamp adds every file
     that holds an equation, so an edited component recompiles the kernel."""
-    from gbtest.plant import causal_kernel
-
     locator = equations._InTreeLocator(causal_kernel.run_steps.py_func, causal_kernel.__file__)
     before = locator.get_source_stamp()
     eq_file = next(iter(sorted(equations._SOURCES)))
@@ -160,4 +160,4 @@ def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
     finally:
         os.utime(eq_file, (st.st_atime, st.st_mtime))
     assert locator.get_source_stamp() == before
-    assert math.isfinite(len(equations._SOURCES)) and len(equations._SOURCES) >= 8
+    assert len(equations._SOURCES) >= 8
