@@ -405,7 +405,8 @@ def compare(
 
     Per signal: RMS and maximum deviation, the time window of the largest deviation and the
     tolerance-tube verdict; plus the dip of p_A while E fills (the load effect only the
-    acausal model shows). Writes both traces, compare.json and pA_pE.svg (the paper's
+    acausal model shows; the cylinders are reference/scoring.toml's [compare], and a gearbox
+    without them has no dip). Writes both traces, compare.json and pA_pE.svg (the paper's
     Figs. 13/14). SI units in JSON; bar in the table.
     """
     done = _guarded(lambda: run_comparison(reference, other, scenario, out, p_tol, time_tol))
@@ -429,7 +430,7 @@ def compare(
             f"{dip.depth / 1e5:.3f} bar at {dip.t_min:.3f} s "
             f"(fill {dip.t_start:.3f}-{dip.t_end:.3f} s)"
         )
-    typer.echo(f"traces, compare.json and pA_pE.svg in {done.out}")
+    typer.echo(f"{', '.join(f.name for f in done.files)} in {done.out}")
 
 
 @reference_app.command("build")
@@ -472,10 +473,18 @@ def egs(
     duration: Annotated[
         float | None, typer.Option("--duration", help="Stop after this many seconds.")
     ] = None,
+    circuit: Annotated[
+        Path | None,
+        typer.Option(
+            "--circuit",
+            help="Hydraulic circuit whose controller to serve: its DBC, actuator table and "
+            "calibration (default: reference/hydraulics/zf5hp24.toml).",
+        ),
+    ] = None,
 ) -> None:
     """Run gbtest's virtual EGS as a CAN node in real time (until Ctrl-C), e.g. for
     `gbtest run --controller hardware` in another process or on a bench."""
-    node = _guarded(lambda: open_node(bus, bitrate, config))
+    node = _guarded(lambda: open_node(bus, bitrate, config, circuit))
     typer.echo(
         f"virtual EGS on {node.spec}, {1 / node.cal.cycle_s:.0f} Hz; Ctrl-C stops it", err=True
     )

@@ -36,6 +36,8 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
         "simulated_s": T,
         "causal_step_s": p.h,
         "causal_rtf": causal_rtf,
+        # the fastest run: on a shared machine the least disturbed, the one to compare
+        "causal_rtf_best": T / min(walls),
         "causal_kernel_rtf": T / statistics.median(kernels),
         "causal_us_per_step": 1e6 * statistics.median(kernels) / p.stats["steps"],
         "causal_first_run_s": first_s,

@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
+import scipy
 
 from gbtest.errors import SimulationError
 from gbtest.hydraulics.actuation import Actuation
@@ -135,7 +135,7 @@ class AcausalHydraulics:
             Jh[nq:] = 0.0
             return Jh
 
-        sol = solve_ivp(
+        sol = scipy.integrate.solve_ivp(
             rhs, (0.0, seconds), self.y0(), method="BDF", jac=jac, rtol=rtol, atol=self.atol()
         )
         if sol.status < 0:

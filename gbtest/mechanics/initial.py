@@ -25,7 +25,7 @@ from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
+import scipy
 
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
@@ -137,7 +137,7 @@ def _engine_in_slip(
             f"{lo / RPM:.0f} rpm: the engine would stall"
         )
     w = w.copy()
-    w[e] = brentq(accel, lo, hi, xtol=1e-9)
+    w[e] = scipy.optimize.brentq(accel, lo, hi, xtol=1e-9)
     return w
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.integrate import solve_ivp
+import scipy
 
 from gbtest.errors import SimulationError
 from gbtest.mechanics.friction import (
@@ -491,7 +491,7 @@ class Simulator:
         while self.t < t_end:
             t_next = next(x for x in breaks if x > self.t)
             events = self._state_events()
-            sol = solve_ivp(
+            sol = scipy.integrate.solve_ivp(
                 self._rhs,
                 (self.t, t_next),
                 self.y,

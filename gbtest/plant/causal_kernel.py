@@ -30,7 +30,6 @@ import math
 import numpy as np
 from numba import njit
 
-from gbtest.equations import kernel
 from gbtest.hydraulics.circuit import (
     centrifugal_pressure,
     eds_setpoint,
@@ -58,6 +57,7 @@ from gbtest.mechanics.loads import spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_torque
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import out_columns
+from gbtest.plant.jit import kernel
 
 # The hydraulic stages below are inlined into the step (numba IR): called, a helper costs the
 # reference counts of its array arguments. The drivetrain's part (normal forces, loads, the

@@ -8,7 +8,7 @@ Integer constants, so that the compiled code sees them as literals. Each group i
 
 from __future__ import annotations
 
-from numba import njit
+from gbtest.equations import equation
 
 # -- inputs, one row per step: these, then one column per EDS current (A), then one per MV
 # command (0/1), in the circuit's order --------------------------------------------------------
@@ -167,7 +167,7 @@ OUT_SHAFT_W, OUT_SHAFT_A, OUT_SHAFT_WIDTH = 0, 1, 2
 OUT_ELEMENT_MODE, OUT_ELEMENT_TAU, OUT_ELEMENT_WIDTH = 0, 1, 2
 
 
-@njit(cache=True)
+@equation
 def out_columns(
     nnode: int, ncyl: int, n: int, nmv: int, nf: int, nc: int
 ) -> tuple[int, int, int, int, int, int, int]:

@@ -15,7 +15,7 @@ from gbtest.report.heatmap import sweep_sections
 from gbtest.report.svgplot import Panel, Shade, subplots
 from gbtest.schema import Entry
 from gbtest.scoring.kpis import DEFINITIONS
-from gbtest.scoring.signals import SignalSets, reference_sets
+from gbtest.scoring.signals import SignalSets, recorded_sets, reference_sets
 from gbtest.trace import load_trace
 
 BAR, RPM = 1e5, 2.0 * np.pi / 60.0
@@ -164,7 +164,8 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
         body = (plots or {}).get(e["name"], "") if e["name"] in drawn else ""
         if not body and e.get("trace") and e["name"] in drawn:
             trace = load_trace(run_dir / e["trace"])
-            body = scenario_plots(e["name"], e.get("shifts", []), e.get("faults", []), trace)
+            sets = recorded_sets(e)
+            body = scenario_plots(e["name"], e.get("shifts", []), e.get("faults", []), trace, sets)
         faults = ", ".join(f"{f['fault']} on {f['target']} from {f['start']:g} s"
                            for f in e.get("faults", []))  # fmt: skip
         faults = f" — faults: {faults}" if faults else ""

@@ -109,6 +109,7 @@ class SummaryWriter:
                 "name": sc.name,
                 "id": sc.run_id(r.seed, r.model, r.controller),
                 "file": sc.file,
+                "network": str(Path(sc.network).resolve()),
                 "model": r.model,
                 "tags": sc.tags,
                 "variant": sc.variant,

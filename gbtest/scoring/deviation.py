@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+import scipy
 
 from gbtest.errors import InputError
 from gbtest.schema import Json
@@ -75,8 +75,8 @@ def tube(t: Array, y_ref: Array, value_tol: float, time_tol: float = 0.0) -> tup
     k = int(np.floor(time_tol / (t[1] - t[0]) + 1e-9)) if time_tol > 0 and t.size > 1 else 0
     finite = np.isfinite(y_ref)
     # NaN must not widen or poison the envelope: it takes no part in the min or max.
-    lo = minimum_filter1d(np.where(finite, y_ref, np.inf), 2 * k + 1, mode="nearest")
-    hi = maximum_filter1d(np.where(finite, y_ref, -np.inf), 2 * k + 1, mode="nearest")
+    lo = scipy.ndimage.minimum_filter1d(np.where(finite, y_ref, np.inf), 2 * k + 1, mode="nearest")
+    hi = scipy.ndimage.maximum_filter1d(np.where(finite, y_ref, -np.inf), 2 * k + 1, mode="nearest")
     return lo - value_tol, hi + value_tol
 
 

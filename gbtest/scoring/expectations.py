@@ -6,8 +6,7 @@ from functools import cache
 from typing import Any
 
 import numpy as np
-from scipy.linalg import null_space
-from scipy.signal import butter, sosfiltfilt
+import scipy
 
 from gbtest.can.dbc import gear_of_code
 from gbtest.errors import InputError
@@ -37,8 +36,8 @@ def jerk(t: np.ndarray, a: np.ndarray) -> np.ndarray:
     if len(t) < 16:
         return np.zeros_like(a)
     fs = 1.0 / float(np.median(np.diff(t)))
-    sos = butter(2, settings()["jerk"]["filter_hz"], fs=fs, output="sos")
-    return np.asarray(np.gradient(sosfiltfilt(sos, a), t))
+    sos = scipy.signal.butter(2, settings()["jerk"]["filter_hz"], fs=fs, output="sos")
+    return np.asarray(np.gradient(scipy.signal.sosfiltfilt(sos, a), t))
 
 
 def emergency_entry(trace: dict[str, np.ndarray]) -> float | None:
@@ -116,7 +115,7 @@ def _blocked(
             stuck = [names[k] for k in range(len(names)) if key >> k & 1]
             rows = [net.constraint_row(c.coefs) for c in net.constraints]
             rows += [net.friction_row(net.element(n)) for n in stuck]
-            ns = null_space(np.array(rows, dtype=float).reshape(len(rows), net.n))
+            ns = scipy.linalg.null_space(np.array(rows, dtype=float).reshape(len(rows), net.n))
             blocked_of[key] = bool(ns.size == 0 or np.all(np.abs(ns[inp]) < 1e-9))
         return blocked_of[key]
 

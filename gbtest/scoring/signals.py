@@ -5,11 +5,13 @@ clutch), and the engine, gearbox input and output speeds (the network's ``[gearb
 Scored are the pressures of the line and of the cylinders of the gearbox's shift elements, not
 those of the other cylinders (the lock-up clutch's).
 
-Where a run's gearbox is not known (a run folder reopened, two folders compared) the
-reference circuit's signals are taken."""
+A run folder records the file each scenario ran on (``network`` in its summary entry), so a
+folder reopened or two folders compared take that gearbox's signals; where it is not recorded
+or no longer there, the reference circuit's."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
@@ -84,3 +86,12 @@ def reference_sets() -> SignalSets:
 def sets_of(sc: Scenario) -> SignalSets:
     """A scenario's: its circuit's on a plant model, its network's on the drivetrain alone."""
     return network_sets(sc.network) if sc.model == "drivetrain" else signal_sets(sc.network)
+
+
+def recorded_sets(entry: Mapping[str, object]) -> SignalSets:
+    """A scenario of a run folder (its summary entry): the signal sets of the file it ran
+    on; the reference circuit's where the entry does not name one or it is gone."""
+    network = entry.get("network")
+    if not isinstance(network, str) or not Path(network).is_file():
+        return reference_sets()
+    return network_sets(network) if entry.get("model") == "drivetrain" else signal_sets(network)

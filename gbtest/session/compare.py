@@ -124,7 +124,9 @@ def compare_models(
     dip_cylinder, dip_filling = dip_cylinder or dip["dip_cylinder"], dip_filling or dip["filling"]
     traces: dict[str, Trace] = {}
     wall: dict[str, float] = {}
-    stroke = load_circuit(sc.network).cylinder(dip_filling).stroke
+    circuit = load_circuit(sc.network)
+    # the paper's load effect, where this gearbox has both cylinders (another may not)
+    has_dip = {dip_cylinder, dip_filling} <= {c.name for c in circuit.cylinders}
     for m in models:
         # as `gbtest run --model` runs it: closed loop with its controller, faults, start
         t0 = time.perf_counter()
@@ -137,7 +139,11 @@ def compare_models(
         ref, other, signals, value_tol=tols, time_tol=time_tol, dt=min(1e-3, time_tol),
         labels=models,
     )  # fmt: skip
-    dips = {m: dip_during_fill(traces[m], dip_cylinder, dip_filling, stroke, 0.5) for m in models}
+    dips = {}
+    if has_dip:
+        stroke = circuit.cylinder(dip_filling).stroke
+        for m in models:
+            dips[m] = dip_during_fill(traces[m], dip_cylinder, dip_filling, stroke, 0.5)
     return {"scenario": sc, "models": models, "traces": traces, "deviations": devs, "dips": dips,
             "wall": wall, "time_tol": time_tol}  # fmt: skip
 
@@ -157,13 +163,16 @@ def to_json(result: ModelComparison) -> Json:
 
 
 def write(result: ModelComparison, out: Path) -> list[Path]:
-    """Both traces (NPZ), compare.json, and the paper's Figs. 13/14 (p_A, p_E) as SVG."""
+    """Both traces (NPZ), compare.json, and the paper's Figs. 13/14 (p_A, p_E) as SVG where
+    the dip was measured."""
     out.mkdir(parents=True, exist_ok=True)
     files = []
     for m, tr in result["traces"].items():
         files.append(save_trace(out / f"{m}.npz", tr))
     (out / "compare.json").write_text(json.dumps(to_json(result), indent=2))
     files.append(out / "compare.json")
+    if not result["dips"]:
+        return files
     dip = result["dips"][result["models"][0]]
     shade = [] if np.isnan(dip.t_start) else [(dip.t_start, dip.t_end, f"{dip.filling} fills")]
     panels = []
@@ -175,6 +184,7 @@ def write(result: ModelComparison, out: Path) -> list[Path]:
             {"series": series, "ylabel": f"p_{cyl} / bar", "xlabel": "t / s", "shade": shade}
         )
     svg = subplots(panels, f"{result['scenario'].name}: {' vs '.join(result['models'])}")  # type: ignore[arg-type]
-    (out / "pA_pE.svg").write_text(svg)
-    files.append(out / "pA_pE.svg")
+    plot = out / f"p{dip.cylinder}_p{dip.filling}.svg"  # pA_pE.svg on the reference gearbox
+    plot.write_text(svg)
+    files.append(plot)
     return files

@@ -24,6 +24,7 @@ class Comparison:
     scenario: Scenario
     result: ModelComparison
     out: Path  # where its files are
+    files: list[Path]  # written there
 
 
 def run_comparison(
@@ -46,5 +47,4 @@ def run_comparison(
         raise InputError(sc.file, "scenario.model", "compare needs a plant scenario")
     result = compare_models(sc, (reference, other), p_tol=p_tol_bar * BAR, time_tol=time_tol_s)
     folder = out if out is not None else new_run_dir(Path("reports"), "compare-")
-    write(result, folder)
-    return Comparison(sc, result, folder)
+    return Comparison(sc, result, folder, write(result, folder))

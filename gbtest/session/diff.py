@@ -12,6 +12,7 @@ from gbtest.errors import InputError
 from gbtest.scenario.ids import parameter_hash
 from gbtest.schema import Json
 from gbtest.scoring.golden import score
+from gbtest.scoring.signals import recorded_sets
 from gbtest.session.options import check_tolerances
 from gbtest.trace import load_trace
 
@@ -47,5 +48,6 @@ def diff_runs(
     for name in common:
         ta = load_trace(run_a / str(a[name]["trace"]))  # a path relative to the run folder
         tb = load_trace(run_b / str(b[name]["trace"]))
-        scenarios[name] = score(tb, ta, prov, p_tol_bar, time_tol_s)["signals"]
+        scored = recorded_sets(a[name]).scored
+        scenarios[name] = score(tb, ta, prov, p_tol_bar, time_tol_s, scored)["signals"]
     return out

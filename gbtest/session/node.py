@@ -35,13 +35,16 @@ class EgsNode:
             serve(self.port, self.codec, self.cal, self.actuators, duration)
 
 
-def open_node(bus: str | None, bitrate: int | None, config: Path | None) -> EgsNode:
-    """Open the bus of ``--bus`` or ``--config`` (one of them is needed) for the EGS of
-    ``reference/`` (of its circuit): its DBC, its actuator signal table and its calibration."""
+def open_node(
+    bus: str | None, bitrate: int | None, config: Path | None, circuit_file: Path | None = None
+) -> EgsNode:
+    """Open the bus of ``--bus`` or ``--config`` (one of them is needed) for the EGS of a
+    circuit (default the reference's): its DBC, its actuator signal table and its
+    calibration."""
     spec = bus_choice(bus, bitrate, config)
     if spec is None:
         raise InputError("", "--bus", "expected --bus INTERFACE:CHANNEL or --config FILE")
-    circuit = load_circuit(reference_file(DEFAULT_CIRCUIT))
+    circuit = load_circuit(circuit_file or reference_file(DEFAULT_CIRCUIT))
     actuators = load_actuators(circuit.actuators)
     codec = Codec(actuators.dbc)
     cal = load_calibration(circuit.calibration)

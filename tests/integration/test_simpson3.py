@@ -113,3 +113,28 @@ def test_a_table_of_another_gearbox_is_refused_a_line_per_entry() -> None:
         f"reference/egs/actuators.toml: mv.MV2: expected an MV of {circuit_file}",
         f"reference/egs/actuators.toml: mv.MV3: expected an MV of {circuit_file}",
     ]
+
+
+def test_a_run_folder_reopened_keeps_its_gearbox(run: Path, tmp_path: Path) -> None:
+    """`gbtest report` and `gbtest diff` take the signals of the file a scenario ran on (its
+    summary entry's `network`), not the reference gearbox's."""
+    assert _entry(run)["network"] == str(FIXTURE / "circuit.toml")
+    (run / "report.html").unlink()
+    res = CliRunner().invoke(app, ["report", str(run)])
+    assert res.exit_code == 0, res.stdout + res.stderr
+    page = (run / "report.html").read_text()
+    assert "p/B1" in page and "p/A" not in page
+    res = CliRunner().invoke(app, ["diff", str(run), str(run), "--json"])
+    assert res.exit_code == 0, res.stdout + res.stderr
+    scored = set(json.loads(res.stdout)["scenarios"]["simpson3_upshift_1_2"])
+    assert {"p/B1", "p/B2", "w/engine", "w/OUT"} <= scored
+    assert not scored & {"p/A", "p/E", "w/output"}
+
+
+def test_the_egs_node_serves_another_gearbox(tmp_path: Path) -> None:
+    args = ["egs", "--bus", "virtual:simpson_node", "--duration", "0.2"]
+    res = CliRunner().invoke(app, [*args, "--circuit", str(FIXTURE / "circuit.toml")])
+    assert res.exit_code == 0, res.stdout + res.stderr
+    res = CliRunner().invoke(app, [*args, "--circuit", str(tmp_path / "none.toml")])
+    assert res.exit_code == 2
+    assert res.stderr.count("\n") == 1 and "none.toml" in res.stderr, res.stderr

@@ -6,6 +6,9 @@ names a formulation's class is tests/unit/plant/test_contract.py's."""
 from __future__ import annotations
 
 import ast
+import os
+import subprocess
+import sys
 
 from support import ROOT
 
@@ -94,6 +97,32 @@ def test_imports_sit_at_the_top_but_for_optional_extras() -> None:
             if id(node) not in top and target.split(".")[0] not in OPTIONAL_EXTRAS:
                 inside.append(f"{module}:{node.lineno} imports {target} inside a function")
     assert not inside, "\n".join(inside)
+
+
+def test_scipy_is_imported_as_the_package() -> None:
+    """scipy loads a subpackage on first use of ``scipy.<sub>``; ``from scipy.integrate
+    import ...`` at the top of a module would load it (and scipy.special, scipy.stats) for
+    every command, ``gbtest --help`` too."""
+    named = [
+        f"{module}:{node.lineno} imports {target}"
+        for module, tree in MODULES.items()
+        for node, target in _imports(tree)
+        if target.startswith("scipy.")
+    ]
+    assert not named, "\n".join(named)
+
+
+def test_the_cli_starts_without_the_solvers() -> None:
+    """What ``gbtest --help`` and ``check`` pay for: the solvers and filters load on use."""
+    probe = (
+        "import sys, gbtest.cli; "
+        "print(' '.join(m for m in ('scipy.integrate', 'scipy.signal', 'scipy.optimize', "
+        "'scipy.ndimage', 'scipy.linalg') if m in sys.modules))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "", f"imported at start-up: {out.stdout.strip()}"
 
 
 def test_the_readme_map_lists_every_package() -> None:

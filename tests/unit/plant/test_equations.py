@@ -33,7 +33,7 @@ from gbtest.mechanics.engine import engine_torque
 from gbtest.mechanics.friction import engaging_mode, holding_capacity, mu_linear, sliding_torque
 from gbtest.mechanics.loads import spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_torque
-from gbtest.plant import causal_kernel
+from gbtest.plant import causal_kernel, jit
 
 RNG = np.random.default_rng(7)
 FULL = ([0.0, 100.0, 300.0, 600.0], [200.0, 350.0, 420.0, 380.0])
@@ -150,9 +150,9 @@ def test_no_component_equation_is_written_in_the_kernel() -> None:
 def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
     """numba stamps a cached kernel with its own file only; gbtest's stamp adds every file
     that holds an equation, so an edited component recompiles the kernel."""
-    locator = equations._InTreeLocator(causal_kernel.run_steps.py_func, causal_kernel.__file__)
+    locator = jit._InTreeLocator(causal_kernel.run_steps.py_func, causal_kernel.__file__)
     before = locator.get_source_stamp()
-    eq_file = next(iter(sorted(equations._SOURCES)))
+    eq_file = next(iter(sorted(equations.SOURCES)))
     st = os.stat(eq_file)
     try:
         os.utime(eq_file, (st.st_atime, st.st_mtime + 10.0))
@@ -160,4 +160,4 @@ def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
     finally:
         os.utime(eq_file, (st.st_atime, st.st_mtime))
     assert locator.get_source_stamp() == before
-    assert len(equations._SOURCES) >= 8
+    assert len(equations.SOURCES) >= 8
