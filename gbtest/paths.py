@@ -56,3 +56,16 @@ def shown(path: Path) -> Path:
 def safe_name(name: str) -> str:
     """A name as a file name: anything but letters, digits, _ . - becomes _."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def temporary_beside(path: Path) -> Path:
+    """A name beside ``path`` for writing it whole before it replaces the old one; the pid
+    in it keeps two writers (two runs, two workers) off each other's half-written files."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """``path`` written whole or not at all: a reader (or a kill) never sees half of it."""
+    tmp = temporary_beside(path)
+    tmp.write_text(text)
+    tmp.replace(path)

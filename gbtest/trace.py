@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gbtest.paths import safe_name
+from gbtest.paths import safe_name, temporary_beside
 
 Trace = dict[str, np.ndarray]
 
@@ -22,7 +22,7 @@ def save_trace(path: Path, trace: Trace, level: int = 1) -> Path:
     as double underscores. Deflate at level 1: a third of the raw size at a tenth of the time
     of numpy's default level."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".npz.tmp")
+    tmp = temporary_beside(path)
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level) as z:
         for key, v in trace.items():
             with z.open(key.replace("/", "__") + ".npy", "w", force_zip64=True) as f:

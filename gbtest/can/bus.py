@@ -8,6 +8,9 @@ configuration (files, ``CAN_INTERFACE``/``CAN_CHANNEL``) decides.
 
 from __future__ import annotations
 
+import collections
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -73,35 +76,78 @@ def open_bus(spec: BusSpec, **extra: Any) -> can.BusABC:
         raise BusUnavailable(f"bus {spec}: cannot be opened: {reason}") from None
 
 
+SEND_TIMEOUT_S = 0.002  # the longest a send may hold the loop up (the serial interface's write)
+READ_TIMEOUT_S = 0.05  # the reader thread's wait for a frame: how soon it sees a stop
+
+
 class Port:
-    """A bus with a receive that never blocks: read directly on the in-process virtual bus,
-    through python-can's reader thread (Notifier) on every other interface, whose own receive
-    may wait for its channel timeout (the serial interface does)."""
+    """A bus whose send and receive never block the loop.
 
-    def __init__(self, bus: can.BusABC, threaded: bool) -> None:
+    Receive: read directly on the in-process virtual bus; on every other interface through
+    a reader thread of its own, whose receive may wait for its channel timeout (the serial
+    interface does). A reader that fails (the port gone, bytes python-can cannot parse) stops
+    and says why at the next ``poll``: an infrastructure error, not a silent controller.
 
+    Send: a frame that cannot go out within SEND_TIMEOUT_S (a node that stopped reading its
+    serial port, a full socketcan queue) is counted in ``unsent`` and dropped, so that the
+    loop goes on and its watchdog can end the run."""
+
+    def __init__(self, bus: can.BusABC, threaded: bool, name: str = "") -> None:
         self.bus = bus
-        self.reader: can.BufferedReader | None = None
-        self.notifier: can.Notifier | None = None
+        self.name = name or str(bus.channel_info)
+        self.threaded = threaded
+        self.unsent = 0
+        self.unsent_since: float | None = None  # perf_counter of the first of the unsent in a row
+        self._frames: collections.deque[can.Message] = collections.deque()
+        self._stop = threading.Event()
+        self.failure: str | None = None  # why the reader stopped
+        self._thread: threading.Thread | None = None
+        ser = getattr(bus, "_ser", None)  # python-can's serial interface: pyserial's port
+        if ser is not None:
+            # python-can's serial send ignores its timeout and pyserial's write blocks
+            # without one: a node that stops reading would hold the loop forever
+            ser.write_timeout = SEND_TIMEOUT_S
         if threaded:
-            self.reader = can.BufferedReader()
-            self.notifier = can.Notifier(bus, [self.reader], timeout=0.05)
+            self._thread = threading.Thread(target=self._read, name=f"gbtest-rx {self.name}")
+            self._thread.daemon = True
+            self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self.bus.recv(READ_TIMEOUT_S)
+            except Exception as exc:  # whatever the interface raises, the reader is gone
+                reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                self.failure = f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
+                return
+            if msg is not None:
+                self._frames.append(msg)
 
     def send(self, msg: can.Message) -> None:
-
         try:
-            self.bus.send(msg)
+            self.bus.send(msg, timeout=SEND_TIMEOUT_S)
+        except (can.CanTimeoutError, can.CanOperationError):
+            self.unsent += 1  # not drained: the watchdog decides whether the node is gone
+            if self.unsent_since is None:
+                self.unsent_since = time.perf_counter()
+            return
         except (OSError, can.CanError) as exc:
-            raise BusUnavailable(f"bus: cannot send: {exc}") from None
+            raise BusUnavailable(f"bus {self.name}: cannot send: {exc}") from None
+        self.unsent_since = None
 
     def poll(self) -> can.Message | None:
-        if self.reader is not None:
-            return self.reader.get_message(0.0)
-        return self.bus.recv(0.0)
+        if not self.threaded:
+            return self.bus.recv(0.0)
+        if self._frames:
+            return self._frames.popleft()
+        if self.failure is not None:
+            raise BusUnavailable(f"bus {self.name}: the receive thread stopped: {self.failure}")
+        return None
 
     def shutdown(self) -> None:
-        if self.notifier is not None:
-            self.notifier.stop()
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2 * READ_TIMEOUT_S + 1.0)
         self.bus.shutdown()
 
 
@@ -109,7 +155,7 @@ class BusPort(Protocol):
     """A ``Port`` or a wrapper around one (``RecordingPort``, ``FaultBus``)."""
 
     @property
-    def reader(self) -> can.BufferedReader | None: ...  # None: polled in place
+    def threaded(self) -> bool: ...  # read by a thread (False: polled in place)
 
     def send(self, msg: can.Message) -> None: ...
 
@@ -119,7 +165,7 @@ class BusPort(Protocol):
 
 
 def open_port(spec: BusSpec) -> Port:
-    return Port(open_bus(spec), threaded=not spec.lock_step)
+    return Port(open_bus(spec), threaded=not spec.lock_step, name=str(spec))
 
 
 def bus_from_config(path: str) -> BusSpec:

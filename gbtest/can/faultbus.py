@@ -18,7 +18,7 @@ from gbtest.faults.catalogue import FaultInstance
 
 
 class FaultBus:
-    """Same interface as the port it wraps (send, poll, shutdown, reader)."""
+    """Same interface as the port it wraps (send, poll, shutdown, threaded)."""
 
     def __init__(
         self,
@@ -39,8 +39,8 @@ class FaultBus:
         self.delayed = 0
 
     @property
-    def reader(self) -> can.BufferedReader | None:
-        return self.inner.reader
+    def threaded(self) -> bool:
+        return self.inner.threaded
 
     def send(self, msg: can.Message) -> None:
         now = msg.timestamp

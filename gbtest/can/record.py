@@ -12,15 +12,15 @@ from gbtest.can.bus import BusPort
 
 
 class RecordingPort:
-    """Same interface as the port it wraps (send, poll, shutdown, reader)."""
+    """Same interface as the port it wraps (send, poll, shutdown, threaded)."""
 
     def __init__(self, inner: BusPort) -> None:
         self.inner = inner
         self.messages: list[can.Message] = []
 
     @property
-    def reader(self) -> can.BufferedReader | None:
-        return self.inner.reader
+    def threaded(self) -> bool:
+        return self.inner.threaded
 
     def send(self, msg: can.Message) -> None:
         self.inner.send(msg)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gbtest.paths import write_atomic
 from gbtest.report.heatmap import sweep_sections
 from gbtest.report.svgplot import Panel, Shade, subplots
 from gbtest.schema import Entry
@@ -189,5 +190,5 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
         f"<h2>KPI definitions</h2><dl>{defs}</dl></body></html>\n"
     )
     out = run_dir / "report.html"
-    out.write_text(page)
+    write_atomic(out, page)
     return out

@@ -7,6 +7,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from gbtest.paths import write_atomic
 from gbtest.schema import Entry
 
 
@@ -52,6 +53,4 @@ def junit_xml(entries: list[Entry]) -> str:
 
 
 def write_junit(out: Path, entries: list[Entry]) -> None:
-    tmp = out / "junit.xml.tmp"
-    tmp.write_text(junit_xml(entries))
-    tmp.replace(out / "junit.xml")
+    write_atomic(out / "junit.xml", junit_xml(entries))

@@ -19,6 +19,7 @@ import numpy as np
 
 from gbtest import __version__
 from gbtest.errors import InputError
+from gbtest.paths import write_atomic
 from gbtest.report.junit import write_junit
 from gbtest.run.runner import ScenarioResult
 from gbtest.schema import Entry
@@ -128,6 +129,7 @@ class SummaryWriter:
                 "trace_sha256": r.stats.get("trace_sha256"),
                 "can_log": str(r.can_log.relative_to(self.out)) if r.can_log else None,
                 "against": r.against,
+                "realtime": r.realtime,
                 **(extra or {}),
             },
         )
@@ -177,8 +179,6 @@ class SummaryWriter:
             "sweeps": self.sweeps,
             "scenarios": self.entries,
         }
-        tmp = self.out / "summary.json.tmp"
-        tmp.write_text(json.dumps(doc, indent=2))
-        tmp.replace(self.out / "summary.json")
+        write_atomic(self.out / "summary.json", json.dumps(doc, indent=2))
         write_junit(self.out, self.entries)
         self._written = time.monotonic()

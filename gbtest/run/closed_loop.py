@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from gbtest.can.actuators import load_actuators
-from gbtest.can.bus import BusSpec, BusUnavailable, open_port
+from gbtest.can.bus import BusSpec, BusUnavailable, Port, open_port
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
 from gbtest.can.record import RecordingPort
@@ -49,7 +49,7 @@ class HarnessPort(FramePort, Protocol):
     """The harness's side of the bus: a port, recorded, perhaps wrapped for CAN faults."""
 
     @property
-    def reader(self) -> object: ...  # a bus reader thread's buffer (None: polled in place)
+    def threaded(self) -> bool: ...  # read by a thread (False: polled in place)
 
     def shutdown(self) -> None: ...
 
@@ -144,17 +144,18 @@ class ClosedLoop:
         # buses last: nothing below may fail and leave them open
         self.controller = controller
         self.egs: VirtualEgs | None = None
-        self.harness_bus: HarnessPort  # a port, or the fault-injecting wrapper around it
+        self.port: Port  # the harness's bus itself, under the wrappers below
         if controller == "virtual":
             spec = bus or BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
-            self.harness_bus = open_port(spec)
+            self.port = open_port(spec)
             self.egs = VirtualEgs(open_port(spec), self.codec, self.cal, self.actuators)
         else:
             if bus is None:
                 raise InputError(
                     source, "--bus", "a hardware controller needs --bus INTERFACE:CHANNEL"
                 )
-            self.harness_bus = open_port(bus)
+            self.port = open_port(bus)
+        self.harness_bus: HarnessPort = self.port  # or the wrappers around it
         self.bus_name = str(bus) if bus else "virtual"
         # what is on the harness's side of the bus, after the CAN faults: the run's CAN log
         self.recorder = RecordingPort(self.harness_bus)
@@ -243,7 +244,7 @@ class ClosedLoop:
         grace = GRACE_S
         self.plant.reserve(duration)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
-        threaded = self.harness_bus.reader is not None
+        threaded = self.harness_bus.threaded
         steps = round(duration / h_plant)
         self.timing.reserve(steps)
         late_ms, step_ms = self.timing.lateness_ms, self.timing.step_ms
@@ -292,13 +293,30 @@ class ClosedLoop:
     def _watch_answers(self, wall: float, now: float, grace: float) -> None:
         if self.egs is not None or now < grace:
             return
+        limit = self.cal.watchdog["timeout_s"] * 2
         silent = wall - self._last_answer if self._last_answer > 0 else now
-        if silent > self.cal.watchdog["timeout_s"] * 2:
+        if silent > limit:
             raise ControllerSilent(
                 f"bus {self.bus_name}: the controller stopped answering at t = {now:.2f} s "
                 f"(no {self.actuators.frames[0]} for {silent * 1e3:.0f} ms)",
                 {},
             )
+        since = self.port.unsent_since
+        if since is not None and wall - since > limit:
+            # it may still answer, but it gets no sensor frames: what it does is not a test
+            raise ControllerSilent(
+                f"bus {self.bus_name}: frames could not be sent for {(wall - since) * 1e3:.0f} "
+                f"ms at t = {now:.2f} s ({self.port.unsent} in all): the controller stopped "
+                "reading the bus",
+                {},
+            )
+
+    def realtime_stats(self) -> dict[str, float] | None:
+        """A paced run's deadline statistics and the frames the bus did not take (None for a
+        lock-step run)."""
+        if not self.timing.steps:
+            return None
+        return {**self.timing.summary(), "can_frames_unsent": self.port.unsent}
 
     def _trace(self) -> Trace:
         if not self.plant.recorded_steps:

@@ -60,6 +60,8 @@ class ScenarioResult:
     can_messages: list[can.Message] = field(default_factory=list)  # the closed loop's bus traffic
     can_log: Path | None = None  # the stored CAN log
     against: GoldenScore | None = None  # deviations from the golden trace
+    # a paced run's (hardware or --realtime): deadline statistics, frames the bus did not take
+    realtime: dict[str, float] | None = None
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -139,6 +141,7 @@ def run_scenario(
     # scenario drives its actuators itself.
     controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
+    realtime: dict[str, float] | None = None
     can_messages: list[can.Message] = []
     seed = loop.seed if loop.seed is not None else sc.seed
     if model == "drivetrain":
@@ -155,8 +158,7 @@ def run_scenario(
         net = closed.plant.net
         events = mode_events(trace, net)
         stats = dict(closed.plant.stats)
-        if closed.timing.steps:
-            stats.update(closed.timing.summary())
+        realtime = closed.realtime_stats()
         if closed.fault_bus is not None:
             stats["can_frames_dropped"] = len(closed.fault_bus.dropped)
             stats["can_frames_delayed"] = closed.fault_bus.delayed
@@ -189,4 +191,5 @@ def run_scenario(
         can_messages=can_messages,
         seed=seed,
         controller=controller,
+        realtime=realtime,
     )

@@ -11,10 +11,15 @@ does not grow a scheduler of its own.
 
 from __future__ import annotations
 
+import ctypes
 import importlib
 import logging
+import os
 import re
 import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -101,8 +106,29 @@ def _failed(job: Job, exc: BaseException) -> Outcome:
     return Outcome(job.index, error=err)
 
 
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent: int) -> None:
+    """In a worker process: end when the process that started it ends, a SIGKILL included,
+    instead of living on as an orphan blocked writing to a dead pipe. Linux has the kernel
+    do it (``PR_SET_PDEATHSIG``); elsewhere a thread watches the parent's pid."""
+    if sys.platform == "linux":
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    else:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    if os.getppid() != parent:  # it died before the kernel was told
+        os._exit(1)
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(1)
+
+
 class Processes:
-    """Worker processes on this machine (concurrent.futures)."""
+    """Worker processes on this machine (concurrent.futures), which die with this one."""
 
     ships = False
 
@@ -110,7 +136,9 @@ class Processes:
         self.jobs = jobs
 
     def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
-        with ProcessPoolExecutor(max_workers=self.jobs) as pool:
+        with ProcessPoolExecutor(
+            max_workers=self.jobs, initializer=die_with_parent, initargs=(os.getpid(),)
+        ) as pool:
             futures: dict[Future[Outcome], J] = {pool.submit(work, job): job for job in jobs}
             try:
                 for fut in as_completed(futures):

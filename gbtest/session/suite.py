@@ -29,6 +29,7 @@ from gbtest.schema import Entry, Json
 from gbtest.session import resume
 from gbtest.session.executors import Executor, Outcome, make_executor
 from gbtest.session.options import bus_choice, check_tolerances, one_of
+from gbtest.session.run_folder import FolderLock, WriteFailed, check_writable, write_failed
 from gbtest.session.selection import Loaded, Pick, load_files, scenario_files, select
 from gbtest.session.variant import RunOptions, Task, how, run_task
 
@@ -201,6 +202,8 @@ def prepare(req: RunRequest) -> Suite:
             "-j/--cluster: hardware and real-time runs are serial (one bus, paced to the wall "
             "clock): run them without -j and --cluster"
         )
+    # last: every other refusal says more about what the user asked for
+    check_writable(req.out if req.out is not None else Path("reports"))
     executor = make_executor(req.jobs, req.cluster, req.workers)
     sweeps = {**old_sweeps, **{name: info.as_dict() for name, info in loaded.sweeps.items()}}
     return Suite(req, loaded, picks, planned, options, executor, sweeps, t_start)
@@ -211,15 +214,34 @@ def run_suite(req: RunRequest, emit: Callable[[Event], None]) -> RunReport:
 
 
 def execute(suite: Suite, emit: Callable[[Event], None]) -> RunReport:
-    """Run the planned variants, write the reports, tell ``emit`` as it goes."""
-    req, todo, executor = suite.request, suite.plan.todo, suite.executor
+    """Run the planned variants, write the reports, tell ``emit`` as it goes; the run
+    folder is locked while it does."""
+    req, executor = suite.request, suite.executor
+    out = req.out if req.out is not None else Path("reports")
+    lock = FolderLock(out)
     try:
         out = req.out if req.out is not None else new_run_dir(Path("reports"))
         out.mkdir(parents=True, exist_ok=True)
+        lock = FolderLock(out).acquire()
         writer = SummaryWriter(out, suite.plan.entries(), suite.sweeps)
+    except OSError as exc:
+        executor.close()
+        lock.release()
+        raise GbtestError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
     except BaseException:
         executor.close()
+        lock.release()
         raise
+    try:
+        return _execute(suite, emit, out, writer)
+    finally:
+        lock.release()
+
+
+def _execute(
+    suite: Suite, emit: Callable[[Event], None], out: Path, writer: SummaryWriter
+) -> RunReport:
+    req, todo, executor = suite.request, suite.plan.todo, suite.executor
     rows = {k.position: _kept_row(k) for k in suite.plan.kept}
     report = RunReport([], out, 0.0, 0.0, 0.0)
     for n, (f, exc) in enumerate(suite.loaded.bad):
@@ -232,6 +254,7 @@ def execute(suite: Suite, emit: Callable[[Event], None]) -> RunReport:
     tasks = _tasks(suite, out)
     done = 0
     report_s = 0.0  # the reports' share of the scenarios' run time
+    failed: WriteFailed | None = None
     t_loop = time.perf_counter()
     try:
         for outcome in executor.run(run_task, tasks):
@@ -254,9 +277,16 @@ def execute(suite: Suite, emit: Callable[[Event], None]) -> RunReport:
     except KeyboardInterrupt:
         emit(Interrupted(done, len(todo)))
         report.interrupted = True
+    except OSError as exc:  # the disk filled (or failed) under the run
+        failed = write_failed(out, exc)
     finally:
         executor.close()
-        writer.close()
+        try:
+            writer.close()
+        except OSError as exc:
+            failed = failed or write_failed(out, exc)
+    if failed is not None:
+        raise failed
     t_html = time.perf_counter()
     build_html(out, writer.plots)
     report.writing_s = report_s + writer.write_s + time.perf_counter() - t_html

@@ -39,6 +39,7 @@ from gbtest.schema import Doc
 from gbtest.scoring import golden
 from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, portable
+from gbtest.session.run_folder import DISK_ERRNOS, write_failed
 from gbtest.trace import Trace, save_trace, trace_path
 
 
@@ -95,8 +96,12 @@ def run_task(task: Task) -> Outcome:
             out.result = _run(sc, opts, opts.out)
     except GbtestError as exc:
         out.error = portable(exc)
-    except Exception as exc:  # a bug in one variant must not cost the others their reports
-        out.error = SimulationError(f"{task.file}: internal error: {type(exc).__name__}: {exc}")
+    except Exception as exc:
+        if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
+            # the run folder's disk: the variants after it cannot write either
+            out.error = write_failed(task.options.out or Path("reports"), exc)
+        else:  # a bug in one variant must not cost the others their reports
+            out.error = SimulationError(f"{task.file}: internal error: {type(exc).__name__}: {exc}")
     out.compute_s = time.perf_counter() - t0
     return out
 

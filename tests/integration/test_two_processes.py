@@ -5,6 +5,7 @@ pseudo-terminal pair (this machine has no vcan): `gbtest egs` on one end, `gbtes
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -45,6 +46,25 @@ def _egs(end: Path, seconds: float) -> subprocess.Popen[bytes]:
     )
 
 
+def _harness(port: Path, out: Path) -> subprocess.Popen[str]:
+    """`gbtest run` of a 40 s closed-loop scenario against whatever answers on ``port``."""
+    return subprocess.Popen(
+        [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{port}",
+         str(ROOT / "scenarios" / "part_load_upshifts.toml"), "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def _ended_with_exit_3(run: subprocess.Popen[str], stdout: str, stderr: str, says: str) -> str:
+    """The run ended with exit 3 and one error line that says ``says``, no traceback: that
+    line."""
+    assert run.returncode == 3, stdout + stderr
+    assert "Traceback" not in stdout + stderr, stderr
+    errors = [ln for ln in stderr.splitlines() if ln.startswith("gbtest: error:")]
+    assert len(errors) == 1 and says in errors[0], stderr
+    return errors[0]
+
+
 def _against_egs(
     pty_pair: tuple[Path, Path],
     scenario: Path,
@@ -82,19 +102,12 @@ def test_killing_the_egs_ends_the_run_with_exit_3_and_keeps_the_report(
     a, b = pty_pair
     egs = _egs(b, 30.0)
     out = tmp_path / "r"
-    run = subprocess.Popen(
-        [*GBTEST, "run", "--controller", "hardware", "--bus", f"serial:{a}",
-         str(ROOT / "scenarios" / "part_load_upshifts.toml"), "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    run = _harness(a, out)
     time.sleep(6.0)
     egs.kill()
     egs.wait(5)
     stdout, stderr = run.communicate(timeout=30)
-    assert run.returncode == 3, stdout + stderr
-    errors = [ln for ln in stderr.splitlines() if ln.startswith("gbtest: error:")]
-    assert len(errors) == 1 and "the controller stopped answering" in errors[0]
-    assert "Traceback" not in stdout + stderr
+    _ended_with_exit_3(run, stdout, stderr, "the controller stopped answering")
     entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
     assert entry["verdict"] == "error" and "trace" in entry
     assert (out / entry["trace"]).is_file()  # what was recorded before the EGS died stays
@@ -113,3 +126,78 @@ def test_a_rolling_start_against_an_egs_in_another_process(pty_pair, tmp_path: P
     # powered up before the harness starts sending
     entry = _against_egs(pty_pair, scenario, tmp_path / "r", egs_s=10.0, head_start_s=0.5)
     assert entry["gear_sequence"] == ["5"]
+
+
+# `gbtest egs` whose serial port stops being read after STOP_S (below python-can, so its
+# answers keep coming): the bytes the harness sends pile up in the pseudo-terminal
+DEAF_EGS = """
+import sys, time
+from can.interfaces.serial import serial_can
+STOP_S = float(sys.argv[1])
+t0 = time.perf_counter()
+recv = serial_can.SerialBus._recv_internal
+def deaf(self, timeout):
+    if time.perf_counter() - t0 < STOP_S:
+        return recv(self, timeout)
+    time.sleep(0.05)
+    return None, False
+serial_can.SerialBus._recv_internal = deaf
+from gbtest.cli import app
+app(sys.argv[2:])
+"""
+
+
+def test_a_node_that_stops_reading_ends_the_run_with_exit_3(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """A node that answers but no longer drains its port fills the pseudo-terminal: the
+    harness's sends must not block the loop (they hung it for good), and frames that cannot
+    be sent for twice the watchdog timeout end the run (exit 3) within a second or so,
+    keeping the partial trace and saying how many frames did not go out."""
+    a, b = pty_pair
+    egs = subprocess.Popen(
+        [sys.executable, "-c", DEAF_EGS, "4.0", "egs", "--bus", f"serial:{b}", "--duration", "60"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    out = tmp_path / "r"
+    run = _harness(a, out)
+    try:
+        time.sleep(4.0)
+        deaf = time.perf_counter()
+        try:
+            stdout, stderr = run.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            run.kill()
+            pytest.fail("the harness hung on a node that stopped reading")
+        ended_after = time.perf_counter() - deaf
+    finally:
+        egs.kill()
+        egs.wait(5)
+    line = _ended_with_exit_3(run, stdout, stderr, "could not be sent")
+    # from the first frame that could not go out (the buffers between, two pseudo-terminals
+    # and socat's, take a few seconds to fill) to the watchdog's verdict
+    found = re.search(r"could not be sent for (\d+) ms", line)
+    assert found is not None and float(found.group(1)) < 1e3 * (2 * 0.10 + 1.0), line
+    assert ended_after < 20.0, ended_after
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert entry["verdict"] == "error" and (out / entry["trace"]).is_file()
+
+
+def test_bytes_the_reader_cannot_parse_are_an_infrastructure_error(
+    pty_pair, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    """A serial frame with DLC 200 kills python-can's receive: said so, exit 3, no
+    traceback, not mistaken for a silent controller."""
+    a, b = pty_pair
+    out = tmp_path / "r"
+    run = _harness(a, out)
+    # python-can's serial framing: 0xAA, timestamp (4), DLC, id (4), data, 0xBB; written
+    # until the harness ends (it may open its port after the first ones)
+    garbage = bytes([0xAA, 0, 0, 0, 0, 200, 0x10, 0x02, 0, 0]) + bytes(8) + b"\xbb"
+    with open(b, "wb", buffering=0) as node:
+        for _ in range(150):
+            if run.poll() is not None:
+                break
+            node.write(garbage)
+            time.sleep(0.2)
+        stdout, stderr = run.communicate(timeout=30)
+    line = _ended_with_exit_3(run, stdout, stderr, "the receive thread stopped")
+    assert "DLC" in line, line

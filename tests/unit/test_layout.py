@@ -92,7 +92,11 @@ def test_no_import_circles() -> None:
 def test_imports_sit_at_the_top_but_for_optional_extras() -> None:
     inside = []
     for module, tree in MODULES.items():
+        # at module level, a platform's choice (``if sys.platform == ...``) included
         top = {id(n) for n in tree.body}
+        for n in tree.body:
+            if isinstance(n, ast.If):
+                top |= {id(m) for m in (*n.body, *n.orelse)}
         for node, target in _imports(tree):
             if id(node) not in top and target.split(".")[0] not in OPTIONAL_EXTRAS:
                 inside.append(f"{module}:{node.lineno} imports {target} inside a function")
