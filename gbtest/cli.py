@@ -14,7 +14,7 @@ import typer
 
 from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
 from gbtest.bench.sweep import bench_sweep
-from gbtest.errors import GbtestError
+from gbtest.errors import MESSAGE_CHARS, GbtestError, clipped
 from gbtest.faults.catalogue import catalogue
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
@@ -72,7 +72,7 @@ def _guarded(fn: Callable[[], T]) -> T:
 def _error(exc: Exception) -> None:
     """One line per error (a file with several errors gives several lines)."""
     for line in str(exc).splitlines():
-        typer.echo(f"gbtest: error: {line}", err=True)
+        typer.echo(f"gbtest: error: {clipped(line, MESSAGE_CHARS)}", err=True)
 
 
 def _exit(code: int) -> None:

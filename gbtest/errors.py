@@ -18,13 +18,29 @@ class GbtestError(Exception):
         return self.message
 
 
+FIELD_CHARS = 120  # of a field path quoted back, at most
+REASON_CHARS = 240  # of a reason (with the input it quotes), at most
+MESSAGE_CHARS = 400  # of any line of an error the command line prints
+
+
+def clipped(text: str, limit: int) -> str:
+    """``text`` at most ``limit`` characters, its middle cut: a message quotes what the user
+    wrote, and a megabyte of input must not become a megabyte of error."""
+    if len(text) <= limit:
+        return text
+    head = (limit - 5) * 2 // 3
+    return f"{text[:head]} ... {text[-(limit - 5 - head) :]}"
+
+
 class InputError(GbtestError):
-    """Bad input in a file: names the file, the field (element) and the reason."""
+    """Bad input in a file: names the file, the field (element) and the reason, each
+    clipped to a line's worth."""
 
     def __init__(self, file: str | Path | None, field: str, reason: str) -> None:
         self.file = str(file) if file is not None else "<input>"
-        self.field = field
-        self.reason = reason
+        self.field = clipped(field, FIELD_CHARS)
+        self.reason = clipped(reason, REASON_CHARS)
+        field, reason = self.field, self.reason
         where = f"{self.file}: {field}" if field else self.file
         super().__init__(f"{where}: {reason}")
 

@@ -7,6 +7,7 @@ package (an editable install).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 from pathlib import Path
@@ -34,11 +35,28 @@ def reference_file(*parts: str) -> Path:
     return reference_dir().joinpath(*parts)
 
 
+def is_file(path: str | Path) -> bool:
+    """Whether a path the user gave names a file: a name no file system can hold (longer than
+    its limit) names none, instead of raising as ``Path.is_file`` does."""
+    try:
+        return Path(path).is_file()
+    except OSError:
+        return False
+
+
+def is_dir(path: str | Path) -> bool:
+    """As ``is_file``, for a folder."""
+    try:
+        return Path(path).is_dir()
+    except OSError:
+        return False
+
+
 def beside_or_reference(file: str | Path, rel: str) -> Path:
     """A data file that another one names: beside that file if it is there (a gearbox
     description kept together in its own folder), else in ``reference/``."""
     here = Path(file).parent / rel
-    return here if here.is_file() else reference_dir() / rel
+    return here if is_file(here) else reference_dir() / rel
 
 
 def default_gearbox() -> Path:
@@ -53,9 +71,17 @@ def shown(path: Path) -> Path:
         return path
 
 
+MAX_NAME = 120  # characters of a file name made from a scenario's name (file systems: 255 bytes)
+
+
 def safe_name(name: str) -> str:
-    """A name as a file name: anything but letters, digits, _ . - becomes _."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+    """A name as a file name: anything but letters, digits, _ . - becomes _; a long one is
+    cut and told apart by a hash of the whole (a sweep variant's name grows with its axes)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+    if len(safe) <= MAX_NAME:
+        return safe
+    digest = hashlib.sha256(name.encode()).hexdigest()[:12]
+    return f"{safe[: MAX_NAME - 13]}-{digest}"
 
 
 def temporary_beside(path: Path) -> Path:

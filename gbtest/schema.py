@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 from gbtest.errors import InputError, InputErrors
-from gbtest.paths import shown
+from gbtest.paths import is_dir, shown
 from gbtest.signals import Signal, parse_signal
 
 T = TypeVar("T")
@@ -142,6 +142,10 @@ class Spec(Generic[T]):
 
 def _number(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _finite(value: object) -> bool:
+    return _number(value) and math.isfinite(value)  # type: ignore[arg-type]  # a number
 
 
 @dataclass(frozen=True)
@@ -295,13 +299,13 @@ class ListOf(Spec[list[T]]):
 class Pairs(Spec[list[list[float]]]):
     """A table ``[[x, y], ...]`` of numbers, x increasing (a characteristic curve)."""
 
-    what: str = "a table [[x, y], ...] of numbers"
+    what: str = "a table [[x, y], ...] of finite numbers"
 
     def parse(self, value: object) -> list[list[float]]:
         ok = (
             isinstance(value, list)
             and len(value) >= 1
-            and all(isinstance(p, list) and len(p) == 2 and all(map(_number, p)) for p in value)
+            and all(isinstance(p, list) and len(p) == 2 and all(map(_finite, p)) for p in value)
         )
         if not ok:
             raise Invalid(f"expected {self.what}")
@@ -409,11 +413,12 @@ def _kind_spec(kind: str, doc: str) -> Spec[Any]:
     kinds: dict[str, Spec[Any]] = {
         "name": Text("a name (string)", empty=False),
         "bool": Flag(),
-        "number": Number(what=numbers, finite=False),
-        "positive": Number("a value", above=0.0, what=numbers, finite=False),
-        "nonneg": Number("a value", min=0.0, what=numbers, finite=False),
+        # finite: an infinite inertia, stiffness or ratio is no part a gearbox has
+        "number": Number(what=numbers),
+        "positive": Number("a value", above=0.0, what=numbers),
+        "nonneg": Number("a value", min=0.0, what=numbers),
         "table": Pairs(),
-        "rows": ListOf(ListOf(Number(finite=False)), f"rows of numbers {doc}", min_len=1),
+        "rows": ListOf(ListOf(Number()), f"rows of numbers {doc}", min_len=1),
         "names": ListOf(Text(), "a list of names"),
         "signal": SignalSpec(),
     }
@@ -452,7 +457,7 @@ def _doc(fd: Field) -> str:
 
 
 def read_toml(path: Path, origin: str | None) -> Doc:
-    if path.is_dir():
+    if is_dir(path):
         raise fail(str(shown(path)), "", "is a folder, expected a data file")
     try:
         with path.open("rb") as f:

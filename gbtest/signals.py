@@ -366,13 +366,23 @@ _KINDS: dict[str, tuple[type[Signal], set[str]]] = {
 }
 
 
+def _finite(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def parse_signal(spec: object, file: object, field_path: str) -> Signal:
-    """Build a signal from a TOML value: a number, a table ``{type = "step", ...}`` or a list."""
+    """Build a signal from a TOML value: a number, a table ``{type = "step", ...}`` or a list.
+    Every number in it is finite: a NaN or an infinity is no value a plant input can take."""
     if isinstance(spec, bool):
         raise InputError(str(file), field_path, "expected a number or a signal table, got a bool")
     if isinstance(spec, int | float):
+        if not math.isfinite(spec):
+            raise InputError(str(file), field_path, f"expected a finite number, got {spec}")
         return Constant(float(spec))
     if isinstance(spec, list):
+        if not spec:
+            raise InputError(str(file), field_path, "expected a number, a signal table or a "
+                             "non-empty list of them (their sum)")  # fmt: skip
         return Sum([parse_signal(s, file, f"{field_path}[{i}]") for i, s in enumerate(spec)])
     if not isinstance(spec, Mapping):
         raise InputError(str(file), field_path, "expected a number or a signal table")
@@ -382,15 +392,15 @@ def parse_signal(spec: object, file: object, field_path: str) -> Signal:
         default = spec.get("default", 0.0)
         if not isinstance(name, str) or not name:
             raise InputError(str(file), f"{field_path}.name", "an input signal needs a name")
-        if isinstance(default, bool) or not isinstance(default, int | float):
-            raise InputError(str(file), f"{field_path}.default", "expected a number")
+        if not _finite(default):
+            raise InputError(str(file), f"{field_path}.default", "expected a finite number")
         extra = set(spec) - {"type", "name", "default"}
         if extra:
             raise InputError(
                 str(file), f"{field_path}.{sorted(extra)[0]}", "unknown field for an input signal"
             )
         return InputRef(name, float(default))
-    if kind not in _KINDS:
+    if not isinstance(kind, str) or kind not in _KINDS:
         raise InputError(
             str(file),
             f"{field_path}.type",
@@ -409,13 +419,13 @@ def parse_signal(spec: object, file: object, field_path: str) -> Signal:
                 f"unknown field for a {kind} signal; expected {', '.join(sorted(allowed))}",
             )
         if key in ("times", "values"):
-            if not isinstance(val, list) or not all(
-                isinstance(v, int | float) and not isinstance(v, bool) for v in val
-            ):
-                raise InputError(str(file), f"{field_path}.{key}", "expected a list of numbers")
+            if not isinstance(val, list) or not all(map(_finite, val)):
+                raise InputError(
+                    str(file), f"{field_path}.{key}", "expected a list of finite numbers"
+                )
             kwargs[key] = [float(v) for v in val]
-        elif isinstance(val, bool) or not isinstance(val, int | float):
-            raise InputError(str(file), f"{field_path}.{key}", "expected a number")
+        elif not _finite(val):
+            raise InputError(str(file), f"{field_path}.{key}", "expected a finite number")
         else:
             kwargs[key] = int(val) if key == "nperiod" else float(val)
     if kind == "table":

@@ -22,12 +22,16 @@ jobs:
           sudo ip link set up vcan0
       - name: Tests, the vcan ones included
         run: pytest -m "vcan or not vcan"
+      - name: The input fuzzer, many more examples with fresh random seeds
+        run: GBTEST_FUZZ_EXAMPLES=300 GBTEST_FUZZ_RANDOM=1 pytest tests/integration/test_fuzz_inputs.py
       - name: The scenario suite against the virtual EGS on vcan0, as hardware
         # A fresh EGS process per scenario, as a bench power-cycles its ECU: an emergency
         # program entered by one fault scenario must not carry over into the next.
         run: |
           status=0
           for f in scenarios/*.toml scenarios/faults/*.toml; do
+            # an open-loop scenario has no controller: --controller hardware is refused there
+            grep -q '^controller = "virtual"' "$f" || continue
             gbtest egs --bus socketcan:vcan0 >> egs.log 2>&1 &
             egs=$!
             sleep 1

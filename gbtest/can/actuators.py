@@ -14,7 +14,7 @@ from pathlib import Path
 
 from gbtest.can.dbc import Codec
 from gbtest.errors import InputError
-from gbtest.paths import beside_or_reference, shown
+from gbtest.paths import beside_or_reference, is_file, shown
 from gbtest.schema import Errors, Field, Number, Table, Text, optional, read_toml
 
 DIAG_FRAME = "GBX_DIAG"  # the DBC frame of the output stages' diagnosis flags
@@ -116,14 +116,14 @@ def load_actuators(path: str | Path) -> Actuators:
     """Read the table and check every frame, signal and flag it names against its DBC."""
     path = Path(path)
     file = str(shown(path))
-    if not path.is_file():
+    if not is_file(path):
         raise InputError(file, "", "no such actuator signal table")
     errs = Errors(file)
     data = ACTUATORS.read(read_toml(path, None), "", errs)
     errs.raise_any()
     assert data is not None
     dbc = beside_or_reference(path, data["actuators"]["dbc"])
-    if not dbc.is_file():
+    if not is_file(dbc):
         raise InputError(file, "actuators.dbc", f"no DBC file {data['actuators']['dbc']!r}")
     codec = Codec(dbc)
     wires = [Wire(name, kind, **w) for kind in KINDS for name, w in data[kind].items()]

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -95,6 +96,8 @@ SPEEDS = ListOf(NUMBER, "a list of output speeds (rpm), one per pedal position")
 
 
 def _curves_match_pedal(sm: Checked, where: str, errs: Errors) -> None:
+    if any(b <= a for a, b in itertools.pairwise(sm["pedal_pct"])):
+        errs.add(f"{where}.pedal_pct", "expected pedal positions that increase")
     n = len(sm["pedal_pct"])
     for kind in ("up", "down"):
         for key, rpm in sm[kind].items():
@@ -257,6 +260,12 @@ def _check_gears(cal: Calibration, file: str) -> None:
     for g in forward:
         if g not in cal.mv_gear:
             raise fail(file, f"gears.{g}", "every forward gear needs a ratio and MV states")
+    for g, ratio in cal.ratio.items():
+        # what the ratio monitoring divides by: a forward gear turns the output forward
+        sign = 1.0 if g.isdigit() else -1.0 if g == "R" else 0.0
+        if sign and not 0.0 < sign * ratio < math.inf:
+            want = "> 0" if sign > 0 else "< 0 (reverse)"
+            raise fail(file, f"gears.{g}.ratio", f"expected a finite ratio {want}, got {ratio:g}")
     for a, b in itertools.pairwise(forward):
         for key, tab in ((f"{a}-{b}", cal.up), (f"{b}-{a}", cal.down)):
             if key not in tab:
@@ -298,4 +307,25 @@ def _merge(base: Doc, new: Doc, where: str, file: str, replaced: dict[str, objec
             _merge(old, v, f"{where}.{k}", file, replaced)
         else:
             replaced[f"{where}.{k}"] = old
+            _keeps_sign(k, old, v, f"{where}.{k}", file)
             base[k] = v
+
+
+# The unit a calibration value's name ends in, in words: a time, a pressure, a speed, a share
+QUANTITIES = {"_s": ("a time", "s"), "_bar": ("a pressure", "bar"), "_rpm": ("a speed", "rpm"),
+              "_pct": ("a percentage", "%")}  # fmt: skip
+
+
+def _keeps_sign(key: str, old: object, new: object, where: str, file: str) -> None:
+    """A quantity the calibration has as a finite number >= 0 (a debounce time, a pressure, a
+    shift speed) stays one: a negative or infinite override would switch a monitor off or
+    time a phase backwards, not calibrate it."""
+    quantity = next((q for suffix, q in QUANTITIES.items() if key.endswith(suffix)), None)
+    numbers = [x for x in (new if isinstance(new, list) else [new]) if isinstance(x, int | float)]
+    olds = old if isinstance(old, list) else [old]
+    if quantity is None or not all(isinstance(x, int | float) and x >= 0 for x in olds):
+        return
+    noun, unit = quantity
+    bad = [x for x in numbers if not isinstance(x, bool) and not (0.0 <= x < math.inf)]
+    if bad:
+        raise fail(file, where, f"expected {noun} >= 0 {unit}, got {bad[0]:g}")

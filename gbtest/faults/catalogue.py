@@ -51,6 +51,7 @@ class FaultSpec:
     acts: str  # one of ACTS
     reaction: str
     params: dict[str, FaultParam] = field(default_factory=dict)
+    file: str = ""  # the catalogue file it is in, for messages
 
     @property
     def key(self) -> str:
@@ -125,17 +126,26 @@ def load_class(path: Path) -> list[FaultSpec]:
     cls = data["class"]
     return [
         FaultSpec(cls["name"], f["name"], f["description"], f["targets"], cls["acts"],
-                  f["reaction"], {k: FaultParam(k, **v) for k, v in f["params"].items()})
+                  f["reaction"], {k: FaultParam(k, **v) for k, v in f["params"].items()}, file)
         for f in data["fault"]
     ]  # fmt: skip
 
 
 @cache
 def _catalogue_at(folder: str) -> dict[str, FaultSpec]:
+    """Every fault of the folder's files; one named twice (in one file or in two whose
+    classes share a name) is an error, not the later one winning."""
     specs: dict[str, FaultSpec] = {}
+    errs = Errors(folder)
     for path in sorted(Path(folder).glob("*.toml")):
         for spec in load_class(path):
+            first = specs.get(spec.key)
+            if first is not None:
+                errs.extend(InputError(spec.file, f"fault {spec.name!r}", f"{spec.key} is "
+                                       f"catalogued twice (first in {first.file})"))  # fmt: skip
+                continue
             specs[spec.key] = spec
+    errs.raise_any()
     return specs
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gbtest.faults.catalogue import FaultInstance
+from gbtest.faults.catalogue import FaultInstance, FaultSpec
 from gbtest.plant.faults import PLANT_FAULTS
 
 # catalogue fault -> (plant fault kind, its value from the fault's parameters)
@@ -30,6 +30,13 @@ PLANT_EFFECTS: dict[str, tuple[str, Callable[[dict[str, float]], float]]] = {
 IO_EFFECTS = ("open_circuit", "short_to_ground", "short_to_battery")
 SENSOR_EFFECTS = ("offset", "gain", "drift", "freeze", "dropout", "noise")
 BUS_EFFECTS = ("frame_loss", "timeout", "frozen_counter", "wrong_crc", "wrong_length", "delay")
+
+
+def has_effect(spec: FaultSpec) -> bool:
+    """Whether gbtest knows how to inject the catalogue's fault where its class acts."""
+    if spec.acts == "plant":
+        return spec.key in PLANT_EFFECTS
+    return spec.name in {"io": IO_EFFECTS, "sensor": SENSOR_EFFECTS, "bus": BUS_EFFECTS}[spec.acts]
 
 
 def rng_for(seed: int, fault: FaultInstance) -> np.random.Generator:

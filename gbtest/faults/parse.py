@@ -10,7 +10,7 @@ from pathlib import Path
 
 from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance, FaultSpec, catalogue
-from gbtest.faults.effects import PLANT_EFFECTS
+from gbtest.faults.effects import PLANT_EFFECTS, has_effect
 from gbtest.hydraulics.circuit import Circuit
 from gbtest.mechanics.loader import load_network
 from gbtest.schema import (
@@ -157,6 +157,9 @@ def _one(
         raise InputError(
             file, f"{where}.fault", f"unknown fault {name!r}{hint}; `gbtest list` shows them"
         )
+    if not has_effect(spec):
+        raise InputError(file, f"{where}.fault", f"{name} is in the catalogue ({spec.file}) "
+                         "but gbtest has no effect for it (gbtest/faults/effects.py)")  # fmt: skip
     if circuit is None:
         raise InputError(file, where, "faults need a plant model (causal or acausal)")
     errs = Errors(file)

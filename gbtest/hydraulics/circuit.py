@@ -20,7 +20,7 @@ from gbtest.equations import equation
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
-from gbtest.paths import beside_or_reference, shown
+from gbtest.paths import beside_or_reference, is_file, shown
 from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 
 TANK = "tank"
@@ -451,7 +451,7 @@ def load_circuit(path: str | Path) -> Circuit:
 
     path = Path(path)
     file = str(shown(path))
-    if not path.is_file():
+    if not is_file(path):
         raise InputError(file, "", "no such circuit file")
     data = read_toml(path, None)
     known = {"circuit", "oil", "routing", *SCHEMAS}
@@ -474,7 +474,7 @@ def load_circuit(path: str | Path) -> Circuit:
         if not isinstance(rel, str):
             raise fail(file, f"circuit.{key}", f"expected the {what} file (a path)")
         named[key] = beside_or_reference(path, rel)
-        if not named[key].is_file():
+        if not is_file(named[key]):
             raise fail(file, f"circuit.{key}", f"no {what} file {rel!r}")
     mechanics = named["mechanics"]
     oil_raw = data.get("oil")

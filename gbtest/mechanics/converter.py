@@ -101,12 +101,17 @@ class TorqueConverter:
 
 def _build(spec: Checked, ctx: BuildContext) -> TorqueConverter:
     rows = spec["characteristic"]
-    sr = [r[0] for r in rows]
-    if any(len(r) != 3 for r in rows) or any(b <= a for a, b in itertools.pairwise(sr)):
+    sr = [r[0] for r in rows if r]
+    if (
+        any(len(r) != 3 for r in rows)
+        or any(b <= a for a, b in itertools.pairwise(sr))
+        or any(not (r[1] > 0.0 and r[2] > 0.0) for r in rows)
+    ):
         raise InputError(
             ctx.file,
             f"converter {spec['name']!r}.characteristic",
-            "expected rows [speed ratio, torque ratio, K rpm/sqrt(N·m)], speed ratio increasing",
+            "expected rows [speed ratio, torque ratio > 0, K > 0 rpm/sqrt(N·m)], speed ratio "
+            "increasing",
         )
     if sr[0] != 0.0 or sr[-1] >= 1.0:
         raise InputError(

@@ -112,8 +112,9 @@ def parse_gearbox(file: str, table: object, net: Network) -> Gearbox:
         if not isinstance(g, dict) or not isinstance(g.get("elements"), list):
             raise InputError(file, where, "expected { elements = [...] }")
         for el in g["elements"]:
-            if el not in known:
-                raise InputError(file, f"{where}.elements", f"unknown shift element {el!r}")
+            if not isinstance(el, str) or el not in known:
+                raise InputError(file, f"{where}.elements", f"unknown shift element {el!r}; "
+                                 f"expected one of {', '.join(sorted(known))}")  # fmt: skip
         neutral = g.get("neutral", False)
         if not isinstance(neutral, bool):
             raise InputError(file, f"{where}.neutral", "expected true or false")

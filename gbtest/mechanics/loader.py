@@ -10,6 +10,7 @@ throughout.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, cast
@@ -23,7 +24,7 @@ from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.gearbox import parse_gearbox
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
-from gbtest.paths import shown
+from gbtest.paths import is_file, shown
 from gbtest.schema import Checked, Doc, check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
 
@@ -40,6 +41,8 @@ def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str,
     file = str(shown(path))
     out: list[tuple[str, str, Doc, int]] = []
     includes: Any = data.get("include", [])  # a TOML value as it is: its items are checked
+    if not isinstance(includes, list):
+        raise fail(file, "include", "expected an array of tables [[include]] with file = 'path'")
     for i, inc in enumerate(includes):
         if not isinstance(inc, dict) or not isinstance(inc.get("file"), str):
             raise fail(file, f"include[{i}]", "expected a table with file = 'path'")
@@ -86,7 +89,7 @@ def load_network(
     type (a scenario's ``[vehicle]``: ``{"vehicle": {"mass": 2300.0}}``)."""
     path = Path(path)
     top = str(shown(path))
-    if not path.is_file():
+    if not is_file(path):
         raise InputError(top, "", "no such network file")
     items = _collect(path, None, set())
     for type_name, fields in (overrides or {}).items():
@@ -161,11 +164,11 @@ def load_network(
         for key, fd in etype.fields.items():
             if fd.kind == "signal":
                 _register_signal(spec[key], ctx)
-        if type_name == "planetary" and not spec["ratio"] > 1.0:
+        if type_name == "planetary" and not 1.0 < spec["ratio"] < math.inf:
             raise fail(
                 file,
-                f"planetary {spec['name']!r}",
-                f"ratio {spec['ratio']:g} must be > 1 (ring teeth / sun teeth)",
+                f"planetary {spec['name']!r}.ratio",
+                f"expected a finite ratio > 1 (ring teeth / sun teeth), got {spec['ratio']:g}",
             )
         if type_name in ("shaft", "joint"):
             continue

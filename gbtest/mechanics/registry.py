@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
 from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
 from gbtest.mechanics.network import Constraint, Load, Shaft
-from gbtest.schema import Checked, Field
+from gbtest.schema import Checked, Field, fail
 from gbtest.signals import InputRef, Signal
 
 HOUSING_NAME = "housing"
@@ -84,6 +84,9 @@ def _friction(kind: str) -> Builder:
 
 def _build_gear(spec: Checked, ctx: BuildContext) -> Constraint:
     # w_a = ratio * w_b
+    if spec["ratio"] == 0.0:
+        raise fail(ctx.file, f"gear {spec['name']!r}.ratio", "expected a ratio w_a / w_b other "
+                   "than 0 (a negative one turns the direction round)")  # fmt: skip
     return Constraint(
         spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]}
     )

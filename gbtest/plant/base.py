@@ -96,6 +96,28 @@ def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
     return out
 
 
+OUTPUT_S = 1e-3  # s between the samples of a trace
+
+# The values each input may take (the driver's as fractions of full travel, the grade as
+# rise/run, as the [initial] grade's ±40 %): a signal outside them is an input error, not a
+# plant to run. EDS currents are not negative; an MV is off (0) or on (1).
+INPUT_RANGES: dict[str, tuple[float, float]] = {
+    "pedal": (0.0, 1.0),
+    "brake": (0.0, 1.0),
+    "road/grade": (-0.4, 0.4),
+    "T/request": (0.0, math.inf),
+}
+PREFIX_RANGES: dict[str, tuple[float, float]] = {"i/": (0.0, math.inf), "mv/": (0.0, 1.0)}
+
+
+def input_range(name: str) -> tuple[float, float] | None:
+    """The values the named input may take (None: the selector, whose codes are checked as
+    lever positions)."""
+    if name in INPUT_RANGES:
+        return INPUT_RANGES[name]
+    return next((r for p, r in PREFIX_RANGES.items() if name.startswith(p)), None)
+
+
 def plant_inputs(circuit: Circuit) -> set[str]:
     """The names of every input of a plant built on this circuit."""
     known = set(DEFAULT_INPUTS) | {f"i/{e.name}" for e in circuit.eds}
@@ -165,7 +187,7 @@ class Plant(ABC):
         self._pending: list[tuple[float, str, str, float]] = []  # fault switches to make
         self._outputs: Outputs | None = None  # the last advance's
 
-    def run(self, t_end: float, dt_out: float = 1e-3) -> Trace:
+    def run(self, t_end: float, dt_out: float = OUTPUT_S) -> Trace:
         """Open loop from the plant's time (t = 0 but for a continued run) to t_end (s);
         outputs every dt_out. The scheduled fault switches due by t_end are made on the way."""
         due = [sw for sw in self._pending if sw[0] <= t_end + 1e-12]
@@ -352,7 +374,7 @@ class Plant(ABC):
         else:
             self.faults[(kind, target)] = v
 
-    def run_faulted(self, t_end: float, schedule: FaultSchedule, dt_out: float = 1e-3) -> Trace:
+    def run_faulted(self, t_end: float, schedule: FaultSchedule, dt_out: float = OUTPUT_S) -> Trace:
         """Open loop with faults switched at the given times (t, kind, target, value), sorted by t;
         one trace for the whole run, identical to run() when the schedule is empty."""
         now = self.time

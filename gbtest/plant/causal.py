@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -138,6 +139,13 @@ class CausalPlant(Plant):
         if unsettled[0]:
             raise SimulationError(
                 f"{self.net.file}: the friction modes did not settle in {unsettled[0]} steps"
+            )
+        if not math.isfinite(float(self.w.sum() + self.pnode.sum())):
+            # a value far outside what the parameters were made for (checked ranges keep
+            # the reference data away from it); NaN would reach the CAN codec and the KPIs
+            raise SimulationError(
+                f"{self.source}: the causal plant diverged by t = {self.time:.3f} s (a speed "
+                "or pressure is no longer finite)"
             )
         return out
 

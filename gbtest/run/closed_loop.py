@@ -62,6 +62,7 @@ class LoopOptions:
     oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)
     initial: InitialState | None = None  # a rolling start (None: at rest)
     vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
+    plant: dict[str, float | str] = field(default_factory=dict)  # the model's own options
 
 
 class ControllerSilent(BusUnavailable):
@@ -122,8 +123,9 @@ class ClosedLoop:
         plant_in = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
         # The reference advances between controller instants too, in lock-step only.
         self.plant: Plant = make_plant(
-            model, circuit, plant_in, source, closed_loop=True, vehicle=self.opts.vehicle
-        )
+            model, circuit, plant_in, source, closed_loop=True, vehicle=self.opts.vehicle,
+            options=self.opts.plant,
+        )  # fmt: skip
         # the gearbox's controller files, named by its circuit
         circ = self.plant.circuit
         self.actuators = load_actuators(circ.actuators)

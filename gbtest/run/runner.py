@@ -148,8 +148,9 @@ def run_scenario(
         trace, events, net, stats = _run_drivetrain(sc)
     elif controller in ("virtual", "hardware"):
         opts = LoopOptions(
-            sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle)
-        )
+            sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle),
+            options_for(model, sc.plant),
+        )  # fmt: skip
         bus = loop.bus
         if bus is None and sc.bus is not None and controller == "hardware":
             bus = parse_bus(sc.bus)

@@ -17,18 +17,56 @@ from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
+from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.scenario.model import Scenario
-from gbtest.schema import Errors
+from gbtest.schema import Errors, did_you_mean
 
 
 def check_scenario(sc: Scenario) -> None:
     """Every drivetrain check of the scenario; its errors raised together."""
     errs = Errors(sc.file)
+    with errs.section():
+        references(sc, errs)
     if sc.initial is not None:
         with errs.section():
             rolling(sc, sc.initial)
     errs.raise_any()
+
+
+def network_of(sc: Scenario) -> Network:
+    """The scenario's drivetrain: its network, or the one its circuit names."""
+    if sc.model == "drivetrain":
+        return load_network(sc.network)
+    return load_network(load_circuit(sc.network).mechanics)
+
+
+def element_names(net: Network) -> list[str]:
+    """What an event may name: each friction element and freewheel."""
+    return sorted({n for e in net.friction for n in (e.name, e.freewheel) if n})
+
+
+def references(sc: Scenario, errs: Errors) -> None:
+    """The elements and gears the expectations name are the drivetrain's (the signals they
+    name are the trace's: ``run.dry``)."""
+    ex = sc.expect
+    if not (ex.events or ex.gear_sequence or ex.shifts):
+        return
+    net = network_of(sc)
+    names = element_names(net)
+    for i, ev in enumerate(ex.events):
+        if ev.element not in names:
+            hint = did_you_mean(ev.element, names)
+            why = f"unknown element {ev.element!r}; {hint}expected one of {', '.join(names)}"
+            errs.add(f"expect.event[{i}].element", why)
+    gears = list(gearbox_of(net).gears)
+    for i, g in enumerate(ex.gear_sequence or []):
+        if g not in gears:
+            errs.add(f"expect.gear_sequence[{i}]", f"{g}: the gearbox has {', '.join(gears)}")
+    for i, sh in enumerate(ex.shifts):
+        for end, g in (("from", sh.frm), ("to", sh.to)):
+            if g not in gears:
+                errs.add(f"expect.shift[{i}].{end}", f"{g}: the gearbox has {', '.join(gears)}")
 
 
 def rolling(sc: Scenario, state: InitialState) -> None:

@@ -67,20 +67,21 @@ PLANT = Table(
 )
 
 
-def _vehicle_field(unit: str, zero: bool) -> Field:
-    at_least = Number(unit=unit, min=0.0) if zero else Number(unit=unit, above=0.0)
-    return optional(at_least)
+def _vehicle_field(unit: str, lo: float, hi: float) -> Field:
+    return optional(Number(unit=unit, min=lo, max=hi))
 
 
-# [vehicle]: what a scenario may change of the network's vehicle (its fields there)
+# [vehicle]: what a scenario may change of the network's vehicle (its fields there), within
+# what a road vehicle has [E]: from a light car to a heavy truck, wheels from a scooter's to a
+# tractor's; outside them the plant leaves the range its step and tolerances were made for
 VEHICLE_FIELDS = {
-    "mass": _vehicle_field("kg", False),
-    "radius": _vehicle_field("m", False),
-    "J_wheels": _vehicle_field("kg·m²", True),
-    "c_w": _vehicle_field("", True),
-    "A_f": _vehicle_field("m²", True),
-    "f_r": _vehicle_field("", True),
-    "rho_air": _vehicle_field("kg/m³", False),
+    "mass": _vehicle_field("kg", 100.0, 60000.0),
+    "radius": _vehicle_field("m", 0.1, 1.5),
+    "J_wheels": _vehicle_field("kg·m²", 0.0, 500.0),
+    "c_w": _vehicle_field("", 0.0, 2.0),
+    "A_f": _vehicle_field("m²", 0.0, 15.0),
+    "f_r": _vehicle_field("", 0.0, 0.1),
+    "rho_air": _vehicle_field("kg/m³", 0.5, 2.0),
 }
 VEHICLE = Table(VEHICLE_FIELDS, what=f"a table: {', '.join(VEHICLE_FIELDS)}")
 

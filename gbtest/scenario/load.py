@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from pathlib import Path
 from typing import Any, cast
+
+import numpy as np
 
 from gbtest.can.bus import parse_bus
 from gbtest.egs.calibration import load_calibration
@@ -25,8 +28,8 @@ from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.loader import load_network
-from gbtest.paths import beside_or_reference, reference_dir, shown
-from gbtest.plant.base import plant_inputs
+from gbtest.paths import beside_or_reference, is_dir, is_file, reference_dir, shown
+from gbtest.plant.base import OUTPUT_S, input_range, plant_inputs
 from gbtest.scenario.checks import check_scenario
 from gbtest.scenario.fields import (
     DOCUMENT,
@@ -40,6 +43,8 @@ from gbtest.scenario.fields import (
 from gbtest.scenario.model import (
     DRIVER_INPUTS,
     MANUAL_GEAR,
+    MAX_TRACE_BYTES,
+    TRACE_BYTES_PER_SAMPLE,
     EmergencyExpectation,
     EventExpectation,
     Expectations,
@@ -51,13 +56,13 @@ from gbtest.scenario.model import (
 )
 from gbtest.scenario.sweep import expand, variant_label
 from gbtest.schema import Checked, Doc, Errors, SignalSpec, check_keys, did_you_mean
-from gbtest.signals import Constant, Signal, Table
+from gbtest.signals import Constant, InputRef, Signal, Table
 
 
 def read_scenario_file(path: Path) -> tuple[str, Doc]:
     """The file as it is shown in messages, and its TOML document."""
     file = str(shown(path))
-    if path.is_dir():
+    if is_dir(path):
         raise InputError(file, "", "is a folder, expected a scenario file")
     try:
         with path.open("rb") as f:
@@ -125,7 +130,7 @@ def _parse_doc(data: Doc, file: str) -> Scenario:
     head = HEAD.read(raw, "scenario", errs) or {}
     name, duration = head.get("name"), head.get("duration")
     network = _network(raw, head, errs)
-    if errs and not (name and duration and network is not None and network.is_file()):
+    if errs and not (name and duration and network is not None and is_file(network)):
         errs.raise_any()  # the rest depends on them
     assert name is not None and duration is not None and network is not None
     model: str = head["model"]
@@ -151,6 +156,12 @@ def _parse_doc(data: Doc, file: str) -> Scenario:
     initial_table = INITIAL.read(data.get("initial", {}), "initial", errs)
     if initial_table is not None:
         oil_temp_c, initial = _initial(initial_table, inputs, controller, model, errs)
+    _input_ranges(inputs, duration, errs)
+    cycle_s = None
+    if controller != "none" and circuit is not None:
+        with errs.section():
+            cycle_s = load_calibration(circuit.calibration, calibration, file).cycle_s
+    _size(duration, plant, cycle_s, errs)
     expect = _expectations(data.get("expect", {}), duration, controller, errs)
     faults: list[FaultInstance] = []
     if model == "drivetrain" or circuit is not None:  # else the circuit's error is reported
@@ -185,6 +196,50 @@ def _parse_doc(data: Doc, file: str) -> Scenario:
     )
 
 
+def _input_ranges(inputs: dict[str, Signal], duration: float, errs: Errors) -> None:
+    """Each input within the values it may take over the run (``plant.base.input_range``):
+    sampled at its breakpoints (the extremes of tables, steps and ramps) and on a grid of at
+    most 20001 instants (a sine's)."""
+    grid = np.linspace(0.0, duration, min(int(duration / 1e-3) + 1, 20001))
+    for name, sig in inputs.items():
+        span = input_range(name)
+        if span is None or isinstance(sig, InputRef):
+            continue
+        ts = np.union1d(grid, sig.discontinuities(-1.0, duration))
+        ys = sig.sample(ts[ts >= 0.0])
+        lo, hi = float(ys.min()), float(ys.max())
+        if lo < span[0] or hi > span[1]:
+            worst = lo if lo < span[0] else hi
+            errs.add(f"inputs.{name}", f"expected values in [{span[0]:g}, {span[1]:g}], the "
+                     f"signal reaches {worst:g}")  # fmt: skip
+
+
+def _divides(step: float, span: float) -> bool:
+    n = round(span / step)
+    return n >= 1 and abs(n * step - span) <= 1e-9 * max(1.0, span)
+
+
+def _size(duration: float, plant: object, cycle_s: float | None, errs: Errors) -> None:
+    """The causal step divides the trace's sample interval, the run and the controller's
+    cycle; a run whose trace would not fit in memory is refused before it starts, saying
+    how much it would need."""
+    step = plant.get("step", OUTPUT_S) if isinstance(plant, dict) else OUTPUT_S
+    spans = [("the 1 ms between trace samples", OUTPUT_S), ("the duration", duration)]
+    if cycle_s is not None:
+        spans.append((f"the controller's {cycle_s * 1e3:g} ms cycle", cycle_s))
+    for what, span in spans:
+        if not _divides(float(step), span):
+            errs.add("plant.step", f"expected a step that divides {what}, got {step:g} s")
+            return
+    samples = duration / min(float(step), OUTPUT_S)
+    need = samples * TRACE_BYTES_PER_SAMPLE
+    if need > MAX_TRACE_BYTES:
+        errs.add("scenario.duration", f"{duration:g} s at a {min(float(step), 1e-3) * 1e3:g} "
+                 f"ms step is {samples:.3g} samples, about {need / 2**30:.3g} GiB of trace; "
+                 f"expected at most {MAX_TRACE_BYTES / 2**30:g} GiB "
+                 f"({MAX_TRACE_BYTES / TRACE_BYTES_PER_SAMPLE / 3.6e6:.2g} h at 1 ms)")  # fmt: skip
+
+
 def _network(raw: Doc, head: Checked, errs: Errors) -> Path | None:
     """The drivetrain model's network, or a plant model's circuit (which names its network)."""
     model = head.get("model")
@@ -197,7 +252,7 @@ def _network(raw: Doc, head: Checked, errs: Errors) -> Path | None:
                 errs.add("scenario.network", "expected a string")
             return None
         network: Path = reference_dir() / rel
-        if not network.is_file():
+        if not is_file(network):
             errs.add("scenario.network", f"no network file {rel!r} in reference/")
         return network
     if "network" in raw:
@@ -206,7 +261,7 @@ def _network(raw: Doc, head: Checked, errs: Errors) -> Path | None:
     if circ is None:
         return None
     circuit = beside_or_reference(errs.file, circ)  # a gearbox of its own, or the reference's
-    if not circuit.is_file():
+    if not is_file(circuit):
         errs.add(
             "scenario.circuit", f"no circuit file {circ!r} beside the scenario or in reference/"
         )
@@ -356,10 +411,12 @@ def _selector(
     ok = (
         isinstance(spec, list)
         and spec
-        and all(isinstance(s, list) and len(s) == 2 and isinstance(s[0], int | float) for s in spec)
+        and all(isinstance(s, list) and len(s) == 2 and _time(s[0]) for s in spec)
     )
     if not ok:
-        raise InputError(file, where, 'expected "D" or steps [[0.0, "N"], [1.0, "D"]]')
+        raise InputError(
+            file, where, 'expected "D" or steps [[0.0, "N"], [1.0, "D"]] at finite times in s'
+        )
     times: list[float] = []
     codes: list[float] = []
     gears: list[float] = []
@@ -384,18 +441,22 @@ def _selector(
     return Table(times, codes), manual
 
 
+def _time(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def collect(paths: list[str]) -> list[Path]:
     """Scenario files from files, folders (all *.toml inside, sorted) and glob patterns."""
     out: list[Path] = []
     for p in paths:
         path = Path(p)
-        if path.is_dir():
+        if is_dir(path):
             out += sorted(path.rglob("*.toml"))
-        elif path.is_file():
+        elif is_file(path):
             out.append(path)
         else:
             matches = sorted(Path().glob(p)) if any(c in p for c in "*?[") else []
             if not matches:
                 raise InputError(p, "", "no such scenario file or folder")
-            out += [m for m in matches if m.is_file()]
+            out += [m for m in matches if is_file(m)]
     return list(dict.fromkeys(out))

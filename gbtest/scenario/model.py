@@ -21,6 +21,10 @@ DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver do
 MANUAL_GEAR = "lever/manual_gear"  # the gear asked for in the manual gate (0: not in it)
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"
+# A trace holds about 90 signals of 8 bytes per sample (the reference gearbox in closed loop:
+# 696 B) [E]; a run is refused when its trace would pass MAX_TRACE_BYTES (about 1.7 h at 1 ms)
+TRACE_BYTES_PER_SAMPLE = 700
+MAX_TRACE_BYTES = 4 * 2**30
 MODE_BY_NAME = {v: k for k, v in MODE_NAMES.items()}
 NAMED_GEARS = ("R", "N")  # besides the forward gears, numbered 1, 2, ...
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Collection
 from functools import cache
 from typing import Any
 
@@ -9,12 +11,11 @@ import numpy as np
 import scipy
 
 from gbtest.can.dbc import gear_of_code
-from gbtest.errors import InputError
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.paths import reference_file
 from gbtest.scenario.model import Scenario
-from gbtest.schema import read_toml
+from gbtest.schema import Errors, read_toml
 
 Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one definition)
 
@@ -144,6 +145,26 @@ def tie_ups(trace: dict[str, np.ndarray], net: Network) -> list[tuple[float, flo
     return out
 
 
+def check_signals(sc: Scenario, signals: Collection[str]) -> None:
+    """The signals the limits name are in the trace (``signals``: its names); else one line
+    each, with the nearest names, not the whole list."""
+    errs = Errors(sc.file)
+    for i, lim in enumerate(sc.expect.limits):
+        if lim.signal in signals:
+            continue
+        near = difflib.get_close_matches(lim.signal, sorted(signals), n=3, cutoff=0.5)
+        listed = f"{', '.join(near[:-1])} or {near[-1]}" if len(near) > 1 else "".join(near)
+        hint = f"did you mean {listed}? " if near else ""
+        errs.add(f"expect.limit[{i}].signal", f"unknown signal {lim.signal!r}; {hint}a run's "
+                 f"trace has {len(signals)} signals ({_kinds(signals)})")  # fmt: skip
+    errs.raise_any()
+
+
+def _kinds(signals: Collection[str]) -> str:
+    """The prefixes of the signal names: p/, w/, ..."""
+    return " ".join(sorted({f"{s.split('/', 1)[0]}/" for s in signals if "/" in s}))
+
+
 def check_expectations(
     sc: Scenario,
     trace: dict[str, np.ndarray],
@@ -156,17 +177,8 @@ def check_expectations(
     ex = sc.expect
     if ex.gear_sequence is not None and gear_sequence != ex.gear_sequence:
         failures.append(f"gear sequence {gear_sequence}, expected {ex.gear_sequence}")
-    for i, ev in enumerate(ex.events):
-        try:
-            name = net.element(ev.element).name
-        except KeyError:
-            names = {e.name for e in net.friction} | {e.freewheel for e in net.friction}
-            known = ", ".join(sorted(n for n in names if n))
-            raise InputError(
-                sc.file,
-                f"expect.event[{i}].element",
-                f"unknown element {ev.element!r}; expected one of {known}",
-            ) from None
+    for ev in ex.events:
+        name = net.element(ev.element).name  # checked before the run (scenario.checks)
         hits = [t for t, el, _, new in events if el == name and new == ev.to]
         if not any(ev.after <= t <= ev.before for t in hits):
             seen = ", ".join(f"{t:.3f} s" for t in hits) or "never"
@@ -174,13 +186,8 @@ def check_expectations(
                 f"{ev.element} -> {ev.to} expected in [{ev.after:g}, {ev.before:g}] s, seen {seen}"
             )
     t = trace["t"]
-    for i, lim in enumerate(ex.limits):
-        if lim.signal not in trace:
-            raise InputError(
-                sc.file,
-                f"expect.limit[{i}].signal",
-                f"unknown signal {lim.signal!r}; expected one of {', '.join(sorted(trace))}",
-            )
+    check_signals(sc, trace.keys())
+    for lim in ex.limits:
         failures += _limit(t, trace[lim.signal], lim.signal, lim.min, lim.max, lim.after,
                            lim.before)  # fmt: skip
     for sh in ex.shifts:

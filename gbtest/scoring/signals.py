@@ -19,7 +19,7 @@ from pathlib import Path
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
-from gbtest.paths import reference_file
+from gbtest.paths import is_file, reference_file
 from gbtest.scenario.model import DEFAULT_CIRCUIT, Scenario
 
 ENGINE_SPEED = "w/engine"
@@ -92,6 +92,6 @@ def recorded_sets(entry: Mapping[str, object]) -> SignalSets:
     """A scenario of a run folder (its summary entry): the signal sets of the file it ran
     on; the reference circuit's where the entry does not name one or it is gone."""
     network = entry.get("network")
-    if not isinstance(network, str) or not Path(network).is_file():
+    if not isinstance(network, str) or not is_file(network):
         return reference_sets()
     return network_sets(network) if entry.get("model") == "drivetrain" else signal_sets(network)

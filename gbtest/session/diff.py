@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TypedDict
 
 from gbtest.errors import InputError
+from gbtest.paths import is_file
 from gbtest.scenario.ids import parameter_hash
 from gbtest.schema import Json
 from gbtest.scoring.golden import score
@@ -20,7 +21,7 @@ from gbtest.trace import load_trace
 def _entries(run: Path) -> dict[str, Json]:
     """The run's summary entries that have a trace, by scenario name."""
     path = run / "summary.json"
-    if not path.is_file():
+    if not is_file(path):
         raise InputError(str(run), "", "no summary.json: not a gbtest run folder")
     doc = json.loads(path.read_text())
     return {e["name"]: e for e in doc["scenarios"] if e.get("trace")}

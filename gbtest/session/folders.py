@@ -7,13 +7,13 @@ import subprocess
 from pathlib import Path
 
 from gbtest.errors import InputError
-from gbtest.paths import safe_name
+from gbtest.paths import is_file, safe_name
 from gbtest.report.html import build_html
 
 
 def rebuild_report(run_dir: Path) -> Path:
     """report.html of a run again, from its summary.json and stored traces."""
-    if not (run_dir / "summary.json").is_file():
+    if not is_file(run_dir / "summary.json"):
         raise InputError(str(run_dir), "", "no summary.json: not a gbtest run folder")
     return build_html(run_dir)
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gbtest.errors import GbtestError
+from gbtest.run.dry import check_limit_signals
 from gbtest.scenario.load import collect
 from gbtest.scenario.model import Scenario
 from gbtest.session.matrix import SweepInfo, Variant, load_variants
@@ -51,6 +52,8 @@ def survey(files: Sequence[Path]) -> Iterator[Surveyed]:
     for f in files:
         try:
             found, info = load_variants(f)
+            for v in found:
+                check_limit_signals(v.scenario)
         except GbtestError as exc:
             yield Surveyed(f, error=exc)
             continue

@@ -15,16 +15,18 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from gbtest.errors import GbtestError
+from gbtest.paths import is_dir
 from gbtest.plant.models import MODELS
 from gbtest.report.html import MAX_SWEEP_PLOTS, build_html
 from gbtest.report.rerun import _rr as rerun_sdk
 from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
 from gbtest.run.runner import LoopChoice
+from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry, Json
 from gbtest.session import resume
 from gbtest.session.executors import Executor, Outcome, make_executor
@@ -167,7 +169,7 @@ def prepare(req: RunRequest) -> Suite:
         rerun_sdk()  # the SDK is an extra: say so before running anything
     against = None
     if req.against is not None:
-        if not req.against.is_dir():
+        if not is_dir(req.against):
             raise GbtestError(f"--against: no folder {req.against}")
         check_tolerances(req.p_tol, req.time_tol)
         against = (req.against, req.p_tol, req.time_tol)
@@ -193,6 +195,8 @@ def prepare(req: RunRequest) -> Suite:
     if req.keyword and not picks and not loaded.bad:
         raise GbtestError(f"-k {req.keyword!r}: selects none of the {len(loaded.variants)} "
                           f"scenarios in {' '.join(req.paths)} (name, tag or id)")  # fmt: skip
+    if picks:
+        refuse_idle_options(req, [p.scenario for p in picks])
     planned = resume.plan(picks, earlier, first=len(loaded.bad))
     hardware = choice.controller == "hardware" or any(
         s.pick.scenario.controller == "hardware" for s in planned.todo
@@ -207,6 +211,33 @@ def prepare(req: RunRequest) -> Suite:
     executor = make_executor(req.jobs, req.cluster, req.workers)
     sweeps = {**old_sweeps, **{name: info.as_dict() for name, info in loaded.sweeps.items()}}
     return Suite(req, loaded, picks, planned, options, executor, sweeps, t_start)
+
+
+def refuse_idle_options(req: RunRequest, scenarios: Sequence[Scenario]) -> None:
+    """An option that none of the selected scenarios can honour is refused (exit 2), not
+    ignored: `--controller hardware` on open-loop scenarios would run them without any
+    controller and pass, and a bench user would believe the controller had."""
+    closed = any(sc.controller != "none" for sc in scenarios)
+    plants = any(sc.model != "drivetrain" for sc in scenarios)
+    hardware = closed and (
+        req.controller == "hardware" or any(sc.controller == "hardware" for sc in scenarios)
+    )
+    bus = "--bus" if req.bus is not None else "--config" if req.config is not None else "--bitrate"
+    open_loop = "they are open loop (controller = 'none'): their inputs drive the actuators"
+    for flag, given, applies, why in (
+        (f"--controller {req.controller}", req.controller is not None, closed,
+         f"{open_loop}, no controller runs"),
+        ("--realtime", req.realtime, closed, f"{open_loop}; only a closed loop is paced"),
+        (f"--model {req.model}", req.model is not None, plants,
+         "they run on the drivetrain model, which has no plant to choose"),
+        (bus, req.bus is not None or req.config is not None or req.bitrate is not None,
+         hardware, "none runs against a hardware controller (--controller hardware)"),
+    ):  # fmt: skip
+        if given and not applies:
+            named = ", ".join(sc.name for sc in scenarios[:3])
+            more = f" and {len(scenarios) - 3} more" if len(scenarios) > 3 else ""
+            raise GbtestError(f"{flag}: applies to none of the selected scenarios "
+                              f"({named}{more}): {why}")  # fmt: skip
 
 
 def run_suite(req: RunRequest, emit: Callable[[Event], None]) -> RunReport:

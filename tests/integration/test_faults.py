@@ -4,15 +4,18 @@ faults follow the seed."""
 
 from __future__ import annotations
 
+import shutil
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 from support import ROOT
+from typer.testing import CliRunner
 
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
+from gbtest.cli import app
 from gbtest.faults.catalogue import catalogue, load_class
 from gbtest.faults.effects import (
     BUS_EFFECTS,
@@ -20,6 +23,7 @@ from gbtest.faults.effects import (
     PLANT_EFFECTS,
     SENSOR_EFFECTS,
     Injection,
+    has_effect,
     rng_for,
 )
 from gbtest.faults.parse import make_fault
@@ -36,14 +40,60 @@ def test_every_catalogued_fault_has_an_effect_and_no_effect_is_uncatalogued() ->
     assert {spec.cls for spec in cat.values()} == set(CLASSES)
     by_acts = {"io": IO_EFFECTS, "sensor": SENSOR_EFFECTS, "bus": BUS_EFFECTS}
     for key, spec in cat.items():
+        assert has_effect(spec), key
         if spec.acts == "plant":
             kind, _ = PLANT_EFFECTS[key]
             assert kind in PLANT_FAULTS, key
-        else:
-            assert spec.name in by_acts[spec.acts], key
     assert set(PLANT_EFFECTS) == {k for k, s in cat.items() if s.acts == "plant"}
     for acts, names in by_acts.items():
         assert set(names) == {s.name for s in cat.values() if s.acts == acts}
+
+
+def _user_catalogue(tmp_path: Path, extra: str, file: str = "hydraulic.toml") -> Path:
+    """A copy of the catalogue with ``extra`` appended to one of its files."""
+    folder = tmp_path / "faults"
+    shutil.copytree(ROOT / "faults", folder)
+    (folder / file).write_text((folder / file).read_text() + extra)
+    return folder
+
+
+def _check_fault(tmp_path: Path, fault: str, target: str) -> tuple[int, str]:
+    scenario = tmp_path / "s.toml"
+    text = (ROOT / "scenarios" / "paper_n12.toml").read_text()
+    scenario.write_text(text + f'\n[[fault]]\nfault = "{fault}"\ntarget = "{target}"\n')
+    res = CliRunner().invoke(app, ["check", str(scenario)])
+    return res.exit_code, res.stderr
+
+
+def _fault_entry(name: str, description: str = "d") -> str:
+    return (f'\n[[fault]]\nname = "{name}"\ndescription = "{description}"\ntargets = "pump"\n'
+            'reaction = "r"\n')  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "added,fault,says",
+    [
+        (_fault_entry("pump_wear", "again"), "hydraulic.pump_wear",
+         "fault 'pump_wear': hydraulic.pump_wear is catalogued twice"),
+        (_fault_entry("ghost"), "hydraulic.ghost",
+         "fault[0].fault: hydraulic.ghost is in the catalogue"),
+    ],
+    ids=["catalogued-twice", "no-effect"],
+)  # fmt: skip
+def test_a_user_catalogue_error_is_refused_by_check(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, added: str, fault: str, says: str
+) -> None:
+    """A fault named twice once let the later one win; one with no effect behind it gave a
+    KeyError at run time."""
+    monkeypatch.setenv("GBTEST_FAULTS", str(_user_catalogue(tmp_path, added)))
+    code, err = _check_fault(tmp_path, fault, "pump")
+    assert code == 2 and says in err and "Traceback" not in err, err
+
+
+def test_a_megabyte_of_fault_name_is_not_echoed(tmp_path: Path) -> None:
+    code, err = _check_fault(tmp_path, "x" * 1_000_000, "pump")
+    (line,) = err.splitlines()
+    assert code == 2 and "fault[0].fault: unknown fault" in line and len(line) < 400, line[:500]
 
 
 def test_a_broken_catalogue_file_names_file_and_field(tmp_path: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -44,5 +45,22 @@ def test_parse_signal_refuses_bad_fields() -> None:
         parse_signal({"type": "ramp", "duration": 0.0}, "f.yaml", "x")
     with pytest.raises(InputError, match="unknown field for a step signal"):
         parse_signal({"type": "step", "hight": 1}, "f", "x")
-    with pytest.raises(InputError, match="expected a number"):
+    with pytest.raises(InputError, match=r"x\.f: expected a finite number"):
         parse_signal({"type": "sine", "f": "fast"}, "f", "x")
+
+
+@pytest.mark.parametrize(
+    "spec,where",
+    [
+        (math.nan, "x"),
+        ({"type": "table", "times": [0.0, math.inf], "values": [0.0, 1.0]}, "x.times"),
+        ({"type": "table", "times": [0.0, 1.0], "values": [0.0, math.nan]}, "x.values"),
+        ({"type": "step", "height": -math.inf}, "x.height"),
+        ({"type": "input", "name": "pedal", "default": math.nan}, "x.default"),
+        ([1.0, {"type": "ramp", "offset": math.nan}], "x[1].offset"),
+        ({"type": ["table"]}, "x.type"),  # not a name at all (it once raised TypeError)
+    ],
+)
+def test_parse_signal_refuses_non_finite_numbers(spec: object, where: str) -> None:
+    with pytest.raises(InputError, match=rf"f: {re.escape(where)}: "):
+        parse_signal(spec, "f", "x")

@@ -26,11 +26,33 @@ CASES = {
     ),
     "planetary_ratio_below_1": (
         _edit("ratio = 3.125", "ratio = 0.8"),
-        ["planetary 'P2'", "must be > 1"],
+        ["planetary 'P2'.ratio", "expected a finite ratio > 1"],
     ),
     "planetary_ratio_equal_1": (
         _edit("ratio = 3.125", "ratio = 1.0"),
-        ["planetary 'P2'", "must be > 1"],
+        ["planetary 'P2'.ratio", "expected a finite ratio > 1"],
+    ),
+    # it once reached the mode systems: "gear 'R': leaves the output undetermined"
+    "planetary_ratio_infinite": (
+        _edit("ratio = 3.125", "ratio = inf"),
+        ["planetary 'P2'.ratio", "got inf"],
+    ),
+    # it once printed a ratio table
+    "inertia_nan": (_edit("J = 0.030", "J = nan"), ["shaft 'IN'.J", "got nan"]),
+    "inertia_infinite": (_edit("J = 0.030", "J = inf"), ["shaft 'IN'.J", "got inf"]),
+    # it once gave a TypeError
+    "include_not_an_array": (
+        'include = "box.toml"\n' + GOOD,
+        ["include: expected an array of tables [[include]]"],
+    ),
+    "shift_element_not_a_name": (
+        _edit('1 = { elements = ["A", "FF"] }', '1 = { elements = [["A"], "FF"] }'),
+        ["gearbox.gears.1.elements", "unknown shift element ['A']"],
+    ),
+    "gear_ratio_zero": (
+        GOOD + '\n[[shaft]]\nname = "z"\nJ = 0.01\n\n[[gear]]\nname = "G0"\na = "OUT"\n'
+        'b = "z"\nratio = 0.0\n',
+        ["gear 'G0'.ratio", "other than 0"],
     ),
     "gear_with_zero_dof": (
         _edit('3 = { elements = ["A", "D"] }', '3 = { elements = ["A", "D", "B"] }'),
@@ -88,3 +110,20 @@ def test_included_file_errors_name_the_included_file(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["gearbox", str(tmp_path / "car.toml")])
     assert res.exit_code == 2
     assert "box.toml: planetary 'P2'" in res.stderr
+
+
+@pytest.mark.parametrize(
+    "old,new",
+    [("[0.10, 1.88, 146.6]", "[0.10, 1.88, 0.0]"), ("[0.10, 1.88, 146.6]", "[]")],
+    ids=["capacity-zero", "empty-row"],
+)
+def test_a_bad_converter_row_names_the_converter(tmp_path: Path, old: str, new: str) -> None:
+    """They once raised ZeroDivisionError and IndexError."""
+    text = (REFERENCE / "powertrain" / "e39_540i.toml").read_text()
+    assert old in text
+    text = text.replace(old, new, 1).replace('file = "', f'file = "{REFERENCE / "powertrain"}/')
+    path = tmp_path / "car.toml"
+    path.write_text(text)
+    res = CliRunner().invoke(app, ["gearbox", str(path)])
+    (line,) = res.stderr.splitlines()
+    assert res.exit_code == 2 and ".characteristic: expected rows" in line, res.stderr

@@ -127,7 +127,7 @@ MALFORMED: dict[str, tuple[str, str]] = {
     ),
     "vehicle_mass_infinite": (
         BASE + "\n[vehicle]\nmass = inf\n",
-        "vehicle.mass: expected a number > 0",
+        "vehicle.mass: expected 100 to 60000 kg, got inf",
     ),
     "initial_speed_over_revs_the_engine": (
         BASE.replace('[[0.0, "N"], [0.5, "D"]]', '"D"')
@@ -140,7 +140,7 @@ MALFORMED: dict[str, tuple[str, str]] = {
     ),
     "vehicle_negative_mass": (
         BASE + "\n[vehicle]\nmass = -2300.0\n",
-        "vehicle.mass: expected a number > 0",
+        "vehicle.mass: expected 100 to 60000 kg, got -2300",
     ),
     "calibration_typo": (
         BASE + "\n[calibration.fill.E]\nfast_bars = 6.0\n",

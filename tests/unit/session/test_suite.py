@@ -30,6 +30,7 @@ from gbtest.session.suite import (
 )
 
 STALL = str(ROOT / "scenarios" / "stall_test.toml")
+CLOSED = str(ROOT / "scenarios" / "paper_n12_closed_loop.toml")
 LAUNCH = str(ROOT / "scenarios" / "launch_1_2_by_hand.toml")
 
 
@@ -61,10 +62,11 @@ def test_exit_code_policy() -> None:
          "--time-tol: expected a time >= 0 s, got -1"),
         (RunRequest([STALL], resume=True), "--resume: name the run folder to resume with --out"),
         (RunRequest([STALL], variants=("ffff",)), "--variant: no variant with id ffff in"),
-        (RunRequest([STALL], jobs=2, realtime=True),
+        (RunRequest([CLOSED], jobs=2, realtime=True),
          "-j/--cluster: hardware and real-time runs are serial"),
-        (RunRequest([STALL], jobs=2, controller="hardware"),
+        (RunRequest([CLOSED], jobs=2, controller="hardware"),
          "-j/--cluster: hardware and real-time runs are serial"),
+        (RunRequest([STALL], realtime=True), "--realtime: applies to none of the selected"),
     ],
 )  # fmt: skip
 def test_refusals_come_before_anything_is_written(
