@@ -123,17 +123,21 @@ class Port:
             if msg is not None:
                 self._frames.append(msg)
 
-    def send(self, msg: can.Message) -> None:
+    def send(self, msg: can.Message) -> bool:
+        """Put the frame on the bus; False if the bus did not take it in time."""
         try:
             self.bus.send(msg, timeout=SEND_TIMEOUT_S)
-        except (can.CanTimeoutError, can.CanOperationError):
+        except (can.CanTimeoutError, can.CanOperationError) as exc:
+            if not _not_drained(exc):
+                raise BusUnavailable(f"bus {self.name}: cannot send: {exc}") from None
             self.unsent += 1  # not drained: the watchdog decides whether the node is gone
             if self.unsent_since is None:
                 self.unsent_since = time.perf_counter()
-            return
+            return False
         except (OSError, can.CanError) as exc:
             raise BusUnavailable(f"bus {self.name}: cannot send: {exc}") from None
         self.unsent_since = None
+        return True
 
     def poll(self) -> can.Message | None:
         if not self.threaded:
@@ -151,13 +155,19 @@ class Port:
         self.bus.shutdown()
 
 
+def _not_drained(exc: Exception) -> bool:
+    """A send that failed because nobody drains the bus (a write timeout, socketcan's full
+    transmit queue), as against a port or interface that is gone (closed, network down)."""
+    return isinstance(exc, can.CanTimeoutError) or "buffer full" in str(exc).lower()
+
+
 class BusPort(Protocol):
     """A ``Port`` or a wrapper around one (``RecordingPort``, ``FaultBus``)."""
 
     @property
     def threaded(self) -> bool: ...  # read by a thread (False: polled in place)
 
-    def send(self, msg: can.Message) -> None: ...
+    def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
 
     def poll(self) -> can.Message | None: ...
 

@@ -42,7 +42,9 @@ class FaultBus:
     def threaded(self) -> bool:
         return self.inner.threaded
 
-    def send(self, msg: can.Message) -> None:
+    def send(self, msg: can.Message) -> bool:
+        """True: sent, lost by the fault or held back for its delay (what the fault does
+        is the frame's fate, not the bus's); False: the bus did not take it."""
         now = msg.timestamp
         self._release(now)
         delay = 0.0
@@ -54,7 +56,7 @@ class FaultBus:
                 name == "frame_loss" and self.rngs(f).random() < f.params["probability"]
             ):
                 self.dropped.append((now, msg.arbitration_id))
-                return
+                return True
             if name == "delay":
                 jitter = f.params["jitter_ms"] * float(self.rngs(f).random())
                 delay += 1e-3 * (f.params["delay_ms"] + jitter)
@@ -63,8 +65,8 @@ class FaultBus:
         if delay > 0.0:
             self.delayed += 1
             heapq.heappush(self._pending, (now + delay, next(self._seq), msg))
-            return
-        self.inner.send(msg)
+            return True
+        return self.inner.send(msg)
 
     def _corrupt(self, msg: can.Message, f: FaultInstance) -> can.Message:
         data = bytearray(msg.data)

@@ -22,10 +22,12 @@ class RecordingPort:
     def threaded(self) -> bool:
         return self.inner.threaded
 
-    def send(self, msg: can.Message) -> None:
-        self.inner.send(msg)
+    def send(self, msg: can.Message) -> bool:
+        if not self.inner.send(msg):
+            return False  # the log shows what was on the bus, not what was meant for it
         msg.is_rx = False  # sent by the harness (python-can marks new messages received)
         self.messages.append(msg)
+        return True
 
     def poll(self) -> can.Message | None:
         msg = self.inner.poll()

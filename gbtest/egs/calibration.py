@@ -312,8 +312,9 @@ def _merge(base: Doc, new: Doc, where: str, file: str, replaced: dict[str, objec
 
 
 # The unit a calibration value's name ends in, in words: a time, a pressure, a speed, a share
-QUANTITIES = {"_s": ("a time", "s"), "_bar": ("a pressure", "bar"), "_rpm": ("a speed", "rpm"),
-              "_pct": ("a percentage", "%")}  # fmt: skip
+QUANTITIES = {"_bar_per_s": ("a pressure rate", "bar/s"), "_s": ("a time", "s"),
+              "_bar": ("a pressure", "bar"), "_rpm": ("a speed", "rpm"),
+              "_pct": ("a percentage", "%")}  # fmt: skip  # the first that matches
 
 
 def _keeps_sign(key: str, old: object, new: object, where: str, file: str) -> None:

@@ -19,19 +19,21 @@ DRY_S = 0.02  # s: two controller cycles, twenty plant steps
 _signals: dict[tuple[object, ...], frozenset[str]] = {}  # by what decides the trace's names
 
 
-def trace_signals(sc: Scenario) -> frozenset[str]:
-    """The names of the signals in the scenario's trace."""
-    key = (str(sc.network), sc.model, sc.controller, tuple(sorted(sc.inputs)))
+def trace_signals(sc: Scenario, model: str | None = None) -> frozenset[str]:
+    """The names of the signals in the scenario's trace, on its model or on ``model`` (a
+    plant model the command line chooses: the two plant models' traces differ a little)."""
+    model = model if model is not None and sc.model != "drivetrain" else sc.model
+    key = (str(sc.network), model, sc.controller, tuple(sorted(sc.inputs)))
     if key not in _signals:
         # faults and a rolling start change values, not names: left out, as is their cost
-        short = dataclasses.replace(sc, duration=DRY_S, expect=Expectations(), xfail=None,
-                                    faults=[], initial=None)  # fmt: skip
+        short = dataclasses.replace(sc, model=model, duration=DRY_S, expect=Expectations(),
+                                    xfail=None, faults=[], initial=None)  # fmt: skip
         _signals[key] = frozenset(run_scenario(short).trace)
     return _signals[key]
 
 
-def check_limit_signals(sc: Scenario) -> None:
+def check_limit_signals(sc: Scenario, model: str | None = None) -> None:
     """The signals the scenario's limits name are its trace's (InputError, one line each);
     a scenario against hardware is checked when it has run (no bus to try it on here)."""
     if sc.expect.limits and sc.controller != "hardware":
-        check_signals(sc, trace_signals(sc))
+        check_signals(sc, trace_signals(sc, model))

@@ -53,7 +53,7 @@ NO_LIMIT = 1e9  # N·m, the engine torque limit when the controller asks for non
 class FramePort(Protocol):
     """The harness's side of the bus (``gbtest.can.bus.Port`` or a wrapper around it)."""
 
-    def send(self, msg: can.Message) -> None: ...
+    def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
 
     def poll(self) -> can.Message | None: ...
 

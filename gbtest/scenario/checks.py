@@ -59,7 +59,8 @@ def references(sc: Scenario, errs: Errors) -> None:
             hint = did_you_mean(ev.element, names)
             why = f"unknown element {ev.element!r}; {hint}expected one of {', '.join(names)}"
             errs.add(f"expect.event[{i}].element", why)
-    gears = list(gearbox_of(net).gears)
+    # a run names its neutral gear N, whatever the shift table calls it
+    gears = ["N" if g.neutral else name for name, g in gearbox_of(net).gears.items()]
     for i, g in enumerate(ex.gear_sequence or []):
         if g not in gears:
             errs.add(f"expect.gear_sequence[{i}]", f"{g}: the gearbox has {', '.join(gears)}")
@@ -74,7 +75,8 @@ def rolling(sc: Scenario, state: InitialState) -> None:
     file = sc.file
     circuit = load_circuit(sc.network)
     net = load_network(circuit.mechanics, sc.inputs, vehicle_overrides(sc.vehicle))
-    gears = list(gearbox_of(net).gears)
+    # a run names its neutral gear N, whatever the shift table calls it
+    gears = ["N" if g.neutral else name for name, g in gearbox_of(net).gears.items()]
     if state.gear not in gears:
         raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")
     lever = {"R": "R"}.get(state.gear, "D" if state.gear.isdigit() else None)

@@ -220,24 +220,28 @@ def _divides(step: float, span: float) -> bool:
 
 
 def _size(duration: float, plant: object, cycle_s: float | None, errs: Errors) -> None:
-    """The causal step divides the trace's sample interval, the run and the controller's
-    cycle; a run whose trace would not fit in memory is refused before it starts, saying
-    how much it would need."""
-    step = plant.get("step", OUTPUT_S) if isinstance(plant, dict) else OUTPUT_S
+    """A run whose trace would not fit in memory is refused before it starts, saying how
+    much it would need; the run is a whole number of trace samples (ms), and a causal step
+    divides them, the run and the controller's cycle."""
+    samples = duration / OUTPUT_S  # the trace keeps a sample per ms, whatever the step
+    need = samples * TRACE_BYTES_PER_SAMPLE
+    if need > MAX_TRACE_BYTES:
+        errs.add("scenario.duration", f"{duration:g} s is {samples:.3g} samples at 1 ms, about "
+                 f"{need / 2**30:.3g} GiB of trace; expected at most "
+                 f"{MAX_TRACE_BYTES / 2**30:g} GiB "
+                 f"({MAX_TRACE_BYTES / TRACE_BYTES_PER_SAMPLE / 3.6e6:.2g} h)")  # fmt: skip
+        return
+    if not _divides(OUTPUT_S, duration):
+        errs.add("scenario.duration", f"expected a whole number of ms, got {duration:g} s")
+        return
+    step = plant.get("step") if isinstance(plant, dict) else None
     spans = [("the 1 ms between trace samples", OUTPUT_S), ("the duration", duration)]
     if cycle_s is not None:
         spans.append((f"the controller's {cycle_s * 1e3:g} ms cycle", cycle_s))
     for what, span in spans:
-        if not _divides(float(step), span):
+        if step is not None and not _divides(float(step), span):
             errs.add("plant.step", f"expected a step that divides {what}, got {step:g} s")
             return
-    samples = duration / min(float(step), OUTPUT_S)
-    need = samples * TRACE_BYTES_PER_SAMPLE
-    if need > MAX_TRACE_BYTES:
-        errs.add("scenario.duration", f"{duration:g} s at a {min(float(step), 1e-3) * 1e3:g} "
-                 f"ms step is {samples:.3g} samples, about {need / 2**30:.3g} GiB of trace; "
-                 f"expected at most {MAX_TRACE_BYTES / 2**30:g} GiB "
-                 f"({MAX_TRACE_BYTES / TRACE_BYTES_PER_SAMPLE / 3.6e6:.2g} h at 1 ms)")  # fmt: skip
 
 
 def _network(raw: Doc, head: Checked, errs: Errors) -> Path | None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import importlib
 import logging
+import multiprocessing
 import os
 import re
 import signal
@@ -109,10 +110,12 @@ def _failed(job: Job, exc: BaseException) -> Outcome:
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def die_with_parent(parent: int) -> None:
-    """In a worker process: end when the process that started it ends, a SIGKILL included,
-    instead of living on as an orphan blocked writing to a dead pipe. Linux has the kernel
-    do it (``PR_SET_PDEATHSIG``); elsewhere a thread watches the parent's pid."""
+def die_with_parent(parent: int | None = None) -> None:
+    """In a worker process: end when the process that started it (``parent``; None: whichever
+    it is now) ends, a SIGKILL included, instead of living on as an orphan blocked writing
+    to a dead pipe. Linux has the kernel do it (``PR_SET_PDEATHSIG``); elsewhere a thread
+    watches the parent's pid."""
+    parent = os.getppid() if parent is None else parent
     if sys.platform == "linux":
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     else:
@@ -136,9 +139,13 @@ class Processes:
         self.jobs = jobs
 
     def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
+        # forked: the workers start with gbtest imported and are this process's children,
+        # which die_with_parent relies on (a fork server would be their parent instead)
+        context = multiprocessing.get_context("fork") if sys.platform == "linux" else None
         with ProcessPoolExecutor(
-            max_workers=self.jobs, initializer=die_with_parent, initargs=(os.getpid(),)
-        ) as pool:
+            max_workers=self.jobs, mp_context=context, initializer=die_with_parent,
+            initargs=(os.getpid(),),
+        ) as pool:  # fmt: skip
             futures: dict[Future[Outcome], J] = {pool.submit(work, job): job for job in jobs}
             try:
                 for fut in as_completed(futures):
@@ -180,6 +187,8 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.memory.monitor-interval": "2s",
     "distributed.admin.system-monitor.interval": "5s",
     "distributed.worker.profile.enabled": False,
+    # each worker dies with this process (a SIGKILL of it included) from its start on
+    "distributed.worker.preload": ["gbtest.session.dask_preload"],
 }
 
 

@@ -38,6 +38,13 @@ class WriteFailed(GbtestError):
 def check_writable(out: Path) -> None:
     """That a run can write into ``out`` (a folder, or one it can make): one line, exit 2,
     before any scenario runs."""
+    try:
+        _writable(out)
+    except OSError as exc:  # a name no file system holds, a folder it may not look into
+        raise GbtestError(f"--out {out}: {exc.strerror or exc}") from None
+
+
+def _writable(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise GbtestError(f"--out {out}: is a file, expected a folder")
     for sub in SUBFOLDERS:
@@ -79,7 +86,10 @@ class FolderLock:
         try:
             _lock(fd)
         except OSError:
-            holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            try:
+                holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            except OSError:  # Windows' lock bars reading as well
+                holder = "?"
             os.close(fd)
             raise GbtestError(
                 f"--out {self.path.parent}: another gbtest run (pid {holder}) is writing into "

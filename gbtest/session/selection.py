@@ -47,23 +47,24 @@ def scenario_files(paths: Sequence[str]) -> list[Path]:
     return files
 
 
-def survey(files: Sequence[Path]) -> Iterator[Surveyed]:
-    """Load each file in turn (``check`` and ``list`` show each as it loads)."""
+def survey(files: Sequence[Path], model: str | None = None) -> Iterator[Surveyed]:
+    """Load each file in turn (``check`` and ``list`` show each as it loads); ``model``: the
+    plant model a run will use instead of the files' (its trace's signals are checked)."""
     for f in files:
         try:
             found, info = load_variants(f)
             for v in found:
-                check_limit_signals(v.scenario)
+                check_limit_signals(v.scenario, model)
         except GbtestError as exc:
             yield Surveyed(f, error=exc)
             continue
         yield Surveyed(f, found, info)
 
 
-def load_files(files: Sequence[Path]) -> Loaded:
+def load_files(files: Sequence[Path], model: str | None = None) -> Loaded:
     """Load each file; a bad one is kept aside with its error, the others still load."""
     out = Loaded()
-    for s in survey(files):
+    for s in survey(files, model):
         if s.error is not None:
             out.bad.append((s.file, s.error))
             continue

@@ -181,7 +181,7 @@ def prepare(req: RunRequest) -> Suite:
     if req.resume and req.out is not None:
         earlier, old_sweeps = read_earlier(req.out)
     options = RunOptions(choice, req.model, None, against, req.rerun)
-    loaded = load_files(files)
+    loaded = load_files(files, req.model)
     seeded = next((v for v in loaded.variants if "seed" in v.scenario.variant), None)
     if req.seed is not None and seeded is not None:
         raise GbtestError(f"--seed: the sweep {seeded.sweep} has a seed axis of its own "

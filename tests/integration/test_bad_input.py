@@ -5,6 +5,7 @@ file, the field and what was expected."""
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -52,12 +53,13 @@ CASES: list[tuple[str, str, Callable[[Doc], None], str, str]] = [
      "inputs.i/EDS3", "expected values in [0, inf]"),
     ("selector-time-nan", "closed_loop", _set(("inputs", "selector", 1, 0), math.nan),
      "inputs.selector", "at finite times in s"),
-    ("step-memory", "closed_loop", _set(("plant", "step"), 1e-8),
-     "scenario.duration", "GiB of trace; expected at most 4 GiB"),
+    ("duration-not-whole-ms", "open_loop", _set(("scenario", "duration"), 2.5005),
+     "scenario.duration", "expected a whole number of ms, got 2.5005 s"),
     ("step-cycle", "closed_loop", _set(("plant", "step"), 3e-3),
      "plant.step", "expected a step that divides the 1 ms between trace samples"),
     ("duration-memory", "closed_loop", _set(("scenario", "duration"), 1e9),
-     "scenario.duration", "1e+12 samples"),
+     "scenario.duration", "1e+09 s is 1e+12 samples at 1 ms, about 6.52e+05 GiB of trace; "
+     "expected at most 4 GiB"),
     ("limit-signal", "closed_loop", _set(("expect", "limit", 0, "signal"), "p/Q"),
      "expect.limit[0].signal", "unknown signal 'p/Q'; did you mean"),
     ("event-element", "closed_loop", _set(("expect", "event", 0, "element"), "Q"),
@@ -181,3 +183,48 @@ def test_a_path_no_file_system_holds_is_no_such_file() -> None:
     res = CliRunner().invoke(app, ["check", "x" * 600])
     (line,) = res.stderr.splitlines()
     assert res.exit_code == 2 and "no such scenario file or folder" in line, res.stderr
+
+
+def test_a_neutral_gear_is_n_whatever_the_shift_table_calls_it(tmp_path: Path) -> None:
+    """A run names its neutral gear N (gear_name); the check must take N, not the table's
+    name, and refuse the table's name, which no run reports."""
+    net = (ROOT / "reference" / "gearbox" / "zf5hp24.toml").read_text()
+    net = net.replace(
+        'N = { elements = ["F"], neutral = true }', 'P = { elements = ["F"], neutral = true }'
+    )
+    (tmp_path / "box.toml").write_text(net)
+    car = (ROOT / "reference" / "powertrain" / "e39_540i.toml").read_text()
+    (tmp_path / "car.toml").write_text(
+        car.replace('file = "../gearbox/zf5hp24.toml"', 'file = "box.toml"')
+    )
+    text = (ROOT / "scenarios" / "launch_1_2_by_hand.toml").read_text()
+    assert 'network = "powertrain/e39_540i.toml"' in text
+    text = text.replace(
+        'network = "powertrain/e39_540i.toml"', f'network = "{tmp_path / "car.toml"}"'
+    )
+    for gears, code in (('["N", "1"]', 0), ('["P", "1"]', 2)):
+        file = tmp_path / "s.toml"
+        file.write_text(re.sub(r"gear_sequence = \[[^]]*\]", f"gear_sequence = {gears}", text))
+        res = CliRunner().invoke(app, ["check", str(file)])
+        assert res.exit_code == code, (gears, res.stderr)
+
+
+def test_a_limit_on_a_signal_of_the_chosen_model_is_taken(tmp_path: Path) -> None:
+    """--model acausal: the limits are checked against the acausal trace's signals (it has
+    V/pump, the causal one has not)."""
+    doc = SCENARIOS["open_loop"]()
+    doc["expect"]["limit"] = [{"signal": "V/pump", "max": 1.0}]
+    file = tmp_path / "s.toml"
+    file.write_text(dumps(doc))
+    res = CliRunner().invoke(app, ["check", str(file)])
+    assert res.exit_code == 2 and "unknown signal 'V/pump'" in res.stderr, res.stderr
+    suite = prepare(RunRequest([str(file)], model="acausal", out=tmp_path / "r"))
+    suite.executor.close()
+    assert not suite.loaded.bad, suite.loaded.bad
+
+
+def test_an_out_no_file_system_holds_is_one_line(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["run", str(ROOT / "scenarios" / "paper_n12.toml"),
+                                   "--out", str(tmp_path / ("a" * 300))])  # fmt: skip
+    (line,) = res.stderr.splitlines()
+    assert res.exit_code == 2 and "File name too long" in line, res.stderr

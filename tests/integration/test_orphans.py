@@ -66,10 +66,14 @@ def test_killing_the_parent_leaves_no_worker(tmp_path: Path, how: list[str]) -> 
     )  # fmt: skip
     try:
         workers: list[int] = []
+        journal = out / "results.jsonl"
         deadline = time.monotonic() + 60.0
-        while len(workers) < 2 and time.monotonic() < deadline and parent.poll() is None:
+        # mid-run, as a bench's watchdog or an OOM killer would strike: a result is in
+        while time.monotonic() < deadline and parent.poll() is None:
             time.sleep(0.2)
             workers = _children(parent.pid)
+            if len(workers) >= 2 and journal.is_file() and journal.read_text().strip():
+                break
         assert len(workers) >= 2, f"no workers started: {workers}"
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait(10)

@@ -9,8 +9,9 @@ import can
 import pytest
 from support import REFERENCE
 
-from gbtest.can.bus import BusUnavailable, open_bus, parse_bus
+from gbtest.can.bus import BusUnavailable, Port, open_bus, parse_bus
 from gbtest.can.dbc import Codec, E2EReceiver
+from gbtest.can.record import RecordingPort
 from gbtest.errors import InputError
 
 DBC = REFERENCE / "gearbox.dbc"
@@ -180,3 +181,36 @@ def test_vcan_round_trip() -> None:
     finally:
         a.shutdown()
         b.shutdown()
+
+
+class _Refusing(can.BusABC):  # type: ignore[misc]
+    """A bus whose send fails as told."""
+
+    def __init__(self, error: Exception) -> None:
+        super().__init__(channel="refusing")
+        self.error = error
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        raise self.error
+
+    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
+        return None, False
+
+
+def test_a_frame_the_bus_does_not_drain_is_counted_and_not_logged() -> None:
+    """A full queue or a write timeout: the frame is dropped and counted (the loop's watchdog
+    decides), and the CAN log does not show it as sent."""
+    full = can.CanOperationError("Transmit buffer full")  # socketcan's words
+    for error in (can.CanTimeoutError("write timeout"), full):
+        port = Port(_Refusing(error), threaded=False)
+        recorder = RecordingPort(port)
+        assert recorder.send(can.Message(arbitration_id=0x10, data=b"\0")) is False
+        assert port.unsent == 1 and port.unsent_since is not None
+        assert recorder.messages == []
+
+
+def test_a_port_that_is_gone_is_an_infrastructure_error_at_once() -> None:
+    port = Port(_Refusing(can.CanOperationError("writing to closed port")), threaded=False)
+    with pytest.raises(BusUnavailable, match="cannot send: writing to closed port"):
+        port.send(can.Message(arbitration_id=0x10, data=b"\0"))
+    assert port.unsent == 0
