@@ -126,7 +126,10 @@ class Port:
     def send(self, msg: can.Message) -> bool:
         """Put the frame on the bus; False if the bus did not take it in time."""
         try:
-            self.bus.send(msg, timeout=SEND_TIMEOUT_S)
+            if self.threaded:
+                self.bus.send(msg, timeout=SEND_TIMEOUT_S)
+            else:  # the in-process virtual bus: a queue that takes every frame at once
+                self.bus.send(msg)
         except (can.CanTimeoutError, can.CanOperationError) as exc:
             if not _not_drained(exc):
                 raise BusUnavailable(f"bus {self.name}: cannot send: {exc}") from None
