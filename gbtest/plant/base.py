@@ -99,7 +99,7 @@ def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
 OUTPUT_S = 1e-3  # s between the samples of a trace
 
 # The values each input may take (the driver's as fractions of full travel, the grade as
-# rise/run, as the [initial] grade's ±40 %): a signal outside them is an input error, not a
+# rise/run, ±40 %, the [initial] grade's range too): a signal outside them is an input error, not a
 # plant to run. EDS currents are not negative; an MV is off (0) or on (1).
 INPUT_RANGES: dict[str, tuple[float, float]] = {
     "pedal": (0.0, 1.0),

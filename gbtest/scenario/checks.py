@@ -10,6 +10,8 @@ it from its speed sensors at power-on.
 
 from __future__ import annotations
 
+from functools import cache
+
 from gbtest.egs.calibration import RPM, Calibration, load_calibration
 from gbtest.errors import InputError
 from gbtest.hydraulics.actuation import SELECTOR_CODE
@@ -17,7 +19,6 @@ from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
-from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Errors, did_you_mean
@@ -34,16 +35,16 @@ def check_scenario(sc: Scenario) -> None:
     errs.raise_any()
 
 
-def network_of(sc: Scenario) -> Network:
-    """The scenario's drivetrain: its network, or the one its circuit names."""
-    if sc.model == "drivetrain":
-        return load_network(sc.network)
-    return load_network(load_circuit(sc.network).mechanics)
-
-
-def element_names(net: Network) -> list[str]:
-    """What an event may name: each friction element and freewheel."""
-    return sorted({n for e in net.friction for n in (e.name, e.freewheel) if n})
+@cache
+def _names(model: str, file: str) -> tuple[list[str], list[str]]:
+    """What expectations may name in a drivetrain file (a network, or a circuit that names
+    one): each friction element and freewheel, and the gears as a run names them (its
+    neutral N, whatever the shift table calls it). Once per file: a sweep's variants share
+    it."""
+    net = load_network(file if model == "drivetrain" else load_circuit(file).mechanics)
+    elements = sorted({n for e in net.friction for n in (e.name, e.freewheel) if n})
+    gears = ["N" if g.neutral else name for name, g in gearbox_of(net).gears.items()]
+    return elements, gears
 
 
 def references(sc: Scenario, errs: Errors) -> None:
@@ -52,15 +53,12 @@ def references(sc: Scenario, errs: Errors) -> None:
     ex = sc.expect
     if not (ex.events or ex.gear_sequence or ex.shifts):
         return
-    net = network_of(sc)
-    names = element_names(net)
+    names, gears = _names(sc.model, str(sc.network))
     for i, ev in enumerate(ex.events):
         if ev.element not in names:
             hint = did_you_mean(ev.element, names)
             why = f"unknown element {ev.element!r}; {hint}expected one of {', '.join(names)}"
             errs.add(f"expect.event[{i}].element", why)
-    # a run names its neutral gear N, whatever the shift table calls it
-    gears = ["N" if g.neutral else name for name, g in gearbox_of(net).gears.items()]
     for i, g in enumerate(ex.gear_sequence or []):
         if g not in gears:
             errs.add(f"expect.gear_sequence[{i}]", f"{g}: the gearbox has {', '.join(gears)}")
@@ -75,8 +73,7 @@ def rolling(sc: Scenario, state: InitialState) -> None:
     file = sc.file
     circuit = load_circuit(sc.network)
     net = load_network(circuit.mechanics, sc.inputs, vehicle_overrides(sc.vehicle))
-    # a run names its neutral gear N, whatever the shift table calls it
-    gears = ["N" if g.neutral else name for name, g in gearbox_of(net).gears.items()]
+    gears = list(gearbox_of(net).gears)
     if state.gear not in gears:
         raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")
     lever = {"R": "R"}.get(state.gear, "D" if state.gear.isdigit() else None)

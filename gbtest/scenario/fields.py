@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cache
 
+from gbtest.plant.base import INPUT_RANGES
 from gbtest.scenario.model import (
     CONTROLLERS,
     DEFAULT_CIRCUIT,
@@ -112,11 +113,18 @@ class GearName(Spec[str]):
         return value
 
 
+GRADE = INPUT_RANGES["road/grade"]  # rise/run
 INITIAL = Table(
     {
         "oil_temp_c": optional(Number("a temperature", "°C", min=-40.0, max=150.0)),
-        "grade_pct": optional(
-            Number("a grade", "%", min=-40.0, max=40.0, what="a grade in % (rise/run)")
+        "grade_pct": optional(  # the road/grade input's range, in %
+            Number(
+                "a grade",
+                "%",
+                min=100.0 * GRADE[0],
+                max=100.0 * GRADE[1],
+                what="a grade in % (rise/run)",
+            )
         ),
         "speed_kmh": optional(Number("a road speed", "km/h", min=0.0, max=300.0)),
         "gear": optional(GearName()),
