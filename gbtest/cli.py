@@ -14,6 +14,7 @@ import typer
 
 from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
 from gbtest.bench.sweep import bench_sweep
+from gbtest.bench.vehicle import bench_vehicle
 from gbtest.errors import MESSAGE_CHARS, GbtestError, clipped
 from gbtest.faults.catalogue import catalogue
 from gbtest.mechanics.gearbox import gearbox_of
@@ -552,6 +553,19 @@ def bench_realtime_cmd(
 ) -> None:
     """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles."""
     _figures(_guarded(lambda: bench_realtime(scenario, seconds)), as_json)
+
+
+@bench_app.command("vehicle")
+def bench_vehicle_cmd(
+    wet: Annotated[
+        float, typer.Option("--wet", min=0.05, max=1.2, help="The wet road's grip (road/friction).")
+    ] = 0.5,
+    as_json: AsJson = False,
+) -> None:
+    """The reference car at the road (closed loop, causal): launch acceleration, 0-100 km/h,
+    wheel slip on a wet road, 80-120 km/h kickdown, top speed with and without the limiter,
+    and the causal line pressure's offset from the acausal reference's."""
+    _figures(_guarded(lambda: bench_vehicle(wet)), as_json)
 
 
 def main() -> None:

@@ -336,8 +336,8 @@ class SignalSpec(Spec[Signal]):
 @dataclass(frozen=True)
 class Field:
     """One field of a table: its spec (or, in network and circuit files, its kind: name
-    shaft shaft_or_housing str number positive nonneg signal table rows bool names), whether
-    it must be given, its default, and what it is (``doc``: for messages)."""
+    shaft shaft_or_housing str number positive nonneg fraction signal table rows bool
+    names), whether it must be given, its default, and what it is (``doc``: for messages)."""
 
     kind: str | Spec[Any]  # a spec of whatever value type
     required: bool = True
@@ -417,6 +417,7 @@ def _kind_spec(kind: str, doc: str) -> Spec[Any]:
         "number": Number(what=numbers),
         "positive": Number("a value", above=0.0, what=numbers),
         "nonneg": Number("a value", min=0.0, what=numbers),
+        "fraction": Number("a fraction", min=0.0, max=1.0),
         "table": Pairs(),
         "rows": ListOf(ListOf(Number()), f"rows of numbers {doc}", min_len=1),
         "names": ListOf(Text(), "a list of names"),

@@ -172,7 +172,9 @@ class EgsController:
         if s.manual_gear:
             self._decide_manual(now, s, n)
             return
-        if n < top and w_out > self.cal.up[f"{n}-{n + 1}"](pedal) and pedal < self.cal.kickdown:
+        if n < top and w_out > self.cal.up[f"{n}-{n + 1}"](pedal):
+            # at kickdown too: the full-load line is at the engine's rated speed (a kickdown
+            # downshift only goes where the lower gear stays below that line, so no hunting)
             self._start(now, g, str(n + 1), "up")
         elif n > 1 and (
             w_out < self.cal.down[f"{n}-{n - 1}"](pedal)

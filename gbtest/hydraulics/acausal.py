@@ -23,22 +23,23 @@ import scipy
 
 from gbtest.errors import SimulationError
 from gbtest.hydraulics.actuation import Actuation
-from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder, pump_flow, pump_torque
+from gbtest.hydraulics.circuit import (
+    EDGE_SMOOTHING,
+    TANK,
+    Circuit,
+    Cylinder,
+    pump_flow,
+    pump_torque,
+    spool_edge,
+)
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.simulate import Simulator, StateEvent
 from gbtest.signals import Signal
 
-# Spool edges open smoothly (a hyperbola through the underlap) so that Newton iterations of
-# the implicit solver do not straddle a kink where a valve holds its set point.
-EDGE_SMOOTHING = 0.02
-
 
 def edge(u: float) -> tuple[float, float]:
     """Opening 0..1 of a spool edge at overlap u (1 = fully open), and its slope."""
-    if u >= 1.0:
-        return 1.0, 0.0
-    r = math.sqrt(u * u + EDGE_SMOOTHING * EDGE_SMOOTHING)
-    return 0.5 * (u + r), 0.5 * (1.0 + u / r)
+    return spool_edge(u, EDGE_SMOOTHING)
 
 
 @dataclass

@@ -51,6 +51,41 @@ def regulator_setpoint(p_pilot: float, p0: float, gain: float, p_max: float) -> 
     return min(p0 + gain * p_pilot, p_max)
 
 
+# Spool edges open smoothly (a hyperbola through the underlap) so that Newton iterations of
+# the implicit solver do not straddle a kink where a valve holds its set point.
+EDGE_SMOOTHING = 0.02
+
+
+@equation
+def spool_edge(u: float, eps: float) -> tuple[float, float]:
+    """Opening 0..1 of a spool edge at overlap u (1 = fully open), and its slope: the
+    hyperbola 0.5·(u + sqrt(u² + eps²)) through the underlap."""
+    if u >= 1.0:
+        return 1.0, 0.0
+    r = math.sqrt(u * u + eps * eps)
+    return 0.5 * (u + r), 0.5 * (1.0 + u / r)
+
+
+@equation
+def regulator_droop(p_set: float, q_spill: float, k_spill: float, band: float, eps: float) -> float:
+    """The pressure (Pa) at which a spill regulator set to p_set passes q_spill (m³/s) to the
+    sump in steady state: its edge, half open at the set point and fully open a half band
+    (Pa) above, opens to s = q/(k_spill·sqrt(p)) (k_spill = Cd·A_max·sqrt(2/rho)), which is
+    overlap u = s − eps²/(4s) of ``spool_edge`` inverted, so p = p_set + (u − 0.5)·band: below
+    the set point while the spill is small, above it while it is large (the droop of a
+    proportional valve). Three fixed-point steps on sqrt(p), from p_set (each shrinks the
+    error some fiftyfold)."""
+    p = p_set
+    for _ in range(3):
+        s = q_spill / (k_spill * math.sqrt(max(p, 1.0)))
+        if s >= 1.0:  # fully open: the orifice law alone
+            return max(p_set + 0.5 * band, (q_spill / k_spill) ** 2)
+        s = max(s, 1e-9)
+        u = s - eps * eps / (4.0 * s)
+        p = max(p_set + (u - 0.5) * band, 0.0)
+    return p
+
+
 @equation
 def piloted_setpoint(p_pilot: float, gain: float, offset: float) -> float:
     """Piloted reducing valve set point gain·p(pilot) + offset (Pa)."""

@@ -69,6 +69,25 @@ def holding_capacity(peak: float, mu0: float, cgeo: float, fn: float) -> float:
     return peak * mu0 * cgeo * max(fn, 0.0)
 
 
+@equation
+def effective_mu(mu: float, road: float, transfer: float, direction: float) -> float:
+    """Friction coefficient of a tyre on its road, with the load its own force transfers onto
+    its axle: the axle's normal force is fn·(1 + direction·transfer·mu_eff), so that
+    mu_eff = road·mu / (1 − direction·transfer·road·mu). ``road``: the road's grip over dry
+    asphalt's; ``transfer``: centre-of-gravity height over wheelbase (> 0 on the rear axle);
+    ``direction`` +1 while the tyre drives, −1 while it brakes. A clutch has road 1 and
+    transfer 0: its mu is unchanged (bit for bit)."""
+    m = road * mu
+    return m / (1.0 - direction * transfer * m)
+
+
+@equation
+def effective_mu_slope(mu: float, road: float, transfer: float, direction: float) -> float:
+    """d(effective_mu)/d(mu)."""
+    den = 1.0 - direction * transfer * road * mu
+    return road / (den * den)
+
+
 @dataclass
 class MuTable:
     """Friction coefficient over slip speed |w_rel| (rad/s), linear with linear extrapolation."""
@@ -98,7 +117,7 @@ class FrictionElement:
     """Clutch, brake or one-way clutch between shafts a and b (a may be the housing)."""
 
     name: str
-    kind: str  # "clutch" | "brake" | "one_way_clutch"
+    kind: str  # "clutch" | "brake" | "one_way_clutch" | "tyre"
     a: int
     b: int
     fn_max: float  # N
@@ -111,6 +130,15 @@ class FrictionElement:
     # sliding and static alike; a failed freewheel no longer locks (the brake still works).
     mu_factor: float = 1.0
     freewheel_failed: bool = False
+    # A tyre (gbtest.mechanics.tyre): the road's grip factor and the load transfer onto its
+    # axle (effective_mu); a clutch, brake or freewheel has neither.
+    road: Signal | None = None
+    transfer: float = 0.0
+
+    @property
+    def rolls(self) -> bool:
+        """A tyre: stuck while it rolls, at every start."""
+        return self.kind == "tyre"
 
     @property
     def one_way(self) -> bool:
@@ -120,6 +148,14 @@ class FrictionElement:
     def mu(self, w_rel: float) -> float:
         """Friction coefficient at slip speed |w_rel| (rad/s), with the fault's factor."""
         return self.mu_factor * self.mu_pos(w_rel)
+
+    def mu_at(self, t: float, w_rel: float, direction: int) -> float:
+        """The coefficient that multiplies cgeo·fn at slip |w_rel| while the element's torque
+        has this sign (FORWARD +, BACKWARD −): a tyre's includes its road and load transfer."""
+        mu = self.mu(w_rel)
+        if self.road is None:
+            return mu
+        return effective_mu(mu, self.road.value(t), self.transfer, float(direction))
 
     def w_rel(self, w: list[float]) -> float:
         wa = w[self.a] if self.a >= 0 else 0.0
@@ -142,8 +178,9 @@ class FrictionElement:
         mu_factor)."""
         return OWC_EPS0 * self.mu_pos(0.0) * self.cgeo * self.fn_max
 
-    def tau0_max(self, t: float, free: bool) -> float:
-        """Largest torque the element holds while stuck, N·m."""
+    def tau0_max(self, t: float, free: bool, direction: int = FORWARD) -> float:
+        """Largest torque the element holds while stuck, N·m, for a torque of this sign
+        (only a tyre's depends on it)."""
         if self.one_way:
             low = self.release_torque
             if free:
@@ -151,7 +188,12 @@ class FrictionElement:
             return max(
                 holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t)), low
             )
-        return holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t))
+        if self.road is None:
+            return holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t))
+        # a tyre at its grip limit transfers the load of its static peak force
+        road = self.road.value(t)
+        mu_s = effective_mu(self.holding_peak * self.mu(0.0), road, self.transfer, direction)
+        return holding_capacity(1.0, mu_s, self.cgeo, self.fn(t))
 
     def sliding_torque(self, t: float, w_rel: float, mode: int) -> float:
         """MSL ``tau = cgeo * fn * mu`` with the sign of the sliding direction, N·m."""
@@ -159,9 +201,9 @@ class FrictionElement:
         if mode == FREE or fn <= 0.0:
             return 0.0
         if mode == FORWARD:
-            return sliding_torque(self.cgeo, fn, self.mu(w_rel))
+            return sliding_torque(self.cgeo, fn, self.mu_at(t, w_rel, FORWARD))
         if mode == BACKWARD:
-            return -sliding_torque(self.cgeo, fn, self.mu(-w_rel))
+            return -sliding_torque(self.cgeo, fn, self.mu_at(t, -w_rel, BACKWARD))
         return 0.0
 
     def sliding_slope(self, t: float, w_rel: float, mode: int) -> float:
@@ -170,4 +212,7 @@ class FrictionElement:
         if mode == FREE or fn <= 0.0:
             return 0.0
         x = w_rel if mode == FORWARD else -w_rel
-        return self.cgeo * fn * self.mu_factor * self.mu_pos.slope(x)
+        slope = self.cgeo * fn * self.mu_factor * self.mu_pos.slope(x)
+        if self.road is None:
+            return slope
+        return slope * effective_mu_slope(self.mu(x), self.road.value(t), self.transfer, mode)

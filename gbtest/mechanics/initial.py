@@ -5,7 +5,7 @@ shafts) with
 
     w_b - w_a = 0      for every element the gear engages (the gearbox's shift table),
     w_b - w_a = 0      across every driveline compliance (no relative speed),
-    w_wheels  = ±v/r   (backwards in R),
+    w_body    = ±v/r   (backwards in R; the driven wheels' tyres roll without slip),
     w_turbine = w_impeller    (the converter without slip, lock-up open),
 
 unless the converter row would hold the engine below idle (low speed in a high gear, or
@@ -184,10 +184,11 @@ def rolling_start(
     assert isinstance(conv, TorqueConverter)
     gear = gb.gears[state.gear]
     engaged = {net.element_index(e) for e in gear.elements}
+    rolling = {k for k, e in enumerate(net.friction) if e.rolls}  # tyres: no wheel spin
     locked = lockup_clutches(net) if lockup else set()
-    stuck = tuple(sorted(engaged | locked))
+    stuck = tuple(sorted(engaged | locked | rolling))
     rows = [net.constraint_row(c.coefs) for c in net.constraints]
-    rows += [net.friction_row(net.friction[k]) for k in sorted(engaged)]
+    rows += [net.friction_row(net.friction[k]) for k in sorted(engaged | rolling)]
     rows += [
         net.constraint_row({ld.b: 1.0, ld.a: -1.0})
         for ld in net.loads

@@ -16,14 +16,14 @@ from pathlib import Path
 from typing import Any, cast
 
 # The powertrain components register their element types on import.
-import gbtest.mechanics.converter
-import gbtest.mechanics.engine
-import gbtest.mechanics.vehicle  # noqa: F401
+import gbtest.mechanics.converter  # noqa: F401
 from gbtest.errors import InputError
+from gbtest.mechanics.engine import Engine, RoadLimits
 from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.gearbox import parse_gearbox
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
+from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.paths import is_file, shown
 from gbtest.schema import Checked, Doc, check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
@@ -181,6 +181,7 @@ def load_network(
                 friction.append(obj)
             else:  # shafts and joints, whose builders make no element, are skipped above
                 loads.append(cast(Load, obj))
+    _link_road(loads, friction)
     for i, extra in ctx.added_inertia.items():
         merged[i].J += extra
     for name, refs in ctx.inputs.items():
@@ -199,6 +200,24 @@ def load_network(
             # The shift table is checked on the gearbox alone, whose degrees of freedom it counts.
             net.meta["gearbox"] = load_network(gb[0]).meta["gearbox"]
     return net
+
+
+def _link_road(loads: list[Load], friction: list[FrictionElement]) -> None:
+    """The engine controller's speed limiter and traction control read the vehicle's body
+    and driven wheels (one vehicle)."""
+    roads = [ld for ld in loads if isinstance(ld, RoadLoad)]
+    if len(roads) != 1:
+        return
+    road = roads[0]
+    if not (math.isfinite(road.speed_limit_kmh) or math.isfinite(road.traction_slip_mps)):
+        return
+    tyres = [e for e in friction if e.rolls and e.a == road.shaft]
+    wheels = tyres[0].b if tyres else road.shaft
+    for eng in (ld for ld in loads if isinstance(ld, Engine)):
+        eng.road = RoadLimits(
+            road.shaft, wheels, road.radius, road.speed_limit_kmh / 3.6,
+            road.speed_band_kmh / 3.6, road.traction_slip_mps, road.traction_band_mps,
+        )  # fmt: skip
 
 
 def _register_signal(sig: Signal, ctx: BuildContext) -> None:

@@ -140,9 +140,15 @@ class Network:
         rank_g = int(np.linalg.matrix_rank(G)) if m else 0
         # Redundant constraints (a stuck element closing a loop) leave the split of their
         # torques indeterminate, as in MSL; the pseudo-inverse picks the least-norm split.
-        Kinv = np.asarray(np.linalg.pinv(K, rcond=1e-13), dtype=np.float64)
+        # One decomposition gives it and K's rank (numpy's pinv and matrix_rank, each of
+        # which would decompose K again: a network has 2^elements configurations).
+        u, sv, vt = np.linalg.svd(K, full_matrices=False)
+        keep = sv > 1e-13 * sv.max()
+        inv = np.divide(1.0, sv, where=keep, out=np.zeros_like(sv))
+        Kinv = np.asarray(vt.T @ (inv[:, None] * u.T), dtype=np.float64)
+        rank_k = int(np.count_nonzero(sv > sv.max() * max(K.shape) * np.finfo(float).eps))
         # A massless shaft that no constraint determines makes the model ill-posed.
-        if np.linalg.matrix_rank(K) < n + rank_g:
+        if rank_k < n + rank_g:
             names = [self.shafts[i].name for i in range(n) if self.shafts[i].J == 0.0]
             raise SimulationError(
                 f"{self.file}: the mode configuration with stuck "

@@ -8,10 +8,12 @@ Inputs:
     selector         lever P/R/N/D (codes 0-3)  pedal            accelerator, 0..1
     brake            service brake, 0..1        road/grade       rise/run
     T/request        engine torque limit from the controller, N·m
+    road/friction    the road's grip over dry asphalt's (1; wet about 0.5), for the tyres
 
 Outputs: ``p/<cylinder>``, ``p/line``, ``p/<node>``, ``x/<cylinder>``, ``w/<shaft>``,
 ``mode/<element>``, ``tau/<element>``, ``T/out`` (gearbox output torque), ``a/vehicle``,
-``v/vehicle``, ``gear/actual``, and the inputs themselves.
+``v/vehicle``, ``v/wheel_slip`` (driven wheels over the road, where the network has tyres),
+``gear/actual``, and the inputs themselves.
 
 The contract, the same for every formulation (the models by name: ``gbtest.plant.models``):
 
@@ -51,7 +53,7 @@ from gbtest.mechanics.friction import STUCK
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
 from gbtest.mechanics.network import Network
-from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.mechanics.vehicle import ROAD_FRICTION, RoadLoad
 from gbtest.plant.causal_pack import initial_modes
 from gbtest.plant.faults import (
     _FAULT_VALUES,
@@ -77,6 +79,7 @@ DEFAULT_INPUTS: dict[str, float] = {
     "road/grade": 0.0,
     "T/request": 1e9,
     "selector": SELECTOR_CODE["N"],
+    "road/friction": 1.0,
 }
 
 
@@ -106,6 +109,7 @@ INPUT_RANGES: dict[str, tuple[float, float]] = {
     "brake": (0.0, 1.0),
     "road/grade": (-0.4, 0.4),
     "T/request": (0.0, math.inf),
+    "road/friction": ROAD_FRICTION,
 }
 PREFIX_RANGES: dict[str, tuple[float, float]] = {"i/": (0.0, math.inf), "mv/": (0.0, 1.0)}
 
@@ -461,4 +465,7 @@ def mech_trace(
     if road is not None:
         tr["v/vehicle"] = w[:, road.shaft] * road.radius
         tr["a/vehicle"] = a[:, road.shaft] * road.radius
+        for e in net.friction:
+            if e.rolls:  # the driven wheels' slip speed over the road, m/s
+                tr["v/wheel_slip"] = (w[:, e.b] - w[:, e.a]) * road.radius
     tr["gear/actual"] = gear_numbers(modes, net, gb)

@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from gbtest.hydraulics.circuit import (
+    EDGE_SMOOTHING,
     centrifugal_pressure,
     eds_setpoint,
     pack_force,
@@ -38,16 +39,18 @@ from gbtest.hydraulics.circuit import (
     piston_load,
     pump_flow,
     pump_torque,
+    regulator_droop,
     regulator_setpoint,
 )
 from gbtest.hydraulics.oil import orifice_flow
 from gbtest.mechanics.converter import converter_torques
-from gbtest.mechanics.engine import engine_torque
+from gbtest.mechanics.engine import engine_torque, road_cap
 from gbtest.mechanics.friction import (
     BACKWARD,
     FORWARD,
     FREE,
     STUCK,
+    effective_mu,
     engaging_mode,
     holding_capacity,
     mu_linear,
@@ -76,31 +79,68 @@ def _mu(fmu: np.ndarray, k: int, w_rel: float) -> float:
 
 
 @njit(inline="always", error_model="numpy")
-def _line_limit(
-    pump_r: np.ndarray, w_pump: float, q_seal: float, p_line: float, p_laminar: float
-) -> float:
-    """The most line pressure the pump's delivery sustains (Pa).
+def _mu_of(
+    fmu: np.ndarray, fint: np.ndarray, freal: np.ndarray, k: int, w_rel: float,
+    direction: float, road: float,
+) -> float:  # fmt: skip
+    """Element k's coefficient at slip w_rel for a torque of this sign: a tyre's with its road
+    and load transfer (effective_mu), anything else's as its table gives it."""
+    mu = _mu(fmu, k, w_rel)
+    if fint[k, L.FI_TYRE] == 1:
+        return effective_mu(mu, road, freal[k, L.FR_TRANSFER], direction)
+    return mu
 
-    Quasi-static flow balance at the line node: the pump delivers share·(D/2π·w − L_pump·p);
-    it leaves through the drains, k_drain·√p (the laminar part of the orifice law is left
-    out: p ≫ p_laminar), and the cylinder seals. The regulator only spills what is left, so
-    the line cannot exceed the root p_sus of
-        share·D/2π·w = (share·L_pump + g_seal)·p + k_drain·√p,
-    with the seals as a conductance on the line, g_seal = Σ L_c·p_c / p_line at the last
-    step: linearly implicit, so that a leaking cylinder that draws more as the line rises
-    cannot make it oscillate from step to step (the loop gain stays below 1).
+
+@njit(inline="always", error_model="numpy")
+def _line_flows(
+    pump_r: np.ndarray, w_pump: float, q_seal: float, p_line: float, p_laminar: float
+) -> tuple[float, float, float]:
+    """The line node's quasi-static flow balance: what the pump delivers (m³/s), and the
+    conductance (m³/(s·Pa)) and orifice coefficient (m³/(s·Pa^0.5)) of what leaves it.
+
+    The pump delivers share·(D/2π·w − L_pump·p); it leaves through the drains, k_drain·√p
+    (the laminar part of the orifice law is left out: p ≫ p_laminar), and the cylinder
+    seals, as a conductance on the line, g_seal = Σ L_c·p_c / p_line at the last step:
+    linearly implicit, so that a leaking cylinder that draws more as the line rises cannot
+    make it oscillate from step to step (the loop gain stays below 1). What is left is the
+    regulator's spill, q_pump − a·p − k_drain·√p.
     """
     share = pump_r[L.PUMP_SHARE]
     q_pump = pump_flow(share, pump_r[L.PUMP_DISPLACEMENT], w_pump)
     a_l = share * pump_r[L.PUMP_LEAKAGE] + q_seal / max(p_line, p_laminar)
+    return q_pump, a_l, pump_r[L.PUMP_K_DRAIN]
+
+
+@njit(inline="always", error_model="numpy")
+def _line_limit(pump_r: np.ndarray, q_pump: float, a_l: float, k_d: float) -> float:
+    """The most line pressure the pump's delivery sustains (Pa): the root p_sus of
+    q_pump = a·p + k_drain·√p, where the regulator spills nothing."""
     if q_pump >= a_l * pump_r[L.PUMP_P_MAX] + pump_r[L.PUMP_Q_DRAIN_MAX]:
         return math.inf  # it sustains even the regulator's maximum (the common case)
     if q_pump <= 0.0:
         return 0.0
     # √p = 2q/(k + sqrt(k² + 4aq)): the root of a·s² + k·s = q without cancellation
-    k_d = pump_r[L.PUMP_K_DRAIN]
     den = k_d + math.sqrt(k_d * k_d + 4.0 * a_l * q_pump)
     return (2.0 * q_pump / den) ** 2 if den > 0.0 else math.inf
+
+
+@njit(inline="always", error_model="numpy")
+def _regulated_line(
+    p_set: float, q_pump: float, a_l: float, k_d: float, p_sus: float, k_spill: float,
+    band: float,
+) -> float:  # fmt: skip
+    """The line pressure where the regulator's spill edge passes what the line does not
+    take (regulator_droop), found by three fixed-point steps from the set point. Its edge is
+    closed half a band below the set point, so the line is no lower than that unless the
+    pump cannot hold it there (p_sus): then the line is at p_sus, the regulator shut."""
+    p_low = p_set - 0.5 * band
+    if p_sus <= p_low:
+        return p_sus
+    p = p_set
+    for _ in range(3):
+        q_spill = q_pump - a_l * p - k_d * math.sqrt(max(p, 0.0))
+        p = min(max(regulator_droop(p_set, q_spill, k_spill, band, EDGE_SMOOTHING), p_low), p_sus)
+    return p
 
 
 @njit(inline="always", error_model="numpy")
@@ -113,9 +153,10 @@ def _valves(
     pcmd: np.ndarray,
     pnode: np.ndarray,
     line: int,
-    p_sus: float,
+    line_flows: tuple[float, float, float, float],  # q_pump, a, k_drain, p_sus
 ) -> None:
-    """Every valve's output pressure from its command and its supply, in causal order."""
+    """Every valve's output pressure from its command and its supply, in causal order; the
+    line regulator's with its droop at the flow it spills (regulator_droop)."""
     for k in range(eds_r.shape[0]):
         target = eds_setpoint(
             inputs[step, L.IN_EDS + k], eds_r[k, L.EDS_I_LOW], eds_r[k, L.EDS_I_HIGH],
@@ -130,7 +171,11 @@ def _valves(
                 pnode[pil], ops_r[o, L.OPR_P0], ops_r[o, L.OPR_GAIN], ops_r[o, L.OPR_P_MAX]
             )
             if node == line:
-                pnode[node] = min(pnode[node], p_sus)
+                q_pump, a_l, k_d, p_sus = line_flows
+                pnode[node] = _regulated_line(
+                    pnode[node], q_pump, a_l, k_d, p_sus, ops_r[o, L.OPR_K_SPILL],
+                    ops_r[o, L.OPR_BAND],
+                )  # fmt: skip
         elif kind == L.OP_REDUCING:  # fixed set point
             pnode[node] = min(ops_r[o, L.OPR_SET], pnode[sup])
         elif kind == L.OP_PILOTED:
@@ -348,8 +393,11 @@ def _steps(
         sel = int(inputs[step, L.IN_SELECTOR] + 0.5)
 
         # --- hydraulics: valves, shift valves and routing, cylinders ------------------------
-        p_sus = _line_limit(pump_r, w[pump_i[L.PUMP_SHAFT]], q_seal, pnode[line], p_laminar)
-        _valves(inputs, step, eds_r, ops_i, ops_r, pcmd, pnode, line, p_sus)
+        q_pump, a_l, k_d = _line_flows(
+            pump_r, w[pump_i[L.PUMP_SHAFT]], q_seal, pnode[line], p_laminar
+        )
+        p_sus = _line_limit(pump_r, q_pump, a_l, k_d)
+        _valves(inputs, step, eds_r, ops_i, ops_r, pcmd, pnode, line, (q_pump, a_l, k_d, p_sus))
         same = _shift_valves(t, h, inputs, step, L.IN_EDS + ne, mv_r, mv_s, mpos)
         same = same and sel == last_sel
         if not same:  # the valves have moved: new routing weights
@@ -361,6 +409,7 @@ def _steps(
 
         # --- drivetrain: normal forces, loads, friction modes and the step ------------------
         brake, grade = inputs[step, L.IN_BRAKE], inputs[step, L.IN_GRADE]
+        road = inputs[step, L.IN_ROAD]
         for k in range(nf):
             src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
             if src == L.SRC_CYLINDER:
@@ -368,16 +417,30 @@ def _steps(
                 fn[k] = max(fp, 0.0)  # the pack presses the plates; the back stop does not
             elif src == L.SRC_BRAKE:
                 fn[k] = freal[k, L.FR_FN_MAX] * brake
+            elif src == L.SRC_AXLE:
+                theta = math.atan(grade)
+                fn[k] = freal[k, L.FR_FN_MAX] * (
+                    freal[k, L.FR_SHARE] * math.cos(theta)
+                    + freal[k, L.FR_TRANSFER] * math.sin(theta)
+                )
             else:
                 fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
         F[:] = 0.0
         es = eng_i[L.ENG_SHAFT]
+        v_cap = 1.0
+        if eng_i[L.ENG_BODY] >= 0:  # the speed limiter and traction control
+            v_cap = road_cap(
+                w[eng_i[L.ENG_BODY]], w[eng_i[L.ENG_WHEELS]], eng_r[L.ENG_ROAD_RADIUS],
+                eng_r[L.ENG_V_MAX], eng_r[L.ENG_V_BAND], eng_r[L.ENG_SLIP_MAX],
+                eng_r[L.ENG_SLIP_BAND],
+            )[0]  # fmt: skip
         F[es] += engine_torque(
             w[es], inputs[step, L.IN_PEDAL], inputs[step, L.IN_T_REQUEST],
             eng_tab[L.ENG_TAB_FULL], eng_tab[L.ENG_TAB_FULL + 1], eng_i[L.ENG_N_FULL],
             eng_tab[L.ENG_TAB_DRAG], eng_tab[L.ENG_TAB_DRAG + 1], eng_i[L.ENG_N_DRAG],
             eng_tab[L.ENG_TAB_PEDAL], eng_tab[L.ENG_TAB_PEDAL + 1], eng_i[L.ENG_N_PEDAL],
             eng_r[L.ENG_W_STALL], eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE],
+            eng_r[L.ENG_W_CUT], eng_r[L.ENG_W_BAND], v_cap,
         )[0]  # fmt: skip
         imp, tur = conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE]
         tp, tt = converter_torques(
@@ -430,9 +493,11 @@ def _steps(
                     ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
                     if md == FORWARD:
-                        tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, wr))
+                        mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
+                        tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                     else:
-                        tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, -wr))
+                        mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
+                        tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                     if ia >= 0:
                         Ft[ia] += tau
                     Ft[ib] -= tau
@@ -467,9 +532,16 @@ def _steps(
                 s_ = 0.0
                 for j in range(n):
                     s_ += Bm[r, j] * Ft[j]
-                cap = holding_capacity(
-                    freal[k, L.FR_PEAK], _mu(fmu, k, 0.0), freal[k, L.FR_CGEO], fn[k]
-                )
+                if fint[k, L.FI_TYRE] == 1:  # its grip limit with the load it transfers
+                    mu_s = effective_mu(
+                        freal[k, L.FR_PEAK] * _mu(fmu, k, 0.0), road, freal[k, L.FR_TRANSFER],
+                        1.0 if s_ > 0.0 else -1.0,
+                    )  # fmt: skip
+                    cap = holding_capacity(1.0, mu_s, freal[k, L.FR_CGEO], fn[k])
+                else:
+                    cap = holding_capacity(
+                        freal[k, L.FR_PEAK], _mu(fmu, k, 0.0), freal[k, L.FR_CGEO], fn[k]
+                    )
                 if fint[k, L.FI_ONE_WAY] == 1:
                     low = freal[k, L.FR_LOW]
                     cap = max(cap, low) if fn[k] > 0.0 else low
@@ -534,9 +606,11 @@ def _steps(
                         s_ += Bm[nc + k, j] * Ft[j]
                     tau = s_
                 elif md == FORWARD:
-                    tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, wr))
+                    mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
+                    tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                 elif md == BACKWARD:
-                    tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], _mu(fmu, k, -wr))
+                    mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
+                    tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                 else:
                     tau = 0.0
                 col = c_elements + L.OUT_ELEMENT_WIDTH * k

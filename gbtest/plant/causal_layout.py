@@ -12,13 +12,14 @@ from gbtest.equations import equation
 
 # -- inputs, one row per step: these, then one column per EDS current (A), then one per MV
 # command (0/1), in the circuit's order --------------------------------------------------------
-INPUT_COLUMNS = ("pedal", "T/request", "brake", "road/grade", "selector")
+INPUT_COLUMNS = ("pedal", "T/request", "brake", "road/grade", "selector", "road/friction")
 IN_PEDAL = 0  # 0..1
 IN_T_REQUEST = 1  # N·m, the engine torque limit
 IN_BRAKE = 2  # 0..1
 IN_GRADE = 3  # rise/run
 IN_SELECTOR = 4  # P R N D as 0 1 2 3
-IN_EDS = 5  # the first EDS current
+IN_ROAD = 5  # the road's grip over dry asphalt's
+IN_EDS = 6  # the first EDS current
 
 # -- friction elements: fint[k] (integers), freal[k], fmu[k] ------------------------------------
 FI_A = 0  # shaft at flange a (-1: the housing)
@@ -26,16 +27,20 @@ FI_B = 1  # shaft at flange b
 FI_ONE_WAY = 2  # 1: a freewheel that locks
 FI_SOURCE = 3  # what drives its normal force: one of SRC_*
 FI_SOURCE_INDEX = 4  # the cylinder, for SRC_CYLINDER
-FI_WIDTH = 5
+FI_TYRE = 5  # 1: a tyre, its mu scaled by the road and its load transfer (effective_mu)
+FI_WIDTH = 6
 SRC_CYLINDER = 0  # the pack force of a cylinder
 SRC_BRAKE = 1  # fn_max times the brake pedal
 SRC_ROLLING = 2  # fn_max times cos(atan(grade)): the vehicle's rolling resistance
+SRC_AXLE = 3  # fn_max times the axle's share on the grade (tyre.AxleLoad)
 
 FR_CGEO = 0  # m
 FR_PEAK = 1  # static over kinetic friction at zero slip
 FR_FN_MAX = 2  # N
 FR_LOW = 3  # N·m, the capacity of a freewheel without normal force
-FR_WIDTH = 4
+FR_SHARE = 4  # a tyre's static share of the weight on its axle
+FR_TRANSFER = 5  # a tyre's centre-of-gravity height over wheelbase
+FR_WIDTH = 6
 
 MU_POINTS = 8  # at most this many points in a mu table
 MU_N = 0  # the number of points
@@ -49,11 +54,20 @@ ENG_SHAFT = 0
 ENG_N_FULL = 1  # points of each curve
 ENG_N_DRAG = 2
 ENG_N_PEDAL = 3
-ENG_I_WIDTH = 4
+ENG_BODY = 4  # the shafts the road limiters read (engine.road_cap; -1: none)
+ENG_WHEELS = 5
+ENG_I_WIDTH = 6
 ENG_W_IDLE = 0  # rad/s
 ENG_K_IDLE = 1  # N·m per rad/s
 ENG_W_STALL = 2  # rad/s
-ENG_R_WIDTH = 3
+ENG_W_CUT = 3  # rad/s, the rev limiter
+ENG_W_BAND = 4  # rad/s
+ENG_V_MAX = 5  # m/s, the speed limiter
+ENG_V_BAND = 6  # m/s
+ENG_SLIP_MAX = 7  # m/s, traction control
+ENG_SLIP_BAND = 8  # m/s
+ENG_ROAD_RADIUS = 9  # m
+ENG_R_WIDTH = 10
 ENG_TAB_FULL = 0  # rows x, y: full-load torque over speed
 ENG_TAB_DRAG = 2  # drag torque over speed
 ENG_TAB_PEDAL = 4  # torque fraction over pedal
@@ -116,7 +130,9 @@ OPR_GAIN = 1
 OPR_P_MAX = 2  # Pa: a regulator's
 OPR_OFFSET = 2  # Pa: a piloted valve's
 OPR_EDS = 3  # an EDS operation's EDS (its row in eds_r)
-OP_R_WIDTH = 4
+OPR_K_SPILL = 4  # m³/(s·Pa^0.5): a regulator's spill edge fully open, Cd·A_max·sqrt(2/rho)
+OPR_BAND = 5  # Pa: its proportional band
+OP_R_WIDTH = 6
 
 # -- EDS: eds_r[k] ----------------------------------------------------------------------------
 EDS_RISING = 0  # 1.0: the pressure rises with the current

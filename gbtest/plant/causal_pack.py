@@ -31,6 +31,7 @@ from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK, FrictionElement
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network, Vector
+from gbtest.mechanics.tyre import AxleLoad
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import INPUT_COLUMNS, TAB
@@ -203,14 +204,23 @@ def _friction(circuit: Circuit, net: Network) -> dict[str, np.ndarray]:
             src, idx = L.SRC_CYLINDER, cyl_of[e.name]
         elif isinstance(sig, CosGrade):
             src, idx = L.SRC_ROLLING, 0  # rolling resistance: m·g·cos(grade)
+        elif isinstance(sig, AxleLoad) and e.road is not None:
+            src, idx = L.SRC_AXLE, 0  # a tyre: its axle's load
+            if not (isinstance(e.road, InputRef) and e.road.name == "road/friction"):
+                raise InputError(
+                    net.file, f"tyre {e.name!r}.road",
+                    "the causal model reads a tyre's road grip from the input road/friction",
+                )  # fmt: skip
+            fint[k, L.FI_TYRE] = 1
+            freal[k, L.FR_SHARE], freal[k, L.FR_TRANSFER] = sig.share, sig.transfer
         elif isinstance(sig, InputRef) and sig.name == "brake":
             src, idx = L.SRC_BRAKE, 0  # the service brake pedal
         else:
             raise InputError(
                 net.file,
                 f"{e.kind} {e.name!r}.f_normalized",
-                "the causal model drives normal forces from a cylinder, the brake pedal or the "
-                "vehicle's rolling resistance only",
+                "the causal model drives normal forces from a cylinder, the brake pedal, the "
+                "vehicle's rolling resistance or its tyres' axle load only",
             )
         fint[k, L.FI_A], fint[k, L.FI_B] = e.a, e.b
         fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX] = src, idx
@@ -241,12 +251,20 @@ def _loads(net: Network) -> dict[str, np.ndarray]:
     eng_i[L.ENG_N_FULL] = _curve_rows(eng.full_load, eng_tab, L.ENG_TAB_FULL)
     eng_i[L.ENG_N_DRAG] = _curve_rows(eng.drag, eng_tab, L.ENG_TAB_DRAG)
     eng_i[L.ENG_N_PEDAL] = _curve_rows(eng.pedal_map, eng_tab, L.ENG_TAB_PEDAL)
+    eng_i[L.ENG_BODY], eng_i[L.ENG_WHEELS] = -1, -1
     eng_r = np.zeros(L.ENG_R_WIDTH)
     eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE], eng_r[L.ENG_W_STALL] = (
         eng.w_idle,
         eng.k_idle,
         eng.w_stall,
     )
+    eng_r[L.ENG_W_CUT], eng_r[L.ENG_W_BAND] = eng.w_cut, eng.w_band
+    if eng.road is not None:
+        r = eng.road
+        eng_i[L.ENG_BODY], eng_i[L.ENG_WHEELS] = r.body, r.wheels
+        eng_r[L.ENG_V_MAX], eng_r[L.ENG_V_BAND] = r.v_max, r.v_band
+        eng_r[L.ENG_SLIP_MAX], eng_r[L.ENG_SLIP_BAND] = r.slip_max, r.slip_band
+        eng_r[L.ENG_ROAD_RADIUS] = r.radius
     conv_tab = np.zeros((L.CONV_TAB_ROWS, TAB))
     conv_i = np.zeros(L.CONV_I_WIDTH, dtype=np.int64)
     conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE] = conv.impeller, conv.turbine
@@ -322,9 +340,11 @@ def _valves(circuit: Circuit, nix: dict[str, int]) -> dict[str, np.ndarray]:
 
     for k, eds in enumerate(circuit.eds):
         op(L.OP_EDS, eds.out, eds.supply, None)[L.OPR_EDS] = k
+    kcoef = circuit.oil.discharge_coefficient * math.sqrt(2.0 / circuit.oil.density)
     for reg in circuit.regulators:
         r = op(L.OP_REGULATOR, reg.node, None, reg.pilot)
         r[L.OPR_P0], r[L.OPR_GAIN], r[L.OPR_P_MAX] = reg.p0, reg.gain, reg.p_max
+        r[L.OPR_K_SPILL], r[L.OPR_BAND] = kcoef * reg.area_max, reg.band
     for v in circuit.valves:
         if v.pilot is None:
             op(L.OP_REDUCING, v.out, v.supply, None)[L.OPR_SET] = v.set

@@ -156,7 +156,14 @@ class IoBus:
         self.driver = dict(driver)
         self.oil_temp_c = oil_temp_c  # °C reported on GBX_SENSORS (the plant has no thermal model)
         self.engine = next(ld for ld in net.loads if isinstance(ld, Engine))
-        self.radius = next(ld.radius for ld in net.loads if isinstance(ld, RoadLoad))
+        road = next(ld for ld in net.loads if isinstance(ld, RoadLoad))
+        self.radius = road.radius
+        # the wheel-speed sensors: the free-rolling front wheels turn with the body, the rear
+        # with the driven wheels (the same shaft where the wheels roll without slip)
+        tyres = [e for e in net.friction if e.rolls]
+        front = next(name for name, i in net.index.items() if i == road.shaft)
+        rear = next(name for name, i in net.index.items() if i == tyres[0].b) if tyres else front
+        self.front, self.rear = f"w/{front}", f"w/{rear}"
         self.counters: dict[str, int] = {}
         self.request = NO_LIMIT  # N·m, the engine torque limit the controller asks for
         self.answered = False  # the last receive() read an EGS_ACT_1
@@ -187,14 +194,15 @@ class IoBus:
         # The engine model again, not a plant output: its torque at this instant's pedal and
         # the limit the controller asked for last (docs/hydraulics.md §2.4).
         t_drv = self.engine.driver_torque(w_e, ped)
-        t_act = self.engine.torque_at(w_e, ped, self.request)[0]
+        cap = self.engine.cap_at(outputs[self.front], outputs[self.rear])[0]
+        t_act = self.engine.torque_at(w_e, ped, self.request, cap)[0]
         sel = self.driver.get("selector")
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
         manual_sig = self.driver.get(MANUAL_GEAR)
         manual = round(manual_sig.value(now)) if manual_sig is not None else 0
         if manual:
             code = LEVER_MANUAL
-        w_wheels = outputs["w/wheels"]
+        w_front, w_rear = outputs[self.front], outputs[self.rear]
         brake = self.driver.get("brake")
         brake_on = brake is not None and brake.value(now) > 0.05
         eng = {
@@ -205,9 +213,9 @@ class IoBus:
             "TorqueInterventionAck": float(self.request < 1e8),
         }
         chassis = {
-            "VehicleSpeed": 3.6 * w_wheels * self.radius,
-            "WheelSpeedFront": w_wheels / RPM,
-            "WheelSpeedRear": w_wheels / RPM,
+            "VehicleSpeed": 3.6 * w_front * self.radius,
+            "WheelSpeedFront": w_front / RPM,
+            "WheelSpeedRear": w_rear / RPM,
             "BrakePressed": float(brake_on),
         }
         sensors = {

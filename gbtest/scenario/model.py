@@ -17,7 +17,8 @@ from gbtest.signals import Signal
 
 MODELS = (*PLANT_MODELS, "drivetrain")
 CONTROLLERS = ("none", "virtual", "hardware")
-DRIVER_INPUTS = ("pedal", "brake", "road/grade", "selector")  # what a driver does in closed loop
+# what the driver and the road do in closed loop
+DRIVER_INPUTS = ("pedal", "brake", "road/grade", "road/friction", "selector")
 MANUAL_GEAR = "lever/manual_gear"  # the gear asked for in the manual gate (0: not in it)
 PLANT_OPTIONS = {"step": "causal", "method": "acausal", "rtol": "acausal", "atol": "acausal"}
 DEFAULT_CIRCUIT = "hydraulics/zf5hp24.toml"

@@ -63,7 +63,8 @@ def _rigid_body(net: Network, w: np.ndarray, v: float) -> tuple[float, float]:
     """Independent of the start's saddle-point solve, by power and kinetic energy: the
     vehicle's acceleration (m/s²) when everything behind the converter turns as one body
     driven by the turbine torque against the road load, and the torque the driveline
-    spring then carries (N·m): the road load plus what accelerates the wheel shaft."""
+    spring then carries (N·m): the road load plus what accelerates the shafts behind it (the
+    driven wheels, and the body they roll with)."""
     _, conv, _ = _parts(net)
     veh = read_toml(reference_file("powertrain", "e39_540i.toml"), None)["vehicle"][0]
     m, r = veh["mass"], veh["radius"]
@@ -75,7 +76,8 @@ def _rigid_body(net: Network, w: np.ndarray, v: float) -> tuple[float, float]:
     J = net.J()
     j_total = sum(J[i] * (w[i] / ww) ** 2 for i in range(net.n) if i not in engine_side)
     alpha = (t_turbine * wt / ww - f_road * r) / j_total
-    return alpha * r, f_road * r + J[net.index["wheels"]] * alpha
+    behind = J[net.index["wheels"]] + J[net.index["body"]]
+    return alpha * r, f_road * r + behind * alpha
 
 
 @pytest.mark.parametrize(
@@ -128,8 +130,24 @@ def test_a_closed_lock_up_clutch_couples_engine_and_turbine() -> None:
 
 
 def test_a_pedal_the_converter_cannot_hold_is_refused() -> None:
+    """Without a rev limiter the engine would run away: refused. With it, the engine runs on
+    the limiter, its torque cut (to drag past the cut, the turbine pushing it there)."""
+    mechanics = load_circuit(CIRCUIT).mechanics
+    unlimited = load_network(
+        mechanics, {"pedal": Constant(1.0)}, {"engine": {"rev_limit_rpm": 1e5}}
+    )
     with pytest.raises(ValueError, match="at 100 % pedal the engine would run past the 6500"):
-        rolling_start(_net(1.0), InitialState(76 / 3.6, "1"))
+        rolling_start(unlimited, InitialState(76 / 3.6, "1"))
+    limited = rolling_start(_net(1.0), InitialState(76 / 3.6, "1"))
+    engine, _, _ = _parts(_net(1.0))
+    w_e = float(limited.w[engine.shaft])
+    assert w_e > engine.w_cut - engine.w_band
+    cut = engine.torque_at(w_e, 1.0, 1e9)[0]
+    assert cut < engine.full_load(w_e) and cut == pytest.approx(
+        engine.drag(w_e)
+        + max(0.0, (engine.w_cut - w_e) / engine.w_band)
+        * (engine.full_load(w_e) - engine.drag(w_e))
+    )
 
 
 def test_neutral_and_low_speeds() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -39,7 +40,7 @@ def test_failed_expectation_exits_1_and_names_it(tmp_path: Path) -> None:
     sc.write_text(LAUNCH.replace("after = 3.0\nbefore = 3.4", "after = 4.0\nbefore = 4.5"))
     code, out, _ = _run(str(sc), "--out", str(tmp_path / "r"))
     assert code == 1
-    assert "FF -> forward expected in [4, 4.5] s, seen 3.0" in out
+    assert re.search(r"FF -> forward expected in \[4, 4\.5\] s, seen 3\.\d+ s", out), out
 
 
 def test_xfail_scenario_counts_as_expected_failure(tmp_path: Path) -> None:

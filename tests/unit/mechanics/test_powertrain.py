@@ -41,8 +41,11 @@ def test_stall_against_the_closed_form_operating_point() -> None:
     # A carries the turbine torque into the gear set (tau on flange b = s is -tau_A).
     assert -res.torque("A")[-1] == pytest.approx(conv.torque_ratio(0.0) * t_pump, rel=1e-4)
     wheel_torque = conv.torque_ratio(0.0) * t_pump * I1 * FINAL_DRIVE
-    held = res.torque("service_brake")[-1] + res.torque("vehicle.rolling")[-1]
+    # the housing holds it through the brakes (the rear on the wheels, the front and the
+    # rolling resistance through the tyres on the body)
+    held = sum(res.torque(e)[-1] for e in ("rear_brake", "service_brake", "vehicle.rolling"))
     assert held == pytest.approx(wheel_torque, rel=1e-6)
+    assert res.mode("vehicle.tyres")[-1] == STUCK  # the tyres do not spin
     # docs/hydraulics.md §4: the scaled converter stalls near 2300 rpm at 440 N·m.
     assert 2100 < w_stall * 60 / (2 * np.pi) < 2500
 

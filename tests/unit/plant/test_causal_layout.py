@@ -15,10 +15,12 @@ PAPER = load_scenario(ROOT / "scenarios" / "paper_n12.toml")
 
 # width constant -> the columns of that array
 GROUPS = {
-    "FI_WIDTH": ("FI_A", "FI_B", "FI_ONE_WAY", "FI_SOURCE", "FI_SOURCE_INDEX"),
-    "FR_WIDTH": ("FR_CGEO", "FR_PEAK", "FR_FN_MAX", "FR_LOW"),
-    "ENG_I_WIDTH": ("ENG_SHAFT", "ENG_N_FULL", "ENG_N_DRAG", "ENG_N_PEDAL"),
-    "ENG_R_WIDTH": ("ENG_W_IDLE", "ENG_K_IDLE", "ENG_W_STALL"),
+    "FI_WIDTH": ("FI_A", "FI_B", "FI_ONE_WAY", "FI_SOURCE", "FI_SOURCE_INDEX", "FI_TYRE"),
+    "FR_WIDTH": ("FR_CGEO", "FR_PEAK", "FR_FN_MAX", "FR_LOW", "FR_SHARE", "FR_TRANSFER"),
+    "ENG_I_WIDTH": ("ENG_SHAFT", "ENG_N_FULL", "ENG_N_DRAG", "ENG_N_PEDAL", "ENG_BODY",
+                    "ENG_WHEELS"),
+    "ENG_R_WIDTH": ("ENG_W_IDLE", "ENG_K_IDLE", "ENG_W_STALL", "ENG_W_CUT", "ENG_W_BAND",
+                    "ENG_V_MAX", "ENG_V_BAND", "ENG_SLIP_MAX", "ENG_SLIP_BAND", "ENG_ROAD_RADIUS"),
     "CONV_I_WIDTH": ("CONV_IMPELLER", "CONV_TURBINE", "CONV_N_CAPACITY", "CONV_N_RATIO"),
     "VEH_I_WIDTH": ("VEH_SHAFT",),
     "VEH_R_WIDTH": ("VEH_MASS", "VEH_RADIUS", "VEH_CW_AREA", "VEH_RHO_AIR"),
@@ -28,7 +30,7 @@ GROUPS = {
     "PUMP_R_WIDTH": ("PUMP_TORQUE", "PUMP_DISPLACEMENT", "PUMP_LEAKAGE", "PUMP_SHARE",
                      "PUMP_K_DRAIN", "PUMP_Q_DRAIN_MAX", "PUMP_P_MAX"),
     "OP_I_WIDTH": ("OP_KIND", "OP_OUT", "OP_SUPPLY", "OP_PILOT"),
-    "OP_R_WIDTH": ("OPR_P0", "OPR_GAIN", "OPR_P_MAX", "OPR_EDS"),
+    "OP_R_WIDTH": ("OPR_P0", "OPR_GAIN", "OPR_P_MAX", "OPR_EDS", "OPR_K_SPILL", "OPR_BAND"),
     "EDS_WIDTH": ("EDS_RISING", "EDS_I_LOW", "EDS_I_HIGH", "EDS_P_MAX", "EDS_DECAY",
                   "EDS_STUCK"),
     "CYL_I_WIDTH": ("CYL_FEED", "CYL_CF_SHAFT"),

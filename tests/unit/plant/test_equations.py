@@ -29,8 +29,15 @@ from gbtest.hydraulics.circuit import (
 )
 from gbtest.hydraulics.oil import orifice_flow
 from gbtest.mechanics.converter import converter_torques
-from gbtest.mechanics.engine import engine_torque
-from gbtest.mechanics.friction import engaging_mode, holding_capacity, mu_linear, sliding_torque
+from gbtest.mechanics.engine import engine_torque, limiter_fraction, road_cap
+from gbtest.mechanics.friction import (
+    effective_mu,
+    effective_mu_slope,
+    engaging_mode,
+    holding_capacity,
+    mu_linear,
+    sliding_torque,
+)
 from gbtest.mechanics.loads import spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_torque
 from gbtest.plant import causal_kernel, jit
@@ -38,6 +45,7 @@ from gbtest.plant import causal_kernel, jit
 RNG = np.random.default_rng(7)
 FULL = ([0.0, 100.0, 300.0, 600.0], [200.0, 350.0, 420.0, 380.0])
 DRAG = ([0.0, 100.0, 300.0, 600.0], [-10.0, -20.0, -35.0, -60.0])
+ENG = (50.0, 80.0, 5.0)  # stall, idle (rad/s), idle gain
 PEDAL = ([0.0, 0.5, 1.0], [0.0, 0.3, 1.0])
 CAP = ([0.0, 0.5, 0.9, 1.0], [3e-3, 2.8e-3, 1.5e-3, 0.0])
 RATIO = ([0.0, 0.5, 0.9, 1.0], [2.1, 1.5, 1.0, 1.0])
@@ -68,8 +76,14 @@ def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
                 50.0,
                 80.0,
                 5.0,
+                u(550.0, 700.0),  # the rev limiter inside the range drawn
+                10.0,
+                u(0.0, 1.0),  # the road limiters' cap
             ),
         ),
+        (limiter_fraction, lambda: (u(0.0, 80.0), 70.0, 0.5)),
+        (effective_mu, lambda: (u(0.1, 1.2), u(0.05, 1.2), 0.2, float(RNG.choice([-1.0, 1.0])))),
+        (road_cap, lambda: (u(-80.0, 80.0), u(-80.0, 80.0), 0.31, 69.4, 0.6, 1.5, 1.0)),
         (converter_torques, lambda: (u(-50.0, 400.0), u(-50.0, 400.0), *CAP, 4, *RATIO, 4)),
         (mu_linear, lambda: (*MU, 0, 0, 3, u(-10.0, 400.0))),
         (holding_capacity, lambda: (1.2, 0.13, 0.9, u(-100.0, 5000.0))),
@@ -106,19 +120,31 @@ def test_engine_equation_matches_its_definition() -> None:
     """Against the engine's documented law, written out independently here."""
     for _ in range(200):
         w, pedal, limit = RNG.uniform(50.0, 650.0), RNG.uniform(0, 1), RNG.uniform(0, 500)
+        cap = RNG.uniform(0.0, 1.2)
         full, drag = np.interp(w, *FULL), np.interp(w, *DRAG)
-        driver = drag + np.interp(pedal, *PEDAL) * (full - drag)
+        rev = min(max((600.0 - w) / 20.0, 0.0), 1.0)  # the fuel cut at 600 rad/s
+        driver = drag + min(np.interp(pedal, *PEDAL), rev, cap) * (full - drag)
         idle = drag + min(max(5.0 * (80.0 - w), 0.0), full - drag)
         expected = min(max(driver, idle), max(limit, drag))
-        got = engine_torque(w, pedal, limit, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0)
+        got = engine_torque(
+            w, pedal, limit, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0, 600.0, 20.0, cap
+        )
         assert got[0] == pytest.approx(expected, rel=1e-12, abs=1e-9)
 
 
 def test_equation_slopes_are_derivatives() -> None:
     """The slopes the acausal Jacobian uses, against central differences."""
     for fn, args, i in (
-        (engine_torque, [420.0, 0.4, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0], 0),
-        (engine_torque, [60.0, 0.0, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, 50.0, 80.0, 5.0], 0),
+        (engine_torque, [420.0, 0.4, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, *ENG, 1e9, 5.0, 1.0], 0),
+        (engine_torque, [60.0, 0.0, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, *ENG, 1e9, 5.0, 1.0], 0),
+        # on the rev limiter's band
+        (
+            engine_torque,
+            [595.0, 1.0, 1e9, *FULL, 4, *DRAG, 4, *PEDAL, 3, *ENG, 600.0, 20.0, 1.0],
+            0,
+        ),
+        (limiter_fraction, [69.8, 70.0, 0.5], 0),
+        (road_cap, [69.0 / 0.31, 69.0 / 0.31, 0.31, 69.4, 0.6, 1.5, 1.0], 0),  # speed-limited
         (orifice_flow, [2e-6, 1e8, 3e4], 2),
         (piston_load, [2.5e-3, 300.0, 2e4, 2e-3, 5e7], 0),
         (centrifugal_pressure, [40.0, 300.0], 1),
@@ -129,6 +155,14 @@ def test_equation_slopes_are_derivatives() -> None:
         down[i] -= h
         numeric = (fn(*up)[0] - fn(*down)[0]) / (2 * h)
         assert fn(*args)[1] == pytest.approx(numeric, rel=1e-6), fn.__name__
+
+
+def test_the_tyre_coefficient_slope_is_its_derivative() -> None:
+    for direction in (1.0, -1.0):
+        h = 1e-7
+        numeric = (effective_mu(0.9 + h, 0.8, 0.2, direction) - effective_mu(0.9 - h, 0.8, 0.2,
+                   direction)) / (2 * h)  # fmt: skip
+        assert effective_mu_slope(0.9, 0.8, 0.2, direction) == pytest.approx(numeric, rel=1e-6)
 
 
 def test_no_component_equation_is_written_in_the_kernel() -> None:

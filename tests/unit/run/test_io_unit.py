@@ -124,7 +124,7 @@ def test_the_rest_bus_encodes_the_plant_outputs_and_the_driver() -> None:
     driver = {"pedal": Table([0.0, 1.0, 1.0], [0.0, 0.0, 0.4]), "selector": Constant(3.0)}
     offset = make_fault("sensor.offset", "TurbineSpeed", 0.0, 9.0, 0, value=100.0)
     bus = IoBus(IoUnit(CIRCUIT, Injection([offset]), FLOOR), CODEC, NET, driver, 80.0)
-    outputs = {"w/engine": 200.0, "w/wheels": 30.0, "w/IN": 150.0, "w/OUT": 60.0}
+    outputs = {"w/engine": 200.0, "w/wheels": 30.0, "w/body": 29.5, "w/IN": 150.0, "w/OUT": 60.0}
     port = Port()
     bus.send(port, 0, 1.5, outputs)
     names = [CODEC.decode(m.arbitration_id, bytes(m.data)) for m in port.sent]
@@ -138,7 +138,9 @@ def test_the_rest_bus_encodes_the_plant_outputs_and_the_driver() -> None:
     assert eng["EngineSpeed"] == pytest.approx(200.0 / RPM, abs=0.25)
     assert eng["PedalPosition"] == pytest.approx(40.0, abs=0.4)
     assert eng["EngineTorqueActual"] == pytest.approx(engine.torque_at(200.0, 0.4, 1e9)[0], abs=0.5)
-    assert got["CHASSIS_1"]["WheelSpeedFront"] == pytest.approx(30.0 / RPM, abs=0.25)
+    # the front wheels roll with the body, the rear are the driven wheels (they may spin)
+    assert got["CHASSIS_1"]["WheelSpeedFront"] == pytest.approx(29.5 / RPM, abs=0.25)
+    assert got["CHASSIS_1"]["WheelSpeedRear"] == pytest.approx(30.0 / RPM, abs=0.25)
     sensors = got["GBX_SENSORS"]
     assert sensors["TurbineSpeed"] == pytest.approx(150.0 / RPM + 100.0, abs=0.25)  # the fault
     assert sensors["OutputSpeed"] == pytest.approx(60.0 / RPM, abs=0.25)

@@ -1,0 +1,172 @@
+"""Vehicle-level figures of the reference car (``gbtest bench vehicle``): what the plant does
+at the road, printed beside what the real E39 540i does (docs/hydraulics.md §4, issue 14).
+
+Every manoeuvre is a closed loop with the virtual EGS on the causal model, as a scenario
+runs; the line-pressure offset compares the two formulations open loop on ``paper_n12``.
+Figures, never asserted: the tests check the physics behind them (tests/unit/test_tyre.py,
+tests/unit/test_limiters.py).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gbtest.hydraulics.actuation import SELECTOR_CODE
+from gbtest.mechanics.gearbox import gearbox_of
+from gbtest.mechanics.initial import InitialState
+from gbtest.mechanics.network import Network
+from gbtest.plant.base import plant_inputs, road_of
+from gbtest.plant.models import make_plant
+from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+from gbtest.scenario.load import load_scenario
+from gbtest.schema import Json
+from gbtest.signals import Constant, Signal, Table
+from gbtest.trace import Trace
+
+ROOT = Path(__file__).resolve().parents[2]
+CIRCUIT = ROOT / "reference" / "hydraulics" / "zf5hp24.toml"
+G = 9.80665
+KMH = 1.0 / 3.6
+DRIVE = SELECTOR_CODE["D"]
+
+# The real car (docs/hydraulics.md §4 and issue 14): what each figure is compared with.
+REAL = {
+    "peak_accel_g": "0.55-0.7 g (rear tyres, load transfer)",
+    "zero_100_s": "6.2-6.9 s (automatic, [S63][S69])",
+    "top_speed_kmh": "250 km/h (limited)",
+    "line_offset_bar": "< 0.05 bar",
+}
+
+
+def _loop(
+    inputs: dict[str, Signal],
+    duration: float,
+    initial: InitialState | None = None,
+    vehicle: dict[str, float] | None = None,
+) -> Trace:
+    opts = LoopOptions(initial=initial, vehicle=dict(vehicle or {}))
+    loop = ClosedLoop(CIRCUIT, inputs, opts)
+    try:
+        return loop.run(duration)
+    finally:
+        loop.close()
+
+
+def _crossing(t: np.ndarray, x: np.ndarray, level: float) -> float:
+    """The first instant x reaches level (linear between samples), NaN if it never does."""
+    i = int(np.argmax(x >= level))
+    if x[i] < level:
+        return math.nan
+    if i == 0:
+        return float(t[0])
+    return float(t[i - 1] + (level - x[i - 1]) * (t[i] - t[i - 1]) / (x[i] - x[i - 1]))
+
+
+def _mean_peak(t: np.ndarray, a: np.ndarray, window_s: float = 0.1) -> float:
+    """The largest mean of a over a sliding window (what an accelerometer's 10 Hz filter
+    shows, without the driveline's shuffle spikes)."""
+    n = max(1, round(window_s / float(t[1] - t[0])))
+    c = np.concatenate(([0.0], np.cumsum(a)))
+    return float(np.max((c[n:] - c[:-n]) / n))
+
+
+def launch(friction: float | None = None, pedal: float = 1.0) -> Json:
+    """From rest: lever to D at 0.5 s, the pedal at 2 s; 12 s."""
+    t_pedal = 2.0
+    inputs: dict[str, Signal] = {
+        "selector": Table([0.0, 0.5, 0.5], [SELECTOR_CODE["N"]] * 2 + [DRIVE]),
+        "pedal": Table([0.0, t_pedal, t_pedal], [0.0, 0.0, pedal]),
+    }
+    if friction is not None:
+        inputs["road/friction"] = Constant(friction)
+    tr = _loop(inputs, 12.0)
+    t, v, a = tr["t"], tr["v/vehicle"], tr["a/vehicle"]
+    out: Json = {
+        "peak_accel_g": float(np.max(a)) / G,
+        "peak_accel_100ms_g": _mean_peak(t, a) / G,
+        "zero_100_s": _crossing(t, v, 100.0 * KMH) - t_pedal,
+    }
+    if "v/wheel_slip" in tr:
+        out["max_wheel_slip_mps"] = float(np.max(tr["v/wheel_slip"]))
+    return out
+
+
+def _net() -> Network:
+    return make_plant("causal", CIRCUIT, {}).net
+
+
+def _top_gear() -> str:
+    gb = gearbox_of(_net())
+    forward = [g for g in gb.gears if not gb.gears[g].neutral and gb.ratio(g) > 0.0]
+    return min(forward, key=gb.ratio)
+
+
+def elasticity() -> Json:
+    """80-120 km/h: a rolling start at 80 km/h in top gear at 20 % pedal, kickdown at 1 s."""
+    inputs: dict[str, Signal] = {
+        "selector": Constant(DRIVE),
+        "pedal": Table([0.0, 1.0, 1.0], [0.2, 0.2, 1.0]),
+    }
+    tr = _loop(inputs, 12.0, InitialState(80.0 * KMH, _top_gear()))
+    return {"kickdown_80_120_s": _crossing(tr["t"], tr["v/vehicle"], 120.0 * KMH) - 1.0}
+
+
+def top_speed(limited: bool = True) -> float:
+    """The speed full pedal holds after a minute from 230 km/h in top gear, km/h (without the
+    limiter: with it set to 1000 km/h)."""
+    inputs: dict[str, Signal] = {"selector": Constant(DRIVE), "pedal": Constant(1.0)}
+    vehicle = {} if limited else {"speed_limit_kmh": 1000.0}
+    tr = _loop(inputs, 60.0, InitialState(230.0 * KMH, _top_gear()), vehicle)
+    return float(np.mean(tr["v/vehicle"][-2000:])) / KMH
+
+
+def line_offset(scenario: Path = ROOT / "scenarios" / "paper_n12.toml") -> Json:
+    """Causal minus acausal line pressure of an open-loop scenario, where the acausal line
+    is steady (its rate below 1 bar/s for 50 ms either side): median and 95th percentile of
+    |offset|."""
+    sc = load_scenario(scenario)
+    traces = [make_plant(m, sc.network, sc.inputs).run(sc.duration) for m in ("acausal", "causal")]
+    t = traces[0]["t"]
+    pa = traces[0]["p/line"]
+    pc = np.interp(t, traces[1]["t"], traces[1]["p/line"])
+    rate = np.abs(np.gradient(pa, t)) / 1e5
+    n = round(0.05 / float(t[1] - t[0]))
+    busy = np.convolve(rate > 1.0, np.ones(2 * n + 1), mode="same") > 0
+    d = (pc - pa)[~busy] / 1e5
+    return {
+        "line_offset_bar": float(np.median(d)),
+        "line_offset_p95_bar": float(np.percentile(np.abs(d), 95)),
+        "steady_share": float(np.mean(~busy)),
+    }
+
+
+def bench_vehicle(wet_friction: float = 0.5) -> Json:
+    out: Json = {}
+    out.update(launch())
+    wet = launch(wet_friction) if _has_input("road/friction") else {}
+    out.update({f"wet_{k}": v for k, v in wet.items()})
+    out.update(elasticity())
+    out["top_speed_kmh"] = top_speed()
+    if _has_speed_limit():
+        out["top_speed_unlimited_kmh"] = top_speed(limited=False)
+    out.update(line_offset())
+    return out
+
+
+def _has_input(name: str) -> bool:
+    return name in plant_inputs(make_plant("causal", CIRCUIT, {}).circuit)
+
+
+def _has_speed_limit() -> bool:
+    road = road_of(_net())
+    return road is not None and math.isfinite(road.speed_limit_kmh)
+
+
+def print_table(res: Json) -> None:
+    for k, v in res.items():
+        real = REAL.get(k, "")
+        shown = f"{v:.4g}" if isinstance(v, float) else str(v)
+        print(f"{k:28s} {shown:>10s}   {real}")
