@@ -124,17 +124,21 @@ def top_speed(limited: bool = True) -> float:
 
 
 def line_offset(scenario: Path = ROOT / "scenarios" / "paper_n12.toml") -> Json:
-    """Causal minus acausal line pressure of an open-loop scenario, where the acausal line
-    is steady (its rate below 1 bar/s for 50 ms either side): median and 95th percentile of
-    |offset|."""
+    """Causal minus acausal line pressure of an open-loop scenario outside the load-effect
+    windows: where no piston of the acausal reference moves (faster than 0.1 mm/s: an element
+    filling draws on the line, which only the reference feels) and its line is steady (rate
+    below 1 bar/s), each for 50 ms either side. Median and 95th percentile of |offset|."""
     sc = load_scenario(scenario)
     traces = [make_plant(m, sc.network, sc.inputs).run(sc.duration) for m in ("acausal", "causal")]
-    t = traces[0]["t"]
-    pa = traces[0]["p/line"]
+    ref = traces[0]
+    t = ref["t"]
+    pa = ref["p/line"]
     pc = np.interp(t, traces[1]["t"], traces[1]["p/line"])
-    rate = np.abs(np.gradient(pa, t)) / 1e5
+    busy = np.abs(np.gradient(pa, t)) > 1e5
+    for key in (k for k in ref if k.startswith("x/")):
+        busy |= np.abs(np.gradient(ref[key], t)) > 1e-4
     n = round(0.05 / float(t[1] - t[0]))
-    busy = np.convolve(rate > 1.0, np.ones(2 * n + 1), mode="same") > 0
+    busy = np.convolve(busy, np.ones(2 * n + 1), mode="same") > 0
     d = (pc - pa)[~busy] / 1e5
     return {
         "line_offset_bar": float(np.median(d)),
