@@ -8,3 +8,23 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = ROOT / "reference"
 MSL_RESULTS = ROOT.parent / "shared" / "validation" / "msl"
+
+
+def lossless_reference(folder: Path) -> Path:
+    """A copy of the reference circuit, powertrain and gearbox with the driveline's losses
+    taken out (mesh efficiencies, open-pack and spin drag), for the tests whose closed forms
+    are those of a lossless driveline; the circuit file, whose mechanics it finds beside it."""
+    import re
+
+    drag_block = re.compile(r"^\[\[drag\]\]\n(?:(?!\n\n).)*\n\n", re.M | re.S)
+    loss_line = re.compile(r"^(?:efficiency|drag|drag_max) = .*\n", re.M)
+    for src, dst in (
+        ("hydraulics/zf5hp24.toml", "zf5hp24.toml"),
+        ("powertrain/e39_540i.toml", "powertrain/e39_540i.toml"),
+        ("gearbox/zf5hp24.toml", "gearbox/zf5hp24.toml"),
+    ):
+        text = (REFERENCE / src).read_text()
+        out = folder / dst
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(loss_line.sub("", drag_block.sub("", text)))
+    return folder / "zf5hp24.toml"

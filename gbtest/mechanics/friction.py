@@ -88,6 +88,17 @@ def effective_mu_slope(mu: float, road: float, transfer: float, direction: float
     return road / (den * den)
 
 
+@equation
+def film_drag(w_rel: float, d: float, tau_max: float) -> tuple[float, float]:
+    """The oil film's drag of a slipping wet pack, N·m in the MSL sign (opposing w_rel,
+    rad/s), and its slope: d·w_rel at small slip, levelling off towards tau_max (N·m) as the
+    film thins out at high slip, d·w/(1 + d·|w|/tau_max)."""
+    if d == 0.0:
+        return 0.0, 0.0
+    den = 1.0 + d * abs(w_rel) / tau_max
+    return d * w_rel / den, d / (den * den)
+
+
 @dataclass
 class MuTable:
     """Friction coefficient over slip speed |w_rel| (rad/s), linear with linear extrapolation."""
@@ -134,6 +145,10 @@ class FrictionElement:
     # axle (effective_mu); a clutch, brake or freewheel has neither.
     road: Signal | None = None
     transfer: float = 0.0
+    # The oil film's drag while the plates slip (open or applied): film_drag, N·m (a wet
+    # clutch's open drag; docs/mechanics.md §4.3)
+    drag: float = 0.0  # N·m·s/rad at small slip
+    drag_max: float = 1.0  # N·m it levels off towards
 
     @property
     def rolls(self) -> bool:
@@ -205,6 +220,14 @@ class FrictionElement:
         if mode == BACKWARD:
             return -sliding_torque(self.cgeo, fn, self.mu_at(t, -w_rel, BACKWARD))
         return 0.0
+
+    def slip_torque(self, t: float, w_rel: float, mode: int, free: bool) -> float:
+        """What the element carries while it is not stuck: its sliding torque (none while
+        it is free, but a freewheel's) and its oil film's drag, N·m in the MSL sign."""
+        tau = film_drag(w_rel, self.drag, self.drag_max)[0]
+        if mode != FREE and not (free and not self.one_way):
+            tau += self.sliding_torque(t, w_rel, mode)
+        return tau
 
     def sliding_slope(self, t: float, w_rel: float, mode: int) -> float:
         """d(sliding torque)/d(w_rel), N·m·s/rad."""

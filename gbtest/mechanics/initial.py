@@ -105,8 +105,12 @@ def _balance(
     rigid = [net.constraint_row({ld.b: 1.0, ld.a: -1.0}) for ld in springs]
     G = np.vstack([rows, *rigid]) if rigid else rows
     m = G.shape[0]
-    sol = np.linalg.lstsq(net.saddle(G), np.concatenate([F, np.zeros(m)]), rcond=None)[0]
+    K = net.saddle(G)
+    sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
     nc = len(net.constraints)
+    if net.lossy:  # the meshes' losses at the lossless multipliers, as the simulators take them
+        net.add_mesh_losses(w, sol[n : n + nc], F)
+        sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
     lam = {k: float(sol[n + nc + j]) for j, k in enumerate(held)}
     return _Balance(sol[:n], sol[n + m - len(rigid) : n + m], lam)
 

@@ -53,6 +53,33 @@ class QuadraticSpeedTorque:
 
 
 @equation
+def drag_torque(w: float, d1: float, d2: float) -> tuple[float, float]:
+    """Speed-dependent drag on a shaft turning at w (rad/s): −(d1·w + d2·w·|w|) (N·m), and
+    its derivative by w. d1 N·m·s/rad (seals, bearings), d2 N·m·s²/rad² (oil churning)."""
+    return -(d1 * w + d2 * w * abs(w)), -(d1 + 2.0 * d2 * abs(w))
+
+
+@dataclass
+class Drag:
+    """Bearing, seal and churning drag of a shaft against the housing (the spin losses of a
+    gearbox or axle: they take power whatever the load, docs/mechanics.md §4.3)."""
+
+    name: str
+    shaft: int
+    d1: float  # N·m·s/rad
+    d2: float  # N·m·s²/rad²
+
+    def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
+        ws = float(w[self.shaft])
+        tau = drag_torque(ws, self.d1, self.d2)[0]
+        F[self.shaft] += tau
+        return tau * ws
+
+    def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
+        dFdw[self.shaft, self.shaft] += drag_torque(float(w[self.shaft]), self.d1, self.d2)[1]
+
+
+@equation
 def spring_damper_torque(
     phi_rel: float, w_rel: float, c: float, d: float, phi_rel0: float
 ) -> float:

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from gbtest.errors import SimulationError
 from gbtest.mechanics.friction import FREE, HOUSING, STUCK, FrictionElement
+from gbtest.mechanics.mesh import mesh_loss
 
 Vector = NDArray[np.float64]
 
@@ -52,10 +53,14 @@ class Load(Protocol):
 
 @dataclass
 class Constraint:
-    """A linear kinematic constraint ``sum(coef_i * w_i) = 0`` (ideal gear, planetary set)."""
+    """A linear kinematic constraint ``sum(coef_i * w_i) = 0`` (ideal gear, planetary set),
+    with the losses of its meshes (``gbtest.mechanics.mesh``): 1 − efficiency, in the frame
+    of its carrier (the housing for a fixed-axis gear)."""
 
     name: str
     coefs: dict[int, float]
+    carrier: int = HOUSING
+    loss: float = 0.0
 
 
 @dataclass
@@ -82,6 +87,7 @@ class Network:
     # signals, inputs, gearbox and the [network] table's own keys: each its own type, by key
     meta: dict[str, Any] = field(default_factory=dict)
     _systems: dict[tuple[int, ...], ModeSystem] = field(default_factory=dict, repr=False)
+    _fixed: Vector | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -98,6 +104,43 @@ class Network:
 
     def element_index(self, name: str) -> int:
         return self.friction.index(self.element(name))
+
+    @property
+    def lossy(self) -> bool:
+        return any(c.loss > 0.0 for c in self.constraints)
+
+    def fixed_rows(self) -> Vector:
+        """The rows of the gears and planetary sets (nc x n)."""
+        if self._fixed is None:
+            self._fixed = self.rows(())
+        return self._fixed
+
+    def add_mesh_losses(self, w: Vector, lam: Vector, F: Vector) -> float:
+        """Add the mesh losses of every gear and set, at the multipliers lam of their rows
+        (the lossless solve's), to the torques F; return the power they dissipate, W."""
+        rows = self.fixed_rows()
+        p = 0.0
+        for j, c in enumerate(self.constraints):
+            p += mesh_loss(rows[j], self.n, float(lam[j]), c.carrier, c.loss, w, F)
+        return p
+
+    def mesh_loss_map(self, w: Vector, B: Vector, F: Vector) -> Vector:
+        """d(loss torques)/d(torques) at F (n x n), the members that take each set's loss
+        held: the loss of member m is loss·fade·c_m·lambda_j with lambda_j = B_j·F."""
+        M = np.zeros((self.n, self.n))
+        rows = self.fixed_rows()
+        lam = B @ F
+        for j, c in enumerate(self.constraints):
+            if c.loss == 0.0:
+                continue
+            dF = np.zeros(self.n)
+            mesh_loss(rows[j], self.n, 1.0, c.carrier, c.loss, w, dF)  # per unit lambda
+            if lam[j] < 0.0:  # the other members take it: evaluate at the sign it has
+                dF = np.zeros(self.n)
+                mesh_loss(rows[j], self.n, -1.0, c.carrier, c.loss, w, dF)
+                dF = -dF
+            M += np.outer(dF, B[j])
+        return M
 
     def constraint_row(self, coefs: dict[int, float]) -> Vector:
         row = np.zeros(self.n)
@@ -169,18 +212,20 @@ class Network:
     def forces(
         self, t: float, w: Vector, phi: Vector, modes: Sequence[int], free: Sequence[bool]
     ) -> tuple[Vector, list[float], list[float]]:
-        """Torques on every shaft, and the power of each load and of each sliding element."""
+        """Torques on every shaft, and the power of each load and of each slipping element
+        (its friction, and its oil film's drag)."""
         F = np.zeros(self.n)
         p_loads = [ld.add_torques(t, w, phi, F) for ld in self.loads]
         p_fric: list[float] = []
         wl = w.tolist()
         for k, e in enumerate(self.friction):
             md = modes[k]
-            if md in (STUCK, FREE) or (free[k] and not e.one_way):
+            idle = md == FREE or (free[k] and not e.one_way)
+            if md == STUCK or (idle and e.drag == 0.0):
                 p_fric.append(0.0)
                 continue
             w_rel = e.w_rel(wl)
-            tau = e.sliding_torque(t, w_rel, md)
+            tau = e.slip_torque(t, w_rel, md, free[k])
             if e.a != HOUSING:
                 F[e.a] += tau
             F[e.b] -= tau

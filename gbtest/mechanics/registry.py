@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from gbtest.mechanics.friction import HOUSING, FrictionElement, MuTable
-from gbtest.mechanics.loads import QuadraticSpeedTorque, SpringDamper, TorqueSource
+from gbtest.mechanics.loads import Drag, QuadraticSpeedTorque, SpringDamper, TorqueSource
 from gbtest.mechanics.network import Constraint, Load, Shaft
 from gbtest.schema import Checked, Field, fail
 from gbtest.signals import InputRef, Signal
@@ -58,6 +58,8 @@ FRICTION_FIELDS = {
     "peak": Field("number", False, 1.0, "static/kinetic friction ratio at zero slip (>= 1)"),
     "mu": Field("table", False, [[0.0, 0.5]], "[[slip rad/s, mu], ...] for slip >= 0"),
     "f_normalized": Field("signal", False, 0.0, "normal force / fn_max, 0..1"),
+    "drag": Field("nonneg", False, 0.0, "oil-film drag while it slips, N·m·s/rad of slip"),
+    "drag_max": Field("positive", False, 1.0, "the drag levels off towards this, N·m"),
 }
 
 
@@ -77,6 +79,8 @@ def _friction(kind: str) -> Builder:
             MuTable([p[0] for p in pts], [p[1] for p in pts]),
             spec["f_normalized"],
             freewheel=spec.get("freewheel"),
+            drag=spec["drag"],
+            drag_max=spec["drag_max"],
         )
 
     return build
@@ -88,8 +92,21 @@ def _build_gear(spec: Checked, ctx: BuildContext) -> Constraint:
         raise fail(ctx.file, f"gear {spec['name']!r}.ratio", "expected a ratio w_a / w_b other "
                    "than 0 (a negative one turns the direction round)")  # fmt: skip
     return Constraint(
-        spec["name"], {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]}
+        spec["name"],
+        {ctx.shaft(spec["a"]): 1.0, ctx.shaft(spec["b"]): -spec["ratio"]},
+        HOUSING,
+        _loss(spec, ctx, "gear"),
     )
+
+
+def _loss(spec: Checked, ctx: BuildContext, kind: str) -> float:
+    eta = float(spec["efficiency"])
+    if not 0.5 <= eta <= 1.0:
+        raise fail(
+            ctx.file, f"{kind} {spec['name']!r}.efficiency",
+            f"expected a mesh efficiency from 0.5 to 1 (1: ideal), got {eta:g}",
+        )  # fmt: skip
+    return 1.0 - eta
 
 
 def _build_planetary(spec: Checked, ctx: BuildContext) -> Constraint:
@@ -99,7 +116,9 @@ def _build_planetary(spec: Checked, ctx: BuildContext) -> Constraint:
     for member, c in (("sun", 1.0), ("ring", k), ("carrier", -(1.0 + k))):
         i = ctx.shaft(spec[member])
         coefs[i] = coefs.get(i, 0.0) + c
-    return Constraint(spec["name"], coefs)
+    return Constraint(
+        spec["name"], coefs, ctx.shaft(spec["carrier"]), _loss(spec, ctx, "planetary")
+    )
 
 
 ELEMENT_TYPES: dict[str, ElementType] = {
@@ -125,6 +144,7 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             "a": Field("shaft"),
             "b": Field("shaft"),
             "ratio": Field("number", doc="w_a / w_b"),
+            "efficiency": Field("number", False, 1.0, "of the mesh, whichever way power flows"),
         },
         _build_gear,
         "an ideal gear, w_a = ratio * w_b",
@@ -136,6 +156,9 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             "carrier": Field("shaft_or_housing"),
             "ring": Field("shaft_or_housing"),
             "ratio": Field("number", doc="ring teeth / sun teeth (> 1)"),
+            "efficiency": Field(
+                "number", False, 1.0, "of its meshes in the carrier's frame (basic efficiency)"
+            ),
         },
         _build_planetary,
         "a simple planetary set (Willis equation)",
@@ -172,6 +195,17 @@ ELEMENT_TYPES: dict[str, ElementType] = {
             s["name"], c.shaft(s["shaft"]), s["tau_nominal"], s["w_nominal"], s["both_directions"]
         ),
         "a speed-dependent torque tau_nominal * (w/w_nominal)^2",
+    ),
+    "drag": ElementType(
+        {
+            "name": Field("name"),
+            "shaft": Field("shaft"),
+            "d1": Field("nonneg", False, 0.0, "viscous drag, N·m·s/rad"),
+            "d2": Field("nonneg", False, 0.0, "quadratic (churning) drag, N·m·s²/rad²"),
+            "estimate": Field("bool", False, False, "the values are engineering estimates"),
+        },
+        lambda s, c: Drag(s["name"], c.shaft(s["shaft"]), s["d1"], s["d2"]),
+        "bearing, seal and churning drag of a shaft: -(d1·w + d2·w·|w|)",
     ),
     "clutch": ElementType(
         {"name": Field("name"), "a": Field("shaft"), "b": Field("shaft"), **FRICTION_FIELDS},

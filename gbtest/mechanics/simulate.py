@@ -33,6 +33,7 @@ from gbtest.mechanics.friction import (
     STUCK,
     W_ZERO,
     engaging_mode,
+    film_drag,
 )
 from gbtest.mechanics.network import Network, Vector
 
@@ -77,6 +78,7 @@ class Result:
     constraint_torques: Vector  # (N, fixed constraints) N·m, multipliers of gears and sets
     work_loads: Vector  # (N, loads) J delivered into the shafts
     work_friction: Vector  # (N, elements) J delivered into the shafts (<= 0)
+    work_mesh: Vector  # (N,) J the gear meshes dissipated (>= 0; 0 when not tracked)
     events: list[ModeEvent] = field(default_factory=list)
     stats: dict[str, int] = field(default_factory=dict)
     extra: Vector | None = None  # (N, coupling states)
@@ -234,13 +236,14 @@ class Simulator:
         self.nl = len(net.loads) if track_work else 0
         self.nf = nf
         self.nw = nf if track_work else 0
+        self.nm = 1 if track_work else 0  # the meshes' dissipated energy
         self.t = 0.0
         w0 = np.array([s.w0 for s in net.shafts], dtype=float)
         phi0 = np.array([s.phi0 for s in net.shafts], dtype=float)
         w0 = net.project(w0, ())
-        self.ih = 2 * self.n + self.nl + self.nw
+        self.ih = 2 * self.n + self.nl + self.nw + self.nm
         h0 = coupling.y0() if coupling is not None else np.zeros(0)
-        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + self.nw), h0])
+        self.y = np.concatenate([w0, phi0, np.zeros(self.nl + self.nw + self.nm), h0])
         self._atol: float | Vector = atol
         if coupling is not None:
             self._atol = np.concatenate([np.full(self.ih, atol), coupling.atol()])
@@ -268,8 +271,11 @@ class Simulator:
     def _split(self, y: Vector) -> tuple[Vector, Vector]:
         return y[: self.n], y[self.n : 2 * self.n]
 
-    def _evaluate(self, t: float, y: Vector) -> tuple[Vector, Vector, list[float], list[float]]:
-        """Accelerations, constraint torques and powers in the current mode configuration."""
+    def _evaluate(
+        self, t: float, y: Vector
+    ) -> tuple[Vector, Vector, list[float], list[float], float]:
+        """Accelerations, constraint torques and powers (loads, sliding elements, the power
+        the meshes dissipate) in the current mode configuration."""
         w, phi = self._split(y)
         cp = self.coupling
         if cp is not None:
@@ -278,11 +284,16 @@ class Simulator:
         if cp is not None:
             cp.add_torques(t, w, y[self.ih :], F)
         sys = self.net.system(self.net.stuck_of(self.modes))
-        return sys.A @ F, sys.B @ F, p_l, p_f
+        p_mesh = 0.0
+        if self.net.lossy:
+            # the losses at the lossless multipliers (gbtest.mechanics.mesh)
+            nc = len(self.net.constraints)
+            p_mesh = self.net.add_mesh_losses(w, sys.B[:nc] @ F, F)
+        return sys.A @ F, sys.B @ F, p_l, p_f, p_mesh
 
     def _rhs(self, t: float, y: Vector) -> Vector:
         self.stats["rhs"] += 1
-        a, _, p_l, p_f = self._evaluate(t, y)
+        a, _, p_l, p_f, p_mesh = self._evaluate(t, y)
         out = np.empty_like(y)
         n = self.n
         out[:n] = a
@@ -290,7 +301,9 @@ class Simulator:
         if self.nl:
             out[2 * n : 2 * n + self.nl] = p_l
         if self.nw:
-            out[2 * n + self.nl : self.ih] = p_f
+            out[2 * n + self.nl : 2 * n + self.nl + self.nw] = p_f
+        if self.nm:
+            out[self.ih - 1] = p_mesh
         if self.coupling is not None:
             self.coupling.rhs(t, y[:n], y[self.ih :], out[self.ih :])
         return out
@@ -309,18 +322,31 @@ class Simulator:
         wl = w.tolist()
         for k, e in enumerate(self.net.friction):
             md = self.modes[k]
-            if md not in (FORWARD, BACKWARD) or (self.free[k] and not e.one_way):
+            if md == STUCK:
                 continue
-            # tau = ±cgeo·fn·mu(|w_rel|): its slope by w_rel through the mu table.
+            idle = md == FREE or (self.free[k] and not e.one_way)
+            # tau = ±cgeo·fn·mu(|w_rel|) + drag·w_rel: its slope by w_rel through the mu table
             w_rel = e.w_rel(wl)
-            slope = e.sliding_slope(t, w_rel, md)
+            slope = film_drag(w_rel, e.drag, e.drag_max)[1]
+            slope += 0.0 if idle else e.sliding_slope(t, w_rel, md)
+            if slope == 0.0:
+                continue
             for i, si in ((e.a, 1.0), (e.b, -1.0)):
                 if i < 0:
                     continue
                 dFdw[i, e.b] += si * slope
                 if e.a >= 0:
                     dFdw[i, e.a] -= si * slope
-        A = self.net.system(self.net.stuck_of(self.modes)).A
+        sys = self.net.system(self.net.stuck_of(self.modes))
+        A = sys.A
+        if self.net.lossy:
+            # the losses are linear in the torques at the multipliers B·F (which member
+            # takes them fixed): the accelerations are A·(I + M)·F
+            F, _, _ = self.net.forces(t, w, phi, self.modes, self.free)
+            if cp is not None:
+                cp.add_torques(t, w, y[self.ih :], F)
+            nc = len(self.net.constraints)
+            A = A @ (np.eye(n) + self.net.mesh_loss_map(w, sys.B[:nc], F))
         J = np.zeros((len(y), len(y)))
         J[:n, :n] = A @ dFdw
         J[:n, n : 2 * n] = A @ dFdphi
@@ -333,7 +359,7 @@ class Simulator:
         """Accelerations, the torque of every friction element (N·m, MSL sign) and of every
         fixed constraint (gears, planetary sets) in the current configuration."""
         w, _ = self._split(y)
-        a, lam, _, _ = self._evaluate(t, y)
+        a, lam, _, _, _ = self._evaluate(t, y)
         nc = len(self.net.constraints)
         stuck = self.net.stuck_of(self.modes)
         tau = np.zeros(self.nf)
@@ -341,8 +367,8 @@ class Simulator:
         for k, e in enumerate(self.net.friction):
             if self.modes[k] == STUCK:
                 tau[k] = lam[nc + stuck.index(k)]
-            elif not (self.free[k] and not e.one_way):
-                tau[k] = e.sliding_torque(t, e.w_rel(wl), self.modes[k])
+            else:
+                tau[k] = e.slip_torque(t, e.w_rel(wl), self.modes[k], self.free[k])
         return a, tau, lam[:nc]
 
     # -- events ------------------------------------------------------------------------
@@ -393,7 +419,7 @@ class Simulator:
                     self.modes[k] = engaging_mode(w_rel)
             stuck = net.stuck_of(self.modes)
             self.y[: self.n] = net.project(self.y[: self.n], stuck)
-            a, lam, _, _ = self._evaluate(t, self.y)
+            a, lam, _, _, _ = self._evaluate(t, self.y)
             wl = self.y[: self.n].tolist()
             al = a.tolist()
             locks = []
@@ -566,7 +592,8 @@ class Simulator:
             tau=tau,
             constraint_torques=lam,
             work_loads=Y[:, 2 * n : 2 * n + nl],
-            work_friction=Y[:, 2 * n + nl : self.ih],
+            work_friction=Y[:, 2 * n + nl : 2 * n + nl + self.nw],
+            work_mesh=Y[:, self.ih - 1] if self.nm else np.zeros(N),
             extra=Y[:, self.ih :],
             events=list(self.events),
             stats=dict(self.stats),

@@ -211,5 +211,6 @@ def _joined(rs: list[Result]) -> Result:
     return replace(
         rs[-1], t=cat("t"), w=cat("w"), phi=cat("phi"), a=cat("a"), modes=cat("modes"),
         tau=cat("tau"), constraint_torques=cat("constraint_torques"),
-        work_loads=cat("work_loads"), work_friction=cat("work_friction"), extra=cat("extra"),
+        work_loads=cat("work_loads"), work_friction=cat("work_friction"),
+        work_mesh=cat("work_mesh"), extra=cat("extra"),
     )  # fmt: skip

@@ -52,11 +52,13 @@ from gbtest.mechanics.friction import (
     STUCK,
     effective_mu,
     engaging_mode,
+    film_drag,
     holding_capacity,
     mu_linear,
     sliding_torque,
 )
-from gbtest.mechanics.loads import spring_damper_torque
+from gbtest.mechanics.loads import drag_torque, spring_damper_torque
+from gbtest.mechanics.mesh import mesh_loss
 from gbtest.mechanics.vehicle import road_load_torque
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import out_columns
@@ -354,6 +356,8 @@ def _steps(
     sd_i: np.ndarray, sd_r: np.ndarray, pump_i: np.ndarray, pump_r: np.ndarray,
     ops_i: np.ndarray, ops_r: np.ndarray, eds_r: np.ndarray,
     cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
+    con_i: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
+    drag_i: np.ndarray, drag_r: np.ndarray,
     pl2: float,
     out: np.ndarray,
     out_stride: int,
@@ -388,6 +392,9 @@ def _steps(
         nnode, ncyl, n, nmv, nf, nc
     )
     cfg = 0
+    lossy = False
+    for r in range(nc):
+        lossy = lossy or con_r[r, L.CON_LOSS] > 0.0
     for step in range(nsteps):
         t = (step0 + step) * h  # from the step count: chunked runs stay bit-identical
         sel = int(inputs[step, L.IN_SELECTOR] + 0.5)
@@ -466,6 +473,9 @@ def _steps(
             if ia >= 0:
                 F[ia] += tau
             F[ib] -= tau
+        for d in range(drag_i.shape[0]):
+            ds = drag_i[d, L.DRAG_SHAFT]
+            F[ds] += drag_torque(w[ds], drag_r[d, L.DRAG_D1], drag_r[d, L.DRAG_D2])[0]
         F[pump_i[L.PUMP_SHAFT]] -= pump_torque(pump_r[L.PUMP_TORQUE], pnode[line])
         changed = False
         for k in range(nf):
@@ -489,18 +499,30 @@ def _steps(
                 Ft[i] = F[i]
             for k in range(nf):
                 md = modes[k]
-                if md in (FORWARD, BACKWARD):
+                if md != STUCK:
                     ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
+                    # the oil film's drag while it slips
+                    tau = film_drag(wr, freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX])[0]
                     if md == FORWARD:
                         mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
-                        tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
-                    else:
+                        tau += sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
+                    elif md == BACKWARD:
                         mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
-                        tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
+                        tau -= sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                     if ia >= 0:
                         Ft[ia] += tau
                     Ft[ib] -= tau
+            if lossy:  # the meshes' losses at the lossless multipliers (mechanics.mesh)
+                Bm = B_all[cfg]
+                for r in range(nc):
+                    s_ = 0.0
+                    for j in range(n):
+                        s_ += Bm[r, j] * Ft[j]
+                    g[r] = s_
+                for r in range(nc):
+                    mesh_loss(con_g[r], n, g[r], con_i[r, L.CON_CARRIER], con_r[r, L.CON_LOSS],
+                              w, Ft)  # fmt: skip
             Am = A_all[cfg]
             for i in range(n):
                 s_ = 0.0
@@ -605,14 +627,14 @@ def _steps(
                     for j in range(n):
                         s_ += Bm[nc + k, j] * Ft[j]
                     tau = s_
-                elif md == FORWARD:
-                    mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
-                    tau = sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
-                elif md == BACKWARD:
-                    mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
-                    tau = -sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                 else:
-                    tau = 0.0
+                    tau = film_drag(wr, freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX])[0]
+                    if md == FORWARD:
+                        mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
+                        tau += sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
+                    elif md == BACKWARD:
+                        mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
+                        tau -= sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                 col = c_elements + L.OUT_ELEMENT_WIDTH * k
                 out[row, col + L.OUT_ELEMENT_MODE] = md
                 out[row, col + L.OUT_ELEMENT_TAU] = tau

@@ -40,13 +40,28 @@ FR_FN_MAX = 2  # N
 FR_LOW = 3  # N·m, the capacity of a freewheel without normal force
 FR_SHARE = 4  # a tyre's static share of the weight on its axle
 FR_TRANSFER = 5  # a tyre's centre-of-gravity height over wheelbase
-FR_WIDTH = 6
+FR_DRAG = 6  # N·m·s/rad: the oil film's drag while it slips (friction.film_drag)
+FR_DRAG_MAX = 7  # N·m
+FR_WIDTH = 8
 
 MU_POINTS = 8  # at most this many points in a mu table
 MU_N = 0  # the number of points
 MU_W = 1  # slip speeds from here (rad/s), MU_POINTS of them
 MU_MU = MU_W + MU_POINTS  # the friction coefficients, times the fault's mu_factor
 MU_WIDTH = MU_MU + MU_POINTS
+
+# -- spin losses: drag_i[d], drag_r[d] (mechanics.loads.Drag) ----------------------------------
+DRAG_SHAFT = 0
+DRAG_I_WIDTH = 1
+DRAG_D1 = 0  # N·m·s/rad
+DRAG_D2 = 1  # N·m·s²/rad²
+DRAG_R_WIDTH = 2
+
+# -- gears and planetary sets: con_i[j], con_r[j], and their rows over the shafts, con_g[j] --
+CON_CARRIER = 0  # the shaft its meshes roll against (-1: the housing, a fixed-axis gear)
+CON_I_WIDTH = 1
+CON_LOSS = 0  # 1 - its meshes' efficiency (gbtest.mechanics.mesh)
+CON_R_WIDTH = 1
 
 # -- engine: eng_i, eng_r, and its curves as rows (x, then y) of eng_tab ------------------------
 TAB = 32  # at most this many points in a curve

@@ -29,7 +29,7 @@ from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK, FrictionElement
-from gbtest.mechanics.loads import SpringDamper
+from gbtest.mechanics.loads import Drag, SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.tyre import AxleLoad
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
@@ -105,6 +105,7 @@ def pack_friction(
     fint[k, L.FI_ONE_WAY] = 1 if e.one_way else 0
     freal[k, L.FR_CGEO], freal[k, L.FR_PEAK] = e.cgeo, e.holding_peak
     freal[k, L.FR_FN_MAX], freal[k, L.FR_LOW] = e.fn_max, e.release_torque
+    freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX] = e.drag, e.drag_max
     npts = len(e.mu_pos.w)
     fmu[k, L.MU_N] = npts
     fmu[k, L.MU_W : L.MU_W + npts] = e.mu_pos.w
@@ -115,7 +116,7 @@ def pack_friction(
 KERNEL_ARRAYS = (
     "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
     "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
-    "route", "mv_r",
+    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r",
 )  # fmt: skip
 
 
@@ -228,21 +229,34 @@ def _friction(circuit: Circuit, net: Network) -> dict[str, np.ndarray]:
     return {"fint": fint, "freal": freal, "fmu": fmu}
 
 
+def _constraints(net: Network) -> dict[str, np.ndarray]:
+    """The gears and planetary sets: their rows, carriers and mesh losses."""
+    nc = len(net.constraints)
+    con_i = np.zeros((nc, L.CON_I_WIDTH), dtype=np.int64)
+    con_r = np.zeros((nc, L.CON_R_WIDTH))
+    for j, c in enumerate(net.constraints):
+        con_i[j, L.CON_CARRIER], con_r[j, L.CON_LOSS] = c.carrier, c.loss
+    con_g = np.ascontiguousarray(net.fixed_rows()).reshape(nc, net.n)
+    return {"con_i": con_i, "con_r": con_r, "con_g": con_g}
+
+
 def _loads(net: Network) -> dict[str, np.ndarray]:
     engines = [ld for ld in net.loads if isinstance(ld, Engine)]
     convs = [ld for ld in net.loads if isinstance(ld, TorqueConverter)]
     roads = [ld for ld in net.loads if isinstance(ld, RoadLoad)]
     sds = [ld for ld in net.loads if isinstance(ld, SpringDamper)]
+    drags = [ld for ld in net.loads if isinstance(ld, Drag)]
     others = [
         ld
         for ld in net.loads
-        if not isinstance(ld, Engine | TorqueConverter | RoadLoad | SpringDamper)
+        if not isinstance(ld, Engine | TorqueConverter | RoadLoad | SpringDamper | Drag)
     ]
     if len(engines) != 1 or len(convs) != 1 or len(roads) != 1 or others:
         raise InputError(
             net.file,
             "loads",
-            "the causal model needs one engine, one converter, one vehicle and spring-dampers",
+            "the causal model needs one engine, one converter, one vehicle, spring-dampers and "
+            "drags",
         )
     eng, conv, road = engines[0], convs[0], roads[0]
     eng_tab = np.zeros((L.ENG_TAB_ROWS, TAB))
@@ -280,7 +294,15 @@ def _loads(net: Network) -> dict[str, np.ndarray]:
     for j, sd in enumerate(sds):
         sd_i[j, L.SD_A], sd_i[j, L.SD_B] = sd.a, sd.b
         sd_r[j, L.SD_C], sd_r[j, L.SD_D], sd_r[j, L.SD_PHI_REL0] = sd.c, sd.d, sd.phi_rel0
+    drag_i = np.array([[d.shaft] for d in drags], dtype=np.int64).reshape(
+        len(drags), L.DRAG_I_WIDTH
+    )
+    drag_r = np.array([[d.d1, d.d2] for d in drags], dtype=float).reshape(
+        len(drags), L.DRAG_R_WIDTH
+    )
     return {
+        "drag_i": drag_i,
+        "drag_r": drag_r,
         "eng_i": eng_i,
         "eng_r": eng_r,
         "eng_tab": eng_tab,
@@ -412,6 +434,7 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         "cyl_r": cyl_r,
         "route": _routing(circuit, nix),
         "mv_r": mv_r,
+        **_constraints(net),
     }
     nc = len(net.constraints)
     return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h)

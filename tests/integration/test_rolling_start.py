@@ -4,11 +4,12 @@ hydraulics on both plant models, and the EGS taking the gear at power-on."""
 from __future__ import annotations
 
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from support import ROOT
+from support import ROOT, lossless_reference
 from typer.testing import CliRunner
 
 from gbtest.cli import app
@@ -30,7 +31,9 @@ from gbtest.schema import read_toml
 from gbtest.scoring.expectations import jerk
 from gbtest.signals import Constant
 
-CIRCUIT = reference_file("hydraulics", "zf5hp24.toml")
+# The closed forms below are a lossless driveline's: the tests run on the reference with its
+# losses taken out (the losses' own balances: tests/unit/mechanics/test_energy.py, test_mesh.py)
+CIRCUIT = lossless_reference(Path(tempfile.mkdtemp(prefix="gbtest-lossless-")))
 # The 5HP24's published ratios (docs/mechanics.md §1.1), independent of the network file.
 PUBLISHED_RATIOS = {"1": 3.571, "2": 2.200, "3": 1.505, "4": 1.000, "5": 0.804}
 FINAL_DRIVE = 2.81

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from support import REFERENCE
 
+from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.simulate import simulate
@@ -37,12 +38,17 @@ def test_powertrain_energy_balance_with_spring_converter_and_shift() -> None:
     net = load_network(REFERENCE / "powertrain" / "e39_540i.toml", inputs=inputs)
     res = simulate(net, 4.0, dt_out=0.005)
     sd = next(i for i, ld in enumerate(net.loads) if isinstance(ld, SpringDamper))
-    # The spring-damper's work is minus (spring energy gained + damper dissipation).
-    total_work = res.work_loads.sum(axis=1) + res.work_friction.sum(axis=1)
+    # The spring-damper's work is minus (spring energy gained + damper dissipation); the
+    # engine's work goes into motion, the road, the tyres' and clutches' slip and the meshes.
+    total_work = res.work_loads.sum(axis=1) + res.work_friction.sum(axis=1) - res.work_mesh
     d_kinetic = res.kinetic_energy() - res.kinetic_energy()[0]
     residual = total_work - d_kinetic
     scale = np.max(np.abs(res.work_loads)) + np.max(np.abs(res.work_friction))
     assert np.max(np.abs(residual)) / scale < 1e-4
+    # the meshes take a few per cent of the engine's work in 1st and through the 1-2 shift
+    engine = next(i for i, ld in enumerate(net.loads) if isinstance(ld, Engine))
+    engine_work = res.work_loads[-1, engine]
+    assert 0.01 < res.work_mesh[-1] / engine_work < 0.08
     spring = res.potential_energy()
     assert spring.max() > 1.0  # the driveline winds up under the launch torque
     assert -res.work_loads[-1, sd] > spring[-1] - spring[0]  # and its damper dissipates

@@ -16,7 +16,12 @@ PAPER = load_scenario(ROOT / "scenarios" / "paper_n12.toml")
 # width constant -> the columns of that array
 GROUPS = {
     "FI_WIDTH": ("FI_A", "FI_B", "FI_ONE_WAY", "FI_SOURCE", "FI_SOURCE_INDEX", "FI_TYRE"),
-    "FR_WIDTH": ("FR_CGEO", "FR_PEAK", "FR_FN_MAX", "FR_LOW", "FR_SHARE", "FR_TRANSFER"),
+    "FR_WIDTH": ("FR_CGEO", "FR_PEAK", "FR_FN_MAX", "FR_LOW", "FR_SHARE", "FR_TRANSFER",
+                 "FR_DRAG", "FR_DRAG_MAX"),
+    "DRAG_I_WIDTH": ("DRAG_SHAFT",),
+    "DRAG_R_WIDTH": ("DRAG_D1", "DRAG_D2"),
+    "CON_I_WIDTH": ("CON_CARRIER",),
+    "CON_R_WIDTH": ("CON_LOSS",),
     "ENG_I_WIDTH": ("ENG_SHAFT", "ENG_N_FULL", "ENG_N_DRAG", "ENG_N_PEDAL", "ENG_BODY",
                     "ENG_WHEELS"),
     "ENG_R_WIDTH": ("ENG_W_IDLE", "ENG_K_IDLE", "ENG_W_STALL", "ENG_W_CUT", "ENG_W_BAND",
@@ -56,7 +61,9 @@ def test_the_packed_arrays_have_the_widths_of_the_layout() -> None:
                        ("sd_r", "SD_R_WIDTH"), ("pump_r", "PUMP_R_WIDTH"),
                        ("ops_i", "OP_I_WIDTH"), ("ops_r", "OP_R_WIDTH"),
                        ("eds_r", "EDS_WIDTH"), ("cyl_r", "CYL_R_WIDTH"),
-                       ("mv_r", "MV_R_WIDTH")):  # fmt: skip
+                       ("mv_r", "MV_R_WIDTH"), ("drag_i", "DRAG_I_WIDTH"),
+                       ("drag_r", "DRAG_R_WIDTH"), ("con_i", "CON_I_WIDTH"),
+                       ("con_r", "CON_R_WIDTH")):  # fmt: skip
         assert ar[key].shape[-1] == getattr(L, width), key
     assert ar["eng_tab"].shape == (L.ENG_TAB_ROWS, L.TAB)
     assert ar["conv_tab"].shape == (L.CONV_TAB_ROWS, L.TAB)

@@ -34,11 +34,12 @@ from gbtest.mechanics.friction import (
     effective_mu,
     effective_mu_slope,
     engaging_mode,
+    film_drag,
     holding_capacity,
     mu_linear,
     sliding_torque,
 )
-from gbtest.mechanics.loads import spring_damper_torque
+from gbtest.mechanics.loads import drag_torque, spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_torque
 from gbtest.plant import causal_kernel, jit
 
@@ -82,6 +83,8 @@ def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
             ),
         ),
         (limiter_fraction, lambda: (u(0.0, 80.0), 70.0, 0.5)),
+        (film_drag, lambda: (u(-900.0, 900.0), 0.03, 3.0)),
+        (drag_torque, lambda: (u(-700.0, 700.0), 0.01, 2e-5)),
         (effective_mu, lambda: (u(0.1, 1.2), u(0.05, 1.2), 0.2, float(RNG.choice([-1.0, 1.0])))),
         (road_cap, lambda: (u(-80.0, 80.0), u(-80.0, 80.0), 0.31, 69.4, 0.6, 1.5, 1.0)),
         (converter_torques, lambda: (u(-50.0, 400.0), u(-50.0, 400.0), *CAP, 4, *RATIO, 4)),
@@ -144,6 +147,8 @@ def test_equation_slopes_are_derivatives() -> None:
             0,
         ),
         (limiter_fraction, [69.8, 70.0, 0.5], 0),
+        (film_drag, [-250.0, 0.03, 3.0], 0),
+        (drag_torque, [-300.0, 0.01, 2e-5], 0),
         (road_cap, [69.0 / 0.31, 69.0 / 0.31, 0.31, 69.4, 0.6, 1.5, 1.0], 0),  # speed-limited
         (orifice_flow, [2e-6, 1e8, 3e4], 2),
         (piston_load, [2.5e-3, 300.0, 2e4, 2e-3, 5e7], 0),

@@ -54,7 +54,10 @@ def test_the_experiment_shifts_n_1_2_in_both(acausal, causal) -> None:  # type: 
     for tr in (acausal[0], causal):
         g = tr["gear/actual"]
         t = tr["t"]
-        assert np.all(g[t < 1.0] == 0.0)
+        # N is F applied: until F's pack holds, the open packs' drag turns the gear set and
+        # its freewheel overruns (no gear), then N until the garage shift
+        assert np.all(np.isnan(g[t < 0.4]) | (g[t < 0.4] == 0.0))
+        assert np.all(g[(t > 0.4) & (t < 1.0)] == 0.0)
         assert g[np.searchsorted(t, 2.5)] == 1.0 and g[-1] == 2.0
         # 2nd is A + E: the freewheel overruns at w_x = w_in / (1 + k2) with k2 = 25/8
         assert tr["w/x"][-1] / tr["w/IN"][-1] == pytest.approx(8 / 33, rel=1e-3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from support import lossless_reference
 
 from gbtest.paths import reference_file
 from gbtest.run.runner import run_scenario
@@ -18,12 +19,15 @@ J_DRIVEN = next(s["J"] for s in POWERTRAIN["shaft"] if s["name"] == VEH["driven_
 
 
 def _coasting_in_neutral(tmp_path: Path, vehicle: str, model: str) -> Path:
+    # the closed form is a lossless driveline's: the reference with its losses taken out
+    circuit = lossless_reference(tmp_path / "lossless")
     path = tmp_path / f"coast_{model}.toml"
     path.write_text(f"""
 [scenario]
 name = "coast_in_n"
 model = "{model}"
 duration = 0.05
+circuit = "{circuit}"
 
 [initial]
 speed_kmh = 100.0
