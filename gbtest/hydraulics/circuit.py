@@ -67,22 +67,27 @@ def spool_edge(u: float, eps: float) -> tuple[float, float]:
 
 
 @equation
-def regulator_droop(p_set: float, q_spill: float, k_spill: float, band: float, eps: float) -> float:
-    """The pressure (Pa) at which a spill regulator set to p_set passes q_spill (m³/s) to the
-    sump in steady state: its edge, half open at the set point and fully open a half band
-    (Pa) above, opens to s = q/(k_spill·sqrt(p)) (k_spill = Cd·A_max·sqrt(2/rho)), which is
+def regulator_droop(
+    p_set: float, q_pump: float, a: float, k_d: float, k_spill: float, band: float, eps: float
+) -> float:
+    """The pressure (Pa) at which a spill regulator set to p_set passes to the sump what its
+    node does not take, in steady state: q_spill = q_pump − a·p − k_d·√p (m³/s; a conductance,
+    an orifice coefficient). Its edge, half open at the set point and fully open a half band
+    (Pa) above, opens to s = q_spill/(k_spill·√p) (k_spill = Cd·A_max·sqrt(2/rho)), which is
     overlap u = s − eps²/(4s) of ``spool_edge`` inverted, so p = p_set + (u − 0.5)·band: below
     the set point while the spill is small, above it while it is large (the droop of a
-    proportional valve). Three fixed-point steps on sqrt(p), from p_set (each shrinks the
-    error some fiftyfold)."""
+    proportional valve). Three fixed-point steps from p_set (each shrinks the error some
+    fiftyfold); no lower than the edge's closing, p_set − band/2."""
+    p_low = p_set - 0.5 * band
     p = p_set
     for _ in range(3):
-        s = q_spill / (k_spill * math.sqrt(max(p, 1.0)))
+        sp = math.sqrt(max(p, 1.0))
+        q = q_pump - a * p - k_d * sp
+        s = q / (k_spill * sp)
         if s >= 1.0:  # fully open: the orifice law alone
-            return max(p_set + 0.5 * band, (q_spill / k_spill) ** 2)
+            return max(p_set + 0.5 * band, (q / k_spill) ** 2)
         s = max(s, 1e-9)
-        u = s - eps * eps / (4.0 * s)
-        p = max(p_set + (u - 0.5) * band, 0.0)
+        p = max(p_set + (s - eps * eps / (4.0 * s) - 0.5) * band, p_low)
     return p
 
 

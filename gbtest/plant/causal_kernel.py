@@ -132,17 +132,12 @@ def _regulated_line(
     band: float,
 ) -> float:  # fmt: skip
     """The line pressure where the regulator's spill edge passes what the line does not
-    take (regulator_droop), found by three fixed-point steps from the set point. Its edge is
-    closed half a band below the set point, so the line is no lower than that unless the
-    pump cannot hold it there (p_sus): then the line is at p_sus, the regulator shut."""
-    p_low = p_set - 0.5 * band
-    if p_sus <= p_low:
+    take (regulator_droop). Its edge is closed half a band below the set point, so the line
+    is no lower than that unless the pump cannot hold it there (p_sus): then the line is at
+    p_sus, the regulator shut."""
+    if p_sus <= p_set - 0.5 * band:
         return p_sus
-    p = p_set
-    for _ in range(3):
-        q_spill = q_pump - a_l * p - k_d * math.sqrt(max(p, 0.0))
-        p = min(max(regulator_droop(p_set, q_spill, k_spill, band, EDGE_SMOOTHING), p_low), p_sus)
-    return p
+    return min(regulator_droop(p_set, q_pump, a_l, k_d, k_spill, band, EDGE_SMOOTHING), p_sus)
 
 
 @njit(inline="always", error_model="numpy")

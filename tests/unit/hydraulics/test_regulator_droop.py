@@ -32,6 +32,16 @@ def test_the_droop_is_where_the_acausal_spill_edge_passes_the_flow(
         return OIL.orifice(REG.area_max * s, p)[0] - q
 
     exact = brentq(spill, 1e3, p_set + REG.band, xtol=1e-6)
-    got = regulator_droop(p_set, q, K_SPILL, REG.band, EDGE_SMOOTHING)
+    got = regulator_droop(p_set, q, 0.0, 0.0, K_SPILL, REG.band, EDGE_SMOOTHING)
     assert got == pytest.approx(exact, abs=20.0)  # Pa: 0.2 mbar
     assert (got < p_set) == (share < 0.5)  # below the set point while it spills little
+
+
+def test_the_droop_takes_the_spill_at_the_pressure_it_finds() -> None:
+    """With what the node takes rising with the pressure (drains, leakage), the spill and the
+    pressure are found together: the result passes q_pump less what leaves at it."""
+    p_set, q_pump, a, k_d = 9.4e5, 3e-4, 2e-11, 1e-7
+    got = regulator_droop(p_set, q_pump, a, k_d, K_SPILL, REG.band, EDGE_SMOOTHING)
+    q_spill = q_pump - a * got - k_d * np.sqrt(got)
+    s, _ = edge(0.5 + (got - p_set) / REG.band)
+    assert OIL.orifice(REG.area_max * s, got)[0] == pytest.approx(q_spill, rel=1e-4)
