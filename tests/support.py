@@ -3,6 +3,7 @@ validation results (imported by test modules; pytest puts tests/ on the path).""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -14,8 +15,6 @@ def lossless_reference(folder: Path) -> Path:
     """A copy of the reference circuit, powertrain and gearbox with the driveline's losses
     taken out (mesh efficiencies, open-pack and spin drag), for the tests whose closed forms
     are those of a lossless driveline; the circuit file, whose mechanics it finds beside it."""
-    import re
-
     drag_block = re.compile(r"^\[\[drag\]\]\n(?:(?!\n\n).)*\n\n", re.M | re.S)
     loss_line = re.compile(r"^(?:efficiency|drag|drag_max) = .*\n", re.M)
     for src, dst in (

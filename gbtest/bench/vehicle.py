@@ -10,13 +10,16 @@ tests/unit/test_limiters.py).
 from __future__ import annotations
 
 import math
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from gbtest.hydraulics.actuation import SELECTOR_CODE
+from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState
+from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.plant.base import plant_inputs, road_of
 from gbtest.plant.models import make_plant
@@ -94,8 +97,15 @@ def launch(friction: float | None = None, pedal: float = 1.0) -> Json:
     return out
 
 
+@cache
+def _circuit() -> Circuit:
+    return load_circuit(CIRCUIT)
+
+
+@cache
 def _net() -> Network:
-    return make_plant("causal", CIRCUIT, {}).net
+    """The reference car's drivetrain, read once (no plant: nothing to pack or compile)."""
+    return load_network(_circuit().mechanics)
 
 
 def _top_gear() -> str:
@@ -161,7 +171,7 @@ def bench_vehicle(wet_friction: float = 0.5) -> Json:
 
 
 def _has_input(name: str) -> bool:
-    return name in plant_inputs(make_plant("causal", CIRCUIT, {}).circuit)
+    return name in plant_inputs(_circuit())
 
 
 def _has_speed_limit() -> bool:
