@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 from bisect import bisect_right
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +32,15 @@ class Signal:
 
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         """Instants in (t0, t1] where the value crosses or reaches zero between discontinuities."""
+        return []
+
+    def slope(self, t: float) -> float:
+        """The time derivative (right-hand at a kink); zero for piecewise-constant signals."""
+        return 0.0
+
+    def bends(self, t0: float, t1: float) -> list[float]:
+        """Instants in (t0, t1) between which the slope is monotone (none for piecewise-linear
+        signals, whose slope is constant between discontinuities)."""
         return []
 
     def sample(self, ts: np.ndarray) -> np.ndarray:
@@ -81,6 +90,10 @@ class Ramp(Signal):
             return self.offset + self.height
         return self.offset + (t - self.start_time) * self.height / self.duration
 
+    def slope(self, t: float) -> float:
+        inside = self.start_time <= t < self.start_time + self.duration
+        return self.height / self.duration if inside else 0.0
+
     def discontinuities(self, t0: float, t1: float) -> list[float]:
         return _inside([self.start_time, self.start_time + self.duration], t0, t1)
 
@@ -110,6 +123,27 @@ class Sine(Signal):
 
     def discontinuities(self, t0: float, t1: float) -> list[float]:
         return _inside([self.start_time], t0, t1)
+
+    def slope(self, t: float) -> float:
+        if t < self.start_time:
+            return 0.0
+        omega = 2.0 * math.pi * self.f
+        return self.amplitude * omega * math.cos(omega * (t - self.start_time) + self.phase)
+
+    def bends(self, t0: float, t1: float) -> list[float]:
+        # The slope is monotone between its own extrema and zeros: every quarter period.
+        lo = max(t0, self.start_time)
+        if self.f <= 0.0 or lo >= t1:
+            return []
+        quarter = 0.25 / self.f
+        shift = self.phase / (2.0 * math.pi * self.f)  # the phase as a time
+        k = math.floor((lo - self.start_time + shift) / quarter)
+        out = []
+        while (t := self.start_time - shift + k * quarter) < t1:
+            if t > lo:
+                out.append(t)
+            k += 1
+        return out
 
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         if self.amplitude == 0.0 or self.f <= 0.0 or abs(self.offset) > abs(self.amplitude):
@@ -203,6 +237,13 @@ class Table(Signal):
     def discontinuities(self, t0: float, t1: float) -> list[float]:
         return _inside(list(self.times), t0, t1)
 
+    def slope(self, t: float) -> float:
+        ts, ys = self.times, self.values
+        i = bisect_right(ts, t) - 1
+        if i < 0 or i >= len(ts) - 1 or ts[i + 1] == ts[i]:
+            return 0.0
+        return (ys[i + 1] - ys[i]) / (ts[i + 1] - ts[i])
+
     def sample(self, ts: np.ndarray) -> np.ndarray:
         x = np.asarray(self.times, dtype=float)
         y = np.asarray(self.values, dtype=float)
@@ -291,6 +332,12 @@ class InputRef(Signal):
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         return self._sig().zero_crossings(t0, t1)
 
+    def slope(self, t: float) -> float:
+        return self._sig().slope(t)
+
+    def bends(self, t0: float, t1: float) -> list[float]:
+        return self._sig().bends(t0, t1)
+
     def sample(self, ts: np.ndarray) -> np.ndarray:
         return self._sig().sample(ts)
 
@@ -310,24 +357,73 @@ class Sum(Signal):
     def discontinuities(self, t0: float, t1: float) -> list[float]:
         return sorted({x for p in self.parts for x in p.discontinuities(t0, t1)})
 
+    def slope(self, t: float) -> float:
+        return sum(p.slope(t) for p in self.parts)
+
+    def bends(self, t0: float, t1: float) -> list[float]:
+        return sorted({x for p in self.parts for x in p.bends(t0, t1)})
+
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         if len(self.parts) == 1:
             return self.parts[0].zero_crossings(t0, t1)
-        # Piecewise-linear parts only: bisect for sign changes between all kinks.
-        grid = [t0, *self.discontinuities(t0, t1), t1]
-        out: list[float] = []
-        for a, b in itertools.pairwise(grid):
-            fa, fb = self.value(a + 1e-12 * max(1.0, abs(a))), self.value(b)
-            if fa * fb < 0.0:
-                lo, hi = a, b
-                for _ in range(80):
-                    mid = 0.5 * (lo + hi)
-                    if self.value(mid) * fa > 0.0:
-                        lo = mid
-                    else:
-                        hi = mid
-                out.append(hi)
-        return _inside(out, t0, t1)
+        return _roots(self, t0, t1)
+
+
+def _bisect(f: Callable[[float], float], lo: float, hi: float) -> float:
+    """The instant in [lo, hi] where f changes sign (f(lo) and f(hi) of opposite signs)."""
+    f_lo = f(lo)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if f(mid) * f_lo > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _roots(sig: Signal, t0: float, t1: float, split: int = 4) -> list[float]:
+    """Every instant in (t0, t1] where a signal crosses or touches zero.
+
+    The signal is cut at its discontinuities and at its parts' bends, where each part's slope is
+    monotone; each piece is cut once more in ``split`` (parts whose slopes bend opposite ways),
+    then at the zeros of the slope, so that the value is monotone on every piece and a sign
+    change brackets exactly one root. A root where the value only touches zero is kept too.
+    """
+    jumps = set(sig.discontinuities(t0, t1))
+    bends = sig.bends(t0, t1)
+    if not bends:
+        split = 1  # piecewise linear: the slope is constant between the discontinuities
+    cuts = sorted({t0, t1, *jumps, *bends})
+    grid = [a + (b - a) * i / split for a, b in itertools.pairwise(cuts) for i in range(split)]
+    grid.append(t1)
+    out: list[float] = []
+    for a, b in itertools.pairwise(grid):
+        # Only at a discontinuity do the limits from either side differ.
+        eps = 1e-12 * max(1.0, abs(a), abs(b))
+        lo = a + eps if a in jumps or a == t0 else a
+        hi = b - eps if b in jumps else b
+        if hi <= lo:
+            continue
+        pieces = [lo, hi]
+        if sig.slope(lo) * sig.slope(hi) < 0.0:
+            pieces.insert(1, _bisect(sig.slope, lo, hi))
+        for p, q in itertools.pairwise(pieces):
+            fp, fq = sig.value(p), sig.value(q)
+            if fp == 0.0:
+                out.append(p)
+            elif fp * fq < 0.0:
+                out.append(_bisect(sig.value, p, q))
+            elif fq == 0.0:
+                out.append(q)
+            elif q < hi and abs(fq) <= 1e-12 * max(abs(fp), 1.0):
+                out.append(q)  # an extremum that touches zero
+    merged: list[float] = []
+    for t in sorted(out):
+        if not merged or t - merged[-1] > 1e-9 * max(1.0, abs(t)):
+            merged.append(t)
+    return _inside(merged, t0, t1)
 
 
 @dataclass
@@ -354,6 +450,12 @@ class Override(Signal):
     def zero_crossings(self, t0: float, t1: float) -> list[float]:
         inside = [t for t in self.base.zero_crossings(t0, t1) if not self.start <= t < self.end]
         return inside
+
+    def slope(self, t: float) -> float:
+        return 0.0 if self.start <= t < self.end else self.base.slope(t)
+
+    def bends(self, t0: float, t1: float) -> list[float]:
+        return self.base.bends(t0, t1)
 
 
 _KINDS: dict[str, tuple[type[Signal], set[str]]] = {

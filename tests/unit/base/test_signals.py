@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
 import pytest
 
 from gbtest.errors import InputError
-from gbtest.signals import Pulse, Ramp, Sine, Step, Sum, Table, parse_signal
+from gbtest.signals import Constant, Pulse, Ramp, Sine, Step, Sum, Table, parse_signal
 
 
 def test_sine_zero_crossings_are_exact() -> None:
@@ -38,6 +39,39 @@ def test_table_and_sum() -> None:
     assert tb.zero_crossings(0.0, 2.0) == pytest.approx([0.5])
     s = Sum([Ramp(height=2.0, duration=1.0), Step(-1.0, start_time=0.0)])
     assert s.zero_crossings(0.0, 1.0) == pytest.approx([0.5], abs=1e-9)
+
+
+def test_a_sum_with_a_sine_finds_the_sines_own_crossings() -> None:
+    # The MSL CoupledClutches normal force written as a list: the same instants as the sine.
+    sine = Sine(amplitude=1.0, f=0.2, phase=math.pi / 2)
+    listed = Sum([sine, Constant(0.0)])
+    assert listed.zero_crossings(0.0, 5.0) == pytest.approx([1.25, 3.75], abs=1e-12)
+    offset = Sum([Sine(amplitude=2.0, f=1.0), Constant(1.0)])
+    assert offset.zero_crossings(0.0, 1.0) == pytest.approx([7 / 12, 11 / 12], abs=1e-12)
+
+
+def test_a_sum_of_a_sine_and_a_ramp_against_a_dense_sign_scan() -> None:
+    # sin(2 pi t) + t/2 crosses zero four times in (0, 5]: two roots lie within a tenth of a
+    # period of each other, which a scan between the kinks alone (t = 0, 4) cannot see.
+    s = Sum([Sine(amplitude=1.0, f=1.0), Ramp(height=2.0, duration=4.0)])
+    got = s.zero_crossings(0.0, 5.0)
+    ts = np.linspace(1e-9, 5.0, 2_000_001)
+    v = s.sample(ts)
+    flips = ts[np.nonzero(np.diff(np.sign(v)))[0]]
+    assert len(got) == len(flips) == 4
+    assert got == pytest.approx(list(flips), abs=5e-6)
+    assert all(abs(s.value(t)) < 1e-9 for t in got)
+
+
+def test_a_sum_that_only_touches_zero_reports_the_touch() -> None:
+    # sin(6 pi t) + sin(2 pi t) has a double root at t = 1/4: it reaches zero without a
+    # change of sign, where an element would be free for an instant.
+    s = Sum([Sine(amplitude=1.0, f=3.0), Sine(amplitude=1.0, f=1.0)])
+    got = s.zero_crossings(0.0, 0.4)
+    assert any(abs(t - 0.25) < 1e-6 for t in got), got
+    # A jump through zero is a discontinuity, not a crossing.
+    jump = Sum([Constant(1.0), Step(-2.0, start_time=0.3)])
+    assert jump.zero_crossings(0.0, 1.0) == []
 
 
 def test_parse_signal_refuses_bad_fields() -> None:

@@ -75,6 +75,27 @@ def test_coupled_clutches_final_values() -> None:
     assert abs(res.slip("clutch3")[-1]) < 1e-9
 
 
+def test_coupled_clutches_with_the_normal_force_as_a_list(tmp_path: Path) -> None:
+    """clutch1's f_normalized as [sine, 0.0], a sum: free at 1.25 s as the reference, then
+    engaged again at 3.75 s when cos(0.4 pi t) turns positive; up to 1.5 s the run is the
+    MSL one."""
+    text = (NETWORKS / "coupled_clutches.toml").read_text()
+    plain = 'f_normalized = { type = "sine", amplitude = 1.0, f = 0.2, phase = 1.570796326794897 }'
+    assert plain in text
+    variant = tmp_path / "coupled_clutches_list.toml"
+    variant.write_text(text.replace(plain, f"f_normalized = [{plain[15:]}, 0.0]"))
+    res = simulate(load_network(variant), 4.5)
+    got = [(ev.t, ev.new) for ev in res.changes("clutch1")]
+    want = [*EVENTS["coupled_clutches"]["clutch1"]]
+    assert [m for _, m in got[: len(want)]] == [m for _, m in want], got
+    for (t_got, _), (t_ref, _) in zip(got, want, strict=False):
+        assert abs(t_got - t_ref) < 1e-3, (t_got, t_ref)
+    after = got[len(want) :]
+    assert after and after[0][1] != FREE and abs(after[0][0] - 3.75) < 1e-6, after
+    i = int(np.searchsorted(res.t, 1.5))
+    assert res.speed("J1")[i] == pytest.approx(3.2470345652406571, abs=1e-3)
+
+
 def test_one_way_clutch_final_values() -> None:
     res = run("one_way_clutch")
     assert res.angle("inertiaIn")[-1] == pytest.approx(-0.21233087268389922, abs=1e-3)
