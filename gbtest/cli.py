@@ -14,7 +14,7 @@ import typer
 
 from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
 from gbtest.bench.sweep import bench_sweep
-from gbtest.bench.vehicle import bench_vehicle
+from gbtest.bench.vehicle import bench_vehicle, print_table
 from gbtest.errors import MESSAGE_CHARS, GbtestError, clipped
 from gbtest.faults.catalogue import catalogue
 from gbtest.mechanics.gearbox import gearbox_of
@@ -564,8 +564,14 @@ def bench_vehicle_cmd(
 ) -> None:
     """The reference car at the road (closed loop, causal): launch acceleration, 0-100 km/h,
     wheel slip on a wet road, 80-120 km/h kickdown, top speed with and without the limiter,
-    and the causal line pressure's offset from the acausal reference's."""
-    _figures(_guarded(lambda: bench_vehicle(wet)), as_json)
+    the causal line pressure's offset from the acausal reference's; fill times at -20, 20 and
+    80 °C oil beside the EGS52 high-fill times, and the oil's warming at converter stall.
+    Each figure beside what the real car does."""
+    res = _guarded(lambda: bench_vehicle(wet))
+    if as_json:
+        _figures(res, as_json)
+    else:
+        print_table(res)
 
 
 def main() -> None:

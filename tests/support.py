@@ -25,5 +25,7 @@ def lossless_reference(folder: Path) -> Path:
         text = (REFERENCE / src).read_text()
         out = folder / dst
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(loss_line.sub("", drag_block.sub("", text)))
+        text = loss_line.sub("", drag_block.sub("", text))
+        # the spin losses are gone: nothing of theirs warms the oil
+        out.write_text(re.sub(r', "spin_losses"(?=[^\n]*\]\n)', "", text))
     return folder / "zf5hp24.toml"

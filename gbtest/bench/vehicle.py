@@ -2,7 +2,8 @@
 at the road, printed beside what the real E39 540i does (docs/hydraulics.md §4, issue 14).
 
 Every manoeuvre is a closed loop with the virtual EGS on the causal model, as a scenario
-runs; the line-pressure offset compares the two formulations open loop on ``paper_n12``.
+runs; the line-pressure offset compares the two formulations open loop on ``paper_n12``; the
+fill times and the converter stall are open loop (``gbtest.bench.oil``).
 Figures, never asserted: the tests check the physics behind them (tests/unit/test_tyre.py,
 tests/unit/test_limiters.py).
 """
@@ -15,6 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from gbtest.bench.oil import (
+    EGS52_HIGH_FILL_MS,
+    fill_time,
+    gear_mvs,
+    stall,
+    stall_balance,
+    stall_inputs,
+)
 from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
@@ -41,6 +50,8 @@ REAL = {
     "zero_100_s": "6.2-6.9 s (automatic, [S63][S69])",
     "top_speed_kmh": "250 km/h (limited)",
     "line_offset_bar": "< 0.05 bar",
+    "stall_oil_warming_k_per_s": "[E] 2-4 K/s: a stall test is kept to a few seconds",
+    "stall_energy_residual": "engine work = heat into the oil (the stall's only sink)",
 }
 
 
@@ -157,6 +168,50 @@ def line_offset(scenario: Path = ROOT / "scenarios" / "paper_n12.toml") -> Json:
     }
 
 
+FILL_TEMPS_C = (-20.0, 20.0, 80.0)
+
+
+def fills(temps: tuple[float, ...] = FILL_TEMPS_C) -> Json:
+    """Fill times (s) of the element 1st and 2nd share and of the one the 1-2 shift applies,
+    on both formulations, at each oil temperature; beside each the EGS52 high-fill time of
+    the element of the same duty (K1, B2) at the nearest temperature of its table."""
+    circuit, net = _circuit(), _net()
+    gb = gearbox_of(net)
+    first, second = sorted(
+        (g for g in gb.gears if not gb.gears[g].neutral and gb.ratio(g) > 0.0),
+        key=gb.ratio, reverse=True,
+    )[:2]  # fmt: skip
+    cyl_of = {c.element: c.name for c in circuit.cylinders}
+    one, two = set(gb.engaged(first)), set(gb.engaged(second))
+    shared = next(cyl_of[e] for e in gb.engaged(first) if e in two and e in cyl_of)
+    oncoming = next(cyl_of[e] for e in gb.engaged(second) if e not in one and e in cyl_of)
+    out: Json = {}
+    for cyl, egs52 in ((shared, "K1"), (oncoming, "B2")):
+        for temp in temps:
+            for model in ("acausal", "causal"):
+                key = f"fill_{cyl}_{temp:+.0f}C_{model}_s"
+                out[key] = fill_time(model, str(CIRCUIT), circuit, cyl, temp, 2.0)
+                table = EGS52_HIGH_FILL_MS[egs52]
+                near = min(table, key=lambda tc: abs(tc - temp))
+                REAL[key] = f"EGS52 {egs52}: {table[near] / 1e3:.2f} s at {near:+.0f} °C"
+    return out
+
+
+def stall_heat(temp_c: float = 20.0) -> Json:
+    """Converter stall in 1st on the acausal reference: how fast the oil warms, and the
+    sump's energy balance against the engine's work over the settled last second."""
+    circuit, net = _circuit(), _net()
+    tr, plant = stall("acausal", str(CIRCUIT), stall_inputs(circuit, gear_mvs(circuit, net, "1")),
+                      temp_c)  # fmt: skip
+    work, heat = stall_balance(tr, plant, 2.0, 3.0)
+    t, temp = tr["t"], tr["T/oil"]
+    i = int(np.searchsorted(t, 2.0))
+    return {
+        "stall_oil_warming_k_per_s": float((temp[-1] - temp[i]) / (t[-1] - t[i])),
+        "stall_energy_residual": (heat - work) / work,
+    }
+
+
 def bench_vehicle(wet_friction: float = 0.5) -> Json:
     out: Json = {}
     out.update(launch())
@@ -167,6 +222,9 @@ def bench_vehicle(wet_friction: float = 0.5) -> Json:
     if _has_speed_limit():
         out["top_speed_unlimited_kmh"] = top_speed(limited=False)
     out.update(line_offset())
+    if _circuit().thermal is not None:
+        out.update(fills())
+        out.update(stall_heat())
     return out
 
 

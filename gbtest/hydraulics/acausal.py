@@ -32,9 +32,12 @@ from gbtest.hydraulics.circuit import (
     pump_torque,
     spool_edge,
 )
+from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.simulate import Simulator, StateEvent
 from gbtest.signals import Signal
+
+DT_JAC = 1e-3  # K: the temperature step of the Jacobian's difference
 
 
 def edge(u: float) -> tuple[float, float]:
@@ -82,8 +85,10 @@ class AcausalHydraulics:
         net: Network,
         forces: Mapping[str, NormalForce],
         act: Actuation,
+        oil_temp_c: float = 80.0,
     ) -> None:
         self.circuit, self.net, self.act = circuit, net, act
+        self.oil_temp_c = oil_temp_c  # °C at the start
         self.oil = circuit.oil
         self.nodes = list(circuit.nodes)
         self.node_ix = {name: i for i, name in enumerate(self.nodes)}
@@ -94,7 +99,10 @@ class AcausalHydraulics:
         self.ix0 = self.nn  # piston positions
         self.ie0 = self.nn + self.nc  # EDS set-point lags
         self.iq0 = self.ie0 + self.ne  # cumulative pump and sump volumes (mass balance)
-        self.n_states = self.iq0 + 2
+        self.it = self.iq0 + 2  # the oil's temperature, °C
+        self.n_states = self.it + 1
+        self.thermal = circuit.thermal
+        self._temp_applied = math.nan  # the temperature the parameters were last set for
         self.forces = [forces[c.element] for c in self.cyl]
         self.elements = [net.element_index(c.element) for c in self.cyl]
         self.element_cyl = {k: c for c, k in enumerate(self.elements)}
@@ -115,24 +123,33 @@ class AcausalHydraulics:
         for c, cyl in enumerate(self.cyl):
             # At rest against the back stop: A·0 - F0 = k_stop·x.
             h[self.ix0 + c] = -cyl.spring_preload / (cyl.spring_rate + cyl.pack_stiffness)
+        h[self.it] = self.oil_temp_c
         return h
+
+    def _oil_at(self, temp_c: float) -> None:
+        """The temperature-dependent parameters at this oil temperature."""
+        if temp_c != self._temp_applied:
+            set_oil_temperature(self.circuit, self.net, temp_c)
+            self._temp_applied = temp_c
 
     def settled(self, w: Vector, seconds: float, rtol: float = 1e-6) -> Vector:
         """The state after ``seconds`` under the inputs at t = 0, from y0, with the drivetrain
         held at the speeds w (a rolling start: the pump turns, the cylinders fill); the
         cumulative volumes start again from 0."""
 
-        nq = self.iq0
+        nq = self.iq0  # the cumulative volumes and the temperature stand still
 
         def rhs(t: float, h: Vector) -> Vector:
             out = np.zeros(self.n_states)
-            self._eval(0.0, w, h, out, None, None)
+            self._eval(0.0, w, h, out, None, None, 0.0)
             out[nq:] = 0.0
             return out
 
         def jac(t: float, h: Vector) -> Vector:
             Jh = np.zeros((self.n_states, self.n_states))
-            self._eval(0.0, w, h, np.zeros(self.n_states), Jh, np.zeros((self.n_states, len(w))))
+            self._eval(
+                0.0, w, h, np.zeros(self.n_states), Jh, np.zeros((self.n_states, len(w))), 0.0
+            )
             Jh[nq:] = 0.0
             return Jh
 
@@ -142,7 +159,7 @@ class AcausalHydraulics:
         if sol.status < 0:
             raise SimulationError(f"{self.circuit.file}: the start did not settle: {sol.message}")
         h = np.asarray(sol.y[:, -1], dtype=float).copy()
-        h[nq:] = 0.0
+        h[nq : self.it] = 0.0
         for c, cyl in enumerate(self.cyl):
             self.free[c] = not float(h[self.ix0 + c]) > cyl.stroke
         return h
@@ -153,7 +170,8 @@ class AcausalHydraulics:
         tol[: self.nn] = 1.0
         tol[self.ix0 : self.ie0] = 1e-8
         tol[self.ie0 : self.iq0] = 1.0
-        tol[self.iq0 :] = 1e-12
+        tol[self.iq0 : self.it] = 1e-12
+        tol[self.it] = 1e-4  # K
         return tol
 
     def ix(self, node: str) -> int:
@@ -161,6 +179,7 @@ class AcausalHydraulics:
 
     # -- coupling to the drivetrain --------------------------------------------------------
     def prepare(self, t: float, w: Vector, h: Vector) -> None:
+        self._oil_at(float(h[self.it]))
         for c, cyl in enumerate(self.cyl):
             f = self.forces[c]
             fpack = cyl.pack_force(float(h[self.ix0 + c]))[0]
@@ -183,8 +202,8 @@ class AcausalHydraulics:
         return self.act.events(t0, t1)
 
     # -- equations --------------------------------------------------------------------------
-    def rhs(self, t: float, w: Vector, h: Vector, out: Vector) -> None:
-        self._eval(t, w, h, out, None, None)
+    def rhs(self, t: float, w: Vector, h: Vector, out: Vector, heat_w: float) -> None:
+        self._eval(t, w, h, out, None, None, heat_w)
 
     def jacobian(
         self, t: float, w: Vector, h: Vector, modes: Sequence[int], J: Vector, A: Vector
@@ -193,7 +212,27 @@ class AcausalHydraulics:
         ih = J.shape[0] - self.n_states
         Jh = np.zeros((self.n_states, self.n_states))
         Jw = np.zeros((self.n_states, n))
-        self._eval(t, w, h, np.zeros(self.n_states), Jh, Jw)
+        self._eval(t, w, h, np.zeros(self.n_states), Jh, Jw, 0.0)
+        if self.thermal is not None:
+            # how the flows follow the temperature (viscosity), by a difference: the
+            # leakages and passages' equations take it as a parameter, not as a state
+            base = np.zeros(self.n_states)
+            self._eval(t, w, h, base, None, None, 0.0)
+            hot = h.copy()
+            hot[self.it] += DT_JAC
+            up = np.zeros(self.n_states)
+            self._eval(t, w, hot, up, None, None, 0.0)
+            Jh[: self.it, self.it] = (up[: self.it] - base[: self.it]) / DT_JAC
+            # and the drivetrain's torques (the packs' mu and their films' drag)
+            net, zero = self.net, np.zeros(n)
+            free = [
+                held if (held := self.is_free(k)) is not None else e.fn(t) <= 0.0
+                for k, e in enumerate(net.friction)
+            ]
+            F_hot = net.forces(t, w, zero, modes, free)[0]
+            self._oil_at(float(h[self.it]))
+            F_base = net.forces(t, w, zero, modes, free)[0]
+            dF_dT = (F_hot - F_base) / DT_JAC
         J[ih:, ih:] = Jh
         J[ih:, :n] = Jw
         # The network's torques by the hydraulic states: pump drive by line pressure, the
@@ -218,12 +257,22 @@ class AcausalHydraulics:
             if e.a >= 0:
                 dF[e.a, self.ix0 + c] += dtau
             dF[e.b, self.ix0 + c] -= dtau
+        if self.thermal is not None:
+            dF[:, self.it] = dF_dT
         J[:n, ih:] = A @ dF
 
     def _eval(
-        self, t: float, w: Vector, h: Vector, out: Vector, Jh: Vector | None, Jw: Vector | None
+        self,
+        t: float,
+        w: Vector,
+        h: Vector,
+        out: Vector,
+        Jh: Vector | None,
+        Jw: Vector | None,
+        heat_w: float,
     ) -> None:
         oil = self.oil
+        self._oil_at(float(h[self.it]))
         nn = self.nn
         p = h[:nn].tolist()
         Q = [0.0] * nn
@@ -268,14 +317,15 @@ class AcausalHydraulics:
             o = self.node_ix[pump.out]
             share = pump.delivery  # a plant fault's, like the EDS's and cylinders' below
             geo = pump_flow(share, pump.flow_per_rad, float(w[s]))
-            leak = share * (pump.leakage * p[o])
+            leak = share * (pump.gap_leakage * p[o])
             pump_geo += geo
+            heat_w += pump_torque(pump.torque_per_pa, p[o]) * float(w[s])  # all of it, as heat
             Q[o] += geo - leak
             to_tank += leak
             if dQ is not None and dQw is not None and dtank is not None and Jw is not None:
-                dQ[o, o] -= share * pump.leakage
+                dQ[o, o] -= share * pump.gap_leakage
                 dQw[o, s] += share * pump.flow_per_rad
-                dtank[o] += share * pump.leakage
+                dtank[o] += share * pump.gap_leakage
                 Jw[self.iq0, s] += share * pump.flow_per_rad
 
         for orf in self.circuit.orifices:
@@ -353,12 +403,12 @@ class AcausalHydraulics:
             routed = 0.0
             if cyl.feed is not None:
                 src = self.node_ix[cyl.feed]
-                q, dq = oil.orifice(feed_area, p[src] - p[node])
+                q, dq = oil.passage(feed_area, cyl.r_passage, p[src] - p[node])
                 flow(src, node, q, dq, -dq)
             else:
                 for ch, wgt in weights.get(cyl.name, {}).items():
                     src = self.node_ix[ch]
-                    q, dq = oil.orifice(feed_area, p[src] - p[node])
+                    q, dq = oil.passage(feed_area, cyl.r_passage, p[src] - p[node])
                     flow(src, node, wgt * q, wgt * dq, -wgt * dq)
                     routed += wgt
                 ex = 1.0 - routed
@@ -408,6 +458,10 @@ class AcausalHydraulics:
                 Jh[i] = row
         out[self.iq0] = pump_geo
         out[self.iq0 + 1] = to_tank
+        th = self.thermal
+        out[self.it] = 0.0 if th is None else th.rate(heat_w, float(h[self.it]))
+        if Jh is not None and th is not None:
+            Jh[self.it, self.it] = -th.cooler_conductance / th.heat_capacity
         if Jh is not None and dtank is not None:
             Jh[self.iq0 + 1] = dtank
 

@@ -143,6 +143,12 @@ class Pump:
     port_volume: float  # m³
     # plant fault pump_delivery: the share of its flow it delivers (wear, low oil level, air)
     delivery: float = 1.0
+    viscosity_ratio: float = 1.0  # the oil's viscosity now over the reference's
+
+    @property
+    def gap_leakage(self) -> float:
+        """Leakage now, m³/(s·Pa): laminar, inversely proportional to the viscosity."""
+        return self.leakage / self.viscosity_ratio
 
     @property
     def flow_per_rad(self) -> float:
@@ -277,9 +283,16 @@ class Cylinder:
     feed_diameter: float  # m
     pack_stiffness: float  # N/m
     seal_damping: float  # N·s/m
-    leakage: float  # m³/(s·Pa)
+    leakage: float  # m³/(s·Pa), at the oil's reference temperature
     centrifugal: Centrifugal | None = None
+    # the laminar feed passage in series with the feed orifice (bores in the valve body and
+    # the shaft): Hagen-Poiseuille, its resistance proportional to the viscosity; 0: none
+    passage_length: float = 0.0  # m
+    passage_diameter: float = 1.0  # m
     extra_leakage: float = 0.0  # plant fault leak: seal leakage besides the nominal, m³/(s·Pa)
+    # at the oil's temperature now (gbtest.hydraulics.thermal.set_oil_temperature)
+    viscosity_ratio: float = 1.0  # the oil's viscosity now over the reference's
+    r_passage: float = 0.0  # Pa·s/m³, the feed passage's laminar resistance
 
     @property
     def node(self) -> str:
@@ -287,8 +300,9 @@ class Cylinder:
 
     @property
     def seal_leakage(self) -> float:
-        """Leakage to the sump now, nominal and extra, m³/(s·Pa)."""
-        return self.leakage + self.extra_leakage
+        """Leakage to the sump now, nominal (laminar: by the viscosity) and the fault's extra
+        (a damaged seal: kept as given), m³/(s·Pa)."""
+        return self.leakage / self.viscosity_ratio + self.extra_leakage
 
     def pack_force(self, x: float) -> tuple[float, float]:
         """Pack force (N, the element's normal force) and its slope; the back stop below 0."""
@@ -299,6 +313,32 @@ class Cylinder:
         return piston_load(
             x, self.spring_preload, self.spring_rate, self.stroke, self.pack_stiffness
         )
+
+
+@dataclass
+class Thermal:
+    """The oil's temperature as a state: C·dT/dt = P_heat − G·(T − T_coolant). P_heat is
+    what the named parts of the drivetrain dissipate (slip, converter, meshes, drags) and
+    the pump's drive power (it ends up as heat in the oil)."""
+
+    heat_capacity: float  # J/K
+    cooler_conductance: float  # W/K
+    coolant_c: float  # °C
+    heated_by: list[str]
+
+    def rate(self, heat_w: float, temp_c: float) -> float:
+        """dT/dt, K/s."""
+        return thermal_rate(
+            heat_w, temp_c, self.heat_capacity, self.cooler_conductance, self.coolant_c
+        )
+
+
+@equation
+def thermal_rate(
+    heat_w: float, temp_c: float, capacity: float, g_cool: float, t_cool: float
+) -> float:
+    """The sump's dT/dt (K/s): heat in, less what the cooler takes, over the heat capacity."""
+    return (heat_w - g_cool * (temp_c - t_cool)) / capacity
 
 
 @dataclass
@@ -327,6 +367,7 @@ class Circuit:
     cylinders: list[Cylinder]
     nodes: list[str] = field(default_factory=list)
     volumes: dict[str, float] = field(default_factory=dict)  # fixed node volumes, m³
+    thermal: Thermal | None = None  # None: the oil stays at its initial temperature
     calibration: Path = Path()  # the EGS calibration for this gearbox
     actuators: Path = Path()  # the actuator signal table: EDS and MV <-> DBC signals
 
@@ -408,7 +449,9 @@ SCHEMAS: dict[str, dict[str, Field]] = {
         "feed_diameter": _num(doc="m"),
         "pack_stiffness": _num(doc="N/m"),
         "seal_damping": _num(doc="N·s/m"),
-        "leakage": _num("nonneg", "m³/(s·Pa)"),
+        "leakage": _num("nonneg", "m³/(s·Pa) at the oil's reference temperature"),
+        "passage_length": _num("nonneg", "m, the laminar feed passage", 0.0),
+        "passage_diameter": _num(doc="m", default=1.0),
         "centrifugal": Field("table_of", False, None, "{shaft, r_outer, r_inner, enabled}"),
     },
 }
@@ -419,6 +462,14 @@ OIL_FIELDS = {
     "polytropic_index": _num(),
     "p_laminar": _num(doc="Pa"),
     "discharge_coefficient": _num(),
+    "viscosity": Field("table", False, None, "[[°C, mm²/s], [°C, mm²/s]]: two points"),
+    "reference_c": Field("number", False, 80.0, "°C the leakages, passages and drags hold at"),
+}
+THERMAL_FIELDS = {
+    "heat_capacity": _num(doc="J/K: the sump's oil and the case around it"),
+    "cooler_conductance": _num("nonneg", "W/K from the oil to the coolant"),
+    "coolant_c": Field("number", doc="°C, the coolant behind the oil cooler"),
+    "heated_by": Field("names", doc="the friction elements, loads and gear sets in the oil"),
 }
 CENTRIFUGAL_FIELDS = {
     "shaft": Field("str"),
@@ -494,7 +545,7 @@ def load_circuit(path: str | Path) -> Circuit:
     if not is_file(path):
         raise InputError(file, "", "no such circuit file")
     data = read_toml(path, None)
-    known = {"circuit", "oil", "routing", *SCHEMAS}
+    known = {"circuit", "oil", "thermal", "routing", *SCHEMAS}
     for key in data:
         if key not in known:
             raise fail(
@@ -520,7 +571,20 @@ def load_circuit(path: str | Path) -> Circuit:
     oil_raw = data.get("oil")
     if not isinstance(oil_raw, dict):
         raise fail(file, "oil", "missing the [oil] table")
-    oil = Oil(**check_fields(file, "oil", oil_raw, OIL_FIELDS))
+    oil_spec = check_fields(file, "oil", oil_raw, OIL_FIELDS)
+    visc = oil_spec.pop("viscosity")
+    if visc is not None:
+        pts = [(float(a), float(b)) for a, b in visc]
+        if len(pts) != 2 or pts[0][0] >= pts[1][0] or not pts[0][1] > pts[1][1] > 0.0:
+            raise fail(file, "oil.viscosity", "expected two points [[°C, mm²/s], [°C, "
+                       "mm²/s]] at rising temperatures, the viscosity falling and > 0")  # fmt: skip
+        oil_spec["viscosity"] = (pts[0], pts[1])
+    oil = Oil(**oil_spec)
+    thermal = None
+    if "thermal" in data:
+        if not isinstance(data["thermal"], dict):
+            raise fail(file, "thermal", "expected a table")
+        thermal = Thermal(**check_fields(file, "thermal", data["thermal"], THERMAL_FIELDS))
 
     pumps = [Pump(**s) for s in _items(data, "pump", file)]
     orifices = [Orifice(**s) for s in _items(data, "orifice", file)]
@@ -607,6 +671,7 @@ def load_circuit(path: str | Path) -> Circuit:
                 file, where, f"node {node!r} has no volume: no pump or valve output lands on it"
             )
     circuit.volumes = volumes
+    circuit.thermal = thermal
     circuit.calibration, circuit.actuators = named["calibration"], named["actuators"]
     circuit.nodes = [*volumes, *(c.node for c in cylinders)]
     return circuit
@@ -615,6 +680,13 @@ def load_circuit(path: str | Path) -> Circuit:
 def check_against(circuit: Circuit, net: Network) -> None:
     """The shafts and friction elements the circuit names must exist in its drivetrain."""
     file = circuit.file
+    if circuit.thermal is not None:
+        parts = {e.name for e in net.friction} | {c.name for c in net.constraints}
+        parts |= {ld.name for ld in net.loads}
+        for name in circuit.thermal.heated_by:
+            if name not in parts:
+                raise fail(file, "thermal.heated_by", f"no friction element, load or gear set "
+                           f"{name!r} in {net.file}")  # fmt: skip
     for p in circuit.pumps:
         if p.shaft not in net.index:
             raise fail(file, f"pump {p.name!r}.shaft", f"no shaft {p.shaft!r} in {net.file}")

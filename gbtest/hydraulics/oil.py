@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from gbtest.equations import equation
+from gbtest.hydraulics.viscosity import Viscosity
 
 P_ATM = 101325.0  # Pa
 
@@ -29,6 +31,31 @@ def orifice_flow(k: float, pl2: float, dp: float) -> tuple[float, float]:
     return k * dp / root, k * (0.5 * dp * dp + pl2) / (root * r)
 
 
+@equation
+def passage_flow(k: float, pl2: float, r_lam: float, dp: float) -> tuple[float, float]:
+    """Flow (m³/s) and dq/d(dp) through an orifice (coefficient k, as orifice_flow) in series
+    with a laminar passage of resistance r_lam (Pa·s/m³): dp = r_lam·q + |q|·q/k² with the
+    orifice's regularisation, solved for q without cancellation,
+
+        q = 2·dp / (r_lam + sqrt(r_lam² + 4·sqrt(dp² + p_l²)/k²)),
+
+    which is orifice_flow itself when r_lam = 0."""
+    ik2 = 1.0 / (k * k)
+    sr = math.sqrt(dp * dp + pl2)
+    s = math.sqrt(r_lam * r_lam + 4.0 * sr * ik2)
+    inv_d = 1.0 / (r_lam + s)
+    q = 2.0 * dp * inv_d
+    # dq/d(dp) = 2/d − q/d · ds/d(dp), ds/d(dp) = 2·dp/(k²·s·sqrt(dp² + p_l²))
+    return q, inv_d * (2.0 - q * 2.0 * dp * ik2 / (s * sr))
+
+
+def laminar_resistance(density: float, nu: float, length: float, diameter: float) -> float:
+    """Hagen-Poiseuille, Pa·s/m³: 128·rho·nu·L / (pi·D⁴) (nu in m²/s); 0 without a passage."""
+    if length == 0.0:
+        return 0.0
+    return 128.0 * density * nu * length / (math.pi * diameter**4)
+
+
 @dataclass(frozen=True)
 class Oil:
     density: float  # kg/m³
@@ -37,6 +64,25 @@ class Oil:
     polytropic_index: float  # n
     p_laminar: float  # Pa, regularisation of the orifice law
     discharge_coefficient: float  # Cd
+    # (°C, mm²/s) twice: Walther's line (gbtest.hydraulics.viscosity); none: one viscosity
+    viscosity: tuple[tuple[float, float], tuple[float, float]] | None = None
+    reference_c: float = 80.0  # °C at which the circuit's leakages, passages and drags hold
+
+    @cached_property
+    def walther(self) -> Viscosity | None:
+        if self.viscosity is None:
+            return None
+        return Viscosity(self.viscosity, self.reference_c)
+
+    def viscosity_ratio(self, temp_c: float) -> float:
+        """nu(temp_c) / nu(reference_c); 1 for an oil without a viscosity curve."""
+        w = self.walther
+        return 1.0 if w is None else w.ratio(temp_c)
+
+    def nu(self, temp_c: float) -> float:
+        """Kinematic viscosity, m²/s (NaN without a curve)."""
+        w = self.walther
+        return math.nan if w is None else w.nu(temp_c) * 1e-6
 
     def E(self, p: float) -> tuple[float, float]:
         """Effective bulk modulus E(p) (Pa) and dE/dp; constant below 0 Pa gauge."""
@@ -59,6 +105,11 @@ class Oil:
         """Flow (m³/s) through an orifice of area (m²) at pressure drop dp (Pa), and dq/d(dp)."""
         k = self.discharge_coefficient * area * math.sqrt(2.0 / self.density)
         return orifice_flow(k, self.p_laminar * self.p_laminar, dp)
+
+    def passage(self, area: float, r_lam: float, dp: float) -> tuple[float, float]:
+        """An orifice of this area in series with a laminar passage of resistance r_lam."""
+        k = self.discharge_coefficient * area * math.sqrt(2.0 / self.density)
+        return passage_flow(k, self.p_laminar * self.p_laminar, r_lam, dp)
 
     def compliance_integral(self, p0: float, p1: float) -> float:
         """∫ dp / E(p) from p0 to p1 (a fixed volume's stored oil per m³), by Gauss-Legendre."""

@@ -12,7 +12,7 @@ overruns and STUCK while it blocks.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from gbtest.equations import Values, equation
 from gbtest.signals import Signal
@@ -122,6 +122,15 @@ class MuTable:
         i = self._segment(w_rel)
         return (ms[i + 1] - ms[i]) / (ws[i + 1] - ws[i])
 
+    def clamped(self, x: float) -> float:
+        """The value at x held within the table's ends (a factor over temperature or load:
+        no extrapolation)."""
+        return self(min(max(x, self.w[0]), self.w[-1]))
+
+
+def unit_factor() -> MuTable:
+    return MuTable([0.0], [1.0])
+
 
 @dataclass
 class FrictionElement:
@@ -147,8 +156,36 @@ class FrictionElement:
     transfer: float = 0.0
     # The oil film's drag while the plates slip (open or applied): film_drag, N·m (a wet
     # clutch's open drag; docs/mechanics.md §4.3)
-    drag: float = 0.0  # N·m·s/rad at small slip
+    drag: float = 0.0  # N·m·s/rad at small slip, at the oil's temperature now
     drag_max: float = 1.0  # N·m it levels off towards
+    # The friction characteristic besides slip (docs/mechanics.md §4.5): factors on mu over
+    # the oil temperature (°C) and over the normal force's fraction of fn_max (the face
+    # pressure), each held at its ends; one point of 1.0: none (the MSL elements).
+    mu_temperature: MuTable = field(default_factory=unit_factor)
+    mu_pressure: MuTable = field(default_factory=unit_factor)
+    # the file's drag and drag_max, at the oil's reference temperature
+    drag_ref: tuple[float, float] | None = None
+    k_temp: float = 1.0  # mu_temperature at the oil's temperature now
+
+    def set_oil(self, temp_c: float, viscosity_ratio: float) -> None:
+        """The oil is at temp_c, its viscosity this ratio r of the reference's: the film's
+        drag at small slip scales with r (a viscous film), the level it reaches at high slip
+        with r^(1/4) [E] (the thinning film: 1.6 times warm at 20 °C, 3 at -20 °C); mu by its
+        temperature factor."""
+        if self.drag_ref is None:
+            self.drag_ref = (self.drag, self.drag_max)
+        d, d_max = self.drag_ref
+        if d != 0.0:
+            self.drag = d * viscosity_ratio
+            self.drag_max = d_max * viscosity_ratio**0.25
+        tab = self.mu_temperature
+        self.k_temp = tab.mu[0] if len(tab.w) == 1 else tab.clamped(temp_c)
+
+    def load_factor(self, fn: float) -> float:
+        """mu_pressure at this normal force (N)."""
+        if len(self.mu_pressure.w) == 1:
+            return self.mu_pressure.mu[0]
+        return self.mu_pressure.clamped(fn / self.fn_max)
 
     @property
     def rolls(self) -> bool:
@@ -160,14 +197,15 @@ class FrictionElement:
         """A freewheel in parallel with the brake that locks; a failed one leaves a brake."""
         return self.kind == "one_way_clutch" and not self.freewheel_failed
 
-    def mu(self, w_rel: float) -> float:
-        """Friction coefficient at slip speed |w_rel| (rad/s), with the fault's factor."""
-        return self.mu_factor * self.mu_pos(w_rel)
+    def mu(self, w_rel: float, fn: float = 0.0) -> float:
+        """Friction coefficient at slip speed |w_rel| (rad/s) and normal force fn (N), at the
+        oil's temperature, with the fault's factor."""
+        return self.mu_factor * self.k_temp * self.load_factor(fn) * self.mu_pos(w_rel)
 
     def mu_at(self, t: float, w_rel: float, direction: int) -> float:
         """The coefficient that multiplies cgeo·fn at slip |w_rel| while the element's torque
         has this sign (FORWARD +, BACKWARD −): a tyre's includes its road and load transfer."""
-        mu = self.mu(w_rel)
+        mu = self.mu(w_rel, self.fn(t))
         if self.road is None:
             return mu
         return effective_mu(mu, self.road.value(t), self.transfer, float(direction))
@@ -200,11 +238,11 @@ class FrictionElement:
             low = self.release_torque
             if free:
                 return low
-            return max(
-                holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t)), low
-            )
+            fn = self.fn(t)
+            return max(holding_capacity(self.holding_peak, self.mu(0.0, fn), self.cgeo, fn), low)
         if self.road is None:
-            return holding_capacity(self.holding_peak, self.mu(0.0), self.cgeo, self.fn(t))
+            fn = self.fn(t)
+            return holding_capacity(self.holding_peak, self.mu(0.0, fn), self.cgeo, fn)
         # a tyre at its grip limit transfers the load of its static peak force
         road = self.road.value(t)
         mu_s = effective_mu(self.holding_peak * self.mu(0.0), road, self.transfer, direction)
@@ -235,7 +273,8 @@ class FrictionElement:
         if mode == FREE or fn <= 0.0:
             return 0.0
         x = w_rel if mode == FORWARD else -w_rel
-        slope = self.cgeo * fn * self.mu_factor * self.mu_pos.slope(x)
+        k = self.mu_factor * self.k_temp * self.load_factor(fn)
+        slope = self.cgeo * fn * k * self.mu_pos.slope(x)
         if self.road is None:
             return slope
         return slope * effective_mu_slope(self.mu(x), self.road.value(t), self.transfer, mode)

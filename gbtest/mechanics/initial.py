@@ -109,7 +109,7 @@ def _balance(
     sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
     nc = len(net.constraints)
     if net.lossy:  # the meshes' losses at the lossless multipliers, as the simulators take them
-        net.add_mesh_losses(w, sol[n : n + nc], F)
+        net.add_mesh_losses(w, sol[n : n + nc], F)  # (the powers: not needed here)
         sol = np.linalg.lstsq(K, np.concatenate([F, np.zeros(m)]), rcond=None)[0]
     lam = {k: float(sol[n + nc + j]) for j, k in enumerate(held)}
     return _Balance(sol[:n], sol[n + m - len(rigid) : n + m], lam)

@@ -86,6 +86,8 @@ class Network:
     friction: list[FrictionElement]
     # signals, inputs, gearbox and the [network] table's own keys: each its own type, by key
     meta: dict[str, Any] = field(default_factory=dict)
+    # what warms the gearbox oil (a circuit's [thermal] heated_by; see heat_into_oil)
+    heated: frozenset[str] = frozenset()
     _systems: dict[tuple[int, ...], ModeSystem] = field(default_factory=dict, repr=False)
     _fixed: Vector | None = field(default=None, repr=False)
 
@@ -115,14 +117,32 @@ class Network:
             self._fixed = self.rows(())
         return self._fixed
 
-    def add_mesh_losses(self, w: Vector, lam: Vector, F: Vector) -> float:
+    def add_mesh_losses(self, w: Vector, lam: Vector, F: Vector) -> tuple[float, float]:
         """Add the mesh losses of every gear and set, at the multipliers lam of their rows
-        (the lossless solve's), to the torques F; return the power they dissipate, W."""
+        (the lossless solve's), to the torques F; return the power they dissipate and the
+        part of it dissipated in the gearbox oil (the sets ``heated`` names), W."""
         rows = self.fixed_rows()
-        p = 0.0
+        p = p_oil = 0.0
         for j, c in enumerate(self.constraints):
-            p += mesh_loss(rows[j], self.n, float(lam[j]), c.carrier, c.loss, w, F)
-        return p
+            pj = mesh_loss(rows[j], self.n, float(lam[j]), c.carrier, c.loss, w, F)
+            p += pj
+            if c.name in self.heated:
+                p_oil += pj
+        return p, p_oil
+
+    def heat_into_oil(self, p_loads: Sequence[float], p_fric: Sequence[float]) -> float:
+        """The power (W) the loads and friction elements ``heated`` names dissipate, from
+        the powers they deliver to the shafts (``forces``: a dissipation is negative)."""
+        if not self.heated:
+            return 0.0
+        q = 0.0
+        for ld, p in zip(self.loads, p_loads, strict=True):
+            if ld.name in self.heated:
+                q -= p
+        for e, p in zip(self.friction, p_fric, strict=True):
+            if e.name in self.heated:
+                q -= p
+        return q
 
     def mesh_loss_map(self, w: Vector, B: Vector, F: Vector) -> Vector:
         """d(loss torques)/d(torques) at F (n x n), the members that take each set's loss

@@ -60,6 +60,12 @@ FRICTION_FIELDS = {
     "f_normalized": Field("signal", False, 0.0, "normal force / fn_max, 0..1"),
     "drag": Field("nonneg", False, 0.0, "oil-film drag while it slips, N·m·s/rad of slip"),
     "drag_max": Field("positive", False, 1.0, "the drag levels off towards this, N·m"),
+    "mu_temperature": Field(
+        "table", False, [[80.0, 1.0]], "[[oil °C, factor on mu], ...], held at its ends"
+    ),
+    "mu_pressure": Field(
+        "table", False, [[0.0, 1.0]], "[[fn / fn_max, factor on mu], ...], held at its ends"
+    ),
 }
 
 
@@ -81,9 +87,18 @@ def _friction(kind: str) -> Builder:
             freewheel=spec.get("freewheel"),
             drag=spec["drag"],
             drag_max=spec["drag_max"],
+            mu_temperature=_factor_table(spec, ctx, kind, "mu_temperature"),
+            mu_pressure=_factor_table(spec, ctx, kind, "mu_pressure"),
         )
 
     return build
+
+
+def _factor_table(spec: Checked, ctx: BuildContext, kind: str, key: str) -> MuTable:
+    pts = spec[key]
+    if any(p[1] <= 0.0 for p in pts):
+        raise fail(ctx.file, f"{kind} {spec['name']!r}.{key}", "expected factors > 0")
+    return MuTable([p[0] for p in pts], [p[1] for p in pts])
 
 
 def _build_gear(spec: Checked, ctx: BuildContext) -> Constraint:

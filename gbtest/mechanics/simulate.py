@@ -138,7 +138,9 @@ class Coupling(Protocol):
 
     def add_torques(self, t: float, w: Vector, h: Vector, F: Vector) -> None: ...
 
-    def rhs(self, t: float, w: Vector, h: Vector, out: Vector) -> None: ...
+    def rhs(self, t: float, w: Vector, h: Vector, out: Vector, heat_w: float) -> None:
+        """Its state derivatives into out; heat_w: what the network dissipates into the oil
+        (Network.heated), W."""
 
     def jacobian(
         self, t: float, w: Vector, h: Vector, modes: Sequence[int], J: Vector, A: Vector
@@ -273,9 +275,10 @@ class Simulator:
 
     def _evaluate(
         self, t: float, y: Vector
-    ) -> tuple[Vector, Vector, list[float], list[float], float]:
+    ) -> tuple[Vector, Vector, list[float], list[float], float, float]:
         """Accelerations, constraint torques and powers (loads, sliding elements, the power
-        the meshes dissipate) in the current mode configuration."""
+        the meshes dissipate, what all of them dissipate into the oil) in the current mode
+        configuration."""
         w, phi = self._split(y)
         cp = self.coupling
         if cp is not None:
@@ -284,16 +287,17 @@ class Simulator:
         if cp is not None:
             cp.add_torques(t, w, y[self.ih :], F)
         sys = self.net.system(self.net.stuck_of(self.modes))
-        p_mesh = 0.0
+        p_mesh = p_oil = 0.0
         if self.net.lossy:
             # the losses at the lossless multipliers (gbtest.mechanics.mesh)
             nc = len(self.net.constraints)
-            p_mesh = self.net.add_mesh_losses(w, sys.B[:nc] @ F, F)
-        return sys.A @ F, sys.B @ F, p_l, p_f, p_mesh
+            p_mesh, p_oil = self.net.add_mesh_losses(w, sys.B[:nc] @ F, F)
+        p_oil += self.net.heat_into_oil(p_l, p_f)
+        return sys.A @ F, sys.B @ F, p_l, p_f, p_mesh, p_oil
 
     def _rhs(self, t: float, y: Vector) -> Vector:
         self.stats["rhs"] += 1
-        a, _, p_l, p_f, p_mesh = self._evaluate(t, y)
+        a, _, p_l, p_f, p_mesh, p_oil = self._evaluate(t, y)
         out = np.empty_like(y)
         n = self.n
         out[:n] = a
@@ -305,7 +309,7 @@ class Simulator:
         if self.nm:
             out[self.ih - 1] = p_mesh
         if self.coupling is not None:
-            self.coupling.rhs(t, y[:n], y[self.ih :], out[self.ih :])
+            self.coupling.rhs(t, y[:n], y[self.ih :], out[self.ih :], p_oil)
         return out
 
     def _jac(self, t: float, y: Vector) -> Vector:
@@ -359,7 +363,7 @@ class Simulator:
         """Accelerations, the torque of every friction element (N·m, MSL sign) and of every
         fixed constraint (gears, planetary sets) in the current configuration."""
         w, _ = self._split(y)
-        a, lam, _, _, _ = self._evaluate(t, y)
+        a, lam, _, _, _, _ = self._evaluate(t, y)
         nc = len(self.net.constraints)
         stuck = self.net.stuck_of(self.modes)
         tau = np.zeros(self.nf)
@@ -419,7 +423,7 @@ class Simulator:
                     self.modes[k] = engaging_mode(w_rel)
             stuck = net.stuck_of(self.modes)
             self.y[: self.n] = net.project(self.y[: self.n], stuck)
-            a, lam, _, _, _ = self._evaluate(t, self.y)
+            a, lam, _, _, _, _ = self._evaluate(t, self.y)
             wl = self.y[: self.n].tolist()
             al = a.tolist()
             locks = []

@@ -21,6 +21,7 @@ from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.simulate import Result, Simulator
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import (
+    OIL_TEMP_C,
     SETTLE_S,
     SWITCH_TOL,
     Outputs,
@@ -49,11 +50,12 @@ class AcausalPlant(Plant):
         source: str = "<inputs>",
         closed_loop: bool = False,
         vehicle: Mapping[str, float] | None = None,
+        oil_temp_c: float = OIL_TEMP_C,
         method: str = METHOD,
         rtol: float = RTOL,
         atol: float = ATOL,
     ) -> None:
-        super().__init__(circuit, inputs, source, closed_loop, vehicle)
+        super().__init__(circuit, inputs, source, closed_loop, vehicle, oil_temp_c)
         self.h = 1e-3  # output interval in the closed loop
         if closed_loop:
             # Every input is set from outside as the run goes on.
@@ -68,6 +70,7 @@ class AcausalPlant(Plant):
         net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
         self.net = load_network(self.circuit.mechanics, net_inputs, vehicle_overrides(vehicle))
         check_against(self.circuit, self.net)
+        self._oil_setup()
         for name, force in self.forces.items():
             e = self.net.element(name)
             force.fn_max = e.fn_max
@@ -78,7 +81,7 @@ class AcausalPlant(Plant):
                     f"a hydraulically applied element needs the input 'f/{name}'",
                 )
         self.act = Actuation(self.circuit, self.signals)
-        self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act)
+        self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act, oil_temp_c)
         self.sim = Simulator(
             self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd, track_work=False
         )
@@ -176,6 +179,7 @@ class AcausalPlant(Plant):
         cols = {f"w/{name}": i for name, i in self.net.index.items()}
         cols |= {f"p/{name.replace('cyl/', '')}": n + i for i, name in enumerate(hyd.nodes)}
         cols |= {f"x/{cyl.name}": n + hyd.ix0 + c for c, cyl in enumerate(hyd.cyl)}
+        cols["T/oil"] = n + hyd.it
         return cols
 
     def trace(self) -> Trace:
@@ -195,6 +199,7 @@ class AcausalPlant(Plant):
             tr[f"x/{cyl.name}"] = H[:, hyd.ix0 + c]
         tr["V/pump"] = H[:, hyd.iq0]
         tr["V/tank"] = H[:, hyd.iq0 + 1]
+        tr["T/oil"] = H[:, hyd.it]
         mech_trace(tr, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
         tr.update(self._input_trace(res.t, self.act))
         return tr

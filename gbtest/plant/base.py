@@ -13,7 +13,8 @@ Inputs:
 Outputs: ``p/<cylinder>``, ``p/line``, ``p/<node>``, ``x/<cylinder>``, ``w/<shaft>``,
 ``mode/<element>``, ``tau/<element>``, ``T/out`` (gearbox output torque), ``a/vehicle``,
 ``v/vehicle``, ``v/wheel_slip`` (driven wheels over the road, where the network has tyres),
-``gear/actual``, and the inputs themselves.
+``gear/actual``, ``T/oil`` (the sump's temperature, °C: a state where the circuit has a
+``[thermal]`` table, else the starting temperature held), and the inputs themselves.
 
 The contract, the same for every formulation (the models by name: ``gbtest.plant.models``):
 
@@ -40,7 +41,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import ClassVar
 
@@ -49,6 +50,7 @@ import numpy as np
 from gbtest.errors import InputError
 from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
 from gbtest.hydraulics.circuit import Circuit, load_circuit
+from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.friction import STUCK
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
@@ -100,6 +102,7 @@ def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
 
 
 OUTPUT_S = 1e-3  # s between the samples of a trace
+OIL_TEMP_C = 80.0  # °C: a warm gearbox, where a run starts unless told otherwise
 
 # The values each input may take (the driver's as fractions of full travel, the grade as
 # rise/run, ±40 %, the [initial] grade's range too): a signal outside them is an input error, not a
@@ -169,9 +172,11 @@ class Plant(ABC):
         source: str = "<inputs>",
         closed_loop: bool = False,
         vehicle: Mapping[str, float] | None = None,
+        oil_temp_c: float = OIL_TEMP_C,
     ) -> None:
         self.circuit: Circuit = load_circuit(circuit)
         self.source = source
+        self.oil_temp_c = oil_temp_c  # °C at the start (a state where the circuit has [thermal])
         self.closed_loop = closed_loop
         self.vehicle = dict(vehicle or {})  # overrides of the network's vehicle parameters
         known = plant_inputs(self.circuit)
@@ -190,6 +195,17 @@ class Plant(ABC):
         self._state = InitialState()
         self._pending: list[tuple[float, str, str, float]] = []  # fault switches to make
         self._outputs: Outputs | None = None  # the last advance's
+
+    def _oil_setup(self) -> None:
+        """Once the network is loaded: what warms the oil, and every temperature-dependent
+        parameter at the starting temperature."""
+        th = self.circuit.thermal
+        self.net.heated = frozenset(th.heated_by) if th is not None else frozenset()
+        if th is not None and self.oil_temp_c < th.coolant_c:
+            # a cold start: the engine's coolant is as cold as the oil, and warms over
+            # minutes, longer than a run [E]
+            self.circuit.thermal = replace(th, coolant_c=self.oil_temp_c)
+        set_oil_temperature(self.circuit, self.net, self.oil_temp_c)
 
     def run(self, t_end: float, dt_out: float = OUTPUT_S) -> Trace:
         """Open loop from the plant's time (t = 0 but for a continued run) to t_end (s);

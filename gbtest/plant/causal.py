@@ -15,13 +15,31 @@ import numpy as np
 from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import check_against
+from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
-from gbtest.plant.base import SETTLE_S, SWITCH_TOL, Outputs, Plant, mech_trace, start_modes
+from gbtest.plant.base import (
+    OIL_TEMP_C,
+    SETTLE_S,
+    SWITCH_TOL,
+    Outputs,
+    Plant,
+    mech_trace,
+    start_modes,
+)
 from gbtest.plant.causal_kernel import run_steps
-from gbtest.plant.causal_layout import INPUT_COLUMNS, MVS_WIDTH, OUT_T
+from gbtest.plant.causal_layout import (
+    CYLS_IDLE,
+    CYLS_PREV,
+    CYLS_WIDTH,
+    INPUT_COLUMNS,
+    MVS_WIDTH,
+    OIL_APPLIED,
+    OIL_WIDTH,
+    OUT_T,
+)
 from gbtest.plant.causal_pack import (
     drivetrain_outputs,
     initial_modes,
@@ -51,14 +69,16 @@ class CausalPlant(Plant):
         source: str = "<inputs>",
         closed_loop: bool = False,
         vehicle: Mapping[str, float] | None = None,
+        oil_temp_c: float = OIL_TEMP_C,
         step: float = STEP,
     ) -> None:
-        super().__init__(circuit, inputs, source, closed_loop, vehicle)
+        super().__init__(circuit, inputs, source, closed_loop, vehicle, oil_temp_c)
         self.h = step
         self.net = load_network(
             self.circuit.mechanics, dict(self.signals), vehicle_overrides(vehicle)
         )
         check_against(self.circuit, self.net)
+        self._oil_setup()
         self.act = Actuation(self.circuit, self.signals)
         self.packed = pack(self.circuit, self.net, step)
         self._kernel_args = self.packed.kernel_args()
@@ -73,6 +93,11 @@ class CausalPlant(Plant):
         self.pnode = np.zeros(len(self.packed.nodes))
         self.pcyl = np.zeros(len(self.circuit.cylinders))
         self.mv_s = np.zeros((len(self.circuit.routing.mvs), MVS_WIDTH))
+        # °C: the temperature the kernel integrates, and the one the packed parameters that
+        # depend on it are set for (causal_kernel._follow_oil)
+        self.oil = np.full(OIL_WIDTH, oil_temp_c)
+        self.cyl_s = np.zeros((len(self.circuit.cylinders), CYLS_WIDTH))
+        self.cyl_s[:, CYLS_PREV] = math.nan
         for j, name in enumerate(self.circuit.routing.mvs):
             # settled at the initial command
             self.mv_s[j] = mv_settled(self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0))
@@ -111,7 +136,7 @@ class CausalPlant(Plant):
     def state(self) -> tuple[np.ndarray, ...]:
         """The state arrays in the order ``run_steps`` takes them."""
         return (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode, self.pcyl,
-                self.mv_s)  # fmt: skip
+                self.mv_s, self.oil, self.cyl_s)  # fmt: skip
 
     def _kernel(
         self,
@@ -186,7 +211,10 @@ class CausalPlant(Plant):
 
     def _apply_fault(self, kind: str, target: str, value: float) -> None:
         comp, relocked = set_fault_state(self.circuit, self.net, kind, target, value)
-        self.packed.repack(comp)
+        # the component's row at the temperature the kernel has set the others for
+        set_oil_temperature(self.circuit, self.net, float(self.oil[OIL_APPLIED]))
+        if self.packed.repack(comp):
+            self.cyl_s[:, CYLS_IDLE] = 0.0  # every cylinder updated again
         if relocked:
             assert isinstance(comp, FrictionElement)
             k = self.net.friction.index(comp)

@@ -41,8 +41,10 @@ from gbtest.hydraulics.circuit import (
     pump_torque,
     regulator_droop,
     regulator_setpoint,
+    thermal_rate,
 )
-from gbtest.hydraulics.oil import orifice_flow
+from gbtest.hydraulics.oil import orifice_flow, passage_flow
+from gbtest.hydraulics.viscosity import walther_viscosity
 from gbtest.mechanics.converter import converter_torques
 from gbtest.mechanics.engine import engine_torque, road_cap
 from gbtest.mechanics.friction import (
@@ -82,15 +84,62 @@ def _mu(fmu: np.ndarray, k: int, w_rel: float) -> float:
 
 @njit(inline="always", error_model="numpy")
 def _mu_of(
-    fmu: np.ndarray, fint: np.ndarray, freal: np.ndarray, k: int, w_rel: float,
-    direction: float, road: float,
+    fmu: np.ndarray, fint: np.ndarray, freal: np.ndarray, kmu: np.ndarray, k: int,
+    w_rel: float, direction: float, road: float,
 ) -> float:  # fmt: skip
     """Element k's coefficient at slip w_rel for a torque of this sign: a tyre's with its road
-    and load transfer (effective_mu), anything else's as its table gives it."""
-    mu = _mu(fmu, k, w_rel)
+    and load transfer (effective_mu), anything else's as its table gives it, times kmu[k]
+    (its fault's factor, the oil temperature's and its face pressure's)."""
+    mu = _mu(fmu, k, w_rel) * float(kmu[k])
     if fint[k, L.FI_TYRE] == 1:
         return effective_mu(mu, road, freal[k, L.FR_TRANSFER], direction)
     return mu
+
+
+@njit(inline="always", error_model="numpy")
+def _mu_scale(fmu: np.ndarray, freal: np.ndarray, k: int, fn: float) -> float:
+    """FR_MU_K times the mu_pressure factor at this normal force, held at the table's ends."""
+    row = k * L.MU_WIDTH
+    n = int(fmu[row + L.MUP_N])
+    if n == 1:
+        return float(freal[k, L.FR_MU_K] * fmu[row + L.MUP_K])
+    x0, x1 = fmu[row + L.MUP_X], fmu[row + L.MUP_X + n - 1]
+    x = min(max(fn / freal[k, L.FR_FN_MAX], x0), x1)
+    return float(freal[k, L.FR_MU_K]) * mu_linear(fmu, fmu, row + L.MUP_X, row + L.MUP_K, n, x)
+
+
+# Called, not inlined, and only when the temperature has moved: inlined into the step with an
+# early return of its own (and mu_linear inlined into it), numba compiled the temperature
+# table's interpolation one segment off. tests/unit/hydraulics/test_thermal.py holds the
+# packed values to set_oil_temperature's bit for bit.
+@njit(error_model="numpy")
+def _follow_oil(
+    oil: np.ndarray, therm_r: np.ndarray, cyl_r: np.ndarray, pump_r: np.ndarray,
+    freal: np.ndarray, fmu: np.ndarray,
+) -> None:  # fmt: skip
+    """What depends on the oil's temperature, set again for the temperature now
+    (hydraulics.thermal.set_oil_temperature, in the packed arrays): the seals' and the pump's
+    leakage by 1/r, the feed passages' resistance by nu, the films' drag by r and r^(1/4),
+    mu by its temperature table (r = nu / nu_ref)."""
+    temp = oil[L.OIL_T]
+    oil[L.OIL_APPLIED] = temp
+    ratio = 1.0
+    if therm_r[L.VISC_ON] > 0.5:
+        nu = walther_viscosity(therm_r[L.VISC_A], therm_r[L.VISC_B], temp)  # mm²/s
+        ratio = nu / therm_r[L.VISC_NU_REF]
+        for c in range(cyl_r.shape[0]):
+            cyl_r[c, L.CYL_LEAK] = cyl_r[c, L.CYL_LEAK_REF] / ratio + cyl_r[c, L.CYL_LEAK_EXTRA]
+            cyl_r[c, L.CYL_R_LAM] = cyl_r[c, L.CYL_R_PER_NU] * (nu * 1e-6)
+        pump_r[L.PUMP_LEAKAGE] = pump_r[L.PUMP_LEAK_REF] / ratio
+    for k in range(freal.shape[0]):
+        if freal[k, L.FR_DRAG_REF] != 0.0:
+            freal[k, L.FR_DRAG] = freal[k, L.FR_DRAG_REF] * ratio
+            freal[k, L.FR_DRAG_MAX] = freal[k, L.FR_DRAG_MAX_REF] * ratio**0.25
+        base = k * L.MU_WIDTH
+        npt = int(fmu[base + L.MUT_N])
+        x = min(max(temp, fmu[base + L.MUT_X]), fmu[base + L.MUT_X + npt - 1])
+        k_t = mu_linear(fmu, fmu, base + L.MUT_X, base + L.MUT_K, npt, x)
+        freal[k, L.FR_MU_K] = freal[k, L.FR_MU_FAULT] * k_t
 
 
 @njit(inline="always", error_model="numpy")
@@ -257,17 +306,31 @@ def _cylinders(
     pcyl: np.ndarray,
     pnode: np.ndarray,
     W: np.ndarray,
+    feeds: np.ndarray,  # [c]: how many channels W routes to cylinder c
+    feed_node: np.ndarray,  # [c, j]: which
+    cyl_s: np.ndarray,  # [c, L.CYLS_*]: its position two updates ago; whether it is idle
     cyl_i: np.ndarray,
     cyl_r: np.ndarray,
     pl2: float,
 ) -> float:
     """Point-implicit piston update x += h·f/(1 − h·f') of every cylinder, with its chamber
-    pressure from the massless piston's force balance; the seal flow at the new pressures."""
+    pressure from the massless piston's force balance; the seal flow at the new pressures.
+    A feed is its orifice in series with its laminar passage (passage_flow).
+
+    An exhausted cylinder without centrifugal pressure that has come to rest against its
+    back stop (its update leaves it where it was, or flips it between two positions one
+    rounding apart) is idle: it is skipped until its routing, a fault or the oil's
+    temperature changes it (the caller clears CYLS_IDLE). Nothing it reads changes
+    meanwhile, so it would stay there (or within that rounding)."""
     q_seal = 0.0
     for c in range(xcyl.shape[0]):
+        if cyl_s[c, L.CYLS_IDLE] > 0.5:
+            q_seal += cyl_r[c, L.CYL_LEAK] * max(pcyl[c], 0.0)
+            continue
         area, f0, kspr = cyl_r[c, L.CYL_AREA], cyl_r[c, L.CYL_F0], cyl_r[c, L.CYL_K]
         stroke, kpack = cyl_r[c, L.CYL_STROKE], cyl_r[c, L.CYL_K_PACK]
         leak, kfeed, kex = cyl_r[c, L.CYL_LEAK], cyl_r[c, L.CYL_K_FEED], cyl_r[c, L.CYL_K_EXHAUST]
+        rlam = cyl_r[c, L.CYL_R_LAM]
         pcf = 0.0
         if cyl_i[c, L.CYL_CF_SHAFT] >= 0:
             pcf = centrifugal_pressure(cyl_r[c, L.CYL_CF], w[cyl_i[c, L.CYL_CF_SHAFT]])[0]
@@ -278,18 +341,18 @@ def _cylinders(
         q = -leak * p
         dq = -leak
         if cyl_i[c, L.CYL_FEED] >= 0:
-            qq, dd = orifice_flow(kfeed, pl2, pnode[cyl_i[c, L.CYL_FEED]] - p)
+            qq, dd = passage_flow(kfeed, pl2, rlam, pnode[cyl_i[c, L.CYL_FEED]] - p)
             q += qq
             dq -= dd
         else:
             routed = 0.0
-            for nd in range(pnode.shape[0]):
+            for j in range(feeds[c]):  # the channels routed to it (W's nonzero entries)
+                nd = feed_node[c, j]
                 wgt = W[c, nd]
-                if wgt > 0.0:
-                    qq, dd = orifice_flow(kfeed, pl2, pnode[nd] - p)
-                    q += wgt * qq
-                    dq -= wgt * dd
-                    routed += wgt
+                qq, dd = passage_flow(kfeed, pl2, rlam, pnode[nd] - p)
+                q += wgt * qq
+                dq -= wgt * dd
+                routed += wgt
             ex = 1.0 - routed
             if ex > 1e-12:
                 qq, dd = orifice_flow(kex, pl2, p)
@@ -299,6 +362,10 @@ def _cylinders(
         fd = dq * dpdx / area
         xcyl[c] = x + h * f / (1.0 - h * fd)
         pcyl[c] = piston_load(xcyl[c], f0, kspr, stroke, kpack)[0] / area - pcf
+        still = xcyl[c] == x or xcyl[c] == cyl_s[c, L.CYLS_PREV]
+        if still and feeds[c] == 0 and cyl_i[c, L.CYL_FEED] < 0 and cyl_i[c, L.CYL_CF_SHAFT] < 0:
+            cyl_s[c, L.CYLS_IDLE] = 1.0
+        cyl_s[c, L.CYLS_PREV] = x
         q_seal += leak * max(pcyl[c], 0.0)
     return q_seal
 
@@ -308,7 +375,7 @@ def run_steps(
     nsteps: int,
     h: float,
     step0: int,
-    state: tuple[np.ndarray, ...],  # w phi modes xcyl pcmd pnode pcyl mv_s, updated in place
+    state: tuple[np.ndarray, ...],  # w phi modes xcyl pcmd pnode pcyl mv_s oil cyl_s, in place
     inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
     modes_ops: tuple[np.ndarray, ...],  # A_all B_all P_all G_all: every configuration's
     nc: int,
@@ -342,6 +409,8 @@ def _steps(
     pnode: np.ndarray,
     pcyl: np.ndarray,  # chamber pressures at the end of the last step (Pa)
     mv_s: np.ndarray,  # the shift valves' state
+    oil: np.ndarray,  # L.OIL_*: the sump's temperature (°C), the one the parameters are for
+    cyl_s: np.ndarray,  # [c, L.CYLS_*]: the cylinders' idle state (_cylinders)
     inputs: np.ndarray,
     A_all: np.ndarray, B_all: np.ndarray, P_all: np.ndarray, G_all: np.ndarray,
     nc: int,
@@ -352,7 +421,7 @@ def _steps(
     ops_i: np.ndarray, ops_r: np.ndarray, eds_r: np.ndarray,
     cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
     con_i: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
-    drag_i: np.ndarray, drag_r: np.ndarray,
+    drag_i: np.ndarray, drag_r: np.ndarray, therm_r: np.ndarray,
     pl2: float,
     out: np.ndarray,
     out_stride: int,
@@ -372,7 +441,13 @@ def _steps(
     fn = np.zeros(nf)
     wn = np.zeros(n)
     Ft = np.zeros(n)  # loads plus sliding friction torques
+    kmu = np.ones(nf)  # each element's factor on its mu table this step (_mu_scale)
+    tauf = np.zeros(nf)  # each element's slip torque in the last mode iteration
+    thermal = therm_r[L.THERM_ON] > 0.5
+    last_grade, cos_g, sin_g = math.nan, 1.0, 0.0
     W = np.zeros((ncyl, nnode))
+    feeds = np.zeros(ncyl, dtype=np.int64)  # each cylinder's routed channels, W[c] > 0
+    feed_node = np.zeros((ncyl, nnode), dtype=np.int64)
     mpos = np.zeros(nmv)
     g = np.zeros(nc + nf)
     mpos[:] = -1.0
@@ -393,6 +468,9 @@ def _steps(
     for step in range(nsteps):
         t = (step0 + step) * h  # from the step count: chunked runs stay bit-identical
         sel = int(inputs[step, L.IN_SELECTOR] + 0.5)
+        if thermal and abs(oil[L.OIL_T] - oil[L.OIL_APPLIED]) > therm_r[L.VISC_BAND]:
+            _follow_oil(oil, therm_r, cyl_r, pump_r, freal, fmu)
+            cyl_s[:, L.CYLS_IDLE] = 0.0  # their leakage is the new temperature's
 
         # --- hydraulics: valves, shift valves and routing, cylinders ------------------------
         q_pump, a_l, k_d = _line_flows(
@@ -404,14 +482,25 @@ def _steps(
         same = same and sel == last_sel
         if not same:  # the valves have moved: new routing weights
             _routing(sel, route, mpos, W)
+            for c in range(ncyl):
+                feeds[c] = 0
+                for nd in range(nnode):
+                    if W[c, nd] > 0.0:
+                        feed_node[c, feeds[c]] = nd
+                        feeds[c] += 1
+                if feeds[c] > 0:  # fed now: no longer idle (one still exhausted stays so)
+                    cyl_s[c, L.CYLS_IDLE] = 0.0
         last_sel = sel
-        q_seal = _cylinders(h, w, xcyl, pcyl, pnode, W, cyl_i, cyl_r, pl2)
+        q_seal = _cylinders(h, w, xcyl, pcyl, pnode, W, feeds, feed_node, cyl_s, cyl_i, cyl_r, pl2)
         if frozen:
             continue  # the drivetrain stands still in time: a start settles its valves
 
         # --- drivetrain: normal forces, loads, friction modes and the step ------------------
         brake, grade = inputs[step, L.IN_BRAKE], inputs[step, L.IN_GRADE]
         road = inputs[step, L.IN_ROAD]
+        if grade != last_grade:  # the road's angle: its trigonometry once per grade
+            theta = math.atan(grade)
+            cos_g, sin_g, last_grade = math.cos(theta), math.sin(theta), grade
         for k in range(nf):
             src, idx = fint[k, L.FI_SOURCE], fint[k, L.FI_SOURCE_INDEX]
             if src == L.SRC_CYLINDER:
@@ -420,13 +509,12 @@ def _steps(
             elif src == L.SRC_BRAKE:
                 fn[k] = freal[k, L.FR_FN_MAX] * brake
             elif src == L.SRC_AXLE:
-                theta = math.atan(grade)
                 fn[k] = freal[k, L.FR_FN_MAX] * (
-                    freal[k, L.FR_SHARE] * math.cos(theta)
-                    + freal[k, L.FR_TRANSFER] * math.sin(theta)
+                    freal[k, L.FR_SHARE] * cos_g + freal[k, L.FR_TRANSFER] * sin_g
                 )
             else:
-                fn[k] = freal[k, L.FR_FN_MAX] * math.cos(math.atan(grade))
+                fn[k] = freal[k, L.FR_FN_MAX] * cos_g
+            kmu[k] = _mu_scale(fmu, freal, k, fn[k]) if fn[k] > 0.0 else freal[k, L.FR_MU_K]
         F[:] = 0.0
         es = eng_i[L.ENG_SHAFT]
         v_cap = 1.0
@@ -453,6 +541,9 @@ def _steps(
         )  # fmt: skip
         F[imp] -= tp
         F[tur] += tt
+        # what warms the oil besides the slip and the meshes: the converter's loss, the
+        # flagged spin losses, and all the pump's drive power
+        q_oil = (tp * w[imp] - tt * w[tur]) * conv_i[L.CONV_HEAT]
         vs = veh_i[L.VEH_SHAFT]
         F[vs] += road_load_torque(
             w[vs], grade, veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS], veh_r[L.VEH_CW_AREA],
@@ -470,8 +561,12 @@ def _steps(
             F[ib] -= tau
         for d in range(drag_i.shape[0]):
             ds = drag_i[d, L.DRAG_SHAFT]
-            F[ds] += drag_torque(w[ds], drag_r[d, L.DRAG_D1], drag_r[d, L.DRAG_D2])[0]
-        F[pump_i[L.PUMP_SHAFT]] -= pump_torque(pump_r[L.PUMP_TORQUE], pnode[line])
+            td = drag_torque(w[ds], drag_r[d, L.DRAG_D1], drag_r[d, L.DRAG_D2])[0]
+            F[ds] += td
+            q_oil -= td * w[ds] * drag_i[d, L.DRAG_HEAT]
+        tpump = pump_torque(pump_r[L.PUMP_TORQUE], pnode[line])
+        F[pump_i[L.PUMP_SHAFT]] -= tpump
+        q_oil += tpump * w[pump_i[L.PUMP_SHAFT]]
         changed = False
         for k in range(nf):
             if fint[k, L.FI_ONE_WAY] == 0:  # clutch / brake
@@ -485,7 +580,9 @@ def _steps(
                     changed = True
         broke = 0
         settled = False
+        q_iter = 0.0  # the slip and mesh heat of the last mode iteration, W
         for _it in range(2 * nf + 2):
+            q_iter = 0.0
             cfg = 0
             for k in range(nf):
                 if modes[k] == STUCK:
@@ -500,11 +597,13 @@ def _steps(
                     # the oil film's drag while it slips
                     tau = film_drag(wr, freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX])[0]
                     if md == FORWARD:
-                        mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
+                        mu = _mu_of(fmu, fint, freal, kmu, k, wr, 1.0, road)
                         tau += sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
                     elif md == BACKWARD:
-                        mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
+                        mu = _mu_of(fmu, fint, freal, kmu, k, -wr, -1.0, road)
                         tau -= sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
+                    tauf[k] = tau
+                    q_iter += tau * wr * fint[k, L.FI_HEAT]
                     if ia >= 0:
                         Ft[ia] += tau
                     Ft[ib] -= tau
@@ -516,8 +615,9 @@ def _steps(
                         s_ += Bm[r, j] * Ft[j]
                     g[r] = s_
                 for r in range(nc):
-                    mesh_loss(con_g[r], n, g[r], con_i[r, L.CON_CARRIER], con_r[r, L.CON_LOSS],
-                              w, Ft)  # fmt: skip
+                    q_iter += con_i[r, L.CON_HEAT] * mesh_loss(
+                        con_g[r], n, g[r], con_i[r, L.CON_CARRIER], con_r[r, L.CON_LOSS], w, Ft
+                    )
             Am = A_all[cfg]
             for i in range(n):
                 s_ = 0.0
@@ -549,16 +649,18 @@ def _steps(
                 s_ = 0.0
                 for j in range(n):
                     s_ += Bm[r, j] * Ft[j]
+                tauf[k] = s_  # what it holds, if it stays stuck
                 if fint[k, L.FI_TYRE] == 1:  # its grip limit with the load it transfers
                     mu_s = effective_mu(
-                        freal[k, L.FR_PEAK] * _mu(fmu, k, 0.0), road, freal[k, L.FR_TRANSFER],
-                        1.0 if s_ > 0.0 else -1.0,
+                        freal[k, L.FR_PEAK] * _mu(fmu, k, 0.0) * kmu[k], road,
+                        freal[k, L.FR_TRANSFER], 1.0 if s_ > 0.0 else -1.0,
                     )  # fmt: skip
                     cap = holding_capacity(1.0, mu_s, freal[k, L.FR_CGEO], fn[k])
                 else:
                     cap = holding_capacity(
-                        freal[k, L.FR_PEAK], _mu(fmu, k, 0.0), freal[k, L.FR_CGEO], fn[k]
-                    )
+                        freal[k, L.FR_PEAK], _mu(fmu, k, 0.0) * kmu[k], freal[k, L.FR_CGEO],
+                        fn[k],
+                    )  # fmt: skip
                 if fint[k, L.FI_ONE_WAY] == 1:
                     low = freal[k, L.FR_LOW]
                     cap = max(cap, low) if fn[k] > 0.0 else low
@@ -593,6 +695,11 @@ def _steps(
                 for r in range(nc + nf):
                     s_ += Pm[i, r] * g[r]
                 wn[i] -= s_
+        if thermal:
+            oil[L.OIL_T] += h * thermal_rate(
+                q_oil + q_iter, oil[L.OIL_T], therm_r[L.THERM_C], therm_r[L.THERM_G],
+                therm_r[L.THERM_COOLANT],
+            )  # fmt: skip
         for i in range(n):
             w[i] = wn[i]
             phi[i] += h * w[i]
@@ -615,21 +722,13 @@ def _steps(
             Bm = B_all[cfg]
             for k in range(nf):
                 md = modes[k]
-                ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
-                wr = w[ib] - (w[ia] if ia >= 0 else 0.0)
-                if md == STUCK:
+                if md == STUCK and (broke >> k) & 1:  # stuck again after breaking away
                     s_ = 0.0
                     for j in range(n):
                         s_ += Bm[nc + k, j] * Ft[j]
                     tau = s_
-                else:
-                    tau = film_drag(wr, freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX])[0]
-                    if md == FORWARD:
-                        mu = _mu_of(fmu, fint, freal, k, wr, 1.0, road)
-                        tau += sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
-                    elif md == BACKWARD:
-                        mu = _mu_of(fmu, fint, freal, k, -wr, -1.0, road)
-                        tau -= sliding_torque(freal[k, L.FR_CGEO], fn[k], mu)
+                else:  # as the settled mode iteration found it (held, or sliding)
+                    tau = tauf[k]
                 col = c_elements + L.OUT_ELEMENT_WIDTH * k
                 out[row, col + L.OUT_ELEMENT_MODE] = md
                 out[row, col + L.OUT_ELEMENT_TAU] = tau
@@ -638,4 +737,5 @@ def _steps(
                 for j in range(n):
                     s_ += Bm[r, j] * Ft[j]
                 out[row, c_constraints + r] = s_
+            out[row, c_constraints + nc] = oil[L.OIL_T]
             row += 1

@@ -28,7 +28,8 @@ FI_ONE_WAY = 2  # 1: a freewheel that locks
 FI_SOURCE = 3  # what drives its normal force: one of SRC_*
 FI_SOURCE_INDEX = 4  # the cylinder, for SRC_CYLINDER
 FI_TYRE = 5  # 1: a tyre, its mu scaled by the road and its load transfer (effective_mu)
-FI_WIDTH = 6
+FI_HEAT = 6  # 1: what it dissipates warms the gearbox oil
+FI_WIDTH = 7
 SRC_CYLINDER = 0  # the pack force of a cylinder
 SRC_BRAKE = 1  # fn_max times the brake pedal
 SRC_ROLLING = 2  # fn_max times cos(atan(grade)): the vehicle's rolling resistance
@@ -42,24 +43,38 @@ FR_SHARE = 4  # a tyre's static share of the weight on its axle
 FR_TRANSFER = 5  # a tyre's centre-of-gravity height over wheelbase
 FR_DRAG = 6  # N·m·s/rad: the oil film's drag while it slips (friction.film_drag)
 FR_DRAG_MAX = 7  # N·m
-FR_WIDTH = 8
+FR_MU_K = 8  # mu's factor now: the fault's mu_factor times the oil temperature's
+FR_MU_FAULT = 9  # the fault's mu_factor
+FR_DRAG_REF = 10  # FR_DRAG and FR_DRAG_MAX at the oil's reference temperature
+FR_DRAG_MAX_REF = 11
+FR_WIDTH = 12
 
 MU_POINTS = 8  # at most this many points in a mu table
 MU_N = 0  # the number of points
 MU_W = 1  # slip speeds from here (rad/s), MU_POINTS of them
-MU_MU = MU_W + MU_POINTS  # the friction coefficients, times the fault's mu_factor
-MU_WIDTH = MU_MU + MU_POINTS
+MU_MU = MU_W + MU_POINTS  # the friction coefficients (times FR_MU_K where read)
+MUP_POINTS = 4  # at most this many points in a mu_pressure table
+MUP_N = MU_MU + MU_POINTS  # mu_pressure: the number of points, then fn / fn_max, factors
+MUP_X = MUP_N + 1
+MUP_K = MUP_X + MUP_POINTS
+MUT_POINTS = 6  # at most this many points in a mu_temperature table
+MUT_N = MUP_K + MUP_POINTS  # mu_temperature: the number of points, then °C, factors
+MUT_X = MUT_N + 1
+MUT_K = MUT_X + MUT_POINTS
+MU_WIDTH = MUT_K + MUT_POINTS
 
 # -- spin losses: drag_i[d], drag_r[d] (mechanics.loads.Drag) ----------------------------------
 DRAG_SHAFT = 0
-DRAG_I_WIDTH = 1
+DRAG_HEAT = 1  # 1: in the gearbox oil
+DRAG_I_WIDTH = 2
 DRAG_D1 = 0  # N·m·s/rad
 DRAG_D2 = 1  # N·m·s²/rad²
 DRAG_R_WIDTH = 2
 
 # -- gears and planetary sets: con_i[j], con_r[j], and their rows over the shafts, con_g[j] --
 CON_CARRIER = 0  # the shaft its meshes roll against (-1: the housing, a fixed-axis gear)
-CON_I_WIDTH = 1
+CON_HEAT = 1  # 1: its meshes run in the gearbox oil
+CON_I_WIDTH = 2
 CON_LOSS = 0  # 1 - its meshes' efficiency (gbtest.mechanics.mesh)
 CON_R_WIDTH = 1
 
@@ -93,7 +108,8 @@ CONV_IMPELLER = 0
 CONV_TURBINE = 1
 CONV_N_CAPACITY = 2
 CONV_N_RATIO = 3
-CONV_I_WIDTH = 4
+CONV_HEAT = 4  # 1: its losses warm the gearbox oil
+CONV_I_WIDTH = 5
 CONV_TAB_CAPACITY = 0  # rows x, y: capacity factor over speed ratio
 CONV_TAB_RATIO = 2  # torque ratio over speed ratio
 CONV_TAB_ROWS = 4
@@ -127,7 +143,8 @@ PUMP_SHARE = 3  # the share of its flow it delivers (the fault pump_delivery)
 PUMP_K_DRAIN = 4  # m³/(s·Pa^0.5): the orifices from its node to the sump
 PUMP_Q_DRAIN_MAX = 5  # m³/s drained at PUMP_P_MAX
 PUMP_P_MAX = 6  # Pa, the most the line regulator asks for
-PUMP_R_WIDTH = 7
+PUMP_LEAK_REF = 7  # m³/(s·Pa), PUMP_LEAKAGE at the oil's reference temperature
+PUMP_R_WIDTH = 8
 
 # -- valve operations in causal order: ops_i[o], ops_r[o] -------------------------------------
 OP_KIND = 0  # one of OP_*
@@ -171,7 +188,29 @@ CYL_LEAK = 5  # m³/(s·Pa), nominal and the fault leak's extra
 CYL_K_FEED = 6  # orifice coefficient of its feed, m³/(s·Pa^0.5)
 CYL_CF = 7  # Pa per (rad/s)²: its centrifugal pressure coefficient
 CYL_K_EXHAUST = 8  # orifice coefficient of the exhaust it drains to when not routed
-CYL_R_WIDTH = 9
+CYL_R_LAM = 9  # Pa·s/m³, its feed passage's laminar resistance at the oil's temperature now
+CYL_LEAK_REF = 10  # m³/(s·Pa), the seals' nominal leakage at the reference temperature
+CYL_LEAK_EXTRA = 11  # m³/(s·Pa), the fault leak's (kept as given)
+CYL_R_PER_NU = 12  # Pa·s/m³ per m²/s: its passage's 128·rho·L/(pi·D⁴)
+CYL_R_WIDTH = 13
+
+# -- the oil: therm_r (hydraulics.circuit.Thermal, hydraulics.viscosity.Viscosity) -------------
+THERM_ON = 0  # 1.0: the temperature is a state (the circuit has [thermal])
+THERM_C = 1  # J/K
+THERM_G = 2  # W/K, the cooler
+THERM_COOLANT = 3  # °C
+VISC_ON = 4  # 1.0: the viscosity follows the temperature (the oil has a viscosity curve)
+VISC_A = 5  # Walther's constants
+VISC_B = 6
+VISC_NU_REF = 7  # mm²/s at the reference temperature
+VISC_BAND = 8  # K: what depends on the temperature is set again when it moves by this
+THERM_WIDTH = 9
+CYLS_PREV = 0  # a cylinder's state besides its position: where it was two updates ago (m)
+CYLS_IDLE = 1  # 1.0: at rest, exhausted, skipped (causal_kernel._cylinders)
+CYLS_WIDTH = 2
+OIL_T = 0  # the oil state: its temperature (°C), and the one the parameters are set for
+OIL_APPLIED = 1
+OIL_WIDTH = 2
 
 # -- routing: route[row, c], the channel node feeding cylinder c (-1: exhausted) -----------------
 ROUTE_FIXED = ("P", "R", "N")  # rows 0, 1, 2 by selector; row 3 is unused (D)
@@ -192,7 +231,8 @@ MVS_WIDTH = 3
 
 # -- outputs, one row per output instant ---------------------------------------------------------
 OUT_T = 0  # s; then the node pressures, the cylinders (p, x), the shafts (w, a), the MV
-# positions, the friction elements (mode, tau) and the constraint torques, in that order
+# positions, the friction elements (mode, tau), the constraint torques and the oil's
+# temperature, in that order
 OUT_CYL_P, OUT_CYL_X, OUT_CYL_WIDTH = 0, 1, 2
 OUT_SHAFT_W, OUT_SHAFT_A, OUT_SHAFT_WIDTH = 0, 1, 2
 OUT_ELEMENT_MODE, OUT_ELEMENT_TAU, OUT_ELEMENT_WIDTH = 0, 1, 2
@@ -203,11 +243,11 @@ def out_columns(
     nnode: int, ncyl: int, n: int, nmv: int, nf: int, nc: int
 ) -> tuple[int, int, int, int, int, int, int]:
     """Where each group of outputs starts (nodes, cylinders, shafts, MVs, elements,
-    constraints) and the width of a row."""
+    constraints; the oil's temperature is the last column) and the width of a row."""
     nodes = OUT_T + 1
     cyl = nodes + nnode
     shafts = cyl + OUT_CYL_WIDTH * ncyl
     mvs = shafts + OUT_SHAFT_WIDTH * n
     elements = mvs + nmv
     constraints = elements + OUT_ELEMENT_WIDTH * nf
-    return nodes, cyl, shafts, mvs, elements, constraints, constraints + nc
+    return nodes, cyl, shafts, mvs, elements, constraints, constraints + nc + 1

@@ -25,7 +25,7 @@ import numpy as np
 from gbtest.errors import InputError, SimulationError
 from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import TANK, Circuit, Cylinder, Eds, Mv, Pump
-from gbtest.hydraulics.oil import Oil
+from gbtest.hydraulics.oil import Oil, laminar_resistance
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK, FrictionElement
@@ -94,29 +94,48 @@ def cylinder_row(cyl: Cylinder, oil: Oil, exhaust_diameter: float) -> np.ndarray
     row[L.CYL_K_FEED] = kcoef * math.pi * cyl.feed_diameter**2 / 4.0
     row[L.CYL_CF] = cf.coefficient(oil.density) if cf is not None else 0.0
     row[L.CYL_K_EXHAUST] = kcoef * (math.pi * exhaust_diameter**2 / 4.0)
+    row[L.CYL_R_LAM] = cyl.r_passage
+    row[L.CYL_LEAK_REF], row[L.CYL_LEAK_EXTRA] = cyl.leakage, cyl.extra_leakage
+    row[L.CYL_R_PER_NU] = laminar_resistance(
+        oil.density, 1.0, cyl.passage_length, cyl.passage_diameter
+    )
     return row
 
 
 def pack_friction(
     e: FrictionElement, k: int, fint: np.ndarray, freal: np.ndarray, fmu: np.ndarray
 ) -> None:
-    """Row k of the friction arrays from element e as it is now (its faults included): a
-    failed freewheel is a plain brake, a mu_factor scales the mu table."""
+    """Row k of the friction arrays from element e as it is now (its faults and the oil's
+    temperature included): a failed freewheel is a plain brake, a mu_factor and the oil's
+    temperature scale the mu table (FR_MU_K), the film's drag is the viscosity's."""
     fint[k, L.FI_ONE_WAY] = 1 if e.one_way else 0
     freal[k, L.FR_CGEO], freal[k, L.FR_PEAK] = e.cgeo, e.holding_peak
     freal[k, L.FR_FN_MAX], freal[k, L.FR_LOW] = e.fn_max, e.release_torque
     freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX] = e.drag, e.drag_max
+    freal[k, L.FR_MU_K], freal[k, L.FR_MU_FAULT] = e.mu_factor * e.k_temp, e.mu_factor
+    freal[k, L.FR_DRAG_REF], freal[k, L.FR_DRAG_MAX_REF] = e.drag_ref or (e.drag, e.drag_max)
     npts = len(e.mu_pos.w)
     fmu[k, L.MU_N] = npts
     fmu[k, L.MU_W : L.MU_W + npts] = e.mu_pos.w
-    fmu[k, L.MU_MU : L.MU_MU + npts] = [e.mu_factor * mu for mu in e.mu_pos.mu]
+    fmu[k, L.MU_MU : L.MU_MU + npts] = e.mu_pos.mu
+    npp = len(e.mu_pressure.w)
+    fmu[k, L.MUP_N] = npp
+    fmu[k, L.MUP_X : L.MUP_X + npp] = e.mu_pressure.w
+    fmu[k, L.MUP_K : L.MUP_K + npp] = e.mu_pressure.mu
+    npt = len(e.mu_temperature.w)
+    fmu[k, L.MUT_N] = npt
+    fmu[k, L.MUT_X : L.MUT_X + npt] = e.mu_temperature.w
+    fmu[k, L.MUT_K : L.MUT_K + npt] = e.mu_temperature.mu
 
+
+# the arrays a plant fault's component is re-packed into
+REPACKED = ("eds_r", "mv_r", "cyl_r", "pump_r", "fint", "freal", "fmu")
 
 # The packed model in the order ``run_steps`` unpacks it (its ``model`` tuple).
 KERNEL_ARRAYS = (
     "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
     "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
-    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r",
+    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r", "therm_r",
 )  # fmt: skip
 
 
@@ -140,9 +159,11 @@ class CausalArrays:
         ops = (ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"])
         return ops, tuple(ar[name] for name in KERNEL_ARRAYS)
 
-    def repack(self, comp: Eds | Mv | Cylinder | Pump | FrictionElement) -> None:
-        """Write this component's row again from its fields as they are now."""
+    def repack(self, comp: Eds | Mv | Cylinder | Pump | FrictionElement) -> bool:
+        """Write this component's row again from its fields as they are now; whether any
+        packed value changed."""
         ar, c = self.arrays, self.circuit
+        before = {k: v.copy() for k, v in ar.items() if k in REPACKED}
         if isinstance(comp, Eds):
             ar["eds_r"][_index(c.eds, comp)] = eds_row(comp, self.h)
         elif isinstance(comp, Mv):
@@ -155,6 +176,7 @@ class CausalArrays:
         else:
             k = _index(self.net.friction, comp)
             pack_friction(comp, k, ar["fint"], ar["freal"], ar["fmu"])
+        return any(not np.array_equal(v, ar[k], equal_nan=True) for k, v in before.items())
 
 
 def _index(items: Sequence[object], item: object) -> int:
@@ -200,6 +222,12 @@ def _friction(circuit: Circuit, net: Network) -> dict[str, np.ndarray]:
             raise InputError(
                 net.file, e.name, f"at most {L.MU_POINTS} points in a mu table (causal model)"
             )
+        for key, most in (("mu_pressure", L.MUP_POINTS), ("mu_temperature", L.MUT_POINTS)):
+            if len(getattr(e, key).w) > most:
+                raise InputError(
+                    net.file, f"{e.kind} {e.name!r}.{key}", f"at most {most} points (causal model)"
+                )
+        fint[k, L.FI_HEAT] = 1 if e.name in net.heated else 0
         sig = e.f_normalized
         if e.name in cyl_of:
             src, idx = L.SRC_CYLINDER, cyl_of[e.name]
@@ -236,6 +264,7 @@ def _constraints(net: Network) -> dict[str, np.ndarray]:
     con_r = np.zeros((nc, L.CON_R_WIDTH))
     for j, c in enumerate(net.constraints):
         con_i[j, L.CON_CARRIER], con_r[j, L.CON_LOSS] = c.carrier, c.loss
+        con_i[j, L.CON_HEAT] = 1 if c.name in net.heated else 0
     con_g = np.ascontiguousarray(net.fixed_rows()).reshape(nc, net.n)
     return {"con_i": con_i, "con_r": con_r, "con_g": con_g}
 
@@ -282,6 +311,7 @@ def _loads(net: Network) -> dict[str, np.ndarray]:
     conv_tab = np.zeros((L.CONV_TAB_ROWS, TAB))
     conv_i = np.zeros(L.CONV_I_WIDTH, dtype=np.int64)
     conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE] = conv.impeller, conv.turbine
+    conv_i[L.CONV_HEAT] = 1 if conv.name in net.heated else 0
     conv_i[L.CONV_N_CAPACITY] = _curve_rows(conv.capacity, conv_tab, L.CONV_TAB_CAPACITY)
     conv_i[L.CONV_N_RATIO] = _curve_rows(conv.torque_ratio, conv_tab, L.CONV_TAB_RATIO)
     veh_i = np.zeros(L.VEH_I_WIDTH, dtype=np.int64)
@@ -294,7 +324,7 @@ def _loads(net: Network) -> dict[str, np.ndarray]:
     for j, sd in enumerate(sds):
         sd_i[j, L.SD_A], sd_i[j, L.SD_B] = sd.a, sd.b
         sd_r[j, L.SD_C], sd_r[j, L.SD_D], sd_r[j, L.SD_PHI_REL0] = sd.c, sd.d, sd.phi_rel0
-    drag_i = np.array([[d.shaft] for d in drags], dtype=np.int64).reshape(
+    drag_i = np.array([[d.shaft, d.name in net.heated] for d in drags], dtype=np.int64).reshape(
         len(drags), L.DRAG_I_WIDTH
     )
     drag_r = np.array([[d.d1, d.d2] for d in drags], dtype=float).reshape(
@@ -335,7 +365,7 @@ def _pump(circuit: Circuit, net: Network, nix: dict[str, int]) -> dict[str, np.n
     pump_r = np.zeros(L.PUMP_R_WIDTH)
     pump_r[L.PUMP_TORQUE] = pump.torque_per_pa
     pump_r[L.PUMP_DISPLACEMENT] = pump.flow_per_rad
-    pump_r[L.PUMP_LEAKAGE] = pump.leakage
+    pump_r[L.PUMP_LEAKAGE], pump_r[L.PUMP_LEAK_REF] = pump.gap_leakage, pump.leakage
     pump_r[L.PUMP_SHARE] = pump.delivery
     pump_r[L.PUMP_K_DRAIN] = k_drain
     pump_r[L.PUMP_Q_DRAIN_MAX] = k_drain * math.sqrt(p_max)
@@ -435,9 +465,30 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         "route": _routing(circuit, nix),
         "mv_r": mv_r,
         **_constraints(net),
+        "therm_r": _thermal(circuit),
     }
     nc = len(net.constraints)
     return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h)
+
+
+# K the oil's temperature moves before the kernel sets what depends on it again (viscosity
+# ratios of 1e-3 at -20 °C, far less warm)
+VISC_BAND_K = 0.01
+
+
+def _thermal(circuit: Circuit) -> np.ndarray:
+    th, w = circuit.thermal, circuit.oil.walther
+    row = np.zeros(L.THERM_WIDTH)
+    if th is not None:
+        row[L.THERM_ON], row[L.THERM_C] = 1.0, th.heat_capacity
+        row[L.THERM_G], row[L.THERM_COOLANT] = th.cooler_conductance, th.coolant_c
+    else:
+        row[L.THERM_C] = 1.0
+    if th is not None and w is not None:
+        row[L.VISC_ON] = 1.0
+        row[L.VISC_A], row[L.VISC_B] = w.constants
+        row[L.VISC_NU_REF], row[L.VISC_BAND] = w.nu_ref, VISC_BAND_K
+    return row
 
 
 def output_columns(pk: CausalArrays) -> tuple[dict[str, int], int]:
@@ -457,6 +508,7 @@ def output_columns(pk: CausalArrays) -> tuple[dict[str, int], int]:
         col[f"w/{name}"] = shafts + L.OUT_SHAFT_WIDTH * i + L.OUT_SHAFT_W
     for j, name in enumerate(circuit.routing.mvs):
         col[f"pos/{name}"] = mvs + j
+    col["T/oil"] = width - 1
     return col, width
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from gbtest.errors import InputError
 from gbtest.plant.acausal import AcausalPlant
-from gbtest.plant.base import Plant
+from gbtest.plant.base import OIL_TEMP_C, Plant
 from gbtest.plant.causal import CausalPlant
 from gbtest.signals import Signal
 
@@ -44,12 +44,14 @@ def make_plant(
     closed_loop: bool = False,
     vehicle: Mapping[str, float] | None = None,
     options: Mapping[str, float | str] | None = None,
+    oil_temp_c: float = OIL_TEMP_C,
 ) -> Plant:
     """A plant of the named model on this circuit, driven by these input signals.
 
     ``closed_loop``: made to ``advance`` with input values set from outside as the run goes
     on (the acausal reference then holds every input), instead of to ``run`` on the
-    signals. ``vehicle``: overrides of the network's vehicle parameters. ``options``: the
+    signals. ``vehicle``: overrides of the network's vehicle parameters. ``oil_temp_c``: the
+    oil's temperature at the start, °C. ``options``: the
     model's own (``option_defaults(model)``); an option of another model, or of none, is
     refused with an InputError (one line) that names it and the model it belongs to."""
     cls = model_class(model, source)
@@ -63,4 +65,4 @@ def make_plant(
         else:
             why = f"unknown option; the {model} model takes {', '.join(cls.OPTIONS)}"
         raise InputError(source, f"plant.{name}", why)
-    return cls(circuit, inputs, source, closed_loop, vehicle, **opts)
+    return cls(circuit, inputs, source, closed_loop, vehicle, oil_temp_c, **opts)

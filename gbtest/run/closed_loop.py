@@ -59,7 +59,7 @@ class LoopOptions:
     calibration: Doc = field(default_factory=dict)  # overrides by table
     faults: list[FaultInstance] = field(default_factory=list)
     seed: int = 0  # for the faults that draw random numbers
-    oil_temp_c: float = 80.0  # °C reported on GBX_SENSORS (the plant has no thermal model)
+    oil_temp_c: float = 80.0  # °C: the plant's oil at the start (GBX_SENSORS reports the plant's)
     initial: InitialState | None = None  # a rolling start (None: at rest)
     vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
     plant: dict[str, float | str] = field(default_factory=dict)  # the model's own options
@@ -124,7 +124,7 @@ class ClosedLoop:
         # The reference advances between controller instants too, in lock-step only.
         self.plant: Plant = make_plant(
             model, circuit, plant_in, source, closed_loop=True, vehicle=self.opts.vehicle,
-            options=self.opts.plant,
+            options=self.opts.plant, oil_temp_c=self.opts.oil_temp_c,
         )  # fmt: skip
         # the gearbox's controller files, named by its circuit
         circ = self.plant.circuit

@@ -154,7 +154,7 @@ class IoBus:
         self.io = io
         self.codec = codec
         self.driver = dict(driver)
-        self.oil_temp_c = oil_temp_c  # °C reported on GBX_SENSORS (the plant has no thermal model)
+        self.oil_temp_c = oil_temp_c  # °C the sensor reads before the plant's first outputs
         self.engine = next(ld for ld in net.loads if isinstance(ld, Engine))
         road = next(ld for ld in net.loads if isinstance(ld, RoadLoad))
         self.radius = road.radius
@@ -221,7 +221,7 @@ class IoBus:
         sensors = {
             "TurbineSpeed": outputs[self.turbine] / RPM,
             "OutputSpeed": outputs[self.output] / RPM,
-            "OilTemperature": self.oil_temp_c,
+            "OilTemperature": outputs.get("T/oil", self.oil_temp_c),
             "SelectorLever": float(code),
             "ManualGear": float(manual),
         }

@@ -121,7 +121,7 @@ def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network,
     io = IoUnit(load_circuit(sc.network), inject)
     plant = make_plant(
         model, sc.network, io.input_signals(sc.inputs), sc.file, vehicle=sc.vehicle,
-        options=options_for(model, sc.plant),
+        options=options_for(model, sc.plant), oil_temp_c=sc.oil_temp_c,
     )  # fmt: skip
     # those due at t = 0 act at once: while the hydraulics settle, as in the closed loop
     plant.schedule_faults(inject.plant_schedule())

@@ -330,13 +330,15 @@ def _known_inputs(model: str, network: Path, circuit: Circuit | None) -> set[str
 def _initial(
     t: Checked, inputs: dict[str, Signal], controller: str, model: str, errs: Errors
 ) -> tuple[float, InitialState | None]:
-    """The [initial] conditions: oil temperature (what its sensor reads), road grade, and a
-    rolling start (speed and gear; ``checks.py`` checks it against the drivetrain)."""
+    """The [initial] conditions: the oil's temperature at the start (the plant's, which its
+    sensor reads), road grade, and a rolling start (speed and gear; ``checks.py`` checks it
+    against the drivetrain)."""
     oil = 80.0
     if t["oil_temp_c"] is not None:
         oil = t["oil_temp_c"]
-        if controller == "none":
-            errs.add("initial.oil_temp_c", "only a controller reads the oil temperature")
+        if model == "drivetrain":
+            errs.add("initial.oil_temp_c", "a drivetrain network has no oil: the oil's "
+                     "temperature needs a plant (a circuit file)")  # fmt: skip
     if t["grade_pct"] is not None:
         if "road/grade" in inputs:
             errs.add("initial.grade_pct", "the inputs give road/grade already: give one of them")

@@ -123,7 +123,7 @@ class Scenario:
     faults: list[FaultInstance] = field(default_factory=list)
     seed: int = 0
     bus: str | None = None  # INTERFACE:CHANNEL for a hardware controller
-    oil_temp_c: float = 80.0  # what the oil temperature sensor reads (the plant is isothermal)
+    oil_temp_c: float = 80.0  # °C: the plant's oil at the start (its sensor reads the plant's)
     initial: InitialState | None = None  # a rolling start: speed and gear (None: at rest)
     vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
     variant: dict[str, Swept] = field(default_factory=dict)  # swept values of this variant

@@ -27,6 +27,7 @@ ALLOWED = {
         "gbtest/egs/controller.py", "gbtest/egs/calibration.py", "gbtest/egs/node.py",
         "gbtest/scenario/load.py", "gbtest/scenario/checks.py", "gbtest/hydraulics/actuation.py",
         "gbtest/hydraulics/circuit.py", "gbtest/run/io_unit.py", "gbtest/bench/vehicle.py",
+        "gbtest/bench/oil.py",
     )},
     ("gbtest/hydraulics/circuit.py", "A"): "the unit ampere of an EDS's currents",
     ("gbtest/plant/faults.py", "A"): "the unit ampere of the EDS current offset fault",

@@ -34,8 +34,16 @@ def _assert_jacobian_matches(sim: Simulator) -> None:
     t, y = sim.t, sim.y.copy()
     J, Jn = sim._jac(t, y), _fd_jacobian(sim, t, y)
     scale = np.abs(Jn).max(axis=1, keepdims=True) + 1e-12
-    # The work rows of a drivetrain run are left 0 on purpose (nothing reads them).
-    rows = slice(0, 2 * sim.n) if sim.coupling is None else slice(None)
+    # The work rows of a drivetrain run are left 0 on purpose (nothing reads them), and so
+    # is the oil temperature's row but for its cooler term: the heat depends on every state,
+    # but the temperature moves by millikelvin per step, so Newton converges without it.
+    rows = np.arange(2 * sim.n) if sim.coupling is None else np.arange(len(y))
+    it = getattr(sim.coupling, "it", None)
+    if it is not None:
+        rows = rows[rows != sim.ih + it]
+        th = sim.coupling.thermal  # type: ignore[union-attr]
+        diag = J[sim.ih + it, sim.ih + it]
+        assert diag == -th.cooler_conductance / th.heat_capacity
     err = np.abs(J - Jn)[rows] / scale[rows]
     # relative to each row's largest entry; a wrong term is O(1), central differences 1e-4
     assert err.max() < 2e-3, np.unravel_index(np.argmax(err), err.shape)
