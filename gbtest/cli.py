@@ -13,6 +13,7 @@ from typing import Annotated, TypeVar
 import typer
 
 from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
+from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
 from gbtest.bench.sweep import bench_sweep
 from gbtest.bench.vehicle import bench_vehicle, print_table
 from gbtest.errors import MESSAGE_CHARS, GbtestError, clipped
@@ -553,6 +554,17 @@ def bench_realtime_cmd(
 ) -> None:
     """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles."""
     _figures(_guarded(lambda: bench_realtime(scenario, seconds)), as_json)
+
+
+@bench_app.command("shifts")
+def bench_shifts_cmd(as_json: AsJson = False) -> None:
+    """Shift quality over the suite's closed-loop shifts (about 30 s): each shift's inertia
+    phase, peak jerk and shift time, and per kind (part- and full-load upshifts, downshifts,
+    garage shifts) their range beside a production calibration's."""
+    if as_json:
+        typer.echo(json.dumps(_guarded(bench_shifts), indent=2))
+    else:
+        print_shifts(_guarded(shift_table))
 
 
 @bench_app.command("vehicle")

@@ -20,6 +20,7 @@ from gbtest.schema import (
     Integer,
     ListOf,
     Number,
+    Pairs,
     Table,
     Text,
     fail,
@@ -74,6 +75,7 @@ class Calibration:
     down: dict[str, Curve]  # "2-1" -> output rad/s over pedal 0..1
     kickdown: float  # pedal 0..1
     fill: dict[str, Fill]
+    fill_factor: Curve  # the fast fill's time over its nominal, by oil temperature (°C)
     phases: dict[str, float]
     line: dict[str, float]
     watchdog: dict[str, float]
@@ -91,6 +93,13 @@ class Calibration:
 
 NUMBER = Number(finite=False)
 FILL_FIELDS = ("fast_bar", "fast_s", "low_bar", "low_s")
+# [phases]: every one is needed by the controller (docs/hydraulics.md §2.3)
+PHASE_KEYS = (
+    "torque_phase_s", "torque_margin", "inertia_ramp_bar_per_s", "sync_rpm", "end_phase_s",
+    "torque_reduction", "shift_timeout_s", "garage_ramp_s", "garage_share", "min_torque_nm",
+    "kickdown_max_rpm", "inertia_s_low",
+    "inertia_s_full", "inertia_kp_nm", "inertia_ki_nm", "torque_release_s",
+)  # fmt: skip
 NUMBERS = Table(rest=NUMBER, what="a table of numbers")
 SPEEDS = ListOf(NUMBER, "a list of output speeds (rpm), one per pedal position")
 
@@ -158,7 +167,11 @@ CALIBRATION = Table(
             )
         ),
         "fill": Field(Table(rest=Table({k: Field(NUMBER) for k in FILL_FIELDS}))),
-        **{key: Field(NUMBERS) for key in ("phases", "line", "watchdog", "lockup", "startup")},
+        "fill_temperature": Field(
+            Table({"fast_factor": Field(Pairs("a table [[°C, factor on fast_s], ...]"))})
+        ),
+        "phases": Field(Table({k: Field(NUMBER) for k in PHASE_KEYS}, what="the shift phases")),
+        **{key: Field(NUMBERS) for key in ("line", "watchdog", "lockup", "startup")},
         "garage": Field(
             Table(
                 {
@@ -238,6 +251,7 @@ def _build(data: Doc, file: str) -> Calibration:
         down={k: Curve(pedal, [r * RPM for r in v]) for k, v in sm["down"].items()},
         kickdown=sm["kickdown_pct"] / 100.0,
         fill={k: Fill(**v) for k, v in cal["fill"].items()},
+        fill_factor=Curve.from_pairs(cal["fill_temperature"]["fast_factor"]),
         phases=cal["phases"],
         line=cal["line"],
         watchdog=cal["watchdog"],

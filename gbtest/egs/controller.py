@@ -66,6 +66,12 @@ class Shift:
     p_off: float = 0.0
     p_torque: float = 0.0
     synced_cycles: int = 0
+    # a power-on upshift's inertia phase: the slip it started from (rad/s), its planned
+    # duration (s) and the speed controller's integral (rad/s·s)
+    slip0: float = 0.0
+    plan_s: float = 0.0
+    integral: float = 0.0
+    t_end: float = 0.0  # when the end phase began
 
 
 class EgsController:
@@ -219,8 +225,7 @@ class EgsController:
             sh.p_off = full  # the off-going element holds the old gear until the torque phase
         fill = cal.fill.get(sh.on) if sh.on else None
         # cold oil fills the cylinder more slowly: the fast fill lasts longer
-        cold = max(ph["cold_fill_below_c"] - s.oil_temp, 0.0) * ph["cold_fill_per_c"]
-        fast_s = fill.fast_s * (1.0 + cold) if fill else 0.0
+        fast_s = fill.fast_s * cal.fill_factor(s.oil_temp) if fill else 0.0
         t_fill = (fast_s + fill.low_s) if fill else 0.0
         if sh.phase == FAST_FILL and fill and t < fast_s:
             sh.p_on = fill.fast_bar
@@ -244,12 +249,14 @@ class EgsController:
                 sh.phase, sh.t_phase = INERTIA, now
         if sh.phase == INERTIA:
             sh.p_off = 0.0
-            if sh.on:
+            slip = s.turbine_speed - cal.ratio[sh.to] * s.output_speed
+            if sh.on and sh.kind == "up":
+                sh.p_on = self._inertia_pressure(now, s, slip)
+            elif sh.on:
                 sh.p_on = sh.p_torque + ph["inertia_ramp_bar_per_s"] * (now - sh.t_phase)
-            slip = abs(s.turbine_speed - cal.ratio[sh.to] * s.output_speed)
-            sh.synced_cycles = sh.synced_cycles + 1 if slip < ph["sync_rpm"] * RPM else 0
+            sh.synced_cycles = sh.synced_cycles + 1 if abs(slip) < ph["sync_rpm"] * RPM else 0
             if sh.synced_cycles >= 2 or sh.kind == "garage":
-                sh.phase, sh.t_phase = END, now
+                sh.phase, sh.t_phase, sh.t_end = END, now, now
         if sh.phase == END:
             x = min((now - sh.t_phase) / ph["end_phase_s"], 1.0)
             sh.p_on = sh.p_on + x * (full - sh.p_on) if sh.on else 0.0
@@ -262,6 +269,26 @@ class EgsController:
         if sh.off:
             p[sh.off] = sh.p_off
         return p
+
+    def _inertia_pressure(self, now: float, s: Sensors, slip: float) -> float:
+        """The on-coming pressure of a power-on upshift's inertia phase (bar): the turbine
+        follows a planned speed, the slip to the new gear falling from where the phase began
+        to zero along a smoothstep over the planned time (longer the more the pedal asks),
+        so that it starts and ends with no speed gradient (a soft lock-in); a PI controller
+        on the measured turbine speed adds on-coming torque where it is behind the plan."""
+        sh, ph, cal = self.shift, self.cal.phases, self.cal
+        assert sh is not None and sh.on is not None
+        if sh.plan_s == 0.0:  # the phase's first cycle
+            sh.slip0 = max(slip, 0.0)
+            sh.plan_s = ph["inertia_s_low"] + s.pedal * (ph["inertia_s_full"] - ph["inertia_s_low"])
+            sh.integral = 0.0
+        x = min((now - sh.t_phase) / sh.plan_s, 1.0)
+        planned = sh.slip0 * (1.0 - x * x * (3.0 - 2.0 * x))
+        error = slip - planned  # rad/s the turbine is above its plan
+        sh.integral = min(max(sh.integral + error * cal.cycle_s, -5.0), 5.0)  # anti-windup
+        torque = ph["inertia_kp_nm"] * error + ph["inertia_ki_nm"] * sh.integral
+        floor = cal.spring_bar[sh.on] + 0.5 * (sh.p_torque - cal.spring_bar[sh.on])
+        return max(sh.p_torque + torque / cal.nm_per_bar[sh.on], floor)
 
     def _lockup(self, now: float, s: Sensors) -> tuple[int, float]:
         """Lock-up mode (0 open, 2 closed) and the lock-up EDS's pressure, bar."""
@@ -316,9 +343,17 @@ class EgsController:
         cmd.gear_actual = self.gear
         cmd.gear_target = sh.to if sh is not None else self.gear
         cmd.phase = sh.phase if sh is not None else NONE
-        if sh is not None and sh.phase == INERTIA and sh.kind == "up":
-            cmd.torque_request = True
-            cmd.torque_limit = (1.0 - cal.phases["torque_reduction"]) * max(s.driver_torque, 0.0)
+        if sh is not None and sh.kind == "up" and sh.phase in (INERTIA, END):
+            # the reduction is ramped in over the inertia phase's start and out after it
+            ramp = cal.phases["torque_release_s"]
+            if sh.phase == INERTIA:
+                share = min((now - sh.t_phase) / ramp, 1.0)
+            else:
+                share = max(1.0 - (now - sh.t_end) / ramp, 0.0)
+            if share > 0.0:
+                cmd.torque_request = True
+                cut = cal.phases["torque_reduction"] * share
+                cmd.torque_limit = (1.0 - cut) * max(s.driver_torque, 0.0)
         return cmd
 
     def _emergency(self, s: Sensors) -> Commands:

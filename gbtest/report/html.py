@@ -112,7 +112,8 @@ def _kpi_table(entry: Entry) -> str:
     if not shifts:
         return ""
     cols = ("t_command", "shift_s", "reaction_s", "slip_s", "peak_jerk", "accel_p2p",
-            "torque_hole", "lockup_overshoot", "flare_rpm", "tie_up_s")  # fmt: skip
+            "torque_hole", "lockup_overshoot", "flare_rpm", "tie_up_s", "excess_tie_up_s",
+            "lockin_jerk")  # fmt: skip
     head = "".join(f"<th>{c}</th>" for c in ("shift", *cols, "peak bar", "slip energy J"))
     rows = []
     for s in shifts:

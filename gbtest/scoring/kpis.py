@@ -30,7 +30,11 @@ DEFINITIONS = {
     "lockup_overshoot": "acceleration peak at synchronisation above the level after it, m/s²",
     "flare_rpm": "turbine speed above the old gear's (upshift) or new gear's (downshift) "
     "synchronous speed, rpm",
-    "tie_up_s": "time torque-carrying elements together block the gearbox, s",
+    "tie_up_s": "time torque-carrying elements together block the gearbox, s (the planned "
+    "overlap of a hand-over included)",
+    "overlap_s": "the part of tie_up_s within the planned overlap ([tie_up] overlap_s), s",
+    "excess_tie_up_s": "tie_up_s beyond the planned overlap: elements fighting each other, s",
+    "lockin_jerk": "largest |da/dt| near synchronisation (the lock-in), m/s³",
     "oncoming_peak_bar": "highest pressure of the on-coming element(s) from the command to "
     "synchronisation, bar",
     "slip_energy_j": "per element: integral of |torque x slip speed|, J",
@@ -52,6 +56,9 @@ class ShiftKpis:
     lockup_overshoot: float
     flare_rpm: float
     tie_up_s: float
+    overlap_s: float
+    excess_tie_up_s: float
+    lockin_jerk: float
     oncoming_peak_bar: dict[str, float] = field(default_factory=dict)
     slip_energy_j: dict[str, float] = field(default_factory=dict)
     peak_slip_power_w: dict[str, float] = field(default_factory=dict)
@@ -88,6 +95,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
     cfg = settings()["kpi"]
     after_s, pre_s = cfg["window_after_s"], cfg["pre_s"]
     post_s, near_s = cfg["post_s"], cfg["near_sync_s"]
+    planned = settings()["tie_up"]["overlap_s"]
     tied = blocked(trace, net)  # once per run: the tie-up time of every shift reads it
     dt = float(np.median(np.diff(t)))
     elements = _shift_elements(gb)
@@ -129,6 +137,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                     )
                     if en > 1e-3:
                         energy[e.name], peak[e.name] = round(en, 3), round(pk, 3)
+                tie = float(np.count_nonzero(tied & win) * dt)
                 out.append(
                     ShiftKpis(
                         frm, to, t0, dur,
@@ -139,7 +148,8 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                         max(a_pre - float(a[torque_phase].min()), 0.0),
                         max(float(a[near_sync].max()) - a_post, 0.0),
                         float(max(flare, 0.0)),
-                        float(np.count_nonzero(tied & win) * dt),
+                        tie, min(tie, planned), max(tie - planned, 0.0),
+                        float(j[near_sync].max()) if near_sync.any() else 0.0,
                         {e: round(float(trace[f"p/{e}"][shift].max()) / 1e5, 4)
                          for e in sorted(set(gb.engaged(to)) - set(gb.engaged(frm)))
                          if f"p/{e}" in trace},

@@ -41,6 +41,7 @@ def test_fig15_raises_the_pressure_and_jerk_kpis_over_the_nominal_shift() -> Non
     assert fig15["oncoming_peak_bar"]["E"] > nominal["oncoming_peak_bar"]["E"] + 2.0
     assert fig15["peak_jerk"] > 1.5 * nominal["peak_jerk"]
     assert fig15["accel_p2p"] > nominal["accel_p2p"]
+    assert fig15["lockin_jerk"] > nominal["lockin_jerk"]  # E slams in as it syncs
     # energy balance at a known scale: the 1->2 inertia phase dissipates in E, J
     assert 100.0 < nominal["slip_energy_j"]["E"] < 20_000.0
 
@@ -60,3 +61,6 @@ def test_part_load_kpis_are_consistent_with_the_shift_times() -> None:
             full_stroke_bar = (cyl.spring_preload + cyl.spring_rate * cyl.stroke) / cyl.area / 1e5
             assert p_bar > full_stroke_bar  # it had to carry torque: above its return spring
         assert s["slip_energy_j"]  # some element slipped and dissipated energy
+        # a hand-over's overlap is no tie-up: the two parts add up, and nominal has no excess
+        assert s["overlap_s"] + s["excess_tie_up_s"] == pytest.approx(s["tie_up_s"])
+        assert s["excess_tie_up_s"] == 0.0 and 0.0 < s["lockin_jerk"] <= s["peak_jerk"]

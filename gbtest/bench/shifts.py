@@ -1,0 +1,126 @@
+"""Shift quality over the suite's closed-loop shifts (``gbtest bench shifts``): each shift's
+inertia phase and peak jerk beside what a production calibration of this gearbox class does
+(issue 15's figures; docs/hydraulics.md §2.3, §3). Figures, never asserted: the scenarios'
+own limits are what the suite checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gbtest.run.runner import run_scenario
+from gbtest.scenario.load import load_scenario
+from gbtest.schema import Json
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = (
+    "part_load_upshifts", "full_load_upshifts", "kickdown_launch", "paper_n12_closed_loop",
+    "tip_in", "tip_out", "coast_downshifts", "braking_downshifts", "garage_n_d",
+)  # fmt: skip
+FULL_PEDAL = 0.6  # an upshift commanded at this pedal or more is a full-load one
+
+# What a production 5HP24-class calibration does (issue 15, docs/hydraulics.md §2.3, §3):
+# (inertia phase s, peak jerk m/s³)
+TARGETS: dict[str, tuple[tuple[float, float] | None, float | None]] = {
+    "up_part": ((0.2, 0.5), 10.0),
+    "up_full": ((0.2, 0.5), 15.0),
+    "down": (None, None),
+    "garage": (None, 15.0),
+}
+
+
+def _kind(frm: str, to: str, pedal: float) -> str:
+    if not frm.isdigit():
+        return "garage"
+    if to.isdigit() and int(to) > int(frm):
+        return "up_full" if pedal >= FULL_PEDAL else "up_part"
+    return "down"
+
+
+@dataclass
+class ShiftRow:
+    scenario: str
+    shift: str  # "1-2"
+    kind: str  # up_part | up_full | down | garage
+    pedal: float  # at the command
+    inertia_s: float | None
+    peak_jerk: float | None  # m/s³, its size
+    shift_s: float | None
+
+
+@dataclass
+class KindSummary:
+    count: int
+    inertia_s: tuple[float, float] | None  # shortest and longest
+    peak_jerk_max: float | None
+    target_inertia_s: tuple[float, float] | None
+    target_peak_jerk: float | None
+
+
+def _num(v: object) -> float | None:
+    return float(v) if isinstance(v, int | float) else None
+
+
+def shift_table(names: tuple[str, ...] = SCENARIOS) -> list[ShiftRow]:
+    """One row per shift of the named scenarios."""
+    rows: list[ShiftRow] = []
+    for name in names:
+        res = run_scenario(load_scenario(ROOT / "scenarios" / f"{name}.toml"))
+        t, pedal = res.trace["t"], res.trace["in/pedal"]
+        for sh in res.shifts:
+            t_cmd = _num(sh["t_command"]) or 0.0
+            at = float(pedal[min(int(np.searchsorted(t, t_cmd)), len(t) - 1)])
+            frm, to = str(sh["frm"]), str(sh["to"])
+            jerk = _num(sh.get("peak_jerk"))
+            rows.append(ShiftRow(name, f"{frm}-{to}", _kind(frm, to, at), at,
+                                 _num(sh.get("slip_s")), None if jerk is None else abs(jerk),
+                                 _num(sh.get("shift_s"))))  # fmt: skip
+    return rows
+
+
+def summarise(rows: list[ShiftRow]) -> dict[str, KindSummary]:
+    out: dict[str, KindSummary] = {}
+    for kind, (window, jerk) in TARGETS.items():
+        sel = [r for r in rows if r.kind == kind]
+        if not sel:
+            continue
+        inertia = [r.inertia_s for r in sel if r.inertia_s is not None]
+        jerks = [r.peak_jerk for r in sel if r.peak_jerk is not None]
+        out[kind] = KindSummary(
+            len(sel), (min(inertia), max(inertia)) if inertia else None,
+            max(jerks) if jerks else None, window, jerk,
+        )  # fmt: skip
+    return out
+
+
+def bench_shifts() -> Json:
+    """The table and, per kind, the range of inertia phases and the largest jerk."""
+    rows = shift_table()
+    return {"shifts": [asdict(r) for r in rows],
+            **{k: asdict(v) for k, v in summarise(rows).items()}}  # fmt: skip
+
+
+def print_shifts(rows: list[ShiftRow]) -> None:
+    print(f"{'scenario':24s} {'shift':6s} {'kind':8s} {'pedal':>5s} {'inertia s':>9s} "
+          f"{'jerk m/s³':>9s} {'shift s':>7s}")  # fmt: skip
+
+    def shown(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    for r in rows:
+        print(f"{r.scenario:24s} {r.shift:6s} {r.kind:8s} {r.pedal:5.2f} "
+              f"{shown(r.inertia_s, '.3f'):>9s} {shown(r.peak_jerk, '.1f'):>9s} "
+              f"{shown(r.shift_s, '.3f'):>7s}")  # fmt: skip
+    print()
+    for kind, k in summarise(rows).items():
+        got = "-" if k.inertia_s is None else f"{k.inertia_s[0]:.2f}-{k.inertia_s[1]:.2f} s"
+        w = k.target_inertia_s
+        want = "-" if w is None else f"{w[0]:.1f}-{w[1]:.1f} s"
+        jt = "-" if k.target_peak_jerk is None else f"{k.target_peak_jerk:g}"
+        print(
+            f"{kind:8s} {k.count:3d} shifts: inertia {got} (production {want}); "
+            f"peak jerk up to {shown(k.peak_jerk_max, '.1f')} m/s³ (production < {jt})"
+        )
