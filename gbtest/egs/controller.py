@@ -275,7 +275,8 @@ class EgsController:
         follows a planned speed, the slip to the new gear falling from where the phase began
         to zero along a smoothstep over the planned time (longer the more the pedal asks),
         so that it starts and ends with no speed gradient (a soft lock-in); a PI controller
-        on the measured turbine speed adds on-coming torque where it is behind the plan."""
+        on the measured turbine speed adds on-coming torque where it is behind the plan, on top
+        of the open-loop ramp."""
         sh, ph, cal = self.shift, self.cal.phases, self.cal
         assert sh is not None and sh.on is not None
         if sh.plan_s == 0.0:  # the phase's first cycle
@@ -288,7 +289,10 @@ class EgsController:
         sh.integral = min(max(sh.integral + error * cal.cycle_s, -5.0), 5.0)  # anti-windup
         torque = ph["inertia_kp_nm"] * error + ph["inertia_ki_nm"] * sh.integral
         floor = cal.spring_bar[sh.on] + 0.5 * (sh.p_torque - cal.spring_bar[sh.on])
-        return max(sh.p_torque + torque / cal.nm_per_bar[sh.on], floor)
+        # the open-loop ramp as the feedforward: without a turbine speed to follow (a frozen
+        # sensor) the shift still completes as an open-loop one would
+        ramp = ph["inertia_ramp_bar_per_s"] * (now - sh.t_phase)
+        return max(sh.p_torque + ramp + torque / cal.nm_per_bar[sh.on], floor)
 
     def _lockup(self, now: float, s: Sensors) -> tuple[int, float]:
         """Lock-up mode (0 open, 2 closed) and the lock-up EDS's pressure, bar."""
