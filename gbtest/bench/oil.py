@@ -16,10 +16,11 @@ import math
 import numpy as np
 
 from gbtest.hydraulics.actuation import SELECTOR_CODE
-from gbtest.hydraulics.circuit import Circuit, Eds
+from gbtest.hydraulics.circuit import Circuit, Eds, load_circuit
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState
+from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.plant.base import Plant
 from gbtest.plant.models import make_plant
@@ -110,6 +111,15 @@ def stall(
 ) -> tuple[Trace, Plant]:
     plant = make_plant(model, circuit_file, inputs, "stall", oil_temp_c=temp_c)
     return plant.run(t_end), plant
+
+
+def first_gear_stall(
+    model: str, circuit_file: str, temp_c: float, t_end: float = 3.0
+) -> tuple[Trace, Plant]:
+    """A converter stall in 1st on the circuit's gearbox (stall_inputs, gear_mvs)."""
+    circuit = load_circuit(circuit_file)
+    inputs = stall_inputs(circuit, gear_mvs(circuit, load_network(circuit.mechanics), "1"))
+    return stall(model, circuit_file, inputs, temp_c, t_end)
 
 
 def stall_balance(tr: Trace, plant: Plant, t0: float, t1: float) -> tuple[float, float]:

@@ -16,14 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gbtest.bench.oil import (
-    EGS52_HIGH_FILL_MS,
-    fill_time,
-    gear_mvs,
-    stall,
-    stall_balance,
-    stall_inputs,
-)
+from gbtest.bench.oil import EGS52_HIGH_FILL_MS, fill_time, first_gear_stall, stall_balance
 from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
@@ -187,22 +180,20 @@ def fills(temps: tuple[float, ...] = FILL_TEMPS_C) -> Json:
     oncoming = next(cyl_of[e] for e in gb.engaged(second) if e not in one and e in cyl_of)
     out: Json = {}
     for cyl, egs52 in ((shared, "K1"), (oncoming, "B2")):
+        table = EGS52_HIGH_FILL_MS[egs52]
         for temp in temps:
             for model in ("acausal", "causal"):
                 key = f"fill_{cyl}_{temp:+.0f}C_{model}_s"
                 out[key] = fill_time(model, str(CIRCUIT), circuit, cyl, temp, 2.0)
-                table = EGS52_HIGH_FILL_MS[egs52]
-                near = min(table, key=lambda tc: abs(tc - temp))
-                REAL[key] = f"EGS52 {egs52}: {table[near] / 1e3:.2f} s at {near:+.0f} °C"
+            near = min(table, key=lambda tc: abs(tc - temp))
+            out[f"fill_{cyl}_{temp:+.0f}C_egs52_{egs52}_{near:+.0f}C_s"] = table[near] / 1e3
     return out
 
 
 def stall_heat(temp_c: float = 20.0) -> Json:
     """Converter stall in 1st on the acausal reference: how fast the oil warms, and the
     sump's energy balance against the engine's work over the settled last second."""
-    circuit, net = _circuit(), _net()
-    tr, plant = stall("acausal", str(CIRCUIT), stall_inputs(circuit, gear_mvs(circuit, net, "1")),
-                      temp_c)  # fmt: skip
+    tr, plant = first_gear_stall("acausal", str(CIRCUIT), temp_c)
     work, heat = stall_balance(tr, plant, 2.0, 3.0)
     t, temp = tr["t"], tr["T/oil"]
     i = int(np.searchsorted(t, 2.0))

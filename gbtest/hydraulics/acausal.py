@@ -212,12 +212,11 @@ class AcausalHydraulics:
         ih = J.shape[0] - self.n_states
         Jh = np.zeros((self.n_states, self.n_states))
         Jw = np.zeros((self.n_states, n))
-        self._eval(t, w, h, np.zeros(self.n_states), Jh, Jw, 0.0)
+        base = np.zeros(self.n_states)
+        self._eval(t, w, h, base, Jh, Jw, 0.0)
         if self.thermal is not None:
             # how the flows follow the temperature (viscosity), by a difference: the
             # leakages and passages' equations take it as a parameter, not as a state
-            base = np.zeros(self.n_states)
-            self._eval(t, w, h, base, None, None, 0.0)
             hot = h.copy()
             hot[self.it] += DT_JAC
             up = np.zeros(self.n_states)

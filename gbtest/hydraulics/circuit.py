@@ -40,6 +40,13 @@ def pump_flow(share: float, flow_per_rad: float, w: float) -> float:
 
 
 @equation
+def laminar_leakage(leakage: float, ratio: float, extra: float) -> float:
+    """A gap's leakage (m³/(s·Pa)) at a viscosity this ratio of the reference's: laminar, so
+    inversely proportional to it; ``extra`` (a damaged seal's) is kept as given."""
+    return leakage / ratio + extra
+
+
+@equation
 def pump_torque(torque_per_pa: float, p: float) -> float:
     """Drive torque (N·m) the pump takes at outlet pressure p (Pa)."""
     return torque_per_pa * p
@@ -148,7 +155,7 @@ class Pump:
     @property
     def gap_leakage(self) -> float:
         """Leakage now, m³/(s·Pa): laminar, inversely proportional to the viscosity."""
-        return self.leakage / self.viscosity_ratio
+        return laminar_leakage(self.leakage, self.viscosity_ratio, 0.0)
 
     @property
     def flow_per_rad(self) -> float:
@@ -302,7 +309,7 @@ class Cylinder:
     def seal_leakage(self) -> float:
         """Leakage to the sump now, nominal (laminar: by the viscosity) and the fault's extra
         (a damaged seal: kept as given), m³/(s·Pa)."""
-        return self.leakage / self.viscosity_ratio + self.extra_leakage
+        return laminar_leakage(self.leakage, self.viscosity_ratio, self.extra_leakage)
 
     def pack_force(self, x: float) -> tuple[float, float]:
         """Pack force (N, the element's normal force) and its slope; the back stop below 0."""

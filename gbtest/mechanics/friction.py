@@ -51,6 +51,21 @@ def mu_linear(ws: Values, mus: Values, iw: int, imu: int, n: int, w_rel: float) 
 
 
 @equation
+def held_linear(xs: Values, ys: Values, ix: int, iy: int, n: int, x: float) -> float:
+    """A factor table's value at x: linear between its n points, held at its ends (no
+    extrapolation, unlike a mu table)."""
+    return mu_linear(xs, ys, ix, iy, n, min(max(x, xs[ix]), xs[ix + n - 1]))
+
+
+@equation
+def viscous_drag(drag: float, drag_max: float, ratio: float) -> tuple[float, float]:
+    """An oil film's drag coefficient and the level it reaches, at the reference oil's values
+    and a viscosity this ratio of the reference's: the coefficient by r (a viscous film), the
+    level by r^(1/4) [E] (the film thins at high slip: 1.6 times warm at 20 °C, 3 at -20 °C)."""
+    return drag * ratio, drag_max * ratio**0.25
+
+
+@equation
 def engaging_mode(w_rel: float) -> int:
     """The mode of an element whose normal force just rose above zero at slip w_rel."""
     return FORWARD if w_rel > W_ZERO else (BACKWARD if w_rel < -W_ZERO else STUCK)
@@ -125,7 +140,7 @@ class MuTable:
     def clamped(self, x: float) -> float:
         """The value at x held within the table's ends (a factor over temperature or load:
         no extrapolation)."""
-        return self(min(max(x, self.w[0]), self.w[-1]))
+        return held_linear(self.w, self.mu, 0, 0, len(self.w), x)
 
 
 def unit_factor() -> MuTable:
@@ -168,16 +183,13 @@ class FrictionElement:
     k_temp: float = 1.0  # mu_temperature at the oil's temperature now
 
     def set_oil(self, temp_c: float, viscosity_ratio: float) -> None:
-        """The oil is at temp_c, its viscosity this ratio r of the reference's: the film's
-        drag at small slip scales with r (a viscous film), the level it reaches at high slip
-        with r^(1/4) [E] (the thinning film: 1.6 times warm at 20 °C, 3 at -20 °C); mu by its
-        temperature factor."""
+        """The oil is at temp_c, its viscosity this ratio of the reference's: the film's drag
+        as viscous_drag says, mu by its temperature factor."""
         if self.drag_ref is None:
             self.drag_ref = (self.drag, self.drag_max)
         d, d_max = self.drag_ref
         if d != 0.0:
-            self.drag = d * viscosity_ratio
-            self.drag_max = d_max * viscosity_ratio**0.25
+            self.drag, self.drag_max = viscous_drag(d, d_max, viscosity_ratio)
         tab = self.mu_temperature
         self.k_temp = tab.mu[0] if len(tab.w) == 1 else tab.clamped(temp_c)
 

@@ -34,6 +34,7 @@ from gbtest.hydraulics.circuit import (
     EDGE_SMOOTHING,
     centrifugal_pressure,
     eds_setpoint,
+    laminar_leakage,
     pack_force,
     piloted_setpoint,
     piston_load,
@@ -55,9 +56,11 @@ from gbtest.mechanics.friction import (
     effective_mu,
     engaging_mode,
     film_drag,
+    held_linear,
     holding_capacity,
     mu_linear,
     sliding_torque,
+    viscous_drag,
 )
 from gbtest.mechanics.loads import drag_torque, spring_damper_torque
 from gbtest.mechanics.mesh import mesh_loss
@@ -119,8 +122,8 @@ def _follow_oil(
 ) -> None:  # fmt: skip
     """What depends on the oil's temperature, set again for the temperature now
     (hydraulics.thermal.set_oil_temperature, in the packed arrays): the seals' and the pump's
-    leakage by 1/r, the feed passages' resistance by nu, the films' drag by r and r^(1/4),
-    mu by its temperature table (r = nu / nu_ref)."""
+    leakage (laminar_leakage), the feed passages' resistance by nu, the films' drag
+    (viscous_drag), mu by its temperature table (r = nu / nu_ref)."""
     temp = oil[L.OIL_T]
     oil[L.OIL_APPLIED] = temp
     ratio = 1.0
@@ -128,17 +131,19 @@ def _follow_oil(
         nu = walther_viscosity(therm_r[L.VISC_A], therm_r[L.VISC_B], temp)  # mm²/s
         ratio = nu / therm_r[L.VISC_NU_REF]
         for c in range(cyl_r.shape[0]):
-            cyl_r[c, L.CYL_LEAK] = cyl_r[c, L.CYL_LEAK_REF] / ratio + cyl_r[c, L.CYL_LEAK_EXTRA]
+            cyl_r[c, L.CYL_LEAK] = laminar_leakage(
+                cyl_r[c, L.CYL_LEAK_REF], ratio, cyl_r[c, L.CYL_LEAK_EXTRA]
+            )
             cyl_r[c, L.CYL_R_LAM] = cyl_r[c, L.CYL_R_PER_NU] * (nu * 1e-6)
-        pump_r[L.PUMP_LEAKAGE] = pump_r[L.PUMP_LEAK_REF] / ratio
+        pump_r[L.PUMP_LEAKAGE] = laminar_leakage(pump_r[L.PUMP_LEAK_REF], ratio, 0.0)
     for k in range(freal.shape[0]):
         if freal[k, L.FR_DRAG_REF] != 0.0:
-            freal[k, L.FR_DRAG] = freal[k, L.FR_DRAG_REF] * ratio
-            freal[k, L.FR_DRAG_MAX] = freal[k, L.FR_DRAG_MAX_REF] * ratio**0.25
+            freal[k, L.FR_DRAG], freal[k, L.FR_DRAG_MAX] = viscous_drag(
+                freal[k, L.FR_DRAG_REF], freal[k, L.FR_DRAG_MAX_REF], ratio
+            )
         base = k * L.MU_WIDTH
         npt = int(fmu[base + L.MUT_N])
-        x = min(max(temp, fmu[base + L.MUT_X]), fmu[base + L.MUT_X + npt - 1])
-        k_t = mu_linear(fmu, fmu, base + L.MUT_X, base + L.MUT_K, npt, x)
+        k_t = held_linear(fmu, fmu, base + L.MUT_X, base + L.MUT_K, npt, temp)
         freal[k, L.FR_MU_K] = freal[k, L.FR_MU_FAULT] * k_t
 
 

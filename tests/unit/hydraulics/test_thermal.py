@@ -14,7 +14,6 @@ from support import REFERENCE
 from gbtest.bench import oil as experiments
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.hydraulics.oil import orifice_flow, passage_flow
-from gbtest.mechanics.loader import load_network
 from gbtest.plant.base import Plant
 from gbtest.trace import Trace
 
@@ -56,11 +55,7 @@ def test_a_passage_solves_its_series_law_and_has_its_slope(r_lam: float) -> None
 
 
 def _stall(model: str, temp_c: float = 80.0, t_end: float = 3.0) -> tuple[Trace, Plant]:
-    circuit = load_circuit(CIRCUIT)
-    first = experiments.gear_mvs(circuit, load_network(circuit.mechanics), "1")
-    return experiments.stall(
-        model, str(CIRCUIT), experiments.stall_inputs(circuit, first), temp_c, t_end
-    )
+    return experiments.first_gear_stall(model, str(CIRCUIT), temp_c, t_end)
 
 
 @pytest.mark.parametrize("model", ["acausal", "causal"])

@@ -7,8 +7,6 @@ import numpy as np
 from support import REFERENCE
 
 from gbtest.bench import oil as experiments
-from gbtest.hydraulics.circuit import load_circuit
-from gbtest.mechanics.loader import load_network
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal import CausalPlant
 from gbtest.plant.models import make_plant
@@ -20,10 +18,7 @@ def test_the_causal_kernel_sets_what_the_temperature_changes_as_python_does() ->
     """After a cold stall (the oil warms by several kelvin), every packed value that follows
     the temperature is what set_oil_temperature gives at the temperature the kernel last set
     them for, bit for bit: the kernel's copy of the rule is the rule."""
-    circuit = load_circuit(CIRCUIT)
-    first = experiments.gear_mvs(circuit, load_network(circuit.mechanics), "1")
-    inputs = experiments.stall_inputs(circuit, first)
-    tr, plant = experiments.stall("causal", str(CIRCUIT), inputs, -20.0, 2.0)
+    tr, plant = experiments.first_gear_stall("causal", str(CIRCUIT), -20.0, 2.0)
     assert isinstance(plant, CausalPlant)
     applied = float(plant.oil[L.OIL_APPLIED])
     assert applied > -18.0 and abs(tr["T/oil"][-1] - applied) <= 0.011
