@@ -11,9 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.run.runner import run_scenario
 from gbtest.scenario.load import load_scenario
 from gbtest.schema import Json
+from gbtest.scoring.expectations import jerk
+from gbtest.trace import Trace
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = (
@@ -28,13 +31,16 @@ TARGETS: dict[str, tuple[tuple[float, float] | None, float | None]] = {
     "up_part": ((0.2, 0.5), 10.0),
     "up_full": ((0.2, 0.5), 15.0),
     "down": (None, None),
-    "garage": (None, 15.0),
+    "launch": (None, 15.0),
 }
+IDLE_LEVER = (SELECTOR_CODE["P"], SELECTOR_CODE["N"])
+LAUNCH_S = 1.5  # a launch's jerk is looked for this long after the pedal goes down (s)
+STANDING_MPS = 1.5  # the car stands (or creeps) below this speed
 
 
 def _kind(frm: str, to: str, pedal: float) -> str:
     if not frm.isdigit():
-        return "garage"
+        return "garage"  # scored by the launch after it, not by itself
     if to.isdigit() and int(to) > int(frm):
         return "up_full" if pedal >= FULL_PEDAL else "up_part"
     return "down"
@@ -44,7 +50,7 @@ def _kind(frm: str, to: str, pedal: float) -> str:
 class ShiftRow:
     scenario: str
     shift: str  # "1-2"
-    kind: str  # up_part | up_full | down | garage
+    kind: str  # up_part | up_full | down | launch
     pedal: float  # at the command
     inertia_s: float | None
     peak_jerk: float | None  # m/s³, its size
@@ -69,21 +75,46 @@ def shift_table(names: tuple[str, ...] = SCENARIOS) -> list[ShiftRow]:
     rows: list[ShiftRow] = []
     for name in names:
         res = run_scenario(load_scenario(ROOT / "scenarios" / f"{name}.toml"))
-        t, pedal = res.trace["t"], res.trace["in/pedal"]
+        t, pedal = res.trace["t"], driver_pedal(res.trace)
         for sh in res.shifts:
             t_cmd = _num(sh["t_command"]) or 0.0
             at = float(pedal[min(int(np.searchsorted(t, t_cmd)), len(t) - 1)])
             frm, to = str(sh["frm"]), str(sh["to"])
-            jerk = _num(sh.get("peak_jerk"))
+            peak = _num(sh.get("peak_jerk"))
             rows.append(ShiftRow(name, f"{frm}-{to}", _kind(frm, to, at), at,
-                                 _num(sh.get("slip_s")), None if jerk is None else abs(jerk),
+                                 _num(sh.get("slip_s")), None if peak is None else abs(peak),
                                  _num(sh.get("shift_s"))))  # fmt: skip
+        rows += launch_rows(name, res.trace, [_num(sh["t_command"]) or 0.0 for sh in res.shifts])
+    return sorted(rows, key=lambda r: (names.index(r.scenario), r.kind != "launch"))
+
+
+def driver_pedal(trace: Trace) -> np.ndarray:
+    """The driver's pedal: in closed loop beside the engine's filtered one (``in/pedal``)."""
+    return trace["driver/pedal"] if "driver/pedal" in trace else trace["in/pedal"]
+
+
+def launch_rows(name: str, trace: Trace, shift_commands: list[float]) -> list[ShiftRow]:
+    """A row per drive-away: the pedal goes down while the car stands in a driving gear; its
+    peak jerk up to the first upshift's command or LAUNCH_S later."""
+    t, pedal, v = trace["t"], driver_pedal(trace), trace["v/vehicle"]
+    j = np.abs(jerk(t, trace["a/vehicle"]))
+    lever = trace["in/selector"]
+    rows = []
+    down = np.flatnonzero((pedal[1:] > 0.05) & (pedal[:-1] <= 0.05)) + 1
+    for i in (int(k) for k in down):
+        if abs(v[i]) > STANDING_MPS or round(lever[i]) in IDLE_LEVER:  # rolling, or in P/N
+            continue
+        t0 = float(t[i])
+        t1 = min([c for c in shift_commands if c > t0] + [t0 + LAUNCH_S])
+        win = (t >= t0) & (t <= t1)
+        at = float(pedal[min(i + 10, len(t) - 1)])
+        rows.append(ShiftRow(name, "launch", "launch", at, None, float(j[win].max()), None))
     return rows
 
 
 def summarise(rows: list[ShiftRow]) -> dict[str, KindSummary]:
     out: dict[str, KindSummary] = {}
-    for kind, (window, jerk) in TARGETS.items():
+    for kind, (window, jerk_max) in TARGETS.items():
         sel = [r for r in rows if r.kind == kind]
         if not sel:
             continue
@@ -91,7 +122,7 @@ def summarise(rows: list[ShiftRow]) -> dict[str, KindSummary]:
         jerks = [r.peak_jerk for r in sel if r.peak_jerk is not None]
         out[kind] = KindSummary(
             len(sel), (min(inertia), max(inertia)) if inertia else None,
-            max(jerks) if jerks else None, window, jerk,
+            max(jerks) if jerks else None, window, jerk_max,
         )  # fmt: skip
     return out
 

@@ -48,6 +48,11 @@ REAL = {
 }
 
 
+# the brake pedal's share that holds the car in D at idle (creep about 0.7 kN·m at the
+# wheels against 4 kN·m of brakes) [E]
+HOLD_BRAKE = 0.3
+
+
 def _loop(
     inputs: dict[str, Signal],
     duration: float,
@@ -81,11 +86,14 @@ def _mean_peak(t: np.ndarray, a: np.ndarray, window_s: float = 0.1) -> float:
 
 
 def launch(friction: float | None = None, pedal: float = 1.0) -> Json:
-    """From rest: lever to D at 0.5 s, the pedal at 2 s; 12 s."""
+    """From rest: lever to D at 0.5 s with the foot on the brake, which leaves it as the
+    pedal goes down at 2 s; 12 s. A 0-100 is timed from standstill: without the brake the
+    car creeps to 2.5 km/h in D before the pedal and the time comes out 0.1 s short."""
     t_pedal = 2.0
     inputs: dict[str, Signal] = {
         "selector": Table([0.0, 0.5, 0.5], [SELECTOR_CODE["N"]] * 2 + [DRIVE]),
         "pedal": Table([0.0, t_pedal, t_pedal], [0.0, 0.0, pedal]),
+        "brake": Table([0.0, t_pedal, t_pedal], [HOLD_BRAKE, HOLD_BRAKE, 0.0]),
     }
     if friction is not None:
         inputs["road/friction"] = Constant(friction)

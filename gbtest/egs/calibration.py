@@ -97,8 +97,8 @@ FILL_FIELDS = ("fast_bar", "fast_s", "low_bar", "low_s")
 PHASE_KEYS = (
     "torque_phase_s", "torque_margin", "inertia_ramp_bar_per_s", "sync_rpm", "end_phase_s",
     "torque_reduction", "shift_timeout_s", "garage_ramp_s", "garage_share", "min_torque_nm",
-    "kickdown_max_rpm", "inertia_s_low",
-    "inertia_s_full", "inertia_kp_nm", "inertia_ki_nm", "torque_release_s",
+    "kickdown_max_rpm", "inertia_s_low", "inertia_s_full", "inertia_kp_nm", "inertia_ki_nm",
+    "inertia_j_kgm2", "inertia_start_rpm", "garage_torque_nm", "launch_s", "launch_max_rpm",
 )  # fmt: skip
 NUMBERS = Table(rest=NUMBER, what="a table of numbers")
 SPEEDS = ListOf(NUMBER, "a list of output speeds (rpm), one per pedal position")

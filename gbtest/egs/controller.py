@@ -65,12 +65,16 @@ class Shift:
     p_on: float = 0.0  # bar
     p_off: float = 0.0
     p_torque: float = 0.0
+    p_start: float = 0.0  # the on-coming pressure as the inertia phase began
+    p_release: float = 0.0  # the off-going pressure the torque phase ramps out from
+    departed: bool = False  # the turbine has left the old gear's speed (the speed change began)
     synced_cycles: int = 0
     # a power-on upshift's inertia phase: the slip it started from (rad/s), its planned
     # duration (s) and the speed controller's integral (rad/s·s)
     slip0: float = 0.0
     plan_s: float = 0.0
     integral: float = 0.0
+    x_plan: float = 0.0  # how far through its plan (0..1)
     t_end: float = 0.0  # when the end phase began
 
 
@@ -87,6 +91,9 @@ class EgsController:
         self.lockup_since: float | None = None  # when the lock-up clutch began to close
         self.awake = False  # the first sensor values have been seen
         self.taken_at: float | None = None  # when the gear was recognised at power-on
+        # a launch: armed while the car stands with the pedal up, the instant it began
+        self.launch_armed = False
+        self.launch_at: float | None = None
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -239,23 +246,44 @@ class EgsController:
                 share = ph["garage_share"]
             torque = max(s.engine_torque, ph["min_torque_nm"]) * share * ph["torque_margin"]
             sh.p_torque = cal.spring_bar[sh.on] + torque / cal.nm_per_bar[sh.on] if sh.on else 0.0
+            sh.p_release = self._release_pressure(s, full)
         if sh.phase == TORQUE:
             dur = ph["garage_ramp_s"] if sh.kind == "garage" else ph["torque_phase_s"]
             x = min((now - sh.t_phase) / dur, 1.0)
             low = fill.low_bar if fill else 0.0
             sh.p_on = low + x * (sh.p_torque - low) if sh.on else 0.0
-            sh.p_off = full * (1.0 - x)
-            if x >= 1.0:
+            if sh.kind == "up" and sh.off is not None:
+                # the off-going element holds what the on-coming has not yet taken (with the
+                # same margin) and lets go as the on-coming reaches its share
+                spring_off = cal.spring_bar[sh.off]
+                held = max(1.0 - ph["torque_margin"] * x, 0.0)
+                sh.p_off = spring_off * (1.0 - x) + (sh.p_release - spring_off) * held
+            else:
+                sh.p_off = full * (1.0 - x)
+            # A power-on upshift's speed change begins the moment the on-coming element takes
+            # over the off-going's torque: the turbine falls below the old gear's speed. The
+            # on-coming pressure then stops rising (it sets the output torque of the inertia
+            # phase, and every bar more is a step in the car's acceleration) and the engine
+            # torque is reduced instead.
+            left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
+            sh.departed = sh.departed or left > ph["inertia_start_rpm"] * RPM
+            if x >= 1.0 or (sh.on and sh.kind == "up" and sh.departed):
                 sh.phase, sh.t_phase = INERTIA, now
+            elif sh.kind == "garage" and self._synced(s):
+                sh.phase, sh.t_phase, sh.t_end = END, now, now  # it holds already
         if sh.phase == INERTIA:
             sh.p_off = 0.0
             slip = s.turbine_speed - cal.ratio[sh.to] * s.output_speed
+            left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
+            sh.departed = sh.departed or left > ph["inertia_start_rpm"] * RPM
             if sh.on and sh.kind == "up":
                 sh.p_on = self._inertia_pressure(now, s, slip)
             elif sh.on:
                 sh.p_on = sh.p_torque + ph["inertia_ramp_bar_per_s"] * (now - sh.t_phase)
-            sh.synced_cycles = sh.synced_cycles + 1 if abs(slip) < ph["sync_rpm"] * RPM else 0
-            if sh.synced_cycles >= 2 or sh.kind == "garage":
+            # A garage shift's element goes on rising until it holds the turbine (the car
+            # stands: the turbine stops) and only then to line pressure: stepped to line
+            # pressure while it slipped, it would grab.
+            if self._synced(s):
                 sh.phase, sh.t_phase, sh.t_end = END, now, now
         if sh.phase == END:
             x = min((now - sh.t_phase) / ph["end_phase_s"], 1.0)
@@ -270,29 +298,77 @@ class EgsController:
             p[sh.off] = sh.p_off
         return p
 
+    def _release_pressure(self, s: Sensors, full: float) -> float:
+        """Where the off-going element's pressure ramps out from in the torque phase (bar).
+
+        In a power-on upshift it is first dropped to what holds its torque in the old gear,
+        with the torque phase's margin: its share is known where it was the on-coming
+        element of the shift into the old gear. Held at line pressure instead, it went on
+        holding after the on-coming element had taken the torque, the two fought and the
+        torque phase's dip deepened (a full-load 2->3: 17 m/s³). Otherwise it ramps out
+        from line pressure."""
+        sh, cal, ph = self.shift, self.cal, self.cal.phases
+        assert sh is not None
+        if sh.kind != "up" or sh.off is None or not sh.frm.isdigit():
+            return full
+        before = str(int(sh.frm) - 1)
+        key = f"{before}-{sh.frm}"
+        if key not in cal.shares or sh.off not in set(cal.elements[sh.frm]) - set(
+            cal.elements.get(before, [])
+        ):
+            return full
+        torque = max(s.engine_torque, ph["min_torque_nm"]) * cal.shares[key] * ph["torque_margin"]
+        return min(cal.spring_bar[sh.off] + torque / cal.nm_per_bar[sh.off], full)
+
+    def stalled(self, now: float) -> bool:
+        """A power-on upshift whose speed change has not begun ``watchdog.shift_start_s``
+        after its torque phase ended, the on-coming element at its torque pressure: the
+        element does not take the torque (it slips, or the turbine speed read is wrong). An
+        impermissible shift, for the watchdog (docs/hydraulics.md §2.6)."""
+        sh = self.shift
+        if sh is None or sh.kind != "up" or sh.on is None or sh.departed:
+            return False
+        return sh.phase == INERTIA and now - sh.t_phase > self.cal.watchdog["shift_start_s"]
+
+    def _synced(self, s: Sensors) -> bool:
+        """The turbine has run at the new gear's speed for two cycles."""
+        sh, cal = self.shift, self.cal
+        assert sh is not None
+        slip = s.turbine_speed - cal.ratio[sh.to] * s.output_speed
+        sh.synced_cycles = sh.synced_cycles + 1 if abs(slip) < cal.phases["sync_rpm"] * RPM else 0
+        return sh.synced_cycles >= 2
+
     def _inertia_pressure(self, now: float, s: Sensors, slip: float) -> float:
-        """The on-coming pressure of a power-on upshift's inertia phase (bar): the turbine
-        follows a planned speed, the slip to the new gear falling from where the phase began
-        to zero along a smoothstep over the planned time (longer the more the pedal asks),
-        so that it starts and ends with no speed gradient (a soft lock-in); a PI controller
-        on the measured turbine speed adds on-coming torque where it is behind the plan, on top
-        of the open-loop ramp."""
+        """The on-coming pressure of a power-on upshift's inertia phase (bar).
+
+        The slip to the new gear is planned to fall from where the phase began to zero along
+        a smoothstep over the planned time (longer the more the pedal asks): it starts and
+        ends with no speed gradient. The feedforward is the torque that plan takes: the
+        element's share of the engine's torque (as the engine reports it, reduced) plus that
+        of the input's inertia times the planned deceleration, so the inertia torque has gone
+        before synchronisation and the element locks in on its static torque (a soft
+        lock-in). A PI controller on the measured turbine speed adds where it is behind the
+        plan. After the planned time the pressure rises on the open-loop ramp: without a
+        turbine speed to follow (a frozen sensor) the shift still completes."""
         sh, ph, cal = self.shift, self.cal.phases, self.cal
         assert sh is not None and sh.on is not None
         if sh.plan_s == 0.0:  # the phase's first cycle
             sh.slip0 = max(slip, 0.0)
             sh.plan_s = ph["inertia_s_low"] + s.pedal * (ph["inertia_s_full"] - ph["inertia_s_low"])
             sh.integral = 0.0
-        x = min((now - sh.t_phase) / sh.plan_s, 1.0)
+        elapsed = now - sh.t_phase
+        x = min(elapsed / sh.plan_s, 1.0)
+        sh.x_plan = x
         planned = sh.slip0 * (1.0 - x * x * (3.0 - 2.0 * x))
+        decel = sh.slip0 * 6.0 * x * (1.0 - x) / sh.plan_s  # rad/s², the plan's
         error = slip - planned  # rad/s the turbine is above its plan
         sh.integral = min(max(sh.integral + error * cal.cycle_s, -5.0), 5.0)  # anti-windup
-        torque = ph["inertia_kp_nm"] * error + ph["inertia_ki_nm"] * sh.integral
+        share = cal.shares.get(f"{sh.frm}-{sh.to}", 1.0)
+        torque = share * (max(s.engine_torque, 0.0) + ph["inertia_j_kgm2"] * decel)
+        torque += ph["inertia_kp_nm"] * error + ph["inertia_ki_nm"] * sh.integral
+        late = ph["inertia_ramp_bar_per_s"] * max(elapsed - sh.plan_s, 0.0)
         floor = cal.spring_bar[sh.on] + 0.5 * (sh.p_torque - cal.spring_bar[sh.on])
-        # the open-loop ramp as the feedforward: without a turbine speed to follow (a frozen
-        # sensor) the shift still completes as an open-loop one would
-        ramp = ph["inertia_ramp_bar_per_s"] * (now - sh.t_phase)
-        return max(sh.p_torque + ramp + torque / cal.nm_per_bar[sh.on], floor)
+        return max(cal.spring_bar[sh.on] + torque / cal.nm_per_bar[sh.on] + late, floor)
 
     def _lockup(self, now: float, s: Sensors) -> tuple[int, float]:
         """Lock-up mode (0 open, 2 closed) and the lock-up EDS's pressure, bar."""
@@ -347,18 +423,52 @@ class EgsController:
         cmd.gear_actual = self.gear
         cmd.gear_target = sh.to if sh is not None else self.gear
         cmd.phase = sh.phase if sh is not None else NONE
-        if sh is not None and sh.kind == "up" and sh.phase in (INERTIA, END):
-            # the reduction is ramped in over the inertia phase's start and out after it
-            ramp = cal.phases["torque_release_s"]
-            if sh.phase == INERTIA:
-                share = min((now - sh.t_phase) / ramp, 1.0)
-            else:
-                share = max(1.0 - (now - sh.t_end) / ramp, 0.0)
-            if share > 0.0:
+        self._launch(now, s, cmd)
+        if sh is not None and sh.kind == "garage" and sh.phase != END:
+            # The engine is held near idle torque until the element holds: a pedal pressed
+            # during the engagement cannot make it grab (then the drive-away lets it go).
+            cmd.torque_request = True
+            cmd.torque_limit = cal.phases["garage_torque_nm"]
+        elif sh is not None and sh.kind == "up" and sh.phase == INERTIA:
+            # The reduction follows the planned deceleration: none as the speed change
+            # begins, the most halfway, none again at synchronisation, so that the engine's
+            # torque comes back while the turbine's inertia torque goes (no step either way).
+            if sh.on is not None and sh.plan_s > 0.0:
+                shape = 4.0 * sh.x_plan * (1.0 - sh.x_plan)
+            else:  # a freewheel's shift has no plan: the reduction over the whole phase
+                shape = 1.0
+            if shape > 0.0:
                 cmd.torque_request = True
-                cut = cal.phases["torque_reduction"] * share
+                cut = cal.phases["torque_reduction"] * shape
                 cmd.torque_limit = (1.0 - cut) * max(s.driver_torque, 0.0)
         return cmd
+
+    def _launch(self, now: float, s: Sensors, cmd: Commands) -> None:
+        """A drive-away: when the pedal goes down while the car stands in a driving gear, the
+        engine's torque is let go from the garage shift's limit to the driver's along a
+        smoothstep (an instant full-throttle launch would jerk the car to the tyres' limit
+        in a tenth of a second)."""
+        ph, sh = self.cal.phases, self.shift
+        garage = ph["garage_torque_nm"]
+        standing = s.output_speed < ph["launch_max_rpm"] * RPM
+        if s.selector in ("P", "N"):
+            self.launch_armed, self.launch_at = False, None
+            return
+        if sh is not None and sh.kind == "garage" and sh.phase != END:
+            self.launch_armed = True  # the garage shift holds the engine until its element holds
+            return
+        if standing and s.driver_torque <= garage and self.launch_at is None:
+            self.launch_armed = True
+        elif self.launch_armed and s.driver_torque > garage:
+            self.launch_armed, self.launch_at = False, now
+        if self.launch_at is None:
+            return
+        x = (now - self.launch_at) / ph["launch_s"]
+        if x >= 1.0:
+            self.launch_at = None
+            return
+        cmd.torque_request = True
+        cmd.torque_limit = garage + x * x * (3.0 - 2.0 * x) * max(s.driver_torque - garage, 0.0)
 
     def _emergency(self, s: Sensors) -> Commands:
         """All solenoids off: the hydraulics hold maximum line pressure and, in D, the limp-home

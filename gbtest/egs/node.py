@@ -19,7 +19,7 @@ from gbtest.egs.controller import Commands, EgsController, Sensors
 
 WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
 FAULT_E2E, FAULT_SPEED, FAULT_LOAD = 4, 5, 6
-FAULT_RATIO, FAULT_OUTPUT_SENSOR, FAULT_OIL_SENSOR = 7, 8, 9
+FAULT_RATIO, FAULT_OUTPUT_SENSOR, FAULT_OIL_SENSOR, FAULT_TURBINE_SENSOR = 7, 8, 9, 10
 SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D", 4: "D"}  # 4: the manual gate, in D
 LEVER_MANUAL = 4
 
@@ -40,6 +40,9 @@ class VirtualEgs:
         self.last: Commands = Commands()
         self.open_load_frames = 0  # consecutive diagnostics frames with an open load or short
         self.ratio_bad_since: float | None = None  # when the gear began to slip
+        self.turbine_frozen_since: float | None = None  # when a frozen turbine reading showed
+        self.turbine_last = -1.0  # rad/s, the turbine reading and the engine's when it was
+        self.engine_at_freeze = 0.0  # first read
         self.output_bad_since: float | None = None  # when output and wheel speeds parted
         self.dtc = 0  # a fault that is reported without the emergency program
         self.wheel_speed = 0.0  # rad/s, mean of the wheel speeds
@@ -111,6 +114,11 @@ class VirtualEgs:
             return FAULT_LOAD
         if self._persists("ratio_bad_since", self._gear_slips(), now, wd["ratio_debounce_s"]):
             return FAULT_RATIO
+        if self.ctrl.stalled(now):  # an upshift that does not begin: its gear cannot hold
+            return FAULT_RATIO
+        if self._persists("turbine_frozen_since", self._turbine_frozen(), now,
+                          wd["turbine_freeze_s"]):  # fmt: skip
+            return FAULT_TURBINE_SENSOR
         output_off = abs(s.output_speed - wd["axle_ratio"] * self.wheel_speed)
         bad = output_off > wd["output_tol_rpm"] * RPM
         if self._persists("output_bad_since", bad, now, wd["output_debounce_s"]):
@@ -127,6 +135,16 @@ class VirtualEgs:
             setattr(self, attr, now)
             return False
         return bool(now - since >= debounce)
+
+    def _turbine_frozen(self) -> bool:
+        """The turbine speed reads the same to the bit while the engine's speed has moved by
+        ``watchdog.turbine_freeze_rpm`` since it began to (a stalled turbine reads 0 and is
+        left out): a speed sensor that no longer follows its wheel."""
+        s, wd = self.sensors, self.cal.watchdog
+        if s.turbine_speed != self.turbine_last or s.turbine_speed <= 0.0:
+            self.turbine_last, self.engine_at_freeze = s.turbine_speed, s.engine_speed
+            return False
+        return abs(s.engine_speed - self.engine_at_freeze) > wd["turbine_freeze_rpm"] * RPM
 
     def _gear_slips(self) -> bool:
         """In a gear and not shifting, the turbine does not turn at ratio x output speed."""

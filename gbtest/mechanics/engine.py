@@ -109,6 +109,11 @@ class Engine:
     w_band: float = 100.0 * RPM  # rad/s below it where the torque falls to drag
     # the controller's limiters on the road: speed and traction (see link_road)
     road: RoadLimits | None = None
+    # the engine controller's driveability filter on the driver's pedal: first-order time
+    # constants (s) as the demand rises and as it falls; 0: none. The closed loop's rest-bus
+    # engine controller applies it (gbtest.run.io_unit.PedalFilter).
+    tip_in_s: float = 0.0
+    tip_out_s: float = 0.0
 
     def torque(self, t: float, w: float) -> float:
         """At crankshaft speed w (rad/s), without the road limiters (which read the road)."""
@@ -211,6 +216,8 @@ def _build(spec: Checked, ctx: BuildContext) -> Engine:
         spec["torque_request"],
         spec["rev_limit_rpm"] * RPM,
         spec["rev_limit_band_rpm"] * RPM,
+        tip_in_s=spec["tip_in_s"],
+        tip_out_s=spec["tip_out_s"],
     )
 
 
@@ -231,6 +238,12 @@ register(
             ),
             "rev_limit_band_rpm": Field(
                 "positive", False, 100.0, "the torque falls to drag over this band, rpm"
+            ),
+            "tip_in_s": Field(
+                "nonneg", False, 0.0, "driveability filter as the pedal rises (closed loop), s"
+            ),
+            "tip_out_s": Field(
+                "nonneg", False, 0.0, "driveability filter as the pedal falls (closed loop), s"
             ),
             "pedal": Field("signal", False, {"type": "input", "name": "pedal"}, "0..1"),
             "torque_request": Field(

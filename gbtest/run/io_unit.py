@@ -15,6 +15,7 @@ inputs and outputs).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Protocol
 
@@ -140,6 +141,30 @@ class IoUnit:
             values[f.target] = v
 
 
+class PedalFilter:
+    """The engine controller's driveability filter (tip-in, tip-out) on the driver's pedal,
+    updated once per controller cycle: first order, with one time constant as the pedal
+    rises and another as it falls (0: passed as it is). What the engine makes its torque
+    from; the pedal position the controller reads on the bus stays the driver's."""
+
+    def __init__(self, tip_in_s: float, tip_out_s: float) -> None:
+        self.tip_in_s, self.tip_out_s = tip_in_s, tip_out_s
+        self.value: float | None = None
+        self.t = 0.0
+
+    def update(self, now: float, pedal: float) -> float:
+        if self.value is None:
+            self.value, self.t = pedal, now  # it starts settled
+            return pedal
+        dt, self.t = now - self.t, now
+        tau = self.tip_in_s if pedal > self.value else self.tip_out_s
+        if tau <= 0.0:
+            self.value = pedal
+        elif dt > 0.0:
+            self.value += (pedal - self.value) * (1.0 - math.exp(-dt / tau))
+        return self.value
+
+
 class IoBus:
     """The I/O unit and the rest bus on the controller's CAN bus (closed loop)."""
 
@@ -156,6 +181,8 @@ class IoBus:
         self.driver = dict(driver)
         self.oil_temp_c = oil_temp_c  # °C the sensor reads before the plant's first outputs
         self.engine = next(ld for ld in net.loads if isinstance(ld, Engine))
+        self.pedal = PedalFilter(self.engine.tip_in_s, self.engine.tip_out_s)
+        self.driver_pedal: list[tuple[float, float]] = []  # (t, the driver's pedal)
         road = next(ld for ld in net.loads if isinstance(ld, RoadLoad))
         self.radius = road.radius
         # the wheel-speed sensors: the free-rolling front wheels turn with the body, the rear
@@ -191,11 +218,13 @@ class IoBus:
         w_e = outputs["w/engine"]
         pedal = self.driver.get("pedal")
         ped = pedal.value(now) if pedal is not None else 0.0
-        # The engine model again, not a plant output: its torque at this instant's pedal and
-        # the limit the controller asked for last (docs/hydraulics.md §2.4).
-        t_drv = self.engine.driver_torque(w_e, ped)
+        self.driver_pedal.append((now, ped))
+        demand = self.pedal.update(now, ped)  # what the engine makes its torque from
+        # The engine model again, not a plant output: its torque at this instant's demand
+        # and the limit the controller asked for last (docs/hydraulics.md §2.4).
+        t_drv = self.engine.driver_torque(w_e, demand)
         cap = self.engine.cap_at(outputs[self.front], outputs[self.rear])[0]
-        t_act = self.engine.torque_at(w_e, ped, self.request, cap)[0]
+        t_act = self.engine.torque_at(w_e, demand, self.request, cap)[0]
         sel = self.driver.get("selector")
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
         manual_sig = self.driver.get(MANUAL_GEAR)
@@ -271,6 +300,8 @@ class IoBus:
             sig = self.driver.get(name)
             if sig is not None:
                 values[name] = sig.value(now)
+        if self.pedal.value is not None:
+            values["pedal"] = self.pedal.value  # the engine's, after its controller's filter
         values["T/request"] = self.request
         st = self._status
         self.status.append((now, *(st.get(key, 0.0) for key in STATUS_TRACE.values()),
@@ -285,3 +316,7 @@ class IoBus:
         idx = np.clip(idx, 0, len(status) - 1)
         for j, name in enumerate((*STATUS_TRACE, *SENSOR_TRACE), 1):
             tr[name] = status[idx, j]
+        if self.driver_pedal:  # the driver's own pedal beside the engine's (in/pedal)
+            dp = np.array(self.driver_pedal)
+            k = np.clip(np.searchsorted(dp[:, 0], tr["t"], side="right") - 1, 0, len(dp) - 1)
+            tr["driver/pedal"] = dp[k, 1]

@@ -27,7 +27,7 @@ def wet() -> dict[str, dict[str, np.ndarray]]:
 def test_the_wheels_spin_on_a_wet_road_and_traction_control_holds_them(wet) -> None:  # type: ignore[no-untyped-def]
     for model, tr in wet.items():
         t, slip, a = tr["t"], tr["v/wheel_slip"], tr["a/vehicle"]
-        pulling = (t > 2.5) & (t < 5.5)
+        pulling = (t > 2.7) & (t < 5.5)  # from 0.7 s after the pedal: the drive-away ramp
         held = VEH["traction_slip_mps"]
         assert np.min(slip[pulling]) > 0.5, model  # m/s: the wheels spin all the way
         assert np.median(slip[pulling]) < held, model  # ... held below the control's limit

@@ -174,3 +174,48 @@ def test_the_actuator_frames_become_the_plant_inputs() -> None:
     tr = {"t": np.array([0.005, 0.015])}
     bus.annotate(tr)
     assert list(tr["egs/gear_actual"]) == [0.0, 2.0] and list(tr["egs/gear_target"]) == [0.0, 3.0]
+
+
+def test_the_rest_bus_engine_filters_the_pedal_it_makes_torque_from() -> None:
+    """A tip-in follows the engine's tip_in_s, a tip-out its tip_out_s (first order, once per
+    10 ms cycle); the plant gets the filtered pedal, the bus and the trace's driver/pedal the
+    driver's own."""
+    engine = next(ld for ld in NET.loads if isinstance(ld, Engine))
+    tin, tout = engine.tip_in_s, engine.tip_out_s
+    assert 0.0 < tin < tout  # the reference engine has both, the dashpot the slower
+    pedal = Table([0.0, 0.5, 0.5, 2.0, 2.0], [0.0, 0.0, 0.6, 0.6, 0.0])
+    bus = IoBus(IoUnit(CIRCUIT, Injection([]), FLOOR), CODEC, NET, {"pedal": pedal}, 80.0)
+    outputs = {"w/engine": 200.0, "w/wheels": 30.0, "w/body": 30.0, "w/IN": 150.0, "w/OUT": 60.0}
+    seen: dict[float, tuple[float, dict[str, float]]] = {}
+    for k in range(300):
+        now = round(0.01 * k, 10)
+        port = Port()
+        bus.send(port, k, now, outputs)
+        eng = next(d for m in port.sent if (d := CODEC.decode(m.arbitration_id, bytes(m.data)))
+                   and d.name == "ENG_1").signals  # fmt: skip
+        seen[now] = (bus.receive(Port(), now)["pedal"], eng)
+    # one time constant after the step, counting the cycle that sees it: exact for the
+    # first-order filter updated at 10 ms with the pedal of each cycle
+    rise = seen[round(0.5 + tin, 10)][0]
+    assert rise == pytest.approx(0.6 * (1.0 - np.exp(-(tin + 0.01) / tin)), rel=1e-9)
+    fall = seen[round(2.0 + tout, 10)][0]
+    settled = 0.6 * (1.0 - np.exp(-1.5 / tin))  # 150 cycles of the rise: 0.6, to 1e-6
+    assert fall == pytest.approx(settled * np.exp(-(tout + 0.01) / tout), rel=1e-9)
+    p_eng, eng = seen[0.55]
+    assert eng["PedalPosition"] == pytest.approx(60.0, abs=0.4)  # the driver's, on the bus
+    demand = engine.driver_torque(200.0, p_eng)
+    assert eng["DriverDemandTorque"] == pytest.approx(demand, abs=0.5)  # the filtered one's
+    assert demand < engine.driver_torque(200.0, 0.6) - 20.0
+    tr = {"t": np.array([0.555, 2.105])}
+    bus.annotate(tr)
+    assert tr["driver/pedal"].tolist() == [0.6, 0.0]
+
+
+def test_a_pedal_filter_without_time_constants_passes_the_pedal() -> None:
+    from gbtest.run.io_unit import PedalFilter
+
+    f = PedalFilter(0.0, 0.0)
+    assert [f.update(0.01 * k, p) for k, p in enumerate([0.2, 0.9, 0.1])] == [0.2, 0.9, 0.1]
+    g = PedalFilter(0.1, 0.0)  # a tip-in filtered, a tip-out passed
+    assert g.update(0.0, 0.0) == 0.0 and 0.0 < g.update(0.01, 1.0) < 0.1
+    assert g.update(0.02, 0.0) == 0.0

@@ -1,0 +1,135 @@
+"""The virtual EGS's shift control, cycle by cycle against sensor values it is given: the
+inertia phase of a power-on upshift begins on the measured speed change, its torque reduction
+follows the planned deceleration, a garage shift waits for its element to hold, and a
+drive-away lets the engine's torque go along a ramp (docs/hydraulics.md §2.3)."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from gbtest.egs.calibration import RPM, Calibration, load_calibration
+from gbtest.egs.controller import END, INERTIA, TORQUE, EgsController, Sensors
+from gbtest.paths import reference_file
+
+CYCLE = 0.01
+
+
+@pytest.fixture(scope="module")
+def cal() -> Calibration:
+    return load_calibration(reference_file("egs", "calibration.toml"))
+
+
+def _in_gear(cal: Calibration, gear: str) -> EgsController:
+    ctrl = EgsController(cal)
+    ctrl.gear, ctrl.last_selector, ctrl.awake = gear, "D", True
+    return ctrl
+
+
+def _upshift_to_torque_phase(cal: Calibration) -> tuple[EgsController, Sensors, float]:
+    """1st at full pedal above the 1-2 line, stepped until the torque phase begins."""
+    ctrl = _in_gear(cal, "1")
+    w_out = cal.up["1-2"](0.9) + 50 * RPM
+    s = Sensors(turbine_speed=cal.ratio["1"] * w_out, output_speed=w_out, selector="D",
+                pedal=0.9, engine_torque=400.0, driver_torque=400.0, valid=True)  # fmt: skip
+    now = 0.0
+    while ctrl.shift is None or ctrl.shift.phase != TORQUE:
+        ctrl.step(now, s)
+        now += CYCLE
+        assert now < 1.0, "the shift never reached its torque phase"
+    return ctrl, s, now
+
+
+def test_the_inertia_phase_begins_when_the_turbine_falls_below_the_old_gear(
+    cal: Calibration,
+) -> None:
+    ctrl, s, now = _upshift_to_torque_phase(cal)
+    sh = ctrl.shift
+    assert sh is not None and sh.on is not None
+    ctrl.step(now, s)  # the ramp's first cycle: still the old gear's speed
+    assert sh.phase == TORQUE
+    # the on-coming element takes over: the turbine falls 40 rpm below the old gear's speed
+    s.turbine_speed -= 40 * RPM
+    ctrl.step(now + CYCLE, s)
+    assert sh.phase == INERTIA
+    assert now + CYCLE - sh.start < cal.phases["torque_phase_s"] + 0.5  # well before the timer
+    # the on-coming pressure starts where the torque phase's ramp had come to, below the
+    # torque pressure it would have ramped on to
+    assert sh.p_start < sh.p_torque
+
+
+def test_the_torque_reduction_follows_the_planned_deceleration(cal: Calibration) -> None:
+    """No cut as the speed change begins, the most halfway, none at the plan's end: the
+    engine's torque never steps."""
+    ctrl, s, now = _upshift_to_torque_phase(cal)
+    s.turbine_speed -= 40 * RPM  # the speed change has begun
+    sh = ctrl.shift
+    assert sh is not None
+    limits = []
+    while sh.phase != INERTIA or sh.x_plan < 1.0:
+        cmd = ctrl.step(now, s)
+        now += CYCLE
+        if sh.phase == INERTIA:
+            limits.append(cmd.torque_limit if cmd.torque_request else s.driver_torque)
+        assert now < 3.0
+    cut = cal.phases["torque_reduction"] * s.driver_torque
+    assert limits[0] == pytest.approx(s.driver_torque, abs=0.02 * cut)
+    assert limits[-1] == pytest.approx(s.driver_torque, abs=0.02 * cut)
+    assert min(limits) == pytest.approx(s.driver_torque - cut, rel=0.01)
+    steps = [abs(b - a) for a, b in itertools.pairwise(limits)]
+    assert max(steps) < 0.1 * cut  # the plan has about 40 cycles: no step of the limit
+
+
+def test_a_garage_shift_waits_until_its_element_holds(cal: Calibration) -> None:
+    """N->D: while the turbine still turns the element slips and its pressure goes on rising,
+    the engine held at the garage torque; when the turbine stops, the end phase."""
+    ctrl = EgsController(cal)
+    s = Sensors(turbine_speed=300 * RPM, output_speed=0.0, selector="N", valid=True,
+                driver_torque=400.0)  # fmt: skip
+    now = 0.0
+    ctrl.step(now, s)
+    s.selector = "D"
+    pressures = []
+    for _ in range(int(3.0 / CYCLE)):
+        now += CYCLE
+        cmd = ctrl.step(now, s)
+        sh = ctrl.shift
+        assert sh is not None and sh.kind == "garage" and sh.phase != END
+        assert cmd.torque_request and cmd.torque_limit == cal.phases["garage_torque_nm"]
+        if sh.phase == INERTIA:
+            pressures.append(sh.p_on)
+        if now > cal.phases["shift_timeout_s"]:
+            break
+    assert len(pressures) > 10 and pressures[-1] > pressures[0] + 1.0
+    s.turbine_speed = 0.0  # it holds
+    for _ in range(3):
+        now += CYCLE
+        ctrl.step(now, s)
+    assert ctrl.shift is not None and ctrl.shift.phase == END
+
+
+def test_a_drive_away_lets_the_engine_torque_go_along_a_ramp(cal: Calibration) -> None:
+    ctrl = _in_gear(cal, "1")
+    s = Sensors(selector="D", valid=True, driver_torque=20.0)
+    ctrl.step(0.0, s)  # standing, pedal up: armed
+    s.driver_torque = 400.0  # the pedal goes down
+    garage, launch = cal.phases["garage_torque_nm"], cal.phases["launch_s"]
+    limits = []
+    now = 0.0
+    while now < launch + 0.2:
+        now += CYCLE
+        cmd = ctrl.step(now, s)
+        limits.append(cmd.torque_limit if cmd.torque_request else None)
+    ramp = [x for x in limits if x is not None]
+    assert ramp[0] == pytest.approx(garage, abs=1.0)
+    assert all(b >= a for a, b in itertools.pairwise(ramp))
+    assert len(ramp) == pytest.approx(launch / CYCLE, abs=2)
+    assert limits[-1] is None  # let go: the driver's torque
+    # rolling, the same pedal asks for no ramp
+    ctrl2 = _in_gear(cal, "1")
+    s2 = Sensors(selector="D", valid=True, driver_torque=20.0, output_speed=500 * RPM,
+                 turbine_speed=cal.ratio["1"] * 500 * RPM)  # fmt: skip
+    ctrl2.step(0.0, s2)
+    s2.driver_torque = 400.0
+    assert not ctrl2.step(CYCLE, s2).torque_request
