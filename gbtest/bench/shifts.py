@@ -16,6 +16,8 @@ from gbtest.run.runner import run_scenario
 from gbtest.scenario.load import load_scenario
 from gbtest.schema import Json
 from gbtest.scoring.expectations import jerk
+from gbtest.scoring.kpis import driver_pedal
+from gbtest.scoring.shift_limits import shift_limits
 from gbtest.trace import Trace
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,34 +25,31 @@ SCENARIOS = (
     "part_load_upshifts", "full_load_upshifts", "kickdown_launch", "paper_n12_closed_loop",
     "tip_in", "tip_out", "coast_downshifts", "braking_downshifts", "garage_n_d",
 )  # fmt: skip
-FULL_PEDAL = 0.6  # an upshift commanded at this pedal or more is a full-load one
-
-# What a production 5HP24-class calibration does (issue 15, docs/hydraulics.md §2.3, §3):
-# (inertia phase s, peak jerk m/s³)
-TARGETS: dict[str, tuple[tuple[float, float] | None, float | None]] = {
-    "up_part": ((0.2, 0.5), 10.0),
-    "up_full": ((0.2, 0.5), 15.0),
-    "down": (None, None),
-    "launch": (None, 15.0),
-}
 IDLE_LEVER = (SELECTOR_CODE["P"], SELECTOR_CODE["N"])
 LAUNCH_S = 1.5  # a launch's jerk is looked for this long after the pedal goes down (s)
 STANDING_MPS = 1.5  # the car stands (or creeps) below this speed
+KINDS = ("up_part", "up_full", "up_off", "down", "launch")
+# a drive-away after a garage shift: < 15 m/s³ (issue 15; docs/hydraulics.md §3: N->1 10,
+# sport 15) [E]; the shifts' targets are their limits in reference/scoring.toml
+LAUNCH_PEAK_JERK = 15.0
 
 
-def _kind(frm: str, to: str, pedal: float) -> str:
-    if not frm.isdigit():
-        return "garage"  # scored by the launch after it, not by itself
-    if to.isdigit() and int(to) > int(frm):
-        return "up_full" if pedal >= FULL_PEDAL else "up_part"
-    return "down"
+def targets(kind: str) -> tuple[tuple[float, float] | None, float | None]:
+    """(inertia phase s, peak jerk m/s³) a kind is held to: [shift_limits] of the scoring
+    file (launch: LAUNCH_PEAK_JERK)."""
+    if kind == "launch":
+        return None, LAUNCH_PEAK_JERK
+    limits = {lim.kpi: lim for lim in shift_limits().get(kind, ())}
+    slip, jerk_lim = limits.get("slip_s"), limits.get("peak_jerk")
+    window = (slip.lo or 0.0, slip.hi) if slip is not None else None
+    return window, jerk_lim.hi if jerk_lim is not None else None
 
 
 @dataclass
 class ShiftRow:
     scenario: str
     shift: str  # "1-2"
-    kind: str  # up_part | up_full | down | launch
+    kind: str  # up_part | up_full | up_off | down | launch
     pedal: float  # at the command
     inertia_s: float | None
     peak_jerk: float | None  # m/s³, its size
@@ -75,22 +74,15 @@ def shift_table(names: tuple[str, ...] = SCENARIOS) -> list[ShiftRow]:
     rows: list[ShiftRow] = []
     for name in names:
         res = run_scenario(load_scenario(ROOT / "scenarios" / f"{name}.toml"))
-        t, pedal = res.trace["t"], driver_pedal(res.trace)
         for sh in res.shifts:
-            t_cmd = _num(sh["t_command"]) or 0.0
-            at = float(pedal[min(int(np.searchsorted(t, t_cmd)), len(t) - 1)])
+            at = _num(sh.get("pedal")) or 0.0
             frm, to = str(sh["frm"]), str(sh["to"])
             peak = _num(sh.get("peak_jerk"))
-            rows.append(ShiftRow(name, f"{frm}-{to}", _kind(frm, to, at), at,
+            rows.append(ShiftRow(name, f"{frm}-{to}", str(sh["kind"]), at,
                                  _num(sh.get("slip_s")), None if peak is None else abs(peak),
                                  _num(sh.get("shift_s"))))  # fmt: skip
         rows += launch_rows(name, res.trace, [_num(sh["t_command"]) or 0.0 for sh in res.shifts])
     return sorted(rows, key=lambda r: (names.index(r.scenario), r.kind != "launch"))
-
-
-def driver_pedal(trace: Trace) -> np.ndarray:
-    """The driver's pedal: in closed loop beside the engine's filtered one (``in/pedal``)."""
-    return trace["driver/pedal"] if "driver/pedal" in trace else trace["in/pedal"]
 
 
 def launch_rows(name: str, trace: Trace, shift_commands: list[float]) -> list[ShiftRow]:
@@ -114,7 +106,8 @@ def launch_rows(name: str, trace: Trace, shift_commands: list[float]) -> list[Sh
 
 def summarise(rows: list[ShiftRow]) -> dict[str, KindSummary]:
     out: dict[str, KindSummary] = {}
-    for kind, (window, jerk_max) in TARGETS.items():
+    for kind in KINDS:
+        window, jerk_max = targets(kind)
         sel = [r for r in rows if r.kind == kind]
         if not sel:
             continue

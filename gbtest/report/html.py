@@ -114,10 +114,10 @@ def _kpi_table(entry: Entry) -> str:
     cols = ("t_command", "shift_s", "reaction_s", "slip_s", "peak_jerk", "accel_p2p",
             "torque_hole", "lockup_overshoot", "flare_rpm", "tie_up_s", "excess_tie_up_s",
             "lockin_jerk")  # fmt: skip
-    head = "".join(f"<th>{c}</th>" for c in ("shift", *cols, "peak bar", "slip energy J"))
+    head = "".join(f"<th>{c}</th>" for c in ("shift", "kind", *cols, "peak bar", "slip energy J"))
     rows = []
     for s in shifts:
-        cells = [f"{s['frm']}→{s['to']}"]
+        cells = [f"{s['frm']}→{s['to']}", str(s.get("kind", ""))]
         cells += ["–" if s.get(c) is None else f"{s[c]:.3g}" for c in cols]
         cells.append(", ".join(f"{k} {v:.3g}" for k, v in s.get("oncoming_peak_bar", {}).items()))
         cells.append(", ".join(f"{k} {v:.4g}" for k, v in s.get("slip_energy_j", {}).items()))

@@ -33,6 +33,7 @@ from gbtest.scoring.expectations import (
 )
 from gbtest.scoring.golden import GoldenScore
 from gbtest.scoring.kpis import shift_kpis
+from gbtest.scoring.shift_limits import check_shift_limits
 from gbtest.trace import Trace
 
 # solver and timing numbers of a run, and the digest of its trace
@@ -170,7 +171,10 @@ def run_scenario(
         events = mode_events(trace, net)
     seq = sequence(trace["gear/actual"], trace["t"])
     failures = check_expectations(sc, trace, seq, events, net)
-    shifts = [k.as_dict() for k in shift_kpis(trace, net)]
+    kpis = shift_kpis(trace, net)
+    if sc.expect.shift_limits:
+        failures += check_shift_limits(kpis)
+    shifts = [k.as_dict() for k in kpis]
     if sc.xfail:
         verdict = "xfail" if failures else "fail"
         if not failures:

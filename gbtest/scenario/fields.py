@@ -285,6 +285,7 @@ def expect_table(duration: float) -> Table:
             ),
             "no_shift_in_emergency": optional(Flag(), False),
             "no_tie_up": optional(Flag(), False),
+            "shift_limits": optional(Flag(), False),
         },
         partial=True,
     )

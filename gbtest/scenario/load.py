@@ -383,6 +383,7 @@ def _expectations(raw: object, duration: float, controller: str, errs: Errors) -
         emergency=_emergency(ex.get("emergency")),
         no_shift_in_emergency=ex.get("no_shift_in_emergency", False),
         no_tie_up=ex.get("no_tie_up", False),
+        shift_limits=ex.get("shift_limits", False),
     )
 
 

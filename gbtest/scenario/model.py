@@ -103,6 +103,8 @@ class Expectations:
     emergency: EmergencyExpectation | None = None
     no_shift_in_emergency: bool = False
     no_tie_up: bool = False
+    # every shift within the limits of its type (reference/scoring.toml [shift_limits])
+    shift_limits: bool = False
 
 
 @dataclass

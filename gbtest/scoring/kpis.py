@@ -39,6 +39,9 @@ DEFINITIONS = {
     "synchronisation, bar",
     "slip_energy_j": "per element: integral of |torque x slip speed|, J",
     "peak_slip_power_w": "per element: largest |torque x slip speed|, W",
+    "pedal": "the driver's pedal as the shift was commanded, 0..1",
+    "kind": "the shift's type, by its gears and that pedal ([shift_types] of "
+    "reference/scoring.toml): up_part, up_full, up_off (a lift-off or coast upshift), down",
 }
 
 
@@ -62,6 +65,8 @@ class ShiftKpis:
     oncoming_peak_bar: dict[str, float] = field(default_factory=dict)
     slip_energy_j: dict[str, float] = field(default_factory=dict)
     peak_slip_power_w: dict[str, float] = field(default_factory=dict)
+    pedal: float = 0.0
+    kind: str = ""
 
     def as_dict(self) -> Json:
         return asdict(self)
@@ -84,6 +89,25 @@ def _fraction_time(
     return float(t[hit[0]]) if len(hit) else None
 
 
+def shift_kind(frm: str, to: str, pedal: float) -> str:
+    """A shift's type for its limits: by its gears and the driver's pedal at the command."""
+    if not (frm.isdigit() and to.isdigit()):
+        return "garage"
+    if int(to) < int(frm):
+        return "down"
+    types = settings()["shift_types"]
+    if pedal <= types["off_pedal"]:
+        return "up_off"
+    return "up_full" if pedal >= types["full_pedal"] else "up_part"
+
+
+def driver_pedal(trace: dict[str, np.ndarray]) -> np.ndarray:
+    """The driver's pedal: in closed loop beside the engine's filtered one (``in/pedal``)."""
+    if "driver/pedal" in trace:
+        return trace["driver/pedal"]
+    return trace.get("in/pedal", np.zeros_like(trace["t"]))
+
+
 def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
     """The KPIs of every completed shift between driving gears (garage shifts left out)."""
     gb = gearbox_of(net)
@@ -104,6 +128,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
         ratio = np.where(np.abs(w_out) > 1.0, w_in / w_out, np.nan)
     out: list[ShiftKpis] = []
     forward = sorted((g for g in gb.gears if g.isdigit()), key=int)
+    pedal = driver_pedal(trace)
     for frm in forward:
         for to in forward:
             if abs(int(frm) - int(to)) != 1:
@@ -156,6 +181,8 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                         energy, peak,
                     )
                 )  # fmt: skip
+                at = float(pedal[min(int(np.searchsorted(t, t0)), len(t) - 1)])
+                out[-1].pedal, out[-1].kind = at, shift_kind(frm, to, at)
     return sorted(out, key=lambda k: k.t_command)
 
 

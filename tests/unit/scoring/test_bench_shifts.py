@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from gbtest.bench.shifts import ShiftRow, _kind, launch_rows, shift_table, summarise
+from gbtest.bench.shifts import ShiftRow, launch_rows, shift_table, summarise
 from gbtest.hydraulics.actuation import SELECTOR_CODE
+from gbtest.scoring.kpis import shift_kind
 
 
 def test_the_kind_of_a_shift_follows_its_gears_and_the_pedal() -> None:
-    assert _kind("1", "2", 0.3) == "up_part"
-    assert _kind("2", "3", 0.9) == "up_full"
-    assert _kind("4", "3", 1.0) == "down"
-    assert _kind("N", "1", 0.0) == "garage"
+    assert shift_kind("1", "2", 0.3) == "up_part"
+    assert shift_kind("2", "3", 0.9) == "up_full"
+    assert shift_kind("4", "5", 0.0) == "up_off"  # a lift-off upshift
+    assert shift_kind("4", "3", 1.0) == "down"
+    assert shift_kind("N", "1", 0.0) == "garage"
 
 
 def test_a_kinds_summary_is_the_range_of_its_rows() -> None:

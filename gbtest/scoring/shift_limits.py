@@ -1,0 +1,83 @@
+"""Limits per shift type (``[shift_limits]`` of ``reference/scoring.toml``): each shift's
+KPIs against the limits of its type, for a scenario with ``shift_limits = true``."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+
+from gbtest.errors import InputError
+from gbtest.paths import reference_file
+from gbtest.scoring.expectations import settings
+from gbtest.scoring.kpis import ShiftKpis
+
+# the KPIs a limit may name: the numbers of a shift's KPIs
+LIMITED = tuple(
+    f.name
+    for f in dataclasses.fields(ShiftKpis)
+    if f.type in ("float", "float | None") and f.name not in ("t_command", "pedal")
+)
+
+
+@dataclass(frozen=True)
+class Limit:
+    kpi: str
+    lo: float | None
+    hi: float
+
+    def check(self, value: float | None) -> str | None:
+        """The failure of one value, or None."""
+        if value is None:
+            return None
+        if value > self.hi:
+            return f"{self.kpi} = {value:.3g} exceeds {self.hi:g}"
+        if self.lo is not None and value < self.lo:
+            return f"{self.kpi} = {value:.3g} is below {self.lo:g}"
+        return None
+
+
+@cache
+def shift_limits() -> dict[str, tuple[Limit, ...]]:
+    """The limits of each shift type, as the scoring file gives them (checked)."""
+    return parse_limits(settings().get("shift_limits", {}), str(reference_file("scoring.toml")))
+
+
+def parse_limits(raw: dict[str, dict[str, object]], file: str) -> dict[str, tuple[Limit, ...]]:
+    """``[shift_limits]``: per type, KPI = most or [min, max]."""
+    out: dict[str, tuple[Limit, ...]] = {}
+    for kind, table in raw.items():
+        limits = []
+        for kpi, v in table.items():
+            where = f"shift_limits.{kind}.{kpi}"
+            if kpi not in LIMITED:
+                raise InputError(
+                    file, where, f"expected one of the shift KPIs {', '.join(LIMITED)}"
+                )
+            if isinstance(v, int | float) and not isinstance(v, bool):
+                limits.append(Limit(kpi, None, float(v)))
+            elif (
+                isinstance(v, list)
+                and len(v) == 2
+                and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+                and v[0] <= v[1]
+            ):
+                limits.append(Limit(kpi, float(v[0]), float(v[1])))
+            else:
+                raise InputError(file, where, "expected a number (the most) or [min, max]")
+        out[kind] = tuple(limits)
+    return out
+
+
+def check_shift_limits(kpis: Sequence[ShiftKpis]) -> list[str]:
+    """One failure per shift and KPI beyond its type's limit."""
+    table = shift_limits()
+    out = []
+    for k in kpis:
+        for lim in table.get(k.kind, ()):
+            bad = lim.check(getattr(k, lim.kpi))
+            if bad is not None:
+                out.append(f"shift {k.frm}->{k.to} at {k.t_command:.2f} s ({k.kind}): {bad} "
+                           f"(shift_limits.{k.kind} of reference/scoring.toml)")  # fmt: skip
+    return out
