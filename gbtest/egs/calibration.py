@@ -84,11 +84,39 @@ class Calibration:
     garage: dict[str, Garage]  # lever position (R, D) -> its garage shift
     limp_home_gear: str  # the gear the hydraulics hold in D with every solenoid off
     freewheel: Freewheel | None = None
+    adaptation: Adaptation | None = None
 
     @property
     def forward(self) -> list[str]:
         """The forward gears, lowest first."""
         return sorted((g for g in self.ratio if g.isdigit()), key=int)
+
+
+@dataclass
+class Adaptation:
+    """Fill adaptation (docs/hydraulics.md §2.5): after each power-on upshift the EGS moves the
+    on-coming element's fast-fill time by ``step_s`` (flare: longer; a speed change that began
+    early, a tie-up: shorter), within ``max_s``, per oil-temperature band."""
+
+    learn: bool
+    flare_rpm: float  # rpm above the old gear's speed in the torque phase: underfilled
+    early_share: float  # the speed change began before this share of the torque phase
+    step_s: float
+    max_s: float
+    bands: dict[str, float]  # band -> its lowest oil temperature, °C
+    fast_fill_s: dict[str, dict[str, float]]  # element -> band -> learned offset, s
+
+    def band(self, oil_c: float) -> str:
+        """The band of this oil temperature (below every band's edge: the lowest)."""
+        edges = sorted(self.bands.items(), key=lambda kv: kv[1])
+        name = edges[0][0]
+        for b, lo in edges:
+            if oil_c >= lo:
+                name = b
+        return name
+
+    def offset(self, element: str, oil_c: float) -> float:
+        return self.fast_fill_s.get(element, {}).get(self.band(oil_c), 0.0)
 
 
 NUMBER = Number(finite=False)
@@ -101,6 +129,7 @@ PHASE_KEYS = (
     "inertia_j_kgm2", "inertia_start_rpm", "garage_torque_nm", "launch_s", "launch_max_rpm",
 )  # fmt: skip
 NUMBERS = Table(rest=NUMBER, what="a table of numbers")
+ADAPT_KEYS = ("learn", "flare_rpm", "early_share", "step_s", "max_s")
 SPEEDS = ListOf(NUMBER, "a list of output speeds (rpm), one per pedal position")
 
 
@@ -189,6 +218,16 @@ CALIBRATION = Table(
         "freewheel": optional(
             Table({"element": Field(Text("an element")), "gear": Field(Text("a gear"))})
         ),
+        "adaptation": optional(
+            Table(
+                {
+                    **{k: Field(NUMBER) for k in ADAPT_KEYS},
+                    "bands": Field(NUMBERS),
+                    "fast_fill_s": Field(Table(rest=NUMBERS)),
+                },
+                what="the fill adaptation",
+            )
+        ),
     },
     unknown="unknown table",
 )
@@ -260,6 +299,7 @@ def _build(data: Doc, file: str) -> Calibration:
         garage={k: Garage(**v) for k, v in cal["garage"].items()},
         limp_home_gear=cal["limp_home"]["gear"],
         freewheel=Freewheel(**cal["freewheel"]) if cal.get("freewheel") else None,
+        adaptation=_adaptation(cal.get("adaptation")),
     )
     _check_gears(out, file)
     return out
@@ -308,6 +348,15 @@ def check_controller(cal: Calibration, actuators: Actuators, eds: list[str]) -> 
     for key, of in cal.eds_of.items():
         if of.eds not in eds:
             raise fail(cal.file, f"hardware.eds.{key}.eds", f"expected one of {', '.join(eds)}")
+
+
+def _adaptation(a: Checked | None) -> Adaptation | None:
+    if not a:
+        return None
+    return Adaptation(
+        bool(a["learn"]), a["flare_rpm"], a["early_share"], a["step_s"], a["max_s"],
+        dict(a["bands"]), {k: dict(v) for k, v in a["fast_fill_s"].items()},
+    )  # fmt: skip
 
 
 def _merge(base: Doc, new: Doc, where: str, file: str, replaced: dict[str, object]) -> None:

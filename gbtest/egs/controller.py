@@ -13,11 +13,13 @@ pressure, lock-up open, the calibration's ``[limp_home]`` gear held by the hydra
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 from gbtest.egs.calibration import RPM, Calibration
 
 NONE, FAST_FILL, LOW_FILL, TORQUE, INERTIA, END = 0, 1, 2, 3, 4, 5
+ADAPT_CYCLES = 2  # what the fill adaptation learns from is seen this many cycles in a row
 
 
 @dataclass
@@ -68,6 +70,15 @@ class Shift:
     p_start: float = 0.0  # the on-coming pressure as the inertia phase began
     p_release: float = 0.0  # the off-going pressure the torque phase ramps out from
     departed: bool = False  # the turbine has left the old gear's speed (the speed change began)
+    # for the fill adaptation: how far through the torque phase the speed change began (1:
+    # not in it), whether the turbine ran up above the old gear's speed in it, or was pulled
+    # below it while the on-coming still filled; consecutive cycles of each
+    x_departed: float = 1.0
+    flared: bool = False
+    bit_early: bool = False
+    dep_n: int = 0
+    flare_n: int = 0
+    bite_n: int = 0
     synced_cycles: int = 0
     # a power-on upshift's inertia phase: the slip it started from (rad/s), its planned
     # duration (s) and the speed controller's integral (rad/s·s)
@@ -83,6 +94,8 @@ class EgsController:
 
     def __init__(self, cal: Calibration) -> None:
         self.cal = cal
+        # its own copy: what one run learns stays in that run (and its summary)
+        self.adaptation = copy.deepcopy(cal.adaptation)
         self.gear = "N"
         self.shift: Shift | None = None
         self.emergency = False
@@ -94,6 +107,8 @@ class EgsController:
         # a launch: armed while the car stands with the pedal up, the instant it began
         self.launch_armed = False
         self.launch_at: float | None = None
+        # what the fill adaptation changed, shift by shift (summary.json)
+        self.adapted: list[dict[str, object]] = []
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -230,9 +245,17 @@ class EgsController:
         p: dict[str, float] = {}
         if sh.phase in (FAST_FILL, LOW_FILL):
             sh.p_off = full  # the off-going element holds the old gear until the torque phase
+            if sh.kind == "up" and sh.frm.isdigit() and self.adaptation is not None:
+                # the turbine pulled below the old gear's speed while the on-coming still
+                # fills: it bit early, against the off-going (overfilled: a tie-up)
+                left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
+                sh.bite_n = sh.bite_n + 1 if left > self.adaptation.flare_rpm * RPM else 0
+                sh.bit_early = sh.bit_early or sh.bite_n >= ADAPT_CYCLES
         fill = cal.fill.get(sh.on) if sh.on else None
         # cold oil fills the cylinder more slowly: the fast fill lasts longer
         fast_s = fill.fast_s * cal.fill_factor(s.oil_temp) if fill else 0.0
+        if fill and sh.on and self.adaptation is not None:
+            fast_s = max(fast_s + self.adaptation.offset(sh.on, s.oil_temp), 0.0)
         t_fill = (fast_s + fill.low_s) if fill else 0.0
         if sh.phase == FAST_FILL and fill and t < fast_s:
             sh.p_on = fill.fast_bar
@@ -267,6 +290,16 @@ class EgsController:
             # torque is reduced instead.
             left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
             sh.departed = sh.departed or left > ph["inertia_start_rpm"] * RPM
+            if self.adaptation is not None:
+                # what the adaptation learns from, each seen for ADAPT_CYCLES in a row (one
+                # noisy reading is not a flare): the turbine left the old gear's speed, and
+                # when; or it ran up above it (the on-coming did not yet hold)
+                flare = self.adaptation.flare_rpm * RPM
+                sh.dep_n = sh.dep_n + 1 if left > ph["inertia_start_rpm"] * RPM else 0
+                if sh.dep_n == ADAPT_CYCLES and sh.x_departed >= 1.0:
+                    sh.x_departed = x
+                sh.flare_n = sh.flare_n + 1 if -left > flare else 0
+                sh.flared = sh.flared or sh.flare_n >= ADAPT_CYCLES
             if x >= 1.0 or (sh.on and sh.kind == "up" and sh.departed):
                 sh.phase, sh.t_phase = INERTIA, now
             elif sh.kind == "garage" and self._synced(s):
@@ -289,6 +322,7 @@ class EgsController:
             x = min((now - sh.t_phase) / ph["end_phase_s"], 1.0)
             sh.p_on = sh.p_on + x * (full - sh.p_on) if sh.on else 0.0
             if x >= 1.0:
+                self._adapt(now, s)
                 self.gear, self.shift = sh.to, None
         if self.shift is not None and t > ph["shift_timeout_s"] + ph["garage_ramp_s"]:
             self.gear, self.shift = sh.to, None  # give up waiting: the gear is taken as reached
@@ -319,6 +353,29 @@ class EgsController:
             return full
         torque = max(s.engine_torque, ph["min_torque_nm"]) * cal.shares[key] * ph["torque_margin"]
         return min(cal.spring_bar[sh.off] + torque / cal.nm_per_bar[sh.off], full)
+
+    def _adapt(self, now: float, s: Sensors) -> None:
+        """After a power-on upshift: a flare in its torque phase lengthens the on-coming
+        element's fast fill (for this oil's band), a speed change that began early in it
+        shortens the fill, each by the step, within the limit (docs/hydraulics.md §2.5)."""
+        sh, a = self.shift, self.adaptation
+        assert sh is not None
+        if a is None or not a.learn or sh.kind != "up" or sh.on is None:
+            return
+        if sh.on not in self.cal.fill or sh.on not in a.fast_fill_s:
+            return
+        early = sh.bit_early or sh.x_departed < a.early_share
+        if not (sh.flared or early):
+            return
+        band = a.band(s.oil_temp)
+        old = a.fast_fill_s[sh.on].get(band, 0.0)
+        step = a.step_s if sh.flared else -a.step_s
+        new = min(max(old + step, -a.max_s), a.max_s)
+        a.fast_fill_s[sh.on][band] = new
+        self.adapted.append(
+            {"t": round(now, 3), "shift": f"{sh.frm}-{sh.to}", "element": sh.on, "band": band,
+             "why": "flare" if sh.flared else "early", "fast_fill_s": round(new, 4)}
+        )  # fmt: skip
 
     def stalled(self, now: float) -> bool:
         """A power-on upshift whose speed change has not begun ``watchdog.shift_start_s``

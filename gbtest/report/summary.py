@@ -130,6 +130,7 @@ class SummaryWriter:
                 "can_log": str(r.can_log.relative_to(self.out)) if r.can_log else None,
                 "against": r.against,
                 "realtime": r.realtime,
+                "adaptation": r.adaptation,
                 **(extra or {}),
             },
         )

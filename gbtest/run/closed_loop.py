@@ -223,6 +223,14 @@ class ClosedLoop:
             values |= self._cycle(0, 0.0)
         return values
 
+    def adaptation(self) -> dict[str, object] | None:
+        """The virtual EGS's fill adaptation after the run (None: another controller, or a
+        calibration without one)."""
+        if self.egs is None or self.egs.ctrl.adaptation is None:
+            return None
+        a = self.egs.ctrl.adaptation
+        return {"fast_fill_s": a.fast_fill_s, "changes": self.egs.ctrl.adapted}
+
     def run(self, duration: float, realtime: bool = False) -> Trace:
         """Lock-step (as fast as possible, deterministic) or paced to the wall clock."""
         if realtime or self.controller == "hardware":

@@ -63,6 +63,9 @@ class ScenarioResult:
     against: GoldenScore | None = None  # deviations from the golden trace
     # a paced run's (hardware or --realtime): deadline statistics, frames the bus did not take
     realtime: dict[str, float] | None = None
+    # the virtual EGS's fill adaptation: what it learned (as [calibration.adaptation.fast_fill_s]
+    # takes it) and each change, shift by shift
+    adaptation: Entry | None = None
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -143,6 +146,7 @@ def run_scenario(
     controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
     realtime: dict[str, float] | None = None
+    adaptation: Entry | None = None
     can_messages: list[can.Message] = []
     seed = loop.seed if loop.seed is not None else sc.seed
     if model == "drivetrain":
@@ -166,6 +170,7 @@ def run_scenario(
             stats["can_frames_delayed"] = closed.fault_bus.delayed
         emergency = emergency_entry(trace)
         can_messages = closed.recorder.messages
+        adaptation = closed.adaptation()
     else:
         trace, net, stats = _run_open_loop(sc, model, seed)
         events = mode_events(trace, net)
@@ -197,4 +202,5 @@ def run_scenario(
         seed=seed,
         controller=controller,
         realtime=realtime,
+        adaptation=adaptation,
     )

@@ -133,3 +133,14 @@ def test_a_drive_away_lets_the_engine_torque_go_along_a_ramp(cal: Calibration) -
     ctrl2.step(0.0, s2)
     s2.driver_torque = 400.0
     assert not ctrl2.step(CYCLE, s2).torque_request
+
+
+def test_the_adaptation_learns_per_oil_temperature_band(cal: Calibration) -> None:
+    a = cal.adaptation
+    assert a is not None and a.learn
+    assert [a.band(t) for t in (-50.0, 10.0, 39.9, 40.0, 85.0)] == [
+        "cold", "cool", "cool", "warm", "hot"
+    ]  # fmt: skip
+    assert all(v == 0.0 for bands in a.fast_fill_s.values() for v in bands.values())
+    ctrl = EgsController(cal)
+    assert ctrl.adaptation is not a  # each run learns on its own copy
