@@ -86,6 +86,7 @@ class Shift:
     plan_s: float = 0.0
     integral: float = 0.0
     x_plan: float = 0.0  # how far through its plan (0..1)
+    inertia_nm: float = 0.0  # the torque its planned deceleration takes now (N·m at the input)
     t_end: float = 0.0  # when the end phase began
 
 
@@ -379,13 +380,19 @@ class EgsController:
 
     def stalled(self, now: float) -> bool:
         """A power-on upshift whose speed change has not begun ``watchdog.shift_start_s``
-        after its torque phase ended, the on-coming element at its torque pressure: the
-        element does not take the torque (it slips, or the turbine speed read is wrong). An
-        impermissible shift, for the watchdog (docs/hydraulics.md §2.6)."""
+        after its torque phase ended, the on-coming element at its torque pressure (the
+        element does not take the torque: it slips, or the turbine speed read is wrong), or
+        has not synchronised ``watchdog.shift_sync_s`` after its planned inertia phase (an
+        element of the new gear does not hold). An impermissible shift, for the watchdog
+        (docs/hydraulics.md §2.6)."""
         sh = self.shift
-        if sh is None or sh.kind != "up" or sh.on is None or sh.departed:
+        if sh is None or sh.kind != "up" or sh.on is None or sh.phase != INERTIA:
             return False
-        return sh.phase == INERTIA and now - sh.t_phase > self.cal.watchdog["shift_start_s"]
+        wd, elapsed = self.cal.watchdog, now - sh.t_phase
+        if not sh.departed:
+            return elapsed > wd["shift_start_s"]
+        # begun, but not synchronised long after its plan: the new gear does not hold
+        return sh.plan_s > 0.0 and elapsed > sh.plan_s + wd["shift_sync_s"]
 
     def _synced(self, s: Sensors) -> bool:
         """The turbine has run at the new gear's speed for two cycles."""
@@ -418,6 +425,7 @@ class EgsController:
         sh.x_plan = x
         planned = sh.slip0 * (1.0 - x * x * (3.0 - 2.0 * x))
         decel = sh.slip0 * 6.0 * x * (1.0 - x) / sh.plan_s  # rad/s², the plan's
+        sh.inertia_nm = ph["inertia_j_kgm2"] * decel  # N·m the plan's deceleration takes
         error = slip - planned  # rad/s the turbine is above its plan
         sh.integral = min(max(sh.integral + error * cal.cycle_s, -5.0), 5.0)  # anti-windup
         share = cal.shares.get(f"{sh.frm}-{sh.to}", 1.0)
@@ -487,17 +495,19 @@ class EgsController:
             cmd.torque_request = True
             cmd.torque_limit = cal.phases["garage_torque_nm"]
         elif sh is not None and sh.kind == "up" and sh.phase == INERTIA:
-            # The reduction follows the planned deceleration: none as the speed change
-            # begins, the most halfway, none again at synchronisation, so that the engine's
-            # torque comes back while the turbine's inertia torque goes (no step either way).
+            # The reduction is the torque the planned deceleration takes (J·α, up to
+            # torque_reduction of the driver's): the on-coming element then carries its
+            # static share throughout, and the car's acceleration stays level. It is none as
+            # the speed change begins and none at synchronisation, so nothing steps.
+            driver = max(s.driver_torque, 0.0)
+            most = cal.phases["torque_reduction"]
             if sh.on is not None and sh.plan_s > 0.0:
-                shape = 4.0 * sh.x_plan * (1.0 - sh.x_plan)
+                cut = min(sh.inertia_nm / driver, most) if driver > 0.0 else 0.0
             else:  # a freewheel's shift has no plan: the reduction over the whole phase
-                shape = 1.0
-            if shape > 0.0:
+                cut = most
+            if cut > 0.0:
                 cmd.torque_request = True
-                cut = cal.phases["torque_reduction"] * shape
-                cmd.torque_limit = (1.0 - cut) * max(s.driver_torque, 0.0)
+                cmd.torque_limit = (1.0 - cut) * driver
         return cmd
 
     def _launch(self, now: float, s: Sensors, cmd: Commands) -> None:

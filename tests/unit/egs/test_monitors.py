@@ -22,9 +22,12 @@ def cal() -> Calibration:
     return load_calibration(reference_file("egs", "calibration.toml"))
 
 
-def _upshift(cal: Calibration, departs: bool) -> tuple[EgsController, float | None]:
+def _upshift(
+    cal: Calibration, departs: bool, syncs: bool = False
+) -> tuple[EgsController, float | None]:
     """A full-pedal 1-2 stepped for 1.5 s; the turbine leaves the old gear's speed in the
-    torque phase or never. The first instant the controller calls the shift stalled."""
+    torque phase or never, and reaches the new gear's 0.2 s into the inertia phase or never.
+    The first instant the controller calls the shift stalled."""
     ctrl = EgsController(cal)
     ctrl.gear, ctrl.last_selector, ctrl.awake = "1", "D", True
     w_out = cal.up["1-2"](0.9) + 50 * RPM
@@ -35,6 +38,8 @@ def _upshift(cal: Calibration, departs: bool) -> tuple[EgsController, float | No
         sh = ctrl.shift
         if departs and sh is not None and sh.phase == TORQUE and now - sh.t_phase > 0.1:
             s.turbine_speed = cal.ratio["1"] * w_out - 60 * RPM
+        if syncs and sh is not None and sh.phase == INERTIA and now - sh.t_phase > 0.2:
+            s.turbine_speed = cal.ratio["2"] * w_out
         ctrl.step(now, s)
         if ctrl.stalled(now):
             return ctrl, now
@@ -47,8 +52,14 @@ def test_an_upshift_that_does_not_begin_is_a_stalled_shift(cal: Calibration) -> 
     assert at is not None and sh is not None and sh.phase == INERTIA
     # the torque phase's timer ended it, and the watchdog's time has passed since
     assert at - sh.t_phase == pytest.approx(cal.watchdog["shift_start_s"], abs=1.5 * CYCLE)
-    _, never = _upshift(cal, departs=True)
+    _, never = _upshift(cal, departs=True, syncs=True)
     assert never is None
+    # begun but never synchronised: stalled once the plan and the watchdog's time have passed
+    ctrl, late = _upshift(cal, departs=True, syncs=False)
+    sh = ctrl.shift
+    assert late is not None and sh is not None and sh.departed
+    wait = sh.plan_s + cal.watchdog["shift_sync_s"]
+    assert late - sh.t_phase == pytest.approx(wait, abs=1.5 * CYCLE)
 
 
 def _node(cal: Calibration) -> VirtualEgs:

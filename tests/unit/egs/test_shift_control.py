@@ -59,26 +59,32 @@ def test_the_inertia_phase_begins_when_the_turbine_falls_below_the_old_gear(
     assert sh.p_start < sh.p_torque
 
 
-def test_the_torque_reduction_follows_the_planned_deceleration(cal: Calibration) -> None:
-    """No cut as the speed change begins, the most halfway, none at the plan's end: the
-    engine's torque never steps."""
+def test_the_torque_reduction_is_the_torque_the_planned_deceleration_takes(
+    cal: Calibration,
+) -> None:
+    """J·α of the plan, up to torque_reduction of the driver's: none as the speed change
+    begins and none at the plan's end, and the engine's torque never steps."""
     ctrl, s, now = _upshift_to_torque_phase(cal)
     s.turbine_speed -= 40 * RPM  # the speed change has begun
     sh = ctrl.shift
     assert sh is not None
-    limits = []
+    driver, most = s.driver_torque, cal.phases["torque_reduction"]
+    j = cal.phases["inertia_j_kgm2"]
+    limits, expected = [], []
     while sh.phase != INERTIA or sh.x_plan < 1.0:
         cmd = ctrl.step(now, s)
         now += CYCLE
         if sh.phase == INERTIA:
-            limits.append(cmd.torque_limit if cmd.torque_request else s.driver_torque)
+            x = sh.x_plan
+            decel = sh.slip0 * 6.0 * x * (1.0 - x) / sh.plan_s
+            expected.append(driver * (1.0 - min(j * decel / driver, most)))
+            limits.append(cmd.torque_limit if cmd.torque_request else driver)
         assert now < 3.0
-    cut = cal.phases["torque_reduction"] * s.driver_torque
-    assert limits[0] == pytest.approx(s.driver_torque, abs=0.02 * cut)
-    assert limits[-1] == pytest.approx(s.driver_torque, abs=0.02 * cut)
-    assert min(limits) == pytest.approx(s.driver_torque - cut, rel=0.01)
+    assert limits == pytest.approx(expected, abs=1e-9)
+    assert limits[0] == pytest.approx(driver) and limits[-1] == pytest.approx(driver)
+    assert min(limits) == pytest.approx((1.0 - most) * driver)  # a full-load 1-2: the most
     steps = [abs(b - a) for a, b in itertools.pairwise(limits)]
-    assert max(steps) < 0.1 * cut  # the plan has about 40 cycles: no step of the limit
+    assert max(steps) < 0.08 * driver  # the old fixed cut stepped by 30 % in one cycle
 
 
 def test_a_garage_shift_waits_until_its_element_holds(cal: Calibration) -> None:
