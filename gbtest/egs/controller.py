@@ -22,6 +22,11 @@ NONE, FAST_FILL, LOW_FILL, TORQUE, INERTIA, END = 0, 1, 2, 3, 4, 5
 ADAPT_CYCLES = 2  # what the fill adaptation learns from is seen this many cycles in a row
 
 
+def smoothstep(x: float) -> float:
+    """3x² − 2x³ on 0..1: from 0 to 1 with no slope at either end."""
+    return x * x * (3.0 - 2.0 * x)
+
+
 @dataclass
 class Sensors:
     """What the EGS reads from its frames (SI)."""
@@ -88,6 +93,12 @@ class Shift:
     x_plan: float = 0.0  # how far through its plan (0..1)
     inertia_nm: float = 0.0  # the torque its planned deceleration takes now (N·m at the input)
     t_end: float = 0.0  # when the end phase began
+
+
+def _limit_torque(cmd: Commands, limit_nm: float) -> None:
+    """Ask the engine for at most this torque (the lowest of the limits asked for)."""
+    cmd.torque_limit = min(cmd.torque_limit, limit_nm) if cmd.torque_request else limit_nm
+    cmd.torque_request = True
 
 
 class EgsController:
@@ -249,7 +260,7 @@ class EgsController:
             if sh.kind == "up" and sh.frm.isdigit() and self.adaptation is not None:
                 # the turbine pulled below the old gear's speed while the on-coming still
                 # fills: it bit early, against the off-going (overfilled: a tie-up)
-                left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
+                left = self._below_old_gear(s)
                 sh.bite_n = sh.bite_n + 1 if left > self.adaptation.flare_rpm * RPM else 0
                 sh.bit_early = sh.bit_early or sh.bite_n >= ADAPT_CYCLES
         fill = cal.fill.get(sh.on) if sh.on else None
@@ -289,7 +300,7 @@ class EgsController:
             # on-coming pressure then stops rising (it sets the output torque of the inertia
             # phase, and every bar more is a step in the car's acceleration) and the engine
             # torque is reduced instead.
-            left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
+            left = self._below_old_gear(s)
             sh.departed = sh.departed or left > ph["inertia_start_rpm"] * RPM
             if self.adaptation is not None:
                 # what the adaptation learns from, each seen for ADAPT_CYCLES in a row (one
@@ -308,8 +319,7 @@ class EgsController:
         if sh.phase == INERTIA:
             sh.p_off = 0.0
             slip = s.turbine_speed - cal.ratio[sh.to] * s.output_speed
-            left = cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
-            sh.departed = sh.departed or left > ph["inertia_start_rpm"] * RPM
+            sh.departed = sh.departed or self._below_old_gear(s) > ph["inertia_start_rpm"] * RPM
             if sh.on and sh.kind == "up":
                 sh.p_on = self._inertia_pressure(now, s, slip)
             elif sh.on:
@@ -394,6 +404,12 @@ class EgsController:
         # begun, but not synchronised long after its plan: the new gear does not hold
         return sh.plan_s > 0.0 and elapsed > sh.plan_s + wd["shift_sync_s"]
 
+    def _below_old_gear(self, s: Sensors) -> float:
+        """How far the turbine runs below the old gear's speed, rad/s (< 0: above it)."""
+        sh = self.shift
+        assert sh is not None
+        return self.cal.ratio[sh.frm] * s.output_speed - s.turbine_speed
+
     def _synced(self, s: Sensors) -> bool:
         """The turbine has run at the new gear's speed for two cycles."""
         sh, cal = self.shift, self.cal
@@ -423,7 +439,7 @@ class EgsController:
         elapsed = now - sh.t_phase
         x = min(elapsed / sh.plan_s, 1.0)
         sh.x_plan = x
-        planned = sh.slip0 * (1.0 - x * x * (3.0 - 2.0 * x))
+        planned = sh.slip0 * (1.0 - smoothstep(x))
         decel = sh.slip0 * 6.0 * x * (1.0 - x) / sh.plan_s  # rad/s², the plan's
         sh.inertia_nm = ph["inertia_j_kgm2"] * decel  # N·m the plan's deceleration takes
         error = slip - planned  # rad/s the turbine is above its plan
@@ -492,8 +508,7 @@ class EgsController:
         if sh is not None and sh.kind == "garage" and sh.phase != END:
             # The engine is held near idle torque until the element holds: a pedal pressed
             # during the engagement cannot make it grab (then the drive-away lets it go).
-            cmd.torque_request = True
-            cmd.torque_limit = cal.phases["garage_torque_nm"]
+            _limit_torque(cmd, cal.phases["garage_torque_nm"])
         elif sh is not None and sh.kind == "up" and sh.phase == INERTIA:
             # The reduction is the torque the planned deceleration takes (J·α, up to
             # torque_reduction of the driver's): the on-coming element then carries its
@@ -506,8 +521,7 @@ class EgsController:
             else:  # a freewheel's shift has no plan: the reduction over the whole phase
                 cut = most
             if cut > 0.0:
-                cmd.torque_request = True
-                cmd.torque_limit = (1.0 - cut) * driver
+                _limit_torque(cmd, (1.0 - cut) * driver)
         return cmd
 
     def _launch(self, now: float, s: Sensors, cmd: Commands) -> None:
@@ -534,8 +548,7 @@ class EgsController:
         if x >= 1.0:
             self.launch_at = None
             return
-        cmd.torque_request = True
-        cmd.torque_limit = garage + x * x * (3.0 - 2.0 * x) * max(s.driver_torque - garage, 0.0)
+        _limit_torque(cmd, garage + smoothstep(x) * max(s.driver_torque - garage, 0.0))
 
     def _emergency(self, s: Sensors) -> Commands:
         """All solenoids off: the hydraulics hold maximum line pressure and, in D, the limp-home

@@ -40,6 +40,8 @@ SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> D
 LEVER_MANUAL = 4  # DBC lever code of the manual gate
 # What the I/O unit reported to the controller (frame units: rpm, °C), faults included.
 SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
+# The driver's own pedal, beside the engine's after its controller's filter (in/pedal).
+DRIVER_TRACE = ("driver/pedal",)
 # What the controller reported on EGS_STATUS, as trace signals.
 STATUS_TRACE = {
     "egs/gear_actual": "GearActual",
@@ -182,7 +184,6 @@ class IoBus:
         self.oil_temp_c = oil_temp_c  # °C the sensor reads before the plant's first outputs
         self.engine = next(ld for ld in net.loads if isinstance(ld, Engine))
         self.pedal = PedalFilter(self.engine.tip_in_s, self.engine.tip_out_s)
-        self.driver_pedal: list[tuple[float, float]] = []  # (t, the driver's pedal)
         road = next(ld for ld in net.loads if isinstance(ld, RoadLoad))
         self.radius = road.radius
         # the wheel-speed sensors: the free-rolling front wheels turn with the body, the rear
@@ -196,7 +197,7 @@ class IoBus:
         self.answered = False  # the last receive() read an EGS_ACT_1
         self.status: list[tuple[float, ...]] = []  # (t, EGS_STATUS values..., readings...)
         self._status: dict[str, float] = {}
-        self._readings = (0.0, 0.0, oil_temp_c)
+        self._readings = (0.0, 0.0, oil_temp_c, 0.0)  # the sensors read, the driver's pedal
         self._diag_signals = codec.frame(DIAG_FRAME).signals
         self._actuator_frames = set(io.wiring.frames)
         self._answer_frame = io.wiring.frames[0]  # its arrival: the controller answers
@@ -218,7 +219,6 @@ class IoBus:
         w_e = outputs["w/engine"]
         pedal = self.driver.get("pedal")
         ped = pedal.value(now) if pedal is not None else 0.0
-        self.driver_pedal.append((now, ped))
         demand = self.pedal.update(now, ped)  # what the engine makes its torque from
         # The engine model again, not a plant output: its torque at this instant's demand
         # and the limit the controller asked for last (docs/hydraulics.md §2.4).
@@ -260,6 +260,7 @@ class IoBus:
             sensors["TurbineSpeed"],
             sensors["OutputSpeed"],
             sensors["OilTemperature"],
+            ped,
         )
         self._send(port, "ENG_1", eng, now)
         self._send(port, "CHASSIS_1", chassis, now)
@@ -314,9 +315,5 @@ class IoBus:
         status = np.array(self.status)
         idx = np.searchsorted(status[:, 0], tr["t"], side="right") - 1
         idx = np.clip(idx, 0, len(status) - 1)
-        for j, name in enumerate((*STATUS_TRACE, *SENSOR_TRACE), 1):
+        for j, name in enumerate((*STATUS_TRACE, *SENSOR_TRACE, *DRIVER_TRACE), 1):
             tr[name] = status[idx, j]
-        if self.driver_pedal:  # the driver's own pedal beside the engine's (in/pedal)
-            dp = np.array(self.driver_pedal)
-            k = np.clip(np.searchsorted(dp[:, 0], tr["t"], side="right") - 1, 0, len(dp) - 1)
-            tr["driver/pedal"] = dp[k, 1]

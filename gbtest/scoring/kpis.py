@@ -148,6 +148,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                 post = (t > t_sync + post_s[0]) & (t <= t_sync + post_s[1])
                 a_post = float(a[post].mean()) if post.any() else float(a[win][-1])
                 near_sync = (t >= t_sync - near_s[0]) & (t <= t_sync + near_s[1])
+                at = float(pedal[min(int(np.searchsorted(t, t0)), len(t) - 1)])
                 sync_rpm = r0 if int(to) > int(frm) else r1
                 flare = np.max((w_in - sync_rpm * w_out)[shift], initial=0.0) / RPM
                 energy: dict[str, float] = {}
@@ -178,11 +179,9 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                         {e: round(float(trace[f"p/{e}"][shift].max()) / 1e5, 4)
                          for e in sorted(set(gb.engaged(to)) - set(gb.engaged(frm)))
                          if f"p/{e}" in trace},
-                        energy, peak,
+                        energy, peak, at, shift_kind(frm, to, at),
                     )
                 )  # fmt: skip
-                at = float(pedal[min(int(np.searchsorted(t, t0)), len(t) - 1)])
-                out[-1].pedal, out[-1].kind = at, shift_kind(frm, to, at)
     return sorted(out, key=lambda k: k.t_command)
 
 
