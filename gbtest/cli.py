@@ -146,7 +146,7 @@ def run(
     bitrate: Bitrate = None,
     config: Annotated[
         Path | None,
-        typer.Option("--config", help="gbtest config file with a [bus] table (--bus wins)."),
+        typer.Option("--config", help="gbtest config file with a \\[bus] table (--bus wins)."),
     ] = None,
     realtime: Annotated[
         bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
@@ -157,7 +157,7 @@ def run(
         typer.Option(
             "--cluster",
             help="Run on a Dask cluster: tcp://HOST:PORT of its scheduler, or local for a "
-            'LocalCluster on this machine (needs the extra: pip install -e ".[cluster]").',
+            'LocalCluster on this machine (needs the extra: pip install -e ".\\[cluster]").',
         ),
     ] = None,
     workers: Annotated[
@@ -202,8 +202,8 @@ def run(
     """Run scenarios and sweeps, print a results table, write the reports (summary.json,
     junit.xml, report.html with a heat map per sweep, traces, CAN logs).
 
-    A scenario with a [sweep] runs as one variant per combination of the swept values; a
-    sweep file ([matrix]) crosses scenarios, faults, parameters and seeds. Each variant has
+    A scenario with a \\[sweep] runs as one variant per combination of the swept values; a
+    sweep file (\\[matrix]) crosses scenarios, faults, parameters and seeds. Each variant has
     a stable id (printed as it finishes, in summary.json): --variant ID runs it again.
 
     Exit code 0 when every scenario passed (or failed as expected), 1 when one failed,
@@ -406,10 +406,12 @@ def compare(
     """Run one scenario on both plant models and show where and by how much they differ.
 
     Per signal: RMS and maximum deviation, the time window of the largest deviation and the
-    tolerance-tube verdict; plus the dip of p_A while E fills (the load effect only the
-    acausal model shows; the cylinders are reference/scoring.toml's [compare], and a gearbox
-    without them has no dip). Writes both traces, compare.json and pA_pE.svg (the paper's
-    Figs. 13/14). SI units in JSON; bar in the table.
+    tolerance-tube verdict; plus, per model, every window where a pressure sagged below its
+    set point while an element filled (the load effect only the acausal model shows, such
+    as the paper's dip of p_A while E fills), labelled with the filling element. Writes both
+    traces, compare.json and pA_pE.svg (the paper's Figs. 13/14: the cylinders are the
+    compare table of reference/scoring.toml; a gearbox without them gets no plot). SI units in
+    JSON; bar in the table.
     """
     done = _guarded(lambda: run_comparison(reference, other, scenario, out, p_tol, time_tol))
     if as_json:
@@ -426,12 +428,10 @@ def compare(
             f"{name:<14} {d.rms / scale:>10.4g} {d.max / scale:>10.4g} {d.t_max:>8.3f}  "
             f"{win:<15} {'ok' if d.tube_ok else 'violated'} {unit}"
         )
-    for m, dip in done.result["dips"].items():
-        typer.echo(
-            f"dip of p_{dip.cylinder} while {dip.filling} fills ({m}): "
-            f"{dip.depth / 1e5:.3f} bar at {dip.t_min:.3f} s "
-            f"(fill {dip.t_start:.3f}-{dip.t_end:.3f} s)"
-        )
+    for m, sags in done.result["load_effect"].items():
+        typer.echo(f"load effect ({m}): " + ("none" if not sags else f"{len(sags)} sags"))
+        for sag in sags:
+            typer.echo(f"  {sag.describe()}")
     typer.echo(f"{', '.join(f.name for f in done.files)} in {done.out}")
 
 
@@ -469,7 +469,7 @@ def egs(
         str | None, typer.Option("--bus", help="INTERFACE:CHANNEL to serve, e.g. socketcan:vcan0.")
     ] = None,
     config: Annotated[
-        Path | None, typer.Option("--config", help="gbtest config file with a [bus] table.")
+        Path | None, typer.Option("--config", help="gbtest config file with a \\[bus] table.")
     ] = None,
     bitrate: Bitrate = None,
     duration: Annotated[
@@ -540,7 +540,7 @@ def bench_sweep_cmd(
     as_json: AsJson = False,
 ) -> None:
     """A sweep end to end in-process, with -j N and on a LocalCluster of N workers:
-    throughput, speed-ups, overhead per variant. Needs the extra: pip install -e ".[cluster]"."""
+    throughput, speed-ups, overhead per variant. Needs the extra: pip install -e ".\\[cluster]"."""
     _figures(_guarded(lambda: bench_sweep(sweep, workers, repeats)), as_json)
 
 

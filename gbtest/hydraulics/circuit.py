@@ -357,6 +357,11 @@ class Routing:
     fixed: dict[str, dict[str, str]]  # selector P/R/N -> {cylinder: channel}
     by_mvs: dict[tuple[int, ...], dict[str, str]]  # D: MV bits -> {cylinder: channel}
 
+    def table(self, selector: str, bits: tuple[int, ...]) -> dict[str, str]:
+        """{cylinder: channel} with the lever here and the shift valves switched to these
+        bits (they count only in a driving position: the manual valve feeds them there)."""
+        return self.fixed[selector] if selector in self.fixed else self.by_mvs[bits]
+
 
 @dataclass
 class Circuit:

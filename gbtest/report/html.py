@@ -125,6 +125,23 @@ def _kpi_table(entry: Entry) -> str:
     return f'<table class="kpi"><tr>{head}</tr>{"".join(rows)}</table>'
 
 
+def _load_effect_table(entry: Entry) -> str:
+    sags = entry.get("load_effect", [])
+    if not sags:
+        return ""
+    rows = "".join(
+        f"<tr><td>{html.escape(s['filling'])}</td><td>{s['window'][0]:.3f}–{s['window'][1]:.3f}"
+        f"</td><td>{html.escape(s['signal'])}</td><td>{s['depth'] / BAR:.2f}</td>"
+        f"<td>{s['t_min']:.3f}</td><td>{s['shortfall'] / BAR:.2f}</td></tr>"
+        for s in sags
+    )
+    return (
+        "<p>Load effect: pressures that fell below their set point while an element filled"
+        "</p><table><tr><th>filling</th><th>fill s</th><th>signal</th><th>sag bar</th>"
+        f"<th>deepest at s</th><th>below set bar</th></tr>{rows}</table>"
+    )
+
+
 def _against_table(entry: Entry) -> str:
     a = entry.get("against")
     if not a:
@@ -175,7 +192,7 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
             f'<section id="{html.escape(e["name"])}"><h2>{html.escape(e["name"])} '
             f'<span class="{e["verdict"]}">{e["verdict"]}</span></h2>'
             f"<p>{html.escape(e.get('file', '') + faults)}"
-            f"</p>{_kpi_table(e)}{_against_table(e)}{body}</section>"
+            f"</p>{_kpi_table(e)}{_load_effect_table(e)}{_against_table(e)}{body}</section>"
         )
 
     defs = "".join(

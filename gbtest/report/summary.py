@@ -131,6 +131,7 @@ class SummaryWriter:
                 "against": r.against,
                 "realtime": r.realtime,
                 "adaptation": r.adaptation,
+                "load_effect": [s.to_json() for s in r.load_effect],
                 **(extra or {}),
             },
         )

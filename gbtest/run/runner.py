@@ -33,6 +33,7 @@ from gbtest.scoring.expectations import (
 )
 from gbtest.scoring.golden import GoldenScore
 from gbtest.scoring.kpis import shift_kpis
+from gbtest.scoring.load_effect import Sag, check_load_effects, load_effect, reported_depth
 from gbtest.scoring.shift_limits import check_shift_limits
 from gbtest.trace import Trace
 
@@ -66,6 +67,8 @@ class ScenarioResult:
     # the virtual EGS's fill adaptation: what it learned (as [calibration.adaptation.fast_fill_s]
     # takes it) and each change, shift by shift
     adaptation: Entry | None = None
+    # where a pressure sagged below its set point while an element filled (the load effect)
+    load_effect: list[Sag] = field(default_factory=list)
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -180,6 +183,11 @@ def run_scenario(
     if sc.expect.shift_limits:
         failures += check_shift_limits(kpis)
     shifts = [k.as_dict() for k in kpis]
+    sags: list[Sag] = []
+    if model != "drivetrain":
+        sags = load_effect(load_circuit(sc.network), trace, min_depth=0.0)
+        failures += check_load_effects(sc.expect.load_effects, sags)
+        sags = [s for s in sags if s.depth >= reported_depth()]
     if sc.xfail:
         verdict = "xfail" if failures else "fail"
         if not failures:
@@ -203,4 +211,5 @@ def run_scenario(
         controller=controller,
         realtime=realtime,
         adaptation=adaptation,
+        load_effect=sags,
     )

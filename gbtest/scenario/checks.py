@@ -51,6 +51,18 @@ def references(sc: Scenario, errs: Errors) -> None:
     """The elements and gears the expectations name are the drivetrain's (the signals they
     name are the trace's: ``run.dry``)."""
     ex = sc.expect
+    for i, le in enumerate(ex.load_effects):
+        where = f"expect.load_effect[{i}]"
+        if sc.model == "drivetrain":
+            errs.add(
+                where, "the drivetrain model has no hydraulics: the load effect needs a circuit"
+            )
+            continue
+        cylinders = [c.name for c in load_circuit(str(sc.network)).cylinders]
+        if le.filling not in cylinders:
+            hint = did_you_mean(le.filling, cylinders)
+            errs.add(f"{where}.filling", f"unknown cylinder {le.filling!r}; {hint}expected one "
+                     f"of {', '.join(cylinders)}")  # fmt: skip
     if not (ex.events or ex.gear_sequence or ex.shifts):
         return
     names, gears = _names(sc.model, str(sc.network))

@@ -166,6 +166,19 @@ def _limit_check(duration: float) -> CrossCheck:
     return check
 
 
+def _load_effect_check(duration: float) -> CrossCheck:
+    window = _window(duration)
+
+    def check(t: Checked, where: str, errs: Errors) -> None:
+        if not t["signal"].startswith("p/"):
+            errs.add(f"{where}.signal", f"{t['signal']}: expected a pressure, p/...")
+        if (t["min_depth"] is None) == (t["min_depth_bar"] is None):
+            errs.add(where, "give min_depth (Pa) or min_depth_bar, one of them")
+        window(t, where, errs)
+
+    return check
+
+
 def _shift_check(t: Checked, where: str, errs: Errors) -> None:
     if not 0.0 <= t["min_s"] < t["max_s"]:
         errs.add(where, "expected 0 <= min_s < max_s")
@@ -264,6 +277,19 @@ def expect_table(duration: float) -> Table:
                     check=_shift_check,
                 ),
                 "shift",
+            ),
+            "load_effect": _tables_of(
+                Table(
+                    {
+                        "filling": Field(Text()),
+                        "signal": Field(Text()),
+                        "min_depth": optional(Number("a pressure", "Pa", above=0.0)),
+                        "min_depth_bar": optional(Number("a pressure", "bar", above=0.0)),
+                        **window,
+                    },
+                    check=_load_effect_check(duration),
+                ),
+                "load_effect",
             ),
             "max_jerk": optional(
                 NumberOrTable(

@@ -49,6 +49,7 @@ from gbtest.scenario.model import (
     EventExpectation,
     Expectations,
     LimitExpectation,
+    LoadEffectExpectation,
     Scenario,
     ShiftExpectation,
     WindowMax,
@@ -384,7 +385,22 @@ def _expectations(raw: object, duration: float, controller: str, errs: Errors) -
         no_shift_in_emergency=ex.get("no_shift_in_emergency", False),
         no_tie_up=ex.get("no_tie_up", False),
         shift_limits=ex.get("shift_limits", False),
+        load_effects=[
+            LoadEffectExpectation(
+                e["filling"],
+                e["signal"],
+                _pascal(e["min_depth"], e["min_depth_bar"]),
+                e["after"],
+                e["before"],
+            )
+            for e in ex.get("load_effect", [])
+        ],
     )
+
+
+def _pascal(pa: float | None, bar: float | None) -> float:
+    """A pressure given in Pa or in bar (the field check asks for one of them)."""
+    return pa if pa is not None else 1e5 * (bar or 0.0)
 
 
 def _emergency(t: Checked | None) -> EmergencyExpectation | None:

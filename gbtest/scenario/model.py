@@ -83,6 +83,19 @@ class WindowMax:
 
 
 @dataclass
+class LoadEffectExpectation:
+    """A pressure sags below its set point while an element fills, at least this deep: the
+    load effect of the shared supply (gbtest/scoring/load_effect.py), in a fill that begins
+    within [after, before]."""
+
+    filling: str  # the cylinder whose fill draws the supply down
+    signal: str  # the pressure that sags, p/A
+    min_depth: float  # Pa
+    after: float
+    before: float
+
+
+@dataclass
 class EmergencyExpectation:
     """The emergency program: never (``never``), or entered in [after, after + within],
     optionally with a fault code."""
@@ -105,6 +118,7 @@ class Expectations:
     no_tie_up: bool = False
     # every shift within the limits of its type (reference/scoring.toml [shift_limits])
     shift_limits: bool = False
+    load_effects: list[LoadEffectExpectation] = field(default_factory=list)
 
 
 @dataclass

@@ -2,19 +2,17 @@
 
 Both plants get the same inputs; the deviation of every shared signal is measured (RMS,
 maximum, the window of the largest deviation, a tolerance tube with value and time
-tolerance). The load-sharing effect the causal model cannot show is measured directly: the
-dip of p_A while another cylinder strokes (its piston between the back stop and the pack).
+tolerance). The load-sharing effect the causal model cannot show is located in each model's
+trace: every window where a pressure sags below its set point while an element fills
+(``scoring.load_effect``), labelled with the filling element.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TypedDict
-
-import numpy as np
 
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.report.svgplot import subplots
@@ -23,67 +21,13 @@ from gbtest.scenario.model import Scenario
 from gbtest.schema import Json
 from gbtest.scoring.deviation import SignalDeviation, compare_traces
 from gbtest.scoring.expectations import settings
+from gbtest.scoring.load_effect import Sag, fill_windows
 from gbtest.trace import Trace, save_trace
 
 BAR = 1e5
 
 # Value tolerances by signal family (SI units); the time tolerance applies to all.
 DEFAULT_TOLERANCES = {"p/": 0.3 * BAR, "x/": 0.1e-3, "w/": 2.0, "v/": 0.05, "a/": 0.3, "T/": 20.0}
-
-
-@dataclass
-class Dip:
-    """A pressure dip of one cylinder while another fills."""
-
-    cylinder: str
-    filling: str
-    t_start: float  # s, the filling cylinder leaves its back stop
-    t_end: float  # s, it reaches the pack
-    before: float  # Pa, pressure just before
-    minimum: float  # Pa
-    t_min: float  # s
-
-    @property
-    def depth(self) -> float:
-        return self.before - self.minimum
-
-    def to_json(self) -> Json:
-        return {
-            "cylinder": self.cylinder,
-            "filling": self.filling,
-            "window": [self.t_start, self.t_end],
-            "depth": self.depth,
-            "t_min": self.t_min,
-            "before": self.before,
-            "minimum": self.minimum,
-        }
-
-
-def fill_window(
-    trace: Trace, cylinder: str, stroke: float, after: float = 0.0
-) -> tuple[float, float]:
-    """The first stroke of a cylinder after `after`: from leaving the stop to the pack."""
-    t, x = trace["t"], trace[f"x/{cylinder}"]
-    moving = (x > 0.02 * stroke) & (t > after)
-    if not moving.any():
-        return float("nan"), float("nan")
-    i0 = int(np.argmax(moving))
-    packed = (x >= stroke) & (t > t[i0])
-    i1 = int(np.argmax(packed)) if packed.any() else len(t) - 1
-    return float(t[i0]), float(t[i1])
-
-
-def dip_during_fill(
-    trace: Trace, cylinder: str, filling: str, stroke: float, after: float = 0.0
-) -> Dip:
-    t0, t1 = fill_window(trace, filling, stroke, after)
-    t, p = trace["t"], trace[f"p/{cylinder}"]
-    if np.isnan(t0):
-        return Dip(cylinder, filling, t0, t1, float("nan"), float("nan"), float("nan"))
-    i_before = max(int(np.searchsorted(t, t0)) - 5, 0)
-    sel = (t >= t0) & (t <= t1)
-    k = int(np.argmin(np.where(sel, p, np.inf)))
-    return Dip(cylinder, filling, t0, t1, float(p[i_before]), float(p[k]), float(t[k]))
 
 
 def tolerance_for(signal: str, p_tol: float) -> float:
@@ -98,13 +42,14 @@ def compared_signals(a: Trace, b: Trace) -> list[str]:
 
 
 class ModelComparison(TypedDict):
-    """What ``compare_models`` measured: both traces, their deviations and the dips."""
+    """What ``compare_models`` measured: both traces, their deviations and the load effect
+    found in each."""
 
     scenario: Scenario
     models: tuple[str, str]  # the reference first
     traces: dict[str, Trace]
     deviations: dict[str, SignalDeviation]
-    dips: dict[str, Dip]
+    load_effect: dict[str, list[Sag]]
     wall: dict[str, float]  # s, each model's run
     time_tol: float
 
@@ -114,24 +59,18 @@ def compare_models(
     models: tuple[str, str] = ("acausal", "causal"),
     p_tol: float = DEFAULT_TOLERANCES["p/"],
     time_tol: float = 0.01,
-    dip_cylinder: str | None = None,
-    dip_filling: str | None = None,
 ) -> ModelComparison:
-    """Run both models and measure their deviations (the first model is the reference);
-    the dip of ``dip_cylinder``'s pressure while ``dip_filling`` fills (default: the
-    ``[compare]`` choice of ``reference/scoring.toml``, the paper's Figs. 13/14)."""
-    dip = settings()["compare"]
-    dip_cylinder, dip_filling = dip_cylinder or dip["dip_cylinder"], dip_filling or dip["filling"]
+    """Run both models and measure their deviations (the first model is the reference) and
+    each one's load effect."""
     traces: dict[str, Trace] = {}
     wall: dict[str, float] = {}
-    circuit = load_circuit(sc.network)
-    # the paper's load effect, where this gearbox has both cylinders (another may not)
-    has_dip = {dip_cylinder, dip_filling} <= {c.name for c in circuit.cylinders}
+    sags: dict[str, list[Sag]] = {}
     for m in models:
         # as `gbtest run --model` runs it: closed loop with its controller, faults, start
         t0 = time.perf_counter()
-        traces[m] = run_scenario(sc, model=m).trace
+        run = run_scenario(sc, model=m)
         wall[m] = time.perf_counter() - t0
+        traces[m], sags[m] = run.trace, run.load_effect
     ref, other = traces[models[0]], traces[models[1]]
     signals = compared_signals(ref, other)
     tols = {s: tolerance_for(s, p_tol) for s in signals}
@@ -139,13 +78,8 @@ def compare_models(
         ref, other, signals, value_tol=tols, time_tol=time_tol, dt=min(1e-3, time_tol),
         labels=models,
     )  # fmt: skip
-    dips = {}
-    if has_dip:
-        stroke = circuit.cylinder(dip_filling).stroke
-        for m in models:
-            dips[m] = dip_during_fill(traces[m], dip_cylinder, dip_filling, stroke, 0.5)
-    return {"scenario": sc, "models": models, "traces": traces, "deviations": devs, "dips": dips,
-            "wall": wall, "time_tol": time_tol}  # fmt: skip
+    return {"scenario": sc, "models": models, "traces": traces, "deviations": devs,
+            "load_effect": sags, "wall": wall, "time_tol": time_tol}  # fmt: skip
 
 
 def to_json(result: ModelComparison) -> Json:
@@ -157,26 +91,32 @@ def to_json(result: ModelComparison) -> Json:
         "other": result["models"][1],
         "time_tol": result["time_tol"],
         "signals": {k: d.to_json() for k, d in result["deviations"].items()},
-        "dip": {m: d.to_json() for m, d in result["dips"].items()},
+        "load_effect": {m: [d.to_json() for d in v] for m, v in result["load_effect"].items()},
         "wall_s": result["wall"],
     }
 
 
 def write(result: ModelComparison, out: Path) -> list[Path]:
-    """Both traces (NPZ), compare.json, and the paper's Figs. 13/14 (p_A, p_E) as SVG where
-    the dip was measured."""
+    """Both traces (NPZ), compare.json, and the paper's Figs. 13/14 (the pressures of the
+    [compare] cylinders, p_A and p_E, of both models) as SVG, with the reference's fills of
+    the [compare] filling cylinder shaded, where the gearbox has both cylinders."""
     out.mkdir(parents=True, exist_ok=True)
     files = []
     for m, tr in result["traces"].items():
         files.append(save_trace(out / f"{m}.npz", tr))
     (out / "compare.json").write_text(json.dumps(to_json(result), indent=2))
     files.append(out / "compare.json")
-    if not result["dips"]:
+    plot = settings()["compare"]
+    held, filling = plot["dip_cylinder"], plot["filling"]
+    circuit = load_circuit(result["scenario"].network)
+    if not {held, filling} <= {c.name for c in circuit.cylinders}:
         return files
-    dip = result["dips"][result["models"][0]]
-    shade = [] if np.isnan(dip.t_start) else [(dip.t_start, dip.t_end, f"{dip.filling} fills")]
+    ref = result["traces"][result["models"][0]]
+    shade = [
+        (t0, t1, f"{filling} fills") for t0, t1 in fill_windows(ref, circuit.cylinder(filling))
+    ]
     panels = []
-    for cyl in (dip.cylinder, dip.filling):
+    for cyl in (held, filling):
         series = [
             (f"p_{cyl} {m}", tr["t"], tr[f"p/{cyl}"] / BAR) for m, tr in result["traces"].items()
         ]
@@ -184,7 +124,7 @@ def write(result: ModelComparison, out: Path) -> list[Path]:
             {"series": series, "ylabel": f"p_{cyl} / bar", "xlabel": "t / s", "shade": shade}
         )
     svg = subplots(panels, f"{result['scenario'].name}: {' vs '.join(result['models'])}")  # type: ignore[arg-type]
-    plot = out / f"p{dip.cylinder}_p{dip.filling}.svg"  # pA_pE.svg on the reference gearbox
-    plot.write_text(svg)
-    files.append(plot)
+    path = out / f"p{held}_p{filling}.svg"  # pA_pE.svg on the reference gearbox
+    path.write_text(svg)
+    files.append(path)
     return files

@@ -37,7 +37,7 @@ def test_bad_circuit_through_the_cli_keeps_other_scenarios(tmp_path: Path) -> No
     assert {s["name"]: s["verdict"] for s in summary["scenarios"]}["stall_test"] == "pass"
 
 
-def test_compare_json_names_the_dip_window(tmp_path: Path) -> None:
+def test_compare_locates_the_load_effect_in_the_reference_only(tmp_path: Path) -> None:
     res = CliRunner().invoke(
         app, ["compare", "acausal", "causal", "--json", "--out", str(tmp_path)]
     )
@@ -45,12 +45,19 @@ def test_compare_json_names_the_dip_window(tmp_path: Path) -> None:
     data = json.loads(res.stdout)
     pa = data["signals"]["p/A"]
     assert set(pa) >= {"rms", "max", "t_max", "window", "tube_ok"}
-    dip = data["dip"]["acausal"]
+    # the paper's dip: p_A sags while E fills, and that window holds the largest deviation
+    dips = [s for s in data["load_effect"]["acausal"] if s["signal"] == "p/A"]
+    (dip,) = [s for s in dips if s["filling"] == "E"]
     assert dip["window"][0] <= pa["t_max"] <= dip["window"][1]
-    assert dip["depth"] > 5e4 and data["dip"]["causal"]["depth"] < 0.1 * dip["depth"]
+    assert dip["depth"] > 5e4 and dip["window"][0] <= dip["t_min"] <= dip["window"][1]
+    # A's garage fill pulls the line down at idle; both labelled with who fills
+    line = {s["filling"]: s["depth"] for s in data["load_effect"]["acausal"]
+            if s["signal"] == "p/line"}  # fmt: skip
+    assert line["A"] > 1.5e5 and line["E"] > 5e4
+    assert data["load_effect"]["causal"] == []  # its line holds whatever flows
     assert {p.name for p in tmp_path.iterdir()} >= {"acausal.npz", "causal.npz", "pA_pE.svg"}
     svg = (tmp_path / "pA_pE.svg").read_text()
-    assert svg.count("<polyline") >= 4 and "p_A acausal" in svg
+    assert svg.count("<polyline") >= 4 and "p_A acausal" in svg and "E fills" in svg
 
 
 def test_compare_refuses_an_unknown_model() -> None:

@@ -33,6 +33,22 @@ def test_scenario_library_passes_and_writes_summary(tmp_path: Path) -> None:
     trace = load_trace(tmp_path / launch["trace"])
     assert {"t", "w/engine", "mode/E", "tau/A", "gear/actual", "v/vehicle"} <= set(trace)
     assert trace["gear/actual"][-1] == 2.0
+    # the load effect, found in closed loop on the acausal reference and labelled ...
+    load = by_name["paper_n12_load_effect"]
+    assert load["verdict"] == "pass" and load["model"] == "acausal"
+    assert {("p/A", "E"), ("p/line", "A")} <= {
+        (s["signal"], s["filling"]) for s in load["load_effect"]
+    }
+    assert "Load effect: pressures that fell below" in (tmp_path / "report.html").read_text()
+    # ... and absent from the causal model's runs, whose line holds whatever flows
+    assert by_name["paper_n12_closed_loop"]["load_effect"] == []
+
+
+def test_the_load_effect_scenario_fails_on_the_causal_model(tmp_path: Path) -> None:
+    scen = str(ROOT / "scenarios" / "paper_n12_load_effect.toml")
+    code, out, _ = _run(scen, "--model", "causal", "--out", str(tmp_path))
+    assert code == 1
+    assert "load effect: p/A expected to sag at least 0.50 bar while E fills" in out
 
 
 def test_failed_expectation_exits_1_and_names_it(tmp_path: Path) -> None:

@@ -15,7 +15,7 @@ from gbtest.plant.causal import CausalPlant
 from gbtest.plant.models import make_plant
 from gbtest.scenario.load import load_scenario
 from gbtest.scoring.deviation import align, compare_traces
-from gbtest.session.compare import dip_during_fill, fill_window
+from gbtest.scoring.load_effect import fill_windows, load_effect
 from gbtest.trace import Trace
 
 BAR = 1e5
@@ -68,7 +68,7 @@ def test_fill_plateau_steep_rise_and_warm_fill_time(acausal, causal, cyl, comman
     c = CIRCUIT.cylinder(cyl)
     for tr in (acausal[0], causal):
         t, p, x = tr["t"], tr[f"p/{cyl}"], tr[f"x/{cyl}"]
-        t0, t1 = fill_window(tr, cyl, c.stroke, command - 0.01)
+        t0, t1 = first_fill(tr, cyl, command - 0.01)
         # warm fill time: command to pack contact
         assert 0.100 <= t1 - command <= 0.300, (cyl, t1 - command)
         # stroke: the pressure sits on the return-spring line (F0 + k·x)/A
@@ -84,17 +84,27 @@ def test_fill_plateau_steep_rise_and_warm_fill_time(acausal, causal, cyl, comman
         assert p[after].max() > spring.max() + 0.4 * BAR
 
 
+def first_fill(tr: dict[str, np.ndarray], cyl: str, after: float) -> tuple[float, float]:
+    return next(w for w in fill_windows(tr, CIRCUIT.cylinder(cyl)) if w[0] > after)
+
+
+def sag_of(tr: dict[str, np.ndarray], signal: str, filling: str, after: float):  # type: ignore[no-untyped-def]
+    sags = load_effect(CIRCUIT, tr, min_depth=0.0)
+    found = [s for s in sags if s.signal == signal and s.filling == filling and s.t_start > after]
+    return max(found, key=lambda s: s.depth, default=None)
+
+
 def test_acausal_p_a_dips_while_e_fills_and_causal_does_not(acausal, causal) -> None:  # type: ignore[no-untyped-def]
     a, _ = acausal
-    dip_a = dip_during_fill(a, "A", "E", STROKE["E"], after=2.9)
-    dip_c = dip_during_fill(causal, "A", "E", STROKE["E"], after=2.9)
-    assert dip_a.depth > 0.5 * BAR
+    dip_a = sag_of(a, "p/A", "E", after=2.9)
+    dip_c = sag_of(causal, "p/A", "E", after=2.9)
+    assert dip_a is not None and dip_a.depth > 0.5 * BAR
     assert 3.0 < dip_a.t_min < dip_a.t_end
-    assert dip_c.depth < 0.1 * dip_a.depth
+    assert dip_c is None or dip_c.depth < 0.1 * dip_a.depth
     # The largest deviation of p_A between the models is that window.
     dev = compare_traces(a, causal, ["p/A"], value_tol=0.3 * BAR, time_tol=0.01, dt=1e-3)["p/A"]
     assert dip_a.t_start <= dev.t_max <= dip_a.t_end
-    # ... and as large as the dip on top of the models' steady offset just before the fill
+    # ... and as large as the sag on top of the models' steady offset just before the fill
     before = int(np.searchsorted(a["t"], dip_a.t_start - 0.01))
     offset = abs(a["p/A"][before] - causal["p/A"][np.searchsorted(causal["t"], a["t"][before])])
     assert dev.max == pytest.approx(dip_a.depth + offset, rel=0.25)
@@ -125,7 +135,7 @@ def test_causal_inside_a_tube_of_acausal_outside_the_load_sharing_windows(acausa
     a, _ = acausal
     windows = [(0.0, 1.0)]  # engine start: pump fills the line and F
     for cyl, after in (("A", 0.9), ("E", 2.9)):
-        t0, t1 = fill_window(a, cyl, STROKE[cyl], after)
+        t0, t1 = first_fill(a, cyl, after)
         windows.append((t0 - 0.02, t1 + 0.05))
     t, A, C = align(a, causal, dt=1e-3)
     keep = np.ones(len(t), bool)

@@ -14,6 +14,15 @@ from gbtest.scenario.load import load_scenarios
 
 BASE = (ROOT / "scenarios" / "faults" / "can_engine_timeout.toml").read_text()
 OPEN_LOOP = (ROOT / "scenarios" / "paper_n12.toml").read_text()
+LOAD = (ROOT / "scenarios" / "paper_n12_load_effect.toml").read_text()
+LOAD_E = 'filling = "E"\nsignal = "p/A"\nmin_depth_bar = 0.5\n'
+
+
+def _load(text: str) -> str:
+    assert LOAD_E in LOAD
+    return LOAD.replace(LOAD_E, text)
+
+
 FAULT = '[[fault]]\nfault = "can.timeout"\ntarget = "ENG_1"\nstart = 8.0\n'
 
 
@@ -173,6 +182,23 @@ MALFORMED: dict[str, tuple[str, str]] = {
     "toml_syntax": (
         BASE.replace('name = "can_engine_timeout"', "name = can_engine_timeout"),
         "not valid TOML",
+    ),
+    "load_effect_not_a_pressure": (
+        _load('filling = "E"\nsignal = "w/engine"\nmin_depth_bar = 0.5\n'),
+        "expect.load_effect[1].signal: w/engine: expected a pressure, p/...",
+    ),
+    "load_effect_depth_twice": (
+        _load('filling = "E"\nsignal = "p/A"\nmin_depth_bar = 0.5\nmin_depth = 5e4\n'),
+        "expect.load_effect[1]: give min_depth (Pa) or min_depth_bar, one of them",
+    ),
+    "load_effect_unknown_cylinder": (
+        _load('filling = "G"\nsignal = "p/A"\nmin_depth_bar = 0.5\n'),
+        "expect.load_effect[1].filling: unknown cylinder 'G'",
+    ),
+    "load_effect_without_hydraulics": (
+        (ROOT / "scenarios" / "stall_test.toml").read_text()
+        + '\n[[expect.load_effect]]\nfilling = "E"\nsignal = "p/A"\nmin_depth_bar = 0.5\n',
+        "expect.load_effect[0]: the drivetrain model has no hydraulics",
     ),
     "overlapping_faults": (
         BASE + '\n[[fault]]\nfault = "can.timeout"\ntarget = "ENG_1"\nstart = 9.0\n',
