@@ -75,7 +75,10 @@ class Calibration:
     down: dict[str, Curve]  # "2-1" -> output rad/s over pedal 0..1
     kickdown: float  # pedal 0..1
     fill: dict[str, Fill]
-    fill_factor: Curve  # the fast fill's time over its nominal, by oil temperature (°C)
+    # the fast fill's time over its nominal, by oil temperature (°C): an element's own
+    # curve where it has one, else the one for all
+    fill_factor: Curve
+    fill_factors: dict[str, Curve]
     phases: dict[str, float]
     line: dict[str, float]
     watchdog: dict[str, float]
@@ -90,6 +93,10 @@ class Calibration:
     def forward(self) -> list[str]:
         """The forward gears, lowest first."""
         return sorted((g for g in self.ratio if g.isdigit()), key=int)
+
+    def fast_factor(self, element: str, oil_c: float) -> float:
+        """How much longer the element's fast fill lasts in oil at this temperature."""
+        return self.fill_factors.get(element, self.fill_factor)(oil_c)
 
 
 @dataclass
@@ -126,7 +133,8 @@ PHASE_KEYS = (
     "torque_phase_s", "torque_margin", "inertia_ramp_bar_per_s", "sync_rpm", "end_phase_s",
     "torque_reduction", "shift_timeout_s", "garage_ramp_s", "garage_share", "min_torque_nm",
     "kickdown_max_rpm", "inertia_s_low", "inertia_s_full", "inertia_kp_nm", "inertia_ki_nm",
-    "inertia_j_kgm2", "inertia_start_rpm", "garage_torque_nm", "launch_s", "launch_max_rpm",
+    "inertia_j_kgm2", "inertia_start_rpm", "garage_torque_nm", "garage_fill_torque_nm",
+    "launch_s", "launch_max_rpm",
 )  # fmt: skip
 NUMBERS = Table(rest=NUMBER, what="a table of numbers")
 ADAPT_KEYS = ("learn", "flare_rpm", "early_share", "step_s", "max_s")
@@ -197,7 +205,10 @@ CALIBRATION = Table(
         ),
         "fill": Field(Table(rest=Table({k: Field(NUMBER) for k in FILL_FIELDS}))),
         "fill_temperature": Field(
-            Table({"fast_factor": Field(Pairs("a table [[°C, factor on fast_s], ...]"))})
+            Table(
+                {"fast_factor": Field(Pairs("a table [[°C, factor on fast_s], ...]"))},
+                rest=Pairs("an element's own table [[°C, factor on fast_s], ...]"),
+            )
         ),
         "phases": Field(Table({k: Field(NUMBER) for k in PHASE_KEYS}, what="the shift phases")),
         **{key: Field(NUMBERS) for key in ("line", "watchdog", "lockup", "startup")},
@@ -291,6 +302,9 @@ def _build(data: Doc, file: str) -> Calibration:
         kickdown=sm["kickdown_pct"] / 100.0,
         fill={k: Fill(**v) for k, v in cal["fill"].items()},
         fill_factor=Curve.from_pairs(cal["fill_temperature"]["fast_factor"]),
+        fill_factors={
+            k: Curve.from_pairs(v) for k, v in cal["fill_temperature"].items() if k != "fast_factor"
+        },
         phases=cal["phases"],
         line=cal["line"],
         watchdog=cal["watchdog"],

@@ -75,6 +75,8 @@ class Shift:
     p_start: float = 0.0  # the on-coming pressure as the inertia phase began
     p_release: float = 0.0  # the off-going pressure the torque phase ramps out from
     departed: bool = False  # the turbine has left the old gear's speed (the speed change began)
+    # a garage shift: the turbine's free-running speed as it began (rad/s; -1: not yet read)
+    w_turbine0: float = -1.0
     # for the fill adaptation: how far through the torque phase the speed change began (1:
     # not in it), whether the turbine ran up above the old gear's speed in it, or was pulled
     # below it while the on-coming still filled; consecutive cycles of each
@@ -89,6 +91,7 @@ class Shift:
     # duration (s) and the speed controller's integral (rad/s·s)
     slip0: float = 0.0
     plan_s: float = 0.0
+    t_plan: float = 0.0  # when the plan began: the phase's start, or the speed change's
     integral: float = 0.0
     x_plan: float = 0.0  # how far through its plan (0..1)
     inertia_nm: float = 0.0  # the torque its planned deceleration takes now (N·m at the input)
@@ -253,6 +256,12 @@ class EgsController:
     def _run_shift(self, now: float, s: Sensors, full: float) -> dict[str, float]:
         sh, cal, ph = self.shift, self.cal, self.cal.phases
         assert sh is not None
+        if sh.kind == "garage":
+            # the element bites: it pulls the turbine down from the speed it ran at free
+            if sh.w_turbine0 < 0.0:
+                sh.w_turbine0 = s.turbine_speed
+            bite = sh.w_turbine0 - s.turbine_speed > ph["inertia_start_rpm"] * RPM
+            sh.departed = sh.departed or bite
         t = now - sh.start
         p: dict[str, float] = {}
         if sh.phase in (FAST_FILL, LOW_FILL):
@@ -265,7 +274,7 @@ class EgsController:
                 sh.bit_early = sh.bit_early or sh.bite_n >= ADAPT_CYCLES
         fill = cal.fill.get(sh.on) if sh.on else None
         # cold oil fills the cylinder more slowly: the fast fill lasts longer
-        fast_s = fill.fast_s * cal.fill_factor(s.oil_temp) if fill else 0.0
+        fast_s = fill.fast_s * cal.fast_factor(sh.on, s.oil_temp) if fill and sh.on else 0.0
         if fill and sh.on and self.adaptation is not None:
             fast_s = max(fast_s + self.adaptation.offset(sh.on, s.oil_temp), 0.0)
         t_fill = (fast_s + fill.low_s) if fill else 0.0
@@ -287,6 +296,11 @@ class EgsController:
             x = min((now - sh.t_phase) / dur, 1.0)
             low = fill.low_bar if fill else 0.0
             sh.p_on = low + x * (sh.p_torque - low) if sh.on else 0.0
+            if sh.kind == "garage" and not sh.departed:
+                # a garage shift's element is ramped towards its (small) torque pressure once
+                # it bites, not before: ramped down from the low fill while it still stroked,
+                # a cold piston stopped short of its pack (-20 °C: 0.1 mm/s)
+                sh.p_on = max(sh.p_on, low)
             if sh.kind == "up" and sh.off is not None:
                 # the off-going element holds what the on-coming has not yet taken (with the
                 # same margin) and lets go as the on-coming reaches its share
@@ -320,9 +334,17 @@ class EgsController:
             sh.p_off = 0.0
             slip = s.turbine_speed - cal.ratio[sh.to] * s.output_speed
             sh.departed = sh.departed or self._below_old_gear(s) > ph["inertia_start_rpm"] * RPM
-            if sh.on and sh.kind == "up":
+            # the turbine has left the old gear's speed: down (the change began) or up (a flare)
+            moved = abs(self._below_old_gear(s)) > ph["inertia_start_rpm"] * RPM
+            if sh.on and sh.kind == "up" and (moved or sh.plan_s > 0.0):
                 sh.p_on = self._inertia_pressure(now, s, slip)
             elif sh.on:
+                # Also an upshift whose torque phase ran out with the turbine still at the old
+                # gear's speed (a cold fill still stroking): its plan waits for the speed to
+                # move, the pressure on the open-loop ramp. Planned at once, the speed
+                # controller wound up against a piston not yet at its pack and the element
+                # landed hard (-20 °C 1->2: 39 m/s³). A flare starts the plan: its controller
+                # pulls the turbine back.
                 sh.p_on = sh.p_torque + ph["inertia_ramp_bar_per_s"] * (now - sh.t_phase)
             # A garage shift's element goes on rising until it holds the turbine (the car
             # stands: the turbine stops) and only then to line pressure: stepped to line
@@ -398,11 +420,11 @@ class EgsController:
         sh = self.shift
         if sh is None or sh.kind != "up" or sh.on is None or sh.phase != INERTIA:
             return False
-        wd, elapsed = self.cal.watchdog, now - sh.t_phase
+        wd = self.cal.watchdog
         if not sh.departed:
-            return elapsed > wd["shift_start_s"]
+            return now - sh.t_phase > wd["shift_start_s"]
         # begun, but not synchronised long after its plan: the new gear does not hold
-        return sh.plan_s > 0.0 and elapsed > sh.plan_s + wd["shift_sync_s"]
+        return sh.plan_s > 0.0 and now - sh.t_plan > sh.plan_s + wd["shift_sync_s"]
 
     def _below_old_gear(self, s: Sensors) -> float:
         """How far the turbine runs below the old gear's speed, rad/s (< 0: above it)."""
@@ -432,11 +454,11 @@ class EgsController:
         turbine speed to follow (a frozen sensor) the shift still completes."""
         sh, ph, cal = self.shift, self.cal.phases, self.cal
         assert sh is not None and sh.on is not None
-        if sh.plan_s == 0.0:  # the phase's first cycle
-            sh.slip0 = max(slip, 0.0)
+        if sh.plan_s == 0.0:  # the plan's first cycle
+            sh.slip0, sh.t_plan = max(slip, 0.0), now
             sh.plan_s = ph["inertia_s_low"] + s.pedal * (ph["inertia_s_full"] - ph["inertia_s_low"])
             sh.integral = 0.0
-        elapsed = now - sh.t_phase
+        elapsed = now - sh.t_plan
         x = min(elapsed / sh.plan_s, 1.0)
         sh.x_plan = x
         planned = sh.slip0 * (1.0 - smoothstep(x))
@@ -508,7 +530,11 @@ class EgsController:
         if sh is not None and sh.kind == "garage" and sh.phase != END:
             # The engine is held near idle torque until the element holds: a pedal pressed
             # during the engagement cannot make it grab (then the drive-away lets it go).
-            _limit_torque(cmd, cal.phases["garage_torque_nm"])
+            # Until the element bites the engine is held at idle: against a free turbine
+            # the garage limit alone let it rev to 1600 rpm while a cold fill still
+            # stroked, and the element then landed at that slip (-20 °C: 89 m/s³).
+            held = "garage_torque_nm" if sh.departed else "garage_fill_torque_nm"
+            _limit_torque(cmd, cal.phases[held])
         elif sh is not None and sh.kind == "up" and sh.phase == INERTIA:
             # The reduction is the torque the planned deceleration takes (J·α, up to
             # torque_reduction of the driver's): the on-coming element then carries its
@@ -516,8 +542,8 @@ class EgsController:
             # the speed change begins and none at synchronisation, so nothing steps.
             driver = max(s.driver_torque, 0.0)
             most = cal.phases["torque_reduction"]
-            if sh.on is not None and sh.plan_s > 0.0:
-                cut = min(sh.inertia_nm / driver, most) if driver > 0.0 else 0.0
+            if sh.on is not None:  # none before its plan begins (with the speed change)
+                cut = min(sh.inertia_nm / driver, most) if driver > 0.0 and sh.plan_s else 0.0
             else:  # a freewheel's shift has no plan: the reduction over the whole phase
                 cut = most
             if cut > 0.0:

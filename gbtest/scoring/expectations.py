@@ -98,7 +98,10 @@ def _blocked(
     trace: dict[str, np.ndarray], net: Network
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Per sample: do the torque-carrying shift elements together block the gearbox (the
-    input cannot turn)? With the carrying set as bits of ``names``."""
+    input cannot turn)? With the carrying set as bits of ``names``. An element whose piston
+    sits on its back stop (``x/<element>`` <= 0, where the trace has it) only drags: its
+    torque is the open pack's viscous drag, above the threshold in cold oil (F at -20 °C:
+    20 N·m), and no clamped pack fighting the others."""
     cfg = settings()["tie_up"]
     gb = gearbox_of(net)
     shift_elements = sorted({e for g in gb.gears.values() for e in g.elements})
@@ -106,7 +109,12 @@ def _blocked(
     if not names:
         n = len(trace["t"])
         return np.zeros(n, dtype=bool), np.zeros(n, dtype=int), names
-    carrying = np.column_stack([np.abs(trace[f"tau/{n}"]) > cfg["torque_nm"] for n in names])
+
+    def carries(n: str) -> np.ndarray:
+        loaded: np.ndarray = np.abs(trace[f"tau/{n}"]) > cfg["torque_nm"]
+        return loaded & (trace[f"x/{n}"] > 0.0) if f"x/{n}" in trace else loaded
+
+    carrying = np.column_stack([carries(n) for n in names])
     keys = carrying @ (1 << np.arange(len(names)))
     blocked_of: dict[int, bool] = {}
     inp = net.index[gb.input]

@@ -87,24 +87,79 @@ def test_the_torque_reduction_is_the_torque_the_planned_deceleration_takes(
     assert max(steps) < 0.08 * driver  # the old fixed cut stepped by 30 % in one cycle
 
 
+def test_a_speed_change_late_past_the_torque_phase_starts_the_plan_then(
+    cal: Calibration,
+) -> None:
+    """A cold fill still stroking when the torque phase runs out: the on-coming pressure
+    rises on the open-loop ramp, the engine is not cut, and the plan (with its speed
+    controller) begins only when the turbine falls below the old gear's speed. Planned at
+    once, the controller pushed against a piston not yet at its pack."""
+    ctrl, s, now = _upshift_to_torque_phase(cal)
+    sh = ctrl.shift
+    assert sh is not None
+    while sh.phase == TORQUE:  # the turbine stays at the old gear's speed throughout
+        ctrl.step(now, s)
+        now += CYCLE
+    t_inertia, ramp = sh.t_phase, cal.phases["inertia_ramp_bar_per_s"]
+    for _ in range(10):  # 0.1 s with no speed change, well inside the stall monitor's time
+        cmd = ctrl.step(now, s)
+        assert sh.phase == INERTIA and sh.plan_s == 0.0
+        assert sh.p_on == pytest.approx(sh.p_torque + ramp * (now - t_inertia))
+        assert not cmd.torque_request or cmd.torque_limit >= s.driver_torque
+        now += CYCLE
+    s.turbine_speed -= 40 * RPM  # E lands: the speed change begins
+    ctrl.step(now, s)
+    assert sh.plan_s > 0.0 and sh.t_plan == pytest.approx(now) and sh.x_plan == 0.0
+    assert not ctrl.stalled(now + cal.phases["inertia_s_full"])  # its plan counts from now
+
+
+def test_a_flare_past_the_torque_phase_starts_the_plan_at_once(cal: Calibration) -> None:
+    """The off-going let go before the on-coming held: the turbine runs up above the old
+    gear's speed, and the plan's speed controller pulls it back (waiting for the change to
+    begin on the open-loop ramp, a failed freewheel's 1->2 flared 0.2 s longer)."""
+    ctrl, s, now = _upshift_to_torque_phase(cal)
+    sh = ctrl.shift
+    assert sh is not None
+    while sh.phase == TORQUE:
+        ctrl.step(now, s)
+        now += CYCLE
+    s.turbine_speed += 40 * RPM  # a flare
+    ctrl.step(now, s)
+    assert sh.plan_s > 0.0 and not sh.departed
+
+
 def test_a_garage_shift_waits_until_its_element_holds(cal: Calibration) -> None:
-    """N->D: while the turbine still turns the element slips and its pressure goes on rising,
-    the engine held at the garage torque; when the turbine stops, the end phase."""
+    """N->D: until the element bites (it pulls the free-running turbine down) the engine is
+    held at idle and the element's pressure stays at or above the low fill, so a slow cold
+    piston goes on stroking; once it bites the engine is held at the garage torque while the
+    element slips and its pressure rises; when the turbine stops, the end phase."""
     ctrl = EgsController(cal)
     s = Sensors(turbine_speed=300 * RPM, output_speed=0.0, selector="N", valid=True,
                 driver_torque=400.0)  # fmt: skip
     now = 0.0
     ctrl.step(now, s)
     s.selector = "D"
+    garage = cal.garage["D"]
+    low = cal.fill[garage.on].low_bar
     pressures = []
     for _ in range(int(3.0 / CYCLE)):
         now += CYCLE
         cmd = ctrl.step(now, s)
         sh = ctrl.shift
         assert sh is not None and sh.kind == "garage" and sh.phase != END
-        assert cmd.torque_request and cmd.torque_limit == cal.phases["garage_torque_nm"]
         if sh.phase == INERTIA:
-            pressures.append(sh.p_on)
+            break
+        assert cmd.torque_request and cmd.torque_limit == cal.phases["garage_fill_torque_nm"]
+        if sh.phase == TORQUE:
+            assert sh.p_on >= low  # not ramped down towards its torque pressure before
+    s.turbine_speed = 200 * RPM  # it bites: the turbine is pulled down, the element slips
+    for _ in range(int(3.0 / CYCLE)):
+        now += CYCLE
+        cmd = ctrl.step(now, s)
+        sh = ctrl.shift
+        assert sh is not None and sh.phase == INERTIA
+        assert cmd.torque_request and cmd.torque_limit == cal.phases["garage_torque_nm"]
+        pressures.append(sh.p_on)
         if now > cal.phases["shift_timeout_s"]:
             break
     assert len(pressures) > 10 and pressures[-1] > pressures[0] + 1.0

@@ -22,6 +22,11 @@ def test_the_fast_fill_factor_follows_the_oil_temperature() -> None:
     assert cal.fill_factor(-40.0) == pytest.approx(3.75)  # held below the table
     assert cal.fill_factor(80.0) == 1.0
     assert 1.375 < cal.fill_factor(20.0) < 2.25
+    # an element with its own curve (measured on the plant) uses it, the others the common one
+    assert cal.fast_factor("A", -20.0) == pytest.approx(7.7)
+    assert cal.fast_factor("E", -10.0) == pytest.approx(3.2)
+    assert cal.fast_factor("B", -20.0) == pytest.approx(3.75)
+    assert cal.fast_factor("A", 80.0) == cal.fast_factor("E", 80.0) == 1.0
 
 
 def _edited(tmp_path: Path, pattern: str, repl: str) -> Path:
