@@ -50,7 +50,7 @@ class ShiftRow:
     scenario: str
     shift: str  # "1-2"
     kind: str  # up_part | up_full | up_off | down | launch
-    pedal: float  # at the command
+    pedal: float  # at the command (its kind is by the least pedal until synchronisation)
     inertia_s: float | None
     peak_jerk: float | None  # m/s³, its size
     shift_s: float | None

@@ -58,6 +58,7 @@ from gbtest.scenario.model import (
 from gbtest.scenario.sweep import expand, variant_label
 from gbtest.schema import Checked, Doc, Errors, SignalSpec, check_keys, did_you_mean
 from gbtest.signals import Constant, InputRef, Signal, Table
+from gbtest.units import BAR
 
 
 def read_scenario_file(path: Path) -> tuple[str, Doc]:
@@ -416,8 +417,12 @@ def _limit(lim: Checked) -> LimitExpectation:
     bounds: list[float | None] = []
     for key in ("min", "max"):
         bar = lim[f"{key}_bar"]
-        bounds.append(lim[key] if lim[key] is not None else None if bar is None else 1e5 * bar)
-    return LimitExpectation(lim["signal"], bounds[0], bounds[1], lim["after"], lim["before"])
+        bounds.append(lim[key] if lim[key] is not None else None if bar is None else BAR * bar)
+    in_bar = lim["min_bar"] is not None or lim["max_bar"] is not None
+    return LimitExpectation(
+        lim["signal"], bounds[0], bounds[1], lim["after"], lim["before"],
+        *(("bar", BAR) if in_bar else ()),
+    )  # fmt: skip
 
 
 def _selector(

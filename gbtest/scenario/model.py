@@ -60,6 +60,8 @@ class LimitExpectation:
     max: float | None
     after: float
     before: float
+    unit: str = ""  # as the scenario wrote the bounds: "bar", or "" for SI
+    scale: float = 1.0  # SI per that unit
 
 
 @dataclass

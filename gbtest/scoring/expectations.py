@@ -16,6 +16,7 @@ from gbtest.mechanics.network import Network
 from gbtest.paths import reference_file
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Errors, read_toml
+from gbtest.units import signal_unit
 
 Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one definition)
 
@@ -196,8 +197,9 @@ def check_expectations(
     t = trace["t"]
     check_signals(sc, trace.keys())
     for lim in ex.limits:
+        unit = lim.unit or signal_unit(lim.signal)
         failures += _limit(t, trace[lim.signal], lim.signal, lim.min, lim.max, lim.after,
-                           lim.before)  # fmt: skip
+                           lim.before, unit, lim.scale)  # fmt: skip
     for sh in ex.shifts:
         shifts = shift_times(trace, sh.frm, sh.to)
         if not shifts:
@@ -211,7 +213,7 @@ def check_expectations(
     if ex.max_jerk is not None and "a/vehicle" in trace:
         j = ex.max_jerk
         failures += _limit(t, np.abs(jerk(t, trace["a/vehicle"])), "|jerk|", None, j.max,
-                           j.after, j.before)  # fmt: skip
+                           j.after, j.before, "m/s³")  # fmt: skip
     failures += _emergency(sc, trace)
     if ex.no_tie_up:
         for start, dur, els in tie_ups(trace, net):
@@ -227,7 +229,11 @@ def _limit(
     hi: float | None,
     after: float,
     before: float,
+    unit: str = "",
+    scale: float = 1.0,
 ) -> list[str]:
+    """Where the signal leaves [lo, hi] (SI) in the window, said in ``unit`` (``scale`` SI
+    per unit: the unit the scenario wrote its bounds in)."""
     sel = (t >= after) & (t <= before)
     y = y_all[sel]
     window = f"[{after:g}, {before:g}] s"
@@ -236,12 +242,15 @@ def _limit(
     if np.isnan(y).any():
         return [f"{name} is not a number in {window} (the run diverged?)"]
     out = []
+    u = f" {unit}" if unit else ""
     if hi is not None and float(y.max()) > hi:
         k = int(np.argmax(y))
-        out.append(f"{name} = {y[k]:.4g} at {t[sel][k]:.3f} s exceeds max {hi:g}")
+        out.append(f"{name} = {y[k] / scale:.4g}{u} at {t[sel][k]:.3f} s exceeds max "
+                   f"{hi / scale:g}{u}")  # fmt: skip
     if lo is not None and float(y.min()) < lo:
         k = int(np.argmin(y))
-        out.append(f"{name} = {y[k]:.4g} at {t[sel][k]:.3f} s is below min {lo:g}")
+        out.append(f"{name} = {y[k] / scale:.4g}{u} at {t[sel][k]:.3f} s is below min "
+                   f"{lo / scale:g}{u}")  # fmt: skip
     return out
 
 

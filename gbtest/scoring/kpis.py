@@ -40,9 +40,15 @@ DEFINITIONS = {
     "slip_energy_j": "per element: integral of |torque x slip speed|, J",
     "peak_slip_power_w": "per element: largest |torque x slip speed|, W",
     "pedal": "the driver's pedal as the shift was commanded, 0..1",
-    "kind": "the shift's type, by its gears and that pedal ([shift_types] of "
-    "reference/scoring.toml): up_part, up_full, up_off (a lift-off or coast upshift), down",
+    "kind": "the shift's type, by its gears and the least pedal from the command to "
+    "synchronisation ([shift_types] of reference/scoring.toml): up_part, up_full, up_off (a "
+    "lift-off, tip-out or coast upshift), down",
 }
+# the unit of each numeric KPI, for the messages of a limit it breaks
+UNITS = {"reaction_s": "s", "shift_s": "s", "slip_s": "s", "peak_jerk": "m/s³",
+         "accel_p2p": "m/s²", "torque_hole": "m/s²", "lockup_overshoot": "m/s²",
+         "flare_rpm": "rpm", "tie_up_s": "s", "overlap_s": "s", "excess_tie_up_s": "s",
+         "lockin_jerk": "m/s³"}  # fmt: skip
 
 
 @dataclass
@@ -90,7 +96,8 @@ def _fraction_time(
 
 
 def shift_kind(frm: str, to: str, pedal: float) -> str:
-    """A shift's type for its limits: by its gears and the driver's pedal at the command."""
+    """A shift's type for its limits: by its gears and the driver's pedal (the least it was
+    from the command to synchronisation)."""
     if not (frm.isdigit() and to.isdigit()):
         return "garage"
     if int(to) < int(frm):
@@ -149,6 +156,9 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                 a_post = float(a[post].mean()) if post.any() else float(a[win][-1])
                 near_sync = (t >= t_sync - near_s[0]) & (t <= t_sync + near_s[1])
                 at = float(pedal[min(int(np.searchsorted(t, t0)), len(t) - 1)])
+                # the load a shift is judged by is the least it saw: an upshift the driver
+                # lifts off through is a power-off one, whatever the pedal as it began
+                least = float(pedal[shift].min()) if shift.any() else at
                 sync_rpm = r0 if int(to) > int(frm) else r1
                 flare = np.max((w_in - sync_rpm * w_out)[shift], initial=0.0) / RPM
                 energy: dict[str, float] = {}
@@ -179,7 +189,7 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
                         {e: round(float(trace[f"p/{e}"][shift].max()) / 1e5, 4)
                          for e in sorted(set(gb.engaged(to)) - set(gb.engaged(frm)))
                          if f"p/{e}" in trace},
-                        energy, peak, at, shift_kind(frm, to, at),
+                        energy, peak, at, shift_kind(frm, to, least),
                     )
                 )  # fmt: skip
     return sorted(out, key=lambda k: k.t_command)

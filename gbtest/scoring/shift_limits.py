@@ -11,7 +11,7 @@ from functools import cache
 from gbtest.errors import InputError
 from gbtest.paths import reference_file
 from gbtest.scoring.expectations import settings
-from gbtest.scoring.kpis import ShiftKpis
+from gbtest.scoring.kpis import UNITS, ShiftKpis
 
 # the KPIs a limit may name: the numbers of a shift's KPIs
 LIMITED = tuple(
@@ -31,10 +31,11 @@ class Limit:
         """The failure of one value, or None."""
         if value is None:
             return None
+        u = f" {UNITS[self.kpi]}" if self.kpi in UNITS else ""
         if value > self.hi:
-            return f"{self.kpi} = {value:.3g} exceeds {self.hi:g}"
+            return f"{self.kpi} = {value:.3g}{u} exceeds {self.hi:g}{u}"
         if self.lo is not None and value < self.lo:
-            return f"{self.kpi} = {value:.3g} is below {self.lo:g}"
+            return f"{self.kpi} = {value:.3g}{u} is below {self.lo:g}{u}"
         return None
 
 

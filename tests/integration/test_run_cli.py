@@ -159,3 +159,20 @@ def test_resume_runs_only_what_the_folder_lacks(tmp_path: Path) -> None:
     assert "resuming: 0 kept, 1 to run" in res.stderr and "[1/1] pass  stall_test" in res.stderr
     res = CliRunner().invoke(app, ["run", stall, "--resume"])
     assert res.exit_code == 2 and "--resume: name the run folder" in res.stderr
+
+
+def test_a_failed_limit_is_told_in_the_units_the_scenario_wrote(tmp_path: Path) -> None:
+    text = (ROOT / "scenarios" / "paper_n12.toml").read_text()
+    text += (
+        '\n[[expect.limit]]\nsignal = "p/E"\nmax_bar = 8.0\nafter = 3.0\n'
+        '\n[[expect.limit]]\nsignal = "w/engine"\nmax = 100.0\n'
+    )
+    sc = tmp_path / "units.toml"
+    sc.write_text(text)
+    code, _, _ = _run(str(sc), "--out", str(tmp_path / "r"))
+    assert code == 1
+    failures = json.loads((tmp_path / "r" / "summary.json").read_text())["scenarios"][0]
+    got = "; ".join(failures["failures"])
+    assert re.search(r"p/E = \d+\.\d* bar at \d\.\d{3} s exceeds max 8 bar", got), got
+    assert re.search(r"w/engine = \d+\.?\d* rad/s at \d+\.\d{3} s exceeds max 100 rad/s", got), got
+    assert re.search(r"\|jerk\| = \d+\.?\d* m/s³ at .* exceeds max 30 m/s³", got) is None  # passes

@@ -1,5 +1,6 @@
-"""`gbtest bench shifts`: each shift of a scenario becomes a row with its kind (by the pedal
-at the command), and each kind's summary is the range of its rows."""
+"""`gbtest bench shifts`: each shift of a scenario becomes a row with its kind (by the least
+pedal from the command to synchronisation), and each kind's summary is the range of its
+rows."""
 
 from __future__ import annotations
 

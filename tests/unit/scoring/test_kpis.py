@@ -64,3 +64,11 @@ def test_part_load_kpis_are_consistent_with_the_shift_times() -> None:
         # a hand-over's overlap is no tie-up: the two parts add up, and nominal has no excess
         assert s["overlap_s"] + s["excess_tie_up_s"] == pytest.approx(s["tie_up_s"])
         assert s["excess_tie_up_s"] == 0.0 and 0.0 < s["lockin_jerk"] <= s["peak_jerk"]
+
+
+def test_an_upshift_the_driver_lifts_off_through_is_judged_a_power_off_one() -> None:
+    res = run_scenario(load_scenario(ROOT / "scenarios" / "tip_out.toml"))
+    by = {(s["frm"], s["to"]): s for s in res.shifts}
+    tip = by[("3", "4")]  # commanded as the pedal falls from 0.6 to 0.05 over 0.2 s
+    assert 0.05 < tip["pedal"] < 0.6 and tip["kind"] == "up_off"
+    assert by[("2", "3")]["kind"] == "up_full"  # the pedal held at 0.6 throughout

@@ -25,9 +25,9 @@ def test_the_reference_limits_hold_a_comfortable_shift_and_fail_a_harsh_one() ->
     harsh = _kpis("up_part", peak_jerk=39.7, slip_s=0.005)
     got = check_shift_limits([harsh])
     assert got == [
-        "shift 1->2 at 4.20 s (up_part): peak_jerk = 39.7 exceeds 10 "
+        "shift 1->2 at 4.20 s (up_part): peak_jerk = 39.7 m/s³ exceeds 10 m/s³ "
         "(shift_limits.up_part of reference/scoring.toml)",
-        "shift 1->2 at 4.20 s (up_part): slip_s = 0.005 is below 0.2 "
+        "shift 1->2 at 4.20 s (up_part): slip_s = 0.005 s is below 0.2 s "
         "(shift_limits.up_part of reference/scoring.toml)",
     ]
     # the same jerk passes a full-load shift's limit, and a KPI not measured is not judged
