@@ -198,6 +198,14 @@ def run(
             "--rerun", help="Write a rerun recording (rerun/<scenario>.rrd) per scenario."
         ),
     ] = False,
+    can_log: Annotated[
+        str,
+        typer.Option(
+            "--can-log",
+            help="CAN log format of closed-loop runs (can/<scenario>.blf, .asc): blf, asc or "
+            "both; one bus on one channel, at absolute times.",
+        ),
+    ] = "both",
 ) -> None:
     """Run scenarios and sweeps, print a results table, write the reports (summary.json,
     junit.xml, report.html with a heat map per sweep, traces, CAN logs).
@@ -213,7 +221,7 @@ def run(
     """
     request = suite.RunRequest(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
-        jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun,
+        jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
     )  # fmt: skip
     report = _guarded(lambda: suite.run_suite(request, _told))
     _table(report)

@@ -40,10 +40,51 @@ class RecordingPort:
         self.inner.shutdown()
 
 
-def write_log(path: Path, messages: list[can.Message]) -> Path:
-    """The messages as a BLF file, in time order."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with can.BLFWriter(str(path)) as log:
-        for msg in sorted(messages, key=lambda m: m.timestamp):
-            log.on_message_received(msg)
-    return path
+# A log's formats by the name --can-log takes
+CAN_LOG_FORMATS: dict[str, tuple[str, ...]] = {"blf": ("blf",), "asc": ("asc",),
+                                               "both": ("blf", "asc")}  # fmt: skip
+WRITERS = {"blf": can.BLFWriter, "asc": can.ASCWriter}
+ABSOLUTE_AFTER = 1e8  # s: a timestamp past this (1973) is already an epoch time
+
+
+def on_one_bus(messages: list[can.Message], start: float) -> list[can.Message]:
+    """The messages as the bus tools show one bus: every frame on the bus's one channel
+    (the log's first), whichever side of the harness sent it, and at absolute times. The
+    loop stamps frames with simulated time, which ``start`` (the epoch time of t = 0)
+    makes absolute; a frame a real interface stamped keeps its epoch time. In time order."""
+    out = []
+    for msg in sorted(messages, key=lambda m: m.timestamp):
+        ts = msg.timestamp if msg.timestamp > ABSOLUTE_AFTER else start + msg.timestamp
+        out.append(
+            can.Message(
+                timestamp=ts,
+                arbitration_id=msg.arbitration_id,
+                data=msg.data,
+                is_extended_id=msg.is_extended_id,
+                is_remote_frame=msg.is_remote_frame,
+                is_error_frame=msg.is_error_frame,
+                is_fd=msg.is_fd,
+                is_rx=msg.is_rx,
+                bitrate_switch=msg.bitrate_switch,
+                dlc=msg.dlc,
+                channel=0,
+            )
+        )
+    return out
+
+
+def write_logs(
+    stem: Path, messages: list[can.Message], start: float, formats: tuple[str, ...] = ("blf",)
+) -> dict[str, Path]:
+    """The messages as a CAN log in each format (``stem`` with its suffix), one bus at
+    absolute times (``on_one_bus``); {format: path}."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    frames = on_one_bus(messages, start)
+    out = {}
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        with WRITERS[fmt](str(path)) as log:
+            for msg in frames:
+                log.on_message_received(msg)
+        out[fmt] = path
+    return out

@@ -15,9 +15,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import can
 import numpy as np
 
 from gbtest import __version__
+from gbtest.can.record import write_logs
 from gbtest.errors import InputError
 from gbtest.paths import write_atomic
 from gbtest.report.junit import write_junit
@@ -127,7 +129,8 @@ class SummaryWriter:
                 "wall_s": round(r.wall_s, 4),
                 "trace": str(trace_file.relative_to(self.out)),
                 "trace_sha256": r.stats.get("trace_sha256"),
-                "can_log": str(r.can_log.relative_to(self.out)) if r.can_log else None,
+                "can_log": self._relative(r.can_log),
+                "t0_unix_s": r.can_start or None,  # the epoch time of t = 0 (a closed loop's)
                 "against": r.against,
                 "realtime": r.realtime,
                 "adaptation": r.adaptation,
@@ -145,15 +148,25 @@ class SummaryWriter:
         trace: dict[str, np.ndarray] | None = None,
         position: int | None = None,
         extra: Entry | None = None,
+        can: tuple[list[can.Message], float, tuple[str, ...]] | None = None,
     ) -> None:
-        """``extra``: e.g. the variant's id, swept values and sweep, for its heat-map cell."""
+        """``extra``: e.g. the variant's id, swept values and sweep, for its heat-map cell;
+        ``can``: the frames the run had exchanged, their start time and the log's formats."""
         entry: Entry = {"name": name, "file": file, "verdict": "error", **(extra or {})}
         entry["failures"] = [message]
+        # what was recorded before the run broke off stays
         if trace is not None and len(trace.get("t", ())):
-            # what was recorded before the run broke off stays
             path = save_trace(trace_path(self.out, name), trace)
             entry["trace"] = str(path.relative_to(self.out))
+        if can is not None and can[0]:
+            stem = self.out / "can" / trace_path(self.out, name).stem
+            logs = write_logs(stem, *can)
+            entry["can_log"], entry["t0_unix_s"] = self._relative(logs), can[1]
         self._insert(position, entry)
+
+    def _relative(self, logs: dict[str, Path]) -> dict[str, str] | None:
+        """{format: path in the run folder} of a CAN log; None without one."""
+        return {f: str(p.relative_to(self.out)) for f, p in logs.items()} or None
 
     def _insert(self, position: int | None, entry: Entry) -> None:
         pos = (self._order[-1] + 1 if self._order else 0) if position is None else position

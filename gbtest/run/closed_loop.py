@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
+import can
 import numpy as np
 
 from gbtest.can.actuators import load_actuators
@@ -66,11 +67,14 @@ class LoopOptions:
 
 
 class ControllerSilent(BusUnavailable):
-    """The controller stopped answering; the trace recorded so far is kept."""
+    """The controller stopped answering; the trace recorded so far is kept, and the frames
+    (``can_messages``, at simulated time from the epoch time ``can_start``) for its CAN log."""
 
     def __init__(self, message: str, trace: Trace) -> None:
         super().__init__(message)
         self.trace = trace
+        self.can_messages: list[can.Message] = []
+        self.can_start = 0.0
 
 
 @dataclass

@@ -19,7 +19,7 @@ from gbtest.mechanics.simulate import simulate
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import mech_trace
 from gbtest.plant.models import make_plant, options_for
-from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+from gbtest.run.closed_loop import ClosedLoop, ControllerSilent, LoopOptions
 from gbtest.run.io_unit import IoUnit
 from gbtest.run.start import rolling
 from gbtest.scenario.model import Scenario
@@ -60,7 +60,8 @@ class ScenarioResult:
     trace_file: Path | None = None  # the stored trace
     plot_svg: str | None = None  # its plots for report.html
     can_messages: list[can.Message] = field(default_factory=list)  # the closed loop's bus traffic
-    can_log: Path | None = None  # the stored CAN log
+    can_log: dict[str, Path] = field(default_factory=dict)  # the stored CAN log, by format
+    can_start: float = 0.0  # epoch time (s) of the run's t = 0: the CAN log's absolute time
     against: GoldenScore | None = None  # deviations from the golden trace
     # a paced run's (hardware or --realtime): deadline statistics, frames the bus did not take
     realtime: dict[str, float] | None = None
@@ -151,6 +152,7 @@ def run_scenario(
     realtime: dict[str, float] | None = None
     adaptation: Entry | None = None
     can_messages: list[can.Message] = []
+    can_start = 0.0
     seed = loop.seed if loop.seed is not None else sc.seed
     if model == "drivetrain":
         trace, events, net, stats = _run_drivetrain(sc)
@@ -163,7 +165,12 @@ def run_scenario(
         if bus is None and sc.bus is not None and controller == "hardware":
             bus = parse_bus(sc.bus)
         closed = ClosedLoop(sc.network, sc.inputs, opts, sc.file, controller, bus, model)
-        trace = closed.run(sc.duration, realtime=loop.realtime)
+        can_start = time.time()
+        try:
+            trace = closed.run(sc.duration, realtime=loop.realtime)
+        except ControllerSilent as exc:
+            exc.can_messages, exc.can_start = closed.recorder.messages, can_start
+            raise
         net = closed.plant.net
         events = mode_events(trace, net)
         stats = dict(closed.plant.stats)
@@ -212,4 +219,5 @@ def run_scenario(
         realtime=realtime,
         adaptation=adaptation,
         load_effect=sags,
+        can_start=can_start,
     )

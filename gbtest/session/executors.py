@@ -59,8 +59,9 @@ def portable(exc: GbtestError) -> GbtestError:
     arguments, which unpickling would not give it), with its exit code and partial trace."""
     e = GbtestError(str(exc))
     e.exit_code = exc.exit_code
-    if getattr(exc, "trace", None) is not None:
-        e.trace = exc.trace  # type: ignore[attr-defined]
+    for kept in ("trace", "can_messages", "can_start"):  # what the run recorded so far
+        if getattr(exc, kept, None) is not None:
+            setattr(e, kept, getattr(exc, kept))
     return e
 
 

@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from gbtest.can.record import CAN_LOG_FORMATS
 from gbtest.errors import GbtestError
 from gbtest.paths import is_dir
 from gbtest.plant.models import MODELS
@@ -62,6 +63,7 @@ class RunRequest:
     time_tol: float = 0.01  # s
     resume: bool = False
     rerun: bool = False
+    can_log: str = "both"  # blf | asc | both
 
 
 # What execute tells as it goes.
@@ -160,6 +162,7 @@ def prepare(req: RunRequest) -> Suite:
     t_start = time.perf_counter()
     one_of("--controller", req.controller, CONTROLLERS)
     one_of("--model", req.model, MODELS)
+    one_of("--can-log", req.can_log, tuple(CAN_LOG_FORMATS))
     if req.cluster is not None and req.jobs > 1:
         raise GbtestError("-j: with --cluster the cluster's workers run the variants "
                           "(--workers N for a local one)")  # fmt: skip
@@ -180,7 +183,8 @@ def prepare(req: RunRequest) -> Suite:
     old_sweeps: Entry = {}
     if req.resume and req.out is not None:
         earlier, old_sweeps = read_earlier(req.out)
-    options = RunOptions(choice, req.model, None, against, req.rerun)
+    options = RunOptions(choice, req.model, None, against, req.rerun,
+                         can_log=CAN_LOG_FORMATS[req.can_log])  # fmt: skip
     loaded = load_files(files, req.model)
     seeded = next((v for v in loaded.variants if "seed" in v.scenario.variant), None)
     if req.seed is not None and seeded is not None:
@@ -293,7 +297,7 @@ def _execute(
             slot = todo[outcome.index]
             left = _eta(time.perf_counter() - t_loop, done, len(todo))
             _store(out, outcome.files)
-            row = rows[slot.position] = _record(writer, slot, outcome)
+            row = rows[slot.position] = _record(writer, slot, outcome, suite.options.can_log)
             wall_s = outcome.result.wall_s if outcome.error is None else None
             emit(Finished(done, len(todo), row.name, row.verdict, slot.pick.run_id, wall_s,
                           left, outcome.error))  # fmt: skip
@@ -350,14 +354,18 @@ def _tasks(suite: Suite, out: Path) -> list[Task]:
     return tasks
 
 
-def _record(writer: SummaryWriter, slot: resume.Slot, outcome: Outcome) -> Row:
+def _record(
+    writer: SummaryWriter, slot: resume.Slot, outcome: Outcome, can_log: tuple[str, ...]
+) -> Row:
     """One finished variant into the summary; its line of the table."""
     v, sc, rid, k = slot.pick.variant, slot.pick.scenario, slot.pick.run_id, slot.position
     of_sweep = {"sweep": v.sweep} if v.sweep else {}  # the heat maps find it by this
     if outcome.error is not None:
         err = outcome.error
         where = {"id": rid, "variant": sc.variant, **of_sweep}
-        writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), k, where)
+        frames = getattr(err, "can_messages", None)
+        can = (frames, getattr(err, "can_start", 0.0), can_log) if frames else None
+        writer.add_error(sc.file, sc.name, str(err), getattr(err, "trace", None), k, where, can)
         return Row(sc.name, "error", "", str(err).splitlines()[0])
     r = outcome.result
     ran = {"worker": outcome.worker, "started": round(outcome.started, 4),

@@ -25,7 +25,7 @@ import numpy as np
 
 from gbtest.can.actuators import load_actuators
 from gbtest.can.dbc import Codec
-from gbtest.can.record import write_log
+from gbtest.can.record import write_logs
 from gbtest.errors import GbtestError, SimulationError
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.paths import safe_name
@@ -54,6 +54,7 @@ class RunOptions:
     rerun: bool = False
     ship: bool = False  # the worker does not share the run folder: return the files
     plots: str = "all"  # all | failed: which variants get plots (a sweep's passes need none)
+    can_log: tuple[str, ...] = ("blf", "asc")  # the CAN log's formats (--can-log)
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,8 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
         write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)
     r.trace = {}
     if r.can_messages:
-        r.can_log = write_log(out / "can" / f"{trace_path(out, sc.name).stem}.blf",
-                              r.can_messages)  # fmt: skip
+        r.can_log = write_logs(out / "can" / trace_path(out, sc.name).stem, r.can_messages,
+                               r.can_start, opts.can_log)  # fmt: skip
         r.can_messages = []
     r.stats["report_s"] = time.perf_counter() - t0
     return r
@@ -164,10 +165,9 @@ def _collect(folder: Path) -> dict[str, bytes]:
 
 def _relocate(r: ScenarioResult, tmp: Path, out: Path) -> None:
     """The result's file paths, from the worker's temporary folder to the run folder."""
-    for attr in ("trace_file", "can_log"):
-        path = getattr(r, attr)
-        if path is not None:
-            setattr(r, attr, out / Path(path).relative_to(tmp))
+    if r.trace_file is not None:
+        r.trace_file = out / r.trace_file.relative_to(tmp)
+    r.can_log = {fmt: out / path.relative_to(tmp) for fmt, path in r.can_log.items()}
 
 
 def _timeline(

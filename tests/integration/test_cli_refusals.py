@@ -124,3 +124,15 @@ def test_nothing_to_do_is_an_error_not_a_pass(tmp_path: Path) -> None:
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "-k 'no-such-name': selects none of the" in lines[0], lines
     assert not out.exists()  # refused before anything is written
+
+
+def test_the_can_log_format_is_chosen_and_checked(tmp_path: Path) -> None:
+    scen = str(ROOT / "scenarios" / "garage_n_d.toml")
+    res = CliRunner().invoke(app, ["run", scen, "--can-log", "mdf", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "--can-log: expected blf, asc or both" in res.stderr
+    assert not (tmp_path / "x").exists()
+    out = tmp_path / "r"
+    res = CliRunner().invoke(app, ["run", scen, "--can-log", "asc", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert list(entry["can_log"]) == ["asc"] and not list((out / "can").glob("*.blf"))

@@ -97,6 +97,10 @@ def test_gbtest_report_rebuilds_the_html(tmp_path: Path) -> None:
 
 
 def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path) -> None:
+    """BLF and ASC, read by python-can's own readers: one bus on one channel (as CANoe shows
+    it), at absolute times from the run's start, the same frames in both."""
+    import time
+
     import can
     import numpy as np
 
@@ -105,10 +109,24 @@ def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path
 
     out = tmp_path / "r"
     scen = str(ROOT / "scenarios" / "paper_n12_closed_loop.toml")
+    before = time.time()
     assert CliRunner().invoke(app, ["run", scen, "--out", str(out)]).exit_code == 0
     entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert set(entry["can_log"]) == {"blf", "asc"}  # the default: both
     codec = Codec(ROOT / "reference" / "gearbox.dbc")
-    frames = list(can.BLFReader(str(out / entry["can_log"])))
+    blf = can.BLFReader(str(out / entry["can_log"]["blf"]))
+    frames = list(blf)
+    asc = list(can.ASCReader(str(out / entry["can_log"]["asc"])))
+    assert {m.channel for m in frames} == {m.channel for m in asc} == {0}  # CAN 1 in both
+    assert before - 1.0 < blf.start_timestamp < frames[0].timestamp + 1e-3 < before + 60.0
+    assert [(m.arbitration_id, bytes(m.data), m.is_rx) for m in asc] == [
+        (m.arbitration_id, bytes(m.data), m.is_rx) for m in frames
+    ]
+    assert [round(m.timestamp - asc[0].timestamp, 4) for m in asc] == [
+        round(m.timestamp - frames[0].timestamp, 4) for m in frames
+    ]
+    for m in frames:  # back to the run's own time, from its start in summary.json (to the
+        m.timestamp = round(m.timestamp - entry["t0_unix_s"], 5)  # log's 10 µs resolution)
     names = [codec.by_id[m.arbitration_id].name for m in frames]
     cycles = 6.0 / 0.01
     assert names.count("ENG_1") == cycles and names.count("EGS_ACT_1") == cycles

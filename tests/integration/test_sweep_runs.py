@@ -109,7 +109,8 @@ def test_in_process_processes_and_clusters_give_identical_results(tmp_path: Path
     assert len(_workers(tmp_path / "local-cluster")) == 2
     shipped = tmp_path / "tcp-cluster"  # ...and the shipped files landed in the run folder
     for e in json.loads((shipped / "summary.json").read_text())["scenarios"]:
-        assert (shipped / e["trace"]).is_file() and (shipped / e["can_log"]).is_file()
+        assert (shipped / e["trace"]).is_file()
+        assert all((shipped / log).is_file() for log in e["can_log"].values())
 
 
 def test_a_killed_sweep_resumes_with_only_the_missing_variants(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import can
 import pytest
 from support import ROOT
 
@@ -111,6 +112,9 @@ def test_killing_the_egs_ends_the_run_with_exit_3_and_keeps_the_report(
     entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
     assert entry["verdict"] == "error" and "trace" in entry
     assert (out / entry["trace"]).is_file()  # what was recorded before the EGS died stays
+    frames = list(can.BLFReader(str(out / entry["can_log"]["blf"])))  # ... and its CAN log
+    assert {m.channel for m in frames} == {0} and any(m.is_rx for m in frames)
+    assert len(list(can.ASCReader(str(out / entry["can_log"]["asc"])))) == len(frames)
 
 
 def test_a_rolling_start_against_an_egs_in_another_process(pty_pair, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
