@@ -175,9 +175,14 @@ def run(
         Path | None,
         typer.Option(
             "--against",
-            help="Score each run against its golden trace in this folder (reference/golden).",
+            help="Score each run against its golden trace in this folder (reference/golden: "
+            "its own model's, else the acausal reference's); a run that leaves the tube fails.",
         ),
     ] = None,
+    report_only: Annotated[
+        bool,
+        typer.Option("--report-only", help="--against: report the deviations, fail nothing."),
+    ] = False,
     p_tol: Annotated[
         float, typer.Option("--p-tol", help="--against: pressure tolerance of the tube, bar.")
     ] = 0.3,
@@ -222,6 +227,7 @@ def run(
     request = suite.RunRequest(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
+        report_only,
     )  # fmt: skip
     report = _guarded(lambda: suite.run_suite(request, _told))
     _table(report)
@@ -453,12 +459,22 @@ def reference_build(
         "reference/golden"
     ),
     jobs: Jobs = 1,
+    model: Annotated[
+        str,
+        typer.Option("--model", help="Plant model of the golden traces: acausal, causal or both."),
+    ] = "both",
 ) -> None:
-    """Run each plant scenario on the acausal reference and store its golden trace (the
-    pressures, speeds, acceleration and gear) with its provenance: gbtest version, parameter
-    hash, solver tolerances. `gbtest run --against FOLDER` scores runs against them."""
+    """Run each plant scenario on the acausal reference and on the causal model and store
+    its golden traces (the pressures, speeds, acceleration and gear) with their provenance:
+    model, gbtest version, parameter hash, solver tolerances; in OUT/acausal and OUT/causal.
+    `gbtest run --against OUT` scores each run against its own model's golden trace (the
+    acausal one where its model has none) and fails a run that leaves its tube.
+
+    Example: gbtest reference build -j 2"""
     built = _guarded(
-        lambda: build_references(paths or ["scenarios"], out, jobs, lambda _, e: _error(e), _built)
+        lambda: build_references(
+            paths or ["scenarios"], out, jobs, lambda _, e: _error(e), _built, model
+        )
     )
     typer.echo(f"{built.count} golden traces in {built.folder}")
     _exit(built.exit_code)
@@ -468,7 +484,7 @@ def _built(b: Built) -> None:
     if b.error is not None:
         _error(b.error)
     else:
-        typer.echo(f"[{b.done}/{b.total}] {b.name} -> {b.path}", err=True)
+        typer.echo(f"[{b.done}/{b.total}] {b.name} ({b.model}) -> {b.path}", err=True)
 
 
 @app.command()

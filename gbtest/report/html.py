@@ -153,8 +153,9 @@ def _against_table(entry: Entry) -> str:
         for name, d in a["signals"].items()
     )
     note = "" if a.get("parameters_match") else " (built with other parameters)"
+    model = html.escape(str(a.get("golden_model", "acausal")))
     return (
-        f"<p>Against the golden trace{note}: tube ±{a['p_tol_bar']:g} bar, "
+        f"<p>Against the golden trace of the {model} model{note}: tube ±{a['p_tol_bar']:g} bar, "
         f"±{a['time_tol_s']:g} s</p><table><tr><th>signal</th><th>rms</th><th>max</th>"
         f"<th>t_max s</th><th>tube</th><th>unit</th></tr>{rows}</table>"
     )

@@ -1,6 +1,8 @@
-"""Golden reference traces: each scenario run on the acausal reference, stored with its
-provenance (model version, parameter hash, solver tolerances), and a run scored against them
-(pressure and speed deviations with a tolerance tube, ``gbtest.scoring.deviation``)."""
+"""Golden traces: each scenario run on a plant model, stored with its provenance (model,
+gbtest version, parameter hash, solver tolerances) in a folder per model
+(``reference/golden/acausal``: the reference; ``.../causal``: the causal model's own, for
+its regression), and a run scored against them (pressure and speed deviations with a
+tolerance tube, ``gbtest.scoring.deviation``)."""
 
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from gbtest.schema import Json
 from gbtest.scoring.deviation import compare_traces
 from gbtest.scoring.signals import reference_sets
 from gbtest.trace import load_trace, save_trace
+from gbtest.units import signal_unit
 
 # What a golden trace keeps (``SignalSets.kept`` of its gearbox): enough to score pressures,
 # speeds and the gear, not every state; what it is scored by: ``SignalSets.scored``.
@@ -31,15 +34,18 @@ QUANTA = {"t": 1e-6, "p/": 100.0, "w/": 1e-3, "a/": 1e-4, "gear/": 1.0}  # s, Pa
 BAR = 1e5
 
 
-def provenance(sc: Scenario, stats: Mapping[str, float | str]) -> Json:
+REFERENCE_MODEL = "acausal"  # the golden a run of another model falls back to
+
+
+def provenance(sc: Scenario, stats: Mapping[str, float | str], model: str) -> Json:
     return {
         "scenario": sc.name,
         "scenario_file": sc.file,
         "scenario_sha256": hashlib.sha256(Path(sc.file).read_bytes()).hexdigest(),
-        "model": "acausal",
+        "model": model,
         "gbtest": __version__,
         "parameters_sha256": parameter_hash(),
-        "solver": _solver(sc),
+        "solver": _solver(sc) if model == REFERENCE_MODEL else {},
         "seed": sc.seed,
         "built": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "solver_stats": {k: v for k, v in stats.items() if isinstance(v, int | float)},
@@ -104,7 +110,20 @@ def store(
     return path
 
 
-def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], Json] | None:
+def load(
+    folder: Path, name: str, model: str = REFERENCE_MODEL
+) -> tuple[dict[str, np.ndarray], Json] | None:
+    """The golden trace of a run of ``model``: its own model's (``folder/model``), else the
+    reference's (``folder/acausal``), else one stored in ``folder`` itself; with its
+    provenance, whose ``model`` says which it is."""
+    for where in (folder / model, folder / REFERENCE_MODEL, folder):
+        found = _load(where, name)
+        if found is not None:
+            return found
+    return None
+
+
+def _load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], Json] | None:
 
     npz, meta = folder / f"{safe_name(name)}.npz", folder / f"{safe_name(name)}.json"
     if not npz.is_file():
@@ -116,6 +135,7 @@ def load(folder: Path, name: str) -> tuple[dict[str, np.ndarray], Json] | None:
 class GoldenScore(TypedDict):
     """A run's deviations from its golden trace, as summary.json keeps them."""
 
+    golden_model: str  # the model the golden trace was run on
     parameters_match: bool  # the golden trace was built with these parameters
     reference_built: object  # when (JSON: a string, or None where not recorded)
     p_tol_bar: float
@@ -142,6 +162,7 @@ def score(
     devs = compare_traces(a, b, signals, tols, time_tol=time_tol_s, labels=("golden", "run"))
     by_signal: dict[str, Json] = {}
     out: GoldenScore = {
+        "golden_model": str(prov.get("model", REFERENCE_MODEL)),
         "parameters_match": prov.get("parameters_sha256") == parameter_hash(),
         "reference_built": prov.get("built"),
         "p_tol_bar": p_tol_bar,
@@ -151,11 +172,24 @@ def score(
     for name, d in devs.items():
         scale = BAR if name.startswith("p/") else 1.0
         by_signal[name] = {
-            "unit": "bar" if name.startswith("p/") else "SI",
+            "unit": "bar" if name.startswith("p/") else signal_unit(name),
             "rms": d.rms / scale,
             "max": d.max / scale,
             "t_max": d.t_max,
             "tube_ok": d.tube_ok,
             "violations": [list(v) for v in d.violations[:20]],
         }
+    return out
+
+
+def tube_failures(got: GoldenScore) -> list[str]:
+    """One failure per signal that leaves the golden trace's tube: where and by how much."""
+    out = []
+    for name, d in got["signals"].items():
+        if d["tube_ok"]:
+            continue
+        out.append(
+            f"{name} leaves the golden trace's tube ({got['golden_model']} model): "
+            f"{d['max']:.3g} {d['unit']} off at {d['t_max']:.3f} s"
+        )
     return out

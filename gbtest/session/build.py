@@ -1,6 +1,7 @@
-"""``gbtest reference build``: each plant scenario run on the acausal reference and stored as
-its golden trace with its provenance (``scoring.golden``), on the executors of ``gbtest
-run`` (``-j 1`` here, ``-j N`` worker processes)."""
+"""``gbtest reference build``: each plant scenario run on each plant model asked for (the
+acausal reference and the causal model) and stored as its golden trace with its provenance
+(``scoring.golden``), in a folder per model, on the executors of ``gbtest run`` (``-j 1``
+here, ``-j N`` worker processes)."""
 
 from __future__ import annotations
 
@@ -20,14 +21,15 @@ from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, make_executor, portable
 from gbtest.session.selection import load_files
 
-REFERENCE_MODEL = "acausal"
+MODELS_BUILT = {"acausal": ("acausal",), "causal": ("causal",), "both": ("acausal", "causal")}
 
 
 @dataclass(frozen=True)
 class BuildTask:
     index: int
     scenario: Scenario
-    folder: Path  # where the golden traces go
+    folder: Path  # where the golden traces go (a folder per model below it)
+    model: str
 
     @property
     def file(self) -> str:
@@ -35,7 +37,7 @@ class BuildTask:
 
     @property
     def key(self) -> str:
-        return f"gbtest-golden-{self.scenario.name}-{self.index}"
+        return f"gbtest-golden-{self.model}-{self.scenario.name}-{self.index}"
 
 
 def build_task(task: BuildTask) -> Outcome:
@@ -44,9 +46,10 @@ def build_task(task: BuildTask) -> Outcome:
     out = Outcome(task.index, worker=f"{socket.gethostname()}:{os.getpid()}", started=started)
     sc = task.scenario
     try:
-        r = run_scenario(sc, REFERENCE_MODEL)
-        prov = golden.provenance(sc, r.stats)
-        out.result = golden.store(task.folder, sc.name, r.trace, prov, sets_of(sc).kept)
+        r = run_scenario(sc, task.model)
+        prov = golden.provenance(sc, r.stats, task.model)
+        where = task.folder / task.model
+        out.result = golden.store(where, sc.name, r.trace, prov, sets_of(sc).kept)
     except GbtestError as exc:
         out.error = portable(exc)
     except Exception as exc:  # a bug in one build must not stop the others
@@ -62,6 +65,7 @@ class Built:
     done: int
     total: int
     name: str
+    model: str
     path: Path | None = None
     error: GbtestError | None = None
 
@@ -83,10 +87,14 @@ def build_references(
     jobs: int,
     refused: Callable[[Path, GbtestError], None],
     emit: Callable[[Built], None],
+    models: str = "both",
 ) -> BuildReport:
     """Build the golden trace of every plant scenario of ``paths`` (drivetrain scenarios
-    have none) into ``folder``; ``refused`` hears of each file that did not load (first),
-    ``emit`` of each build as it finishes."""
+    have none) on each of ``models`` (acausal, causal or both) into ``folder/<model>``;
+    ``refused`` hears of each file that did not load (first), ``emit`` of each build as it
+    finishes."""
+    if models not in MODELS_BUILT:
+        raise GbtestError(f"--model: expected acausal, causal or both, got {models!r}")
     loaded = load_files(collect(list(paths)))
     for f, exc in loaded.bad:
         refused(f, exc)
@@ -94,11 +102,12 @@ def build_references(
     failed = bool(loaded.bad)
     executor = make_executor(jobs, None, 1)
     try:
-        tasks = [BuildTask(i, sc, folder) for i, sc in enumerate(plant)]
+        jobs_of = [(sc, m) for m in MODELS_BUILT[models] for sc in plant]
+        tasks = [BuildTask(i, sc, folder, m) for i, (sc, m) in enumerate(jobs_of)]
         for done, outcome in enumerate(executor.run(build_task, tasks), 1):
-            name = plant[outcome.index].name
-            emit(Built(done, len(plant), name, outcome.result, outcome.error))
+            sc, m = jobs_of[outcome.index]
+            emit(Built(done, len(tasks), sc.name, m, outcome.result, outcome.error))
             failed = failed or outcome.error is not None
     finally:
         executor.close()
-    return BuildReport(len(plant), folder, failed)
+    return BuildReport(len(tasks), folder, failed)

@@ -64,6 +64,7 @@ class RunRequest:
     resume: bool = False
     rerun: bool = False
     can_log: str = "both"  # blf | asc | both
+    report_only: bool = False  # --against: a run off its golden's tube does not fail
 
 
 # What execute tells as it goes.
@@ -175,7 +176,7 @@ def prepare(req: RunRequest) -> Suite:
         if not is_dir(req.against):
             raise GbtestError(f"--against: no folder {req.against}")
         check_tolerances(req.p_tol, req.time_tol)
-        against = (req.against, req.p_tol, req.time_tol)
+        against = (req.against, req.p_tol, req.time_tol, req.report_only)
     files = scenario_files(req.paths)
     if req.resume and req.out is None:
         raise GbtestError("--resume: name the run folder to resume with --out")

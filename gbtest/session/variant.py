@@ -50,7 +50,8 @@ class RunOptions:
     loop: LoopChoice
     model: str | None = None  # --model for plant scenarios
     out: Path | None = None  # the run folder
-    against: tuple[Path, float, float] | None = None  # golden folder, p_tol, time_tol
+    # golden folder, p_tol (bar), time_tol (s), report only (a run off the tube passes)
+    against: tuple[Path, float, float, bool] | None = None
     rerun: bool = False
     ship: bool = False  # the worker does not share the run folder: return the files
     plots: str = "all"  # all | failed: which variants get plots (a sweep's passes need none)
@@ -135,11 +136,12 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     r = run_scenario(sc, opts.model if sc.model != "drivetrain" else None, loop=opts.loop)
     r.stats["trace_sha256"] = trace_digest(r.trace)
     if opts.against is not None:
-        found = golden.load(opts.against[0], sc.name)
+        folder, p_tol, time_tol, report_only = opts.against
+        found = golden.load(folder, sc.name, r.model)
         if found is not None:
-            r.against = golden.score(
-                r.trace, *found, opts.against[1], opts.against[2], sets_of(sc).scored
-            )
+            r.against = golden.score(r.trace, *found, p_tol, time_tol, sets_of(sc).scored)
+            if not report_only:
+                fail(r, golden.tube_failures(r.against))
     if out is None:
         return r
     t0 = time.perf_counter()
@@ -157,6 +159,17 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
         r.can_messages = []
     r.stats["report_s"] = time.perf_counter() - t0
     return r
+
+
+def fail(r: ScenarioResult, failures: list[str]) -> None:
+    """More failures of a scored run: a pass becomes a fail (an expected failure stays one)."""
+    if not failures:
+        return
+    if r.verdict == "pass":
+        r.verdict = "fail"
+    r.failures = [f for f in r.failures if not f.startswith("expected to fail")] + failures
+    if r.scenario.xfail:
+        r.verdict = "xfail"
 
 
 def _collect(folder: Path) -> dict[str, bytes]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 from junitparser import Error, Failure, JUnitXml, Skipped
@@ -145,28 +146,46 @@ def test_can_log_reads_back_with_python_can_and_matches_the_trace(tmp_path: Path
 
 
 def test_golden_reference_build_and_a_run_scored_against_it(tmp_path: Path) -> None:
+    """A golden per model; a run is scored against its own model's and fails off its tube;
+    without one of its own, against the acausal reference's, which the causal model leaves
+    where E fills (the paper's point): a failure, or with --report-only a report."""
     golden = tmp_path / "golden"
     scen = str(ROOT / "scenarios" / "paper_n12.toml")
     # -j 2: the build runs in a worker process of the session's executors
     res = CliRunner().invoke(app, ["reference", "build", scen, "-j", "2", "--out", str(golden)])
     assert res.exit_code == 0, res.output
-    assert f"[1/1] paper_n12 -> {golden / 'paper_n12.npz'}" in res.stderr
-    prov = json.loads((golden / "paper_n12.json").read_text())
-    assert prov["model"] == "acausal" and prov["solver"]["method"] == "BDF"
-    assert len(prov["parameters_sha256"]) == 64 and prov["scenario"] == "paper_n12"
     for model in ("acausal", "causal"):
+        path = golden / model / "paper_n12.npz"
+        assert f"paper_n12 ({model}) -> {path}" in res.stderr
+        prov = json.loads(path.with_suffix(".json").read_text())
+        assert prov["model"] == model and len(prov["parameters_sha256"]) == 64
+    assert (
+        json.loads((golden / "acausal" / "paper_n12.json").read_text())["solver"]["method"] == "BDF"
+    )
+    for model in ("acausal", "causal"):  # each against its own: the storage quantum (1 mbar)
         out = tmp_path / model
         args = ["run", scen, "--model", model, "--against", str(golden), "--out", str(out)]
         assert CliRunner().invoke(app, args).exit_code == 0
         against = json.loads((out / "summary.json").read_text())["scenarios"][0]["against"]
-        assert against["parameters_match"]
+        assert against["parameters_match"] and against["golden_model"] == model
         sig = against["signals"]
-        if model == "acausal":  # the same model: nothing but the storage quantum (1 mbar)
-            assert all(s["max"] <= 0.0005 + 1e-9 for s in sig.values() if s["unit"] == "bar")
-            assert all(s["tube_ok"] for s in sig.values())
-        else:  # the causal model misses the dip of p_A while E fills (the paper's point)
-            assert not sig["p/A"]["tube_ok"] and 3.0 < sig["p/A"]["t_max"] < 3.2
-            assert sig["p/A"]["violations"] and sig["p/A"]["max"] > 0.5
+        assert all(s["max"] <= 0.0005 + 1e-9 for s in sig.values() if s["unit"] == "bar")
+        assert all(s["tube_ok"] for s in sig.values())
+    shutil.rmtree(golden / "causal")  # only the reference's left
+    out = tmp_path / "off"
+    args = ["run", scen, "--model", "causal", "--against", str(golden), "--out", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 1, res.output
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    sig = entry["against"]["signals"]
+    assert entry["verdict"] == "fail" and entry["against"]["golden_model"] == "acausal"
+    assert not sig["p/A"]["tube_ok"] and 3.0 < sig["p/A"]["t_max"] < 3.2
+    assert sig["p/A"]["violations"] and sig["p/A"]["max"] > 0.5
+    assert any(f.startswith("p/A leaves the golden trace's tube (acausal model): ")
+               for f in entry["failures"])  # fmt: skip
+    assert "golden trace of the acausal model" in (out / "report.html").read_text()
+    res = CliRunner().invoke(app, [*args[:-1], str(tmp_path / "off2"), "--report-only"])
+    assert res.exit_code == 0, res.output
     res = CliRunner().invoke(app, ["run", scen, "--against", str(tmp_path / "none")])
     assert res.exit_code == 2 and "--against: no folder" in res.stderr
 

@@ -47,9 +47,9 @@ def test_a_build_stores_the_trace_and_its_provenance(
 ) -> None:
     monkeypatch.setattr(build, "run_scenario", _fake_run)
     sc = load_scenario(PAPER)
-    outcome = build_task(BuildTask(0, sc, tmp_path))
-    assert outcome.error is None and outcome.result == tmp_path / "paper_n12.npz"
-    found = golden.load(tmp_path, "paper_n12")
+    outcome = build_task(BuildTask(0, sc, tmp_path, "acausal"))
+    assert outcome.error is None and outcome.result == tmp_path / "acausal" / "paper_n12.npz"
+    found = golden.load(tmp_path, "paper_n12", "causal")  # none of its own: the reference's
     assert found is not None
     trace, prov = found
     assert np.max(np.abs(trace["p/A"] - (4e5 + 1e5 * trace["t"]))) <= golden.QUANTA["p/"] / 2
@@ -71,7 +71,7 @@ def test_a_failed_build_is_its_error_ready_to_travel(
         raise raised
 
     monkeypatch.setattr(build, "run_scenario", failing)
-    outcome = build_task(BuildTask(3, load_scenario(PAPER), tmp_path))
+    outcome = build_task(BuildTask(3, load_scenario(PAPER), tmp_path, "acausal"))
     assert outcome.index == 3 and outcome.result is None and outcome.error is not None
     assert str(outcome.error).endswith(message) and outcome.error.exit_code == code
     assert not isinstance(outcome.error, InputError)  # its constructor would not unpickle
