@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, TypeVar
+from typing import Annotated, TypeVar, cast
 
 import typer
 
@@ -32,6 +32,7 @@ from gbtest.session.folders import open_recordings, rebuild_report
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
 from gbtest.session.selection import scenario_files, survey
+from gbtest.units import RPM
 
 app = typer.Typer(
     help="gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers. "
@@ -289,19 +290,28 @@ def diff(
     as_json: AsTable = False,
 ) -> None:
     """Pressure and speed deviations between two runs, scenario by scenario (e.g. hardware
-    against virtual EGS, causal against acausal): RMS, maximum, where, tube verdict."""
+    against virtual EGS, causal against acausal): RMS, maximum, where, tube verdict;
+    pressures in bar, speeds in rpm (SI in --json). Exit code 1 when a signal leaves the
+    tube.
+
+    Example: gbtest diff reports/acausal reports/causal --p-tol 0.5"""
     result = _guarded(lambda: diff_runs(run_a, run_b, p_tol, time_tol))
+    violated = any(not d["tube_ok"] for sig in result["scenarios"].values() for d in sig.values())
     if as_json:
         typer.echo(json.dumps(result, indent=2))
+        _exit(1 if violated else 0)
         return
     typer.echo(f"{run_b} against {run_a}; tube +-{p_tol:g} bar, +-{time_tol:g} s")
     typer.echo(f"{'scenario':<30} {'signal':<9} {'rms':>9} {'max':>9} {'t_max s':>8}  tube")
     for name, signals in result["scenarios"].items():
         for sig, d in signals.items():
+            scale, unit = (RPM, "rpm") if d["unit"] == "rad/s" else (1.0, d["unit"])
+            rms, most = cast(float, d["rms"]) / scale, cast(float, d["max"]) / scale
             typer.echo(
-                f"{name:<30} {sig:<9} {d['rms']:>9.4g} {d['max']:>9.4g} {d['t_max']:>8.3f}  "
-                f"{'ok' if d['tube_ok'] else 'violated'} {d['unit']}"
+                f"{name:<30} {sig:<9} {rms:>9.4g} {most:>9.4g} "
+                f"{d['t_max']:>8.3f}  {'ok' if d['tube_ok'] else 'violated'} {unit}"
             )
+    _exit(1 if violated else 0)
 
 
 @app.command()

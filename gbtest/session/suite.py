@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gbtest.can.record import CAN_LOG_FORMATS
-from gbtest.errors import GbtestError
+from gbtest.errors import GbtestError, InputError
 from gbtest.paths import is_dir
 from gbtest.plant.models import MODELS
 from gbtest.report.html import MAX_SWEEP_PLOTS, build_html
@@ -202,6 +202,7 @@ def prepare(req: RunRequest) -> Suite:
                           f"scenarios in {' '.join(req.paths)} (name, tag or id)")  # fmt: skip
     if picks:
         refuse_idle_options(req, [p.scenario for p in picks])
+        refuse_twins([p.scenario for p in picks])
     planned = resume.plan(picks, earlier, first=len(loaded.bad))
     hardware = choice.controller == "hardware" or any(
         s.pick.scenario.controller == "hardware" for s in planned.todo
@@ -216,6 +217,18 @@ def prepare(req: RunRequest) -> Suite:
     executor = make_executor(req.jobs, req.cluster, req.workers)
     sweeps = {**old_sweeps, **{name: info.as_dict() for name, info in loaded.sweeps.items()}}
     return Suite(req, loaded, picks, planned, options, executor, sweeps, t_start)
+
+
+def refuse_twins(scenarios: Sequence[Scenario]) -> None:
+    """Two scenarios of one run with the same name are refused (exit 2): their traces, CAN
+    logs and report sections are named after it and would overwrite each other."""
+    seen: dict[str, str] = {}
+    for sc in scenarios:
+        if sc.name in seen:
+            raise InputError(sc.file, "scenario.name", f"{sc.name!r} is also the name of a "
+                             f"scenario in {seen[sc.name]}: names must differ in one run, "
+                             "their reports would overwrite each other")  # fmt: skip
+        seen[sc.name] = sc.file
 
 
 def refuse_idle_options(req: RunRequest, scenarios: Sequence[Scenario]) -> None:

@@ -136,3 +136,19 @@ def test_the_can_log_format_is_chosen_and_checked(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
     assert list(entry["can_log"]) == ["asc"] and not list((out / "can").glob("*.blf"))
+
+
+def test_two_scenarios_of_one_name_are_refused_in_one_run(tmp_path: Path) -> None:
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        shutil.copy(ROOT / "scenarios" / "garage_n_d.toml", tmp_path / folder / "g.toml")
+    out = tmp_path / "r"
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "a"), str(tmp_path / "b"),
+                                   "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 2, res.output
+    (line,) = res.stderr.strip().splitlines()
+    assert (
+        f"{tmp_path / 'b' / 'g.toml'}: scenario.name: 'garage_n_d' is also the name of a "
+        f"scenario in {tmp_path / 'a' / 'g.toml'}" in line
+    )
+    assert not out.exists()

@@ -6,6 +6,8 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
+import pytest
 from junitparser import Error, Failure, JUnitXml, Skipped
 from support import ROOT
 from typer.testing import CliRunner
@@ -270,13 +272,21 @@ def test_gbtest_diff_shows_where_two_runs_differ(tmp_path: Path) -> None:
     res = CliRunner().invoke(
         app, ["diff", str(tmp_path / "acausal"), str(tmp_path / "causal"), "--json"]
     )
-    assert res.exit_code == 0, res.output
+    assert res.exit_code == 1, res.output  # a signal left the tube
     sig = json.loads(res.stdout)["scenarios"]["paper_n12"]
     assert 3.0 < sig["p/A"]["t_max"] < 3.2 and not sig["p/A"]["tube_ok"]  # the dip of p_A
     assert sig["p/C"]["max"] < 1e-9  # C is not used on the way N->1->2: no difference
+    table = CliRunner().invoke(app, ["diff", str(tmp_path / "acausal"), str(tmp_path / "causal")])
+    assert table.exit_code == 1
+    row = next(ln for ln in table.stdout.splitlines() if " w/engine " in ln)
+    assert row.endswith(" rpm")  # speeds in rpm, as the report shows them
+    rpm = float(row.split()[3])  # its max, against the JSON's rad/s
+    w = json.loads(res.stdout)["scenarios"]["paper_n12"]["w/engine"]["max"]
+    assert rpm == pytest.approx(w * 60.0 / (2.0 * np.pi), rel=1e-3)
     same = CliRunner().invoke(
         app, ["diff", str(tmp_path / "causal"), str(tmp_path / "causal"), "--json"]
     )
+    assert same.exit_code == 0
     assert all(d["max"] == 0.0 for d in json.loads(same.stdout)["scenarios"]["paper_n12"].values())
     res = CliRunner().invoke(
         app, ["diff", str(tmp_path / "causal"), str(tmp_path), "--p-tol", "-1"]
