@@ -41,6 +41,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # markdown: a docstring's paragraphs are wrapped to the terminal (rich mode kept each
+    # source line's break); brackets still need escaping, \\[sweep]
+    rich_markup_mode="markdown",
 )
 bench_app = typer.Typer(help="Benchmarks: real-time factors and solver statistics.")
 app.add_typer(bench_app, name="bench")
@@ -91,7 +94,9 @@ def gearbox(
     ] = None,
     as_json: AsTable = False,
 ) -> None:
-    """Print each gear's engaged elements, ratio and open-element slips, from the topology."""
+    """Print each gear's engaged elements, ratio and open-element slips, from the topology.
+
+    Example: gbtest gearbox reference/gearbox/zf5hp24.toml"""
     path = file if file is not None else default_gearbox()
     gb = _guarded(lambda: gearbox_of(load_network(path)))
     gears: Json = {
@@ -224,6 +229,8 @@ def run(
     2 when a scenario file is bad (the others still run), 3 when the bus cannot be opened,
     the controller stops answering or the cluster does not answer, 130 when interrupted (the
     reports of the scenarios that finished stay, in every case).
+
+    Example: gbtest run scenarios/ -j 2 --against reference/golden
     """
     request = suite.RunRequest(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
@@ -277,7 +284,9 @@ def _table(report: suite.RunReport) -> None:
 def report(
     run_dir: Annotated[Path, typer.Argument(help="A run folder (with summary.json).")],
 ) -> None:
-    """Rebuild report.html of a run from its summary.json and stored traces."""
+    """Rebuild report.html of a run from its summary.json and stored traces.
+
+    Example: gbtest report reports/RUN (the folder gbtest run printed)"""
     typer.echo(str(_guarded(lambda: rebuild_report(run_dir))))
 
 
@@ -321,7 +330,9 @@ def view(
         str | None, typer.Argument(help="One scenario's recording (default: all of them).")
     ] = None,
 ) -> None:
-    """Open the rerun viewer on a run's recordings."""
+    """Open the rerun viewer on a run's recordings.
+
+    Example: gbtest view reports/RUN paper_n12_closed_loop (a run with --rerun)"""
     files = _guarded(lambda: open_recordings(run_dir, scenario))
     typer.echo(f"opening {len(files)} recording(s) in the rerun viewer")
 
@@ -335,6 +346,8 @@ def check(
     """Validate scenario files without running them: one line per error.
 
     Exit code 0 when every file is valid, 2 when one is not or the paths name none.
+
+    Example: gbtest check scenarios/
     """
     files = _guarded(lambda: scenario_files(paths))
     bad = 0
@@ -368,7 +381,9 @@ def list_scenarios(
     what: Annotated[str, typer.Option("--what", help="scenarios, faults or all.")] = "all",
 ) -> None:
     """List the scenarios (model, controller, tags, description) and the fault catalogue
-    (each fault with what it targets, its parameters and the reaction it should provoke)."""
+    (each fault with what it targets, its parameters and the reaction it should provoke).
+
+    Example: gbtest list --what faults"""
     _guarded(lambda: one_of("--what", what, ("scenarios", "faults", "all")))
     if what in ("scenarios", "all"):
         files = _guarded(lambda: collect(paths or ["scenarios"]))
@@ -436,6 +451,8 @@ def compare(
     traces, compare.json and pA_pE.svg (the paper's Figs. 13/14: the cylinders are the
     compare table of reference/scoring.toml; a gearbox without them gets no plot). SI units in
     JSON; bar in the table.
+
+    Example: gbtest compare acausal causal scenarios/paper_n12_load_effect.toml
     """
     done = _guarded(lambda: run_comparison(reference, other, scenario, out, p_tol, time_tol))
     if as_json:
@@ -519,7 +536,9 @@ def egs(
     ] = None,
 ) -> None:
     """Run gbtest's virtual EGS as a CAN node in real time (until Ctrl-C), e.g. for
-    `gbtest run --controller hardware` in another process or on a bench."""
+    `gbtest run --controller hardware` in another process or on a bench.
+
+    Example: gbtest egs --bus socketcan:vcan0"""
     node = _guarded(lambda: open_node(bus, bitrate, config, circuit))
     typer.echo(
         f"virtual EGS on {node.spec}, {1 / node.cal.cycle_s:.0f} Hz; Ctrl-C stops it", err=True
@@ -544,7 +563,9 @@ def bench_plant_cmd(
     as_json: AsJson = False,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
 ) -> None:
-    """Causal plant RTF at 1 kHz; acausal RTF with BDF and LSODA and their solver effort."""
+    """Causal plant RTF at 1 kHz; acausal RTF with BDF and LSODA and their solver effort.
+
+    Example: gbtest bench plant --json"""
     _figures(_guarded(lambda: bench_plant(scenario, repeats)), as_json)
 
 
@@ -556,7 +577,9 @@ def bench_loop_cmd(
     as_json: AsJson = False,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs to time.")] = 3,
 ) -> None:
-    """Closed loop in lock-step (causal plant, virtual EGS, CAN on the virtual bus): RTF."""
+    """Closed loop in lock-step (causal plant, virtual EGS, CAN on the virtual bus): RTF.
+
+    Example: gbtest bench loop"""
     _figures(_guarded(lambda: bench_loop(scenario, repeats)), as_json)
 
 
@@ -574,7 +597,9 @@ def bench_sweep_cmd(
     as_json: AsJson = False,
 ) -> None:
     """A sweep end to end in-process, with -j N and on a LocalCluster of N workers:
-    throughput, speed-ups, overhead per variant. Needs the extra: pip install -e ".\\[cluster]"."""
+    throughput, speed-ups, overhead per variant. Needs the extra: pip install -e ".\\[cluster]".
+
+    Example: gbtest bench sweep -j 2"""
     _figures(_guarded(lambda: bench_sweep(sweep, workers, repeats)), as_json)
 
 
@@ -586,7 +611,9 @@ def bench_realtime_cmd(
     ] = Path("scenarios/part_load_upshifts.toml"),
     as_json: AsJson = False,
 ) -> None:
-    """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles."""
+    """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles.
+
+    Example: gbtest bench realtime"""
     _figures(_guarded(lambda: bench_realtime(scenario, seconds)), as_json)
 
 
@@ -594,7 +621,9 @@ def bench_realtime_cmd(
 def bench_shifts_cmd(as_json: AsJson = False) -> None:
     """Shift quality over the suite's closed-loop shifts (about 30 s): each shift's inertia
     phase, peak jerk and shift time, and per kind (part- and full-load upshifts, downshifts,
-    garage shifts) their range beside a production calibration's."""
+    garage shifts) their range beside a production calibration's.
+
+    Example: gbtest bench shifts --json"""
     if as_json:
         typer.echo(json.dumps(_guarded(bench_shifts), indent=2))
     else:
@@ -612,7 +641,10 @@ def bench_vehicle_cmd(
     wheel slip on a wet road, 80-120 km/h kickdown, top speed with and without the limiter,
     the causal line pressure's offset from the acausal reference's; fill times at -20, 20 and
     80 °C oil beside the EGS52 high-fill times, and the oil's warming at converter stall.
-    Each figure beside what the real car does."""
+    Each figure beside what the real car does.
+
+    Example: gbtest bench vehicle
+    """
     res = _guarded(lambda: bench_vehicle(wet))
     if as_json:
         _figures(res, as_json)

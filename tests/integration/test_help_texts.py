@@ -3,6 +3,8 @@ TOML table's name is a style tag and vanishes unless escaped."""
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 from typer.testing import CliRunner
 
@@ -23,3 +25,25 @@ def test_bracketed_names_survive_the_markup(command: tuple[str, ...]) -> None:
     text = " ".join(res.output.split())
     for words in SHOWN[command]:
         assert words in text, (command, words)
+
+
+COMMANDS = [("gearbox",), ("run",), ("report",), ("diff",), ("view",), ("check",), ("list",),
+            ("compare",), ("egs",), ("reference", "build"), ("bench", "plant"),
+            ("bench", "loop"), ("bench", "sweep"), ("bench", "realtime"), ("bench", "shifts"),
+            ("bench", "vehicle")]  # fmt: skip
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_shows_an_example_in_wrapped_paragraphs(command: tuple[str, ...]) -> None:
+    res = CliRunner().invoke(app, [*command, "--help"], env={"COLUMNS": "80"})
+    assert res.exit_code == 0, res.output
+    assert f"Example: gbtest {' '.join(command)}" in res.output
+    # a paragraph fills its lines: no line of the description ends after a word or two
+    # while the next goes on (rich's markup mode kept every line break of the docstring)
+    lines = [ln.strip() for ln in res.output.split("╭")[0].splitlines()]
+    short = [
+        a for a, b in itertools.pairwise(lines)
+        if a and b and len(a) < 40 and not a.startswith(("Usage", "Example"))
+        and not b.startswith("Example")
+    ]  # fmt: skip
+    assert not short, short
