@@ -1,10 +1,12 @@
 """The DBC contract (``reference/gearbox.dbc``) and a fast codec with E2E protection.
 
-Every frame carries an AUTOSAR E2E profile-2 header: the CRC in byte 0 (CRC8-AUTOSAR over
-bytes 1.. and the frame's data ID, from the DBC attribute ``GbtestE2EDataId``) and a 4-bit
-alive counter in the low nibble of byte 1. Signal values are checked against the DBC ranges
-when a frame is built at a boundary (``strict``); in the loop they are clamped to the range
-and encoded without cantools' checks, which is several times faster.
+Every frame carries an AUTOSAR E2E profile-2 header: the CRC in byte 0 and a 4-bit alive
+counter in the low nibble of byte 1. As profile 2 specifies, the CRC (CRC8-AUTOSAR over
+bytes 1.. and a data ID) takes its data ID from the frame's 16-entry DataIDList, indexed by
+the counter: the DBC attribute ``GbtestE2EDataIDList``, 16 comma-separated numbers 0-255.
+Signal values are checked against the DBC ranges when a frame is built at a boundary
+(``strict``); in the loop they are clamped to the range and encoded without cantools'
+checks, which is several times faster.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from gbtest.errors import InputError
 from gbtest.paths import shown
 
 E2E_SIGNALS = ("CRC", "AliveCounter")
+DATA_ID_LIST = "GbtestE2EDataIDList"  # the DBC attribute of a frame's DataIDList
 
 
 def _crc8_table() -> list[int]:
@@ -54,10 +57,14 @@ class Frame:
     frame_id: int
     length: int
     cycle_s: float  # from GenMsgCycleTime
-    data_id: int
+    data_ids: tuple[int, ...]  # the DataIDList: the data ID of each alive-counter value
     senders: list[str]
     message: cantools.database.can.Message
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+    def data_id(self, payload: bytes | bytearray) -> int:
+        """The data ID a payload's CRC covers: its counter's entry of the DataIDList."""
+        return self.data_ids[payload[1] & 0x0F]
 
     @property
     def signals(self) -> list[str]:
@@ -101,13 +108,13 @@ class Codec:
                 )
             if not msg.cycle_time:
                 raise InputError(self.file, msg.name, "missing GenMsgCycleTime")
-            attr = msg.dbc.attributes.get("GbtestE2EDataId") if msg.dbc else None
+            attr = msg.dbc.attributes.get(DATA_ID_LIST) if msg.dbc else None
             frame = Frame(
                 msg.name,
                 msg.frame_id,
                 msg.length,
                 msg.cycle_time / 1000.0,
-                int(attr.value) if attr is not None else 0,
+                self._data_ids(msg.name, attr.value if attr is not None else None),
                 list(msg.senders),
                 msg,
                 {s.name: (float(s.minimum), float(s.maximum)) for s in msg.signals
@@ -115,6 +122,17 @@ class Codec:
             )  # fmt: skip
             self.by_name[msg.name] = frame
             self.by_id[msg.frame_id] = frame
+
+    def _data_ids(self, frame: str, value: object) -> tuple[int, ...]:
+        """A frame's DataIDList from its DBC attribute: 16 numbers 0-255."""
+        try:
+            ids = tuple(int(v) for v in str(value).split(",")) if value else ()
+        except ValueError:
+            ids = ()
+        if len(ids) != 16 or not all(0 <= i <= 255 for i in ids):
+            raise InputError(self.file, f"{frame}.{DATA_ID_LIST}", "expected the E2E profile 2 "
+                             "DataIDList: 16 comma-separated data IDs 0-255")  # fmt: skip
+        return ids
 
     def frame(self, name: str) -> Frame:
         try:
@@ -139,7 +157,7 @@ class Codec:
         data["AliveCounter"] = counter & 0x0F
         data["CRC"] = 0
         raw = bytearray(fr.message.encode(data, strict=strict, padding=False))
-        raw[0] = profile2_crc(raw, fr.data_id)
+        raw[0] = profile2_crc(raw, fr.data_id(raw))
         return bytes(raw)
 
     def decode(self, frame_id: int, payload: bytes) -> Decoded | None:
@@ -154,7 +172,7 @@ class Codec:
             dict[str, float], fr.message.decode(payload, decode_choices=False, scaling=True)
         )
         counter = int(values.pop("AliveCounter"))
-        ok = profile2_crc(payload, fr.data_id) == payload[0]
+        ok = profile2_crc(payload, fr.data_id(payload)) == payload[0]
         values.pop("CRC", None)
         return Decoded(fr.name, {k: float(v) for k, v in values.items()}, counter, ok)
 

@@ -75,7 +75,7 @@ class FaultBus:
             # recomputed so that only the counter is wrong
             frozen = self.frozen.setdefault(f.index, data[1] & 0x0F)
             data[1] = (data[1] & 0xF0) | frozen
-            data[0] = profile2_crc(data, self.codec.by_id[msg.arbitration_id].data_id)
+            data[0] = profile2_crc(data, self.codec.by_id[msg.arbitration_id].data_id(data))
         elif f.spec.name == "wrong_crc":
             data[0] ^= 0xFF
         elif f.spec.name == "wrong_length":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import socket
+from pathlib import Path
 
 import can
 import pytest
@@ -62,8 +63,46 @@ def test_dbc_frames_cycle_times_and_e2e_ids() -> None:
     read = {f.name for f in codec.by_name.values()} - egs
     assert read == {"ENG_1", "CHASSIS_1", "GBX_SENSORS", "GBX_DIAG", "HEALTH_ECM", "HEALTH_DSC"}
     assert codec.frame("ENG_1").cycle_s == 0.010 and codec.frame("HEALTH_ECM").cycle_s == 0.100
-    ids = [f.data_id for f in codec.by_name.values()]
+    ids = [i for f in codec.by_name.values() for i in f.data_ids]  # 16 per frame, all distinct
+    assert all(len(f.data_ids) == 16 for f in codec.by_name.values())
     assert len(set(ids)) == len(ids) and all(ids)
+
+
+def test_every_counter_takes_its_data_id_from_the_list_as_cantools_computes_it() -> None:
+    """cantools' own profile-2 CRC of a message with AUTOSAR E2E properties (its DataIDList
+    indexed by the counter, as the specification has it) equals the codec's, for every
+    counter value; the data ID of another counter fails the check."""
+    from cantools.autosar.end_to_end import compute_profile2_crc
+    from cantools.database.can.formats.arxml import (
+        AutosarEnd2EndProperties,
+        AutosarMessageSpecifics,
+    )
+
+    codec = Codec(DBC)
+    fr = codec.frame("ENG_1")
+    msg = fr.message
+    e2e = AutosarEnd2EndProperties()
+    e2e.category, e2e.data_ids, e2e.payload_length = "Profile2", list(fr.data_ids), fr.length
+    msg.autosar = AutosarMessageSpecifics()
+    msg.autosar._e2e = e2e  # cantools reads it from ARXML only; set as its parser does
+    values = {"EngineSpeed": 1800.0, "EngineTorqueActual": 90.0, "DriverDemandTorque": 95.0,
+              "PedalPosition": 20.0, "TorqueInterventionAck": 0.0}  # fmt: skip
+    for counter in range(16):
+        raw = codec.encode("ENG_1", values, counter)
+        assert raw[0] == compute_profile2_crc(raw, msg)
+        assert raw[0] == crc8_autosar(raw[1:] + bytes([fr.data_ids[counter]]))
+        other = fr.data_ids[(counter + 1) % 16]
+        assert raw[0] != crc8_autosar(raw[1:] + bytes([other]))  # one data ID would not do
+
+
+def test_a_dbc_without_a_full_data_id_list_is_refused(tmp_path: Path) -> None:
+    text = DBC.read_text()
+    bad = tmp_path / "bad.dbc"
+    bad.write_text(text.replace('BO_ 256 "16,17,18,19,20,21,22,23,24,25,26,27,28,29,30,31"',
+                                'BO_ 256 "16,17,18"'))  # fmt: skip
+    with pytest.raises(InputError, match=r"ENG_1\.GbtestE2EDataIDList: expected the E2E "
+                       r"profile 2 DataIDList: 16 comma-separated data IDs 0-255"):  # fmt: skip
+        Codec(bad)
 
 
 def test_round_trip_scaling_counter_and_crc() -> None:
@@ -72,7 +111,7 @@ def test_round_trip_scaling_counter_and_crc() -> None:
               "PedalPosition": 31.2, "TorqueInterventionAck": 1.0}  # fmt: skip
     raw = codec.encode("ENG_1", values, counter=7, strict=True)
     assert raw[1] & 0x0F == 7
-    assert raw[0] == crc8_autosar(raw[1:] + bytes([codec.frame("ENG_1").data_id]))
+    assert raw[0] == crc8_autosar(raw[1:] + bytes([codec.frame("ENG_1").data_ids[7]]))
     d = codec.decode(0x100, raw)
     assert d is not None and d.crc_ok and d.counter == 7
     assert d.signals["EngineSpeed"] == 2512.25 and d.signals["EngineTorqueActual"] == -37.5
