@@ -28,10 +28,11 @@ from gbtest.session.build import Built, build_references
 from gbtest.session.compare import to_json
 from gbtest.session.compare_run import run_comparison
 from gbtest.session.diff import diff_runs
+from gbtest.session.expression import parse
 from gbtest.session.folders import open_recordings, rebuild_report
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
-from gbtest.session.selection import scenario_files, survey
+from gbtest.session.selection import marked, matches, scenario_files, survey
 from gbtest.units import RPM
 
 app = typer.Typer(
@@ -124,9 +125,33 @@ def run(
         str | None,
         typer.Option(
             "-k",
-            help="Run only scenarios whose name or tags contain this text, or whose id "
-            "starts with it (selecting none is an error, exit 2).",
+            help="Run only the scenarios this expression selects: names joined by and, or, "
+            "not and parentheses, each matching text in a scenario's name or tags or the "
+            "start of its id, e.g. 'paper and not closed-loop' (selecting none: exit 2).",
         ),
+    ] = None,
+    marker: Annotated[
+        str | None,
+        typer.Option(
+            "-m",
+            help="Run only the scenarios whose tags this expression selects (whole "
+            "tags, and/or/not), e.g. 'upshift and not fault'.",
+        ),
+    ] = None,
+    last_failed: Annotated[
+        bool,
+        typer.Option(
+            "--lf",
+            help="Run only what the last run failed or broke off in (--out's run "
+            "folder, else the newest in reports/); all if nothing failed.",
+        ),
+    ] = False,
+    exitfirst: Annotated[
+        bool, typer.Option("-x", help="Stop after the first failure (--maxfail 1).")
+    ] = False,
+    maxfail: Annotated[
+        int | None,
+        typer.Option("--maxfail", help="Stop after this many failed scenarios."),
     ] = None,
     variant: Annotated[
         list[str] | None,
@@ -235,7 +260,7 @@ def run(
     request = suite.RunRequest(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
-        report_only,
+        report_only, marker, last_failed, 1 if exitfirst and maxfail is None else maxfail,
     )  # fmt: skip
     report = _guarded(lambda: suite.run_suite(request, _told))
     _table(report)
@@ -255,6 +280,8 @@ def _told(event: suite.Event) -> None:
             _progress(event)
         case suite.Interrupted(done=done, total=total):
             typer.echo(f"gbtest: interrupted: {done} of {total} scenarios ran", err=True)
+        case suite.Note(text=text):
+            typer.echo(f"gbtest: {text}", err=True)
 
 
 def _progress(ev: suite.Finished) -> None:
@@ -379,12 +406,21 @@ def list_scenarios(
         list[str] | None, typer.Argument(help="Scenario files or folders (default: scenarios/).")
     ] = None,
     what: Annotated[str, typer.Option("--what", help="scenarios, faults or all.")] = "all",
+    keyword: Annotated[
+        str | None,
+        typer.Option("-k", help="Only the scenarios this expression selects, as run -k."),
+    ] = None,
+    marker: Annotated[
+        str | None, typer.Option("-m", help="Only the scenarios whose tags it selects, as run -m.")
+    ] = None,
 ) -> None:
     """List the scenarios (model, controller, tags, description) and the fault catalogue
     (each fault with what it targets, its parameters and the reaction it should provoke).
 
-    Example: gbtest list --what faults"""
+    Example: gbtest list --what faults; gbtest list -k 'paper and not closed-loop'"""
     _guarded(lambda: one_of("--what", what, ("scenarios", "faults", "all")))
+    k = _guarded(lambda: parse(keyword, "-k")) if keyword else None
+    m = _guarded(lambda: parse(marker, "-m")) if marker else None
     if what in ("scenarios", "all"):
         files = _guarded(lambda: collect(paths or ["scenarios"]))
         typer.echo("scenarios:")
@@ -393,6 +429,9 @@ def list_scenarios(
                 typer.echo(f"  {s.file}: invalid: {str(s.error).splitlines()[0]}")
                 continue
             info, found = s.sweep, s.variants
+            found = [v for v in found if matches(v.scenario, "", k) and marked(v.scenario, m)]
+            if not found:
+                continue
             if info is not None and info.matrix:
                 typer.echo(f"  {info.name:<30} {'sweep':<17} {info.description} "
                            f"({len(found)} variants)")  # fmt: skip

@@ -11,6 +11,7 @@ from gbtest.errors import GbtestError
 from gbtest.run.dry import check_limit_signals
 from gbtest.scenario.load import collect
 from gbtest.scenario.model import Scenario
+from gbtest.session.expression import Expression, parse
 from gbtest.session.matrix import SweepInfo, Variant, load_variants
 
 
@@ -86,24 +87,39 @@ class Pick:
         return self.variant.scenario
 
 
-def matches(sc: Scenario, run_id: str, keyword: str | None) -> bool:
-    """-k: the text in the scenario's name or one of its tags, or the start of its id (a
-    number inside an id would pick unrelated variants)."""
-    return (
-        not keyword
-        or keyword in sc.name
-        or run_id.startswith(keyword)
-        or any(keyword in t for t in sc.tags)
+def matches(sc: Scenario, run_id: str, keyword: Expression | str | None) -> bool:
+    """-k: each name of the expression matches text in the scenario's name or one of its
+    tags, or the start of its id (a number inside an id would pick unrelated variants)."""
+    if not keyword:
+        return True
+    expr = parse(keyword, "-k") if isinstance(keyword, str) else keyword
+    return expr.matches(
+        lambda w: w in sc.name or run_id.startswith(w) or any(w in t for t in sc.tags)
     )
 
 
+def marked(sc: Scenario, marker: Expression | None) -> bool:
+    """-m: each name of the expression is one of the scenario's tags, whole."""
+    return marker is None or marker.matches(lambda w: w in sc.tags)
+
+
 def select(
-    variants: Sequence[Variant], ids: Sequence[str], keyword: str | None, wanted: Sequence[str]
+    variants: Sequence[Variant],
+    ids: Sequence[str],
+    keyword: str | None,
+    wanted: Sequence[str],
+    marker: str | None = None,
+    names: set[str] | None = None,
 ) -> list[Pick]:
-    """The variants -k selects and, if any ids are wanted (--variant, lower case), whose id
-    starts with one of them; in the files' order."""
+    """The variants -k and -m select, if any ids are wanted (--variant, lower case) whose id
+    starts with one of them, and if ``names`` are given (--lf) one of those; in the files'
+    order."""
+    k = parse(keyword, "-k") if keyword else None
+    m = parse(marker, "-m") if marker else None
     return [
         Pick(v, rid)
         for v, rid in zip(variants, ids, strict=True)
-        if matches(v.scenario, rid, keyword) and (not wanted or any(map(rid.startswith, wanted)))
-    ]
+        if matches(v.scenario, rid, k) and marked(v.scenario, m)
+        and (not wanted or any(map(rid.startswith, wanted)))
+        and (names is None or v.scenario.name in names)
+    ]  # fmt: skip

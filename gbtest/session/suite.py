@@ -65,6 +65,9 @@ class RunRequest:
     rerun: bool = False
     can_log: str = "both"  # blf | asc | both
     report_only: bool = False  # --against: a run off its golden's tube does not fail
+    marker: str | None = None  # -m: an expression over tags
+    last_failed: bool = False  # --lf: only the scenarios the last run failed
+    maxfail: int | None = None  # -x / --maxfail N: stop after this many failures
 
 
 # What execute tells as it goes.
@@ -102,7 +105,14 @@ class Interrupted:
     total: int
 
 
-Event = FileRefused | Resuming | Finished | Interrupted
+@dataclass(frozen=True)
+class Note:
+    """Something the run tells once: what --lf found, why it stopped early."""
+
+    text: str
+
+
+Event = FileRefused | Resuming | Finished | Interrupted | Note
 
 
 @dataclass(frozen=True)
@@ -156,6 +166,7 @@ class Suite:
     executor: Executor
     sweeps: Json  # each sweep's layout for the report, earlier ones included
     t_start: float  # when the options were taken
+    told: str | None = None  # what --lf found, to tell as the run begins
 
 
 def prepare(req: RunRequest) -> Suite:
@@ -193,13 +204,20 @@ def prepare(req: RunRequest) -> Suite:
                           "(matrix.seeds): leave --seed out")  # fmt: skip
     ids = [v.scenario.run_id(req.seed, *how(v.scenario, options)) for v in loaded.variants]
     wanted = [w.lower() for w in req.variants]
-    picks = select(loaded.variants, ids, req.keyword, wanted)
+    names, told = last_failures(req.out) if req.last_failed else (None, None)
+    picks = select(loaded.variants, ids, req.keyword, wanted, req.marker, names)
     if wanted and not picks:
         raise GbtestError(f"--variant: no variant with id {', '.join(wanted)} in "
                           f"{' '.join(req.paths)}")  # fmt: skip
-    if req.keyword and not picks and not loaded.bad:
-        raise GbtestError(f"-k {req.keyword!r}: selects none of the {len(loaded.variants)} "
+    chosen = " ".join(f"{o} {v!r}" for o, v in (("-k", req.keyword), ("-m", req.marker)) if v)
+    if chosen and not picks and not loaded.bad:
+        raise GbtestError(f"{chosen}: selects none of the {len(loaded.variants)} "
                           f"scenarios in {' '.join(req.paths)} (name, tag or id)")  # fmt: skip
+    if names is not None and not picks and not loaded.bad:
+        raise GbtestError(f"--lf: none of the scenarios the last run failed ({told}) is in "
+                          f"{' '.join(req.paths)}")  # fmt: skip
+    if req.maxfail is not None and req.maxfail < 1:
+        raise GbtestError(f"--maxfail: expected a number of failures >= 1, got {req.maxfail}")
     if picks:
         refuse_idle_options(req, [p.scenario for p in picks])
         refuse_twins([p.scenario for p in picks])
@@ -216,7 +234,26 @@ def prepare(req: RunRequest) -> Suite:
     check_writable(req.out if req.out is not None else Path("reports"))
     executor = make_executor(req.jobs, req.cluster, req.workers)
     sweeps = {**old_sweeps, **{name: info.as_dict() for name, info in loaded.sweeps.items()}}
-    return Suite(req, loaded, picks, planned, options, executor, sweeps, t_start)
+    return Suite(req, loaded, picks, planned, options, executor, sweeps, t_start, told)
+
+
+def last_failures(out: Path | None) -> tuple[set[str] | None, str]:
+    """--lf: the names of the scenarios the last run failed or broke off in (None: it had
+    none, run them all, as pytest does), and what it was: the newest run folder beside
+    --out's (runs live side by side), else the newest in reports/."""
+    base = out.parent if out is not None else Path("reports")
+    runs = sorted(
+        (p.parent for p in base.glob("*/summary.json") if out is None or p.parent != out),
+        key=lambda p: p.stat().st_mtime,
+    )
+    if not runs:
+        raise GbtestError(f"--lf: no earlier run in {base}/ to take the failures of")
+    last = runs[-1]
+    earlier, _ = read_earlier(last)
+    failed = {e["name"] for e in earlier if e.get("verdict") in ("fail", "error")}
+    if not failed:
+        return None, f"{last}: none failed, running all"
+    return failed, f"{last}: {len(failed)} failed"
 
 
 def refuse_twins(scenarios: Sequence[Scenario]) -> None:
@@ -300,8 +337,10 @@ def _execute(
         report.bad_input = True
     if req.resume and suite.plan.entries():  # also when only unselected entries stay
         emit(Resuming(len(suite.picks) - len(todo), len(todo)))
+    if suite.told is not None:
+        emit(Note(f"--lf: {suite.told}"))
     tasks = _tasks(suite, out)
-    done = 0
+    done = failures = 0
     report_s = 0.0  # the reports' share of the scenarios' run time
     failed: WriteFailed | None = None
     t_loop = time.perf_counter()
@@ -315,6 +354,11 @@ def _execute(
             wall_s = outcome.result.wall_s if outcome.error is None else None
             emit(Finished(done, len(todo), row.name, row.verdict, slot.pick.run_id, wall_s,
                           left, outcome.error))  # fmt: skip
+            failures += row.verdict in ("fail", "error")
+            if req.maxfail is not None and failures >= req.maxfail and done < len(todo):
+                emit(Note(f"stopped after {failures} failed (--maxfail {req.maxfail}): "
+                          f"{len(todo) - done} not run"))  # fmt: skip
+                break
             if outcome.error is not None:
                 if outcome.error.exit_code == 3:
                     report.infra = True

@@ -176,3 +176,32 @@ def test_a_failed_limit_is_told_in_the_units_the_scenario_wrote(tmp_path: Path) 
     assert re.search(r"p/E = \d+\.\d* bar at \d\.\d{3} s exceeds max 8 bar", got), got
     assert re.search(r"w/engine = \d+\.?\d* rad/s at \d+\.\d{3} s exceeds max 100 rad/s", got), got
     assert re.search(r"\|jerk\| = \d+\.?\d* m/s³ at .* exceeds max 30 m/s³", got) is None  # passes
+
+
+def test_m_lf_and_maxfail_select_and_stop_as_pytest_does(tmp_path: Path) -> None:
+    """Three scenarios, two failing; -m picks by whole tags, --lf re-runs the failures of
+    the newest run beside --out, -x stops after the first failure."""
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    late = LAUNCH.replace("after = 3.0\nbefore = 3.4", "after = 4.0\nbefore = 4.5")
+    for name, text in (("ok", LAUNCH), ("late_a", late), ("late_b", late)):
+        body = text.replace('name = "launch_1_2_by_hand"', f'name = "{name}"')
+        body = body.replace("tags = [", f'tags = ["{name}", ')
+        (lib / f"{name}.toml").write_text(body)
+    runs = tmp_path / "runs"
+
+    def names(out: Path) -> list[str]:
+        return [e["name"] for e in json.loads((out / "summary.json").read_text())["scenarios"]]
+
+    code, _, _ = _run(str(lib), "--out", str(runs / "1"))
+    assert code == 1 and names(runs / "1") == ["late_a", "late_b", "ok"]
+    code, _, _ = _run(str(lib), "-m", "late_a or ok", "--out", str(runs / "2"))
+    assert code == 1 and names(runs / "2") == ["late_a", "ok"]
+    res = CliRunner().invoke(app, ["run", str(lib), "--lf", "--out", str(runs / "3")])
+    assert res.exit_code == 1 and names(runs / "3") == ["late_a"]  # run 2 is the newest
+    assert f"gbtest: --lf: {runs / '2'}: 1 failed" in res.stderr
+    res = CliRunner().invoke(app, ["run", str(lib), "-x", "--out", str(runs / "4")])
+    assert res.exit_code == 1 and names(runs / "4") == ["late_a"]
+    assert "stopped after 1 failed (--maxfail 1): 2 not run" in res.stderr
+    res = CliRunner().invoke(app, ["run", str(lib), "-m", "late", "--out", str(runs / "5")])
+    assert res.exit_code == 2 and "-m 'late': selects none of the 3 scenarios" in res.stderr

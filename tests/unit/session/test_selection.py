@@ -5,9 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from support import ROOT
 
-from gbtest.session.selection import load_files, matches, select, survey
+from gbtest.errors import GbtestError
+from gbtest.session.expression import parse
+from gbtest.session.selection import load_files, marked, matches, select, survey
 
 SWEEP = ROOT / "sweeps" / "fill_pressure_E.toml"
 
@@ -31,7 +34,35 @@ def test_k_matches_name_tags_or_the_start_of_the_id() -> None:
     assert matches(sc, "abcdef", "n12") and matches(sc, "abcdef", "abc")
     assert not matches(sc, "abcdef", "cde")  # inside an id: would pick unrelated variants
     assert "garage" in sc.tags and "garage" not in sc.name and matches(sc, "abcdef", "arag")
-    assert not matches(sc, "abcdef", "no such text")
+    assert not matches(sc, "abcdef", "no_such_text")
+
+
+def test_k_and_m_take_expressions_as_pytest_does() -> None:
+    sc = load_files([ROOT / "scenarios" / "paper_n12.toml"]).variants[0].scenario
+    assert sc.tags == ["paper", "garage", "upshift", "open-loop"]
+    assert matches(sc, "abcdef", "paper and not closed")
+    assert not matches(sc, "abcdef", "paper and closed")
+    assert matches(sc, "abcdef", "closed or n12") and matches(sc, "abcdef", "not (closed or x)")
+    assert matches(sc, "abcdef", "(garage or fault) and abc")  # a tag's text, the id's start
+    assert marked(sc, parse("upshift and not fault", "-m"))
+    assert not marked(sc, parse("up", "-m"))  # -m: whole tags
+    assert marked(sc, None)
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("paper and", "-k 'paper and': expected a name at the end"),
+        ("paper n12", "-k 'paper n12': expected and, or or the end before 'n12'"),
+        ("(paper or n12", "-k '(paper or n12': expected ')' at the end"),
+        ("and paper", "-k 'and paper': expected a name at 'and'"),
+        ("  ", "-k '  ': expected a name, or names joined by and/or/not"),
+    ],
+)
+def test_a_malformed_expression_is_one_line_naming_where(text: str, message: str) -> None:
+    with pytest.raises(GbtestError) as got:
+        parse(text, "-k")
+    assert str(got.value) == message
 
 
 def test_variant_ids_narrow_what_k_selects() -> None:
