@@ -172,7 +172,11 @@ def run(
     ] = None,
     bus: Annotated[
         str | None,
-        typer.Option("--bus", help="INTERFACE:CHANNEL, e.g. socketcan:can0, serial:/dev/pts/3."),
+        typer.Option(
+            "--bus",
+            help="INTERFACE:CHANNEL, e.g. socketcan:can0, serial:/dev/pts/3; config (python-"
+            "can's own configuration) or config:SECTION (that section of it).",
+        ),
     ] = None,
     bitrate: Bitrate = None,
     config: Annotated[
@@ -556,7 +560,10 @@ def _built(b: Built) -> None:
 @app.command()
 def egs(
     bus: Annotated[
-        str | None, typer.Option("--bus", help="INTERFACE:CHANNEL to serve, e.g. socketcan:vcan0.")
+        str | None,
+        typer.Option(
+            "--bus", help="INTERFACE:CHANNEL to serve, e.g. socketcan:vcan0; or config:SECTION."
+        ),
     ] = None,
     config: Annotated[
         Path | None, typer.Option("--config", help="gbtest config file with a \\[bus] table.")

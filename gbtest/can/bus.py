@@ -3,12 +3,16 @@
 
 gbtest passes the interface and channel explicitly (``ignore_config``) when they are given,
 so that a run does not depend on a user's ``~/.canrc``; with ``--bus config`` python-can's own
-configuration (files, ``CAN_INTERFACE``/``CAN_CHANNEL``) decides.
+configuration (files, ``CAN_INTERFACE``/``CAN_CHANNEL``) decides, with ``config:SECTION``
+that section of its configuration file. A ``[bus]`` table's keys other than interface,
+channel and bitrate go to ``can.Bus`` as they are: the options an interface has of its own
+(Vector's ``app_name``, CAN FD's ``fd`` and ``data_bitrate``, ...).
 """
 
 from __future__ import annotations
 
 import collections
+import difflib
 import threading
 import time
 from dataclasses import dataclass
@@ -29,11 +33,15 @@ class BusUnavailable(GbtestError):
     exit_code = 3
 
 
+Option = str | int | float | bool  # what a [bus] table may pass to can.Bus
+
+
 @dataclass(frozen=True)
 class BusSpec:
     interface: str  # python-can interface name, or "config"
-    channel: str
+    channel: str  # with "config": the section of python-can's configuration ("" default)
     bitrate: int | None = None
+    options: tuple[tuple[str, Option], ...] = ()  # passed to can.Bus as they are
 
     def __str__(self) -> str:
         return f"{self.interface}:{self.channel}" if self.channel else self.interface
@@ -47,6 +55,8 @@ class BusSpec:
 def parse_bus(text: str, bitrate: int | None = None, where: str = "--bus") -> BusSpec:
     if text == "config":
         return BusSpec("config", "", bitrate)
+    if text.startswith("config:"):  # a section of python-can's configuration file
+        return BusSpec("config", text.partition(":")[2], bitrate)
     interface, sep, channel = text.partition(":")
     if not sep or not interface or not channel:
         raise InputError(
@@ -62,14 +72,15 @@ def parse_bus(text: str, bitrate: int | None = None, where: str = "--bus") -> Bu
 def open_bus(spec: BusSpec, **extra: Any) -> can.BusABC:
     """A python-can bus for the profile; a one-line BusUnavailable if it cannot be opened."""
 
-    kwargs: dict[str, Any] = dict(extra)  # options of the interface's own, passed through
+    # options of the interface's own, passed through
+    kwargs: dict[str, Any] = {**dict(spec.options), **extra}
     if spec.bitrate is not None:
         kwargs["bitrate"] = spec.bitrate
     if spec.interface == "virtual":
         kwargs.setdefault("preserve_timestamps", True)
     try:
         if spec.interface == "config":
-            return can.Bus(**kwargs)
+            return can.Bus(config_context=spec.channel or None, **kwargs)
         return can.Bus(interface=spec.interface, channel=spec.channel, ignore_config=True, **kwargs)
     except (OSError, ValueError, ImportError, NotImplementedError, can.CanError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -181,18 +192,27 @@ def open_port(spec: BusSpec) -> Port:
     return Port(open_bus(spec), threaded=not spec.lock_step, name=str(spec))
 
 
+OWN = ("interface", "channel", "bitrate")  # what gbtest reads of a [bus] table itself
+
+
 def bus_from_config(path: str) -> BusSpec:
-    """The ``[bus]`` table of a gbtest config file: interface, channel, bitrate."""
+    """The ``[bus]`` table of a gbtest config file: interface, channel, bitrate, and any
+    other key for ``can.Bus`` (a near miss of the three is a typo, not an option)."""
 
     data = read_toml(Path(path), None)
     table = data.get("bus")
     if not isinstance(table, dict):
         raise InputError(path, "bus", "expected a [bus] table with interface and channel")
-    extra = set(table) - {"interface", "channel", "bitrate"}
-    if extra:
-        raise InputError(
-            path, f"bus.{sorted(extra)[0]}", "unknown field; expected interface, channel, bitrate"
-        )
+    options: list[tuple[str, Option]] = []
+    for key in sorted(set(table) - set(OWN)):
+        near = difflib.get_close_matches(key, OWN, n=1, cutoff=0.8)
+        if near:
+            raise InputError(path, f"bus.{key}", f"unknown field; did you mean {near[0]}?")
+        value = table[key]
+        if not isinstance(value, str | int | float | bool):
+            raise InputError(path, f"bus.{key}", "expected a string, number or true/false "
+                             "(passed to python-can's can.Bus)")  # fmt: skip
+        options.append((key, value))
     interface, channel = table.get("interface"), table.get("channel")
     if not isinstance(interface, str) or not interface:
         raise InputError(path, "bus.interface", "expected a python-can interface name")
@@ -203,4 +223,4 @@ def bus_from_config(path: str) -> BusSpec:
         isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0
     ):
         raise InputError(path, "bus.bitrate", "expected a bit rate > 0 (bit/s)")
-    return BusSpec(interface, channel or "", bitrate)
+    return BusSpec(interface, channel or "", bitrate, tuple(options))

@@ -202,11 +202,57 @@ def test_bus_from_a_config_file(tmp_path) -> None:  # type: ignore[no-untyped-de
     spec = bus_from_config(str(cfg))
     assert (spec.interface, spec.channel, spec.bitrate) == ("pcan", "PCAN_USBBUS1", 500000)
     cfg.write_text('[bus]\ninterface = "socketcan"\nchanel = "can0"\n')
-    with pytest.raises(InputError, match=r"gbtest\.toml: bus\.chanel: unknown field"):
+    with pytest.raises(InputError, match=r"gbtest\.toml: bus\.chanel: unknown field; did you "
+                       r"mean channel\?"):  # fmt: skip
+        bus_from_config(str(cfg))
+    cfg.write_text('[bus]\ninterface = "vector"\nchannel = "0"\napp_name = [1]\n')
+    with pytest.raises(InputError, match=r"bus\.app_name: expected a string, number or"):
         bus_from_config(str(cfg))
     cfg.write_text('[bus]\ninterface = "socketcan"\n')
     with pytest.raises(InputError, match=r"bus\.channel: expected the channel"):
         bus_from_config(str(cfg))
+
+
+def test_a_bus_table_passes_the_interface_s_own_options_to_python_can(tmp_path: Path) -> None:
+    """Vector's app_name, CAN FD's fd and data_bitrate: gbtest does not know them, python-can
+    does; the virtual interface's receive_own_messages shows that they arrive."""
+    from gbtest.can.bus import bus_from_config
+
+    cfg = tmp_path / "gbtest.toml"
+    cfg.write_text('[bus]\ninterface = "virtual"\nchannel = "opts"\nreceive_own_messages = true\n'
+                   'rx_queue_size = 64\n')  # fmt: skip
+    spec = bus_from_config(str(cfg))
+    assert spec.options == (("receive_own_messages", True), ("rx_queue_size", 64))
+    bus = open_bus(spec)
+    try:
+        bus.send(can.Message(arbitration_id=0x123, data=bytes(2), is_extended_id=False))
+        echo = bus.recv(1.0)  # only with receive_own_messages does a bus hear itself
+        assert echo is not None and echo.arbitration_id == 0x123
+    finally:
+        bus.shutdown()
+
+
+def test_config_section_picks_a_section_of_python_can_s_configuration(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / ".canrc").write_text(
+        "[default]\ninterface = virtual\nchannel = plain\n\n"
+        "[bench]\ninterface = virtual\nchannel = bench-bus\n"
+    )
+    monkeypatch.setenv("HOME", str(tmp_path))
+    for var in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG"):
+        monkeypatch.delenv(var, raising=False)
+    spec = parse_bus("config:bench")
+    assert (spec.interface, spec.channel, str(spec)) == ("config", "bench", "config:bench")
+    for text, channel in (("config:bench", "bench-bus"), ("config", "plain")):
+        bus, peer = open_bus(parse_bus(text)), can.Bus(interface="virtual", channel=channel)
+        try:
+            peer.send(can.Message(arbitration_id=0x42, data=b"\x01", is_extended_id=False))
+            got = bus.recv(1.0)
+            assert got is not None and got.arbitration_id == 0x42, text
+        finally:
+            bus.shutdown()
+            peer.shutdown()
 
 
 @pytest.mark.vcan
