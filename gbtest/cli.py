@@ -242,8 +242,16 @@ def run(
         str,
         typer.Option(
             "--can-log",
-            help="CAN log format of closed-loop runs (can/<scenario>.blf, .asc): blf, asc or "
-            "both; one bus on one channel, at absolute times.",
+            help="CAN log format of closed-loop runs (can/<scenario>.blf, .asc, .mf4): blf, "
+            "asc, mf4, both (blf and asc) or all; one bus on one channel, at absolute times.",
+        ),
+    ] = "both",
+    trace_format: Annotated[
+        str,
+        typer.Option(
+            "--trace-format",
+            help="Trace file format (traces/<scenario>.npz, .mf4): npz, mf4 (ASAM MDF 4, for "
+            "INCA, CANape and asammdf; run metadata in its header) or both.",
         ),
     ] = "both",
 ) -> None:
@@ -265,6 +273,7 @@ def run(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
         report_only, marker, last_failed, 1 if exitfirst and maxfail is None else maxfail,
+        trace_format,
     )  # fmt: skip
     report = _guarded(lambda: suite.run_suite(request, _told))
     _table(report)

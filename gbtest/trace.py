@@ -1,5 +1,6 @@
 """The trace: every signal of a run by name (``p/A``, ``w/IN``, ...), sampled at the instants
-``t``, and its file format (NPZ, one file per scenario)."""
+``t``, and its file formats, one file per scenario: NPZ (numpy's, what gbtest reads back
+fastest) and MF4 (ASAM MDF 4, for the measurement tools: ``gbtest.trace_mf4``)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,16 @@ def save_trace(path: Path, trace: Trace, level: int = 1) -> Path:
     return path
 
 
+# a trace's formats by the name --trace-format takes
+TRACE_FORMATS: dict[str, tuple[str, ...]] = {"npz": ("npz",), "mf4": ("mf4",),
+                                             "both": ("npz", "mf4")}  # fmt: skip
+
+
 def load_trace(path: Path) -> Trace:
+    """A trace from its NPZ or MF4 file (by the suffix)."""
+    if path.suffix.lower() == ".mf4":
+        from gbtest.trace_mf4 import load_mf4
+
+        return load_mf4(path)
     with np.load(path) as z:
         return {k.replace("__", "/"): z[k] for k in z.files}

@@ -42,8 +42,10 @@ class RecordingPort:
 
 # A log's formats by the name --can-log takes
 CAN_LOG_FORMATS: dict[str, tuple[str, ...]] = {"blf": ("blf",), "asc": ("asc",),
-                                               "both": ("blf", "asc")}  # fmt: skip
-WRITERS = {"blf": can.BLFWriter, "asc": can.ASCWriter}
+                                               "mf4": ("mf4",), "both": ("blf", "asc"),
+                                               "all": ("blf", "asc", "mf4")}  # fmt: skip
+# python-can's writers (its MF4 writer is asammdf's: a bus log as an MDF 4 measurement)
+WRITERS = {"blf": can.BLFWriter, "asc": can.ASCWriter, "mf4": can.MF4Writer}
 ABSOLUTE_AFTER = 1e8  # s: a timestamp past this (1973) is already an epoch time
 
 

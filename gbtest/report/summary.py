@@ -128,6 +128,7 @@ class SummaryWriter:
                 ],
                 "wall_s": round(r.wall_s, 4),
                 "trace": str(trace_file.relative_to(self.out)),
+                "trace_files": self._relative(r.trace_files),
                 "trace_sha256": r.stats.get("trace_sha256"),
                 "can_log": self._relative(r.can_log),
                 "t0_unix_s": r.can_start or None,  # the epoch time of t = 0 (a closed loop's)

@@ -57,7 +57,8 @@ class ScenarioResult:
     seed: int = 0  # the seed the run used
     controller: str = "none"  # the controller it ran against
     # written where the scenario ran (a worker process), so the trace need not travel back
-    trace_file: Path | None = None  # the stored trace
+    trace_file: Path | None = None  # the stored trace gbtest reads back (NPZ if written)
+    trace_files: dict[str, Path] = field(default_factory=dict)  # every one, by format
     plot_svg: str | None = None  # its plots for report.html
     can_messages: list[can.Message] = field(default_factory=list)  # the closed loop's bus traffic
     can_log: dict[str, Path] = field(default_factory=dict)  # the stored CAN log, by format

@@ -35,6 +35,7 @@ from gbtest.session.options import bus_choice, check_tolerances, one_of
 from gbtest.session.run_folder import FolderLock, WriteFailed, check_writable, write_failed
 from gbtest.session.selection import Loaded, Pick, load_files, scenario_files, select
 from gbtest.session.variant import RunOptions, Task, how, run_task
+from gbtest.trace import TRACE_FORMATS
 
 CONTROLLERS = ("virtual", "hardware")
 VERDICTS = ("pass", "fail", "xfail", "error")  # the order of the counts line
@@ -68,6 +69,7 @@ class RunRequest:
     marker: str | None = None  # -m: an expression over tags
     last_failed: bool = False  # --lf: only the scenarios the last run failed
     maxfail: int | None = None  # -x / --maxfail N: stop after this many failures
+    trace_format: str = "both"  # npz | mf4 | both
 
 
 # What execute tells as it goes.
@@ -175,6 +177,7 @@ def prepare(req: RunRequest) -> Suite:
     one_of("--controller", req.controller, CONTROLLERS)
     one_of("--model", req.model, MODELS)
     one_of("--can-log", req.can_log, tuple(CAN_LOG_FORMATS))
+    one_of("--trace-format", req.trace_format, tuple(TRACE_FORMATS))
     if req.cluster is not None and req.jobs > 1:
         raise GbtestError("-j: with --cluster the cluster's workers run the variants "
                           "(--workers N for a local one)")  # fmt: skip
@@ -196,7 +199,8 @@ def prepare(req: RunRequest) -> Suite:
     if req.resume and req.out is not None:
         earlier, old_sweeps = read_earlier(req.out)
     options = RunOptions(choice, req.model, None, against, req.rerun,
-                         can_log=CAN_LOG_FORMATS[req.can_log])  # fmt: skip
+                         can_log=CAN_LOG_FORMATS[req.can_log],
+                         trace_format=TRACE_FORMATS[req.trace_format])  # fmt: skip
     loaded = load_files(files, req.model)
     seeded = next((v for v in loaded.variants if "seed" in v.scenario.variant), None)
     if req.seed is not None and seeded is not None:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gbtest import __version__
 from gbtest.can.actuators import load_actuators
 from gbtest.can.dbc import Codec
 from gbtest.can.record import write_logs
@@ -56,6 +57,7 @@ class RunOptions:
     ship: bool = False  # the worker does not share the run folder: return the files
     plots: str = "all"  # all | failed: which variants get plots (a sweep's passes need none)
     can_log: tuple[str, ...] = ("blf", "asc")  # the CAN log's formats (--can-log)
+    trace_format: tuple[str, ...] = ("npz", "mf4")  # the trace's formats (--trace-format)
 
 
 @dataclass(frozen=True)
@@ -145,7 +147,8 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     if out is None:
         return r
     t0 = time.perf_counter()
-    r.trace_file = save_trace(trace_path(out, sc.name), r.trace)
+    r.trace_files = write_traces(out, r, opts.trace_format)
+    r.trace_file = next(iter(r.trace_files.values()))
     if opts.plots == "all" or r.verdict != "pass":
         faults = [f.as_dict() for f in sc.faults]
         r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc))
@@ -159,6 +162,24 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
         r.can_messages = []
     r.stats["report_s"] = time.perf_counter() - t0
     return r
+
+
+def write_traces(out: Path, r: ScenarioResult, formats: tuple[str, ...]) -> dict[str, Path]:
+    """The run's trace in each format, NPZ first (what gbtest reads back); the MF4 with the
+    run's metadata in its header."""
+    sc, path = r.scenario, trace_path(out, r.scenario.name)
+    written: dict[str, Path] = {}
+    if "npz" in formats:
+        written["npz"] = save_trace(path, r.trace)
+    if "mf4" in formats:
+        from gbtest.trace_mf4 import save_mf4
+
+        meta = {"scenario": sc.name, "file": sc.file, "description": sc.description,
+                "model": r.model, "controller": r.controller, "seed": r.seed,
+                "id": sc.run_id(r.seed, r.model, r.controller), "verdict": r.verdict,
+                "gbtest": __version__, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+        written["mf4"] = save_mf4(path.with_suffix(".mf4"), r.trace, meta)
+    return written
 
 
 def fail(r: ScenarioResult, failures: list[str]) -> None:
@@ -180,6 +201,7 @@ def _relocate(r: ScenarioResult, tmp: Path, out: Path) -> None:
     """The result's file paths, from the worker's temporary folder to the run folder."""
     if r.trace_file is not None:
         r.trace_file = out / r.trace_file.relative_to(tmp)
+    r.trace_files = {fmt: out / path.relative_to(tmp) for fmt, path in r.trace_files.items()}
     r.can_log = {fmt: out / path.relative_to(tmp) for fmt, path in r.can_log.items()}
 
 

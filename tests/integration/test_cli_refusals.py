@@ -128,8 +128,8 @@ def test_nothing_to_do_is_an_error_not_a_pass(tmp_path: Path) -> None:
 
 def test_the_can_log_format_is_chosen_and_checked(tmp_path: Path) -> None:
     scen = str(ROOT / "scenarios" / "garage_n_d.toml")
-    res = CliRunner().invoke(app, ["run", scen, "--can-log", "mdf", "--out", str(tmp_path / "x")])
-    assert res.exit_code == 2 and "--can-log: expected blf, asc or both" in res.stderr
+    res = CliRunner().invoke(app, ["run", scen, "--can-log", "mdf4", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "--can-log: expected blf, asc, mf4, both or all" in res.stderr
     assert not (tmp_path / "x").exists()
     out = tmp_path / "r"
     res = CliRunner().invoke(app, ["run", scen, "--can-log", "asc", "--out", str(out)])

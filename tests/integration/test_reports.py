@@ -293,3 +293,47 @@ def test_gbtest_diff_shows_where_two_runs_differ(tmp_path: Path) -> None:
     )
     assert res.exit_code == 2
     assert res.stderr == "gbtest: error: --p-tol: expected a pressure >= 0 bar, got -1\n"
+
+
+def test_traces_and_can_logs_as_mf4_that_asammdf_and_python_can_read(tmp_path: Path) -> None:
+    """The MF4 trace read by asammdf itself: signal names as gbtest's, SI units, the NPZ's
+    samples and time base, the run's metadata in the header; the CAN log's MF4 by
+    python-can's MF4 reader, the BLF's frames. A run with MF4 traces only is reported,
+    diffed and scored by gbtest's own commands."""
+    import can
+    from asammdf import MDF
+
+    from gbtest.trace import load_trace
+    from gbtest.trace_mf4 import mf4_metadata
+
+    scen = str(ROOT / "scenarios" / "paper_n12_closed_loop.toml")
+    out = tmp_path / "both"
+    res = CliRunner().invoke(app, ["run", scen, "--can-log", "all", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    entry = json.loads((out / "summary.json").read_text())["scenarios"][0]
+    assert set(entry["trace_files"]) == {"npz", "mf4"} and entry["trace"].endswith(".npz")
+    npz = load_trace(out / entry["trace_files"]["npz"])
+    with MDF(out / entry["trace_files"]["mf4"]) as mdf:
+        p_a, w = mdf.get("p/A"), mdf.get("w/turbine")
+        assert (p_a.unit, w.unit) == ("Pa", "rad/s") and "pressure" in p_a.comment
+        assert np.array_equal(p_a.timestamps, npz["t"]) and np.array_equal(p_a.samples, npz["p/A"])
+        assert len(mdf.channels_db) >= len(npz)  # every signal (and the time base)
+    meta = mf4_metadata(out / entry["trace_files"]["mf4"])
+    assert meta["scenario"] == "paper_n12_closed_loop" and meta["model"] == "causal"
+    assert meta["id"] == entry["id"] and meta["verdict"] == "pass"
+    blf = list(can.BLFReader(str(out / entry["can_log"]["blf"])))
+    mf4 = list(can.MF4Reader(str(out / entry["can_log"]["mf4"])))
+    assert [(m.arbitration_id, bytes(m.data)) for m in mf4] == [
+        (m.arbitration_id, bytes(m.data)) for m in blf
+    ]
+    only = tmp_path / "mf4"
+    args = ["run", scen, "--trace-format", "mf4", "--out", str(only)]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    entry = json.loads((only / "summary.json").read_text())["scenarios"][0]
+    assert entry["trace"].endswith(".mf4") and not list((only / "traces").glob("*.npz"))
+    assert CliRunner().invoke(app, ["report", str(only)]).exit_code == 0
+    assert "<svg" in (only / "report.html").read_text()
+    same = CliRunner().invoke(app, ["diff", str(out), str(only), "--json"])
+    assert same.exit_code == 0, same.output  # the same run, read from NPZ and from MF4
+    assert all(d["max"] == 0.0 for d in
+               json.loads(same.stdout)["scenarios"]["paper_n12_closed_loop"].values())  # fmt: skip
