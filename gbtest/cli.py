@@ -12,6 +12,7 @@ from typing import Annotated, TypeVar, cast
 
 import typer
 
+from gbtest import __version__
 from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
 from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
 from gbtest.bench.sweep import bench_sweep
@@ -40,7 +41,7 @@ app = typer.Typer(
     "Exit codes: 0 all passed, 1 a scenario failed, 2 bad usage or bad input, "
     "3 infrastructure (bus not available, controller not answering), 130 interrupted.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion for the user's shell
     pretty_exceptions_enable=False,
     # markdown: a docstring's paragraphs are wrapped to the terminal (rich mode kept each
     # source line's break); brackets still need escaping, \\[sweep]
@@ -58,8 +59,19 @@ Jobs = Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes
 Bitrate = Annotated[int | None, typer.Option("--bitrate", help="Bus bit rate.")]
 
 
+def _version(shown: bool) -> None:
+    if shown:
+        typer.echo(f"gbtest {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print gbtest's version."),
+    ] = False,
+) -> None:
     """gbtest: hardware-in-the-loop verification suite for automatic-gearbox controllers.
 
     Exit codes: 0 all passed, 1 a scenario failed, 2 bad usage or bad input,

@@ -47,3 +47,20 @@ def test_every_command_shows_an_example_in_wrapped_paragraphs(command: tuple[str
         and not b.startswith("Example")
     ]  # fmt: skip
     assert not short, short
+
+
+def test_version_python_m_and_shell_completion() -> None:
+    import subprocess
+    import sys
+
+    from support import ROOT
+
+    from gbtest import __version__
+
+    res = CliRunner().invoke(app, ["--version"])
+    assert res.exit_code == 0 and res.stdout.strip() == f"gbtest {__version__}"
+    run = subprocess.run([sys.executable, "-m", "gbtest", "--version"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert run.returncode == 0 and run.stdout.strip() == f"gbtest {__version__}"
+    shown = CliRunner().invoke(app, ["--show-completion", "bash"], env={"SHELL": "/bin/bash"})
+    assert shown.exit_code == 0 and "complete" in shown.stdout
