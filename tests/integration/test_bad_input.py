@@ -137,8 +137,9 @@ def test_a_long_scenario_name_still_makes_its_files(tmp_path: Path) -> None:
     file.write_text(dumps(doc))
     res = CliRunner().invoke(app, ["run", str(file), "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.stderr[-500:]
-    (trace,) = (tmp_path / "r" / "traces").iterdir()
-    assert len(trace.name) < 140
+    traces = sorted((tmp_path / "r" / "traces").iterdir())
+    assert [t.suffix for t in traces] == [".mf4", ".npz"]  # the two formats of --trace-format
+    assert all(len(t.name) < 140 for t in traces)
 
 
 @pytest.mark.parametrize(
