@@ -154,8 +154,8 @@ def run(
         bool,
         typer.Option(
             "--lf",
-            help="Run only what the last run failed or broke off in (--out's run "
-            "folder, else the newest in reports/); all if nothing failed.",
+            help="Run only what the last run failed or broke off in (the newest run folder "
+            "beside --out's, else in reports/); all if nothing failed.",
         ),
     ] = False,
     exitfirst: Annotated[
@@ -246,15 +246,13 @@ def run(
     ] = False,
     rerun: Annotated[
         bool,
-        typer.Option(
-            "--rerun", help="Write a rerun recording (rerun/<scenario>.rrd) per scenario."
-        ),
+        typer.Option("--rerun", help="Write a rerun recording (rerun/SCENARIO.rrd) per scenario."),
     ] = False,
     can_log: Annotated[
         str,
         typer.Option(
             "--can-log",
-            help="CAN log format of closed-loop runs (can/<scenario>.blf, .asc, .mf4): blf, "
+            help="CAN log format of closed-loop runs (can/SCENARIO.blf, .asc, .mf4): blf, "
             "asc, mf4, both (blf and asc) or all; one bus on one channel, at absolute times.",
         ),
     ] = "both",
@@ -262,7 +260,7 @@ def run(
         str,
         typer.Option(
             "--trace-format",
-            help="Trace file format (traces/<scenario>.npz, .mf4): npz, mf4 (ASAM MDF 4, for "
+            help="Trace file format (traces/SCENARIO.npz, .mf4): npz, mf4 (ASAM MDF 4, for "
             "INCA, CANape and asammdf; run metadata in its header) or both.",
         ),
     ] = "both",

@@ -11,7 +11,14 @@ from typer.testing import CliRunner
 from gbtest.cli import app
 
 SHOWN = {
-    ("run",): ["[sweep]", "[matrix]", "[bus] table", ".[cluster]"],
+    ("run",): [
+        "[sweep]",
+        "[matrix]",
+        "[bus] table",
+        ".[cluster]",
+        "rerun/SCENARIO.rrd",
+        "beside --out's",
+    ],
     ("egs",): ["[bus] table"],
     ("compare",): ["load effect", "compare table of reference/scoring.toml"],
     ("bench", "sweep"): [".[cluster]"],
