@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from gbtest.paths import safe_name, temporary_beside
+from gbtest.trace_mf4 import load_mf4
 
 Trace = dict[str, np.ndarray]
 
@@ -40,8 +41,6 @@ TRACE_FORMATS: dict[str, tuple[str, ...]] = {"npz": ("npz",), "mf4": ("mf4",),
 def load_trace(path: Path) -> Trace:
     """A trace from its NPZ or MF4 file (by the suffix)."""
     if path.suffix.lower() == ".mf4":
-        from gbtest.trace_mf4 import load_mf4
-
         return load_mf4(path)
     with np.load(path) as z:
         return {k.replace("__", "/"): z[k] for k in z.files}

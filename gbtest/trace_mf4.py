@@ -2,8 +2,7 @@
 one channel group on the trace's time base, each channel named as the signal (``p/A``,
 ``w/turbine``), with its SI unit and a comment; the run's metadata in the file header.
 
-Written and read with asammdf, imported only when an MF4 is: ``gbtest --help`` and an NPZ run
-do without it.
+Written and read with asammdf (which python-can imports anyway, for its own MF4 logs).
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
+from asammdf import MDF, Signal
 
 from gbtest.paths import temporary_beside
 from gbtest.units import signal_unit
@@ -37,8 +37,6 @@ def _comment(name: str) -> str:
 
 def save_mf4(path: Path, trace: Mapping[str, np.ndarray], metadata: Mapping[str, object]) -> Path:
     """The trace as MF4 (version 4.10): its signals on the time base ``t`` (s)."""
-    from asammdf import MDF, Signal
-
     path.parent.mkdir(parents=True, exist_ok=True)
     t = np.asarray(trace["t"], dtype=float)
     signals = [
@@ -69,8 +67,6 @@ def save_mf4(path: Path, trace: Mapping[str, np.ndarray], metadata: Mapping[str,
 
 def load_mf4(path: Path) -> Trace:
     """A trace back from an MF4 gbtest wrote (or any with one time base per channel group)."""
-    from asammdf import MDF
-
     out: Trace = {}
     with MDF(path) as mdf:
         # every channel but each group's master (its time, index 0)
@@ -88,8 +84,6 @@ def load_mf4(path: Path) -> Trace:
 
 def mf4_metadata(path: Path) -> dict[str, object]:
     """The run's metadata from the file header."""
-    from asammdf import MDF
-
     with MDF(path) as mdf:
         comment = mdf.header.comment
     try:  # asammdf keeps a header comment as MDF's XML: the text in its <TX>

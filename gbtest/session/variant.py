@@ -42,6 +42,7 @@ from gbtest.scoring.signals import sets_of
 from gbtest.session.executors import Outcome, portable
 from gbtest.session.run_folder import DISK_ERRNOS, write_failed
 from gbtest.trace import Trace, save_trace, trace_path
+from gbtest.trace_mf4 import save_mf4
 
 
 @dataclass(frozen=True)
@@ -172,8 +173,6 @@ def write_traces(out: Path, r: ScenarioResult, formats: tuple[str, ...]) -> dict
     if "npz" in formats:
         written["npz"] = save_trace(path, r.trace)
     if "mf4" in formats:
-        from gbtest.trace_mf4 import save_mf4
-
         meta = {"scenario": sc.name, "file": sc.file, "description": sc.description,
                 "model": r.model, "controller": r.controller, "seed": r.seed,
                 "id": sc.run_id(r.seed, r.model, r.controller), "verdict": r.verdict,

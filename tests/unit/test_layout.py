@@ -34,7 +34,7 @@ def _layer(module: str) -> str:
     parts = module.split(".")
     if len(parts) == 1:
         return "base"
-    if parts[1] == "cli":
+    if parts[1] in ("cli", "__main__"):  # the command line, and python -m gbtest's way to it
         return "cli"
     return parts[1] if (PACKAGE / parts[1]).is_dir() else "base"
 
