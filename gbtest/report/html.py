@@ -107,6 +107,27 @@ def scenario_plots(
     return subplots(panels, name, width=1000)
 
 
+def _rounded(value: float) -> str:
+    """A KPI to the digits that mean something: three, and a round-off residue as 0 (a
+    flare of 2.9e-11 rpm is none)."""
+    return "0" if abs(value) < 1e-6 else f"{value:.3g}"
+
+
+def _run_line(doc: Entry) -> str:
+    """Who ran what, where and with which versions: summary.json's ``run``."""
+    run = doc.get("run")
+    if not run:
+        return ""
+    commit = f" (git {run['git_commit']})" if run.get("git_commit") else ""
+    libs = ", ".join(f"{k} {v}" for k, v in run.get("libraries", {}).items() if v)
+    return (
+        f"<p>{html.escape(str(run.get('started', '')))} on {html.escape(str(run.get('host', '')))}"
+        f": <code>{html.escape(str(run.get('command', '')))}</code>; gbtest "
+        f"{html.escape(str(run.get('gbtest', '')))}{html.escape(commit)}, Python "
+        f"{html.escape(str(run.get('python', '')))}; {html.escape(libs)}</p>"
+    )
+
+
 def _kpi_table(entry: Entry) -> str:
     shifts = entry.get("shifts", [])
     if not shifts:
@@ -118,7 +139,7 @@ def _kpi_table(entry: Entry) -> str:
     rows = []
     for s in shifts:
         cells = [f"{s['frm']}→{s['to']}", str(s.get("kind", ""))]
-        cells += ["–" if s.get(c) is None else f"{s[c]:.3g}" for c in cols]
+        cells += ["–" if s.get(c) is None else _rounded(s[c]) for c in cols]
         cells.append(", ".join(f"{k} {v:.3g}" for k, v in s.get("oncoming_peak_bar", {}).items()))
         cells.append(", ".join(f"{k} {v:.4g}" for k, v in s.get("slip_energy_j", {}).items()))
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
@@ -203,7 +224,8 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
     page = (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>gbtest report {html.escape(run_dir.name)}</title><style>{CSS}</style></head>"
-        f"<body><h1>gbtest report {html.escape(run_dir.name)}</h1><p>{html.escape(counts)}</p>"
+        f"<body><h1>gbtest report {html.escape(run_dir.name)}</h1>{_run_line(doc)}"
+        f"<p>{html.escape(counts)}</p>"
         f"{sweep_sections(doc)}<table><tr><th>scenario</th><th>verdict</th><th>gears</th><th>emergency</th>"
         f"<th>notes</th></tr>{''.join(rows)}</table>{''.join(sections)}"
         f"<h2>KPI definitions</h2><dl>{defs}</dl></body></html>\n"

@@ -23,6 +23,7 @@ from gbtest.can.record import write_logs
 from gbtest.errors import InputError
 from gbtest.paths import write_atomic
 from gbtest.report.junit import write_junit
+from gbtest.report.provenance import run_metadata
 from gbtest.run.runner import ScenarioResult
 from gbtest.schema import Entry
 from gbtest.scoring.kpis import DEFINITIONS
@@ -87,6 +88,7 @@ class SummaryWriter:
         self.plots: dict[str, str] = {}  # scenario -> its plots, drawn where it ran
         self.sweeps = dict(sweeps or {})
         self._written = 0.0  # when summary.json was last written
+        self.run = run_metadata()  # when, where, what command and which versions
         (out / "traces").mkdir(parents=True, exist_ok=True)
         for position, entry in sorted(kept, key=lambda pe: pe[0]):
             self._order.append(position)
@@ -190,6 +192,7 @@ class SummaryWriter:
             counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
         doc = {
             "gbtest": __version__,
+            "run": self.run,
             "counts": counts,
             "kpi_definitions": DEFINITIONS,
             "sweeps": self.sweeps,

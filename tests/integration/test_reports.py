@@ -43,6 +43,30 @@ def test_junit_xml_parses_and_matches_the_summary(tmp_path: Path) -> None:
     assert xml.skipped == summary["counts"].get("xfail", 0) == 1
     failure = next(iter(cases["late"].result))
     assert "FF -> forward expected in [4, 4.5] s" in failure.message
+    # the run itself: when, where, the command, gbtest's version and commit, the libraries
+    import platform
+    import socket
+    import subprocess
+
+    from gbtest import __version__
+
+    run = summary["run"]
+    assert run["gbtest"] == __version__ and run["host"] == socket.gethostname()
+    assert run["python"] == platform.python_version() and run["libraries"]["numpy"]
+    assert run["command"].startswith("gbtest") and run["started"][:4].isdigit()
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", "HEAD"],
+                          capture_output=True, text=True)  # fmt: skip
+    if head.returncode == 0:  # a checkout
+        assert run["git_commit"].split("+")[0] == head.stdout.strip()
+    page = (out / "report.html").read_text()
+    assert f"gbtest {__version__}" in page and run["host"] in page
+
+
+def test_kpis_are_shown_to_the_digits_that_mean_something() -> None:
+    from gbtest.report.html import _rounded
+
+    assert _rounded(2.9e-11) == "0" and _rounded(-3e-8) == "0"
+    assert _rounded(0.28799999999999937) == "0.288" and _rounded(13.2763) == "13.3"
 
 
 def _chromium() -> str | None:
