@@ -333,9 +333,10 @@ class EgsController:
         if sh.phase == INERTIA:
             sh.p_off = 0.0
             slip = s.turbine_speed - cal.ratio[sh.to] * s.output_speed
-            sh.departed = sh.departed or self._below_old_gear(s) > ph["inertia_start_rpm"] * RPM
+            left = self._below_old_gear(s)
+            sh.departed = sh.departed or left > ph["inertia_start_rpm"] * RPM
             # the turbine has left the old gear's speed: down (the change began) or up (a flare)
-            moved = abs(self._below_old_gear(s)) > ph["inertia_start_rpm"] * RPM
+            moved = abs(left) > ph["inertia_start_rpm"] * RPM
             if sh.on and sh.kind == "up" and (moved or sh.plan_s > 0.0):
                 sh.p_on = self._inertia_pressure(now, s, slip)
             elif sh.on:

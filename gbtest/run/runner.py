@@ -139,6 +139,19 @@ def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network,
     return plant.run(sc.duration), plant.net, dict(plant.stats)
 
 
+def passed_unexpectedly(sc: Scenario) -> str:
+    """The failure of an expected failure that passed."""
+    return f"expected to fail ({sc.xfail}) but passed"
+
+
+def judged(sc: Scenario, failures: list[str]) -> tuple[str, list[str]]:
+    """The verdict of a run with these failures, and its failures as reported: an expected
+    failure (``xfail``) that failed is one, and one that passed fails."""
+    if not sc.xfail:
+        return ("fail" if failures else "pass"), failures
+    return ("xfail", failures) if failures else ("fail", [passed_unexpectedly(sc)])
+
+
 def run_scenario(
     sc: Scenario, model: str | None = None, loop: LoopChoice | None = None
 ) -> ScenarioResult:
@@ -196,12 +209,7 @@ def run_scenario(
         sags = load_effect(load_circuit(sc.network), trace, min_depth=0.0)
         failures += check_load_effects(sc.expect.load_effects, sags)
         sags = [s for s in sags if s.depth >= reported_depth()]
-    if sc.xfail:
-        verdict = "xfail" if failures else "fail"
-        if not failures:
-            failures = [f"expected to fail ({sc.xfail}) but passed"]
-    else:
-        verdict = "fail" if failures else "pass"
+    verdict, failures = judged(sc, failures)
     return ScenarioResult(
         sc,
         model,

@@ -105,13 +105,16 @@ def feeds(circuit: Circuit, trace: Mapping[str, np.ndarray]) -> dict[str, np.nda
     n = len(trace["t"])
     sel = trace["in/selector"] if "in/selector" in trace else np.full(n, SELECTOR_CODE["N"])
     bits = np.stack([trace[f"pos/{m}"] > 0.5 for m in routing.mvs], axis=1).astype(int)
-    state = [
-        (selector_name(float(s)), tuple(int(v) for v in b)) for s, b in zip(sel, bits, strict=True)
-    ]
+    # one integer per sample: the lever's position, then the valves' bits
+    width = len(routing.mvs)
+    codes = (np.round(sel).astype(np.int64) << width) | (bits @ (1 << np.arange(width)[::-1]))
+    states, which = np.unique(codes, return_inverse=True)
     out = {c.name: np.full(n, c.feed or "", dtype=object) for c in circuit.cylinders}
-    for st in set(state):
-        at = np.array([s == st for s in state])
-        for cyl, node in routing.table(*st).items():
+    for k, code in enumerate(states.tolist()):
+        valves = tuple((code >> (width - 1 - i)) & 1 for i in range(width))
+        table = routing.table(selector_name(float(code >> width)), valves)
+        at = which == k
+        for cyl, node in table.items():
             out[cyl][at] = node
     return out
 

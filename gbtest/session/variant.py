@@ -32,7 +32,7 @@ from gbtest.hydraulics.circuit import load_circuit
 from gbtest.paths import safe_name
 from gbtest.report.html import scenario_plots
 from gbtest.report.rerun import write_rrd
-from gbtest.run.runner import LoopChoice, ScenarioResult, run_scenario
+from gbtest.run.runner import LoopChoice, ScenarioResult, judged, passed_unexpectedly, run_scenario
 from gbtest.scenario.load import parse_scenario
 from gbtest.scenario.model import Scenario
 from gbtest.scenario.sweep import Swept
@@ -182,14 +182,11 @@ def write_traces(out: Path, r: ScenarioResult, formats: tuple[str, ...]) -> dict
 
 
 def fail(r: ScenarioResult, failures: list[str]) -> None:
-    """More failures of a scored run: a pass becomes a fail (an expected failure stays one)."""
+    """More failures of a scored run, judged again with its own (``runner.judged``)."""
     if not failures:
         return
-    if r.verdict == "pass":
-        r.verdict = "fail"
-    r.failures = [f for f in r.failures if not f.startswith("expected to fail")] + failures
-    if r.scenario.xfail:
-        r.verdict = "xfail"
+    own = [f for f in r.failures if f != passed_unexpectedly(r.scenario)]
+    r.verdict, r.failures = judged(r.scenario, own + failures)
 
 
 def _collect(folder: Path) -> dict[str, bytes]:
