@@ -17,7 +17,7 @@ from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
 from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
 from gbtest.bench.sweep import bench_sweep
 from gbtest.bench.vehicle import bench_vehicle, print_table
-from gbtest.errors import MESSAGE_CHARS, GbtestError, clipped
+from gbtest.errors import GbtestError
 from gbtest.faults.catalogue import catalogue
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
@@ -28,6 +28,7 @@ from gbtest.session import suite
 from gbtest.session.build import Built, build_references
 from gbtest.session.compare import to_json
 from gbtest.session.compare_run import run_comparison
+from gbtest.session.console import RunConsole, error_lines, results_table
 from gbtest.session.diff import diff_runs
 from gbtest.session.expression import parse
 from gbtest.session.folders import open_recordings, rebuild_report
@@ -90,8 +91,8 @@ def _guarded(fn: Callable[[], T]) -> T:
 
 def _error(exc: Exception) -> None:
     """One line per error (a file with several errors gives several lines)."""
-    for line in str(exc).splitlines():
-        typer.echo(f"gbtest: error: {clipped(line, MESSAGE_CHARS)}", err=True)
+    for line in error_lines(exc):
+        typer.echo(line, err=True)
 
 
 def _exit(code: int) -> None:
@@ -285,49 +286,11 @@ def run(
         report_only, marker, last_failed, 1 if exitfirst and maxfail is None else maxfail,
         trace_format,
     )  # fmt: skip
-    report = _guarded(lambda: suite.run_suite(request, _told))
-    _table(report)
+    planned = _guarded(lambda: suite.prepare(request))
+    with RunConsole(live=False if planned.paced else None) as told:
+        report = _guarded(lambda: suite.execute(planned, told))
+    results_table(report)
     _exit(suite.exit_code(report))
-
-
-def _told(event: suite.Event) -> None:
-    """What a run tells as it goes, on stderr."""
-    match event:
-        case suite.FileRefused(error=err):
-            _error(err)
-        case suite.Resuming(kept=kept, to_run=to_run):
-            typer.echo(f"resuming: {kept} kept, {to_run} to run", err=True)
-        case suite.Finished():
-            if event.error is not None:
-                _error(event.error)
-            _progress(event)
-        case suite.Interrupted(done=done, total=total):
-            typer.echo(f"gbtest: interrupted: {done} of {total} scenarios ran", err=True)
-        case suite.Note(text=text):
-            typer.echo(f"gbtest: {text}", err=True)
-
-
-def _progress(ev: suite.Finished) -> None:
-    took = f"  {ev.wall_s:.1f} s" if ev.wall_s is not None else ""
-    ident = f"  id {ev.run_id}" if ev.run_id else ""
-    eta = ""
-    if ev.left_s is not None:
-        m, s = divmod(round(ev.left_s), 60)
-        eta = f"  ~{m} min {s:02d} s left" if m else f"  ~{s} s left"
-    typer.echo(f"[{ev.done}/{ev.total}] {ev.verdict:<5} {ev.name}{took}{ident}{eta}", err=True)
-
-
-def _table(report: suite.RunReport) -> None:
-    """The results table and the counts line, on stdout."""
-    width = max([len(r.name) for r in report.rows] + [8])
-    typer.echo(f"{'scenario':<{width}}  {'verdict':<7}  {'gears':<12}  notes")
-    for r in report.rows:
-        typer.echo(f"{r.name:<{width}}  {r.verdict:<7}  {r.gears:<12}  {r.notes}")
-    typer.echo(
-        ", ".join(f"{n} {v}" for v, n in report.counts.items() if n)
-        + f"  ->  {report.out}  ({report.total_s:.1f} s; scenarios {report.work_s:.1f} s, "
-        f"reports {report.writing_s:.1f} s)"
-    )
 
 
 @app.command()

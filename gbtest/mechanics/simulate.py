@@ -24,6 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 import scipy
 
+from gbtest import progress
 from gbtest.errors import SimulationError
 from gbtest.mechanics.friction import (
     BACKWARD,
@@ -297,6 +298,7 @@ class Simulator:
 
     def _rhs(self, t: float, y: Vector) -> Vector:
         self.stats["rhs"] += 1
+        progress.tick(t)
         a, _, p_l, p_f, p_mesh, p_oil = self._evaluate(t, y)
         out = np.empty_like(y)
         n = self.n

@@ -21,6 +21,7 @@ from typing import Protocol
 import can
 import numpy as np
 
+from gbtest import progress
 from gbtest.can.actuators import load_actuators
 from gbtest.can.bus import BusSpec, BusUnavailable, Port, open_port
 from gbtest.can.dbc import Codec
@@ -248,6 +249,7 @@ class ClosedLoop:
             for k in range(round(duration / h)):
                 values = first if k == 0 and first is not None else self._cycle(k, k * h)
                 self.plant.advance((k + 1) * h, values)
+                progress.tick((k + 1) * h)
         finally:
             self.close()
         return self._trace()
@@ -290,6 +292,7 @@ class ClosedLoop:
                 elif j % per_cycle == 0:
                     values = self._cycle(j // per_cycle, j * h_plant)
                     self._watch_answers(start, j * h_plant, grace)
+                    progress.tick(j * h_plant)
                 self.plant.advance((j + 1) * h_plant, values)
                 late_ms[j] = 1e3 * late
                 step_ms[j] = 1e3 * (time.perf_counter() - start)

@@ -27,6 +27,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol, TypeVar
 
+from gbtest import progress
 from gbtest.errors import GbtestError, SimulationError
 
 CONNECT_TIMEOUT_S = 10.0  # for a scheduler (and its first worker) to answer
@@ -84,7 +85,12 @@ J = TypeVar("J", bound=Job)
 class Executor(Protocol):
     ships: bool  # its workers do not share this machine's run folder: they return the files
 
-    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]: ...
+    def run(
+        self, work: Callable[[J], Outcome], jobs: Sequence[J], updates: progress.Sink | None = None
+    ) -> Iterator[Outcome]:
+        """Each job's outcome as it finishes; ``updates`` hears the running jobs' progress
+        (gbtest.progress) where the executor can carry it."""
+        ...
 
     def close(self) -> None: ...
 
@@ -94,9 +100,15 @@ class InProcess:
 
     ships = False
 
-    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
-        for job in jobs:
-            yield work(job)
+    def run(
+        self, work: Callable[[J], Outcome], jobs: Sequence[J], updates: progress.Sink | None = None
+    ) -> Iterator[Outcome]:
+        progress.set_sink(updates)
+        try:
+            for job in jobs:
+                yield work(job)
+        finally:
+            progress.set_sink(None)
 
     def close(self) -> None:
         pass
@@ -131,6 +143,19 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
+def _start_worker(parent: int, updates: Any) -> None:
+    """A pool worker's start: it dies with the client, and its scenarios' progress goes on
+    the client's queue (None: nowhere)."""
+    die_with_parent(parent)
+    progress.set_sink(updates.put if updates is not None else None)
+
+
+def _relay(updates: Any, sink: progress.Sink) -> None:
+    """In the client: the workers' progress from their queue to ``sink``, until a None."""
+    while (update := updates.get()) is not None:
+        sink(update)
+
+
 class Processes:
     """Worker processes on this machine (concurrent.futures), which die with this one."""
 
@@ -139,24 +164,36 @@ class Processes:
     def __init__(self, jobs: int) -> None:
         self.jobs = jobs
 
-    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
+    def run(
+        self, work: Callable[[J], Outcome], jobs: Sequence[J], updates: progress.Sink | None = None
+    ) -> Iterator[Outcome]:
         # forked: the workers start with gbtest imported and are this process's children,
         # which die_with_parent relies on (a fork server would be their parent instead)
-        context = multiprocessing.get_context("fork") if sys.platform == "linux" else None
-        with ProcessPoolExecutor(
-            max_workers=self.jobs, mp_context=context, initializer=die_with_parent,
-            initargs=(os.getpid(),),
-        ) as pool:  # fmt: skip
-            futures: dict[Future[Outcome], J] = {pool.submit(work, job): job for job in jobs}
-            try:
-                for fut in as_completed(futures):
-                    try:
-                        yield fut.result()
-                    except Exception as exc:
-                        yield _failed(futures[fut], exc)
-            finally:
-                for fut in futures:
-                    fut.cancel()
+        context: Any = multiprocessing.get_context("fork" if sys.platform == "linux" else None)
+        queue = context.Queue() if updates is not None else None
+        relay = None
+        if queue is not None and updates is not None:
+            relay = threading.Thread(target=_relay, args=(queue, updates), daemon=True)
+            relay.start()
+        try:
+            with ProcessPoolExecutor(
+                max_workers=self.jobs, mp_context=context, initializer=_start_worker,
+                initargs=(os.getpid(), queue),
+            ) as pool:  # fmt: skip
+                futures: dict[Future[Outcome], J] = {pool.submit(work, job): job for job in jobs}
+                try:
+                    for fut in as_completed(futures):
+                        try:
+                            yield fut.result()
+                        except Exception as exc:
+                            yield _failed(futures[fut], exc)
+                finally:
+                    for fut in futures:
+                        fut.cancel()
+        finally:
+            if queue is not None and relay is not None:
+                queue.put(None)
+                relay.join(timeout=1.0)
 
     def close(self) -> None:
         pass
@@ -243,7 +280,10 @@ class DaskCluster:
                 f"--cluster {address}: the scheduler has no workers after {CONNECT_TIMEOUT_S:g} s"
             ) from None
 
-    def run(self, work: Callable[[J], Outcome], jobs: Sequence[J]) -> Iterator[Outcome]:
+    def run(
+        self, work: Callable[[J], Outcome], jobs: Sequence[J], updates: progress.Sink | None = None
+    ) -> Iterator[Outcome]:
+        # a cluster's workers tell nothing before they finish: ``updates`` hears nothing
         dask_completed: Any = importlib.import_module("distributed").as_completed
         # the jobs' keys name what runs in the scheduler's view
         futures = {self.client.submit(work, job, key=job.key, pure=False): job for job in jobs}

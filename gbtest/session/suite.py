@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from gbtest import progress
 from gbtest.can.record import CAN_LOG_FORMATS
 from gbtest.errors import GbtestError, InputError
 from gbtest.paths import is_dir
@@ -30,6 +31,7 @@ from gbtest.run.runner import LoopChoice
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry, Json
 from gbtest.session import resume
+from gbtest.session.eta import Estimate, Job
 from gbtest.session.executors import Executor, Outcome, make_executor
 from gbtest.session.options import bus_choice, check_tolerances, one_of
 from gbtest.session.run_folder import FolderLock, WriteFailed, check_writable, write_failed
@@ -82,6 +84,14 @@ class FileRefused:
 
 
 @dataclass(frozen=True)
+class Begun:
+    """The variants start: how many, how many at once."""
+
+    total: int
+    parallel: int
+
+
+@dataclass(frozen=True)
 class Resuming:
     kept: int
     to_run: int
@@ -99,6 +109,16 @@ class Finished:
     wall_s: float | None = None  # None for an error
     left_s: float | None = None  # at the pace so far; None when nothing is known
     error: GbtestError | None = None
+    index: int = -1  # its task's, as in its progress updates
+
+
+@dataclass(frozen=True)
+class Progress:
+    """A running variant's simulated time (from any thread: the client's or the relay of the
+    worker processes' updates), and the run's time left."""
+
+    update: progress.Update
+    left_s: float | None
 
 
 @dataclass(frozen=True)
@@ -114,7 +134,7 @@ class Note:
     text: str
 
 
-Event = FileRefused | Resuming | Finished | Interrupted | Note
+Event = FileRefused | Resuming | Begun | Finished | Progress | Interrupted | Note
 
 
 @dataclass(frozen=True)
@@ -169,6 +189,21 @@ class Suite:
     sweeps: Json  # each sweep's layout for the report, earlier ones included
     t_start: float  # when the options were taken
     told: str | None = None  # what --lf found, to tell as the run begins
+
+    @property
+    def paced(self) -> bool:
+        """Whether the run is paced to the wall clock (real time, a hardware controller):
+        nothing may redraw a screen from another thread while it runs."""
+        return (
+            self.request.realtime
+            or self.options.loop.controller == "hardware"
+            or any(s.pick.scenario.controller == "hardware" for s in self.plan.todo)
+        )
+
+    @property
+    def parallel(self) -> int:
+        """How many variants run at once."""
+        return self.request.workers if self.request.cluster is not None else self.request.jobs
 
 
 def prepare(req: RunRequest) -> Suite:
@@ -344,20 +379,29 @@ def _execute(
     if suite.told is not None:
         emit(Note(f"--lf: {suite.told}"))
     tasks = _tasks(suite, out)
+    estimate = Estimate([_job(s.pick.scenario, suite.options) for s in todo], suite.parallel)
+
+    def updated(u: progress.Update) -> None:
+        estimate.progressed(u.index, u.t_s)
+        emit(Progress(u, estimate.left_s()))
+
     done = failures = 0
     report_s = 0.0  # the reports' share of the scenarios' run time
     failed: WriteFailed | None = None
-    t_loop = time.perf_counter()
+    emit(Begun(len(todo), suite.parallel))
     try:
-        for outcome in executor.run(run_task, tasks):
+        for outcome in executor.run(run_task, tasks, updated):
             done += 1
             slot = todo[outcome.index]
-            left = _eta(time.perf_counter() - t_loop, done, len(todo))
+            wall_s = outcome.result.wall_s if outcome.error is None else None
+            # the whole job, its reports' writing included: what the time left is made of
+            estimate.finished(outcome.index, outcome.compute_s if wall_s is not None else None,
+                              outcome.worker)  # fmt: skip
+            left = estimate.left_s()
             _store(out, outcome.files)
             row = rows[slot.position] = _record(writer, slot, outcome, suite.options.can_log)
-            wall_s = outcome.result.wall_s if outcome.error is None else None
             emit(Finished(done, len(todo), row.name, row.verdict, slot.pick.run_id, wall_s,
-                          left, outcome.error))  # fmt: skip
+                          left, outcome.error, outcome.index))  # fmt: skip
             failures += row.verdict in ("fail", "error")
             if req.maxfail is not None and failures >= req.maxfail and done < len(todo):
                 emit(Note(f"stopped after {failures} failed (--maxfail {req.maxfail}): "
@@ -446,6 +490,7 @@ def _store(out: Path, files: dict[str, bytes]) -> None:
         (out / path).write_bytes(data)
 
 
-def _eta(elapsed: float, done: int, total: int) -> float | None:
-    """Time left at the pace so far (None when nothing is left or nothing is known)."""
-    return elapsed / done * (total - done) if 0 < done < total else None
+def _job(sc: Scenario, options: RunOptions) -> Job:
+    """What the estimate of the time left knows of a variant before it runs."""
+    model, controller = how(sc, options)
+    return Job(f"{model or sc.model}/{controller or sc.controller}", sc.duration)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gbtest import __version__
+from gbtest import __version__, progress
 from gbtest.can.actuators import load_actuators
 from gbtest.can.dbc import Codec
 from gbtest.can.record import write_logs
@@ -92,13 +92,14 @@ def run_task(task: Task) -> Outcome:
     try:
         sc = _scenario(task)
         opts = task.options
-        if opts.ship and opts.out is not None:
-            with tempfile.TemporaryDirectory(prefix="gbtest-") as tmp:
-                out.result = _run(sc, opts, Path(tmp))
-                out.files = _collect(Path(tmp))
-                _relocate(out.result, Path(tmp), opts.out)
-        else:
-            out.result = _run(sc, opts, opts.out)
+        with progress.running(task.index, task.name, sc.duration):
+            if opts.ship and opts.out is not None:
+                with tempfile.TemporaryDirectory(prefix="gbtest-") as tmp:
+                    out.result = _run(sc, opts, Path(tmp))
+                    out.files = _collect(Path(tmp))
+                    _relocate(out.result, Path(tmp), opts.out)
+            else:
+                out.result = _run(sc, opts, opts.out)
     except GbtestError as exc:
         out.error = portable(exc)
     except Exception as exc:

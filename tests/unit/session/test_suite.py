@@ -15,10 +15,12 @@ from support import ROOT
 from gbtest.errors import GbtestError
 from gbtest.session.executors import Outcome
 from gbtest.session.suite import (
+    Begun,
     Event,
     FileRefused,
     Finished,
     Interrupted,
+    Progress,
     Resuming,
     Row,
     RunReport,
@@ -88,7 +90,9 @@ class _Stopping:
         self.then = then
         self.closed = False
 
-    def run(self, work: Callable[[Any], Outcome], jobs: Sequence[Any]) -> Iterator[Outcome]:
+    def run(
+        self, work: Callable[[Any], Outcome], jobs: Sequence[Any], updates: Any = None
+    ) -> Iterator[Outcome]:
         yield work(jobs[0])
         if isinstance(self.then, KeyboardInterrupt):
             raise self.then
@@ -108,6 +112,10 @@ def test_a_run_tells_each_result_and_writes_the_summary(tmp_path: Path) -> None:
     assert [(e.done, e.total, e.name, e.verdict) for e in finished] == [
         (1, 2, "stall_test", "pass"), (2, 2, "launch_1_2_by_hand", "pass")]  # fmt: skip
     assert finished[0].left_s is not None and finished[1].left_s is None
+    assert events[1] == Begun(total=2, parallel=1)
+    # in-process, each scenario's progress: its start at 0 s, its end, and ticks between
+    told = [(e.update.name, e.update.t_s, e.update.done) for e in events if isinstance(e, Progress)]
+    assert told[0] == ("stall_test", 0.0, False) and told[-1][0::2] == ("launch_1_2_by_hand", True)
     assert [(r.name, r.verdict) for r in report.rows] == [
         ("bad", "error"), ("stall_test", "pass"), ("launch_1_2_by_hand", "pass")]  # fmt: skip
     assert report.bad_input and exit_code(report) == 2
@@ -117,7 +125,7 @@ def test_a_run_tells_each_result_and_writes_the_summary(tmp_path: Path) -> None:
     events.clear()
     again = run_suite(RunRequest([str(bad), STALL, LAUNCH], out=tmp_path / "r", resume=True),
                       events.append)  # fmt: skip
-    assert [type(e) for e in events] == [FileRefused, Resuming]
+    assert [type(e) for e in events] == [FileRefused, Resuming, Begun]
     assert events[1] == Resuming(kept=2, to_run=0)
     assert [r.notes for r in again.rows[1:]] == ["(kept)", "(kept)"]
     # only what this run does not select stays (a bad file's entry has no id: it goes)
@@ -148,3 +156,20 @@ def test_an_interrupted_or_broken_run_keeps_what_finished(stop: str, tmp_path: P
     entries = json.loads((tmp_path / "r" / "summary.json").read_text())["scenarios"]
     assert entries[0]["name"] == "stall_test" and entries[0]["verdict"] == "pass"
     assert (tmp_path / "r" / "report.html").is_file()
+
+
+def test_worker_processes_relay_their_scenarios_progress(tmp_path: Path) -> None:
+    """-j 2: the ticks of a scenario running in a worker process reach the client while it
+    runs (the acausal reference takes seconds for paper_n12, ticking four times a second)."""
+    events: list[Event] = []
+    req = RunRequest([str(ROOT / "scenarios" / "paper_n12.toml"), STALL], out=tmp_path / "r",
+                     jobs=2, model="acausal")  # fmt: skip
+    report = run_suite(req, events.append)
+    assert exit_code(report) == 0
+    ticks = [e for e in events if isinstance(e, Progress) and e.update.name == "paper_n12"]
+    inside = [e.update.t_s for e in ticks if 0.0 < e.update.t_s < e.update.t_end_s]
+    assert len(inside) >= 2 and max(inside) > 1.0, [e.update for e in ticks]
+    assert ticks[-1].update.done
+    finished = next(e for e in events if isinstance(e, Finished) and e.name == "paper_n12")
+    assert events.index(ticks[1]) < events.index(finished)  # told while it ran
+    assert all(e.left_s is not None for e in ticks[:-1])
