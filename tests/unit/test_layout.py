@@ -34,7 +34,8 @@ def _layer(module: str) -> str:
     parts = module.split(".")
     if len(parts) == 1:
         return "base"
-    if parts[1] in ("cli", "__main__"):  # the command line, and python -m gbtest's way to it
+    # the command line, python -m gbtest's way to it, and pytest's face
+    if parts[1] in ("cli", "__main__", "pytest_plugin"):
         return "cli"
     return parts[1] if (PACKAGE / parts[1]).is_dir() else "base"
 
