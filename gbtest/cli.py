@@ -31,6 +31,7 @@ from gbtest.session.compare_run import run_comparison
 from gbtest.session.diff import diff_runs
 from gbtest.session.expression import parse
 from gbtest.session.folders import open_recordings, rebuild_report
+from gbtest.session.init_project import init_project
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
 from gbtest.session.selection import marked, matches, scenario_files, survey
@@ -609,6 +610,34 @@ def egs(
         f"virtual EGS on {node.spec}, {1 / node.cal.cycle_s:.0f} Hz; Ctrl-C stops it", err=True
     )
     _guarded(lambda: node.serve(duration))
+
+
+@app.command()
+def init(
+    folder: Annotated[Path, typer.Argument(help="Folder of the new project (made if missing).")],
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force",
+            help="Write into a folder that is not empty: the starter's files replace those of "
+            "the same names, the others stay.",
+        ),
+    ] = False,
+) -> None:
+    """Make a starter project to edit: the example scenarios and sweeps, the fault catalogue,
+    the reference data (parameter sets, topologies, circuits, the DBC, scoring limits, golden
+    traces) and a README.md that says what to run.
+
+    Run gbtest from the new folder: its reference/ and faults/ are then the ones gbtest reads,
+    so an edited parameter is the one a run uses. A folder with anything in it is refused
+    (exit 2) unless --force.
+
+    Example: gbtest init gearbox-tests && cd gearbox-tests && gbtest run scenarios/
+    """
+    written = _guarded(lambda: init_project(folder, force))
+    names = ", ".join(p.name + ("/" if p.is_dir() else "") for p in written)
+    typer.echo(f"gbtest project in {folder}: {names}")
+    typer.echo(f"next: cd {folder} && gbtest run scenarios/")
 
 
 def _figures(res: Json, as_json: bool) -> None:

@@ -1,8 +1,11 @@
-"""Where the project's data folders are: ``reference/``, ``scenarios/``, ``reports/``.
+"""Where the project's data folders are: ``reference/``, ``faults/``, ``scenarios/``,
+``reports/``.
 
 The reference data (parameter sets, topologies, circuits, the DBC) is looked up, in order, in
-``$GBTEST_REFERENCE``, in ``./reference`` when run from a checkout, and beside the installed
-package (an editable install).
+``$GBTEST_REFERENCE``, in ``./reference`` (a checkout, or a project ``gbtest init`` made), beside
+the package (a checkout's editable install) and last in the copy an installed wheel carries
+(``gbtest/_data/reference``, put there by setup.py from the checkout's one copy). The fault
+catalogue likewise: ``$GBTEST_FAULTS``, or ``./faults``, the checkout's, the wheel's.
 """
 
 from __future__ import annotations
@@ -10,25 +13,54 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+from importlib import resources
 from pathlib import Path
 
 from gbtest.errors import InputError
 
-_PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+_PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the checkout, where there is one
+DATA_FOLDERS = ("reference", "faults", "scenarios", "sweeps")  # what a wheel carries
+
+
+def packaged(folder: str) -> Path:
+    """The copy of a data folder (one of ``DATA_FOLDERS``) that an installed wheel carries;
+    a path that is no folder where gbtest was not installed from a wheel."""
+    return Path(str(resources.files("gbtest").joinpath("_data", folder)))
+
+
+def shipped(folder: str) -> Path:
+    """The data folder as gbtest ships it, whatever the working directory holds: the wheel's
+    copy, else the checkout's (an editable install)."""
+    wheel = packaged(folder)
+    return wheel if wheel.is_dir() else _PACKAGE_ROOT / folder
+
+
+def _data_folders(folder: str) -> list[Path]:
+    """Where a data folder is looked for when no variable names it: the working directory,
+    the checkout, the wheel's copy."""
+    return [Path.cwd() / folder, _PACKAGE_ROOT / folder, packaged(folder)]
 
 
 def reference_dir() -> Path:
     env = os.environ.get("GBTEST_REFERENCE")
     candidates = [Path(env)] if env else []
-    candidates += [Path.cwd() / "reference", _PACKAGE_ROOT / "reference"]
-    for c in candidates:
+    for c in candidates + _data_folders("reference"):
         if (c / "gearbox").is_dir():
             return c
     raise InputError(
         "reference/",
         "",
-        "reference data not found; run from the gbtest checkout or set GBTEST_REFERENCE",
+        "reference data not found; set GBTEST_REFERENCE, or run where `gbtest init DIR` made one",
     )
+
+
+def faults_dir() -> Path:
+    """``$GBTEST_FAULTS``, else ``./faults``, the checkout's or the wheel's."""
+    env = os.environ.get("GBTEST_FAULTS")
+    for c in [Path(env)] if env else _data_folders("faults"):
+        if c.is_dir():
+            return c
+    raise InputError("faults/", "", "fault catalogue not found; set GBTEST_FAULTS")
 
 
 def reference_file(*parts: str) -> Path:

@@ -6,13 +6,12 @@ reaction it should provoke. The catalogue is data; ``effects.py`` says how each 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 
 from gbtest.errors import InputError
-from gbtest.paths import _PACKAGE_ROOT, shown
+from gbtest.paths import faults_dir, shown
 from gbtest.schema import (
     Checked,
     Choice,
@@ -56,15 +55,6 @@ class FaultSpec:
     @property
     def key(self) -> str:
         return f"{self.cls}.{self.name}"
-
-
-def faults_dir() -> Path:
-    """``$GBTEST_FAULTS``, ``./faults`` in a checkout, or the one beside the package."""
-    env = os.environ.get("GBTEST_FAULTS")
-    for c in [Path(env)] if env else [Path.cwd() / "faults", _PACKAGE_ROOT / "faults"]:
-        if c.is_dir():
-            return c
-    raise InputError("faults/", "", "fault catalogue not found; run from the gbtest checkout")
 
 
 FINITE = Number(what="a finite number")

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import gbtest
 from gbtest import __version__
-from gbtest.faults.catalogue import faults_dir
-from gbtest.paths import reference_dir
+from gbtest.paths import faults_dir, reference_dir
 
 
 def run_id(doc_sha256: str, seed: int, model: str, controller: str) -> str:

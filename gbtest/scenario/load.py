@@ -473,6 +473,14 @@ def _time(v: object) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def _no_project() -> str:
+    """A hint where the working directory is no gbtest project (an installed gbtest run
+    elsewhere): paths name files here, never the examples the package carries."""
+    if is_dir("scenarios"):
+        return ""
+    return " (no scenarios/ here: `gbtest init DIR` makes a project with the examples)"
+
+
 def collect(paths: list[str]) -> list[Path]:
     """Scenario files from files, folders (all *.toml inside, sorted) and glob patterns."""
     out: list[Path] = []
@@ -485,6 +493,6 @@ def collect(paths: list[str]) -> list[Path]:
         else:
             matches = sorted(Path().glob(p)) if any(c in p for c in "*?[") else []
             if not matches:
-                raise InputError(p, "", "no such scenario file or folder")
+                raise InputError(p, "", "no such scenario file or folder" + _no_project())
             out += [m for m in matches if is_file(m)]
     return list(dict.fromkeys(out))
