@@ -158,3 +158,26 @@ def test_init_help_has_an_example() -> None:
     text = " ".join(res.output.split())
     assert "Example: gbtest init gearbox-tests && cd gearbox-tests && gbtest run scenarios/" in text
     assert "--force" in text and "reference/ and faults/" in text
+
+
+def test_init_force_writes_into_a_folder_and_keeps_the_rest(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from gbtest.cli import app
+
+    project = tmp_path / "project"
+    (project / "scenarios").mkdir(parents=True)
+    (project / "notes.txt").write_text("mine")
+    (project / "scenarios" / "stall_test.toml").write_text("edited")
+    res = CliRunner().invoke(app, ["init", str(project)])
+    assert res.exit_code == 2 and "not empty" in res.stderr, res.output
+    assert not (project / "reference").exists()  # refused: nothing written
+    res = CliRunner().invoke(app, ["init", str(project), "--force"])
+    assert res.exit_code == 0, res.output
+    assert (project / "notes.txt").read_text() == "mine"
+    shipped = (ROOT / SCENARIO).read_text()
+    assert (project / SCENARIO).read_text() == shipped  # the starter's file replaces its name
+    assert (project / "reference" / "gearbox.dbc").is_file()
+    # a file where the folder should be: one line, exit 2
+    res = CliRunner().invoke(app, ["init", str(project / "notes.txt")])
+    assert res.exit_code == 2 and res.stderr.strip().endswith("not a folder"), res.output
