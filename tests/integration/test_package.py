@@ -147,6 +147,11 @@ def test_installed_wheel_makes_a_project_and_runs_a_packaged_scenario(
     # the project's own reference data, picked up as ./reference
     assert Path(entry["network"]).is_relative_to(project / "reference"), entry["network"]
 
+    # the wheel's pytest11 entry point: pytest in the project collects its scenarios
+    res = _run([python, "-m", "pytest", "--collect-only", "-q", "scenarios/"], cwd=project)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "scenarios/stall_test.toml::stall_test" in res.stdout.splitlines()
+
 
 def test_init_help_has_an_example() -> None:
     from typer.testing import CliRunner
