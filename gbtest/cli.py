@@ -36,6 +36,7 @@ from gbtest.session.init_project import init_project
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
 from gbtest.session.selection import marked, matches, scenario_files, survey
+from gbtest.session.viewer import WEB_PORT
 from gbtest.units import RPM
 
 app = typer.Typer(
@@ -250,6 +251,16 @@ def run(
         bool,
         typer.Option("--rerun", help="Write a rerun recording (rerun/SCENARIO.rrd) per scenario."),
     ] = False,
+    rerun_live: Annotated[
+        str | None,
+        typer.Option(
+            "--rerun-live",
+            help="Also stream each scenario to a rerun viewer as it runs (closed loops row by "
+            "row, open loops as they end): auto (a native viewer where there is a display, "
+            "else rerun's web viewer served here, its address printed), viewer, web, or the "
+            "rerun+http://HOST:PORT/proxy address of a viewer already open. Implies --rerun.",
+        ),
+    ] = None,
     can_log: Annotated[
         str,
         typer.Option(
@@ -285,7 +296,7 @@ def run(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
         report_only, marker, last_failed, 1 if exitfirst and maxfail is None else maxfail,
-        trace_format,
+        trace_format, rerun_live,
     )  # fmt: skip
     planned = _guarded(lambda: suite.prepare(request))
     with RunConsole(live=False if planned.paced else None) as told:
@@ -343,12 +354,34 @@ def view(
     scenario: Annotated[
         str | None, typer.Argument(help="One scenario's recording (default: all of them).")
     ] = None,
+    web: Annotated[
+        bool,
+        typer.Option("--web", help="Serve rerun's web viewer here instead (until Ctrl-C)."),
+    ] = False,
+    web_port: Annotated[
+        int | None, typer.Option("--web-port", help="The web viewer's HTTP port (default 9090).")
+    ] = None,
 ) -> None:
-    """Open the rerun viewer on a run's recordings.
+    """Open the rerun viewer on a run's recordings: a native window, or with --web rerun's
+    web viewer served on this machine for a browser (where there is no display, say on a
+    bench PC reached over ssh). Without a display and without --web: exit code 3 and what to
+    run instead.
 
     Example: gbtest view reports/RUN paper_n12_closed_loop (a run with --rerun)"""
-    files = _guarded(lambda: open_recordings(run_dir, scenario))
-    typer.echo(f"opening {len(files)} recording(s) in the rerun viewer")
+    files, shown = _guarded(
+        lambda: open_recordings(run_dir, scenario, web, web_port if web_port else WEB_PORT)
+    )
+    if shown.page is None or shown.process is None:
+        typer.echo(f"opened {len(files)} recording(s) in the rerun viewer")
+        return
+    typer.echo(f"serving {len(files)} recording(s) to the web viewer at {shown.page} "
+               "(Ctrl-C stops)")  # fmt: skip
+    try:
+        shown.process.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        shown.stop()
 
 
 @app.command()

@@ -201,7 +201,10 @@ class AcausalPlant(Plant):
         tr["V/tank"] = H[:, hyd.iq0 + 1]
         tr["T/oil"] = H[:, hyd.it]
         mech_trace(tr, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
-        tr.update(self._input_trace(res.t, self.act))
+        # the inputs held over the step that ends at each output instant, as the causal model
+        # records them: a command given at an instant shows from the next one on (and a live
+        # view reading the trace as the run goes sees the rows the finished trace has)
+        tr.update(self._input_trace(np.nextafter(res.t, -np.inf), self.act))
         return tr
 
 

@@ -259,6 +259,11 @@ class Plant(ABC):
     def trace(self) -> Trace:
         """What the advances recorded, as one trace (with the inputs held)."""
 
+    def trace_from(self, row: int) -> Trace:
+        """The rows of ``trace()`` from ``row`` on, for a live view of a run under way (a
+        formulation that records in arrays reads only those rows)."""
+        return {name: values[row:] for name, values in self.trace().items()}
+
     @property
     @abstractmethod
     def recorded_steps(self) -> int:

@@ -300,6 +300,10 @@ class CausalPlant(Plant):
         n = self._filled
         return self._trace(self._out_buf[:n].copy(), self._in_buf[:n].copy())
 
+    def trace_from(self, row: int) -> Trace:
+        n = self._filled
+        return self._trace(self._out_buf[row:n].copy(), self._in_buf[row:n].copy())
+
     def _trace(self, out: np.ndarray, held_inputs: np.ndarray) -> Trace:
         tr: Trace = {"t": out[:, OUT_T]}
         for name, col in self.out_col.items():

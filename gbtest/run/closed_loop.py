@@ -45,6 +45,7 @@ from gbtest.trace import Trace
 _channels = itertools.count()
 POWER_ON_S = 0.3  # s of wall time another controller node gets to answer the initial state
 GRACE_S = 2.0  # s for an external controller to start answering
+IDLE_MIN_S = 3e-4  # s of slack before a deadline worth handing to a live view
 
 
 class HarnessPort(FramePort, Protocol):
@@ -244,6 +245,7 @@ class ClosedLoop:
             return self._run_realtime(duration)
         h = self.cal.cycle_s
         self.plant.reserve(duration)
+        progress.offer(self.plant.trace_from)
         try:
             first = self._power_on() if self.opts.initial is not None else None
             for k in range(round(duration / h)):
@@ -259,6 +261,7 @@ class ClosedLoop:
         per_cycle = round(h_ctrl / h_plant)
         grace = GRACE_S
         self.plant.reserve(duration)
+        progress.offer(self.plant.trace_from)
         self.plant.warm_up()  # the first call loads the compiled kernel: not on the clock
         threaded = self.harness_bus.threaded
         steps = round(duration / h_plant)
@@ -281,7 +284,9 @@ class ClosedLoop:
                 due = t0 + j * h_plant
                 # Spin, as a real-time target does (sleeping oversleeps by milliseconds on a
                 # loaded machine); yield only where a bus reader thread needs the interpreter.
-                while time.perf_counter() < due:
+                while (now := time.perf_counter()) < due:
+                    if due - now > IDLE_MIN_S:
+                        progress.idle(due - now)  # a live view's pieces, in the slack
                     if threaded:
                         time.sleep(0)
                 start = time.perf_counter()
@@ -292,7 +297,7 @@ class ClosedLoop:
                 elif j % per_cycle == 0:
                     values = self._cycle(j // per_cycle, j * h_plant)
                     self._watch_answers(start, j * h_plant, grace)
-                    progress.tick(j * h_plant)
+                    progress.tick(j * h_plant, paced=True)
                 self.plant.advance((j + 1) * h_plant, values)
                 late_ms[j] = 1e3 * late
                 step_ms[j] = 1e3 * (time.perf_counter() - start)

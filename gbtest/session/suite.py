@@ -30,7 +30,7 @@ from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
 from gbtest.run.runner import LoopChoice
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry, Json
-from gbtest.session import resume
+from gbtest.session import resume, viewer
 from gbtest.session.eta import Estimate, Job
 from gbtest.session.executors import Executor, Outcome, make_executor
 from gbtest.session.options import bus_choice, check_tolerances, one_of
@@ -72,6 +72,7 @@ class RunRequest:
     last_failed: bool = False  # --lf: only the scenarios the last run failed
     maxfail: int | None = None  # -x / --maxfail N: stop after this many failures
     trace_format: str = "both"  # npz | mf4 | both
+    rerun_live: str | None = None  # auto | viewer | web | the address of a viewer open
 
 
 # What execute tells as it goes.
@@ -218,8 +219,10 @@ def prepare(req: RunRequest) -> Suite:
                           "(--workers N for a local one)")  # fmt: skip
     choice = LoopChoice(req.controller, bus_choice(req.bus, req.bitrate, req.config),
                         req.realtime, req.seed)  # fmt: skip
-    if req.rerun:
+    if req.rerun or req.rerun_live is not None:
         rerun_sdk()  # the SDK is an extra: say so before running anything
+    if req.rerun_live is not None:
+        viewer.check(req.rerun_live)
     against = None
     if req.against is not None:
         if not is_dir(req.against):
@@ -233,7 +236,7 @@ def prepare(req: RunRequest) -> Suite:
     old_sweeps: Entry = {}
     if req.resume and req.out is not None:
         earlier, old_sweeps = read_earlier(req.out)
-    options = RunOptions(choice, req.model, None, against, req.rerun,
+    options = RunOptions(choice, req.model, None, against, req.rerun or req.rerun_live is not None,
                          can_log=CAN_LOG_FORMATS[req.can_log],
                          trace_format=TRACE_FORMATS[req.trace_format])  # fmt: skip
     loaded = load_files(files, req.model)
@@ -342,6 +345,25 @@ def execute(suite: Suite, emit: Callable[[Event], None]) -> RunReport:
     """Run the planned variants, write the reports, tell ``emit`` as it goes; the run
     folder is locked while it does."""
     req, executor = suite.request, suite.executor
+    shown = None
+    if req.rerun_live is not None:
+        try:
+            shown = viewer.for_run(req.rerun_live)
+        except BaseException:
+            executor.close()
+            raise
+        emit(Note(f"streaming to the rerun viewer {shown.url}" if shown.page is None else
+                  f"streaming to rerun's web viewer: open {shown.page} (served while the run "
+                  "lasts; gbtest view RUN --web shows the recordings afterwards)"))  # fmt: skip
+    try:
+        return _locked(suite, emit, shown.url if shown is not None else None)
+    finally:
+        if shown is not None:
+            shown.stop()
+
+
+def _locked(suite: Suite, emit: Callable[[Event], None], live: str | None) -> RunReport:
+    req, executor = suite.request, suite.executor
     out = req.out if req.out is not None else Path("reports")
     lock = FolderLock(out)
     try:
@@ -358,14 +380,15 @@ def execute(suite: Suite, emit: Callable[[Event], None]) -> RunReport:
         lock.release()
         raise
     try:
-        return _execute(suite, emit, out, writer)
+        return _execute(suite, emit, out, writer, live)
     finally:
         lock.release()
 
 
 def _execute(
-    suite: Suite, emit: Callable[[Event], None], out: Path, writer: SummaryWriter
-) -> RunReport:
+    suite: Suite, emit: Callable[[Event], None], out: Path, writer: SummaryWriter,
+    live: str | None,
+) -> RunReport:  # fmt: skip
     req, todo, executor = suite.request, suite.plan.todo, suite.executor
     rows = {k.position: _kept_row(k) for k in suite.plan.kept}
     report = RunReport([], out, 0.0, 0.0, 0.0)
@@ -378,7 +401,7 @@ def _execute(
         emit(Resuming(len(suite.picks) - len(todo), len(todo)))
     if suite.told is not None:
         emit(Note(f"--lf: {suite.told}"))
-    tasks = _tasks(suite, out)
+    tasks = _tasks(suite, out, live)
     estimate = Estimate([_job(s.pick.scenario, suite.options) for s in todo], suite.parallel)
 
     def updated(u: progress.Update) -> None:
@@ -443,12 +466,12 @@ def _kept_row(kept: resume.Kept) -> Row:
     return Row(kept.pick.scenario.name, e["verdict"], gears, f"(kept) {notes}".strip())
 
 
-def _tasks(suite: Suite, out: Path) -> list[Task]:
+def _tasks(suite: Suite, out: Path, live: str | None) -> list[Task]:
     """One task per variant to run; a large sweep's passes get no plots (report.html shows
-    at most MAX_SWEEP_PLOTS of a sweep's variants)."""
+    at most MAX_SWEEP_PLOTS of a sweep's variants); ``live``: the viewer they stream to."""
     ships = suite.executor.ships
     options = {
-        plots: dataclasses.replace(suite.options, out=out, ship=ships, plots=plots)
+        plots: dataclasses.replace(suite.options, out=out, ship=ships, plots=plots, live=live)
         for plots in ("all", "failed")
     }
     tasks = []

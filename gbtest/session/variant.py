@@ -31,7 +31,7 @@ from gbtest.errors import GbtestError, SimulationError
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.paths import safe_name
 from gbtest.report.html import scenario_plots
-from gbtest.report.rerun import write_rrd
+from gbtest.report.rerun import LiveRecording, write_rrd
 from gbtest.run.runner import LoopChoice, ScenarioResult, judged, passed_unexpectedly, run_scenario
 from gbtest.scenario.load import parse_scenario
 from gbtest.scenario.model import Scenario
@@ -59,6 +59,7 @@ class RunOptions:
     plots: str = "all"  # all | failed: which variants get plots (a sweep's passes need none)
     can_log: tuple[str, ...] = ("blf", "asc")  # the CAN log's formats (--can-log)
     trace_format: tuple[str, ...] = ("npz", "mf4")  # the trace's formats (--trace-format)
+    live: str | None = None  # the rerun viewer each scenario streams to as it runs
 
 
 @dataclass(frozen=True)
@@ -89,17 +90,19 @@ def run_task(task: Task) -> Outcome:
     """Run one variant: parse, check the id, run, score, write (or ship) its reports."""
     started, t0 = time.time(), time.perf_counter()
     out = Outcome(task.index, worker=f"{socket.gethostname()}:{os.getpid()}", started=started)
+    live = None
     try:
         sc = _scenario(task)
         opts = task.options
+        live = _live(opts, task.name)
         with progress.running(task.index, task.name, sc.duration):
             if opts.ship and opts.out is not None:
                 with tempfile.TemporaryDirectory(prefix="gbtest-") as tmp:
-                    out.result = _run(sc, opts, Path(tmp))
+                    out.result = _run(sc, opts, Path(tmp), live)
                     out.files = _collect(Path(tmp))
                     _relocate(out.result, Path(tmp), opts.out)
             else:
-                out.result = _run(sc, opts, opts.out)
+                out.result = _run(sc, opts, opts.out, live)
     except GbtestError as exc:
         out.error = portable(exc)
     except Exception as exc:
@@ -108,8 +111,33 @@ def run_task(task: Task) -> Outcome:
             out.error = write_failed(task.options.out or Path("reports"), exc)
         else:  # a bug in one variant must not cost the others their reports
             out.error = SimulationError(f"{task.file}: internal error: {type(exc).__name__}: {exc}")
+    finally:
+        progress.listen(None)
+        progress.on_idle(None)
+        if live is not None:
+            live.close()  # what a scenario that broke off had streamed stays in the viewer
     out.compute_s = time.perf_counter() - t0
     return out
+
+
+def _live(opts: RunOptions, name: str) -> LiveRecording | None:
+    """A live recording of the scenario, fed the rows of its trace at each progress update."""
+    if opts.live is None:
+        return None
+    run = opts.out.name if opts.out is not None else "gbtest"
+    live = LiveRecording(opts.live, name, run)
+
+    def heard(t_s: float, rows: progress.Rows | None, paced: bool) -> None:
+        if rows is None:
+            return
+        if paced:
+            live.send_later(rows)  # in the loop's slack before its deadlines
+        else:
+            live.send(rows(live.rows_sent()))
+
+    progress.listen(heard)
+    progress.on_idle(live.work)
+    return live
 
 
 def _scenario(task: Task) -> Scenario:
@@ -134,7 +162,9 @@ def trace_digest(trace: Trace) -> str:
     return h.hexdigest()[:16]
 
 
-def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
+def _run(
+    sc: Scenario, opts: RunOptions, out: Path | None, live: LiveRecording | None = None
+) -> ScenarioResult:
     """The scenario run, scored; with a report folder its trace, plots, CAN log and
     recording written there (and dropped from the result: they need not travel back)."""
     r = run_scenario(sc, opts.model if sc.model != "drivetrain" else None, loop=opts.loop)
@@ -154,9 +184,11 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     if opts.plots == "all" or r.verdict != "pass":
         faults = [f.as_dict() for f in sc.faults]
         r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc))
-    if opts.rerun:
+    if opts.rerun or live is not None:
         events, frames = _timeline(sc, r)
         write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)
+        if live is not None:
+            live.finish(r.trace, events, frames)
     r.trace = {}
     if r.can_messages:
         r.can_log = write_logs(out / "can" / trace_path(out, sc.name).stem, r.can_messages,

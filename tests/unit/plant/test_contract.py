@@ -83,6 +83,23 @@ def test_advance_gives_the_same_output_type_on_both_models(model: str) -> None:
 
 
 @pytest.mark.parametrize("model", MODELS)
+def test_the_trace_from_a_row_on_is_the_tail_of_the_whole_trace(model: str) -> None:
+    """What a live view reads as the run goes: the same rows as the trace at its end."""
+    plant = closed(model)
+    pieces, sent = [], 0
+    for k in range(6):
+        plant.advance((k + 1) * 0.01, {"i/EDS1": 0.85 - 0.05 * k})
+        piece = plant.trace_from(sent)
+        sent += len(piece["t"])
+        pieces.append(piece)
+    whole = plant.trace()
+    assert sent == len(whole["t"]) == plant.recorded_steps
+    for name, values in whole.items():
+        joined = np.concatenate([p[name] for p in pieces])
+        np.testing.assert_array_equal(joined, values, err_msg=name)
+
+
+@pytest.mark.parametrize("model", MODELS)
 def test_a_scheduled_switch_inside_an_advance_is_made_at_its_instant(model: str) -> None:
     """Scheduled for 0.205 s, inside the advance from 0.2 to 0.21 s, the switch acts as one
     made by hand between advances at 0.205 s."""
