@@ -8,11 +8,14 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from gbtest.report.svgplot import CHAR_W, FONT, _esc
 from gbtest.schema import Entry
+from gbtest.scoring.expectations import JERK
+from gbtest.scoring.kpis import UNITS
+from gbtest.units import BAR
 
 VERDICT_COLOURS = {"pass": "#4daf4a", "fail": "#e41a1c", "xfail": "#ffbf00", "error": "#984ea3"}
 EMPTY = "#eeeeee"  # no such variant in the run (filtered out, not run yet)
@@ -38,6 +41,10 @@ class HeatmapData:
     cells: list[list[Cell]]  # [row][col]
     names: list[list[str]]  # [row][col]: the variant's name ("": no variant)
     ids: list[list[str]]  # [row][col]: its id
+    # [row][col]: is the value beyond the limit its variant was checked against (None: no
+    # such limit); the limit contour goes around the cells beyond it
+    beyond: list[list[bool | None]] = field(default_factory=list)
+    limits: list[str] = field(default_factory=list)  # the limits, as the key says them
 
 
 def cell_value(entry: Entry, value: str) -> Cell:
@@ -54,6 +61,55 @@ def cell_value(entry: Entry, value: str) -> Cell:
                 v = v.get(part) if isinstance(v, dict) else None
             return v
     return None
+
+
+PER_ELEMENT_UNITS = {"oncoming_peak_bar": "bar", "slip_energy_j": "J", "peak_slip_power_w": "W"}
+
+
+def value_unit(value: str) -> str:
+    """The unit of a heat map's value: s for the emergency entry and the wall time, a KPI's
+    own (``kpis.UNITS``), bar, J or W for the per-element ones; "" for the verdict."""
+    if value in ("emergency", "wall_s"):
+        return "s"
+    _, _, path = value.partition(".")
+    kpi, _, _ = path.partition(".")
+    return PER_ELEMENT_UNITS.get(kpi) or UNITS.get(kpi, "")
+
+
+def cell_limit(entry: Entry, value: str) -> tuple[bool, str] | None:
+    """Is the entry's value beyond the limit it was checked against, and that limit in words
+    (from the entry's checks: a shift KPI's limit, a limit on the element's pressure, the
+    emergency program's window); None where it was checked against none."""
+    checks = entry.get("checks") or []
+    v = cell_value(entry, value)
+    if value == "emergency":
+        c = next((c for c in checks if c.get("name") == "emergency"), None)
+        return None if c is None else (not c.get("passed"), f"emergency: {c['expected']}")
+    shift, _, path = value.partition(".")
+    frm, _, to = shift.partition("-")
+    kpi, _, element = path.partition(".")
+    if not _finite(v):
+        return None
+    if kpi == "oncoming_peak_bar":
+        c = next((c for c in checks if c.get("signal") == f"p/{element}"
+                  and (c.get("lo") is not None or c.get("hi") is not None)), None)  # fmt: skip
+        scale = BAR
+        text = f"{c['name']}: {c['expected']}" if c else ""
+    else:
+        head = f"shift {frm}->{to} at "
+        c = next((c for c in checks if c.get("name", "").startswith(head)
+                  and f": {kpi} (" in c.get("name", "")), None)  # fmt: skip
+        text = f"{kpi} of {frm}->{to}: {c['expected']}" if c else ""
+        if c is None and kpi == "peak_jerk":  # else the scenario's own jerk limit
+            c = next((c for c in checks if c.get("signal") == JERK and c.get("hi")), None)
+            text = f"{c['name']}: {c['expected']}" if c else ""
+        scale = 1.0
+    if c is None:
+        return None
+    lo, hi = c.get("lo"), c.get("hi")
+    over = hi is not None and float(v) > hi / scale
+    under = lo is not None and float(v) < lo / scale
+    return over or under, text
 
 
 def _key(v: object) -> str:
@@ -78,12 +134,23 @@ def heatmap_data(
     cells: list[list[Cell]] = []
     names: list[list[str]] = []
     ids: list[list[str]] = []
+    beyond: list[list[bool | None]] = []
+    limits: list[str] = []
     for r in rows:
         hits = [found.get((_key(r), tuple(_key(v) for v in c))) for c in cols]
         cells.append([... if h is None else cell_value(h, heatmap["value"]) for h in hits])
         names.append(["" if h is None else h["name"] for h in hits])
         ids.append(["" if h is None else h.get("id", "") for h in hits])
-    return HeatmapData(sweep, heatmap["value"], rows_axis, col_axes, rows, cols, cells, names, ids)
+        row: list[bool | None] = []
+        for h in hits:
+            got = None if h is None or heatmap["value"] == "verdict" else cell_limit(
+                h, heatmap["value"])  # fmt: skip
+            row.append(None if got is None else got[0])
+            if got is not None and got[1] not in limits:
+                limits.append(got[1])
+        beyond.append(row)
+    return HeatmapData(sweep, heatmap["value"], rows_axis, col_axes, rows, cols, cells, names,
+                       ids, beyond, limits)  # fmt: skip
 
 
 def _label(axis: str, v: object) -> str:
@@ -116,6 +183,8 @@ def _text(v: Cell) -> str:
 def heatmap_svg(d: HeatmapData) -> str:
     """The heat map as SVG: row labels left, column labels slanted on top, a value scale."""
     numbers = [float(v) for row in d.cells for v in row if _finite(v)]
+    u = value_unit(d.value)
+    unit = f", {u}" if u else ""
     lo, hi = (min(numbers), max(numbers)) if numbers else (0.0, 1.0)
     row_labels = [_label(d.rows_axis, r) for r in d.rows]
     col_labels = [" · ".join(_label(a, v) for a, v in zip(d.col_axes, c, strict=True))
@@ -124,14 +193,15 @@ def heatmap_svg(d: HeatmapData) -> str:
     head = PAD + 0.72 * CHAR_W * max([len(s) for s in col_labels] + [1]) + 30
     width = int(left + CELL_W * max(1, len(d.cols)) + 200)
     # tall enough for the value scale beside one or two rows too
-    height = int(head + max(CELL_H * len(d.rows), SCALE_H * len(SCALE)) + 3 * PAD + 20)
+    height = int(head + max(CELL_H * len(d.rows), SCALE_H * len(SCALE)) + 3 * PAD + 20
+                 + (18 * len(d.limits) if d.limits else 0))  # fmt: skip
     out = [
         f'<svg class="heatmap" xmlns="http://www.w3.org/2000/svg" width="{width}" '
         f'height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" '
         f'font-size="{FONT - 1}">',
         f'<rect width="{width}" height="{height}" fill="white"/>',
         f'<text x="{PAD}" y="18" font-size="{FONT + 2}" font-weight="bold">'
-        f"{_esc(f'{d.sweep}: {d.value} by {d.rows_axis}')}</text>",
+        f"{_esc(f'{d.sweep}: {d.value}{unit} by {d.rows_axis}')}</text>",
     ]
     for j, label in enumerate(col_labels):
         x, y = left + CELL_W * (j + 0.5), head - 6
@@ -156,19 +226,60 @@ def heatmap_svg(d: HeatmapData) -> str:
             # a cell links to its variant's section of the report
             out.append(f'<a href="#{_esc(name)}">{cell}</a>' if name else cell)
     if numbers:
-        out += _scale_bar(left + CELL_W * max(1, len(d.cols)) + 20, head, lo, hi)
+        out += _scale_bar(left + CELL_W * max(1, len(d.cols)) + 20, head, lo, hi, u)
+    if d.limits:
+        out += _contour(d.beyond, left, head)
+        y = head + max(CELL_H * len(d.rows), SCALE_H * len(SCALE)) + 2 * PAD + 10
+        for k, text in enumerate(d.limits):
+            out.append(f'<line x1="{PAD}" y1="{y + 18 * k - 4:.1f}" x2="{PAD + 20}" '
+                       f'y2="{y + 18 * k - 4:.1f}" stroke="{CONTOUR}" stroke-width="3"/>'
+                       f'<text class="limit" x="{PAD + 26}" y="{y + 18 * k:.1f}">'
+                       f"{_esc(text)} — the cells beyond it outlined</text>")  # fmt: skip
     out.append("</svg>")
     return "\n".join(out) + "\n"
 
 
-def _scale_bar(x: float, y: float, lo: float, hi: float) -> list[str]:
+CONTOUR = "#d62728"
+
+
+def _contour(beyond: list[list[bool | None]], left: float, head: float) -> list[str]:
+    """The limit as a contour: the edges between a cell beyond it and one that is not (or
+    the map's edge), one path."""
+    rows, cols = len(beyond), len(beyond[0]) if beyond else 0
+
+    def bad(i: int, j: int) -> bool:
+        return 0 <= i < rows and 0 <= j < cols and bool(beyond[i][j])
+
+    segs = []
+    for i in range(rows):
+        for j in range(cols):
+            if not bad(i, j):
+                continue
+            x0, y0 = left + CELL_W * j - 0.5, head + CELL_H * i - 0.5
+            x1, y1 = x0 + CELL_W, y0 + CELL_H
+            if not bad(i - 1, j):
+                segs.append(f"M{x0:.1f},{y0:.1f}H{x1:.1f}")
+            if not bad(i + 1, j):
+                segs.append(f"M{x0:.1f},{y1:.1f}H{x1:.1f}")
+            if not bad(i, j - 1):
+                segs.append(f"M{x0:.1f},{y0:.1f}V{y1:.1f}")
+            if not bad(i, j + 1):
+                segs.append(f"M{x1:.1f},{y0:.1f}V{y1:.1f}")
+    if not segs:
+        return []
+    return [f'<path class="contour" d="{"".join(segs)}" fill="none" stroke="{CONTOUR}" '
+            'stroke-width="3" stroke-linecap="square"/>']  # fmt: skip
+
+
+def _scale_bar(x: float, y: float, lo: float, hi: float, unit: str = "") -> list[str]:
+    u = f" {unit}" if unit else ""
     out = []
     for k, colour in enumerate(reversed(SCALE)):
         out.append(f'<rect x="{x:.1f}" y="{y + SCALE_H * k:.1f}" width="{SCALE_H}" '
                    f'height="{SCALE_H}" fill="{colour}"/>')  # fmt: skip
-    out.append(f'<text x="{x + 22:.1f}" y="{y + 12:.1f}">{_esc(_text(hi))}</text>')
+    out.append(f'<text x="{x + 22:.1f}" y="{y + 12:.1f}">{_esc(_text(hi) + u)}</text>')
     out.append(f'<text x="{x + 22:.1f}" y="{y + SCALE_H * len(SCALE) - 4:.1f}">'
-               f"{_esc(_text(lo))}</text>")  # fmt: skip
+               f"{_esc(_text(lo) + u)}</text>")  # fmt: skip
     return out
 
 

@@ -1,6 +1,9 @@
 """junit.xml: one test case per scenario, for CI dashboards. A failed scenario is a
 <failure> with its reasons, an error (bad file, broken run, silent controller) an <error>, an
-expected failure a <skipped> naming why it is expected."""
+expected failure a <skipped> naming why it is expected. The requirements its checks trace to
+(``id = "REQ-..."`` on an expectation) are the test case's properties: ``requirements``, the
+ids comma-separated (as Xray and similar importers read them), and ``requirement REQ-...``
+= pass or fail for each."""
 
 from __future__ import annotations
 
@@ -9,6 +12,7 @@ from pathlib import Path
 
 from gbtest.paths import write_atomic
 from gbtest.schema import Entry
+from gbtest.scoring.results import requirement_verdicts
 
 
 def _classname(file: str) -> str:
@@ -32,6 +36,13 @@ def junit_xml(entries: list[Entry]) -> str:
             time=f"{wall:.3f}",
             file=e.get("file", ""),
         )
+        verdicts = requirement_verdicts(e.get("checks", []))
+        if verdicts:
+            props = ET.SubElement(case, "properties")
+            ET.SubElement(props, "property", name="requirements", value=", ".join(verdicts))
+            for req, ok in verdicts.items():
+                ET.SubElement(props, "property", name=f"requirement {req}",
+                              value="pass" if ok else "fail")  # fmt: skip
         reasons = "\n".join(e.get("failures", []))
         first = reasons.splitlines()[0] if reasons else ""
         if e["verdict"] == "fail":

@@ -122,6 +122,7 @@ class SummaryWriter:
                 "faults": [f.as_dict() for f in sc.faults],
                 "verdict": r.verdict,
                 "failures": r.failures,
+                "checks": [c.to_json() for c in r.checks],
                 "gear_sequence": r.gear_sequence,
                 "emergency": r.emergency,
                 "shifts": r.shifts,

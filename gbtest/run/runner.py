@@ -26,15 +26,16 @@ from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry
 from gbtest.scoring.expectations import (
     Event,
-    check_expectations,
     emergency_entry,
+    expectation_checks,
     gear_name,
     settings,
 )
 from gbtest.scoring.golden import GoldenScore
 from gbtest.scoring.kpis import shift_kpis
-from gbtest.scoring.load_effect import Sag, check_load_effects, load_effect, reported_depth
-from gbtest.scoring.shift_limits import check_shift_limits
+from gbtest.scoring.load_effect import Sag, load_effect, load_effect_checks, reported_depth
+from gbtest.scoring.results import CheckResult, failures_of
+from gbtest.scoring.shift_limits import shift_limit_checks
 from gbtest.trace import Trace
 
 # solver and timing numbers of a run, and the digest of its trace
@@ -71,6 +72,8 @@ class ScenarioResult:
     adaptation: Entry | None = None
     # where a pressure sagged below its set point while an element filled (the load effect)
     load_effect: list[Sag] = field(default_factory=list)
+    # every check of its expectations, passed or failed (``failures``: the failed ones' words)
+    checks: list[CheckResult] = field(default_factory=list)
 
 
 def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
@@ -199,17 +202,17 @@ def run_scenario(
         trace, net, stats = _run_open_loop(sc, model, seed)
         events = mode_events(trace, net)
     seq = sequence(trace["gear/actual"], trace["t"])
-    failures = check_expectations(sc, trace, seq, events, net)
+    checks = expectation_checks(sc, trace, seq, events, net)
     kpis = shift_kpis(trace, net)
     if sc.expect.shift_limits:
-        failures += check_shift_limits(kpis)
+        checks += shift_limit_checks(kpis, sc.expect.ids.get("shift_limits"))
     shifts = [k.as_dict() for k in kpis]
     sags: list[Sag] = []
     if model != "drivetrain":
         sags = load_effect(load_circuit(sc.network), trace, min_depth=0.0)
-        failures += check_load_effects(sc.expect.load_effects, sags)
+        checks += load_effect_checks(sc.expect.load_effects, sags)
         sags = [s for s in sags if s.depth >= reported_depth()]
-    verdict, failures = judged(sc, failures)
+    verdict, failures = judged(sc, failures_of(checks))
     return ScenarioResult(
         sc,
         model,
@@ -229,4 +232,5 @@ def run_scenario(
         adaptation=adaptation,
         load_effect=sags,
         can_start=can_start,
+        checks=checks,
     )

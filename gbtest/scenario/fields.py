@@ -4,6 +4,7 @@ them; what needs the drivetrain (a rolling start) is checked apart, in ``checks.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import cache
 
@@ -112,6 +113,25 @@ class GearName(Spec[str]):
             raise Invalid(f"expected {self.what}")
         return value
 
+
+@dataclass(frozen=True)
+class RequirementId(Spec[str]):
+    """A requirement's id, as a requirements tool (DOORS, Polarion, Jira) spells it: letters,
+    digits and ``- _ . : /``, starting with a letter or digit, at most 64 characters."""
+
+    what: str = 'a requirement id, e.g. "REQ-TCU-042"'
+
+    def parse(self, value: object) -> str:
+        if not isinstance(value, str) or not REQUIREMENT_ID.fullmatch(value):
+            raise Invalid(f"expected {self.what} (letters, digits and - _ . : /)")
+        return value
+
+
+REQUIREMENT_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.:/-]{0,63}")
+REQUIREMENT = optional(RequirementId())
+# the expectations that are no table, whose requirement ids [expect.ids] gives
+UNTABLED = ("gear_sequence", "max_jerk", "emergency", "no_shift_in_emergency", "no_tie_up",
+            "shift_limits")  # fmt: skip
 
 GRADE = INPUT_RANGES["road/grade"]  # rise/run
 INITIAL = Table(
@@ -247,6 +267,7 @@ def expect_table(duration: float) -> Table:
                         "element": Field(Text()),
                         "to": Field(Choice(tuple(MODE_BY_NAME), "a mode")),
                         **window,
+                        "id": REQUIREMENT,
                     },
                     check=_window(duration),
                 ),
@@ -261,6 +282,7 @@ def expect_table(duration: float) -> Table:
                         "min_bar": optional(Number("a pressure", "bar")),
                         "max_bar": optional(Number("a pressure", "bar")),
                         **window,
+                        "id": REQUIREMENT,
                     },
                     check=_limit_check(duration),
                 ),
@@ -273,6 +295,7 @@ def expect_table(duration: float) -> Table:
                         "to": Field(Gear()),
                         "min_s": optional(TIME, 0.0),
                         "max_s": Field(TIME),
+                        "id": REQUIREMENT,
                     },
                     check=_shift_check,
                 ),
@@ -286,6 +309,7 @@ def expect_table(duration: float) -> Table:
                         "min_depth": optional(Number("a pressure", "Pa", above=0.0)),
                         "min_depth_bar": optional(Number("a pressure", "bar", above=0.0)),
                         **window,
+                        "id": REQUIREMENT,
                     },
                     check=_load_effect_check(duration),
                 ),
@@ -293,7 +317,11 @@ def expect_table(duration: float) -> Table:
             ),
             "max_jerk": optional(
                 NumberOrTable(
-                    Table({"max": Field(jerk), **window}, check=_window(duration)), "max", jerk
+                    Table(
+                        {"max": Field(jerk), **window, "id": REQUIREMENT}, check=_window(duration)
+                    ),
+                    "max",
+                    jerk,
                 )
             ),
             "emergency": optional(
@@ -303,6 +331,7 @@ def expect_table(duration: float) -> Table:
                             "after": Field(TIME),
                             "within": Field(TIME),
                             "fault_code": optional(Integer(what="an integer fault code")),
+                            "id": REQUIREMENT,
                         },
                         check=_emergency_check(duration),
                     ),
@@ -312,6 +341,14 @@ def expect_table(duration: float) -> Table:
             "no_shift_in_emergency": optional(Flag(), False),
             "no_tie_up": optional(Flag(), False),
             "shift_limits": optional(Flag(), False),
+            "ids": optional(
+                Table(
+                    {k: REQUIREMENT for k in UNTABLED},
+                    what=f"a table of requirement ids: {', '.join(UNTABLED)}",
+                    unknown="not an expectation without a table of its own (those take id)",
+                ),
+                {},
+            ),
         },
         partial=True,
     )

@@ -370,19 +370,22 @@ def _expectations(raw: object, duration: float, controller: str, errs: Errors) -
         raw = {k: v for k, v in raw.items() if k not in NEEDS_CONTROLLER}
     ex = expect_table(duration).read(raw, "expect", errs) or {}
     jerk = ex.get("max_jerk")
+    emergency = _emergency(ex.get("emergency"))
     return Expectations(
         gear_sequence=ex.get("gear_sequence"),
         events=[
-            EventExpectation(e["element"], e["to"], e["after"], e["before"])
+            EventExpectation(e["element"], e["to"], e["after"], e["before"], e["id"])
             for e in ex.get("event", [])
         ],
         limits=[_limit(lim) for lim in ex.get("limit", [])],
         shifts=[
-            ShiftExpectation(s["from"], s["to"], s["min_s"], s["max_s"])
+            ShiftExpectation(s["from"], s["to"], s["min_s"], s["max_s"], s["id"])
             for s in ex.get("shift", [])
         ],
-        max_jerk=WindowMax(jerk["max"], jerk["after"], jerk["before"]) if jerk else None,
-        emergency=_emergency(ex.get("emergency")),
+        max_jerk=(
+            WindowMax(jerk["max"], jerk["after"], jerk["before"], jerk["id"]) if jerk else None
+        ),
+        emergency=emergency,
         no_shift_in_emergency=ex.get("no_shift_in_emergency", False),
         no_tie_up=ex.get("no_tie_up", False),
         shift_limits=ex.get("shift_limits", False),
@@ -393,10 +396,30 @@ def _expectations(raw: object, duration: float, controller: str, errs: Errors) -
                 _pascal(e["min_depth"], e["min_depth_bar"]),
                 e["after"],
                 e["before"],
+                e["id"],
             )
             for e in ex.get("load_effect", [])
         ],
+        ids=_ids(ex, raw, errs),
     )
+
+
+def _ids(ex: Checked, raw: dict[str, Any], errs: Errors) -> dict[str, str]:
+    """[expect.ids]: each names an expectation the file gives, and one without an id of
+    its own (max_jerk and emergency as tables take ``id`` there)."""
+    out: dict[str, str] = {}
+    for key, req in (ex.get("ids") or {}).items():
+        if req is None:
+            continue
+        where = f"expect.ids.{key}"
+        given = raw.get(key)
+        if given is None or (given is False and key != "emergency"):
+            errs.add(where, f"names {key}, which [expect] does not give")
+        elif isinstance(given, dict) and "id" in given:
+            errs.add(where, f"{key} has an id of its own (expect.{key}.id); give one of them")
+        else:
+            out[key] = req
+    return out
 
 
 def _pascal(pa: float | None, bar: float | None) -> float:
@@ -410,7 +433,7 @@ def _emergency(t: Checked | None) -> EmergencyExpectation | None:
         return None
     if not t:
         return EmergencyExpectation(never=True)
-    return EmergencyExpectation(False, t["after"], t["within"], t["fault_code"])
+    return EmergencyExpectation(False, t["after"], t["within"], t["fault_code"], t["id"])
 
 
 def _limit(lim: Checked) -> LimitExpectation:
@@ -419,10 +442,10 @@ def _limit(lim: Checked) -> LimitExpectation:
         bar = lim[f"{key}_bar"]
         bounds.append(lim[key] if lim[key] is not None else None if bar is None else BAR * bar)
     in_bar = lim["min_bar"] is not None or lim["max_bar"] is not None
+    unit, scale = ("bar", BAR) if in_bar else ("", 1.0)
     return LimitExpectation(
-        lim["signal"], bounds[0], bounds[1], lim["after"], lim["before"],
-        *(("bar", BAR) if in_bar else ()),
-    )  # fmt: skip
+        lim["signal"], bounds[0], bounds[1], lim["after"], lim["before"], unit, scale, lim["id"]
+    )
 
 
 def _selector(

@@ -49,6 +49,7 @@ class EventExpectation:
     to: str
     after: float
     before: float
+    id: str | None = None  # the requirement it checks, "REQ-..."
 
 
 @dataclass
@@ -62,6 +63,7 @@ class LimitExpectation:
     before: float
     unit: str = ""  # as the scenario wrote the bounds: "bar", or "" for SI
     scale: float = 1.0  # SI per that unit
+    id: str | None = None
 
 
 @dataclass
@@ -73,6 +75,7 @@ class ShiftExpectation:
     to: str
     min_s: float
     max_s: float
+    id: str | None = None
 
 
 @dataclass
@@ -82,6 +85,7 @@ class WindowMax:
     max: float
     after: float
     before: float
+    id: str | None = None
 
 
 @dataclass
@@ -95,6 +99,7 @@ class LoadEffectExpectation:
     min_depth: float  # Pa
     after: float
     before: float
+    id: str | None = None
 
 
 @dataclass
@@ -106,6 +111,7 @@ class EmergencyExpectation:
     after: float = 0.0
     within: float = 0.0
     fault_code: int | None = None
+    id: str | None = None
 
 
 @dataclass
@@ -121,6 +127,10 @@ class Expectations:
     # every shift within the limits of its type (reference/scoring.toml [shift_limits])
     shift_limits: bool = False
     load_effects: list[LoadEffectExpectation] = field(default_factory=list)
+    # the requirement ids of the expectations that are no table ([expect.ids]): gear_sequence,
+    # no_tie_up, no_shift_in_emergency, shift_limits, and max_jerk or emergency given as a
+    # number or false (as tables, they take ``id`` like the [[expect.*]] tables)
+    ids: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass

@@ -14,8 +14,9 @@ from gbtest.can.dbc import gear_of_code
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.paths import reference_file
-from gbtest.scenario.model import Scenario
+from gbtest.scenario.model import EventExpectation, Scenario
 from gbtest.schema import Errors, read_toml
+from gbtest.scoring.results import CheckResult, failures_of
 from gbtest.units import signal_unit
 
 Event = tuple[float, str, str, str]  # t, element, old mode, new mode (one definition)
@@ -174,6 +175,22 @@ def _kinds(signals: Collection[str]) -> str:
     return " ".join(sorted({f"{s.split('/', 1)[0]}/" for s in signals if "/" in s}))
 
 
+JERK = "|jerk|"  # the derived signal max_jerk checks
+
+
+def signal_values(trace: dict[str, np.ndarray], name: str) -> np.ndarray | None:
+    """A trace signal, or one the checks derive from it (``|jerk|``: the magnitude of the
+    filtered vehicle jerk, m/s³); None where the trace cannot give it."""
+    if name == JERK:
+        return abs_jerk(trace) if "a/vehicle" in trace else None
+    return trace.get(name)
+
+
+def abs_jerk(trace: dict[str, np.ndarray]) -> np.ndarray:
+    """|jerk| of the run's vehicle acceleration (``a/vehicle``), m/s³."""
+    return np.asarray(np.abs(jerk(trace["t"], trace["a/vehicle"])))
+
+
 def check_expectations(
     sc: Scenario,
     trace: dict[str, np.ndarray],
@@ -182,109 +199,188 @@ def check_expectations(
     net: Network,
 ) -> list[str]:
     """Failures, one sentence each; an empty list is a pass."""
-    failures: list[str] = []
+    return failures_of(expectation_checks(sc, trace, gear_sequence, events, net))
+
+
+def expectation_checks(
+    sc: Scenario,
+    trace: dict[str, np.ndarray],
+    gear_sequence: list[str],
+    events: list[Event],
+    net: Network,
+) -> list[CheckResult]:
+    """Each expectation of the scenario checked, passed or failed, in the file's order of
+    kinds: gear sequence, events, limits, shifts, jerk, emergency, tie-ups."""
+    out: list[CheckResult] = []
     ex = sc.expect
-    if ex.gear_sequence is not None and gear_sequence != ex.gear_sequence:
-        failures.append(f"gear sequence {gear_sequence}, expected {ex.gear_sequence}")
+    if ex.gear_sequence is not None:
+        seen = " ".join(gear_sequence) or "none"
+        bad = gear_sequence != ex.gear_sequence
+        out.append(CheckResult(
+            "gear_sequence", " ".join(ex.gear_sequence), seen,
+            [f"gear sequence {gear_sequence}, expected {ex.gear_sequence}"] if bad else [],
+            ex.ids.get("gear_sequence"), "gear/actual",
+        ))  # fmt: skip
     for ev in ex.events:
         name = net.element(ev.element).name  # checked before the run (scenario.checks)
         hits = [t for t, el, _, new in events if el == name and new == ev.to]
-        if not any(ev.after <= t <= ev.before for t in hits):
-            seen = ", ".join(f"{t:.3f} s" for t in hits) or "never"
-            failures.append(
-                f"{ev.element} -> {ev.to} expected in [{ev.after:g}, {ev.before:g}] s, seen {seen}"
-            )
+        inside = [t for t in hits if ev.after <= t <= ev.before]
+        seen = ", ".join(f"{t:.3f} s" for t in hits) or "never"
+        window = f"[{ev.after:g}, {ev.before:g}] s"
+        fails = [] if inside else [f"{ev.element} -> {ev.to} expected in {window}, seen {seen}"]
+        when = inside[0] if inside else min(hits, key=lambda t: _distance(t, ev), default=None)
+        out.append(CheckResult(
+            f"event {ev.element} -> {ev.to}", f"in {window}", seen, fails, ev.id,
+            f"mode/{name}", window=(ev.after, ev.before), t=when, unit="s",
+        ))  # fmt: skip
     t = trace["t"]
     check_signals(sc, trace.keys())
     for lim in ex.limits:
         unit = lim.unit or signal_unit(lim.signal)
-        failures += _limit(t, trace[lim.signal], lim.signal, lim.min, lim.max, lim.after,
-                           lim.before, unit, lim.scale)  # fmt: skip
+        out.append(_limit(t, trace[lim.signal], f"limit {lim.signal}", lim.signal, lim.min,
+                          lim.max, lim.after, lim.before, unit, lim.scale, lim.id))  # fmt: skip
     for sh in ex.shifts:
+        name, expected = f"shift {sh.frm}->{sh.to}", f"{sh.min_s:g} to {sh.max_s:g} s"
         shifts = shift_times(trace, sh.frm, sh.to)
         if not shifts:
-            failures.append(f"no shift {sh.frm}->{sh.to} completed")
+            out.append(CheckResult(name, expected, "none completed",
+                                   [f"no shift {sh.frm}->{sh.to} completed"], sh.id))  # fmt: skip
         for start, dur in shifts:
-            if not sh.min_s <= dur <= sh.max_s:
-                failures.append(
-                    f"shift {sh.frm}->{sh.to} at {start:.2f} s took {dur:.3f} s, expected "
-                    f"{sh.min_s:g} to {sh.max_s:g} s"
-                )
+            fails = [] if sh.min_s <= dur <= sh.max_s else [
+                f"shift {sh.frm}->{sh.to} at {start:.2f} s took {dur:.3f} s, expected "
+                f"{sh.min_s:g} to {sh.max_s:g} s"
+            ]  # fmt: skip
+            out.append(CheckResult(
+                f"{name} at {start:.2f} s", expected, f"{dur:.3f} s", fails, sh.id,
+                window=(start, start + dur), t=start + dur, value=dur, unit="s",
+            ))  # fmt: skip
     if ex.max_jerk is not None and "a/vehicle" in trace:
         j = ex.max_jerk
-        failures += _limit(t, np.abs(jerk(t, trace["a/vehicle"])), "|jerk|", None, j.max,
-                           j.after, j.before, "m/s³")  # fmt: skip
-    failures += _emergency(sc, trace)
+        out.append(_limit(t, abs_jerk(trace), "max_jerk", JERK, None, j.max, j.after, j.before,
+                          "m/s³", 1.0, j.id or ex.ids.get("max_jerk")))  # fmt: skip
+    out += _emergency(sc, trace)
     if ex.no_tie_up:
-        for start, dur, els in tie_ups(trace, net):
-            failures.append(f"tie-up of {els} at {start:.2f} s for {dur:.2f} s")
-    return failures
+        found = tie_ups(trace, net)
+        seen = "; ".join(f"{els} at {start:.2f} s for {dur:.2f} s" for start, dur, els in found)
+        out.append(CheckResult(
+            "no tie-up", f"no blocking longer than {settings()['tie_up']['max_s']:g} s",
+            seen or "none",
+            [f"tie-up of {els} at {start:.2f} s for {dur:.2f} s" for start, dur, els in found],
+            ex.ids.get("no_tie_up"),
+            window=(found[0][0], found[0][0] + found[0][1]) if found else None,
+            t=found[0][0] if found else None,
+        ))  # fmt: skip
+    return out
+
+
+def _distance(t: float, ev: EventExpectation) -> float:
+    return max(ev.after - t, t - ev.before, 0.0)
 
 
 def _limit(
     t: np.ndarray,
     y_all: np.ndarray,
     name: str,
+    signal: str,
     lo: float | None,
     hi: float | None,
     after: float,
     before: float,
     unit: str = "",
     scale: float = 1.0,
-) -> list[str]:
+    requirement: str | None = None,
+) -> CheckResult:
     """Where the signal leaves [lo, hi] (SI) in the window, said in ``unit`` (``scale`` SI
     per unit: the unit the scenario wrote its bounds in)."""
     sel = (t >= after) & (t <= before)
     y = y_all[sel]
     window = f"[{after:g}, {before:g}] s"
-    if y.size == 0:
-        return [f"{name}: no samples in {window}"]
-    if np.isnan(y).any():
-        return [f"{name} is not a number in {window} (the run diverged?)"]
-    out = []
     u = f" {unit}" if unit else ""
-    if hi is not None and float(y.max()) > hi:
-        k = int(np.argmax(y))
-        out.append(f"{name} = {y[k] / scale:.4g}{u} at {t[sel][k]:.3f} s exceeds max "
-                   f"{hi / scale:g}{u}")  # fmt: skip
-    if lo is not None and float(y.min()) < lo:
-        k = int(np.argmin(y))
-        out.append(f"{name} = {y[k] / scale:.4g}{u} at {t[sel][k]:.3f} s is below min "
-                   f"{lo / scale:g}{u}")  # fmt: skip
-    return out
+    bounds = [f"min {lo / scale:g}{u}"] if lo is not None else []
+    bounds += [f"max {hi / scale:g}{u}"] if hi is not None else []
+    check = CheckResult(name, f"{' and '.join(bounds)} in {window}", "", [], requirement,
+                        signal, lo, hi, (after, before), unit=unit, scale=scale)  # fmt: skip
+    label = signal
+    if y.size == 0:
+        check.measured, check.failures = "no samples", [f"{label}: no samples in {window}"]
+        return check
+    if np.isnan(y).any():
+        check.measured = "not a number"
+        check.failures = [f"{label} is not a number in {window} (the run diverged?)"]
+        return check
+    ts = t[sel]
+    k_hi, k_lo = int(np.argmax(y)), int(np.argmin(y))
+    if hi is not None and float(y[k_hi]) > hi:
+        check.failures.append(f"{label} = {y[k_hi] / scale:.4g}{u} at {ts[k_hi]:.3f} s exceeds "
+                              f"max {hi / scale:g}{u}")  # fmt: skip
+    if lo is not None and float(y[k_lo]) < lo:
+        check.failures.append(f"{label} = {y[k_lo] / scale:.4g}{u} at {ts[k_lo]:.3f} s is below "
+                              f"min {lo / scale:g}{u}")  # fmt: skip
+    # the worst value: the one beyond a bound, else the one nearest a bound
+    over = (float(y[k_hi]) - hi) if hi is not None else -np.inf
+    under = (lo - float(y[k_lo])) if lo is not None else -np.inf
+    k = k_hi if over >= under else k_lo
+    check.t, check.value = float(ts[k]), float(y[k])
+    if lo is not None and hi is not None:
+        check.measured = (f"{y[k_lo] / scale:.4g} to {y[k_hi] / scale:.4g}{u}, worst at "
+                          f"{ts[k]:.3f} s")  # fmt: skip
+    else:
+        check.measured = f"{'max' if k == k_hi else 'min'} {y[k] / scale:.4g}{u} at {ts[k]:.3f} s"
+    return check
 
 
-def _emergency(sc: Scenario, trace: dict[str, np.ndarray]) -> list[str]:
+def _emergency(sc: Scenario, trace: dict[str, np.ndarray]) -> list[CheckResult]:
     ex, out = sc.expect, []
     entered = emergency_entry(trace)
+    seen = "never" if entered is None else f"at {entered:.3f} s"
     em = ex.emergency
     if em is not None:
+        req = em.id or ex.ids.get("emergency")
+        check = CheckResult("emergency", "never", seen, [], req, "egs/emergency", t=entered)
+        out.append(check)
         if em.never and entered is not None:
-            out.append(f"emergency program entered at {entered:.3f} s, expected never")
+            check.failures.append(f"emergency program entered at {entered:.3f} s, expected never")
         elif not em.never:
             hi = em.after + em.within
+            check.window = (em.after, hi)
+            code = "" if em.fault_code is None else f", fault code {em.fault_code}"
+            check.expected = f"entered in [{em.after:g}, {hi:g}] s{code}"
             if entered is None or not em.after <= entered <= hi:
-                seen = "never" if entered is None else f"at {entered:.3f} s"
-                out.append(
+                check.failures.append(
                     f"emergency program expected in [{em.after:g}, {hi:g}] s, entered {seen}"
                 )
             elif em.fault_code is not None:
                 t = trace["t"]
                 k = min(int(np.searchsorted(t, entered)) + 2, len(t) - 1)
-                code = int(trace["egs/fault"][k])
-                if code != em.fault_code:
-                    out.append(f"emergency with fault code {code}, expected {em.fault_code}")
+                got = int(trace["egs/fault"][k])
+                check.measured += f", fault code {got}"
+                if got != em.fault_code:
+                    check.failures.append(
+                        f"emergency with fault code {got}, expected {em.fault_code}"
+                    )
+    if ex.no_shift_in_emergency:
+        check = CheckResult("no shift in emergency", "no shift commanded, the gear held",
+                            "not entered", [], ex.ids.get("no_shift_in_emergency"))  # fmt: skip
+        out.append(check)
     if ex.no_shift_in_emergency and entered is not None:
+        check.window = (entered, float(trace["t"][-1]))
         t = trace["t"]
         after = t > entered + 0.02
         targets = trace["egs/gear_target"][after]
         if len(targets) and np.any(targets != targets[0]):
             k = int(np.argmax(targets != targets[0]))
-            out.append(f"the EGS commanded a shift at {t[after][k]:.2f} s in the emergency program")
+            check.t = float(t[after][k])
+            check.failures.append(
+                f"the EGS commanded a shift at {t[after][k]:.2f} s in the emergency program"
+            )
         settled = t > entered + settings()["emergency"]["settle_s"]
         gears = [gear_name(c) for c in trace["gear/actual"][settled]]
         changed = [i for i in range(1, len(gears)) if gears[i] != gears[0]]
         if changed:
             when = float(t[settled][changed[0]])
-            out.append(f"the gearbox left {gears[0]} at {when:.2f} s in the emergency program")
+            check.t = when if check.t is None else check.t
+            check.failures.append(
+                f"the gearbox left {gears[0]} at {when:.2f} s in the emergency program"
+            )
+        check.measured = "; ".join(check.failures) or "none"
     return out

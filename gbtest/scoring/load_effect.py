@@ -28,6 +28,7 @@ from gbtest.hydraulics.circuit import Circuit, Cylinder
 from gbtest.scenario.model import LoadEffectExpectation
 from gbtest.schema import Json
 from gbtest.scoring.expectations import settings
+from gbtest.scoring.results import CheckResult, failures_of
 
 BAR = 1e5
 MOVING = 0.02  # of its stroke: a piston off its back stop
@@ -180,6 +181,11 @@ def load_effect(
 def check_load_effects(expected: list[LoadEffectExpectation], sags: list[Sag]) -> list[str]:
     """Failures, one sentence each: an expected sag that is missing or too shallow (``sags``:
     every one found, however shallow)."""
+    return failures_of(load_effect_checks(expected, sags))
+
+
+def load_effect_checks(expected: list[LoadEffectExpectation], sags: list[Sag]) -> list[CheckResult]:
+    """Each expected sag, found deep enough or not."""
     out = []
     for ex in expected:
         found = [
@@ -188,12 +194,20 @@ def check_load_effects(expected: list[LoadEffectExpectation], sags: list[Sag]) -
             and ex.after <= s.t_start <= ex.before
         ]  # fmt: skip
         deepest = max(found, key=lambda s: s.depth, default=None)
+        seen = "no fill of it" if deepest is None else (
+            f"at most {deepest.depth / BAR:.2f} bar at {deepest.t_min:.3f} s"
+        )  # fmt: skip
+        fails = []
         if deepest is None or deepest.depth < ex.min_depth:
-            seen = "no fill of it" if deepest is None else (
-                f"at most {deepest.depth / BAR:.2f} bar at {deepest.t_min:.3f} s"
-            )  # fmt: skip
-            out.append(
+            fails.append(
                 f"load effect: {ex.signal} expected to sag at least {ex.min_depth / BAR:.2f} bar "
                 f"while {ex.filling} fills in [{ex.after:g}, {ex.before:g}] s, seen {seen}"
             )
+        out.append(CheckResult(
+            f"load effect on {ex.signal} while {ex.filling} fills",
+            f"a sag of at least {ex.min_depth / BAR:.2f} bar, fill in [{ex.after:g}, "
+            f"{ex.before:g}] s", seen, fails, ex.id, window=(ex.after, ex.before),
+            t=None if deepest is None else deepest.t_min,
+            value=None if deepest is None else deepest.depth, unit="bar", scale=BAR,
+        ))  # fmt: skip
     return out

@@ -10,8 +10,9 @@ from functools import cache
 
 from gbtest.errors import InputError
 from gbtest.paths import reference_file
-from gbtest.scoring.expectations import settings
+from gbtest.scoring.expectations import JERK, settings
 from gbtest.scoring.kpis import UNITS, ShiftKpis
+from gbtest.scoring.results import CheckResult, failures_of
 
 # the KPIs a limit may name: the numbers of a shift's KPIs
 LIMITED = tuple(
@@ -73,12 +74,37 @@ def parse_limits(raw: dict[str, dict[str, object]], file: str) -> dict[str, tupl
 
 def check_shift_limits(kpis: Sequence[ShiftKpis]) -> list[str]:
     """One failure per shift and KPI beyond its type's limit."""
+    return failures_of(shift_limit_checks(kpis))
+
+
+def shift_limit_checks(
+    kpis: Sequence[ShiftKpis], requirement: str | None = None
+) -> list[CheckResult]:
+    """Each shift's KPIs against the limits of its type, passed or failed (a KPI the shift
+    has none of, as the slip time of a shift without a ratio change, is left out)."""
     table = shift_limits()
     out = []
     for k in kpis:
+        window = (k.t_command, k.t_command + k.shift_s)
         for lim in table.get(k.kind, ()):
-            bad = lim.check(getattr(k, lim.kpi))
-            if bad is not None:
-                out.append(f"shift {k.frm}->{k.to} at {k.t_command:.2f} s ({k.kind}): {bad} "
-                           f"(shift_limits.{k.kind} of reference/scoring.toml)")  # fmt: skip
+            value = getattr(k, lim.kpi)
+            if value is None:
+                continue
+            u = f" {UNITS[lim.kpi]}" if lim.kpi in UNITS else ""
+            bad = lim.check(value)
+            fails = [] if bad is None else [
+                f"shift {k.frm}->{k.to} at {k.t_command:.2f} s ({k.kind}): {bad} "
+                f"(shift_limits.{k.kind} of reference/scoring.toml)"
+            ]  # fmt: skip
+            expected = (f"at most {lim.hi:g}{u}" if lim.lo is None
+                        else f"{lim.lo:g} to {lim.hi:g}{u}")  # fmt: skip
+            check = CheckResult(
+                f"shift {k.frm}->{k.to} at {k.t_command:.2f} s: {lim.kpi} ({k.kind})",
+                expected, f"{value:.3g}{u}", fails, requirement, window=window,
+                value=float(value), unit=UNITS.get(lim.kpi, ""),
+            )  # fmt: skip
+            if lim.kpi == "peak_jerk":  # the peak of the jerk trace, in the KPI's window
+                check.signal, check.lo, check.hi = JERK, lim.lo, lim.hi
+                check.window = (window[0], window[1] + settings()["kpi"]["window_after_s"])
+            out.append(check)
     return out

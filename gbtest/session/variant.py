@@ -152,7 +152,9 @@ def _run(sc: Scenario, opts: RunOptions, out: Path | None) -> ScenarioResult:
     r.trace_file = next(iter(r.trace_files.values()))
     if opts.plots == "all" or r.verdict != "pass":
         faults = [f.as_dict() for f in sc.faults]
-        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc))
+        checks = [c.to_json() for c in r.checks]
+        r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc), checks,
+                                    r.emergency)  # fmt: skip
     if opts.rerun:
         events, frames = _timeline(sc, r)
         write_rrd(out / "rerun" / f"{safe_name(sc.name)}.rrd", sc.name, r.trace, events, frames)

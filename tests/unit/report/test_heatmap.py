@@ -65,3 +65,27 @@ def test_the_value_scale_fits_beside_a_single_row() -> None:
     swatch = r'<rect x="[\d.]+" y="([\d.]+)" width="16" height="16"'
     bottoms = [float(y) + 16.0 for y in re.findall(swatch, svg)]
     assert len(bottoms) == 6 and max(bottoms) <= float(found.group(1))
+
+
+def test_a_heat_map_says_its_unit_and_draws_the_limit_as_a_contour() -> None:
+    from gbtest.report.heatmap import value_unit
+
+    assert value_unit("1-2.oncoming_peak_bar.E") == "bar" and value_unit("1-2.peak_jerk") == "m/s³"
+    assert value_unit("emergency") == "s" and value_unit("verdict") == ""
+    limit = {"name": "limit p/E", "signal": "p/E", "hi": 8e5, "lo": None, "passed": True,
+             "expected": "max 8 bar in [4.2, 4.75] s"}  # fmt: skip
+    entries = [{**_entry(f, oil, "pass", peak), "checks": [limit]}
+               for f, oil, peak in (("none", 20.0, 5.0), ("none", 80.0, 9.0),
+                                    ("open", 20.0, 8.5), ("open", 80.0, 7.0))]  # fmt: skip
+    d = heatmap_data(entries, "m", LAYOUT, {"value": "1-2.oncoming_peak_bar.E", "rows": "fault"})
+    assert d.beyond == [[False, True], [True, False]]
+    assert d.limits == ["limit p/E: max 8 bar in [4.2, 4.75] s"]
+    svg = heatmap_svg(d)
+    assert "oncoming_peak_bar.E, bar by fault" in svg and "11.9" not in svg and " bar</text>" in svg
+    (path,) = [ln for ln in svg.splitlines() if 'class="contour"' in ln]
+    assert path.count("M") == 8  # two cells beyond the limit, apart: four edges each
+    assert "the cells beyond it outlined" in svg
+    # without a limit to be beyond, no contour
+    value = {"value": "1-2.oncoming_peak_bar.E", "rows": "fault"}
+    bare = heatmap_svg(heatmap_data([_entry("none", 20.0, "pass", 5.0)], "m", LAYOUT, value))
+    assert 'class="contour"' not in bare

@@ -20,7 +20,7 @@ def parse(svg: str) -> ET.Element:
 
 
 def of_class(root: ET.Element, tag: str, cls: str) -> list[ET.Element]:
-    return [e for e in root.iter(f"{NS}{tag}") if e.get("class") == cls]
+    return [e for e in root.iter(f"{NS}{tag}") if cls in (e.get("class") or "").split()]
 
 
 def texts(root: ET.Element, cls: str) -> list[str]:
@@ -149,3 +149,41 @@ def test_degenerate_inputs_still_render() -> None:
     )
     assert len(of_class(root, "polyline", "series")) == 2
     assert parse(subplots([], "nothing")) is not None
+
+
+def test_limits_violations_events_and_named_ticks() -> None:
+    t = np.linspace(0.0, 4.0, 401)
+    panel = {
+        "series": [("gear/actual", t, np.floor(t) - 1.0)],
+        "shade": [(1.0, 2.0, "1-2", "shift"), (2.5, 3.0, "sensor.dropout", "fault")],
+        "limits": [(1.5, 0.5, 3.5, "max 1.5")],
+        "vlines": [(3.2, "emergency", "event")],
+        "markers": [(2.2, 1.0, "worst")],
+        "yticks": [(-1.0, "R"), (0.0, "N"), (1.0, "1"), (2.0, "2")],
+        "xlabel": "t, s",
+    }
+    root = parse(subplots([panel], "named", name="scen"))  # type: ignore[list-item]
+    assert root.get("data-name") == "scen" and float(root.get("data-x1", "")) == 4.0
+    assert texts(root, "ytick") == ["R", "N", "1", "2"]
+    kinds = {e.get("class") for e in of_class(root, "rect", "shade")}
+    assert kinds == {"shade shift", "shade fault"}  # told apart by kind, and by colour
+    assert len({e.get("fill") for e in of_class(root, "rect", "shade")}) == 2
+    (limit,) = of_class(root, "line", "limit")
+    assert limit.get("y1") == limit.get("y2") and texts(root, "limit") == ["max 1.5"]
+    assert (
+        len(of_class(root, "line", "event")) == 1 and len(of_class(root, "circle", "marker")) == 1
+    )
+    key = " ".join(e.text or "" for g in of_class(root, "g", "key") for e in g.iter(f"{NS}text"))
+    assert "shift window" in key and "fault active" in key and "limit" in key
+    assert "emergency program entered" in key
+
+
+def test_focus_windows_keep_full_resolution_and_flats_collapse() -> None:
+    t = np.linspace(0.0, 100.0, 100_001)
+    y = np.sin(40 * t)
+    x_all, _ = decimate(t, y, 100)
+    x_focus, _ = decimate(t, y, 100, focus=[(50.0, 50.2)])
+    inside = (x_focus >= 50.0) & (x_focus <= 50.2)
+    assert inside.sum() == 201 and ((x_all >= 50.0) & (x_all <= 50.2)).sum() < 10
+    _, flat_y = decimate(t[:300], np.r_[np.zeros(150), np.ones(150)], 100)
+    assert list(flat_y) == [0.0, 0.0, 1.0, 1.0]
