@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from junitparser import Error, Failure, JUnitXml, Skipped
+from junitparser import Error, Failure, JUnitXml, Properties, Skipped
 from support import ROOT
 from typer.testing import CliRunner
 
@@ -20,11 +20,11 @@ def test_junit_xml_parses_and_matches_the_summary(tmp_path: Path) -> None:
     for name in ("stall_test.toml", "paper_fig15_e_overfill.toml"):
         (tmp_path / "s" / name).write_text((ROOT / "scenarios" / name).read_text())
     failing = (ROOT / "scenarios" / "launch_1_2_by_hand.toml").read_text()
-    (tmp_path / "s" / "late.toml").write_text(
-        failing.replace('name = "launch_1_2_by_hand"', 'name = "late"').replace(
-            "after = 3.0\nbefore = 3.4", "after = 4.0\nbefore = 4.5"
-        )
+    late = failing.replace('name = "launch_1_2_by_hand"', 'name = "late"').replace(
+        "after = 3.0\nbefore = 3.4", 'after = 4.0\nbefore = 4.5\nid = "REQ-FF-7"'
     )
+    late += '\n[expect.ids]\ngear_sequence = "REQ-SEQ-1"\n'
+    (tmp_path / "s" / "late.toml").write_text(late)
     (tmp_path / "s" / "bad.toml").write_text("[scenario]\nname = 1\n")
     out = tmp_path / "r"
     res = CliRunner().invoke(app, ["run", str(tmp_path / "s"), "--out", str(out)])
@@ -43,6 +43,19 @@ def test_junit_xml_parses_and_matches_the_summary(tmp_path: Path) -> None:
     assert xml.skipped == summary["counts"].get("xfail", 0) == 1
     failure = next(iter(cases["late"].result))
     assert "FF -> forward expected in [4, 4.5] s" in failure.message
+    # the requirements each case traces to, as its properties (the failed one fails)
+    props = {p.name: p.value for p in cases["late"].child(Properties)}
+    assert props == {"requirements": "REQ-SEQ-1, REQ-FF-7", "requirement REQ-SEQ-1": "pass",
+                     "requirement REQ-FF-7": "fail"}  # fmt: skip
+    assert cases["stall_test"].child(Properties) is None  # no ids, no properties
+    # every check in summary.json, passed ones too, with expected and measured values
+    (entry,) = [e for e in summary["scenarios"] if e["name"] == "late"]
+    by_name = {c["name"]: c for c in entry["checks"]}
+    ff = by_name["event FF -> forward"]
+    assert not ff["passed"] and ff["requirement"] == "REQ-FF-7" and ff["window"] == [4.0, 4.5]
+    assert ff["expected"] == "in [4, 4.5] s" and ff["measured"].endswith(" s")
+    assert by_name["gear_sequence"]["passed"] and by_name["gear_sequence"]["measured"] == "1 2"
+    assert [f for c in entry["checks"] for f in c["failures"]] == entry["failures"]
     # the run itself: when, where, the command, gbtest's version and commit, the libraries
     import platform
     import socket
@@ -78,7 +91,19 @@ def _chromium() -> str | None:
 ARTEFACTS = ROOT / "reports" / "test-artefacts"
 
 
+def _dom(browser: str, url: str, flags: list[str]) -> str:
+    """The page's DOM once its scripts ran, failing on any error its script throws."""
+    import subprocess
+
+    res = subprocess.run([browser, *flags, "--enable-logging=stderr", "--v=0", "--dump-dom", url],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    errors = [ln for ln in res.stderr.splitlines() if "CONSOLE" in ln and "Uncaught" in ln]
+    assert not errors, errors
+    return res.stdout
+
+
 def test_report_html_renders_in_headless_chromium(tmp_path: Path) -> None:
+    import re
     import subprocess
 
     import pytest
@@ -91,14 +116,28 @@ def test_report_html_renders_in_headless_chromium(tmp_path: Path) -> None:
     assert CliRunner().invoke(app, ["run", *scen, "--out", str(out)]).exit_code == 0
     page = out / "report.html"
     text = page.read_text()
-    assert "<script" not in text and "http://" not in text.replace(
-        "http://www.w3.org/2000/svg", ""
-    )  # self-contained
+    # self-contained: its own script inline, nothing it would fetch
+    assert "<script>" in text and not re.search(r"<script[^>]*\bsrc=|<link\b|<iframe|<img", text)
+    assert not re.search(r"\bfetch\(|XMLHttpRequest|import\(|https?://", text.replace(
+        "http://www.w3.org/2000/svg", ""))  # fmt: skip
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--window-size=1200,2400"]
-    dom = subprocess.run(
-        [browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120
-    ).stdout
+    dom = _dom(browser, page.as_uri(), flags)
     assert dom.count("<svg") == 2 and 'class="xfail"' in dom and "paper_fig15_e_overfill" in dom
+    fig15 = dom[dom.index('<section id="paper_fig15_e_overfill"') :]
+    # why it failed: the reasons, in words, before the plots
+    why = fig15[fig15.index('<div class="why xfail">') : fig15.index("</div>")]
+    assert "p/E = 9.391e+05 Pa at 3.119 s exceeds max 300000 Pa" in why
+    assert "|jerk| = 39.7 m/s³ at 3.148 s exceeds max 30 m/s³" in why
+    # every check, passed ones too, expected and measured
+    assert "Checks: 3 of 8 passed" in fig15 and "max 300000 Pa in [3.1, 3.2] s" in fig15
+    # the failing signals plotted with their limits, the violations marked
+    svg = fig15[fig15.index("<svg") : fig15.index("</svg>")]
+    assert 'data-label="|jerk|"' in svg and 'data-label="p/E"' in svg
+    limits = re.findall(r'<text class="limit"[^>]*>([^<]*)</text>', svg)
+    assert "max 300000 Pa" in limits and "max 30 m/s³" in limits
+    assert svg.count('class="shade violation"') >= 2 and 'class="marker"' in svg
+    assert 'class="shade shift"' in svg and ">R</text>" in svg and ">N</text>" in svg
+    assert ">E stuck</text>" in svg and ">E free</text>" in svg  # lanes, named
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     shot = ARTEFACTS / "report.png"
     shot.unlink(missing_ok=True)
@@ -109,6 +148,48 @@ def test_report_html_renders_in_headless_chromium(tmp_path: Path) -> None:
     width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
     assert (width, height) == (1200, 2400)
     assert len(png) > 50_000  # plots drawn: a blank page compresses to a few kB
+    # zoom: the KPI row's link zooms the plots to its shift, on load as on a click
+    link = re.search(r'href="#(zoom=paper_fig15_e_overfill:([0-9.]+)-([0-9.]+))"', text)
+    assert link is not None
+    t0, t1 = float(link[2]), float(link[3])
+    assert t0 < 3.1 < t1 < 3.9  # the 1->2 shift, commanded at 3.10 s
+    zoomed = _dom(browser, f"{page.as_uri()}#{link[1]}", flags)
+    fig = zoomed[zoomed.index('data-name="paper_fig15_e_overfill"') :]
+    fig = fig[: fig.index("</svg>")]
+    assert re.search(rf'data-t0="{t0:g}" data-t1="{t1:g}"', fig)
+    ticks = [float(v) for v in re.findall(r'<text class="xtick"[^>]*>([-0-9.]+)</text>', fig)]
+    assert len(ticks) >= 3 and t0 <= min(ticks) and max(ticks) <= t1  # the axis: the shift
+    assert 'class="zoomed" transform="matrix(' in fig
+    other = zoomed[zoomed.index('data-name="paper_n12"') :]
+    assert "data-t0" not in other[: other.index(">")]  # the other scenario's plots stay whole
+    # a screenshot of the zoomed scenario alone (headless Chromium paints no scrolled page)
+    alone = out / "alone.html"
+    hide = "<style>body > :not(#paper_fig15_e_overfill):not(#tip) { display: none; }</style>"
+    alone.write_text(text.replace("</head>", f"{hide}</head>"))
+    shot = ARTEFACTS / "report-zoomed.png"
+    shot.unlink(missing_ok=True)
+    subprocess.run([browser, *flags, f"--screenshot={shot}", f"{alone.as_uri()}#{link[1]}"],
+                   capture_output=True, timeout=120, check=True)  # fmt: skip
+    assert shot.stat().st_size > 50_000
+    # the results table sorts by a header's click and filters by the text box
+    harness = out / "harness.html"
+    harness.write_text(
+        text.replace(
+            "</body>",
+            """<script>
+const t = document.querySelector("table.results"), th = t.querySelectorAll("thead th");
+th[0].click(); th[0].click();  // scenario, descending
+const f = document.getElementById("filter");
+document.body.dataset.sorted = Array.from(t.tBodies[0].rows, r => r.cells[0].textContent).join("|");
+f.value = "xfail"; f.dispatchEvent(new Event("input"));
+document.body.dataset.shown = Array.from(t.tBodies[0].rows).filter(r => !r.hidden)
+  .map(r => r.cells[0].textContent).join("|");
+</script></body>""",
+        )
+    )
+    checked = _dom(browser, harness.as_uri(), flags)
+    assert 'data-sorted="paper_n12|paper_fig15_e_overfill"' in checked
+    assert 'data-shown="paper_fig15_e_overfill"' in checked
 
 
 def test_gbtest_report_rebuilds_the_html(tmp_path: Path) -> None:
