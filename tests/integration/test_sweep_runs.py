@@ -168,5 +168,8 @@ def test_the_fast_fill_sweep_shows_es_peak_growing_with_the_pressure(tmp_path: P
     assert verdicts[0] == "pass" and verdicts[-1] == "fail"
     page = (out / "report.html").read_text()
     assert page.count('<svg class="heatmap"') == 3
-    assert "fill_pressure_E: 1-2.oncoming_peak_bar.E by calibration.fill.E.fast_s" in page
+    assert "fill_pressure_E: 1-2.oncoming_peak_bar.E, bar by calibration.fill.E.fast_s" in page
+    # the scenario's 8 bar limit on p/E as a contour around the cells beyond it
+    assert "limit p/E: max 8 bar in [4.2, 4.75] s — the cells beyond it outlined" in page
+    assert page.count('class="contour"') >= 1
     assert f">{row[-1]:.3g}</text>" in page
