@@ -302,7 +302,8 @@ def _panel(
         )
         labels.append(
             f'<text class="limit" x="{float(px(a)) + 3:.1f}" data-px="{float(px(a)) + 3:.2f}" '
-            f'y="{y - 4:.1f}" font-size="{FONT - 2}" fill="{LIMIT_COLOUR}">{_esc(label)}</text>'
+            f'y="{y - 4 if y - 4 > by + 10 else y + 12:.1f}" font-size="{FONT - 2}" '
+            f'fill="{LIMIT_COLOUR}">{_esc(label)}</text>'
         )
     for k, (label, sx, sy) in enumerate(series):
         colour, dash = PALETTE[k % len(PALETTE)], DASHES[(k // len(PALETTE)) % len(DASHES)]
