@@ -5,10 +5,10 @@
 through the code ``gbtest run`` runs a variant with (``session.variant.run_task``): the same
 parse, plant, controller, scoring and verdict. So pytest's own habits apply: ``-k`` over
 names, tags and ids, ``-m`` over tags (each tag is a marker), ``--lf``, ``-x``,
-``--durations``, pytest-xdist's ``-n``, ``--junitxml`` (each item's id, file, model, seed and
-verdict as properties) and any HTML reporter. A failed scenario's failure text is
-its failure reasons, one per line, without a traceback; an expected failure (the scenario's
-``xfail``) is reported as pytest's xfailed.
+``--durations``, pytest-xdist's ``-n``, ``--junitxml`` (each item's id, file, model, seed,
+verdict and requirement ids as properties) and any HTML reporter. A failed scenario's
+failure text is its failure reasons, one per line, without a traceback; an expected failure
+(the scenario's ``xfail``) is reported as pytest's xfailed.
 
 Only what the command line names is collected (``pytest scenarios/``, a file, or pytest run
 inside a folder of scenarios): a project's own ``testpaths`` run never picks up TOML files.
@@ -31,6 +31,7 @@ from gbtest.plant.models import MODELS
 from gbtest.report.html import build_html
 from gbtest.report.summary import SummaryWriter
 from gbtest.run.runner import LoopChoice, ScenarioResult
+from gbtest.scoring.results import requirement_verdicts
 from gbtest.session.matrix import Variant, load_variants
 from gbtest.session.variant import RunOptions, Task, how, run_task
 
@@ -132,6 +133,12 @@ class ScenarioItem(pytest.Item):
             raise ScenarioFailed(str(outcome.error))
         r: ScenarioResult = outcome.result
         self.user_properties += [("model", r.model), ("seed", r.seed), ("verdict", r.verdict)]
+        # the requirements its checks trace to, as gbtest run's junit.xml names them
+        verdicts = requirement_verdicts(c.to_json() for c in r.checks)
+        if verdicts:
+            self.user_properties.append(("requirements", ", ".join(verdicts)))
+            self.user_properties += [(f"requirement {req}", "pass" if ok else "fail")
+                                     for req, ok in verdicts.items()]  # fmt: skip
         self.config.stash[_RESULTS].append((self.nodeid_position, r))
         if r.verdict == "xfail":
             pytest.xfail("; ".join(r.failures) or (sc.xfail or ""))

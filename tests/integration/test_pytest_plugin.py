@@ -40,7 +40,7 @@ def _project(tmp_path: Path) -> Path:
     folder.mkdir()
     (folder / "a_stall.toml").write_text(STALL)
     tight = STALL.replace('name = "stall_test"', 'name = "stall_tight"').replace(
-        "max = 261.8", "max = 100.0"
+        "max = 261.8", 'max = 100.0\nid = "REQ-STALL-1"'
     )
     (folder / "b_tight.toml").write_text(tight)
     (folder / "c_bad.toml").write_text('[scenario]\nname = "bad"\nduration = "long"\n')
@@ -101,6 +101,7 @@ def test_a_run_reports_failure_reasons_and_bad_files_without_tracebacks(tmp_path
     props = {p.name: p.value for ps in tight.iterchildren(Properties)
              for p in ps.iterchildren(Property)}  # fmt: skip
     assert props["verdict"] == "fail" and props["model"] == "drivetrain" and len(props["id"]) == 16
+    assert props["requirements"] == "REQ-STALL-1" and props["requirement REQ-STALL-1"] == "fail"
     assert not cases["stall_test"].result
     assert any(isinstance(r, Error) for c in cases.values() for r in c.result)
     # the run folder, as gbtest run --out writes it
