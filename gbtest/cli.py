@@ -13,7 +13,8 @@ from typing import Annotated, TypeVar, cast
 import typer
 
 from gbtest import __version__
-from gbtest.bench.runs import bench_loop, bench_plant, bench_realtime
+from gbtest.bench.realtime import bench_realtime, print_realtime
+from gbtest.bench.runs import bench_loop, bench_plant
 from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
 from gbtest.bench.sweep import bench_sweep
 from gbtest.bench.vehicle import bench_vehicle, print_table
@@ -22,6 +23,7 @@ from gbtest.faults.catalogue import catalogue
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
 from gbtest.paths import default_gearbox
+from gbtest.run.realtime import DEFAULT_PRIORITY, RtSettings
 from gbtest.scenario.load import collect
 from gbtest.schema import Json
 from gbtest.session import suite
@@ -251,6 +253,25 @@ def run(
         bool,
         typer.Option("--rerun", help="Write a rerun recording (rerun/SCENARIO.rrd) per scenario."),
     ] = False,
+    rt_priority: Annotated[
+        int | None,
+        typer.Option(
+            "--rt-priority",
+            help="A paced run's SCHED_FIFO priority, 1-99 (default 80; 0: the normal "
+            "scheduler). With it the loop's memory is locked and the garbage collector "
+            "frozen; a setting the process may not have is said once and left out.",
+        ),
+    ] = None,
+    cpu: Annotated[
+        int | None,
+        typer.Option(
+            "--cpu", help="The CPU a paced run's loop is pinned to (default: the last one)."
+        ),
+    ] = None,
+    rt_off: Annotated[
+        bool,
+        typer.Option("--rt-off", help="A paced run without any of the real-time settings."),
+    ] = False,
     rerun_live: Annotated[
         str | None,
         typer.Option(
@@ -296,13 +317,22 @@ def run(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
         report_only, marker, last_failed, 1 if exitfirst and maxfail is None else maxfail,
-        trace_format, rerun_live,
+        trace_format, rerun_live, _rt_settings(rt_priority, cpu, rt_off),
     )  # fmt: skip
     planned = _guarded(lambda: suite.prepare(request))
     with RunConsole(live=False if planned.paced else None) as told:
         report = _guarded(lambda: suite.execute(planned, told))
     results_table(report)
     _exit(suite.exit_code(report))
+
+
+def _rt_settings(priority: int | None, cpu: int | None, off: bool) -> RtSettings | None:
+    """--rt-priority, --cpu, --rt-off: None where none is given (the defaults)."""
+    if off:
+        return RtSettings.off()
+    if priority is None and cpu is None:
+        return None
+    return RtSettings(priority=DEFAULT_PRIORITY if priority is None else priority, cpu=cpu)
 
 
 @app.command()
@@ -695,16 +725,28 @@ def bench_sweep_cmd(
 
 @bench_app.command("realtime")
 def bench_realtime_cmd(
-    seconds: Annotated[float, typer.Option("--seconds", min=0.1, help="Wall-clock run.")] = 60.0,
+    seconds: Annotated[
+        float, typer.Option("--seconds", min=0.1, help="Wall-clock time of each run.")
+    ] = 20.0,
     scenario: Annotated[
         Path, typer.Option("--scenario", help="Closed-loop scenario to drive.")
     ] = Path("scenarios/part_load_upshifts.toml"),
+    load: Annotated[
+        bool, typer.Option("--load/--no-load", help="Also with a busy process on another CPU.")
+    ] = True,
     as_json: AsJson = False,
 ) -> None:
-    """Real-time mode at 1 kHz: deadline misses, step-time and lateness percentiles.
+    """Real-time mode at 1 kHz, with and without the real-time settings (SCHED_FIFO, locked
+    memory, one CPU, the garbage collector frozen), idle and with a competing load that it
+    starts and stops itself: deadline misses, lateness percentiles, the longest stall and
+    when it happened, step time, and what each run got of the settings.
 
-    Example: gbtest bench realtime"""
-    _figures(_guarded(lambda: bench_realtime(scenario, seconds)), as_json)
+    Example: gbtest bench realtime --seconds 300 (the issue's 5 minutes per run)"""
+    res = _guarded(lambda: bench_realtime(scenario, seconds, load))
+    if as_json:
+        typer.echo(json.dumps(res, indent=2))
+    else:
+        print_realtime(res)
 
 
 @bench_app.command("shifts")

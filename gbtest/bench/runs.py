@@ -60,14 +60,6 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
     return out
 
 
-def bench_realtime(scenario: Path, seconds: float) -> Json:
-    """Real-time mode: the closed loop paced to the wall clock at 1 kHz for ``seconds``."""
-    sc = load_scenario(scenario)
-    loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
-    loop.run(seconds, realtime=True)
-    return {"scenario": sc.name, "seconds": seconds, **loop.timing.summary()}
-
-
 def bench_loop(scenario: Path, repeats: int = 3) -> Json:
     """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
     sc = load_scenario(scenario)

@@ -10,7 +10,6 @@ plant's inputs for the next 10 ms. The plant makes its fault switches itself, on
 
 from __future__ import annotations
 
-import gc
 import itertools
 import time
 from collections.abc import Mapping
@@ -35,7 +34,9 @@ from gbtest.faults.effects import Injection
 from gbtest.mechanics.initial import InitialState
 from gbtest.plant.base import Plant
 from gbtest.plant.models import make_plant
+from gbtest.run import realtime
 from gbtest.run.io_unit import FramePort, IoBus, IoUnit
+from gbtest.run.realtime import Applied, RtSettings
 from gbtest.run.start import rolling
 from gbtest.scenario.model import MANUAL_GEAR
 from gbtest.schema import Doc
@@ -46,6 +47,7 @@ _channels = itertools.count()
 POWER_ON_S = 0.3  # s of wall time another controller node gets to answer the initial state
 GRACE_S = 2.0  # s for an external controller to start answering
 IDLE_MIN_S = 3e-4  # s of slack before a deadline worth handing to a live view
+SPIN_S = 1.5e-4  # s before a deadline a SCHED_FIFO loop stops sleeping and spins
 
 
 class HarnessPort(FramePort, Protocol):
@@ -66,6 +68,7 @@ class LoopOptions:
     initial: InitialState | None = None  # a rolling start (None: at rest)
     vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
     plant: dict[str, float | str] = field(default_factory=dict)  # the model's own options
+    rt: RtSettings = field(default_factory=RtSettings)  # a paced run's real-time settings
 
 
 class ControllerSilent(BusUnavailable):
@@ -86,6 +89,7 @@ class Timing:
 
     steps: int = 0
     deadline_misses: int = 0
+    step_s: float = 1e-3  # the plant's step
     lateness_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     step_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -103,6 +107,8 @@ class Timing:
             "p50_lateness_ms": float(np.percentile(late, 50)),
             "p99_lateness_ms": float(np.percentile(late, 99)),
             "max_lateness_ms": float(late.max()),
+            # the longest stall's step, in s of the run (what the scenario was doing then)
+            "max_lateness_at_s": float(np.argmax(late)) * self.step_s,
             "p99_step_ms": float(np.percentile(step, 99)),
         }
 
@@ -178,6 +184,7 @@ class ClosedLoop:
         self._last_answer = -1.0  # wall time of the controller's last actuator frame
         self.source = source
         self.timing = Timing()
+        self.rt: Applied | None = None  # what a paced run got of its real-time settings
 
     def close(self) -> None:
         self.harness_bus.shutdown()
@@ -266,50 +273,59 @@ class ClosedLoop:
         threaded = self.harness_bus.threaded
         steps = round(duration / h_plant)
         self.timing.reserve(steps)
+        self.timing.step_s = h_plant
         late_ms, step_ms = self.timing.lateness_ms, self.timing.step_ms
-        # A cyclic collection stops the interpreter for milliseconds; the loop's garbage is
-        # acyclic (freed by reference counting), so collecting before the clock is enough.
-        gc.collect()
-        gc.disable()
-        try:
-            # last before the clock: the controller times out 0.1 s after the power-on frames
-            first = self._power_on() if self.opts.initial is not None else None
-        except BaseException:
-            gc.enable()
-            self.close()
-            raise
-        t0 = time.perf_counter()
-        try:
-            for j in range(steps):
-                due = t0 + j * h_plant
-                # Spin, as a real-time target does (sleeping oversleeps by milliseconds on a
-                # loaded machine); yield only where a bus reader thread needs the interpreter.
-                while (now := time.perf_counter()) < due:
-                    if due - now > IDLE_MIN_S:
-                        progress.idle(due - now)  # a live view's pieces, in the slack
-                    if threaded:
-                        time.sleep(0)
-                start = time.perf_counter()
-                late = start - due
-                values: dict[str, float] = {}
-                if j == 0 and first is not None:
-                    values = first
-                elif j % per_cycle == 0:
-                    values = self._cycle(j // per_cycle, j * h_plant)
-                    self._watch_answers(start, j * h_plant, grace)
-                    progress.tick(j * h_plant, paced=True)
-                self.plant.advance((j + 1) * h_plant, values)
-                late_ms[j] = 1e3 * late
-                step_ms[j] = 1e3 * (time.perf_counter() - start)
-                self.timing.steps = j + 1
-                if late > h_plant:
-                    self.timing.deadline_misses += 1
-        except ControllerSilent as exc:
-            self.close()
-            raise ControllerSilent(str(exc), self._trace()) from None
-        finally:
-            gc.enable()
-            self.close()
+        with realtime.applied(self.opts.rt) as rt:
+            self.rt = rt
+            try:
+                # last before the clock: the controller times out 0.1 s after the power-on
+                # frames
+                first = self._power_on() if self.opts.initial is not None else None
+            except BaseException:
+                self.close()
+                raise
+            # Under SCHED_FIFO a sleep wakes within tens of µs, and a thread that spins all
+            # the time is throttled by the kernel for 50 ms of every second
+            # (sched_rt_runtime_us): it sleeps to SPIN_S before each deadline and spins only
+            # the rest. Without it a sleep oversleeps by milliseconds on a loaded machine:
+            # it spins, yielding where a bus reader thread needs the interpreter.
+            fifo = rt.sched_fifo > 0
+            t0 = time.perf_counter()
+            try:
+                for j in range(steps):
+                    due = t0 + j * h_plant
+                    # Spin, as a real-time target does (sleeping oversleeps by milliseconds on
+                    # a loaded machine); yield only where a bus reader thread needs the
+                    # interpreter.
+                    while (now := time.perf_counter()) < due:
+                        if due - now > IDLE_MIN_S:
+                            progress.idle(due - now)  # a live view's pieces, in the slack
+                        if fifo:
+                            left = due - time.perf_counter()
+                            if left > SPIN_S:
+                                time.sleep(left - SPIN_S)
+                        elif threaded:
+                            time.sleep(0)
+                    start = time.perf_counter()
+                    late = start - due
+                    values: dict[str, float] = {}
+                    if j == 0 and first is not None:
+                        values = first
+                    elif j % per_cycle == 0:
+                        values = self._cycle(j // per_cycle, j * h_plant)
+                        self._watch_answers(start, j * h_plant, grace)
+                        progress.tick(j * h_plant, paced=True)
+                    self.plant.advance((j + 1) * h_plant, values)
+                    late_ms[j] = 1e3 * late
+                    step_ms[j] = 1e3 * (time.perf_counter() - start)
+                    self.timing.steps = j + 1
+                    if late > h_plant:
+                        self.timing.deadline_misses += 1
+            except ControllerSilent as exc:
+                self.close()
+                raise ControllerSilent(str(exc), self._trace()) from None
+            finally:
+                self.close()
         return self._trace()
 
     def _watch_answers(self, wall: float, now: float, grace: float) -> None:
@@ -333,12 +349,13 @@ class ClosedLoop:
                 {},
             )
 
-    def realtime_stats(self) -> dict[str, float] | None:
-        """A paced run's deadline statistics and the frames the bus did not take (None for a
-        lock-step run)."""
+    def realtime_stats(self) -> dict[str, object] | None:
+        """A paced run's deadline statistics, the frames the bus did not take and the
+        real-time settings it ran with (None for a lock-step run)."""
         if not self.timing.steps:
             return None
-        return {**self.timing.summary(), "can_frames_unsent": self.port.unsent}
+        got = self.rt.as_dict() if self.rt is not None else {}
+        return {**self.timing.summary(), "can_frames_unsent": self.port.unsent, "settings": got}
 
     def _trace(self) -> Trace:
         if not self.plant.recorded_steps:

@@ -21,6 +21,7 @@ from gbtest.plant.base import mech_trace
 from gbtest.plant.models import make_plant, options_for
 from gbtest.run.closed_loop import ClosedLoop, ControllerSilent, LoopOptions
 from gbtest.run.io_unit import IoUnit
+from gbtest.run.realtime import RtSettings
 from gbtest.run.start import rolling
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry
@@ -66,7 +67,7 @@ class ScenarioResult:
     can_start: float = 0.0  # epoch time (s) of the run's t = 0: the CAN log's absolute time
     against: GoldenScore | None = None  # deviations from the golden trace
     # a paced run's (hardware or --realtime): deadline statistics, frames the bus did not take
-    realtime: dict[str, float] | None = None
+    realtime: dict[str, object] | None = None
     # the virtual EGS's fill adaptation: what it learned (as [calibration.adaptation.fast_fill_s]
     # takes it) and each change, shift by shift
     adaptation: Entry | None = None
@@ -124,6 +125,7 @@ class LoopChoice:
     bus: BusSpec | None = None
     realtime: bool = False
     seed: int | None = None  # overrides the scenario's seed
+    rt: RtSettings = field(default_factory=RtSettings)  # a paced run's real-time settings
 
 
 def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network, Stats]:
@@ -166,7 +168,7 @@ def run_scenario(
     # scenario drives its actuators itself.
     controller = sc.controller if sc.controller == "none" else (loop.controller or sc.controller)
     emergency = None
-    realtime: dict[str, float] | None = None
+    realtime: dict[str, object] | None = None
     adaptation: Entry | None = None
     can_messages: list[can.Message] = []
     can_start = 0.0
@@ -176,7 +178,7 @@ def run_scenario(
     elif controller in ("virtual", "hardware"):
         opts = LoopOptions(
             sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle),
-            options_for(model, sc.plant),
+            options_for(model, sc.plant), rt=loop.rt,
         )  # fmt: skip
         bus = loop.bus
         if bus is None and sc.bus is not None and controller == "hardware":

@@ -27,6 +27,8 @@ from gbtest.plant.models import MODELS
 from gbtest.report.html import MAX_SWEEP_PLOTS, build_html
 from gbtest.report.rerun import _rr as rerun_sdk
 from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
+from gbtest.run import realtime
+from gbtest.run.realtime import RtSettings
 from gbtest.run.runner import LoopChoice
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry, Json
@@ -73,6 +75,7 @@ class RunRequest:
     maxfail: int | None = None  # -x / --maxfail N: stop after this many failures
     trace_format: str = "both"  # npz | mf4 | both
     rerun_live: str | None = None  # auto | viewer | web | the address of a viewer open
+    rt: RtSettings | None = None  # a paced run's real-time settings (None: the defaults)
 
 
 # What execute tells as it goes.
@@ -217,8 +220,10 @@ def prepare(req: RunRequest) -> Suite:
     if req.cluster is not None and req.jobs > 1:
         raise GbtestError("-j: with --cluster the cluster's workers run the variants "
                           "(--workers N for a local one)")  # fmt: skip
+    rt = req.rt if req.rt is not None else RtSettings()
+    realtime.check(rt)
     choice = LoopChoice(req.controller, bus_choice(req.bus, req.bitrate, req.config),
-                        req.realtime, req.seed)  # fmt: skip
+                        req.realtime, req.seed, rt)  # fmt: skip
     if req.rerun or req.rerun_live is not None:
         rerun_sdk()  # the SDK is an extra: say so before running anything
     if req.rerun_live is not None:
@@ -320,6 +325,7 @@ def refuse_idle_options(req: RunRequest, scenarios: Sequence[Scenario]) -> None:
         req.controller == "hardware" or any(sc.controller == "hardware" for sc in scenarios)
     )
     bus = "--bus" if req.bus is not None else "--config" if req.config is not None else "--bitrate"
+    paced = req.realtime or hardware
     open_loop = "they are open loop (controller = 'none'): their inputs drive the actuators"
     for flag, given, applies, why in (
         (f"--controller {req.controller}", req.controller is not None, closed,
@@ -329,6 +335,8 @@ def refuse_idle_options(req: RunRequest, scenarios: Sequence[Scenario]) -> None:
          "they run on the drivetrain model, which has no plant to choose"),
         (bus, req.bus is not None or req.config is not None or req.bitrate is not None,
          hardware, "none runs against a hardware controller (--controller hardware)"),
+        ("--rt-priority/--cpu/--rt-off", req.rt is not None, paced,
+         "none is paced to the wall clock (--realtime, or a hardware controller)"),
     ):  # fmt: skip
         if given and not applies:
             named = ", ".join(sc.name for sc in scenarios[:3])
@@ -409,6 +417,7 @@ def _execute(
         emit(Progress(u, estimate.left_s()))
 
     done = failures = 0
+    told: set[str] = set()  # the real-time settings a variant could not have, said
     report_s = 0.0  # the reports' share of the scenarios' run time
     failed: WriteFailed | None = None
     emit(Begun(len(todo), suite.parallel))
@@ -425,6 +434,10 @@ def _execute(
             row = rows[slot.position] = _record(writer, slot, outcome, suite.options.can_log)
             emit(Finished(done, len(todo), row.name, row.verdict, slot.pick.run_id, wall_s,
                           left, outcome.error, outcome.index))  # fmt: skip
+            refused = _refused(outcome)
+            if refused and refused not in told:
+                told.add(refused)  # once a run: every paced variant would say the same
+                emit(Note(f"real-time settings left out: {refused}"))
             failures += row.verdict in ("fail", "error")
             if req.maxfail is not None and failures >= req.maxfail and done < len(todo):
                 emit(Note(f"stopped after {failures} failed (--maxfail {req.maxfail}): "
@@ -457,6 +470,13 @@ def _execute(
     report.total_s = time.perf_counter() - suite.t_start
     report.rows = [rows[k] for k in sorted(rows)]
     return report
+
+
+def _refused(outcome: Outcome) -> str:
+    """The real-time settings a paced variant asked for and could not have, and why."""
+    stats = outcome.result.realtime if outcome.error is None else None
+    settings = stats.get("settings", {}) if isinstance(stats, dict) else {}
+    return "; ".join(settings.get("refused", [])) if isinstance(settings, dict) else ""
 
 
 def _kept_row(kept: resume.Kept) -> Row:

@@ -70,4 +70,4 @@ def test_version_python_m_and_shell_completion() -> None:
                          capture_output=True, text=True, timeout=60)  # fmt: skip
     assert run.returncode == 0 and run.stdout.strip() == f"gbtest {__version__}"
     shown = CliRunner().invoke(app, ["--show-completion", "bash"], env={"SHELL": "/bin/bash"})
-    assert shown.exit_code == 0 and "complete" in shown.stdout
+    assert shown.exit_code == 0 and "complete" in shown.stdout, (shown.output, shown.exc_info)

@@ -1,0 +1,142 @@
+"""What a loop paced to the wall clock asks of the operating system, as a HIL bench does:
+the real-time scheduler (``SCHED_FIFO``), its memory locked (``mlockall``), one CPU of its
+own, and the garbage collector frozen.
+
+Each setting is asked for and kept only for the paced part of the run; one the process may
+not have (no ``CAP_SYS_NICE``, an ``RLIMIT_MEMLOCK`` too small, another platform) is left out
+and said once, in ``refused``: the run goes on without it, and ``summary.json`` says what it
+ran with.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+from gbtest.errors import InputError
+
+MCL_CURRENT, MCL_FUTURE = 1, 2  # sys/mman.h
+DEFAULT_PRIORITY = 80  # SCHED_FIFO 1-99: above the kernel's own threaded IRQs (50)
+
+
+@dataclass(frozen=True)
+class RtSettings:
+    """The real-time settings of a paced run (``priority`` 0: the normal scheduler;
+    ``cpu`` None: the last CPU the process may use, where it may use more than one)."""
+
+    priority: int = DEFAULT_PRIORITY
+    cpu: int | None = None
+    lock_memory: bool = True
+    freeze_gc: bool = True
+
+    @classmethod
+    def off(cls) -> RtSettings:
+        """None of them: a paced run as a desktop process runs (for comparison)."""
+        return cls(priority=0, cpu=-1, lock_memory=False, freeze_gc=False)
+
+
+@dataclass
+class Applied:
+    """What a paced run got, for its summary."""
+
+    sched_fifo: int = 0  # the priority it ran at (0: the normal scheduler)
+    cpu: int | None = None  # the CPU it was pinned to
+    mlockall: bool = False
+    gc_frozen: bool = False
+    refused: list[str] = field(default_factory=list)  # asked for, not permitted: why
+
+    def as_dict(self) -> dict[str, object]:
+        return {"sched_fifo": self.sched_fifo, "cpu": self.cpu, "mlockall": self.mlockall,
+                "gc_frozen": self.gc_frozen, "refused": list(self.refused)}  # fmt: skip
+
+
+def check(settings: RtSettings) -> None:
+    """Bad values are input errors, before anything runs (exit 2)."""
+    if not 0 <= settings.priority <= 99:
+        raise InputError("", "--rt-priority", f"expected 0 (off) to 99, got {settings.priority}")
+    allowed = _cpus()
+    if settings.cpu is not None and settings.cpu >= 0 and allowed and settings.cpu not in allowed:
+        cpus = ", ".join(map(str, sorted(allowed)))
+        raise InputError(
+            "",
+            "--cpu",
+            f"expected one of the CPUs this process may use ({cpus}), got {settings.cpu}",
+        )
+
+
+def _cpus() -> set[int]:
+    return set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set()
+
+
+@contextmanager
+def applied(settings: RtSettings) -> Iterator[Applied]:
+    """The calling thread with the settings it may have, restored after."""
+    got = Applied()
+    undo: list[object] = []
+    try:
+        _pin(settings, got, undo)
+        _schedule(settings, got, undo)
+        _lock(settings, got, undo)
+        if settings.freeze_gc:
+            # the loop's garbage is acyclic (freed by reference counting): collect what is
+            # there, keep it out of the collector's sight, and collect nothing on the clock
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+            got.gc_frozen = True
+        yield got
+    finally:
+        if got.gc_frozen:
+            gc.enable()
+            gc.unfreeze()
+        for step in reversed(undo):
+            step()  # type: ignore[operator]
+
+
+def _pin(settings: RtSettings, got: Applied, undo: list[object]) -> None:
+    cpus = _cpus()
+    if settings.cpu == -1 or not cpus or (settings.cpu is None and len(cpus) < 2):
+        return
+    cpu = settings.cpu if settings.cpu is not None else max(cpus)
+    os.sched_setaffinity(0, {cpu})
+    got.cpu = cpu
+    undo.append(lambda: os.sched_setaffinity(0, cpus))
+
+
+def _schedule(settings: RtSettings, got: Applied, undo: list[object]) -> None:
+    if not settings.priority:
+        return
+    if not hasattr(os, "sched_setscheduler"):
+        got.refused.append(f"SCHED_FIFO: not on {sys.platform}")
+        return
+    before = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.priority))
+    except PermissionError:
+        got.refused.append(
+            f"SCHED_FIFO priority {settings.priority}: not permitted (needs CAP_SYS_NICE, "
+            "or an rtprio limit in /etc/security/limits.conf)"
+        )
+        return
+    got.sched_fifo = settings.priority
+    undo.append(lambda: os.sched_setscheduler(0, *before))
+
+
+def _lock(settings: RtSettings, got: Applied, undo: list[object]) -> None:
+    if not settings.lock_memory:
+        return
+    if not sys.platform.startswith("linux"):
+        got.refused.append(f"mlockall: not on {sys.platform}")
+        return
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        err = ctypes.get_errno()
+        got.refused.append(f"mlockall: {os.strerror(err)} (RLIMIT_MEMLOCK: ulimit -l)")
+        return
+    got.mlockall = True
+    undo.append(libc.munlockall)

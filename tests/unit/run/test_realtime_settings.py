@@ -1,0 +1,61 @@
+"""The real-time settings of a paced run: asked for, kept while it runs, restored after, and
+left out with the reason where the process may not have them."""
+
+from __future__ import annotations
+
+import gc
+import os
+
+import pytest
+
+from gbtest.errors import InputError
+from gbtest.run import realtime
+from gbtest.run.realtime import RtSettings
+
+linux = pytest.mark.skipif(not hasattr(os, "sched_setscheduler"), reason="Linux scheduling")
+
+
+@linux
+def test_the_settings_hold_inside_and_are_undone_after() -> None:
+    cpus = os.sched_getaffinity(0)
+    policy = os.sched_getscheduler(0)
+    with realtime.applied(RtSettings(priority=10, cpu=min(cpus))) as got:
+        assert got.gc_frozen and not gc.isenabled() and gc.get_freeze_count() > 0
+        assert got.cpu == min(cpus) and os.sched_getaffinity(0) == {min(cpus)}
+        if got.sched_fifo:
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO
+            assert os.sched_getparam(0).sched_priority == 10
+        else:  # a process without CAP_SYS_NICE: said, and left out
+            assert any("SCHED_FIFO priority 10: not permitted" in r for r in got.refused)
+        assert got.mlockall or any(r.startswith("mlockall:") for r in got.refused)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert os.sched_getaffinity(0) == cpus and os.sched_getscheduler(0) == policy
+
+
+def test_off_asks_for_nothing() -> None:
+    with realtime.applied(RtSettings.off()) as got:
+        assert gc.isenabled()
+        assert got.as_dict() == {"sched_fifo": 0, "cpu": None, "mlockall": False,
+                                 "gc_frozen": False, "refused": []}  # fmt: skip
+
+
+@linux
+def test_a_scheduler_the_process_may_not_have_is_left_out_with_the_reason(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def refuse(*_: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    with realtime.applied(RtSettings(lock_memory=False)) as got:
+        assert got.sched_fifo == 0
+        assert got.refused == ["SCHED_FIFO priority 80: not permitted (needs CAP_SYS_NICE, or "
+                               "an rtprio limit in /etc/security/limits.conf)"]  # fmt: skip
+
+
+def test_bad_values_are_input_errors() -> None:
+    with pytest.raises(InputError, match=r"--rt-priority: expected 0 \(off\) to 99, got 120"):
+        realtime.check(RtSettings(priority=120))
+    if hasattr(os, "sched_getaffinity"):
+        with pytest.raises(InputError, match="--cpu: expected one of the CPUs this process"):
+            realtime.check(RtSettings(cpu=max(os.sched_getaffinity(0)) + 64))
