@@ -785,7 +785,9 @@ def bench_vehicle_cmd(
 
 
 def main() -> None:
-    app()
+    # one name however it is started (python -m gbtest included): the usage lines and the
+    # completion script name the command a user types
+    app(prog_name="gbtest")
 
 
 if __name__ == "__main__":

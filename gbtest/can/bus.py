@@ -118,6 +118,9 @@ class Port:
             # python-can's serial send ignores its timeout and pyserial's write blocks
             # without one: a node that stops reading would hold the loop forever
             ser.write_timeout = SEND_TIMEOUT_S
+            # a node already sending when the port opens has left the tail of a frame in
+            # the line's buffer: read from the next frame on, not from the middle of one
+            ser.reset_input_buffer()
         if threaded:
             self._thread = threading.Thread(target=self._read, name=f"gbtest-rx {self.name}")
             self._thread.daemon = True

@@ -69,5 +69,14 @@ def test_version_python_m_and_shell_completion() -> None:
     run = subprocess.run([sys.executable, "-m", "gbtest", "--version"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)  # fmt: skip
     assert run.returncode == 0 and run.stdout.strip() == f"gbtest {__version__}"
-    shown = CliRunner().invoke(app, ["--show-completion", "bash"], env={"SHELL": "/bin/bash"})
-    assert shown.exit_code == 0 and "complete" in shown.stdout, (shown.output, shown.exc_info)
+    # the shell named, not detected: typer looks for it among the parent processes, and a
+    # test run started in the background (CI, nohup) has none
+    import os
+
+    env = {**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1",
+           "PYTHONPATH": str(ROOT)}  # fmt: skip
+    command = [sys.executable, "-m", "gbtest", "--show-completion", "bash"]
+    shown = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=60)  # fmt: skip
+    assert shown.returncode == 0, shown.stderr
+    assert "complete -o default -F _gbtest_completion gbtest" in shown.stdout, shown.stdout

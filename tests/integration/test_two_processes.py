@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+import select
 import shutil
 import subprocess
 import sys
@@ -45,6 +46,14 @@ def _egs(end: Path, seconds: float) -> subprocess.Popen[bytes]:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
+
+
+def _serving(egs: subprocess.Popen[bytes], timeout_s: float = 120.0) -> None:
+    """Wait for the EGS's first line (it serves from then on)."""
+    assert egs.stderr is not None
+    ready, _, _ = select.select([egs.stderr], [], [], timeout_s)
+    line = egs.stderr.readline().decode() if ready else ""
+    assert line.startswith("virtual EGS on"), line
 
 
 def _harness(port: Path, out: Path) -> subprocess.Popen[str]:
@@ -102,9 +111,14 @@ def test_killing_the_egs_ends_the_run_with_exit_3_and_keeps_the_report(
 ) -> None:  # type: ignore[no-untyped-def]
     a, b = pty_pair
     egs = _egs(b, 30.0)
+    _serving(egs)
     out = tmp_path / "r"
     run = _harness(a, out)
-    time.sleep(6.0)
+    # a few seconds into the scenario, however long the two took to start on a busy machine
+    deadline = time.monotonic() + 120.0
+    while not (out / "summary.json").is_file() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(4.0)
     egs.kill()
     egs.wait(5)
     stdout, stderr = run.communicate(timeout=30)
