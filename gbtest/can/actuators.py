@@ -70,7 +70,7 @@ class Actuators:
     ) -> dict[str, dict[str, float]]:
         """The actuator frames' signal values for these commands (EDS currents in A, MV
         states); a signal no actuator is mapped to is sent as 0."""
-        frames = {name: dict.fromkeys(codec.frame(name).signals, 0.0) for name in self.frames}
+        frames = {name: codec.zeros(name) for name in self.frames}
         for w in self.wires:
             value = currents.get(w.actuator, 0.0) if w.kind == "eds" else states[w.actuator]
             frames[w.frame][w.signal] = w.per_unit * value

@@ -5,53 +5,42 @@ counter in the low nibble of byte 1. As profile 2 specifies, the CRC (CRC8-AUTOS
 bytes 1.. and a data ID) takes its data ID from the frame's 16-entry DataIDList, indexed by
 the counter: the DBC attribute ``GbtestE2EDataIDList``, 16 comma-separated numbers 0-255.
 Signal values are checked against the DBC ranges when a frame is built at a boundary
-(``strict``); in the loop they are clamped to the range and encoded without cantools'
-checks, which is several times faster.
+(``strict``); in the loop they are clamped to the range. cantools parses the DBC; each frame
+is compiled from its objects once (``gbtest.can.layout``) and encoded and decoded by that,
+bit-equal to cantools and without its per-call overhead.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import cast
 
 import cantools
 
+from gbtest.can.layout import CRC8, E2E_SIGNALS, Layout
 from gbtest.errors import InputError
 from gbtest.paths import shown
 
-E2E_SIGNALS = ("CRC", "AliveCounter")
 DATA_ID_LIST = "GbtestE2EDataIDList"  # the DBC attribute of a frame's DataIDList
-
-
-def _crc8_table() -> list[int]:
-    table = []
-    for byte in range(256):
-        crc = byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x2F) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-        table.append(crc)
-    return table
-
-
-_CRC8 = _crc8_table()
 
 
 def profile2_crc(payload: bytes | bytearray, data_id: int) -> int:
     """AUTOSAR E2E profile 2: CRC-8/AUTOSAR (poly 0x2F) over bytes 1.. and the data ID.
 
     The same as ``cantools.autosar.end_to_end.compute_profile2_crc`` (a test holds them
-    equal), table-driven because it runs for every frame of the loop."""
+    equal), table-driven; a frame's ``Layout`` has it unrolled for the loop."""
     crc = 0xFF
     for byte in payload[1:]:
-        crc = _CRC8[crc ^ byte]
-    crc = _CRC8[crc ^ data_id]
+        crc = CRC8[crc ^ byte]
+    crc = CRC8[crc ^ data_id]
     return crc ^ 0xFF
 
 
 @dataclass
 class Frame:
-    """One message of the DBC, ready to encode and decode."""
+    """One message of the DBC, compiled to encode and decode (``layout``: ``pack``,
+    ``unpack``, ``crc``, and ``packer``/``unpacker`` for a caller's own order)."""
 
     name: str
     frame_id: int
@@ -61,6 +50,13 @@ class Frame:
     senders: list[str]
     message: cantools.database.can.Message
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
+    layout: Layout = field(init=False, repr=False)
+
+    zeros: dict[str, float] = field(init=False, repr=False)  # each signal 0 (Codec.zeros)
+
+    def __post_init__(self) -> None:
+        self.layout = Layout(self.message, self.data_ids, self.limits)
+        self.zeros = dict.fromkeys(self.layout.names, 0.0)
 
     def data_id(self, payload: bytes | bytearray) -> int:
         """The data ID a payload's CRC covers: its counter's entry of the DataIDList."""
@@ -68,10 +64,10 @@ class Frame:
 
     @property
     def signals(self) -> list[str]:
-        return [s.name for s in self.message.signals if s.name not in E2E_SIGNALS]
+        return list(self.layout.names)
 
 
-@dataclass
+@dataclass(slots=True)
 class Decoded:
     name: str
     signals: dict[str, float]
@@ -140,41 +136,40 @@ class Codec:
         except KeyError:
             raise InputError(self.file, name, "no such frame in the DBC") from None
 
+    def zeros(self, name: str) -> dict[str, float]:
+        """A new dict of the frame's signals, each 0 (from one made once)."""
+        return self.frame(name).zeros.copy()
+
     def sent_by(self, node: str) -> list[Frame]:
         return [f for f in self.by_name.values() if node in f.senders]
 
     def encode(
-        self, name: str, values: dict[str, float], counter: int, strict: bool = False
+        self, name: str, values: Mapping[str, float], counter: int, strict: bool = False
     ) -> bytes:
-        """The frame's payload with the alive counter and its CRC."""
+        """The frame's payload with the alive counter and its CRC; the values clamped to
+        their DBC ranges, or with ``strict`` refused outside them (and, as cantools refuses
+        them, signals the frame does not have)."""
         fr = self.by_name[name]
-        data: dict[str, float] = {}
-        for key, v in values.items():
-            lo, hi = fr.limits.get(key, (-float("inf"), float("inf")))
-            if strict and not lo <= v <= hi:
-                raise InputError(self.file, f"{name}.{key}", f"{v:g} is outside [{lo:g}, {hi:g}]")
-            data[key] = min(max(v, lo), hi)
-        data["AliveCounter"] = counter & 0x0F
-        data["CRC"] = 0
-        raw = bytearray(fr.message.encode(data, strict=strict, padding=False))
-        raw[0] = profile2_crc(raw, fr.data_id(raw))
-        return bytes(raw)
+        if strict:
+            for key, v in values.items():
+                lo, hi = fr.limits.get(key, (-float("inf"), float("inf")))
+                if not lo <= v <= hi:
+                    raise InputError(
+                        self.file, f"{name}.{key}", f"{v:g} is outside [{lo:g}, {hi:g}]"
+                    )
+            fr.message.assert_signals_encodable({**values, "CRC": 0, "AliveCounter": 0}, True)
+        return fr.layout.pack_map(values, counter)
 
-    def decode(self, frame_id: int, payload: bytes) -> Decoded | None:
+    def decode(self, frame_id: int, payload: bytes | bytearray) -> Decoded | None:
         """None for a frame the DBC does not know."""
         fr = self.by_id.get(frame_id)
         if fr is None:
             return None
         if len(payload) != fr.length:
             return Decoded(fr.name, {}, -1, False)
-        # a plain frame (no container) decodes to a dict, and without choices to numbers
-        values = cast(
-            dict[str, float], fr.message.decode(payload, decode_choices=False, scaling=True)
-        )
-        counter = int(values.pop("AliveCounter"))
-        ok = profile2_crc(payload, fr.data_id(payload)) == payload[0]
-        values.pop("CRC", None)
-        return Decoded(fr.name, {k: float(v) for k, v in values.items()}, counter, ok)
+        lay = fr.layout
+        return Decoded(fr.name, lay.unpack_map(payload), payload[1] & 0x0F,
+                       lay.crc(payload) == payload[0])  # fmt: skip
 
 
 @dataclass
