@@ -1,5 +1,7 @@
 """Bus profiles: ``INTERFACE:CHANNEL`` (``virtual:gbtest``, ``socketcan:vcan0``,
-``serial:/dev/pts/3``, ``pcan:PCAN_USBBUS1``, ...), opened with python-can.
+``serial:/dev/pts/3``, ``pcan:PCAN_USBBUS1``, ...), opened with python-can; and
+``lockstep:CHANNEL``, gbtest's in-process bus that passes messages without copying them
+(``gbtest.can.lockstep``), which the lock-step loop runs on.
 
 gbtest passes the interface and channel explicitly (``ignore_config``) when they are given,
 so that a run does not depend on a user's ``~/.canrc``; with ``--bus config`` python-can's own
@@ -21,10 +23,13 @@ from typing import Any, Protocol
 
 import can
 
+from gbtest.can.lockstep import LockStepBus
 from gbtest.errors import GbtestError, InputError
 from gbtest.schema import read_toml
 
 DEFAULT_BUS = "virtual:gbtest"
+LOCK_STEP = "lockstep"  # the interface name of gbtest's own in-process bus
+IN_PROCESS = ("virtual", LOCK_STEP)  # the buses that can run on simulated time
 
 
 class BusUnavailable(GbtestError):
@@ -48,8 +53,9 @@ class BusSpec:
 
     @property
     def lock_step(self) -> bool:
-        """Only the in-process virtual bus can run on simulated time."""
-        return self.interface == "virtual"
+        """Only an in-process bus (python-can's virtual, gbtest's lockstep) can run on
+        simulated time."""
+        return self.interface in IN_PROCESS
 
 
 def parse_bus(text: str, bitrate: int | None = None, where: str = "--bus") -> BusSpec:
@@ -79,6 +85,8 @@ def open_bus(spec: BusSpec, **extra: Any) -> can.BusABC:
     if spec.interface == "virtual":
         kwargs.setdefault("preserve_timestamps", True)
     try:
+        if spec.interface == LOCK_STEP:  # gbtest's own: python-can does not know its name
+            return LockStepBus(channel=spec.channel, **kwargs)
         if spec.interface == "config":
             return can.Bus(config_context=spec.channel or None, **kwargs)
         return can.Bus(interface=spec.interface, channel=spec.channel, ignore_config=True, **kwargs)
@@ -94,9 +102,9 @@ READ_TIMEOUT_S = 0.05  # the reader thread's wait for a frame: how soon it sees 
 class Port:
     """A bus whose send and receive never block the loop.
 
-    Receive: read directly on the in-process virtual bus; on every other interface through
-    a reader thread of its own, whose receive may wait for its channel timeout (the serial
-    interface does). A reader that fails (the port gone, bytes python-can cannot parse) stops
+    Receive: read directly on an in-process bus (virtual, lockstep); on every other interface
+    through a reader thread of its own, whose receive may wait for its channel timeout (the
+    serial interface does). A reader that fails (the port gone, bytes python-can cannot parse) stops
     and says why at the next ``poll``: an infrastructure error, not a silent controller.
 
     Send: a frame that cannot go out within SEND_TIMEOUT_S (a node that stopped reading its
@@ -139,7 +147,7 @@ class Port:
         try:
             if self.threaded:
                 self.bus.send(msg, timeout=SEND_TIMEOUT_S)
-            else:  # the in-process virtual bus: a queue that takes every frame at once
+            else:  # an in-process bus: a queue that takes every frame at once
                 self.bus.send(msg)
         except (can.CanTimeoutError, can.CanOperationError) as exc:
             if not _not_drained(exc):

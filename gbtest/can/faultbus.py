@@ -80,21 +80,27 @@ class FaultBus:
             data[0] ^= 0xFF
         elif f.spec.name == "wrong_length":
             data = data[:-1]
-        return can.Message(
-            arbitration_id=msg.arbitration_id,
-            data=data,
-            is_extended_id=msg.is_extended_id,
-            timestamp=msg.timestamp,
-        )
+        return _message(msg, data, msg.timestamp)
 
     def _release(self, now: float) -> None:
         while self._pending and self._pending[0][0] <= now + 1e-12:
             due, _, msg = heapq.heappop(self._pending)
-            msg.timestamp = due  # on the bus when it is released
-            self.inner.send(msg)
+            # on the bus when it is released: a new message (a sent one is never changed)
+            self.inner.send(_message(msg, bytes(msg.data), due))
 
     def poll(self) -> can.Message | None:
         return self.inner.poll()
 
     def shutdown(self) -> None:
         self.inner.shutdown()
+
+
+def _message(msg: can.Message, data: bytes | bytearray, timestamp: float) -> can.Message:
+    """The frame with this payload and time, the rest as it was."""
+    return can.Message(
+        arbitration_id=msg.arbitration_id,
+        data=data,
+        is_extended_id=msg.is_extended_id,
+        timestamp=timestamp,
+        is_rx=msg.is_rx,
+    )

@@ -12,7 +12,12 @@ from gbtest.can.bus import BusPort
 
 
 class RecordingPort:
-    """Same interface as the port it wraps (send, poll, shutdown, threaded)."""
+    """Same interface as the port it wraps (send, poll, shutdown, threaded).
+
+    A message is recorded as it is, not copied, when its ``is_rx`` already says which way it
+    went (the I/O unit makes its frames with ``is_rx=False``, a python-can message is
+    received by default); else the record is a copy that says it. The message itself is never
+    changed: on the lock-step bus it is the sender's and the receiver's too."""
 
     def __init__(self, inner: BusPort) -> None:
         self.inner = inner
@@ -25,19 +30,35 @@ class RecordingPort:
     def send(self, msg: can.Message) -> bool:
         if not self.inner.send(msg):
             return False  # the log shows what was on the bus, not what was meant for it
-        msg.is_rx = False  # sent by the harness (python-can marks new messages received)
-        self.messages.append(msg)
+        self.messages.append(msg if not msg.is_rx else with_direction(msg, rx=False))
         return True
 
     def poll(self) -> can.Message | None:
         msg = self.inner.poll()
         if msg is not None:
-            msg.is_rx = True
-            self.messages.append(msg)
+            self.messages.append(msg if msg.is_rx else with_direction(msg, rx=True))
         return msg
 
     def shutdown(self) -> None:
         self.inner.shutdown()
+
+
+def with_direction(msg: can.Message, rx: bool) -> can.Message:
+    """A copy of the message, received (``rx``) or sent."""
+    return can.Message(
+        timestamp=msg.timestamp,
+        arbitration_id=msg.arbitration_id,
+        data=bytes(msg.data),
+        is_extended_id=msg.is_extended_id,
+        is_remote_frame=msg.is_remote_frame,
+        is_error_frame=msg.is_error_frame,
+        channel=msg.channel,
+        dlc=msg.dlc,
+        is_fd=msg.is_fd,
+        is_rx=rx,
+        bitrate_switch=msg.bitrate_switch,
+        error_state_indicator=msg.error_state_indicator,
+    )
 
 
 # A log's formats by the name --can-log takes

@@ -23,7 +23,7 @@ import numpy as np
 
 from gbtest import progress
 from gbtest.can.actuators import load_actuators
-from gbtest.can.bus import BusSpec, BusUnavailable, Port, open_port
+from gbtest.can.bus import LOCK_STEP, BusSpec, BusUnavailable, Port, open_port
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
 from gbtest.can.record import RecordingPort
@@ -154,7 +154,9 @@ class ClosedLoop:
         self.egs: VirtualEgs | None = None
         self.port: Port  # the harness's bus itself, under the wrappers below
         if controller == "virtual":
-            spec = bus or BusSpec("virtual", f"gbtest-loop-{next(_channels)}")
+            # gbtest's in-process bus, which passes each frame without copying it (a
+            # ``virtual:`` bus given here is python-can's own, which copies)
+            spec = bus or BusSpec(LOCK_STEP, f"gbtest-loop-{next(_channels)}")
             self.port = open_port(spec)
             self.egs = VirtualEgs(open_port(spec), self.codec, self.cal, self.actuators)
         else:
