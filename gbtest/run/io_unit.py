@@ -16,7 +16,7 @@ inputs and outputs).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 import can
@@ -111,36 +111,38 @@ class IoUnit:
                 key, value = self.forced(f)
                 values[key] = value
 
+    def flag(self, f: FaultInstance) -> str:
+        """The diagnosis flag an electrical fault sets while it is active."""
+        w = self.wiring.wire(f.target)
+        return w.open_load if f.spec.name == "open_circuit" else w.short
+
     def diagnosis(self, now: float) -> dict[str, float]:
         """The diagnosis flags the output stage sets."""
-        flags: dict[str, float] = {}
-        for f in self.io_faults:
-            if f.active(now):
-                w = self.wiring.wire(f.target)
-                flags[w.open_load if f.spec.name == "open_circuit" else w.short] = 1.0
-        return flags
+        return {self.flag(f): 1.0 for f in self.io_faults if f.active(now)}
 
     # -- sensors -------------------------------------------------------------------------------
     def readings(self, values: dict[str, float], now: float) -> None:
         """The readings the I/O unit reports, from the true values (in the frame's units)."""
         for f in self.sensor_faults:
-            if not f.active(now):
-                continue
-            v = values[f.target]
-            name, p = f.spec.name, f.params
-            if name == "offset":
-                v += p["value"]
-            elif name == "gain":
-                v *= p["factor"]
-            elif name == "drift":
-                v += p["rate"] * (now - f.start)
-            elif name == "freeze":
-                v = self._frozen.setdefault(f.index, v)
-            elif name == "dropout":
-                v = self.sensor_floor.get(f.target, 0.0)
-            else:  # noise
-                v += float(self.faults.rng(f).normal(0.0, p["sigma"]))
-            values[f.target] = v
+            if f.active(now):
+                values[f.target] = self.reading(f, values[f.target], now)
+
+    def reading(self, f: FaultInstance, v: float, now: float) -> float:
+        """What an active sensor fault makes of the true value ``v``."""
+        name, p = f.spec.name, f.params
+        if name == "offset":
+            v += p["value"]
+        elif name == "gain":
+            v *= p["factor"]
+        elif name == "drift":
+            v += p["rate"] * (now - f.start)
+        elif name == "freeze":
+            v = self._frozen.setdefault(f.index, v)
+        elif name == "dropout":
+            v = self.sensor_floor.get(f.target, 0.0)
+        else:  # noise
+            v += float(self.faults.rng(f).normal(0.0, p["sigma"]))
+        return v
 
 
 class PedalFilter:
@@ -167,8 +169,52 @@ class PedalFilter:
         return self.value
 
 
+# The rest-bus frames' signals in the order the I/O unit computes them (their packers'
+# order: no dict per frame).
+ENG = ("EngineSpeed", "EngineTorqueActual", "DriverDemandTorque", "PedalPosition",
+       "TorqueInterventionAck")  # fmt: skip
+CHASSIS = ("VehicleSpeed", "WheelSpeedFront", "WheelSpeedRear", "BrakePressed")
+SENSORS = ("TurbineSpeed", "OutputSpeed", "OilTemperature", "SelectorLever", "ManualGear")
+TORQUE_REQ = ("TorqueRequestActive", "TorqueLimit")
+
+
+class _Tx:
+    """One frame the rest bus sends: compiled for its values' order, with its alive counter."""
+
+    __slots__ = ("counter", "frame_id", "pack")
+
+    def __init__(self, codec: Codec, name: str, order: tuple[str, ...] | list[str]) -> None:
+        fr = codec.frame(name)
+        self.frame_id, self.pack, self.counter = fr.frame_id, fr.layout.packer(order), 0
+
+    def message(self, values: Sequence[float], now: float) -> can.Message:
+        c = self.counter
+        self.counter = (c + 1) & 0x0F
+        # sent by the harness: is_rx False from the start (the CAN log records it as it is)
+        return can.Message(arbitration_id=self.frame_id, data=self.pack(values, c),
+                           is_extended_id=False, timestamp=now, is_rx=False)  # fmt: skip
+
+
+class _Rx:
+    """One frame the I/O unit reads: its length, CRC and the signals it takes, compiled."""
+
+    __slots__ = ("crc", "length", "unpack")
+
+    def __init__(self, codec: Codec, name: str, order: Sequence[str]) -> None:
+        fr = codec.frame(name)
+        self.length, self.crc, self.unpack = fr.length, fr.layout.crc, fr.layout.unpacker(order)
+
+    def ok(self, payload: bytes | bytearray) -> bool:
+        """Whole and E2E-intact (the CRC of its data ID); the counter is the controller's
+        to check, not the I/O unit's."""
+        return len(payload) == self.length and self.crc(payload) == payload[0]
+
+
 class IoBus:
-    """The I/O unit and the rest bus on the controller's CAN bus (closed loop)."""
+    """The I/O unit and the rest bus on the controller's CAN bus (closed loop).
+
+    Every frame is compiled for the order in which the I/O unit holds its values (``_Tx``,
+    ``_Rx``): a cycle builds no dict but the plant's inputs it returns."""
 
     def __init__(
         self,
@@ -192,86 +238,85 @@ class IoBus:
         front = next(name for name, i in net.index.items() if i == road.shaft)
         rear = next(name for name, i in net.index.items() if i == tyres[0].b) if tyres else front
         self.front, self.rear = f"w/{front}", f"w/{rear}"
-        self.counters: dict[str, int] = {}
         self.request = NO_LIMIT  # N·m, the engine torque limit the controller asks for
         self.answered = False  # the last receive() read an EGS_ACT_1
         self.status: list[tuple[float, ...]] = []  # (t, EGS_STATUS values..., readings...)
-        self._status: dict[str, float] = {}
+        self._status = (0.0,) * len(STATUS_TRACE)  # the last EGS_STATUS, in STATUS_TRACE order
         self._readings = (0.0, 0.0, oil_temp_c, 0.0)  # the sensors read, the driver's pedal
-        self._diag_signals = codec.frame(DIAG_FRAME).signals
-        self._actuator_frames = set(io.wiring.frames)
-        self._answer_frame = io.wiring.frames[0]  # its arrival: the controller answers
         self.turbine = f"w/{gearbox_of(net).input}"  # the speed sensors' shafts
         self.output = f"w/{gearbox_of(net).output}"
-
-    def _send(self, port: FramePort, name: str, values: dict[str, float], now: float) -> None:
-        c = self.counters.get(name, 0)
-        self.counters[name] = (c + 1) & 0x0F
-        fr = self.codec.frame(name)
-        data = self.codec.encode(name, values, c)
-        port.send(
-            can.Message(arbitration_id=fr.frame_id, data=data, is_extended_id=False, timestamp=now)
-        )
+        # the driver's signals, looked up once
+        self._pedal_sig = self.driver.get("pedal")
+        self._selector = self.driver.get("selector")
+        self._manual = self.driver.get(MANUAL_GEAR)
+        self._brake = self.driver.get("brake")
+        self._driver_inputs = [(n, self.driver[n]) for n in DRIVER_INPUTS if n in self.driver]
+        # the frames sent, each compiled for the order its values are computed in
+        self._eng, self._chassis = _Tx(codec, "ENG_1", ENG), _Tx(codec, "CHASSIS_1", CHASSIS)
+        self._sensors = _Tx(codec, "GBX_SENSORS", SENSORS)
+        diag = codec.frame(DIAG_FRAME).signals
+        self._diag = _Tx(codec, DIAG_FRAME, diag)
+        self._diag_clear = (0.0,) * len(diag)
+        self._health = [_Tx(codec, name, ()) for name in ("HEALTH_ECM", "HEALTH_DSC")]
+        # where the faults act: a sensor fault on its reading, an io fault on its flag
+        self._sensor_faults = [(f, SENSORS.index(f.target)) for f in io.sensor_faults]
+        self._flags = [(f, diag.index(io.flag(f))) for f in io.io_faults]
+        # the frames received: by frame id, what each is and the signals it takes
+        wiring = io.wiring
+        self._answer_id = codec.frame(wiring.frames[0]).frame_id  # its arrival: an answer
+        self._actuators: dict[int, tuple[_Rx, list[tuple[str, float]]]] = {}
+        for name in wiring.frames:
+            wires = [w for s in codec.frame(name).signals
+                     if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip
+            self._actuators[codec.frame(name).frame_id] = (
+                _Rx(codec, name, [w.signal for w in wires]),
+                [(w.plant_input, w.per_unit) for w in wires],
+            )
+        self._torque_id = codec.frame("EGS_TORQUE_REQ").frame_id
+        self._torque = _Rx(codec, "EGS_TORQUE_REQ", TORQUE_REQ)
+        self._status_id = codec.frame("EGS_STATUS").frame_id
+        self._status_rx = _Rx(codec, "EGS_STATUS", list(STATUS_TRACE.values()))
 
     def send(self, port: FramePort, k: int, now: float, outputs: Mapping[str, float]) -> None:
         """The frames due at controller cycle k (time ``now``), from the plant's newest
         outputs and the driver's inputs."""
         w_e = outputs["w/engine"]
-        pedal = self.driver.get("pedal")
-        ped = pedal.value(now) if pedal is not None else 0.0
+        ped = self._pedal_sig.value(now) if self._pedal_sig is not None else 0.0
         demand = self.pedal.update(now, ped)  # what the engine makes its torque from
+        w_front, w_rear = outputs[self.front], outputs[self.rear]
         # The engine model again, not a plant output: its torque at this instant's demand
         # and the limit the controller asked for last (docs/hydraulics.md §2.4).
         t_drv = self.engine.driver_torque(w_e, demand)
-        cap = self.engine.cap_at(outputs[self.front], outputs[self.rear])[0]
+        cap = self.engine.cap_at(w_front, w_rear)[0]
         t_act = self.engine.torque_at(w_e, demand, self.request, cap)[0]
-        sel = self.driver.get("selector")
+        sel = self._selector
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
-        manual_sig = self.driver.get(MANUAL_GEAR)
-        manual = round(manual_sig.value(now)) if manual_sig is not None else 0
+        manual = round(self._manual.value(now)) if self._manual is not None else 0
         if manual:
             code = LEVER_MANUAL
-        w_front, w_rear = outputs[self.front], outputs[self.rear]
-        brake = self.driver.get("brake")
-        brake_on = brake is not None and brake.value(now) > 0.05
-        eng = {
-            "EngineSpeed": w_e / RPM,
-            "EngineTorqueActual": t_act,
-            "DriverDemandTorque": t_drv,
-            "PedalPosition": 100.0 * ped,
-            "TorqueInterventionAck": float(self.request < 1e8),
-        }
-        chassis = {
-            "VehicleSpeed": 3.6 * w_front * self.radius,
-            "WheelSpeedFront": w_front / RPM,
-            "WheelSpeedRear": w_rear / RPM,
-            "BrakePressed": float(brake_on),
-        }
-        sensors = {
-            "TurbineSpeed": outputs[self.turbine] / RPM,
-            "OutputSpeed": outputs[self.output] / RPM,
-            "OilTemperature": outputs.get("T/oil", self.oil_temp_c),
-            "SelectorLever": float(code),
-            "ManualGear": float(manual),
-        }
-        if self.io.sensor_faults:
-            self.io.readings(sensors, now)
-        self._readings = (
-            sensors["TurbineSpeed"],
-            sensors["OutputSpeed"],
-            sensors["OilTemperature"],
-            ped,
-        )
-        self._send(port, "ENG_1", eng, now)
-        self._send(port, "CHASSIS_1", chassis, now)
-        self._send(port, "GBX_SENSORS", sensors, now)
-        diag = dict.fromkeys(self._diag_signals, 0.0)
-        if self.io.io_faults:
-            diag |= self.io.diagnosis(now)
-        self._send(port, DIAG_FRAME, diag, now)
+        brake_on = self._brake is not None and self._brake.value(now) > 0.05
+        eng = (w_e / RPM, t_act, t_drv, 100.0 * ped, float(self.request < 1e8))
+        chassis = (3.6 * w_front * self.radius, w_front / RPM, w_rear / RPM, float(brake_on))
+        sensors = [outputs[self.turbine] / RPM, outputs[self.output] / RPM,
+                   outputs.get("T/oil", self.oil_temp_c), float(code), float(manual)]  # fmt: skip
+        for f, i in self._sensor_faults:
+            if f.active(now):
+                sensors[i] = self.io.reading(f, sensors[i], now)
+        self._readings = (sensors[0], sensors[1], sensors[2], ped)
+        send = port.send
+        send(self._eng.message(eng, now))
+        send(self._chassis.message(chassis, now))
+        send(self._sensors.message(sensors, now))
+        diag: Sequence[float] = self._diag_clear
+        if self._flags:
+            diag = list(diag)
+            for f, i in self._flags:
+                if f.active(now):
+                    diag[i] = 1.0
+        send(self._diag.message(diag, now))
         if k % 10 == 0:
-            self._send(port, "HEALTH_ECM", {}, now)
-            self._send(port, "HEALTH_DSC", {}, now)
+            for tx in self._health:
+                send(tx.message((), now))
 
     def receive(self, port: FramePort, now: float) -> dict[str, float]:
         """The plant's inputs from ``now`` on: the controller's actuator commands received
@@ -279,34 +324,31 @@ class IoBus:
         engine torque limit; what the controller reported is recorded."""
         values: dict[str, float] = {}
         self.answered = False
-        while True:
-            msg = port.poll()
-            if msg is None:
-                break
-            d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
-            if d is None or not d.crc_ok:
-                continue
-            v = d.signals
-            if d.name in self._actuator_frames:
-                self.answered = self.answered or d.name == self._answer_frame
-                values.update(self.io.wiring.decode(d.name, v))
-            elif d.name == "EGS_TORQUE_REQ":
-                active = v["TorqueRequestActive"] > 0.5
-                self.request = v["TorqueLimit"] if active else NO_LIMIT
-            elif d.name == "EGS_STATUS":
-                self._status = v
+        poll, actuators = port.poll, self._actuators
+        while (msg := poll()) is not None:
+            fid, data = msg.arbitration_id, msg.data
+            act = actuators.get(fid)
+            if act is not None:
+                rx, inputs = act
+                if not rx.ok(data):
+                    continue
+                self.answered = self.answered or fid == self._answer_id
+                for (key, per_unit), v in zip(inputs, rx.unpack(data), strict=True):
+                    values[key] = v if per_unit == 1.0 else v / per_unit
+            elif fid == self._torque_id:
+                if self._torque.ok(data):
+                    active, limit = self._torque.unpack(data)
+                    self.request = limit if active > 0.5 else NO_LIMIT
+            elif fid == self._status_id and self._status_rx.ok(data):
+                self._status = self._status_rx.unpack(data)
         if self.io.io_faults:
             self.io.actuators(values, now)
-        for name in DRIVER_INPUTS:
-            sig = self.driver.get(name)
-            if sig is not None:
-                values[name] = sig.value(now)
+        for name, sig in self._driver_inputs:
+            values[name] = sig.value(now)
         if self.pedal.value is not None:
             values["pedal"] = self.pedal.value  # the engine's, after its controller's filter
         values["T/request"] = self.request
-        st = self._status
-        self.status.append((now, *(st.get(key, 0.0) for key in STATUS_TRACE.values()),
-                            *self._readings))  # fmt: skip
+        self.status.append((now, *self._status, *self._readings))
         return values
 
     def annotate(self, tr: Trace) -> None:
