@@ -59,9 +59,12 @@ class LockStepBus(can.BusABC):
                         bus._arrived.notify_all()
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
-        # the loop polls with timeout 0 and no filters: one pop; the rest as BusABC does
-        if self._queue and self._filters is None and self._open:
-            return self._queue.popleft()
+        # the loop polls with timeout 0 and no filters: a pop, or none; the rest as BusABC
+        if self._filters is None and self._open:
+            if self._queue:
+                return self._queue.popleft()
+            if timeout is not None and timeout <= 0.0:
+                return None
         return super().recv(timeout)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
