@@ -209,9 +209,11 @@ def gear_code(gear: str) -> int:
     return GEAR_CODES.get(gear, UNKNOWN_GEAR)
 
 
+_GEAR_OF_CODE = {c: g for g, c in GEAR_CODES.items()}
+
+
 def gear_of_code(code: int) -> str:
     """The gear an EGS_STATUS code stands for ("?" for none)."""
-    named = {c: g for g, c in GEAR_CODES.items()}
-    if code in named:
-        return named[code]
+    if code in _GEAR_OF_CODE:
+        return _GEAR_OF_CODE[code]
     return str(code) if 0 < code < GEAR_CODES["R"] else "?"

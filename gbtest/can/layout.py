@@ -192,7 +192,9 @@ class _Source:
                     lines.append(f"if not {rmin} <= r <= {rmax}: "
                                  f"_ovf({f'{self.name}.{b.name}'!r}, r, {b.length})")  # fmt: skip
             target = "be" if b.big_endian else "acc"
-            lines.append(f"{target} |= (r & {b.mask}) << {b.shift}")
+            # in range (clamped, checked or a float's bits): only a negative one needs its mask
+            raw = f"(r & {b.mask})" if b.signed and not b.is_float else "r"
+            lines.append(f"{target} |= {raw} << {b.shift}")
         n = self.length
         if any(b.big_endian for b in fields):
             lines.append(f"acc |= _from(be.to_bytes({n}, 'big'), 'little')")
