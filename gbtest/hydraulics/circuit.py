@@ -11,8 +11,10 @@ cylinder's chamber is a node of its own.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +22,7 @@ from gbtest.equations import equation
 from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
+from gbtest.memo import Memo, depends_on, memo
 from gbtest.paths import beside_or_reference, is_file, shown
 from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 
@@ -549,13 +552,27 @@ def _routing(data: object, file: str, mv_names: list[str]) -> Routing:
     return Routing(mvs, float(ex), fixed, by)
 
 
-def load_circuit(path: str | Path) -> Circuit:
-    """Read and validate a circuit file; refuse it with one line naming the component."""
+# circuits as loaded: each load hands out a copy (a run sets its components' faults and
+# the oil's temperature)
+_CIRCUITS: Memo[Circuit] = memo("circuit")
 
+
+def load_circuit(path: str | Path) -> Circuit:
+    """Read and validate a circuit file; refuse it with one line naming the component.
+    Loaded once per content (``gbtest.memo``): each call gets its own copy."""
     path = Path(path)
     file = str(shown(path))
     if not is_file(path):
         raise InputError(file, "", "no such circuit file")
+    # where the files it names are found: beside it, else in reference/ (which the working
+    # folder and $GBTEST_REFERENCE choose)
+    where = (str(Path.cwd()), os.environ.get("GBTEST_REFERENCE"))
+    key = (str(path.resolve()), file, where)
+    return copy.deepcopy(_CIRCUITS.get(key, lambda: _load(path, file)))
+
+
+def _load(path: Path, file: str) -> Circuit:
+    depends_on(path)
     data = read_toml(path, None)
     known = {"circuit", "oil", "thermal", "routing", *SCHEMAS}
     for key in data:
@@ -576,7 +593,9 @@ def load_circuit(path: str | Path) -> Circuit:
         rel = meta.get(key, default)
         if not isinstance(rel, str):
             raise fail(file, f"circuit.{key}", f"expected the {what} file (a path)")
+        depends_on(path.parent / rel)  # whether it lies beside the circuit
         named[key] = beside_or_reference(path, rel)
+        depends_on(named[key])
         if not is_file(named[key]):
             raise fail(file, f"circuit.{key}", f"no {what} file {rel!r}")
     mechanics = named["mechanics"]

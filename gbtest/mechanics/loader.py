@@ -10,6 +10,8 @@ throughout.
 
 from __future__ import annotations
 
+import copy
+import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -24,11 +26,16 @@ from gbtest.mechanics.gearbox import parse_gearbox
 from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
 from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.memo import Memo, depends_on, memo
 from gbtest.paths import is_file, shown
 from gbtest.schema import Checked, Doc, check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
 
 RESERVED = {"network", "include", "gearbox"}
+
+# networks as loaded, their inputs unbound: each load hands out a copy (a run sets its
+# elements' faults, oil temperature and inputs)
+_NETWORKS: Memo[Network] = memo("network")
 
 
 def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str, str, Doc, int]]:
@@ -37,6 +44,7 @@ def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str,
     if path in seen:
         raise fail(str(path), "include", "includes itself")
     seen = seen | {path}
+    depends_on(path)
     data = read_toml(path, origin)
     file = str(shown(path))
     out: list[tuple[str, str, Doc, int]] = []
@@ -68,6 +76,7 @@ def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str,
 def _gearbox_meta(path: Path) -> tuple[str, object] | None:
     """The [gearbox] table of the file or of the first include that has one."""
     path = path.resolve()
+    depends_on(path)
     data = read_toml(path, None)
     if "gearbox" in data:
         return str(shown(path)), data["gearbox"]
@@ -86,11 +95,25 @@ def load_network(
 ) -> Network:
     """Load and validate a network file; bind named inputs to the given signals.
     ``overrides``: by element type, fields that replace the file's in every element of that
-    type (a scenario's ``[vehicle]``: ``{"vehicle": {"mass": 2300.0}}``)."""
+    type (a scenario's ``[vehicle]``: ``{"vehicle": {"mass": 2300.0}}``).
+
+    Loaded once per content (``gbtest.memo``): each call gets its own copy."""
     path = Path(path)
     top = str(shown(path))
     if not is_file(path):
         raise InputError(top, "", "no such network file")
+    shape = json.dumps(overrides or {}, sort_keys=True, default=repr)
+    key = (str(path.resolve()), top, shape)
+    net = copy.deepcopy(_NETWORKS.get(key, lambda: _load(path, top, overrides)))
+    for name, refs in net.meta["inputs"].items():
+        if inputs and name in inputs:
+            for ref in refs:
+                ref.bind(inputs[name])
+    return net
+
+
+def _load(path: Path, top: str, overrides: Mapping[str, Mapping[str, object]] | None) -> Network:
+    """The network file loaded and checked, its inputs unbound."""
     items = _collect(path, None, set())
     for type_name, fields in (overrides or {}).items():
         if not any(t == type_name for _, t, _, _ in items):
@@ -184,10 +207,6 @@ def load_network(
     _link_road(loads, friction)
     for i, extra in ctx.added_inertia.items():
         merged[i].J += extra
-    for name, refs in ctx.inputs.items():
-        if inputs and name in inputs:
-            for ref in refs:
-                ref.bind(inputs[name])
     meta: dict[str, Any] = {"signals": ctx.signals, "inputs": ctx.inputs}
     if isinstance(meta_raw, dict):
         meta.update({k: v for k, v in meta_raw.items() if k not in meta})

@@ -33,6 +33,7 @@ from gbtest.mechanics.loads import Drag, SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.tyre import AxleLoad
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
+from gbtest.memo import Memo, array_digest, memo
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import INPUT_COLUMNS, TAB
 from gbtest.signals import InputRef, Signal
@@ -183,9 +184,24 @@ def _index(items: Sequence[object], item: object) -> int:
     return next(i for i, x in enumerate(items) if x is item)
 
 
-def _modes(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+ModeOps = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+# every configuration's operators, by what they are computed from: the same gearbox in every
+# variant of a sweep (about 0.5 s for 2^12 configurations). Shared, not copied: the kernel
+# only reads them.
+_MODES: Memo[ModeOps] = memo("mode_systems")
+
+
+def _modes(net: Network) -> ModeOps:
     """The operators of every mode configuration (a bit mask of stuck elements), with the
-    row of element k at nc + k."""
+    row of element k at nc + k; computed once per inertias, constraint rows and elements'
+    shafts (all they depend on)."""
+    ends = np.array([(e.a, e.b) for e in net.friction], dtype=np.int64).reshape(-1, 2)
+    key = array_digest(net.J(), net.fixed_rows(), ends)
+    return _MODES.get(key, lambda: _tabulate(net))
+
+
+def _tabulate(net: Network) -> ModeOps:
     n, nf = net.n, len(net.friction)
     nc = len(net.constraints)
     m = nc + nf

@@ -13,8 +13,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import cache
-from pathlib import Path
 
 import numpy as np
 
@@ -154,20 +152,14 @@ def components(circuit: Circuit, what: str, net: Network) -> dict[str, Component
 def target_names(circuit: Circuit, what: str, net: Network | None = None) -> list[str]:
     """The names a fault acting on ``what`` (one of TARGETS) can target in a plant of this
     circuit. The freewheels come from the drivetrain network, loaded from the circuit unless
-    given (once per network file and process)."""
+    given (``load_network`` keeps it by content)."""
     if what not in TARGETS:
         raise ValueError(f"unknown target {what!r}; expected one of {', '.join(TARGETS)}")
     if what == "freewheel":
-        return list(_freewheels_of(circuit.mechanics) if net is None else _freewheels(net))
+        return list(_freewheels(load_network(circuit.mechanics) if net is None else net))
     if what == "element":
         return [c.element for c in circuit.cylinders]
     return list(_OF_CIRCUIT[what](circuit))
-
-
-@cache
-def _freewheels_of(mechanics: Path) -> tuple[str, ...]:
-    # a sweep validates hundreds of faults, and loading the network is most of that time
-    return tuple(_freewheels(load_network(mechanics)))
 
 
 def plant_fault_targets(circuit: Circuit, kind: str, net: Network | None = None) -> list[str]:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import gbtest
 from gbtest import __version__
+from gbtest.memo import hash_files
 from gbtest.paths import faults_dir, reference_dir
 
 
@@ -38,21 +39,16 @@ def _inputs_hash(reference: str, faults: str, package: str) -> str:
     h = hashlib.sha256(_parameter_hash(reference).encode())
     for folder, pattern in ((faults, "*.toml"), (package, "*.py")):
         root = Path(folder)
-        for path in sorted(root.rglob(pattern)):
-            h.update(str(path.relative_to(root)).encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
+        hash_files(h, sorted(root.rglob(pattern)), root)
+    return str(h.hexdigest())
 
 
 @cache
 def _parameter_hash(folder: str) -> str:
-    h = hashlib.sha256()
     root = Path(folder)
-    for path in sorted(root.rglob("*")):
-        if path.is_file() and "golden" not in path.relative_to(root).parts:
-            h.update(str(path.relative_to(root)).encode())
-            h.update(_content(path))
-    return h.hexdigest()
+    files = [p for p in sorted(root.rglob("*"))
+             if p.is_file() and "golden" not in p.relative_to(root).parts]  # fmt: skip
+    return str(hash_files(hashlib.sha256(), files, root, _content).hexdigest())
 
 
 def _content(path: Path) -> bytes:
