@@ -5,6 +5,7 @@ usual bus tools)."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import can
 
@@ -43,22 +44,23 @@ class RecordingPort:
         self.inner.shutdown()
 
 
+def copied(msg: can.Message, **changed: Any) -> can.Message:
+    """A new message with the fields of ``msg`` but those ``changed``: frames are shared
+    between the sender, the bus and the log, and none of them may change another's."""
+    fields: dict[str, Any] = {
+        "timestamp": msg.timestamp, "arbitration_id": msg.arbitration_id,
+        "data": bytes(msg.data), "is_extended_id": msg.is_extended_id,
+        "is_remote_frame": msg.is_remote_frame, "is_error_frame": msg.is_error_frame,
+        "channel": msg.channel, "dlc": msg.dlc, "is_fd": msg.is_fd, "is_rx": msg.is_rx,
+        "bitrate_switch": msg.bitrate_switch,
+        "error_state_indicator": msg.error_state_indicator,
+    }  # fmt: skip
+    return can.Message(**(fields | changed))
+
+
 def with_direction(msg: can.Message, rx: bool) -> can.Message:
     """A copy of the message, received (``rx``) or sent."""
-    return can.Message(
-        timestamp=msg.timestamp,
-        arbitration_id=msg.arbitration_id,
-        data=bytes(msg.data),
-        is_extended_id=msg.is_extended_id,
-        is_remote_frame=msg.is_remote_frame,
-        is_error_frame=msg.is_error_frame,
-        channel=msg.channel,
-        dlc=msg.dlc,
-        is_fd=msg.is_fd,
-        is_rx=rx,
-        bitrate_switch=msg.bitrate_switch,
-        error_state_indicator=msg.error_state_indicator,
-    )
+    return copied(msg, is_rx=rx)
 
 
 # A log's formats by the name --can-log takes
@@ -78,21 +80,7 @@ def on_one_bus(messages: list[can.Message], start: float) -> list[can.Message]:
     out = []
     for msg in sorted(messages, key=lambda m: m.timestamp):
         ts = msg.timestamp if msg.timestamp > ABSOLUTE_AFTER else start + msg.timestamp
-        out.append(
-            can.Message(
-                timestamp=ts,
-                arbitration_id=msg.arbitration_id,
-                data=msg.data,
-                is_extended_id=msg.is_extended_id,
-                is_remote_frame=msg.is_remote_frame,
-                is_error_frame=msg.is_error_frame,
-                is_fd=msg.is_fd,
-                is_rx=msg.is_rx,
-                bitrate_switch=msg.bitrate_switch,
-                dlc=msg.dlc,
-                channel=0,
-            )
-        )
+        out.append(copied(msg, timestamp=ts, channel=0))
     return out
 
 
