@@ -52,7 +52,7 @@ def free_port() -> int:
         return port
 
 
-def _program() -> str:
+def program() -> str:
     """The viewer's binary itself: rerun-sdk's ``rerun`` script is a Python wrapper that
     starts it as a child, which stopping the wrapper would leave running."""
     override = os.environ.get("RERUN_CLI_PATH")
@@ -157,9 +157,9 @@ def start(mode: str, files: list[Path] | None = None, web_port: int | None = Non
     paths = [str(f) for f in files or []]
     url = f"rerun+http://127.0.0.1:{grpc}/proxy"
     if native:
-        proc = _started([_program(), "--port", str(grpc), *paths], "the native viewer")
+        proc = _started([program(), "--port", str(grpc), *paths], "the native viewer")
         return Viewer(proc, url, owned=False)
     port = web_port if web_port is not None else free_port()
-    args = [_program(), "--serve-web", "--web-viewer-port", str(port), "--port", str(grpc), *paths]
+    args = [program(), "--serve-web", "--web-viewer-port", str(port), "--port", str(grpc), *paths]
     proc = _started(args, f"the web viewer on port {port}")
     return Viewer(proc, url, f"http://127.0.0.1:{port}/?url={quote(url, safe='')}")

@@ -38,31 +38,50 @@ def _listening(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[tuple[str, Path]]:
+class Server:
     """A headless rerun server that saves every message it receives, as a viewer would
     show them."""
-    port, saved = viewer.free_port(), tmp_path / "received.rrd"
-    proc = subprocess.Popen(["rerun", "--serve-grpc", "--port", str(port), "--save", str(saved)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.monotonic() + 20
-    while not _listening(port):
-        assert time.monotonic() < deadline and proc.poll() is None, "rerun server did not start"
-        time.sleep(0.1)
-    yield f"rerun+http://127.0.0.1:{port}/proxy", saved
-    proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=10)
+
+    def __init__(self, saved: Path) -> None:
+        self.port, self.saved = viewer.free_port(), saved
+        self.url = f"rerun+http://127.0.0.1:{self.port}/proxy"
+        self.proc = subprocess.Popen(
+            [viewer.program(), "--serve-grpc", "--port", str(self.port), "--save", str(saved)],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        deadline = time.monotonic() + 60
+        while not _listening(self.port):
+            assert time.monotonic() < deadline and self.proc.poll() is None, "no rerun server"
+            time.sleep(0.1)
+
+    def received(self) -> Path:
+        """Stopped (it writes the rest of what it received), the file it saved."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            self.proc.wait(timeout=120)
+        return self.saved
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[Server]:
+    srv = Server(tmp_path / "received.rrd")
+    try:
+        yield srv
+    finally:
+        if srv.proc.poll() is None:
+            srv.proc.kill()
+            srv.proc.wait()
 
 
 def test_a_run_streams_each_scenario_to_the_viewer_as_it_runs(
-    server: tuple[str, Path], tmp_path: Path
+    server: Server, tmp_path: Path
 ) -> None:
-    url, saved = server
+    url = server.url
     out = tmp_path / "run"
     res = CliRunner().invoke(app, ["run", CLOSED, STALL, "--rerun-live", url, "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert f"streaming to the rerun viewer {url}" in res.stderr
-    time.sleep(1.0)  # the server writes what it received
+    saved = server.received()
     # one recording per scenario, named after the run and the scenario; what the viewer
     # received is what the recording files hold, signal by signal
     for name in ("paper_n12_closed_loop", "stall_test"):
@@ -138,16 +157,16 @@ def test_view_web_serves_the_recordings_until_interrupted(recorded: Path) -> Non
 
 
 def test_a_real_time_run_streams_in_the_slack_before_its_deadlines(
-    server: tuple[str, Path], tmp_path: Path
+    server: Server, tmp_path: Path
 ) -> None:
     """Paced to the wall clock, the rows go out in small pieces while the loop waits for its
     next 1 ms deadline (a whole update takes about 12 ms): many pieces, the same data."""
-    url, saved = server
+    url = server.url
     out = tmp_path / "rt"
     res = CliRunner().invoke(app, ["run", CLOSED, "--realtime", "--rerun-live", url,
                                    "--out", str(out)])  # fmt: skip
     assert res.exit_code == 0, res.output
-    time.sleep(1.0)
+    saved = server.received()
     live = read_scalars(saved, recording="rt/paper_n12_closed_loop")
     written = read_scalars(out / "rerun" / "paper_n12_closed_loop.rrd")
     assert live.keys() == written.keys()
