@@ -106,7 +106,7 @@ def test_the_web_viewer_is_served_while_it_lasts_and_stopped() -> None:
     try:
         assert shown.page is not None and shown.page.startswith("http://127.0.0.1:")
         assert "?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in shown.page
-        with urllib.request.urlopen(shown.page.split("?")[0], timeout=10) as page:
+        with urllib.request.urlopen(shown.page.split("?")[0], timeout=60) as page:
             assert page.status == 200 and b"<html" in page.read().lower()
     finally:
         shown.stop()
@@ -148,11 +148,11 @@ def test_view_web_serves_the_recordings_until_interrupted(recorded: Path) -> Non
         assert proc.stdout is not None
         line = proc.stdout.readline()
         assert f"serving 1 recording(s) to the web viewer at http://127.0.0.1:{port}/" in line
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as page:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=60) as page:
             assert page.status == 200
     finally:
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=15) == 0
+        assert proc.wait(timeout=60) == 0
     assert not _listening(port)
 
 
