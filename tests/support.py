@@ -4,6 +4,7 @@ validation results (imported by test modules; pytest puts tests/ on the path).""
 from __future__ import annotations
 
 import re
+import signal
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,3 +30,10 @@ def lossless_reference(folder: Path) -> Path:
         # the spin losses are gone: nothing of theirs warms the oil
         out.write_text(re.sub(r', "spin_losses"(?=[^\n]*\]\n)', "", text))
     return folder / "zf5hp24.toml"
+
+
+def interruptible() -> None:
+    """``preexec_fn`` of a process a test stops with Ctrl-C's SIGINT: a test run started in
+    the background (``cmd &`` without job control, as CI runners and nohup start it) hands
+    its children SIGINT ignored, and Python then installs no handler for it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

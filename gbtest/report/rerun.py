@@ -187,6 +187,11 @@ class LiveRecording:
             self._pieces.popleft()()
             self._piece_s += 0.2 * (time.perf_counter() - t0 - self._piece_s)
             self.pieces_done += 1
+        if self._pieces:
+            # a slow piece (the first, with its connection; one the collector interrupted)
+            # must not keep the rest waiting for a slack that never comes: the estimate
+            # comes down while nothing runs, about 5 % a millisecond
+            self._piece_s *= 0.95
 
     def rows_sent(self) -> int:
         return self.sent.get("t", 0)

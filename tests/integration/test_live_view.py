@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
-from support import ROOT
+from support import ROOT, interruptible
 from typer.testing import CliRunner
 
 from gbtest.cli import app
@@ -47,7 +47,7 @@ class Server:
         self.url = f"rerun+http://127.0.0.1:{self.port}/proxy"
         self.proc = subprocess.Popen(
             [viewer.program(), "--serve-grpc", "--port", str(self.port), "--save", str(saved)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=interruptible,
         )  # fmt: skip
         deadline = time.monotonic() + 60
         while not _listening(self.port):
@@ -78,7 +78,10 @@ def test_a_run_streams_each_scenario_to_the_viewer_as_it_runs(
 ) -> None:
     url = server.url
     out = tmp_path / "run"
-    res = CliRunner().invoke(app, ["run", CLOSED, STALL, "--rerun-live", url, "--out", str(out)])
+    # the acausal reference: a closed loop of seconds in lock-step (the causal one runs its
+    # 6 s in a tenth of a second, inside one update interval)
+    res = CliRunner().invoke(app, ["run", CLOSED, STALL, "--model", "acausal", "--rerun-live",
+                                   url, "--out", str(out)])  # fmt: skip
     assert res.exit_code == 0, res.output
     assert f"streaming to the rerun viewer {url}" in res.stderr
     saved = server.received()
@@ -143,7 +146,7 @@ def test_view_web_serves_the_recordings_until_interrupted(recorded: Path) -> Non
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "gbtest", "view", str(recorded), "--web",
                              "--web-port", str(port)], stdout=subprocess.PIPE, text=True,
-                            env=env)  # fmt: skip
+                            env=env, preexec_fn=interruptible)  # fmt: skip
     try:
         assert proc.stdout is not None
         line = proc.stdout.readline()

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from junitparser import Error, Failure, JUnitXml, Properties, Skipped
-from support import ROOT
+from support import ROOT, interruptible
 from typer.testing import CliRunner
 
 from gbtest.cli import app
@@ -352,6 +352,7 @@ def test_an_interrupted_run_keeps_the_reports_of_the_finished_scenarios(tmp_path
     proc = subprocess.Popen(
         [sys.executable, "-m", "gbtest.cli", "run", str(ROOT / "scenarios"), "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=interruptible,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
