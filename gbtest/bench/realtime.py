@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
-from gbtest.run.realtime import RtSettings
+from gbtest.run.realtime import RtSettings, loop_cpu
 from gbtest.scenario.load import load_scenario
 from gbtest.schema import Entry, Json
 
@@ -43,7 +43,7 @@ def bench_realtime(scenario: Path, seconds: float, load: bool = True) -> Json:
     for loaded in (False, True) if load else (False,):
         for name, rt in (("off", RtSettings.off()), ("on", RtSettings())):
             # the loop's CPU with the settings on is the last one: the load goes elsewhere
-            busy = _load(_last_cpu()) if loaded else None
+            busy = _load(loop_cpu(RtSettings())) if loaded else None
             try:
                 runs.append({"settings": name, "load": loaded, **_run(scenario, seconds, rt)})
             finally:
@@ -51,11 +51,6 @@ def bench_realtime(scenario: Path, seconds: float, load: bool = True) -> Json:
                     busy.kill()
                     busy.wait()
     return {"scenario": str(scenario), "seconds": seconds, "cpus": os.cpu_count(), "runs": runs}
-
-
-def _last_cpu() -> int | None:
-    cpus = set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set()
-    return max(cpus) if len(cpus) > 1 else None
 
 
 def print_realtime(res: Entry) -> None:

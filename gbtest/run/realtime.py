@@ -14,13 +14,14 @@ import ctypes
 import gc
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from gbtest.errors import InputError
 
 MCL_CURRENT, MCL_FUTURE = 1, 2  # sys/mman.h
+Undo = Callable[[], object]  # puts back one setting
 DEFAULT_PRIORITY = 80  # SCHED_FIFO 1-99: above the kernel's own threaded IRQs (50)
 
 
@@ -73,11 +74,19 @@ def _cpus() -> set[int]:
     return set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set()
 
 
+def loop_cpu(settings: RtSettings) -> int | None:
+    """The CPU a paced loop with these settings is pinned to (None: not pinned)."""
+    cpus = _cpus()
+    if settings.cpu == -1 or not cpus or (settings.cpu is None and len(cpus) < 2):
+        return None
+    return settings.cpu if settings.cpu is not None else max(cpus)
+
+
 @contextmanager
 def applied(settings: RtSettings) -> Iterator[Applied]:
     """The calling thread with the settings it may have, restored after."""
     got = Applied()
-    undo: list[object] = []
+    undo: list[Undo] = []
     try:
         _pin(settings, got, undo)
         _schedule(settings, got, undo)
@@ -95,20 +104,20 @@ def applied(settings: RtSettings) -> Iterator[Applied]:
             gc.enable()
             gc.unfreeze()
         for step in reversed(undo):
-            step()  # type: ignore[operator]
+            step()
 
 
-def _pin(settings: RtSettings, got: Applied, undo: list[object]) -> None:
-    cpus = _cpus()
-    if settings.cpu == -1 or not cpus or (settings.cpu is None and len(cpus) < 2):
+def _pin(settings: RtSettings, got: Applied, undo: list[Undo]) -> None:
+    cpu = loop_cpu(settings)
+    if cpu is None:
         return
-    cpu = settings.cpu if settings.cpu is not None else max(cpus)
+    cpus = _cpus()
     os.sched_setaffinity(0, {cpu})
     got.cpu = cpu
     undo.append(lambda: os.sched_setaffinity(0, cpus))
 
 
-def _schedule(settings: RtSettings, got: Applied, undo: list[object]) -> None:
+def _schedule(settings: RtSettings, got: Applied, undo: list[Undo]) -> None:
     if not settings.priority:
         return
     if not hasattr(os, "sched_setscheduler"):
@@ -127,7 +136,7 @@ def _schedule(settings: RtSettings, got: Applied, undo: list[object]) -> None:
     undo.append(lambda: os.sched_setscheduler(0, *before))
 
 
-def _lock(settings: RtSettings, got: Applied, undo: list[object]) -> None:
+def _lock(settings: RtSettings, got: Applied, undo: list[Undo]) -> None:
     if not settings.lock_memory:
         return
     if not sys.platform.startswith("linux"):
