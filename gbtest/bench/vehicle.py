@@ -23,6 +23,7 @@ from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
+from gbtest.parameters import vehicle as vehicle_parameters
 from gbtest.plant.base import plant_inputs, road_of
 from gbtest.plant.models import make_plant
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
@@ -59,7 +60,7 @@ def _loop(
     initial: InitialState | None = None,
     vehicle: dict[str, float] | None = None,
 ) -> Trace:
-    opts = LoopOptions(initial=initial, vehicle=dict(vehicle or {}))
+    opts = LoopOptions(initial=initial, parameters=vehicle_parameters(vehicle))
     loop = ClosedLoop(CIRCUIT, inputs, opts)
     try:
         return loop.run(duration)

@@ -23,6 +23,7 @@ from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
 from gbtest.memo import Memo, depends_on, memo
+from gbtest.parameters import Override, Parameters, apply
 from gbtest.paths import beside_or_reference, is_file, shown
 from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 
@@ -492,6 +493,8 @@ CENTRIFUGAL_FIELDS = {
     "r_inner": _num("nonneg", "m"),
     "enabled": Field("bool", False, True),
 }
+# what a scenario's [parameters] may set: a field of a component or of a single table
+_FIELDS: dict[str, dict[str, Field]] = {**SCHEMAS, "oil": OIL_FIELDS, "thermal": THERMAL_FIELDS}
 
 
 def _items(data: Doc, kind: str, file: str) -> list[Checked]:
@@ -557,9 +560,11 @@ def _routing(data: object, file: str, mv_names: list[str]) -> Routing:
 _CIRCUITS: Memo[Circuit] = memo("circuit")
 
 
-def load_circuit(path: str | Path) -> Circuit:
+def load_circuit(path: str | Path, parameters: Parameters | None = None) -> Circuit:
     """Read and validate a circuit file; refuse it with one line naming the component.
-    Loaded once per content (``gbtest.memo``): each call gets its own copy."""
+    ``parameters``: fields of its components a scenario sets (the ``circuit.`` paths of
+    its ``[parameters]``, ``gbtest.parameters``). Loaded once per content
+    (``gbtest.memo``): each call gets its own copy."""
     path = Path(path)
     file = str(shown(path))
     if not is_file(path):
@@ -567,13 +572,16 @@ def load_circuit(path: str | Path) -> Circuit:
     # where the files it names are found: beside it, else in reference/ (which the working
     # folder and $GBTEST_REFERENCE choose)
     where = (str(Path.cwd()), os.environ.get("GBTEST_REFERENCE"))
-    key = (str(path.resolve()), file, where)
-    return copy.deepcopy(_CIRCUITS.get(key, lambda: _load(path, file)))
+    params = (parameters or Parameters()).of("circuit")
+    key = (str(path.resolve()), file, where, Parameters(params).key("circuit"))
+    return copy.deepcopy(_CIRCUITS.get(key, lambda: _load(path, file, params)))
 
 
-def _load(path: Path, file: str) -> Circuit:
+def _load(path: Path, file: str, params: tuple[Override, ...] = ()) -> Circuit:
     depends_on(path)
     data = read_toml(path, None)
+    if params:
+        data = _with(data, params, file)
     known = {"circuit", "oil", "thermal", "routing", *SCHEMAS}
     for key in data:
         if key not in known:
@@ -706,6 +714,30 @@ def _load(path: Path, file: str) -> Circuit:
     circuit.calibration, circuit.actuators = named["calibration"], named["actuators"]
     circuit.nodes = [*volumes, *(c.node for c in cylinders)]
     return circuit
+
+
+def _with(data: Doc, params: tuple[Override, ...], file: str) -> Doc:
+    """The file's tables with the scenario's overrides in: its single tables ([oil],
+    [thermal]) and each component of its arrays of tables."""
+    tables: list[tuple[str, str | None, dict[str, object]]] = []
+    for kind in ("oil", "thermal"):
+        table = data.get(kind)
+        if isinstance(table, dict):
+            tables.append((kind, None, table))
+    for kind in SCHEMAS:
+        arr = data.get(kind, [])
+        if isinstance(arr, list) and all(isinstance(c, dict) for c in arr):
+            tables += [(kind, str(c.get("name", "")), c) for c in arr if isinstance(c, dict)]
+    done = apply(params, tables, _FIELDS.get, f"the circuit {file}")
+    out = dict(data)
+    for kind, _, spec in done:
+        if kind in ("oil", "thermal"):
+            out[kind] = spec
+    for kind in SCHEMAS:
+        specs = [spec for k, _, spec in done if k == kind]
+        if specs:
+            out[kind] = specs
+    return out
 
 
 def check_against(circuit: Circuit, net: Network) -> None:

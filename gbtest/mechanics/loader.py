@@ -11,7 +11,6 @@ throughout.
 from __future__ import annotations
 
 import copy
-import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -27,8 +26,9 @@ from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.memo import Memo, depends_on, memo
+from gbtest.parameters import Parameters, apply
 from gbtest.paths import is_file, shown
-from gbtest.schema import Checked, Doc, check_fields, fail, label_of, read_toml
+from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
 
 RESERVED = {"network", "include", "gearbox"}
@@ -73,6 +73,11 @@ def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str,
     return out
 
 
+def _fields_of(type_name: str) -> Mapping[str, Field] | None:
+    etype = ELEMENT_TYPES.get(type_name)
+    return etype.fields if etype is not None else None
+
+
 def _gearbox_meta(path: Path) -> tuple[str, object] | None:
     """The [gearbox] table of the file or of the first include that has one."""
     path = path.resolve()
@@ -91,20 +96,20 @@ def _gearbox_meta(path: Path) -> tuple[str, object] | None:
 def load_network(
     path: str | Path,
     inputs: Mapping[str, Signal] | None = None,
-    overrides: Mapping[str, Mapping[str, object]] | None = None,
+    parameters: Parameters | None = None,
 ) -> Network:
     """Load and validate a network file; bind named inputs to the given signals.
-    ``overrides``: by element type, fields that replace the file's in every element of that
-    type (a scenario's ``[vehicle]``: ``{"vehicle": {"mass": 2300.0}}``).
+    ``parameters``: fields of its elements that a scenario sets (``gbtest.parameters``: its
+    ``[vehicle]`` and the ``network.`` paths of its ``[parameters]``).
 
     Loaded once per content (``gbtest.memo``): each call gets its own copy."""
     path = Path(path)
     top = str(shown(path))
     if not is_file(path):
         raise InputError(top, "", "no such network file")
-    shape = json.dumps(overrides or {}, sort_keys=True, default=repr)
-    key = (str(path.resolve()), top, shape)
-    net = copy.deepcopy(_NETWORKS.get(key, lambda: _load(path, top, overrides)))
+    params = parameters or Parameters()
+    key = (str(path.resolve()), top, params.key("network"))
+    net = copy.deepcopy(_NETWORKS.get(key, lambda: _load(path, top, params)))
     for name, refs in net.meta["inputs"].items():
         if inputs and name in inputs:
             for ref in refs:
@@ -112,13 +117,13 @@ def load_network(
     return net
 
 
-def _load(path: Path, top: str, overrides: Mapping[str, Mapping[str, object]] | None) -> Network:
+def _load(path: Path, top: str, params: Parameters) -> Network:
     """The network file loaded and checked, its inputs unbound."""
     items = _collect(path, None, set())
-    for type_name, fields in (overrides or {}).items():
-        if not any(t == type_name for _, t, _, _ in items):
-            raise InputError(top, type_name, f"the network has no [[{type_name}]] to override")
-        items = [(f, t, {**sp, **fields} if t == type_name else sp, i) for f, t, sp, i in items]
+    if params.of("network"):
+        tables = [(t, str(sp.get("name", "")), sp) for _, t, sp, _ in items]
+        set_ = apply(params.of("network"), tables, _fields_of, f"the network {top}")
+        items = [(f, t, new, i) for (f, t, _, i), (_, _, new) in zip(items, set_, strict=True)]
     meta_raw = read_toml(path.resolve(), None).get("network", {})
     specs: list[tuple[str, str, Checked, ElementType]] = []
     names: dict[str, str] = {}

@@ -21,7 +21,6 @@ wheels' speeds for them (``gbtest.mechanics.engine``).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 from gbtest.equations import equation
@@ -86,11 +85,6 @@ class RoadLoad:
         ws = float(w[self.shaft])
         r = self.radius
         dFdw[self.shaft, self.shaft] -= self.rho_air * self.cw_area * abs(ws) * r**3
-
-
-def overrides(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, float]] | None:
-    """A scenario's [vehicle] values as ``load_network`` overrides of the network's vehicle."""
-    return {"vehicle": fields} if fields else None
 
 
 def _build(spec: Checked, ctx: BuildContext) -> list[Element]:

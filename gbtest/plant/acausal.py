@@ -19,7 +19,7 @@ from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.simulate import Result, Simulator
-from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.parameters import Parameters
 from gbtest.plant.base import (
     OIL_TEMP_C,
     SETTLE_S,
@@ -49,13 +49,13 @@ class AcausalPlant(Plant):
         inputs: Mapping[str, Signal],
         source: str = "<inputs>",
         closed_loop: bool = False,
-        vehicle: Mapping[str, float] | None = None,
+        parameters: Parameters | None = None,
         oil_temp_c: float = OIL_TEMP_C,
         method: str = METHOD,
         rtol: float = RTOL,
         atol: float = ATOL,
     ) -> None:
-        super().__init__(circuit, inputs, source, closed_loop, vehicle, oil_temp_c)
+        super().__init__(circuit, inputs, source, closed_loop, parameters, oil_temp_c)
         self.h = 1e-3  # output interval in the closed loop
         if closed_loop:
             # Every input is set from outside as the run goes on.
@@ -68,7 +68,7 @@ class AcausalPlant(Plant):
         self.forces = {c.element: NormalForce(1.0) for c in self.circuit.cylinders}
         net_inputs: dict[str, Signal] = dict(self.signals)
         net_inputs.update({f"f/{k}": f for k, f in self.forces.items()})
-        self.net = load_network(self.circuit.mechanics, net_inputs, vehicle_overrides(vehicle))
+        self.net = load_network(self.circuit.mechanics, net_inputs, self.parameters)
         check_against(self.circuit, self.net)
         self._oil_setup()
         for name, force in self.forces.items():

@@ -56,6 +56,7 @@ from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import ROAD_FRICTION, RoadLoad
+from gbtest.parameters import Parameters
 from gbtest.plant.causal_pack import initial_modes
 from gbtest.plant.faults import (
     _FAULT_VALUES,
@@ -171,14 +172,14 @@ class Plant(ABC):
         inputs: Mapping[str, Signal],
         source: str = "<inputs>",
         closed_loop: bool = False,
-        vehicle: Mapping[str, float] | None = None,
+        parameters: Parameters | None = None,
         oil_temp_c: float = OIL_TEMP_C,
     ) -> None:
-        self.circuit: Circuit = load_circuit(circuit)
+        self.parameters = parameters or Parameters()  # what the scenario sets of the files
+        self.circuit: Circuit = load_circuit(circuit, self.parameters)
         self.source = source
         self.oil_temp_c = oil_temp_c  # °C at the start (a state where the circuit has [thermal])
         self.closed_loop = closed_loop
-        self.vehicle = dict(vehicle or {})  # overrides of the network's vehicle parameters
         known = plant_inputs(self.circuit)
         for name in inputs:
             if name not in known:

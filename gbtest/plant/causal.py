@@ -19,7 +19,7 @@ from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
-from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.parameters import Parameters
 from gbtest.plant.base import (
     OIL_TEMP_C,
     SETTLE_S,
@@ -68,15 +68,13 @@ class CausalPlant(Plant):
         inputs: Mapping[str, Signal],
         source: str = "<inputs>",
         closed_loop: bool = False,
-        vehicle: Mapping[str, float] | None = None,
+        parameters: Parameters | None = None,
         oil_temp_c: float = OIL_TEMP_C,
         step: float = STEP,
     ) -> None:
-        super().__init__(circuit, inputs, source, closed_loop, vehicle, oil_temp_c)
+        super().__init__(circuit, inputs, source, closed_loop, parameters, oil_temp_c)
         self.h = step
-        self.net = load_network(
-            self.circuit.mechanics, dict(self.signals), vehicle_overrides(vehicle)
-        )
+        self.net = load_network(self.circuit.mechanics, dict(self.signals), self.parameters)
         check_against(self.circuit, self.net)
         self._oil_setup()
         self.act = Actuation(self.circuit, self.signals)

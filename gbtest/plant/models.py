@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from gbtest.errors import InputError
+from gbtest.parameters import Parameters
 from gbtest.plant.acausal import AcausalPlant
 from gbtest.plant.base import OIL_TEMP_C, Plant
 from gbtest.plant.causal import CausalPlant
@@ -42,7 +43,7 @@ def make_plant(
     source: str = "<inputs>",
     *,
     closed_loop: bool = False,
-    vehicle: Mapping[str, float] | None = None,
+    parameters: Parameters | None = None,
     options: Mapping[str, float | str] | None = None,
     oil_temp_c: float = OIL_TEMP_C,
 ) -> Plant:
@@ -50,10 +51,10 @@ def make_plant(
 
     ``closed_loop``: made to ``advance`` with input values set from outside as the run goes
     on (the acausal reference then holds every input), instead of to ``run`` on the
-    signals. ``vehicle``: overrides of the network's vehicle parameters. ``oil_temp_c``: the
-    oil's temperature at the start, °C. ``options``: the
-    model's own (``option_defaults(model)``); an option of another model, or of none, is
-    refused with an InputError (one line) that names it and the model it belongs to."""
+    signals. ``parameters``: fields of the circuit and network files a scenario sets.
+    ``oil_temp_c``: the oil's temperature at the start, °C. ``options``: the model's own
+    (``option_defaults(model)``); an option of another model, or of none, is refused with an
+    InputError (one line) that names it and the model it belongs to."""
     cls = model_class(model, source)
     opts = dict(options or {})
     for name in opts:
@@ -65,4 +66,4 @@ def make_plant(
         else:
             why = f"unknown option; the {model} model takes {', '.join(cls.OPTIONS)}"
         raise InputError(source, f"plant.{name}", why)
-    return cls(circuit, inputs, source, closed_loop, vehicle, oil_temp_c, **opts)
+    return cls(circuit, inputs, source, closed_loop, parameters, oil_temp_c, **opts)

@@ -32,6 +32,7 @@ from gbtest.errors import InputError
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.faults.effects import Injection
 from gbtest.mechanics.initial import InitialState
+from gbtest.parameters import Parameters
 from gbtest.plant.base import Plant
 from gbtest.plant.models import make_plant
 from gbtest.run import realtime
@@ -66,7 +67,7 @@ class LoopOptions:
     seed: int = 0  # for the faults that draw random numbers
     oil_temp_c: float = 80.0  # °C: the plant's oil at the start (GBX_SENSORS reports the plant's)
     initial: InitialState | None = None  # a rolling start (None: at rest)
-    vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
+    parameters: Parameters = field(default_factory=Parameters)  # of the circuit and network
     plant: dict[str, float | str] = field(default_factory=dict)  # the model's own options
     rt: RtSettings = field(default_factory=RtSettings)  # a paced run's real-time settings
 
@@ -135,7 +136,7 @@ class ClosedLoop:
         plant_in = {k: v for k, v in inputs.items() if k != MANUAL_GEAR}
         # The reference advances between controller instants too, in lock-step only.
         self.plant: Plant = make_plant(
-            model, circuit, plant_in, source, closed_loop=True, vehicle=self.opts.vehicle,
+            model, circuit, plant_in, source, closed_loop=True, parameters=self.opts.parameters,
             options=self.opts.plant, oil_temp_c=self.opts.oil_temp_c,
         )  # fmt: skip
         # the gearbox's controller files, named by its circuit

@@ -16,7 +16,6 @@ from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import simulate
-from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.plant.base import mech_trace
 from gbtest.plant.models import make_plant, options_for
 from gbtest.run.closed_loop import ClosedLoop, ControllerSilent, LoopOptions
@@ -109,7 +108,7 @@ def mode_events(trace: Trace, net: Network) -> list[Event]:
 
 
 def _run_drivetrain(sc: Scenario) -> tuple[Trace, list[Event], Network, Stats]:
-    net = load_network(sc.network, sc.inputs, vehicle_overrides(sc.vehicle))
+    net = load_network(sc.network, sc.inputs, sc.parameters)
     res = simulate(net, sc.duration, dt_out=1e-3)
     trace: Trace = {"t": res.t}
     mech_trace(trace, net, res.w, res.a, res.modes, res.tau, res.constraint_torques)
@@ -132,9 +131,9 @@ def _run_open_loop(sc: Scenario, model: str, seed: int) -> tuple[Trace, Network,
     """The plant driven by the scenario's input signals through the I/O unit (its electrical
     faults force the actuator inputs); the plant makes the plant faults' switches."""
     inject = Injection(sc.faults, seed)
-    io = IoUnit(load_circuit(sc.network), inject)
+    io = IoUnit(load_circuit(sc.network, sc.parameters), inject)
     plant = make_plant(
-        model, sc.network, io.input_signals(sc.inputs), sc.file, vehicle=sc.vehicle,
+        model, sc.network, io.input_signals(sc.inputs), sc.file, parameters=sc.parameters,
         options=options_for(model, sc.plant), oil_temp_c=sc.oil_temp_c,
     )  # fmt: skip
     # those due at t = 0 act at once: while the hydraulics settle, as in the closed loop
@@ -177,7 +176,7 @@ def run_scenario(
         trace, events, net, stats = _run_drivetrain(sc)
     elif controller in ("virtual", "hardware"):
         opts = LoopOptions(
-            sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, dict(sc.vehicle),
+            sc.calibration, sc.faults, seed, sc.oil_temp_c, sc.initial, sc.parameters,
             options_for(model, sc.plant), rt=loop.rt,
         )  # fmt: skip
         bus = loop.bus
@@ -211,7 +210,7 @@ def run_scenario(
     shifts = [k.as_dict() for k in kpis]
     sags: list[Sag] = []
     if model != "drivetrain":
-        sags = load_effect(load_circuit(sc.network), trace, min_depth=0.0)
+        sags = load_effect(load_circuit(sc.network, sc.parameters), trace, min_depth=0.0)
         checks += load_effect_checks(sc.expect.load_effects, sags)
         sags = [s for s in sags if s.depth >= reported_depth()]
     verdict, failures = judged(sc, failures_of(checks))

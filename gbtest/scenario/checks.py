@@ -19,7 +19,6 @@ from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
-from gbtest.mechanics.vehicle import overrides as vehicle_overrides
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Errors, did_you_mean
 
@@ -29,6 +28,9 @@ def check_scenario(sc: Scenario) -> None:
     errs = Errors(sc.file)
     with errs.section():
         references(sc, errs)
+    if sc.parameters:
+        with errs.section():
+            parameters(sc)
     if sc.initial is not None:
         with errs.section():
             rolling(sc, sc.initial)
@@ -80,11 +82,23 @@ def references(sc: Scenario, errs: Errors) -> None:
                 errs.add(f"expect.shift[{i}].{end}", f"{g}: the gearbox has {', '.join(gears)}")
 
 
+def parameters(sc: Scenario) -> None:
+    """The fields ``[vehicle]`` and ``[parameters]`` set are fields of the scenario's files,
+    and their values what those fields take: the files are loaded with them."""
+    if sc.model == "drivetrain":
+        for o in sc.parameters.of("circuit"):
+            raise o.fail("the drivetrain model has no circuit: expected a network. path")
+        load_network(sc.network, None, sc.parameters)
+        return
+    circuit = load_circuit(sc.network, sc.parameters)
+    load_network(circuit.mechanics, None, sc.parameters)
+
+
 def rolling(sc: Scenario, state: InitialState) -> None:
     """A rolling start, checked against the drivetrain, the lever and the controller."""
     file = sc.file
-    circuit = load_circuit(sc.network)
-    net = load_network(circuit.mechanics, sc.inputs, vehicle_overrides(sc.vehicle))
+    circuit = load_circuit(sc.network, sc.parameters)
+    net = load_network(circuit.mechanics, sc.inputs, sc.parameters)
     gears = list(gearbox_of(net).gears)
     if state.gear not in gears:
         raise InputError(file, "initial.gear", f"expected one of {', '.join(gears)}")

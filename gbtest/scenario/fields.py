@@ -36,8 +36,8 @@ from gbtest.schema import (
 )
 
 # the tables of a scenario file, in the order they are read
-DOCUMENT = ("scenario", "inputs", "initial", "vehicle", "plant", "calibration", "fault",
-            "expect", "sweep")  # fmt: skip
+DOCUMENT = ("scenario", "inputs", "initial", "vehicle", "parameters", "plant", "calibration",
+            "fault", "expect", "sweep")  # fmt: skip
 
 HEAD = Table(
     {

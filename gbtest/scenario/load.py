@@ -28,6 +28,8 @@ from gbtest.hydraulics.actuation import SELECTOR_CODE
 from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.mechanics.initial import InitialState
 from gbtest.mechanics.loader import load_network
+from gbtest.parameters import parse as parse_parameters
+from gbtest.parameters import vehicle as vehicle_parameters
 from gbtest.paths import beside_or_reference, is_dir, is_file, reference_dir, shown
 from gbtest.plant.base import OUTPUT_S, input_range, plant_inputs
 from gbtest.scenario.checks import check_scenario
@@ -154,6 +156,10 @@ def _parse_doc(data: Doc, file: str) -> Scenario:
     inputs = _inputs(data.get("inputs", {}), model, network, circuit, controller, errs)
     vehicle_table = VEHICLE.read(data.get("vehicle", {}), "vehicle", errs) or {}
     vehicle = {k: v for k, v in vehicle_table.items() if v is not None}
+    parameters = vehicle_parameters(vehicle, file)
+    if "parameters" in data:
+        with errs.section():
+            parameters += parse_parameters(data["parameters"], file)
     oil_temp_c, initial = 80.0, None
     initial_table = INITIAL.read(data.get("initial", {}), "initial", errs)
     if initial_table is not None:
@@ -195,6 +201,7 @@ def _parse_doc(data: Doc, file: str) -> Scenario:
         oil_temp_c,
         initial=initial,
         vehicle=vehicle,
+        parameters=parameters,
     )
 
 

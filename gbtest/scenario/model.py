@@ -9,6 +9,7 @@ from pathlib import Path
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.mechanics.friction import MODE_NAMES
 from gbtest.mechanics.initial import InitialState
+from gbtest.parameters import Parameters
 from gbtest.plant.models import MODELS as PLANT_MODELS
 from gbtest.scenario.ids import run_id
 from gbtest.scenario.sweep import Swept
@@ -154,6 +155,8 @@ class Scenario:
     oil_temp_c: float = 80.0  # °C: the plant's oil at the start (its sensor reads the plant's)
     initial: InitialState | None = None  # a rolling start: speed and gear (None: at rest)
     vehicle: dict[str, float] = field(default_factory=dict)  # overrides of the network's
+    # the fields of the circuit and network files it sets: [vehicle] and [parameters]
+    parameters: Parameters = field(default_factory=Parameters)
     variant: dict[str, Swept] = field(default_factory=dict)  # swept values of this variant
     doc_sha256: str = ""  # of the scenario document as parsed (the variant's, for a sweep)
 

@@ -108,7 +108,8 @@ def write(result: ModelComparison, out: Path) -> list[Path]:
     files.append(out / "compare.json")
     plot = settings()["compare"]
     held, filling = plot["dip_cylinder"], plot["filling"]
-    circuit = load_circuit(result["scenario"].network)
+    sc = result["scenario"]
+    circuit = load_circuit(sc.network, sc.parameters)
     if not {held, filling} <= {c.name for c in circuit.cylinders}:
         return files
     ref = result["traces"][result["models"][0]]

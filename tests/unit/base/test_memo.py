@@ -14,6 +14,7 @@ from support import REFERENCE
 from gbtest import memo
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.loader import load_network
+from gbtest.parameters import vehicle as vehicle_parameters
 from gbtest.plant.causal_pack import pack
 
 
@@ -99,14 +100,14 @@ def test_each_load_is_a_copy_a_run_may_change(gearbox: Path) -> None:
 def test_each_kind_is_bounded(gearbox: Path) -> None:
     net_path = gearbox.parent.parent / "powertrain" / "e39_540i.toml"
     for i in range(memo.ENTRIES + 3):  # as many gearboxes: each mass another network
-        load_network(net_path, overrides={"vehicle": {"mass": 1500.0 + i}})
+        load_network(net_path, parameters=vehicle_parameters({"mass": 1500.0 + i}))
     assert len(memo.kinds()["network"]) == memo.ENTRIES
     # the newest is kept, the oldest dropped
     stats = memo.kinds()["network"].stats
     misses = stats.misses
-    load_network(net_path, overrides={"vehicle": {"mass": 1500.0 + memo.ENTRIES + 2}})
+    load_network(net_path, parameters=vehicle_parameters({"mass": 1500.0 + memo.ENTRIES + 2}))
     assert stats.misses == misses
-    load_network(net_path, overrides={"vehicle": {"mass": 1500.0}})
+    load_network(net_path, parameters=vehicle_parameters({"mass": 1500.0}))
     assert stats.misses == misses + 1
 
 

@@ -13,6 +13,7 @@ from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.simulate import Simulator
+from gbtest.parameters import vehicle as vehicle_parameters
 from gbtest.plant.base import start_modes
 from gbtest.schema import read_toml
 from gbtest.signals import Constant
@@ -81,7 +82,7 @@ def test_top_speed_is_held_at_the_speed_limit() -> None:
     for limit in (VEH["speed_limit_kmh"], 1000.0):
         inputs = {"pedal": Constant(1.0), "f/TCC": Constant(1.0)}
         inputs |= {f"f/{e}": Constant(1.0) for e in gb.gears[top].elements}
-        net = load_network(POWERTRAIN, inputs, {"vehicle": {"speed_limit_kmh": limit}})
+        net = load_network(POWERTRAIN, inputs, vehicle_parameters({"speed_limit_kmh": limit}))
         rs = rolling_start(net, InitialState(v_max - 1.0, top), lockup=True)
         sim = Simulator(net, method="BDF", rtol=1e-6, atol=1e-6, track_work=False)
         sim.y[: net.n], sim.y[net.n : 2 * net.n] = rs.w, rs.phi

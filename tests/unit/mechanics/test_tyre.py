@@ -16,6 +16,7 @@ from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.simulate import simulate
+from gbtest.parameters import vehicle as vehicle_parameters
 from gbtest.schema import read_toml
 from gbtest.signals import Constant, Step
 from gbtest.units import G
@@ -32,7 +33,7 @@ def _launch(road: float, **vehicle: float) -> tuple[Network, object]:
         "f/A": Constant(1.0),
         "road/friction": Constant(road),
     }
-    net = load_network(POWERTRAIN, inputs, {"vehicle": {**NO_TRACTION_CONTROL, **vehicle}})
+    net = load_network(POWERTRAIN, inputs, vehicle_parameters({**NO_TRACTION_CONTROL, **vehicle}))
     return net, simulate(net, 1.5, dt_out=1e-4)
 
 
@@ -104,7 +105,7 @@ def test_braking_unloads_the_driven_axle_and_grades_load_it() -> None:
 
 def test_without_load_transfer_a_tyre_is_a_plain_friction_element() -> None:
     """Limit case cg_height = 0: the capacity is peak·mu(0)·r·m·g·psi, both ways."""
-    net = load_network(POWERTRAIN, overrides={"vehicle": {"cg_height": 0.0}})
+    net = load_network(POWERTRAIN, parameters=vehicle_parameters({"cg_height": 0.0}))
     tyres = _tyres(net)
     plain = VEH["tyre_peak"] * VEH["tyre_mu"][0][1] * VEH["radius"] * VEH["mass"] * G
     for direction in (FORWARD, BACKWARD):
@@ -133,5 +134,5 @@ def test_a_rolling_start_rolls_the_driven_wheels_with_the_body() -> None:
 )
 def test_bad_tyre_data_is_refused_naming_the_field(fields: dict, field: str) -> None:
     with pytest.raises(InputError) as err:
-        load_network(POWERTRAIN, overrides={"vehicle": fields})
+        load_network(POWERTRAIN, parameters=vehicle_parameters(fields))
     assert f".{field}" in str(err.value) or field in str(err.value)
