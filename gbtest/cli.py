@@ -13,6 +13,7 @@ from typing import Annotated, TypeVar, cast
 import typer
 
 from gbtest import __version__
+from gbtest.bench.identify import bench_identify, print_identify
 from gbtest.bench.realtime import bench_realtime, print_realtime
 from gbtest.bench.runs import bench_loop, bench_plant
 from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
@@ -34,6 +35,7 @@ from gbtest.session.console import RunConsole, error_lines, results_table
 from gbtest.session.diff import diff_runs
 from gbtest.session.expression import parse
 from gbtest.session.folders import open_recordings, rebuild_report
+from gbtest.session.identify_run import IdentifyRequest, run_identification
 from gbtest.session.init_project import init_project
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
@@ -290,6 +292,14 @@ def run(
             "asc, mf4, both (blf and asc) or all; one bus on one channel, at absolute times.",
         ),
     ] = "both",
+    parameters: Annotated[
+        Path | None,
+        typer.Option(
+            "--parameters",
+            help="A file with a \\[parameters] table (gbtest identify's parameters.toml) that "
+            "every scenario takes over its own: plant parameters by path.",
+        ),
+    ] = None,
     trace_format: Annotated[
         str,
         typer.Option(
@@ -317,7 +327,7 @@ def run(
         paths, keyword, tuple(variant or ()), out, controller, bus, bitrate, config, realtime,
         jobs, cluster, workers, model, seed, against, p_tol, time_tol, resume, rerun, can_log,
         report_only, marker, last_failed, 1 if exitfirst and maxfail is None else maxfail,
-        trace_format, rerun_live, _rt_settings(rt_priority, cpu, rt_off),
+        trace_format, rerun_live, _rt_settings(rt_priority, cpu, rt_off), parameters,
     )  # fmt: skip
     planned = _guarded(lambda: suite.prepare(request))
     with RunConsole(live=False if planned.paced else None) as told:
@@ -565,6 +575,75 @@ def compare(
     typer.echo(f"{', '.join(f.name for f in done.files)} in {done.out}")
 
 
+@app.command()
+def identify(
+    recording: Annotated[Path, typer.Argument(help="Recording: a trace (.npz, .mf4).")],
+    scenario: Annotated[
+        Path, typer.Option("--scenario", help="Scenario of the plant and its starting state.")
+    ],
+    fit: Annotated[
+        str,
+        typer.Option(
+            "--fit", help="Parameter paths to fit, comma-separated (circuit.cylinder.E.stroke)."
+        ),
+    ],
+    signals: Annotated[
+        str | None,
+        typer.Option(
+            "--signals",
+            help="Recorded signals to fit against, comma-separated (default: the speeds and "
+            "the oil temperature of reference/identify.toml that the recording has).",
+        ),
+    ] = None,
+    starts: Annotated[int, typer.Option("--starts", min=1, help="Starting points.")] = 1,
+    jobs: Jobs = 1,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Draws the extra starts.")] = 0,
+    model: Annotated[str, typer.Option("--model", help="Plant model: causal or acausal.")] = (
+        "causal"
+    ),
+    validate: Annotated[
+        Path | None,
+        typer.Option("--validate", help="A second recording to check the fitted plant on."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output folder (default: reports/identify/RECORDING)."),
+    ] = None,
+) -> None:
+    r"""Fit plant parameters to a recording: the scenario's plant, driven by the recording's
+    own actuator commands and driver inputs, reproduces its recorded outputs.
+
+    Prints each estimate with its 95 % interval and says what the recording cannot tell
+    apart; writes identify.json, parameters.toml (a \[parameters] table for a scenario, a
+    sweep or gbtest run --parameters) and identify.html (recorded, nominal and fitted
+    signals, the residuals). Exit 2 for a path or signal the files or the recording do not
+    have.
+
+    Example: gbtest identify bench.npz --scenario scenarios/paper_n12.toml --fit
+    circuit.cylinder.E.stroke,network.brake.E.cgeo -j 2
+    """
+    req = IdentifyRequest(
+        recording, scenario, [p.strip() for p in fit.split(",") if p.strip()],
+        [s.strip() for s in signals.split(",") if s.strip()] if signals else None,
+        starts, jobs, seed, model, validate, out,
+    )  # fmt: skip
+    done = _guarded(lambda: run_identification(req, lambda line: typer.echo(f"  {line}")))
+    typer.echo(f"{'parameter':<34} {'nominal':>11} {'estimate':>11} {'95 %':>10}")
+    for u, e, ci in zip(done.fit.unknowns, done.fit.estimate, done.fit.interval, strict=True):
+        typer.echo(f"{u.path:<34} {u.nominal:>11.5g} {e:>11.5g} {'±' + format(ci, '.3g'):>10}")
+    for note in done.fit.notes:
+        typer.echo(f"note: {note}")
+    for s, (a, b) in done.fit.rms.items():
+        typer.echo(f"rms {s}: {a:.4g} nominal, {b:.4g} fitted")
+    val = done.summary.get("validation")
+    if isinstance(val, dict):
+        for s, v in val["rms"].items():
+            typer.echo(f"validation rms {s}: {v['nominal']:.4g} nominal, {v['fitted']:.4g} fitted")
+    typer.echo(
+        f"{done.fit.evaluations} plant runs; {', '.join(f.name for f in done.files)} in {done.out}"
+    )
+
+
 @reference_app.command("build")
 def reference_build(
     paths: Annotated[
@@ -701,6 +780,28 @@ def bench_loop_cmd(
 
     Example: gbtest bench loop"""
     _figures(_guarded(lambda: bench_loop(scenario, repeats)), as_json)
+
+
+@bench_app.command("identify")
+def bench_identify_cmd(
+    scenario: Annotated[
+        Path, typer.Option("--scenario", help="Open-loop scenario the recording is made of.")
+    ] = Path("scenarios/paper_n12.toml"),
+    jobs: Jobs = 2,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="The recording's noise.")] = 1,
+    as_json: AsJson = False,
+) -> None:
+    """Identification on a synthetic recording with a known truth (E's fill volume,
+    friction and seal leakage, EDS5's lag changed by 20-30 %; the car's signals with sensor
+    noise and CAN quantisation): plant runs per fit, wall time serially and with -j N, each
+    estimate's error beside its 95 % interval, and what the signals cannot tell.
+
+    Example: gbtest bench identify -j 2"""
+    res = _guarded(lambda: bench_identify(scenario, jobs, seed))
+    if as_json:
+        typer.echo(json.dumps(res, indent=2))
+    else:
+        print_identify(res)
 
 
 @bench_app.command("sweep")

@@ -126,6 +126,21 @@ def _flat(table: Mapping[str, object], prefix: str = "") -> Iterable[tuple[str, 
 Item = tuple[str, str | None, dict[str, object]]  # (type, name or None for a table, fields)
 
 
+def written(
+    o: Override, items: Sequence[Item], fields_of: Callable[[str], Mapping[str, Field] | None]
+) -> object:
+    """The value a file gives the field an override names (its default where the file
+    leaves it out): what the override replaces. The override must be valid for the file."""
+    for kind, name, spec in items:
+        if kind == o.kind and (o.name in (None, EVERY) or name == o.name):
+            if o.field in spec:
+                return spec[o.field]
+            fields = fields_of(kind)
+            known = fields.get(o.field) if fields is not None else None
+            return known.default if known is not None else None
+    return None
+
+
 def apply(
     overrides: Iterable[Override],
     items: Sequence[Item],

@@ -23,7 +23,7 @@ from gbtest.errors import InputError
 from gbtest.hydraulics.oil import Oil
 from gbtest.mechanics.network import Network
 from gbtest.memo import Memo, depends_on, memo
-from gbtest.parameters import Override, Parameters, apply
+from gbtest.parameters import Item, Override, Parameters, apply
 from gbtest.paths import beside_or_reference, is_file, shown
 from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 
@@ -716,10 +716,15 @@ def _load(path: Path, file: str, params: tuple[Override, ...] = ()) -> Circuit:
     return circuit
 
 
-def _with(data: Doc, params: tuple[Override, ...], file: str) -> Doc:
-    """The file's tables with the scenario's overrides in: its single tables ([oil],
-    [thermal]) and each component of its arrays of tables."""
-    tables: list[tuple[str, str | None, dict[str, object]]] = []
+def circuit_fields(kind: str) -> dict[str, Field] | None:
+    """The fields of a component type or single table of a circuit file (None: no such)."""
+    return _FIELDS.get(kind)
+
+
+def circuit_tables(data: Doc) -> list[Item]:
+    """What a scenario's parameters may set in a circuit file's document: its single tables
+    ([oil], [thermal]) and each component of its arrays of tables, as they are written."""
+    tables: list[Item] = []
     for kind in ("oil", "thermal"):
         table = data.get(kind)
         if isinstance(table, dict):
@@ -728,7 +733,12 @@ def _with(data: Doc, params: tuple[Override, ...], file: str) -> Doc:
         arr = data.get(kind, [])
         if isinstance(arr, list) and all(isinstance(c, dict) for c in arr):
             tables += [(kind, str(c.get("name", "")), c) for c in arr if isinstance(c, dict)]
-    done = apply(params, tables, _FIELDS.get, f"the circuit {file}")
+    return tables
+
+
+def _with(data: Doc, params: tuple[Override, ...], file: str) -> Doc:
+    """The file's document with the scenario's overrides in."""
+    done = apply(params, circuit_tables(data), circuit_fields, f"the circuit {file}")
     out = dict(data)
     for kind, _, spec in done:
         if kind in ("oil", "thermal"):

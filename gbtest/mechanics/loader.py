@@ -26,7 +26,7 @@ from gbtest.mechanics.network import Constraint, Load, Network, Shaft
 from gbtest.mechanics.registry import ELEMENT_TYPES, HOUSING_NAME, BuildContext, ElementType
 from gbtest.mechanics.vehicle import RoadLoad
 from gbtest.memo import Memo, depends_on, memo
-from gbtest.parameters import Parameters, apply
+from gbtest.parameters import Item, Parameters, apply
 from gbtest.paths import is_file, shown
 from gbtest.schema import Checked, Doc, Field, check_fields, fail, label_of, read_toml
 from gbtest.signals import InputRef, Signal
@@ -73,9 +73,18 @@ def _collect(path: Path, origin: str | None, seen: set[Path]) -> list[tuple[str,
     return out
 
 
-def _fields_of(type_name: str) -> Mapping[str, Field] | None:
+def network_fields(type_name: str) -> Mapping[str, Field] | None:
+    """The fields of an element type of a network file (None: no such type)."""
     etype = ELEMENT_TYPES.get(type_name)
     return etype.fields if etype is not None else None
+
+
+def network_tables(items: list[tuple[str, str, Doc, int]] | Path) -> list[Item]:
+    """What a scenario's parameters may set in a network: each element of the file and of
+    the files it includes, as they are written (``items``: as ``_collect`` found them, or the
+    network file to collect them from)."""
+    found = _collect(items, None, set()) if isinstance(items, Path) else items
+    return [(t, str(sp.get("name", "")), sp) for _, t, sp, _ in found]
 
 
 def _gearbox_meta(path: Path) -> tuple[str, object] | None:
@@ -121,8 +130,8 @@ def _load(path: Path, top: str, params: Parameters) -> Network:
     """The network file loaded and checked, its inputs unbound."""
     items = _collect(path, None, set())
     if params.of("network"):
-        tables = [(t, str(sp.get("name", "")), sp) for _, t, sp, _ in items]
-        set_ = apply(params.of("network"), tables, _fields_of, f"the network {top}")
+        tables = network_tables(items)
+        set_ = apply(params.of("network"), tables, network_fields, f"the network {top}")
         items = [(f, t, new, i) for (f, t, _, i), (_, _, new) in zip(items, set_, strict=True)]
     meta_raw = read_toml(path.resolve(), None).get("network", {})
     specs: list[tuple[str, str, Checked, ElementType]] = []

@@ -14,6 +14,9 @@ import hashlib
 import json
 import math
 import tomllib
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, cast
 
@@ -58,19 +61,50 @@ from gbtest.scenario.model import (
     manual_gate,
 )
 from gbtest.scenario.sweep import expand, variant_label
-from gbtest.schema import Checked, Doc, Errors, SignalSpec, check_keys, did_you_mean
+from gbtest.schema import Checked, Doc, Errors, SignalSpec, check_keys, did_you_mean, read_toml
 from gbtest.signals import Constant, InputRef, Signal, Table
 from gbtest.units import BAR
 
+# a run's --parameters: a [parameters] table every scenario document read takes over its own
+_OVERLAY: ContextVar[Doc | None] = ContextVar("gbtest_parameters_overlay", default=None)
+
+
+def read_parameter_file(path: Path) -> Doc:
+    """A parameter file's [parameters] table (what ``gbtest identify`` writes): the shape of
+    its paths checked here, what they name where each scenario loads its files."""
+    file = str(shown(path))
+    data = read_toml(path, None)
+    table = data.get("parameters")
+    if not isinstance(table, dict) or set(data) - {"parameters"}:
+        raise InputError(file, "", 'expected a file with one [parameters] table of "path" = value')
+    parse_parameters(table, file)
+    return table
+
+
+@contextmanager
+def parameters_from(table: Doc | None) -> Iterator[None]:
+    """Every scenario file read inside takes ``table``'s parameters over its own."""
+    token = _OVERLAY.set(table)
+    try:
+        yield
+    finally:
+        _OVERLAY.reset(token)
+
 
 def read_scenario_file(path: Path) -> tuple[str, Doc]:
-    """The file as it is shown in messages, and its TOML document."""
+    """The file as it is shown in messages, and its TOML document (with a run's
+    ``--parameters`` in, ``parameters_from``)."""
     file = str(shown(path))
     if is_dir(path):
         raise InputError(file, "", "is a folder, expected a scenario file")
     try:
         with path.open("rb") as f:
-            return file, tomllib.load(f)
+            data = tomllib.load(f)
+            extra = _OVERLAY.get()
+            if extra and "matrix" not in data:  # a sweep file's scenarios take them instead
+                own = data.get("parameters", {})
+                data["parameters"] = {**own, **extra} if isinstance(own, dict) else own
+            return file, data
     except FileNotFoundError:
         raise InputError(file, "", "no such scenario file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

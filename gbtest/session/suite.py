@@ -30,6 +30,7 @@ from gbtest.report.summary import SummaryWriter, new_run_dir, read_earlier
 from gbtest.run import realtime
 from gbtest.run.realtime import RtSettings
 from gbtest.run.runner import LoopChoice
+from gbtest.scenario.load import parameters_from, read_parameter_file
 from gbtest.scenario.model import Scenario
 from gbtest.schema import Entry, Json
 from gbtest.session import resume, viewer
@@ -76,6 +77,7 @@ class RunRequest:
     trace_format: str = "both"  # npz | mf4 | both
     rerun_live: str | None = None  # auto | viewer | web | the address of a viewer open
     rt: RtSettings | None = None  # a paced run's real-time settings (None: the defaults)
+    parameters: Path | None = None  # --parameters: a [parameters] file over every scenario's
 
 
 # What execute tells as it goes.
@@ -244,7 +246,9 @@ def prepare(req: RunRequest) -> Suite:
     options = RunOptions(choice, req.model, None, against, req.rerun or req.rerun_live is not None,
                          can_log=CAN_LOG_FORMATS[req.can_log],
                          trace_format=TRACE_FORMATS[req.trace_format])  # fmt: skip
-    loaded = load_files(files, req.model)
+    overlay = read_parameter_file(req.parameters) if req.parameters is not None else None
+    with parameters_from(overlay):
+        loaded = load_files(files, req.model)
     seeded = next((v for v in loaded.variants if "seed" in v.scenario.variant), None)
     if req.seed is not None and seeded is not None:
         raise GbtestError(f"--seed: the sweep {seeded.sweep} has a seed axis of its own "

@@ -14,8 +14,8 @@ from support import ROOT
 
 PACKAGE = ROOT / "gbtest"
 # From the top of the map down: a package may import any package after it, none before.
-LAYERS = ("cli", "bench", "session", "report", "run", "scoring", "scenario", "egs", "can",
-          "faults", "plant", "hydraulics", "mechanics", "base")  # fmt: skip
+LAYERS = ("cli", "bench", "session", "identify", "report", "run", "scoring", "scenario", "egs",
+          "can", "faults", "plant", "hydraulics", "mechanics", "base")  # fmt: skip
 OPTIONAL_EXTRAS = ("rerun", "dask", "distributed")  # imported where used, so gbtest runs without
 
 

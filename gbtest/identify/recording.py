@@ -1,0 +1,102 @@
+"""A bench or vehicle recording as identification reads it: the instants, the signals it has
+under gbtest's names, and the inputs that drove the gearbox, to drive the plant with again.
+
+A recording is a trace in gbtest's formats (NPZ or MF4: a run's signals by their names,
+the actuator commands and the driver's inputs among them), as a bench's logger writes it
+with gbtest's channel names. Only what the recording has is there: a recording of a car has
+no clutch pressures, and identification then cannot use them. CAN logs (BLF, ASC) are not
+read yet: their frames carry the signals at the controller's 10 ms cycle, and the instant
+the plant's t = 0 falls on is not in the log.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gbtest.errors import InputError
+from gbtest.paths import is_file, shown
+from gbtest.signals import Signal, Table
+from gbtest.trace import Trace, load_trace
+
+TRACE_SUFFIXES = (".npz", ".mf4")
+DRIVER_PREFIX = "in/"  # a trace records the driver's inputs as in/pedal, in/selector, ...
+
+
+@dataclass
+class Recording:
+    """Signals sampled at the instants ``t`` (s), by gbtest's names and in SI units."""
+
+    file: str  # as messages show it
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+
+    def has(self, name: str) -> bool:
+        return name in self.signals
+
+    def window(self, t0: float, t1: float) -> Recording:
+        """The part from t0 to t1 (s), both included."""
+        keep = (self.t >= t0 - 1e-12) & (self.t <= t1 + 1e-12)
+        return Recording(self.file, self.t[keep], {k: v[keep] for k, v in self.signals.items()})
+
+
+def load_recording(path: Path) -> Recording:
+    """The recording at ``path``, by its suffix."""
+    file = str(shown(path))
+    if not is_file(path):
+        raise InputError(file, "", "no such recording")
+    suffix = path.suffix.lower()
+    if suffix in TRACE_SUFFIXES:
+        try:
+            trace = load_trace(path)
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(
+                file, "", f"not a readable {suffix[1:].upper()} trace: {exc}"
+            ) from None
+        return from_trace(trace, file)
+    raise InputError(
+        file,
+        "",
+        "expected a recording in gbtest's trace formats (.npz, .mf4); CAN logs "
+        "(.blf, .asc) are not read yet",
+    )
+
+
+def from_trace(trace: Trace, file: str) -> Recording:
+    if "t" not in trace or len(trace["t"]) < 2:
+        raise InputError(file, "t", "expected a trace with its instants 't' (two or more)")
+    t = np.asarray(trace["t"], dtype=float)
+    return Recording(file, t, {k: np.asarray(v, dtype=float) for k, v in trace.items() if k != "t"})
+
+
+def replayed_inputs(rec: Recording, names: set[str], step_s: float) -> dict[str, Signal]:
+    """The plant inputs among ``names`` that the recording has, as signals that reproduce
+    them: a trace's row at t holds what the plant was given over the step before it (the
+    causal plant samples its inputs where a step starts), so each value goes back to the
+    instant one step earlier, and is held (sample and hold, no interpolation between two
+    commands)."""
+    out: dict[str, Signal] = {}
+    # on the plant's own grid, computed as it computes its instants (h·k): a time a rounding
+    # off would sample the step before
+    starts = step_s * (np.round(rec.t / step_s) - 1.0)
+    for name in sorted(names):
+        key = name if rec.has(name) else DRIVER_PREFIX + name
+        if not rec.has(key):
+            continue
+        out[name] = held(starts, rec.signals[key])
+    return out
+
+
+def held(t: np.ndarray, v: np.ndarray) -> Table:
+    """A table that holds each value from its instant to the next, with points only where the
+    value changes."""
+    change = np.flatnonzero(np.diff(v) != 0.0) + 1
+    times, values = [float(t[0])], [float(v[0])]
+    for i in change:
+        times += [float(t[i]), float(t[i])]
+        values += [float(v[i - 1]), float(v[i])]
+    times.append(float(t[-1]))
+    values.append(float(v[-1]))
+    return Table(times, values)

@@ -1,0 +1,75 @@
+"""``gbtest identify``: a scenario's plant fitted to a recording, checked on a second one."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gbtest.errors import InputError
+from gbtest.identify.fit import Fit, Problem, default_signals, identify, rms_of, unknowns
+from gbtest.identify.recording import load_recording
+from gbtest.identify.report import Validation, as_json, write
+from gbtest.scenario.load import load_scenario
+from gbtest.schema import Json
+
+DEFAULT_OUT = Path("reports") / "identify"
+
+
+@dataclass
+class Identified:
+    fit: Fit
+    summary: Json
+    files: list[Path]
+    out: Path
+
+
+@dataclass
+class IdentifyRequest:
+    recording: Path
+    scenario: Path
+    fit: list[str]
+    signals: list[str] | None = None  # None: those of reference/identify.toml it has
+    starts: int = 1
+    jobs: int = 1
+    seed: int = 0
+    model: str = "causal"
+    validate: Path | None = None
+    out: Path | None = None
+
+
+def run_identification(
+    req: IdentifyRequest, progress: Callable[[str], None] | None = None
+) -> Identified:
+    """Fit, validate where asked, and write identify.json, parameters.toml and
+    identify.html into the output folder."""
+    if not req.fit:
+        raise InputError("", "--fit", "expected one or more parameter paths, comma-separated")
+    if req.model not in ("causal", "acausal"):
+        raise InputError("", "--model", f"expected causal or acausal, got {req.model!r}")
+    sc = load_scenario(req.scenario)
+    rec = load_recording(req.recording)
+    us = unknowns(sc, req.fit)
+    signals = req.signals or [s for s in default_signals() if rec.has(s)]
+    if not signals:
+        raise InputError(
+            rec.file, "", f"has none of the signals to fit: {', '.join(default_signals())}"
+        )
+    problem = Problem(sc, rec, us, signals, req.model)
+    t0 = time.perf_counter()
+    fit = identify(problem, req.starts, req.jobs, req.seed, progress)
+    wall = time.perf_counter() - t0
+    validation = None
+    if req.validate is not None:
+        other = Problem(sc, load_recording(req.validate), us, signals, req.model)
+        r_nom = other.residuals(np.ones(len(us)))
+        r_fit = other.residuals(fit.estimate / problem.theta0)
+        validation = Validation(other.recording.file, rms_of(other, r_nom, r_fit))
+    summary = as_json(fit, problem, wall, validation)
+    out = req.out or DEFAULT_OUT / req.recording.stem
+    nominal = problem.simulate(problem.theta0)
+    fitted = problem.simulate(fit.estimate)
+    return Identified(fit, summary, write(out, fit, problem, summary, nominal, fitted), out)

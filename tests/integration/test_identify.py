@@ -1,0 +1,155 @@
+"""``gbtest identify`` on synthetic recordings with a known truth: the plant recorded with
+parameters changed by 20-30 % from the files', only the car's signals kept, with sensor noise
+and the CAN signals' quantisation; the fit must find the truth within the intervals it
+reports, and say what the signals cannot tell."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gbtest.identify.synthetic import synthetic_recording
+from gbtest.scenario.load import load_scenario
+from gbtest.trace import load_trace, save_trace
+from tests.support import ROOT
+
+PAPER = ROOT / "scenarios" / "paper_n12.toml"
+# the files' values: stroke 2.0 mm, cgeo 0.64 (the torque per normal force and friction
+# coefficient: what the speeds see of the friction), EDS lag 8 ms, seal leakage 2e-12
+TRUTH = {
+    "circuit.cylinder.E.stroke": 2.4e-3,  # +20 %: the fill volume
+    "network.brake.E.cgeo": 0.512,  # -20 %
+    "circuit.eds.EDS5.tau": 0.010,  # +25 %
+    "circuit.cylinder.E.leakage": 2.6e-12,  # +30 %
+}
+
+
+def _recording(path: Path, seed: int) -> Path:
+    return save_trace(path, synthetic_recording(load_scenario(PAPER), TRUTH, seed))
+
+
+def _identify(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "gbtest", "identify", *args],
+        capture_output=True, text=True, cwd=cwd, timeout=600,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    tmp = tmp_path_factory.mktemp("identify")
+    rec, other = _recording(tmp / "bench.npz", 1), _recording(tmp / "second.npz", 7)
+    out = tmp / "out"
+    done = _identify(
+        str(rec), "--scenario", str(PAPER), "--fit", ",".join(TRUTH), "-j", "2",
+        "--validate", str(other), "--out", str(out), cwd=tmp,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return out, json.loads((out / "identify.json").read_text())
+
+
+def test_the_truth_lies_within_the_reported_intervals(identified: tuple[Path, dict]) -> None:
+    _, res = identified
+    for row in res["estimates"]:
+        truth = TRUTH[row["path"]]
+        assert abs(row["estimate"] - truth) <= row["interval_95"], row
+
+
+def test_the_intervals_of_what_the_speeds_see_are_tight(identified: tuple[Path, dict]) -> None:
+    """The fill volume sets when the turbine speed starts to fall, the friction how fast it
+    falls: both to about 1 % (95 %) from a 5 s recording."""
+    _, res = identified
+    rel = {r["path"]: r["interval_95"] / abs(r["estimate"]) for r in res["estimates"]}
+    assert rel["circuit.cylinder.E.stroke"] < 0.01, rel
+    assert rel["network.brake.E.cgeo"] < 0.05, rel
+
+
+def test_what_the_signals_cannot_tell_is_said(identified: tuple[Path, dict]) -> None:
+    """The seal leakage of E moves nothing the car measures over a 0.2 s fill (about 0.1 % of
+    the fill flow): it must come out as not determined, not as a false precision."""
+    _, res = identified
+    notes = " ".join(res["notes"])
+    assert "circuit.cylinder.E.leakage is not determined" in notes
+    leak = next(r for r in res["estimates"] if r["path"] == "circuit.cylinder.E.leakage")
+    assert leak["interval_95"] > 0.5 * leak["estimate"]
+
+
+def test_the_fitted_plant_holds_on_a_recording_it_did_not_see(
+    identified: tuple[Path, dict],
+) -> None:
+    _, res = identified
+    for s in ("w/turbine", "w/OUT", "w/engine"):
+        v = res["validation"]["rms"][s]
+        # down to the sensor noise (0.05 rad/s) from several times it
+        assert v["fitted"] < 0.06 < v["nominal"], (s, v)
+
+
+def test_the_parameter_file_is_an_override_a_scenario_takes(
+    identified: tuple[Path, dict], tmp_path: Path
+) -> None:
+    out, _ = identified
+    table = tomllib.loads((out / "parameters.toml").read_text())["parameters"]
+    assert set(table) == set(TRUTH)
+    assert "<svg" in (out / "identify.html").read_text()
+    text = PAPER.read_text(encoding="utf-8").replace(
+        'circuit = "hydraulics/zf5hp24.toml"',
+        f'circuit = "{(ROOT / "reference" / "hydraulics" / "zf5hp24.toml").as_posix()}"',
+    )
+    scenario = tmp_path / "fitted.toml"
+    scenario.write_text(text + "\n" + (out / "parameters.toml").read_text(), encoding="utf-8")
+    sc = load_scenario(scenario)
+    assert sc.parameters.as_dict() == table
+
+
+def test_a_path_or_signal_it_cannot_use_is_one_line(tmp_path: Path) -> None:
+    rec = tmp_path / "r.npz"
+    save_trace(rec, {"t": np.arange(1, 11) * 1e-3, "w/turbine": np.zeros(10)})
+    bad = _identify(str(rec), "--scenario", str(PAPER), "--fit", "circuit.cylinder.E.strok",
+                    cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2
+    assert "did you mean stroke?" in bad.stderr and "Traceback" not in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
+    bad = _identify(str(rec), "--scenario", str(PAPER), "--fit", "circuit.cylinder.E.stroke",
+                    "--signals", "p/E", cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and "no such signal" in bad.stderr, bad.stderr
+    bad = _identify(str(tmp_path / "none.blf"), "--scenario", str(PAPER), "--fit",
+                    "circuit.cylinder.E.stroke", cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and "no such recording" in bad.stderr, bad.stderr
+
+
+def test_gbtest_run_takes_the_parameter_file_over_every_scenario(
+    identified: tuple[Path, dict], tmp_path: Path
+) -> None:
+    out, res = identified
+    stroke = next(r["estimate"] for r in res["estimates"] if "stroke" in r["path"])
+    runs = {}
+    for name, extra in (
+        ("nominal", []),
+        ("fitted", ["--parameters", str(out / "parameters.toml")]),
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "gbtest", "run", str(PAPER), "--out", str(tmp_path / name),
+             *extra],
+            capture_output=True, text=True, cwd=tmp_path, timeout=300,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        runs[name] = load_trace(tmp_path / name / "traces" / "paper_n12.npz")
+    t = runs["nominal"]["t"]
+    # E's piston reaches the pack later, at the fitted stroke
+    x_nominal, x_fitted = runs["nominal"]["x/E"], runs["fitted"]["x/E"]
+    reach = [float(t[np.flatnonzero((t > 3.0) & (x >= s))[0]]) for x, s in
+             ((x_nominal, 2.0e-3), (x_fitted, stroke))]  # fmt: skip
+    assert reach[1] > reach[0] + 0.02, reach
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[parameters]\n"circuit.cylinder.E.strok" = 1.0\n')
+    done = subprocess.run(
+        [sys.executable, "-m", "gbtest", "run", str(PAPER), "--parameters", str(bad), "--out",
+         str(tmp_path / "bad")], capture_output=True, text=True, cwd=tmp_path, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 2 and "did you mean stroke?" in done.stdout + done.stderr
