@@ -6,6 +6,7 @@ and prints what it returns or tells; the work and the decisions are made there."
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, TypeVar, cast
@@ -19,7 +20,7 @@ from gbtest.bench.runs import bench_loop, bench_plant
 from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
 from gbtest.bench.sweep import bench_sweep
 from gbtest.bench.vehicle import bench_vehicle, print_table
-from gbtest.errors import GbtestError
+from gbtest.errors import GbtestError, InputError
 from gbtest.faults.catalogue import catalogue
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.loader import load_network
@@ -40,6 +41,8 @@ from gbtest.session.init_project import init_project
 from gbtest.session.node import open_node
 from gbtest.session.options import one_of
 from gbtest.session.selection import marked, matches, scenario_files, survey
+from gbtest.session.tune import TuneRequest
+from gbtest.session.tune import tune as run_tune
 from gbtest.session.viewer import WEB_PORT
 from gbtest.units import RPM
 
@@ -642,6 +645,84 @@ def identify(
     typer.echo(
         f"{done.fit.evaluations} plant runs; {', '.join(f.name for f in done.files)} in {done.out}"
     )
+
+
+@app.command()
+def tune(
+    target: Annotated[Path, typer.Argument(help="Sweep file or scenario: the conditions.")],
+    param: Annotated[
+        str,
+        typer.Option(
+            "--param",
+            help="Fields to tune, comma-separated, as a sweep names them "
+            "(calibration.fill.E.fast_s).",
+        ),
+    ],
+    objective: Annotated[
+        str, typer.Option("--objective", help="Shift KPI to minimise, its worst over all.")
+    ] = "peak_jerk",
+    shift: Annotated[
+        str | None, typer.Option("--shift", help="The shifts judged, FROM-TO (default: all).")
+    ] = None,
+    bounds: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--bounds", help="PATH=LO:HI for a tuned field (default: start/4 .. start*4)."
+        ),
+    ] = None,
+    grid: Annotated[int, typer.Option("--grid", min=2, help="Scan points per field.")] = 7,
+    jobs: Jobs = 1,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default: reports/tune/TARGET).")
+    ] = None,
+) -> None:
+    """Tune EGS application parameters against a shift-quality objective over conditions.
+
+    Every candidate runs every condition (the variants of a sweep: oil temperatures, loads,
+    pedals); the objective is the worst judged shift's KPI, and the limits of reference/
+    scoring.toml for each shift's type and the conditions' own expectations are
+    constraints. Prints the start, the optimum and what each condition gained, and the
+    trade-off curve of the scan; writes tune.json and optimum.toml (the fields it set, as a
+    scenario writes them).
+
+    Example: gbtest tune sweeps/tune_fig15_e_fill.toml --param calibration.fill.E.fast_s
+    --shift 1-2 --bounds calibration.fill.E.fast_s=0.02:0.14 -j 2
+    """
+    paths = [p.strip() for p in param.split(",") if p.strip()]
+    req = TuneRequest(target, paths, objective, shift, _guarded(lambda: _bounds(bounds or [])),
+                      grid, jobs, out)  # fmt: skip
+    done = _guarded(lambda: run_tune(req, lambda line: typer.echo(f"  {line}")))
+    typer.echo(f"{'condition':<44} {'start':>9} {'optimum':>9}  {objective}; slip s; peak bar")
+    for a, b in zip(done.start.judged, done.best.judged, strict=True):
+        typer.echo(f"{a.condition:<44} {_num(a.objective):>9} {_num(b.objective):>9}  "
+                   f"{_num(a.slip_s)} -> {_num(b.slip_s)}; "
+                   f"{_num(a.oncoming_peak_bar)} -> {_num(b.oncoming_peak_bar)}")  # fmt: skip
+        for v in b.violations:
+            typer.echo(f"  still: {v}")
+    typer.echo("trade-off (scan): " + "; ".join(
+        f"{', '.join(f'{x:.4g}' for x in c.x)} -> {_num(c.objective)}"
+        f"{'' if c.feasible else ' (infeasible)'}" for c in done.scanned))  # fmt: skip
+    best = ", ".join(f"{p} = {x:.4g}" for p, x in zip(done.params, done.best.x, strict=True))
+    verdict = "feasible" if done.best.feasible else "infeasible"
+    files = ", ".join(f.name for f in done.files)
+    typer.echo(f"optimum: {best} ({verdict}); {done.evaluations} runs; {files} in {done.out}")
+    _exit(0 if done.best.feasible else 1)
+
+
+def _num(v: float | None) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{v:.3g}"
+
+
+def _bounds(specs: list[str]) -> dict[str, tuple[float, float]]:
+    out = {}
+    for spec in specs:
+        path, _, span = spec.partition("=")
+        lo, _, hi = span.partition(":")
+        try:
+            out[path.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise InputError("", "--bounds", f"expected PATH=LO:HI, got {spec!r}") from None
+    return out
 
 
 @reference_app.command("build")
