@@ -612,6 +612,14 @@ def identify(
         Path | None,
         typer.Option("--out", help="Output folder (default: reports/identify/RECORDING)."),
     ] = None,
+    check_model: Annotated[
+        str,
+        typer.Option(
+            "--check-model",
+            help="Run the fitted values on this model too and print its RMS error: acausal "
+            "(the reference, default), causal, or none.",
+        ),
+    ] = "acausal",
 ) -> None:
     r"""Fit plant parameters to a recording: the scenario's plant, driven by the recording's
     own actuator commands and driver inputs, reproduces its recorded outputs.
@@ -628,7 +636,7 @@ def identify(
     req = IdentifyRequest(
         recording, scenario, [p.strip() for p in fit.split(",") if p.strip()],
         [s.strip() for s in signals.split(",") if s.strip()] if signals else None,
-        starts, jobs, seed, model, validate, out,
+        starts, jobs, seed, model, validate, out, None if check_model == "none" else check_model,
     )  # fmt: skip
     done = _guarded(lambda: run_identification(req, lambda line: typer.echo(f"  {line}")))
     typer.echo(f"{'parameter':<34} {'nominal':>11} {'estimate':>11} {'95 %':>10}")
@@ -638,6 +646,11 @@ def identify(
         typer.echo(f"note: {note}")
     for s, (a, b) in done.fit.rms.items():
         typer.echo(f"rms {s}: {a:.4g} nominal, {b:.4g} fitted")
+    check = done.summary.get("reference_check")
+    if isinstance(check, dict):
+        for s, v in check["rms"].items():
+            typer.echo(f"rms {s} on the {check['model']} model: {v['nominal']:.4g} nominal, "
+                       f"{v['fitted']:.4g} fitted")  # fmt: skip
     val = done.summary.get("validation")
     if isinstance(val, dict):
         for s, v in val["rms"].items():

@@ -141,7 +141,7 @@ class Problem:
         self.duration = float(round(t[-1] / STEP_S) * STEP_S)
         self.theta0 = np.array([u.nominal for u in self.unknowns])
         names = plant_inputs(load_circuit(self.scenario.network))
-        self.inputs = replayed_inputs(self.recording, names, STEP_S)
+        self.inputs = replayed_inputs(self.recording, names, STEP_S, self.model != "acausal")
         # Each sample's uncertainty: the signal's own, and the plant's time resolution (an
         # element engages on the step's grid: an instant is known to ±h/2, uniform) times
         # how fast the signal moves there (the effective-variance method)

@@ -71,12 +71,16 @@ def from_trace(trace: Trace, file: str) -> Recording:
     return Recording(file, t, {k: np.asarray(v, dtype=float) for k, v in trace.items() if k != "t"})
 
 
-def replayed_inputs(rec: Recording, names: set[str], step_s: float) -> dict[str, Signal]:
+def replayed_inputs(
+    rec: Recording, names: set[str], step_s: float, hold: bool = True
+) -> dict[str, Signal]:
     """The plant inputs among ``names`` that the recording has, as signals that reproduce
     them: a trace's row at t holds what the plant was given over the step before it (the
     causal plant samples its inputs where a step starts), so each value goes back to the
     instant one step earlier, and is held (sample and hold, no interpolation between two
-    commands)."""
+    commands). ``hold`` False, for the acausal reference (every corner of an input is a time
+    event of its solver): a line through the middles of those steps, with a point only where
+    its slope changes, so that a ramp sampled every step is one segment."""
     out: dict[str, Signal] = {}
     # on the plant's own grid, computed as it computes its instants (h·k): a time a rounding
     # off would sample the step before
@@ -85,8 +89,17 @@ def replayed_inputs(rec: Recording, names: set[str], step_s: float) -> dict[str,
         key = name if rec.has(name) else DRIVER_PREFIX + name
         if not rec.has(key):
             continue
-        out[name] = held(starts, rec.signals[key])
+        v = rec.signals[key]
+        out[name] = held(starts, v) if hold else corners(starts + 0.5 * step_s, v)
     return out
+
+
+def corners(t: np.ndarray, v: np.ndarray) -> Table:
+    """Linear interpolation through (t, v), with only the points where the slope changes."""
+    slope = np.diff(v) / np.diff(t)
+    bend = np.flatnonzero(~np.isclose(np.diff(slope), 0.0, rtol=1e-9, atol=1e-12)) + 1
+    keep = np.unique(np.concatenate(([0], bend, [len(t) - 1])))
+    return Table([float(x) for x in t[keep]], [float(x) for x in v[keep]])
 
 
 def held(t: np.ndarray, v: np.ndarray) -> Table:

@@ -39,6 +39,7 @@ class IdentifyRequest:
     model: str = "causal"
     validate: Path | None = None
     out: Path | None = None
+    check: str | None = "acausal"  # the model the fit is checked on (None: none)
 
 
 def run_identification(
@@ -48,8 +49,9 @@ def run_identification(
     identify.html into the output folder."""
     if not req.fit:
         raise InputError("", "--fit", "expected one or more parameter paths, comma-separated")
-    if req.model not in ("causal", "acausal"):
-        raise InputError("", "--model", f"expected causal or acausal, got {req.model!r}")
+    for option, value in (("--model", req.model), ("--check-model", req.check or "acausal")):
+        if value not in ("causal", "acausal"):
+            raise InputError("", option, f"expected causal or acausal, got {value!r}")
     sc = load_scenario(req.scenario)
     rec = load_recording(req.recording)
     us = unknowns(sc, req.fit)
@@ -69,6 +71,16 @@ def run_identification(
         r_fit = other.residuals(fit.estimate / problem.theta0)
         validation = Validation(other.recording.file, rms_of(other, r_nom, r_fit))
     summary = as_json(fit, problem, wall, validation)
+    if req.check is not None and req.check != req.model:
+        # the fitted values on the other formulation: a fit that holds only on the model it
+        # was made with describes that model, not the gearbox
+        other = Problem(sc, rec, us, signals, req.check)
+        r_nom, r_fit = (
+            other.residuals(np.ones(len(us))),
+            other.residuals(fit.estimate / problem.theta0),
+        )
+        rms = {s: {"nominal": a, "fitted": b} for s, (a, b) in rms_of(other, r_nom, r_fit).items()}
+        summary["reference_check"] = {"model": req.check, "rms": rms}
     out = req.out or DEFAULT_OUT / req.recording.stem
     nominal = problem.simulate(problem.theta0)
     fitted = problem.simulate(fit.estimate)

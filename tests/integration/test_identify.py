@@ -90,6 +90,16 @@ def test_the_fitted_plant_holds_on_a_recording_it_did_not_see(
         assert v["fitted"] < 0.06 < v["nominal"], (s, v)
 
 
+def test_the_fit_holds_on_the_acausal_reference_too(identified: tuple[Path, dict]) -> None:
+    """Fitted on the causal model, the values bring the other formulation nearer the
+    recording as well: they describe the gearbox, not one model's approximations."""
+    _, res = identified
+    check = res["reference_check"]
+    assert check["model"] == "acausal"
+    rms = check["rms"]["w/turbine"]
+    assert rms["fitted"] < 0.5 * rms["nominal"], rms
+
+
 def test_the_parameter_file_is_an_override_a_scenario_takes(
     identified: tuple[Path, dict], tmp_path: Path
 ) -> None:
