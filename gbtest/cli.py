@@ -580,7 +580,9 @@ def compare(
 
 @app.command()
 def identify(
-    recording: Annotated[Path, typer.Argument(help="Recording: a trace (.npz, .mf4).")],
+    recording: Annotated[
+        Path, typer.Argument(help="Recording: a trace (.npz, .mf4) or a CAN log (.blf, .asc).")
+    ],
     scenario: Annotated[
         Path, typer.Option("--scenario", help="Scenario of the plant and its starting state.")
     ],

@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
-from functools import cache
 
 import numpy as np
 import scipy
@@ -29,9 +27,9 @@ import scipy
 from gbtest.errors import InputError
 from gbtest.hydraulics.circuit import circuit_fields, circuit_tables, load_circuit
 from gbtest.identify.recording import Recording, replayed_inputs
+from gbtest.identify.settings import settings
 from gbtest.mechanics.loader import network_fields, network_tables
 from gbtest.parameters import Parameters, apply, parse, written
-from gbtest.paths import reference_file
 from gbtest.plant.base import plant_inputs
 from gbtest.plant.models import make_plant
 from gbtest.run.start import rolling
@@ -40,12 +38,6 @@ from gbtest.schema import Number, read_toml
 
 Z95 = 1.959964  # two-sided 95 % of the normal distribution
 STEP_S = 1e-3  # the plant's instants the recording's inputs are replayed on (its trace step)
-
-
-@cache
-def settings() -> dict[str, object]:
-    with reference_file("identify.toml").open("rb") as f:
-        return tomllib.load(f)
 
 
 def sigma_of(signal: str) -> float:
@@ -145,10 +137,18 @@ class Problem:
         # Each sample's uncertainty: the signal's own, and the plant's time resolution (an
         # element engages on the step's grid: an instant is known to ±h/2, uniform) times
         # how fast the signal moves there (the effective-variance method)
-        self.weights = []
+        # A sample the recording does not have (NaN: between two frames of a CAN log)
+        # weighs nothing.
+        self.weights, self.valid = [], []
         for s, sigma in zip(self.signals, self.sigmas, strict=True):
-            rate = np.gradient(self.recording.signals[s], t)
-            self.weights.append(1.0 / np.sqrt(sigma**2 + (STEP_S * rate) ** 2 / 12.0))
+            v = self.recording.signals[s]
+            ok = np.isfinite(v)
+            if np.count_nonzero(ok) < 2:
+                raise InputError(self.recording.file, s, "fewer than two samples of it")
+            rate = np.gradient(np.interp(t, t[ok], v[ok]), t)
+            w = 1.0 / np.sqrt(sigma**2 + (STEP_S * rate) ** 2 / 12.0)
+            self.weights.append(np.where(ok, w, 0.0))
+            self.valid.append(ok)
 
     def parameters(self, theta: Sequence[float] | np.ndarray) -> Parameters:
         table = {u.path: float(v) for u, v in zip(self.unknowns, theta, strict=True)}
@@ -168,9 +168,11 @@ class Problem:
     def residuals_of(self, trace: Mapping[str, np.ndarray]) -> np.ndarray:
         t = self.recording.t
         parts = []
-        for s, w in zip(self.signals, self.weights, strict=True):
+        for s, w, ok in zip(self.signals, self.weights, self.valid, strict=True):
             sim = np.interp(t, trace["t"], trace[s])
-            parts.append((sim - self.recording.signals[s]) * w)
+            parts.append(
+                np.where(ok, (sim - np.where(ok, self.recording.signals[s], 0.0)) * w, 0.0)
+            )
         return np.concatenate(parts)
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
@@ -349,8 +351,10 @@ def rms_of(
     """RMS of (simulated − recorded) per signal, SI: at the nominal values and at the fit."""
     m = len(problem.recording.t)
     out = {}
-    for i, (s, w) in enumerate(zip(problem.signals, problem.weights, strict=True)):
-        a, b = (r[i * m : (i + 1) * m] / w for r in (r_nominal, r_fit))
+    for i, (s, w, ok) in enumerate(
+        zip(problem.signals, problem.weights, problem.valid, strict=True)
+    ):
+        a, b = (r[i * m : (i + 1) * m][ok] / w[ok] for r in (r_nominal, r_fit))
         out[s] = (float(np.sqrt(np.mean(a * a))), float(np.sqrt(np.mean(b * b))))
     return out
 

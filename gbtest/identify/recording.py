@@ -3,10 +3,9 @@ under gbtest's names, and the inputs that drove the gearbox, to drive the plant 
 
 A recording is a trace in gbtest's formats (NPZ or MF4: a run's signals by their names,
 the actuator commands and the driver's inputs among them), as a bench's logger writes it
-with gbtest's channel names. Only what the recording has is there: a recording of a car has
-no clutch pressures, and identification then cannot use them. CAN logs (BLF, ASC) are not
-read yet: their frames carry the signals at the controller's 10 ms cycle, and the instant
-the plant's t = 0 falls on is not in the log.
+with gbtest's channel names, or a CAN log (BLF, ASC) decoded with the DBC (``can_log``). Only
+what the recording has is there: a recording of a car has no clutch pressures, and
+identification then cannot use them.
 """
 
 from __future__ import annotations
@@ -17,11 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from gbtest.errors import InputError
+from gbtest.hydraulics.circuit import Circuit
+from gbtest.identify.can_log import decode
+from gbtest.identify.settings import can_table
 from gbtest.paths import is_file, shown
 from gbtest.signals import Signal, Table
 from gbtest.trace import Trace, load_trace
 
 TRACE_SUFFIXES = (".npz", ".mf4")
+CAN_SUFFIXES = (".blf", ".asc")
 DRIVER_PREFIX = "in/"  # a trace records the driver's inputs as in/pedal, in/selector, ...
 
 
@@ -42,8 +45,9 @@ class Recording:
         return Recording(self.file, self.t[keep], {k: v[keep] for k, v in self.signals.items()})
 
 
-def load_recording(path: Path) -> Recording:
-    """The recording at ``path``, by its suffix."""
+def load_recording(path: Path, circuit: Circuit) -> Recording:
+    """The recording at ``path``, by its suffix: a trace, or a CAN log decoded with the DBC
+    and actuator table of the gearbox ``circuit`` drives (``can_log``)."""
     file = str(shown(path))
     if not is_file(path):
         raise InputError(file, "", "no such recording")
@@ -56,11 +60,14 @@ def load_recording(path: Path) -> Recording:
                 file, "", f"not a readable {suffix[1:].upper()} trace: {exc}"
             ) from None
         return from_trace(trace, file)
+    if suffix in CAN_SUFFIXES:
+        t, signals = decode(path, file, circuit, can_table())
+        return Recording(file, t, signals)
     raise InputError(
         file,
         "",
-        "expected a recording in gbtest's trace formats (.npz, .mf4); CAN logs "
-        "(.blf, .asc) are not read yet",
+        f"expected a recording: a trace ({', '.join(TRACE_SUFFIXES)}) or a CAN log "
+        f"({', '.join(CAN_SUFFIXES)})",
     )
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from gbtest.identify.fit import settings
+from gbtest.identify.settings import settings
 from gbtest.parameters import parse
 from gbtest.plant.models import make_plant
 from gbtest.scenario.model import Scenario

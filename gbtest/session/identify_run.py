@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from gbtest.errors import InputError
+from gbtest.hydraulics.circuit import load_circuit
 from gbtest.identify.fit import Fit, Problem, default_signals, identify, rms_of, unknowns
 from gbtest.identify.recording import load_recording
 from gbtest.identify.report import Validation, as_json, write
@@ -53,7 +54,8 @@ def run_identification(
         if value not in ("causal", "acausal"):
             raise InputError("", option, f"expected causal or acausal, got {value!r}")
     sc = load_scenario(req.scenario)
-    rec = load_recording(req.recording)
+    circuit = load_circuit(sc.network, sc.parameters)
+    rec = load_recording(req.recording, circuit)
     us = unknowns(sc, req.fit)
     signals = req.signals or [s for s in default_signals() if rec.has(s)]
     if not signals:
@@ -66,7 +68,7 @@ def run_identification(
     wall = time.perf_counter() - t0
     validation = None
     if req.validate is not None:
-        other = Problem(sc, load_recording(req.validate), us, signals, req.model)
+        other = Problem(sc, load_recording(req.validate, circuit), us, signals, req.model)
         r_nom = other.residuals(np.ones(len(us)))
         r_fit = other.residuals(fit.estimate / problem.theta0)
         validation = Validation(other.recording.file, rms_of(other, r_nom, r_fit))

@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gbtest.hydraulics.circuit import load_circuit
+from gbtest.identify.recording import load_recording
 from gbtest.identify.synthetic import synthetic_recording
 from gbtest.scenario.load import load_scenario
 from gbtest.trace import load_trace, save_trace
@@ -84,7 +86,7 @@ def test_the_fitted_plant_holds_on_a_recording_it_did_not_see(
     identified: tuple[Path, dict],
 ) -> None:
     _, res = identified
-    for s in ("w/turbine", "w/OUT", "w/engine"):
+    for s in ("w/IN", "w/OUT", "w/engine"):
         v = res["validation"]["rms"][s]
         # down to the sensor noise (0.05 rad/s) from several times it
         assert v["fitted"] < 0.06 < v["nominal"], (s, v)
@@ -96,7 +98,7 @@ def test_the_fit_holds_on_the_acausal_reference_too(identified: tuple[Path, dict
     _, res = identified
     check = res["reference_check"]
     assert check["model"] == "acausal"
-    rms = check["rms"]["w/turbine"]
+    rms = check["rms"]["w/IN"]
     assert rms["fitted"] < 0.5 * rms["nominal"], rms
 
 
@@ -131,6 +133,10 @@ def test_a_path_or_signal_it_cannot_use_is_one_line(tmp_path: Path) -> None:
     bad = _identify(str(tmp_path / "none.blf"), "--scenario", str(PAPER), "--fit",
                     "circuit.cylinder.E.stroke", cwd=tmp_path)  # fmt: skip
     assert bad.returncode == 2 and "no such recording" in bad.stderr, bad.stderr
+    (tmp_path / "junk.blf").write_bytes(b"not a log")
+    bad = _identify(str(tmp_path / "junk.blf"), "--scenario", str(PAPER), "--fit",
+                    "circuit.cylinder.E.stroke", cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and "not a readable CAN log" in bad.stderr, bad.stderr
 
 
 def test_gbtest_run_takes_the_parameter_file_over_every_scenario(
@@ -163,3 +169,34 @@ def test_gbtest_run_takes_the_parameter_file_over_every_scenario(
          str(tmp_path / "bad")], capture_output=True, text=True, cwd=tmp_path, timeout=300,
     )  # fmt: skip
     assert done.returncode == 2 and "did you mean stroke?" in done.stdout + done.stderr
+
+
+def test_a_closed_loop_can_log_is_a_recording(tmp_path: Path) -> None:
+    """A closed-loop run with E's stroke and friction changed, recorded as the bus saw it
+    (BLF and ASC: the sensor frames every 10 ms at 0.25 rpm per bit, the controller's
+    actuator frames): decoded with the DBC, its commands replayed, both found within their
+    intervals."""
+    truth = {"circuit.cylinder.E.stroke": 2.4e-3, "network.brake.E.cgeo": 0.512}
+    (tmp_path / "truth.toml").write_text(
+        "[parameters]\n" + "".join(f'"{k}" = {v!r}\n' for k, v in truth.items())
+    )
+    closed = ROOT / "scenarios" / "paper_n12_closed_loop.toml"
+    run = subprocess.run(
+        [sys.executable, "-m", "gbtest", "run", str(closed), "--parameters", "truth.toml",
+         "--can-log", "both", "--out", "run"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    blf, asc = (tmp_path / "run" / "can" / f"paper_n12_closed_loop.{s}" for s in ("blf", "asc"))
+    circuit = load_circuit(load_scenario(closed).network)
+    a, b = load_recording(blf, circuit), load_recording(asc, circuit)
+    assert set(a.signals) == set(b.signals) >= {"w/IN", "w/OUT", "i/EDS5", "in/T/request"}
+    for k in a.signals:
+        np.testing.assert_allclose(a.signals[k], b.signals[k], atol=1e-9, err_msg=k)
+    done = _identify(str(blf), "--scenario", str(closed), "--fit", ",".join(truth),
+                     "--check-model", "none", "--out", "id", cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    res = json.loads((tmp_path / "id" / "identify.json").read_text())
+    for row in res["estimates"]:
+        assert abs(row["estimate"] - truth[row["path"]]) <= row["interval_95"], row
+        assert row["interval_95"] < 0.01 * row["estimate"], row
