@@ -931,6 +931,10 @@ def bench_realtime_cmd(
     load: Annotated[
         bool, typer.Option("--load/--no-load", help="Also with a busy process on another CPU.")
     ] = True,
+    settings: Annotated[
+        str,
+        typer.Option("--settings", help="Which runs: both (off and on), on or off."),
+    ] = "both",
     as_json: AsJson = False,
 ) -> None:
     """Real-time mode at 1 kHz, with and without the real-time settings (SCHED_FIFO, locked
@@ -939,7 +943,8 @@ def bench_realtime_cmd(
     when it happened, step time, and what each run got of the settings.
 
     Example: gbtest bench realtime --seconds 300 (the issue's 5 minutes per run)"""
-    res = _guarded(lambda: bench_realtime(scenario, seconds, load))
+    _guarded(lambda: one_of("--settings", settings, ("both", "on", "off")))
+    res = _guarded(lambda: bench_realtime(scenario, seconds, load, settings))
     if as_json:
         typer.echo(json.dumps(res, indent=2))
     else:

@@ -37,11 +37,16 @@ def _run(scenario: Path, seconds: float, rt: RtSettings) -> Json:
     return {k: stats[k] for k in SHOWN} | {"applied": stats.get("settings", {})}
 
 
-def bench_realtime(scenario: Path, seconds: float, load: bool = True) -> Json:
-    """Each combination of settings (off, on) and load (none, one busy process)."""
+def bench_realtime(
+    scenario: Path, seconds: float, load: bool = True, settings: str = "both"
+) -> Json:
+    """Each combination of settings (off, on; ``settings``: both or one) and load (none,
+    one busy process)."""
     runs = []
+    chosen = [(n, rt) for n, rt in (("off", RtSettings.off()), ("on", RtSettings()))
+              if settings in ("both", n)]  # fmt: skip
     for loaded in (False, True) if load else (False,):
-        for name, rt in (("off", RtSettings.off()), ("on", RtSettings())):
+        for name, rt in chosen:
             # the loop's CPU with the settings on is the last one: the load goes elsewhere
             busy = _load(loop_cpu(RtSettings())) if loaded else None
             try:
