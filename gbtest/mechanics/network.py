@@ -105,7 +105,11 @@ class Network:
         raise KeyError(name)
 
     def element_index(self, name: str) -> int:
-        return self.friction.index(self.element(name))
+        # by name, as element() finds it (list.index would compare whole dataclasses)
+        for k, e in enumerate(self.friction):
+            if e.name == name or e.freewheel == name:
+                return k
+        raise KeyError(name)
 
     @property
     def lossy(self) -> bool:

@@ -85,18 +85,28 @@ DEFAULT_INPUTS: dict[str, float] = {
 }
 
 
+def gear_order(net: Network, gb: Gearbox) -> list[tuple[list[int], float]]:
+    """The gears as gear_numbers tries them: each one's elements (their indices) and its
+    code, driving gears first, the ones with more elements first."""
+    order = sorted(gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements)))
+    return [
+        (
+            [net.element_index(e) for e in g.elements],
+            -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name),  # names checked
+        )
+        for g in order
+    ]
+
+
 def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
     """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
     shifting)."""
     stuck = modes == STUCK
-    order = sorted(
-        gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements))
-    )  # driving gears first, the ones with more elements first
     out = np.full(len(modes), NO_GEAR)
-    for g in reversed(order):
-        cols = [net.element_index(e) for e in g.elements]
-        hit = np.all(stuck[:, cols], axis=1)
-        code = -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name)  # names checked
+    for cols, code in reversed(gear_order(net, gb)):
+        hit = np.ones(len(modes), dtype=bool)
+        for k in cols:  # column by column: no copy of the columns picked
+            hit &= stuck[:, k]
         out[hit] = code
     return out
 
@@ -471,11 +481,14 @@ def mech_trace(
     modes: np.ndarray,
     tau: np.ndarray,
     lam: np.ndarray,
+    gear: np.ndarray | None = None,
 ) -> None:
+    """The drivetrain's signals of a trace from its recorded arrays (``gear``: gear/actual as
+    gear_numbers gives it, when the caller has it already)."""
     for name, i in net.index.items():
         tr[f"w/{name}"] = w[:, i]
     for k, e in enumerate(net.friction):
-        tr[f"mode/{e.name}"] = modes[:, k].astype(float)
+        tr[f"mode/{e.name}"] = np.asarray(modes[:, k], dtype=float)  # a float record's own
         tr[f"tau/{e.name}"] = tau[:, k]
     gb = gearbox_of(net)
     for j, con in enumerate(net.constraints):
@@ -489,4 +502,4 @@ def mech_trace(
         for e in net.friction:
             if e.rolls:  # the driven wheels' slip speed over the road, m/s
                 tr["v/wheel_slip"] = (w[:, e.b] - w[:, e.a]) * road.radius
-    tr["gear/actual"] = gear_numbers(modes, net, gb)
+    tr["gear/actual"] = gear_numbers(modes, net, gb) if gear is None else gear

@@ -17,6 +17,7 @@ from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import check_against
 from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.friction import FrictionElement
+from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
@@ -48,6 +49,7 @@ from gbtest.plant.causal_pack import (
     pack,
     sample_inputs,
 )
+from gbtest.plant.causal_record import gear_column
 from gbtest.plant.faults import FaultSchedule, relock_mode, set_fault_state
 from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
@@ -197,7 +199,7 @@ class CausalPlant(Plant):
         t0 = time.perf_counter()
         inputs = sample_inputs(self.act, self.signals, ts)
         t1 = time.perf_counter()
-        out = np.zeros((nsteps // stride, self.nout))
+        out = np.empty((nsteps // stride, self.nout))  # the kernel writes every row whole
         a = 0  # steps of this run taken
         for b, switch in [*zip(cuts, schedule, strict=True), (nsteps, None)]:
             if b > a:
@@ -308,7 +310,9 @@ class CausalPlant(Plant):
         tr: Trace = {"t": out[:, OUT_T]}
         for name, col in self.out_col.items():
             tr[name] = out[:, col]
-        mech_trace(tr, self.net, *drivetrain_outputs(self.packed, out))
+        w, a, modes, tau, lam = drivetrain_outputs(self.packed, out)
+        gear = gear_column(modes, self.net, gearbox_of(self.net))
+        mech_trace(tr, self.net, w, a, modes, tau, lam, gear)
         # The inputs held over each step, recorded at the step's end (the output instant).
         held = {name: held_inputs[: len(tr["t"]), j] for name, j in self.column.items()}
         held |= {k: v for k, v in tr.items() if k.startswith("pos/")}

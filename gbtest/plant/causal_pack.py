@@ -35,6 +35,7 @@ from gbtest.mechanics.tyre import AxleLoad
 from gbtest.mechanics.vehicle import CosGrade, RoadLoad
 from gbtest.memo import Memo, array_digest, memo
 from gbtest.plant import causal_layout as L
+from gbtest.plant.causal_inputs import sample_columns
 from gbtest.plant.causal_layout import INPUT_COLUMNS, TAB
 from gbtest.signals import InputRef, Signal
 from gbtest.tables import Curve
@@ -532,7 +533,7 @@ def drivetrain_outputs(
     pk: CausalArrays, out: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Speeds, accelerations, modes, element torques and constraint torques of the rows
-    ``out`` that the kernel recorded."""
+    ``out`` that the kernel recorded: views of ``out`` (the modes as the floats recorded)."""
     n, nf = pk.net.n, len(pk.net.friction)
     _, _, shafts, _, elements, constraints, _ = L.out_columns(
         len(pk.nodes), len(pk.circuit.cylinders), n, len(pk.circuit.routing.mvs), nf, pk.nc
@@ -540,7 +541,7 @@ def drivetrain_outputs(
     sw, ew = L.OUT_SHAFT_WIDTH, L.OUT_ELEMENT_WIDTH
     w = out[:, shafts + L.OUT_SHAFT_W : shafts + sw * n : sw]
     a = out[:, shafts + L.OUT_SHAFT_A : shafts + sw * n : sw]
-    modes = out[:, elements + L.OUT_ELEMENT_MODE : elements + ew * nf : ew].astype(int)
+    modes = out[:, elements + L.OUT_ELEMENT_MODE : elements + ew * nf : ew]
     tau = out[:, elements + L.OUT_ELEMENT_TAU : elements + ew * nf : ew]
     return w, a, modes, tau, out[:, constraints : constraints + pk.nc]
 
@@ -555,7 +556,9 @@ def initial_modes(net: Network, w: Vector) -> np.ndarray:
 
 
 def sample_inputs(act: Actuation, signals: dict[str, Signal], ts: np.ndarray) -> np.ndarray:
-    cols = [signals[name].sample(ts) for name in INPUT_COLUMNS]
-    cols += [sig.sample(ts) for sig in act.eds]
-    cols += [act.mv[name].command.sample(ts) for name in act.circuit.routing.mvs]
-    return np.ascontiguousarray(np.column_stack(cols))
+    """The kernel's input rows at the instants ts (L.IN_* columns, the EDS currents, the MV
+    commands), written column by column into one array (causal_inputs)."""
+    sigs = [signals[name] for name in INPUT_COLUMNS]
+    sigs += list(act.eds)
+    sigs += [act.mv[name].command for name in act.circuit.routing.mvs]
+    return sample_columns(sigs, ts)
