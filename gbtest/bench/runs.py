@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from gbtest.errors import InputError
+from gbtest.plant.causal_profile import profile_parts
 from gbtest.plant.models import make_plant
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
 from gbtest.scenario.load import load_scenario
@@ -31,6 +32,8 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
         walls.append(time.perf_counter() - t0)
         kernels.append(p.stats["kernel_s"])
     causal_rtf = T / statistics.median(walls)
+    # µs per step of each part of the step (the kernel's loop built with a clock)
+    parts = profile_parts(sc.network, sc.inputs, T, repeats)
     out: Json = {
         "scenario": sc.name,
         "simulated_s": T,
@@ -41,6 +44,7 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
         "causal_kernel_rtf": T / statistics.median(kernels),
         "causal_us_per_step": 1e6 * statistics.median(kernels) / p.stats["steps"],
         "causal_first_run_s": first_s,
+        **{f"causal_part_{name}_us": us for name, us in parts.items()},
     }
     for method in ("BDF", "LSODA"):
         ap = make_plant("acausal", sc.network, sc.inputs, options={"method": method})

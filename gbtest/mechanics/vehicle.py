@@ -54,9 +54,18 @@ def road_load_torque(
     w: float, grade: float, mass: float, radius: float, cw_area: float, rho_air: float
 ) -> float:
     """Torque (N·m) of aerodynamic drag and grade on the wheel shaft turning at w (rad/s)."""
+    return road_load_at(w, math.sin(math.atan(grade)), mass, radius, cw_area, rho_air)
+
+
+@equation
+def road_load_at(
+    w: float, sin_grade: float, mass: float, radius: float, cw_area: float, rho_air: float
+) -> float:
+    """road_load_torque with the grade's angle as its sine, sin(atan(grade)): a fixed-step
+    model takes it once per grade, not once per step."""
     v = w * radius
     f_aero = 0.5 * rho_air * cw_area * v * abs(v)
-    f_grade = mass * G * math.sin(math.atan(grade))
+    f_grade = mass * G * sin_grade
     return -(f_aero + f_grade) * radius
 
 

@@ -135,6 +135,11 @@ class CausalPlant(Plant):
         return nsteps, stride
 
     @property
+    def kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """The mode operators and the packed model, as ``run_steps`` takes them."""
+        return self._kernel_args
+
+    @property
     def state(self) -> tuple[np.ndarray, ...]:
         """The state arrays in the order ``run_steps`` takes them."""
         return (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode, self.pcyl,

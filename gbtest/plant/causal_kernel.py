@@ -64,7 +64,7 @@ from gbtest.mechanics.friction import (
 )
 from gbtest.mechanics.loads import drag_torque, spring_damper_torque
 from gbtest.mechanics.mesh import mesh_loss
-from gbtest.mechanics.vehicle import road_load_torque
+from gbtest.mechanics.vehicle import road_load_at
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_layout import out_columns
 from gbtest.plant.jit import kernel
@@ -109,6 +109,12 @@ def _mu_scale(fmu: np.ndarray, freal: np.ndarray, k: int, fn: float) -> float:
     x0, x1 = fmu[row + L.MUP_X], fmu[row + L.MUP_X + n - 1]
     x = min(max(fn / freal[k, L.FR_FN_MAX], x0), x1)
     return float(freal[k, L.FR_MU_K]) * mu_linear(fmu, fmu, row + L.MUP_X, row + L.MUP_K, n, x)
+
+
+@njit(inline="always")
+def _tick(clock: np.ndarray, part: int) -> None:
+    """Charge the time since the last tick to this part of the step: nothing here (and
+    nothing compiled); the profiled build (causal_profile.py) swaps in a clock."""
 
 
 # Called, not inlined, and only when the temperature has moved: inlined into the step with an
@@ -214,6 +220,41 @@ def _valves(
             eds_r[k, L.EDS_P_MAX], eds_r[k, L.EDS_RISING] > 0.5,
         )  # fmt: skip
         pcmd[k] = target + (pcmd[k] - target) * eds_r[k, L.EDS_DECAY]  # the lag, exact
+    _valve_ops(eds_r, ops_i, ops_r, pcmd, pnode, line, line_flows)
+
+
+@njit(inline="always", error_model="numpy")
+def _eds_lags(
+    inputs: np.ndarray, step: int, eds_r: np.ndarray, pcmd: np.ndarray, last: np.ndarray
+) -> None:
+    """The EDS set points' lags, as _valves steps them, but an EDS whose current is the last
+    step's and whose set point has reached its target (``last[k]``: current, target) is not
+    worked out again: the lag would give target + 0.0 (the same value; +0.0 for a zero)."""
+    for k in range(eds_r.shape[0]):
+        i = inputs[step, L.IN_EDS + k]
+        if i == last[k, 0] and pcmd[k] == last[k, 1]:
+            pcmd[k] = pcmd[k] + 0.0
+            continue
+        target = eds_setpoint(
+            i, eds_r[k, L.EDS_I_LOW], eds_r[k, L.EDS_I_HIGH], eds_r[k, L.EDS_P_MAX],
+            eds_r[k, L.EDS_RISING] > 0.5,
+        )  # fmt: skip
+        pcmd[k] = target + (pcmd[k] - target) * eds_r[k, L.EDS_DECAY]  # the lag, exact
+        last[k, 0], last[k, 1] = i, target
+
+
+@njit(inline="always", error_model="numpy")
+def _valve_ops(
+    eds_r: np.ndarray,
+    ops_i: np.ndarray,
+    ops_r: np.ndarray,
+    pcmd: np.ndarray,
+    pnode: np.ndarray,
+    line: int,
+    line_flows: tuple[float, float, float, float],  # q_pump, a, k_drain, p_sus
+) -> None:
+    """Every valve's output pressure from its supply, in causal order, the EDS set points
+    stepped: _valves without the lags."""
     for o in range(ops_i.shape[0]):
         kind, node = ops_i[o, L.OP_KIND], ops_i[o, L.OP_OUT]
         sup, pil = ops_i[o, L.OP_SUPPLY], ops_i[o, L.OP_PILOT]
@@ -268,8 +309,10 @@ def _shift_valves(
         if mj != mpos[j]:
             same = False
         mpos[j] = mj
+        if mj == mv_s[j, L.MVS_TARGET] or not math.isnan(stuck):
+            continue
         moving = t + h - max(t, mv_s[j, L.MVS_START])
-        if moving > 0.0 and mj != mv_s[j, L.MVS_TARGET] and math.isnan(stuck):
+        if moving > 0.0:
             dm = moving / mv_r[j, L.MV_TRAVEL]
             if mv_s[j, L.MVS_TARGET] > mj:
                 mv_s[j, L.MVS_POSITION] = min(mj + dm, 1.0)
@@ -397,7 +440,7 @@ def run_steps(
     # lengths: they are the layout's).
     _steps(  # type: ignore[call-arg]
         nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out,  # type: ignore[arg-type]
-        out_stride, out_phase, unsettled, frozen,
+        out_stride, out_phase, unsettled, frozen, np.zeros(0, dtype=np.int64),
     )  # fmt: skip
 
 
@@ -433,6 +476,7 @@ def _steps(
     out_phase: int,
     unsettled: np.ndarray,
     frozen: bool,
+    clock: np.ndarray,  # the profiled build's ticks per part (L.PART_*); unused here
 ) -> None:  # fmt: skip
     fmu = fmu.reshape(fmu.size)  # flat, see _mu
     n = w.shape[0]
@@ -463,26 +507,35 @@ def _steps(
         q_seal += cyl_r[c, L.CYL_LEAK] * max(pcyl[c], 0.0)
     last_sel = -1
     row = 0
+    to_out = out_stride - out_phase % out_stride  # steps to the next output instant
     c_nodes, c_cyl, c_shafts, c_mvs, c_elements, c_constraints, _ = out_columns(
         nnode, ncyl, n, nmv, nf, nc
     )
+    eds_last = np.full((ne, 2), math.nan)  # each EDS's last current and target (_eds_lags)
+    mu0 = np.zeros(nf)  # each element's mu table at zero slip (fmu is fixed within a call)
+    for k in range(nf):
+        mu0[k] = _mu(fmu, k, 0.0)
     cfg = 0
     lossy = False
     for r in range(nc):
         lossy = lossy or con_r[r, L.CON_LOSS] > 0.0
+    _tick(clock, L.PART_LAST)
     for step in range(nsteps):
         t = (step0 + step) * h  # from the step count: chunked runs stay bit-identical
         sel = int(inputs[step, L.IN_SELECTOR] + 0.5)
         if thermal and abs(oil[L.OIL_T] - oil[L.OIL_APPLIED]) > therm_r[L.VISC_BAND]:
             _follow_oil(oil, therm_r, cyl_r, pump_r, freal, fmu)
             cyl_s[:, L.CYLS_IDLE] = 0.0  # their leakage is the new temperature's
+        _tick(clock, L.PART_OIL)
 
         # --- hydraulics: valves, shift valves and routing, cylinders ------------------------
         q_pump, a_l, k_d = _line_flows(
             pump_r, w[pump_i[L.PUMP_SHAFT]], q_seal, pnode[line], p_laminar
         )
         p_sus = _line_limit(pump_r, q_pump, a_l, k_d)
-        _valves(inputs, step, eds_r, ops_i, ops_r, pcmd, pnode, line, (q_pump, a_l, k_d, p_sus))
+        _eds_lags(inputs, step, eds_r, pcmd, eds_last)
+        _valve_ops(eds_r, ops_i, ops_r, pcmd, pnode, line, (q_pump, a_l, k_d, p_sus))
+        _tick(clock, L.PART_VALVES)
         same = _shift_valves(t, h, inputs, step, L.IN_EDS + ne, mv_r, mv_s, mpos)
         same = same and sel == last_sel
         if not same:  # the valves have moved: new routing weights
@@ -496,7 +549,9 @@ def _steps(
                 if feeds[c] > 0:  # fed now: no longer idle (one still exhausted stays so)
                     cyl_s[c, L.CYLS_IDLE] = 0.0
         last_sel = sel
+        _tick(clock, L.PART_ROUTING)
         q_seal = _cylinders(h, w, xcyl, pcyl, pnode, W, feeds, feed_node, cyl_s, cyl_i, cyl_r, pl2)
+        _tick(clock, L.PART_CYLINDERS)
         if frozen:
             continue  # the drivetrain stands still in time: a start settles its valves
 
@@ -520,7 +575,9 @@ def _steps(
             else:
                 fn[k] = freal[k, L.FR_FN_MAX] * cos_g
             kmu[k] = _mu_scale(fmu, freal, k, fn[k]) if fn[k] > 0.0 else freal[k, L.FR_MU_K]
-        F[:] = 0.0
+        _tick(clock, L.PART_NORMAL)
+        for i in range(n):
+            F[i] = 0.0
         es = eng_i[L.ENG_SHAFT]
         v_cap = 1.0
         if eng_i[L.ENG_BODY] >= 0:  # the speed limiter and traction control
@@ -550,8 +607,8 @@ def _steps(
         # flagged spin losses, and all the pump's drive power
         q_oil = (tp * w[imp] - tt * w[tur]) * conv_i[L.CONV_HEAT]
         vs = veh_i[L.VEH_SHAFT]
-        F[vs] += road_load_torque(
-            w[vs], grade, veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS], veh_r[L.VEH_CW_AREA],
+        F[vs] += road_load_at(
+            w[vs], sin_g, veh_r[L.VEH_MASS], veh_r[L.VEH_RADIUS], veh_r[L.VEH_CW_AREA],
             veh_r[L.VEH_RHO_AIR],
         )  # fmt: skip
         for s in range(sd_i.shape[0]):
@@ -572,6 +629,7 @@ def _steps(
         tpump = pump_torque(pump_r[L.PUMP_TORQUE], pnode[line])
         F[pump_i[L.PUMP_SHAFT]] -= tpump
         q_oil += tpump * w[pump_i[L.PUMP_SHAFT]]
+        _tick(clock, L.PART_LOADS)
         changed = False
         for k in range(nf):
             if fint[k, L.FI_ONE_WAY] == 0:  # clutch / brake
@@ -583,6 +641,7 @@ def _steps(
                     ia, ib = fint[k, L.FI_A], fint[k, L.FI_B]
                     modes[k] = engaging_mode(w[ib] - (w[ia] if ia >= 0 else 0.0))
                     changed = True
+        _tick(clock, L.PART_ENGAGE)
         broke = 0
         settled = False
         q_iter = 0.0  # the slip and mesh heat of the last mode iteration, W
@@ -612,23 +671,24 @@ def _steps(
                     if ia >= 0:
                         Ft[ia] += tau
                     Ft[ib] -= tau
+            _tick(clock, L.PART_SLIP)
             if lossy:  # the meshes' losses at the lossless multipliers (mechanics.mesh)
-                Bm = B_all[cfg]
                 for r in range(nc):
                     s_ = 0.0
                     for j in range(n):
-                        s_ += Bm[r, j] * Ft[j]
+                        s_ += B_all[cfg, r, j] * Ft[j]
                     g[r] = s_
                 for r in range(nc):
                     q_iter += con_i[r, L.CON_HEAT] * mesh_loss(
                         con_g[r], n, g[r], con_i[r, L.CON_CARRIER], con_r[r, L.CON_LOSS], w, Ft
                     )
-            Am = A_all[cfg]
+            _tick(clock, L.PART_MESH)
             for i in range(n):
                 s_ = 0.0
                 for j in range(n):
-                    s_ += Am[i, j] * Ft[j]
+                    s_ += A_all[cfg, i, j] * Ft[j]
                 a[i] = s_
+            _tick(clock, L.PART_SOLVE)
             # sliding elements whose slip would cross zero this step stick
             locked = False
             for k in range(nf):
@@ -643,9 +703,9 @@ def _steps(
                         locked = True
             if locked:
                 changed = True
+                _tick(clock, L.PART_STICK)
                 continue
             # the most overloaded stuck element breaks away
-            Bm = B_all[cfg]
             best, kbest, dbest = 1.0, -1, 0
             for k in range(nf):
                 if modes[k] != STUCK or (broke >> k) & 1:
@@ -653,25 +713,30 @@ def _steps(
                 r = nc + k
                 s_ = 0.0
                 for j in range(n):
-                    s_ += Bm[r, j] * Ft[j]
+                    s_ += B_all[cfg, r, j] * Ft[j]
                 tauf[k] = s_  # what it holds, if it stays stuck
                 if fint[k, L.FI_TYRE] == 1:  # its grip limit with the load it transfers
                     mu_s = effective_mu(
-                        freal[k, L.FR_PEAK] * _mu(fmu, k, 0.0) * kmu[k], road,
+                        freal[k, L.FR_PEAK] * mu0[k] * kmu[k], road,
                         freal[k, L.FR_TRANSFER], 1.0 if s_ > 0.0 else -1.0,
                     )  # fmt: skip
                     cap = holding_capacity(1.0, mu_s, freal[k, L.FR_CGEO], fn[k])
                 else:
                     cap = holding_capacity(
-                        freal[k, L.FR_PEAK], _mu(fmu, k, 0.0) * kmu[k], freal[k, L.FR_CGEO],
-                        fn[k],
-                    )  # fmt: skip
+                        freal[k, L.FR_PEAK], mu0[k] * kmu[k], freal[k, L.FR_CGEO], fn[k]
+                    )
+                # within its capacity its ratio is at most 1 (the quotient rounds no higher),
+                # never the most overloaded: the division is left out
                 if fint[k, L.FI_ONE_WAY] == 1:
                     low = freal[k, L.FR_LOW]
                     cap = max(cap, low) if fn[k] > 0.0 else low
+                    if cap > 0.0 and s_ <= cap:
+                        continue
                     ratio = s_ / cap if cap > 0.0 else (1e30 if s_ > 0.0 else 0.0)
                     d = FORWARD
                 else:
+                    if cap > 0.0 and abs(s_) <= cap:
+                        continue
                     ratio = abs(s_) / cap if cap > 0.0 else 1e30
                     d = FORWARD if s_ > 0.0 else BACKWARD
                 if ratio > best:
@@ -680,8 +745,10 @@ def _steps(
                 modes[kbest] = dbest
                 broke |= 1 << kbest
                 changed = True
+                _tick(clock, L.PART_STICK)
                 continue
             settled = True
+            _tick(clock, L.PART_STICK)
             break
         if not settled:
             unsettled[0] += 1
@@ -689,16 +756,15 @@ def _steps(
             wn[i] = w[i] + h * a[i]
         if changed:
             # onto the constraints of the new configuration
-            Pm, Gm = P_all[cfg], G_all[cfg]
             for r in range(nc + nf):
                 s_ = 0.0
                 for j in range(n):
-                    s_ += Gm[r, j] * wn[j]
+                    s_ += G_all[cfg, r, j] * wn[j]
                 g[r] = s_
             for i in range(n):
                 s_ = 0.0
                 for r in range(nc + nf):
-                    s_ += Pm[i, r] * g[r]
+                    s_ += P_all[cfg, i, r] * g[r]
                 wn[i] -= s_
         if thermal:
             oil[L.OIL_T] += h * thermal_rate(
@@ -708,9 +774,12 @@ def _steps(
         for i in range(n):
             w[i] = wn[i]
             phi[i] += h * w[i]
+        _tick(clock, L.PART_STEP)
 
         # --- record -------------------------------------------------------------------------
-        if (step + 1 + out_phase) % out_stride == 0 and row < out.shape[0]:
+        to_out -= 1
+        if to_out == 0 and row < out.shape[0]:
+            to_out = out_stride
             out[row, L.OUT_T] = (step0 + step + 1) * h
             for i in range(nnode):
                 out[row, c_nodes + i] = pnode[i]
@@ -724,13 +793,12 @@ def _steps(
                 out[row, col + L.OUT_SHAFT_A] = a[i]
             for j in range(nmv):
                 out[row, c_mvs + j] = mv_s[j, L.MVS_POSITION]
-            Bm = B_all[cfg]
             for k in range(nf):
                 md = modes[k]
                 if md == STUCK and (broke >> k) & 1:  # stuck again after breaking away
                     s_ = 0.0
                     for j in range(n):
-                        s_ += Bm[nc + k, j] * Ft[j]
+                        s_ += B_all[cfg, nc + k, j] * Ft[j]
                     tau = s_
                 else:  # as the settled mode iteration found it (held, or sliding)
                     tau = tauf[k]
@@ -740,7 +808,8 @@ def _steps(
             for r in range(nc):
                 s_ = 0.0
                 for j in range(n):
-                    s_ += Bm[r, j] * Ft[j]
+                    s_ += B_all[cfg, r, j] * Ft[j]
                 out[row, c_constraints + r] = s_
             out[row, c_constraints + nc] = oil[L.OIL_T]
             row += 1
+        _tick(clock, L.PART_RECORD)

@@ -251,3 +251,26 @@ def out_columns(
     elements = mvs + nmv
     constraints = elements + OUT_ELEMENT_WIDTH * nf
     return nodes, cyl, shafts, mvs, elements, constraints, constraints + nc + 1
+
+
+# -- the parts of a step, as the profiled build of the kernel times them (causal_profile.py):
+# each tick charges the time since the last to its part ---------------------------------------
+PART_OIL = 0  # the oil temperature's parameters set again (when it has moved)
+PART_VALVES = 1  # the line's flow balance, the EDS lags, valves and regulators
+PART_ROUTING = 2  # the shift valves and the routing weights
+PART_CYLINDERS = 3  # the pistons' point-implicit update and the seal flows
+PART_NORMAL = 4  # the elements' normal forces and their mu's pressure factor
+PART_LOADS = 5  # engine, converter, road load, spring-dampers, drags, pump torque
+PART_ENGAGE = 6  # elements that engage or come free
+PART_SLIP = 7  # the sliding elements' torques (film drag, mu tables)
+PART_MESH = 8  # the meshes' losses
+PART_SOLVE = 9  # the mode solve: accelerations from the torques
+PART_STICK = 10  # the stick checks and the break-away of overloaded stuck elements
+PART_STEP = 11  # the speeds' step, the projection, the oil's temperature, the angles
+PART_RECORD = 12  # the output row
+PART_NAMES = (
+    "oil", "valves", "routing", "cylinders", "normal_forces", "loads", "engage",
+    "slip_torques", "mesh_losses", "mode_solve", "stick_slip", "step", "record",
+)  # fmt: skip
+PART_LAST = len(PART_NAMES)  # the clock's last tick
+PART_WIDTH = PART_LAST + 1

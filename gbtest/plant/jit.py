@@ -38,18 +38,24 @@ def register_equations() -> None:
 
 
 class _EquationStamp:
-    """A kernel's cache stamped with every equation file besides its own."""
+    """A kernel's cache stamped with every equation file besides its own (and the files it
+    names in ``__gbtest_sources__``: code it compiles from another module)."""
+
+    _extra: tuple[str, ...] = ()
 
     @classmethod
     def from_function(cls, py_func: Any, py_file: str) -> Any:
         if not getattr(py_func, "_gbtest_kernel", False):
             return None
-        return super().from_function(py_func, py_file)  # type: ignore[misc]
+        locator = super().from_function(py_func, py_file)  # type: ignore[misc]
+        if locator is not None:
+            locator._extra = tuple(getattr(py_func, "__gbtest_sources__", ()))
+        return locator
 
     def get_source_stamp(self) -> Any:
         own = super().get_source_stamp()  # type: ignore[misc]
         deps = []
-        for path in sorted(SOURCES):
+        for path in sorted({*SOURCES, *self._extra}):
             st = os.stat(path)
             deps.append((path, st.st_mtime, st.st_size))
         return (own, tuple(deps))

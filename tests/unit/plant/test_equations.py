@@ -40,7 +40,7 @@ from gbtest.mechanics.friction import (
     sliding_torque,
 )
 from gbtest.mechanics.loads import drag_torque, spring_damper_torque
-from gbtest.mechanics.vehicle import road_load_torque
+from gbtest.mechanics.vehicle import road_load_at, road_load_torque
 from gbtest.plant import causal_kernel, jit
 
 RNG = np.random.default_rng(7)
@@ -93,6 +93,7 @@ def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
         (sliding_torque, lambda: (0.9, u(-100.0, 5000.0), u(0.08, 0.14))),
         (engaging_mode, lambda: (u(-1e-7, 1e-7),)),
         (road_load_torque, lambda: (u(-20.0, 200.0), u(-0.3, 0.3), 1800.0, 0.31, 0.7, 1.2)),
+        (road_load_at, lambda: (u(-20.0, 200.0), u(-0.3, 0.3), 1800.0, 0.31, 0.7, 1.2)),
         (spring_damper_torque, lambda: (u(-1.0, 1.0), u(-50.0, 50.0), 1e4, 20.0, 0.01)),
         (orifice_flow, lambda: (2e-6, 1e8, u(-1e6, 1e6))),
         (pump_flow, lambda: (u(0.0, 1.0), 3e-6, u(0.0, 700.0))),
@@ -176,7 +177,7 @@ def test_no_component_equation_is_written_in_the_kernel() -> None:
     tree = ast.parse(src)
     called = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)
               and isinstance(n.func, ast.Name)}  # fmt: skip
-    for fn in (engine_torque, converter_torques, road_load_torque, spring_damper_torque,
+    for fn in (engine_torque, converter_torques, road_load_at, spring_damper_torque,
                holding_capacity, sliding_torque, engaging_mode, orifice_flow, pump_flow,
                pump_torque, eds_setpoint, regulator_setpoint, piloted_setpoint,
                centrifugal_pressure, piston_load, pack_force, mu_linear):  # fmt: skip

@@ -1,0 +1,155 @@
+"""The causal step's cost by part: the kernel's own loop, built a second time with a clock.
+
+``causal_kernel._steps`` ticks ``_tick(clock, L.PART_*)`` at the end of every part of a step;
+there the tick compiles to nothing. Here the same code object is compiled with a tick that
+reads the CPU's time-stamp counter (LLVM's ``readcyclecounter``, ``rdtsc`` on x86) and charges
+the counts since the last tick to its part. The production kernel is not touched: the profile
+is a separate build, run on its own plant. What it measures and its limits are in
+docs/performance.md ("The causal step by part").
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+import types
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from llvmlite import ir  # type: ignore[import-untyped]
+from numba import njit
+from numba import types as nbtypes
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from gbtest.plant import causal_kernel
+from gbtest.plant import causal_layout as L
+from gbtest.plant.causal import CausalPlant
+from gbtest.plant.causal_pack import sample_inputs
+from gbtest.plant.jit import kernel
+from gbtest.signals import Signal
+
+
+def _read_counter(typingctx: Any) -> Any:
+    """The CPU's cycle counter (a constant-rate clock on current x86: the time-stamp counter)."""
+    sig = nbtypes.int64()
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fnty = ir.FunctionType(ir.IntType(64), [])
+        fn = cgutils.get_or_insert_function(  # type: ignore[no-untyped-call]
+            builder.module, fnty, "llvm.readcyclecounter"
+        )
+        return builder.call(fn, [])
+
+    return sig, codegen
+
+
+_counter: Any = intrinsic(_read_counter)
+
+
+@njit(inline="always")
+def _clocked_tick(clock: np.ndarray, part: int) -> None:
+    """clock[0, part]: the counts charged to the part, clock[1, part]: its ticks."""
+    now: int = _counter()
+    clock[0, part] += now - clock[0, L.PART_LAST]
+    clock[1, part] += 1
+    clock[0, L.PART_LAST] = now
+
+
+def _with_clock(fn: Any) -> Any:
+    """fn's code with the clocked tick for ``_tick`` (numba reads a global when it compiles)."""
+    py = fn.py_func
+    scope = dict(py.__globals__, _tick=_clocked_tick)
+    twin = types.FunctionType(py.__code__, scope, py.__name__ + "_clocked", py.__defaults__)
+    return njit(error_model="numpy")(twin)
+
+
+_steps_clocked = _with_clock(causal_kernel._steps)
+
+
+def _run_clocked(
+    nsteps: int, h: float, step0: int, state: tuple[np.ndarray, ...], inputs: np.ndarray,
+    modes_ops: tuple[np.ndarray, ...], nc: int, model: tuple[np.ndarray, ...], pl2: float,
+    out: np.ndarray, out_stride: int, out_phase: int, unsettled: np.ndarray, frozen: bool,
+    clock: np.ndarray,
+) -> None:  # fmt: skip
+    """run_steps with the clock (``clock[0, L.PART_*]``: counts charged to each part)."""
+    _steps_clocked(
+        nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out, out_stride,
+        out_phase, unsettled, frozen, clock,
+    )  # fmt: skip
+
+
+# cached as the production kernel is, stamped with the kernel's file as well as its own
+_run_clocked.__gbtest_sources__ = (causal_kernel.__file__,)  # type: ignore[attr-defined]
+run_clocked: Any = kernel(_run_clocked)
+
+
+def _ticks_py(n: int, clock: np.ndarray) -> None:
+    for _ in range(n):
+        _clocked_tick(clock, 0)
+
+
+_ticks: Any = njit(_ticks_py)
+
+
+def tick_cost(n: int = 200_000) -> float:
+    """Counts one tick itself takes, back to back (an upper bound of what each part's figure
+    carries besides its own work: in the step, the counter's read overlaps other work)."""
+    clock = np.zeros((2, L.PART_WIDTH), dtype=np.int64)
+    _ticks(1, clock)
+    clock[:] = 0
+    clock[0, L.PART_LAST] = _now()
+    _ticks(n, clock)
+    return float(clock[0, 0]) / n
+
+
+def _now_py() -> int:
+    return int(_counter())
+
+
+_now: Any = njit(_now_py)
+
+
+def counts_per_second(wait_s: float = 0.05) -> float:
+    """The counter's rate, against the wall clock."""
+    a, t0 = _now(), time.perf_counter()
+    time.sleep(wait_s)
+    b, t1 = _now(), time.perf_counter()
+    return float(b - a) / (t1 - t0)
+
+
+def profile_run(plant: CausalPlant, t_end: float) -> dict[str, float]:
+    """Run a fresh plant open loop to t_end with the clocked build, recording every step (its
+    inputs as ``run`` samples them; no fault switches): µs per step of each part (its ticks'
+    own cost taken out), of the whole clocked step and of one tick."""
+    pk = plant.packed
+    nsteps, stride = round(t_end / plant.h), 1
+    inputs = sample_inputs(plant.act, plant.signals, plant.h * np.arange(nsteps))
+    out = np.zeros((nsteps // stride, plant.nout))
+    clock = np.zeros((2, L.PART_WIDTH), dtype=np.int64)
+    clock[0, L.PART_LAST] = _now()
+    ops, model = plant.kernel_args
+    unsettled = np.zeros(1, dtype=np.int64)
+    run_clocked(
+        nsteps, plant.h, plant.step_index, plant.state, inputs, ops, pk.nc, model, pk.pl2, out,
+        stride, 0, unsettled, False, clock,
+    )  # fmt: skip
+    rate, tick = counts_per_second(), tick_cost()
+    us = {}
+    for k, name in enumerate(L.PART_NAMES):
+        own = max(float(clock[0, k]) - tick * float(clock[1, k]), 0.0)
+        us[name] = own / rate / nsteps * 1e6
+    us["clocked_total"] = float(clock[0, : L.PART_LAST].sum()) / rate / nsteps * 1e6
+    us["tick"] = tick / rate * 1e6
+    return us
+
+
+def profile_parts(
+    circuit: str | Path, inputs: Mapping[str, Signal], t_end: float, repeats: int
+) -> dict[str, float]:
+    """profile_run's figures, the median of this many runs of fresh plants."""
+    runs = [profile_run(CausalPlant(circuit, inputs), t_end) for _ in range(repeats)]
+    return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
