@@ -121,22 +121,30 @@ def counts_per_second(wait_s: float = 0.05) -> float:
     return float(b - a) / (t1 - t0)
 
 
-def profile_run(plant: CausalPlant, t_end: float) -> dict[str, float]:
+def clocked_rows(plant: CausalPlant, t_end: float) -> tuple[np.ndarray, np.ndarray]:
     """Run a fresh plant open loop to t_end with the clocked build, recording every step (its
-    inputs as ``run`` samples them; no fault switches): µs per step of each part (its ticks'
-    own cost taken out), of the whole clocked step and of one tick."""
+    inputs as ``run`` samples them; no fault switches): the recorded rows and the clock
+    (counts and ticks per part, as _clocked_tick keeps them)."""
     pk = plant.packed
-    nsteps, stride = round(t_end / plant.h), 1
+    nsteps = round(t_end / plant.h)
     inputs = sample_inputs(plant.act, plant.signals, plant.h * np.arange(nsteps))
-    out = np.zeros((nsteps // stride, plant.nout))
+    out = np.zeros((nsteps, plant.nout))
     clock = np.zeros((2, L.PART_WIDTH), dtype=np.int64)
     clock[0, L.PART_LAST] = _now()
     ops, model = plant.kernel_args
     unsettled = np.zeros(1, dtype=np.int64)
     run_clocked(
         nsteps, plant.h, plant.step_index, plant.state, inputs, ops, pk.nc, model, pk.pl2, out,
-        stride, 0, unsettled, False, clock,
+        1, 0, unsettled, False, clock,
     )  # fmt: skip
+    return out, clock
+
+
+def profile_run(plant: CausalPlant, t_end: float) -> dict[str, float]:
+    """clocked_rows' clock as µs per step of each part (its ticks' own cost taken out), of
+    the whole clocked step and of one tick."""
+    nsteps = round(t_end / plant.h)
+    _, clock = clocked_rows(plant, t_end)
     rate, tick = counts_per_second(), tick_cost()
     us = {}
     for k, name in enumerate(L.PART_NAMES):
