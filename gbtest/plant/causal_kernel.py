@@ -346,6 +346,43 @@ def _routing(sel: int, route: np.ndarray, mpos: np.ndarray, W: np.ndarray) -> No
                 W[c, ch] += wgt
 
 
+# Called, not inlined: a step whose modes changed (rare), kept out of the loop's body.
+@njit(error_model="numpy")
+def _project(P_all: np.ndarray, G_all: np.ndarray, cfg: int, wn: np.ndarray, g: np.ndarray) -> None:
+    """The speeds wn onto the constraints of configuration cfg (g: room for its rows)."""
+    m, n = G_all.shape[1], G_all.shape[2]
+    for r in range(m):
+        s_ = 0.0
+        for j in range(n):
+            s_ += G_all[cfg, r, j] * wn[j]
+        g[r] = s_
+    for i in range(n):
+        s_ = 0.0
+        for r in range(m):
+            s_ += P_all[cfg, i, r] * g[r]
+        wn[i] -= s_
+
+
+# Called, not inlined: it runs while a shift valve moves or the selector changes, and kept
+# out of the loop's body it leaves the step's own code smaller.
+@njit(error_model="numpy")
+def _reroute(
+    sel: int, route: np.ndarray, mpos: np.ndarray, W: np.ndarray, feeds: np.ndarray,
+    feed_node: np.ndarray, cyl_s: np.ndarray,
+) -> None:  # fmt: skip
+    """New routing weights W, and each cylinder's routed channels (feeds, feed_node); a
+    cylinder fed now is no longer idle (one still exhausted stays so)."""
+    _routing(sel, route, mpos, W)
+    for c in range(W.shape[0]):
+        feeds[c] = 0
+        for nd in range(W.shape[1]):
+            if W[c, nd] > 0.0:
+                feed_node[c, feeds[c]] = nd
+                feeds[c] += 1
+        if feeds[c] > 0:
+            cyl_s[c, L.CYLS_IDLE] = 0.0
+
+
 @njit(inline="always", error_model="numpy")
 def _cylinders(
     h: float,
@@ -539,15 +576,7 @@ def _steps(
         same = _shift_valves(t, h, inputs, step, L.IN_EDS + ne, mv_r, mv_s, mpos)
         same = same and sel == last_sel
         if not same:  # the valves have moved: new routing weights
-            _routing(sel, route, mpos, W)
-            for c in range(ncyl):
-                feeds[c] = 0
-                for nd in range(nnode):
-                    if W[c, nd] > 0.0:
-                        feed_node[c, feeds[c]] = nd
-                        feeds[c] += 1
-                if feeds[c] > 0:  # fed now: no longer idle (one still exhausted stays so)
-                    cyl_s[c, L.CYLS_IDLE] = 0.0
+            _reroute(sel, route, mpos, W, feeds, feed_node, cyl_s)
         last_sel = sel
         _tick(clock, L.PART_ROUTING)
         q_seal = _cylinders(h, w, xcyl, pcyl, pnode, W, feeds, feed_node, cyl_s, cyl_i, cyl_r, pl2)
@@ -755,17 +784,7 @@ def _steps(
         for i in range(n):
             wn[i] = w[i] + h * a[i]
         if changed:
-            # onto the constraints of the new configuration
-            for r in range(nc + nf):
-                s_ = 0.0
-                for j in range(n):
-                    s_ += G_all[cfg, r, j] * wn[j]
-                g[r] = s_
-            for i in range(n):
-                s_ = 0.0
-                for r in range(nc + nf):
-                    s_ += P_all[cfg, i, r] * g[r]
-                wn[i] -= s_
+            _project(P_all, G_all, cfg, wn, g)
         if thermal:
             oil[L.OIL_T] += h * thermal_rate(
                 q_oil + q_iter, oil[L.OIL_T], therm_r[L.THERM_C], therm_r[L.THERM_G],
