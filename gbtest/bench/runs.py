@@ -42,8 +42,11 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
         # the fastest run: on a shared machine the least disturbed, the one to compare
         "causal_rtf_best": T / min(walls),
         "causal_kernel_rtf": T / statistics.median(kernels),
+        "causal_kernel_rtf_best": T / min(kernels),
         "causal_us_per_step": 1e6 * statistics.median(kernels) / p.stats["steps"],
         "causal_first_run_s": first_s,
+        # what the clock left out as disturbed (switched out), a share of the ticks
+        "causal_part_disturbed_share": parts.pop("disturbed_share"),
         **{f"causal_part_{name}_us": us for name, us in parts.items()},
     }
     for method in ("BDF", "LSODA"):

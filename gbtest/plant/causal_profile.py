@@ -49,12 +49,23 @@ def _read_counter(typingctx: Any) -> Any:
 _counter: Any = intrinsic(_read_counter)
 
 
+# Counts between two ticks beyond which the interval held more than the step's own work (the
+# process was switched out, or an interrupt ran): left out of the part's figure. A part takes
+# well under a microsecond; a time slice lost to another process on a shared machine,
+# milliseconds. (1e5 counts: 40 µs at the 2.5 GHz of this machine's counter.)
+DISTURBED = 100_000
+
+
 @njit(inline="always")
 def _clocked_tick(clock: np.ndarray, part: int) -> None:
-    """clock[0, part]: the counts charged to the part, clock[1, part]: its ticks."""
+    """clock[0, part]: the counts charged to the part, clock[1, part]: its ticks counted,
+    clock[2, part]: all its ticks (the disturbed ones too)."""
     now: int = _counter()
-    clock[0, part] += now - clock[0, L.PART_LAST]
-    clock[1, part] += 1
+    d = now - clock[0, L.PART_LAST]
+    if d < DISTURBED:
+        clock[0, part] += d
+        clock[1, part] += 1
+    clock[2, part] += 1
     clock[0, L.PART_LAST] = now
 
 
@@ -75,7 +86,7 @@ def _run_clocked(
     out: np.ndarray, out_stride: int, out_phase: int, unsettled: np.ndarray, frozen: bool,
     clock: np.ndarray,
 ) -> None:  # fmt: skip
-    """run_steps with the clock (``clock[0, L.PART_*]``: counts charged to each part)."""
+    """run_steps with the clock (``clock[:, L.PART_*]``: counts and ticks of each part)."""
     _steps_clocked(
         nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out, out_stride,
         out_phase, unsettled, frozen, clock,
@@ -98,12 +109,12 @@ _ticks: Any = njit(_ticks_py)
 def tick_cost(n: int = 200_000) -> float:
     """Counts one tick itself takes, back to back (an upper bound of what each part's figure
     carries besides its own work: in the step, the counter's read overlaps other work)."""
-    clock = np.zeros((2, L.PART_WIDTH), dtype=np.int64)
+    clock = np.zeros((3, L.PART_WIDTH), dtype=np.int64)
     _ticks(1, clock)
     clock[:] = 0
     clock[0, L.PART_LAST] = _now()
     _ticks(n, clock)
-    return float(clock[0, 0]) / n
+    return float(clock[0, 0]) / max(int(clock[1, 0]), 1)
 
 
 def _now_py() -> int:
@@ -129,7 +140,7 @@ def clocked_rows(plant: CausalPlant, t_end: float) -> tuple[np.ndarray, np.ndarr
     nsteps = round(t_end / plant.h)
     inputs = sample_inputs(plant.act, plant.signals, plant.h * np.arange(nsteps))
     out = np.zeros((nsteps, plant.nout))
-    clock = np.zeros((2, L.PART_WIDTH), dtype=np.int64)
+    clock = np.zeros((3, L.PART_WIDTH), dtype=np.int64)
     clock[0, L.PART_LAST] = _now()
     ops, model = plant.kernel_args
     unsettled = np.zeros(1, dtype=np.int64)
@@ -141,17 +152,25 @@ def clocked_rows(plant: CausalPlant, t_end: float) -> tuple[np.ndarray, np.ndarr
 
 
 def profile_run(plant: CausalPlant, t_end: float) -> dict[str, float]:
-    """clocked_rows' clock as µs per step of each part (its ticks' own cost taken out), of
-    the whole clocked step and of one tick."""
+    """clocked_rows' clock as µs per step of each part (the mean of its undisturbed
+    intervals less a tick's own cost, times its ticks per step), of the whole clocked step
+    and of one tick."""
     nsteps = round(t_end / plant.h)
     _, clock = clocked_rows(plant, t_end)
     rate, tick = counts_per_second(), tick_cost()
     us = {}
+    total = 0.0
     for k, name in enumerate(L.PART_NAMES):
-        own = max(float(clock[0, k]) - tick * float(clock[1, k]), 0.0)
-        us[name] = own / rate / nsteps * 1e6
-    us["clocked_total"] = float(clock[0, : L.PART_LAST].sum()) / rate / nsteps * 1e6
+        counted = max(int(clock[1, k]), 1)
+        mean = float(clock[0, k]) / counted  # counts per tick
+        per_step = float(clock[2, k]) / nsteps  # ticks per step
+        total += mean * per_step
+        us[name] = max(mean - tick, 0.0) * per_step / rate * 1e6
+    us["clocked_total"] = total / rate * 1e6
     us["tick"] = tick / rate * 1e6
+    us["disturbed_share"] = 1.0 - float(clock[1, : L.PART_LAST].sum()) / float(
+        max(clock[2, : L.PART_LAST].sum(), 1)
+    )
     return us
 
 
