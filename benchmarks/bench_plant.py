@@ -1,7 +1,8 @@
 """Plant benchmark: `python benchmarks/bench_plant.py` (the same as `gbtest bench plant`).
 
-Prints the real-time factor of the causal plant (paper scenario, 1 kHz) and of the acausal
-reference (BDF and LSODA, 5 s simulated) with its solver statistics.
+Prints the real-time factor of the causal plant (paper scenario, 1 kHz), the cost of each part
+of its step (µs per step), and the acausal reference's (BDF and LSODA, 5 s simulated) with
+its solver statistics.
 """
 
 from pathlib import Path

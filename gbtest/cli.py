@@ -683,7 +683,8 @@ def bench_plant_cmd(
     as_json: AsJson = False,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
 ) -> None:
-    """Causal plant RTF at 1 kHz; acausal RTF with BDF and LSODA and their solver effort.
+    """Causal plant RTF at 1 kHz and each part of its step in µs (causal_part_*); acausal RTF
+    with BDF and LSODA and their solver effort.
 
     Example: gbtest bench plant --json"""
     _figures(_guarded(lambda: bench_plant(scenario, repeats)), as_json)
