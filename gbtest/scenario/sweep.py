@@ -6,6 +6,7 @@ are field paths with a list of values or a range,
     [sweep]
     "calibration.fill.E.fast_bar" = [4.0, 6.0, 8.0]
     "fault[0].factor" = { from = 0.2, to = 1.0, step = 0.4 }
+    "initial.oil_temp_c" = { from = -20.0, to = 115.0, count = 10 }
 
 and a sweep file's ``[matrix]`` (``session/matrix.py``), whose axes are faults, field paths
 and seeds. An axis says how each of its values goes into a variant's document.
@@ -85,26 +86,48 @@ def field_axis(path: str, spec: object, file: str, where: str) -> Axis:
 
 
 def values_of(spec: object, file: str, where: str) -> list[Swept]:
-    """The values of one axis: a list, or { from, to, step } (both ends included)."""
+    """The values of one axis: a list, { from, to, step } (both ends included), or
+    { from, to, count } (count values evenly spaced, both ends included: a grid's axis
+    without the rounding of a step that does not divide the span)."""
     if isinstance(spec, list):
         if not spec or not all(isinstance(v, int | float | str | bool) for v in spec):
             raise InputError(file, where, "expected a non-empty list of values")
         return list(spec)
     if isinstance(spec, dict):
-        extra = set(spec) - {"from", "to", "step"}
-        if extra or not all(k in spec for k in ("from", "to", "step")):
-            raise InputError(file, where, "expected a list or { from = a, to = b, step = s }")
-        lo, hi, step = spec["from"], spec["to"], spec["step"]  # ints stay ints (seeds)
+        by = "count" if "count" in spec else "step"
+        extra = set(spec) - {"from", "to", by}
+        if extra or not all(k in spec for k in ("from", "to", by)):
+            raise InputError(file, where, "expected a list, { from = a, to = b, step = s } or "
+                             "{ from = a, to = b, count = n }")  # fmt: skip
+        lo, hi, size = spec["from"], spec["to"], spec[by]  # ints stay ints (seeds)
         bounds = Errors(file)
-        if any(_FINITE.read(v, where, bounds) is None for v in (lo, hi, step)):
-            raise InputError(file, where, "from, to and step must be finite numbers")
-        if not step > 0 or hi < lo:
+        if any(_FINITE.read(v, where, bounds) is None for v in (lo, hi, size)):
+            raise InputError(file, where, f"from, to and {by} must be finite numbers")
+        if by == "count":
+            return _spaced(lo, hi, size, file, where)
+        if not size > 0 or hi < lo:
             raise InputError(file, where, "expected step > 0 and to >= from")
-        n = math.floor((hi - lo) / step + 1e-9) + 1
+        n = math.floor((hi - lo) / size + 1e-9) + 1
         if n > MAX_VARIANTS:
             raise InputError(file, where, f"{n} values: at most {MAX_VARIANTS}")
-        return [round(lo + k * step, 12) for k in range(n)]
-    raise InputError(file, where, "expected a list of values or { from, to, step }")
+        return [round(lo + k * size, 12) for k in range(n)]
+    raise InputError(file, where, "expected a list of values, { from, to, step } or "
+                     "{ from, to, count }")  # fmt: skip
+
+
+def _spaced(lo: float, hi: float, count: object, file: str, where: str) -> list[Swept]:
+    """``count`` values from ``lo`` to ``hi``, evenly spaced; integers where both ends are
+    integers and the spacing is whole (seeds), else floats rounded as a step's are."""
+    if not isinstance(count, int) or isinstance(count, bool) or count < 2:
+        raise InputError(file, where, f"expected count = an integer >= 2, got {count!r}")
+    if count > MAX_VARIANTS:
+        raise InputError(file, where, f"{count} values: at most {MAX_VARIANTS}")
+    if hi <= lo:
+        raise InputError(file, where, "expected to > from")
+    values = [round(lo + (hi - lo) * k / (count - 1), 12) for k in range(count)]
+    if all(isinstance(v, int) for v in (lo, hi)) and all(v == int(v) for v in values):
+        return [int(v) for v in values]
+    return [float(v) for v in values]
 
 
 def field_path(path: str, file: str, where: str) -> list[str | int]:

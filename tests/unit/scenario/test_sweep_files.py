@@ -71,6 +71,20 @@ def test_a_matrix_crosses_its_axes_into_named_variants_with_stable_ids(tmp_path:
     assert same == [v.scenario.oil_temp_c == 20.0 for v in variants]
 
 
+def test_a_count_spaces_an_axis_evenly_with_both_ends(tmp_path: Path) -> None:
+    """{ from, to, count }: a grid's axis of count values, the ends exact (a step of 0.1
+    from 0.6 would drift), integers kept for integer ends."""
+    text = _field(GOOD, "[20.0, 80.0]", "{ from = -20.0, to = 115.0, count = 10 }")
+    text = _field(text, "seeds = [0, 1]", "seeds = { from = 0, to = 6, count = 4 }")
+    variants, info = load_variants(_write(tmp_path, text))
+    assert info is not None
+    temps = info.axes["initial.oil_temp_c"]
+    assert temps == [-20.0 + 15.0 * k for k in range(10)] and temps[-1] == 115.0
+    assert info.axes["seed"] == [0, 2, 4, 6] and all(type(s) is int for s in info.axes["seed"])
+    assert len(variants) == 2 * 2 * 10 * 4
+    assert {v.scenario.oil_temp_c for v in variants} == set(temps)
+
+
 def test_a_fault_with_expectations_replaces_the_manoeuvres(tmp_path: Path) -> None:
     text = GOOD.replace(
         "probability = 0.2\nstart = 1.0",
@@ -133,6 +147,22 @@ BAD = {
     "seeds": (
         _field(GOOD, "seeds = [0, 1]", "seeds = [-1]"),
         "matrix.seeds: expected integers >= 0",
+    ),
+    "count_one": (
+        _field(GOOD, "[20.0, 80.0]", "{ from = 20.0, to = 80.0, count = 1 }"),
+        'matrix.parameters."initial.oil_temp_c": expected count = an integer >= 2, got 1',
+    ),
+    "count_fraction": (
+        _field(GOOD, "[20.0, 80.0]", "{ from = 20.0, to = 80.0, count = 2.5 }"),
+        'matrix.parameters."initial.oil_temp_c": expected count = an integer >= 2, got 2.5',
+    ),
+    "count_and_step": (
+        _field(GOOD, "[20.0, 80.0]", "{ from = 20.0, to = 80.0, count = 3, step = 30.0 }"),
+        'matrix.parameters."initial.oil_temp_c": expected a list, { from = a, to = b, step = s }',
+    ),
+    "count_backwards": (
+        _field(GOOD, "[20.0, 80.0]", "{ from = 80.0, to = 20.0, count = 3 }"),
+        'matrix.parameters."initial.oil_temp_c": expected to > from',
     ),
     "heatmap_value": (
         GOOD + '[[matrix.heatmap]]\nvalue = "1-2.peak_jerks"\nrows = "fault"\n',
