@@ -8,6 +8,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +24,12 @@ EMPTY = "#eeeeee"  # no such variant in the run (filtered out, not run yet)
 SCALE = ("#fde725", "#7ad151", "#22a884", "#2a788e", "#414487", "#440154")
 CELL_W, CELL_H, PAD = 64, 22, 8
 SCALE_H = 16  # px, one step of the value scale
+# A heat map's columns at most: the column axes past them are folded into the cells, each
+# cell then the variants of all their values (a grid of 10,000 variants stays a map to read,
+# and its cells stay as few as this times the rows however many variants there are).
+MAX_COLUMNS = 40
+# a folded verdict cell's colour by its share of passes, none to all
+SHARE = ("#e41a1c", "#f46d43", "#fdae61", "#a6d96a", "#4daf4a")
 
 
 # A cell's value as its summary entry holds it (an Entry's, so Any: a verdict, a number, or
@@ -45,6 +52,12 @@ class HeatmapData:
     # such limit); the limit contour goes around the cells beyond it
     beyond: list[list[bool | None]] = field(default_factory=list)
     limits: list[str] = field(default_factory=list)  # the limits, as the key says them
+    # the column axes folded into the cells (MAX_COLUMNS): each cell then holds every
+    # variant of their values, a verdict cell its passes of them (``passed``), a value cell
+    # the largest value (its variant named) and beyond where any is
+    folded: list[str] = field(default_factory=list)
+    counts: list[list[int]] = field(default_factory=list)  # [row][col]: variants in the cell
+    passed: list[list[int]] = field(default_factory=list)  # [row][col]: of them passed
 
 
 def cell_value(entry: Entry, value: str) -> Cell:
@@ -117,40 +130,96 @@ def _key(v: object) -> str:
 
 
 def heatmap_data(
-    entries: list[Entry], sweep: str, layout: Entry, heatmap: dict[str, str]
+    entries: Iterable[Entry], sweep: str, layout: Entry, heatmap: dict[str, str]
 ) -> HeatmapData:
     """The cells of one heat map of a sweep, from the run's summary entries."""
-    axes: dict[str, list[object]] = layout["axes"]
-    rows_axis = heatmap["rows"]
-    col_axes = [a for a in axes if a != rows_axis and len(axes[a]) > 1]
-    found: dict[tuple[str, tuple[str, ...]], Entry] = {}
+    maker = HeatmapMaker(sweep, layout, heatmap)
     for e in entries:
-        if e.get("sweep") != sweep:
-            continue
+        maker.add(e)
+    return maker.data()
+
+
+@dataclass
+class _Cell:
+    """What a heat map keeps of the variants in one cell (one, unless axes are folded)."""
+
+    value: Cell = ...
+    name: str = ""
+    id: str = ""
+    beyond: bool | None = None
+    limits: list[str] = field(default_factory=list)
+    n: int = 0
+    passed: int = 0
+    worst: str = "pass"  # the worst verdict among them
+
+
+WORSE = ("pass", "xfail", "fail", "error")
+
+
+class HeatmapMaker:
+    """One heat map, fed a run's entries one at a time: it keeps one small record per cell
+    (rows x at most MAX_COLUMNS columns), never the entries."""
+
+    def __init__(self, sweep: str, layout: Entry, heatmap: dict[str, str]) -> None:
+        self.sweep, self.value, self.rows_axis = sweep, heatmap["value"], heatmap["rows"]
+        self.axes: dict[str, list[object]] = layout["axes"]
+        crossed = [a for a in self.axes if a != self.rows_axis and len(self.axes[a]) > 1]
+        self.col_axes: list[str] = []
+        for a in crossed:
+            if self.col_axes and math.prod(len(self.axes[c]) for c in [*self.col_axes, a]) > (
+                MAX_COLUMNS
+            ):
+                break
+            self.col_axes.append(a)
+        self.folded = crossed[len(self.col_axes) :]
+        self.cells: dict[tuple[str, tuple[str, ...]], _Cell] = {}
+
+    def add(self, e: Entry) -> None:
+        if e.get("sweep") != self.sweep:
+            return
         var = e.get("variant", {})
-        found[(_key(var.get(rows_axis)), tuple(_key(var.get(a)) for a in col_axes))] = e
-    rows = list(axes.get(rows_axis, []))
-    cols = list(itertools.product(*(axes[a] for a in col_axes)))
-    cells: list[list[Cell]] = []
-    names: list[list[str]] = []
-    ids: list[list[str]] = []
-    beyond: list[list[bool | None]] = []
-    limits: list[str] = []
-    for r in rows:
-        hits = [found.get((_key(r), tuple(_key(v) for v in c))) for c in cols]
-        cells.append([... if h is None else cell_value(h, heatmap["value"]) for h in hits])
-        names.append(["" if h is None else h["name"] for h in hits])
-        ids.append(["" if h is None else h.get("id", "") for h in hits])
-        row: list[bool | None] = []
-        for h in hits:
-            got = None if h is None or heatmap["value"] == "verdict" else cell_limit(
-                h, heatmap["value"])  # fmt: skip
-            row.append(None if got is None else got[0])
-            if got is not None and got[1] not in limits:
-                limits.append(got[1])
-        beyond.append(row)
-    return HeatmapData(sweep, heatmap["value"], rows_axis, col_axes, rows, cols, cells, names,
-                       ids, beyond, limits)  # fmt: skip
+        key = (_key(var.get(self.rows_axis)), tuple(_key(var.get(a)) for a in self.col_axes))
+        v = cell_value(e, self.value)
+        got = None if self.value == "verdict" else cell_limit(e, self.value)
+        if not self.folded:  # one variant a cell: the later of two stands
+            self.cells[key] = _Cell(v, e["name"], e.get("id", ""),
+                                    None if got is None else got[0],
+                                    [] if got is None else [got[1]])  # fmt: skip
+            return
+        c = self.cells.setdefault(key, _Cell())
+        c.n += 1
+        verdict = str(e.get("verdict"))
+        c.passed += verdict == "pass"
+        if verdict in WORSE and WORSE.index(verdict) > WORSE.index(c.worst):
+            c.worst = verdict
+        if got is not None:
+            c.beyond = bool(c.beyond) or got[0]
+            if got[1] not in c.limits:
+                c.limits.append(got[1])
+        if self.value == "verdict":
+            if c.name == "" or (verdict == c.worst and c.value != c.worst):
+                c.value, c.name, c.id = verdict, e["name"], e.get("id", "")
+        elif c.name == "" or (_finite(v) and (not _finite(c.value) or float(v) > c.value)):
+            c.value, c.name, c.id = v, e["name"], e.get("id", "")
+
+    def data(self) -> HeatmapData:
+        rows = list(self.axes.get(self.rows_axis, []))
+        cols = list(itertools.product(*(self.axes[a] for a in self.col_axes)))
+        d = HeatmapData(self.sweep, self.value, self.rows_axis, self.col_axes, rows, cols,
+                        [], [], [], [], [], list(self.folded))  # fmt: skip
+        for r in rows:
+            hits = [self.cells.get((_key(r), tuple(_key(v) for v in c))) for c in cols]
+            d.cells.append([... if h is None else h.value for h in hits])
+            d.names.append(["" if h is None else h.name for h in hits])
+            d.ids.append(["" if h is None else h.id for h in hits])
+            d.beyond.append([None if h is None else h.beyond for h in hits])
+            d.counts.append([0 if h is None else max(h.n, 1) for h in hits])
+            d.passed.append([0 if h is None else h.passed for h in hits])
+            for h in hits:
+                for text in h.limits if h is not None else []:
+                    if text not in d.limits:
+                        d.limits.append(text)
+        return d
 
 
 def _label(axis: str, v: object) -> str:
@@ -164,6 +233,16 @@ def _colour(v: Cell, lo: float, hi: float) -> str:
         return VERDICT_COLOURS.get(v, EMPTY)
     x = 0.0 if hi <= lo else (float(v) - lo) / (hi - lo)
     return SCALE[min(len(SCALE) - 1, int(x * len(SCALE)))]
+
+
+def _share(n: int, passed: int, worst: str) -> str:
+    """A folded verdict cell's colour: green all passed, the worst verdict's none did, else
+    by the share that did."""
+    if passed == n:
+        return SHARE[-1]
+    if passed == 0:
+        return VERDICT_COLOURS.get(worst, EMPTY)
+    return SHARE[min(len(SHARE) - 2, int(passed / n * (len(SHARE) - 1)))]
 
 
 def _finite(v: object) -> bool:
@@ -203,6 +282,10 @@ def heatmap_svg(d: HeatmapData) -> str:
         f'<text x="{PAD}" y="18" font-size="{FONT + 2}" font-weight="bold">'
         f"{_esc(f'{d.sweep}: {d.value}{unit} by {d.rows_axis}')}</text>",
     ]
+    if d.folded:
+        each = "passed of its variants" if d.value == "verdict" else "the largest of its variants"
+        out.append(f'<text class="folded" x="{PAD}" y="34">{_esc(f"each cell: {each}, over ")}'
+                   f"{_esc(', '.join(d.folded))}</text>")  # fmt: skip
     for j, label in enumerate(col_labels):
         x, y = left + CELL_W * (j + 0.5), head - 6
         out.append(f'<text class="col" x="{x:.1f}" y="{y:.1f}" transform="rotate(-45 {x:.1f} '
@@ -214,9 +297,17 @@ def heatmap_svg(d: HeatmapData) -> str:
         for j, v in enumerate(row):
             x = left + CELL_W * j
             fill = _colour(v, lo, hi)
-            ink = "white" if fill in SCALE[3:] or fill in ("#e41a1c", "#984ea3") else "#222"
             name = d.names[i][j]
             tip = f"{name} (id {d.ids[i][j]}): {_text(v)}" if name else "not run"
+            if d.folded and name:
+                n, ok = d.counts[i][j], d.passed[i][j]
+                if d.value == "verdict":
+                    fill = _share(n, ok, str(v))
+                    tip = f"{ok} of {n} variants passed; {tip}"
+                    v = f"{ok}/{n}"
+                else:
+                    tip = f"the largest of {n} variants ({ok} passed): {tip}"
+            ink = "white" if fill in SCALE[3:] or fill in ("#e41a1c", "#984ea3") else "#222"
             cell = (
                 f'<g class="cell"><title>{_esc(tip)}</title><rect x="{x:.1f}" y="{y:.1f}" '
                 f'width="{CELL_W - 1}" height="{CELL_H - 1}" fill="{fill}"/><text '
@@ -283,23 +374,43 @@ def _scale_bar(x: float, y: float, lo: float, hi: float, unit: str = "") -> list
     return out
 
 
+class SweepMaps:
+    """Every sweep of a run with its heat maps, fed the run's entries one at a time."""
+
+    def __init__(self, sweeps: dict[str, Entry]) -> None:
+        self.sweeps = sweeps
+        self.counts: dict[str, dict[str, int]] = {name: {} for name in sweeps}
+        self.makers = {name: [HeatmapMaker(name, layout, h) for h in layout.get("heatmaps", [])]
+                       for name, layout in sweeps.items()}  # fmt: skip
+
+    def add(self, e: Entry) -> None:
+        name = e.get("sweep")
+        if name not in self.counts:
+            return
+        counts = self.counts[name]
+        counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
+        for maker in self.makers[name]:
+            maker.add(e)
+
+    def html(self) -> str:
+        parts = []
+        for name, layout in self.sweeps.items():
+            counts = self.counts[name]
+            if not counts:
+                continue
+            summary = ", ".join(f"{n} {v}" for v, n in counts.items())
+            maps = "".join(heatmap_svg(m.data()) for m in self.makers[name])
+            parts.append(
+                f'<section class="sweep"><h2>Sweep {_esc(name)}</h2><p>'
+                f"{_esc(layout.get('file', ''))} — {_esc(layout.get('description', ''))} — "
+                f"{sum(counts.values())} variants: {_esc(summary)}</p>{maps}</section>"
+            )
+        return "".join(parts)
+
+
 def sweep_sections(doc: Entry) -> str:
     """Every sweep of a run summary with its heat maps, as HTML."""
-    parts = []
-    for name, layout in doc.get("sweeps", {}).items():
-        entries = [e for e in doc.get("scenarios", []) if e.get("sweep") == name]
-        if not entries:
-            continue
-        counts: dict[str, int] = {}
-        for e in entries:
-            counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
-        summary = ", ".join(f"{n} {v}" for v, n in counts.items())
-        maps = "".join(
-            heatmap_svg(heatmap_data(entries, name, layout, h)) for h in layout.get("heatmaps", [])
-        )
-        parts.append(
-            f'<section class="sweep"><h2>Sweep {_esc(name)}</h2><p>{_esc(layout.get("file", ""))}'
-            f" — {_esc(layout.get('description', ''))} — {len(entries)} variants: "
-            f"{_esc(summary)}</p>{maps}</section>"
-        )
-    return "".join(parts)
+    maps = SweepMaps(doc.get("sweeps", {}))
+    for e in doc.get("scenarios", []):
+        maps.add(e)
+    return maps.html()

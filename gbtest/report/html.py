@@ -11,7 +11,7 @@ traces, so ``gbtest report RUN`` can rebuild it at any time."""
 from __future__ import annotations
 
 import html
-import json
+from collections.abc import Iterable
 from pathlib import Path
 from urllib.parse import quote
 
@@ -19,7 +19,8 @@ import numpy as np
 
 from gbtest.can.dbc import GEAR_CODES, UNKNOWN_GEAR
 from gbtest.paths import safe_name, write_atomic
-from gbtest.report.heatmap import sweep_sections
+from gbtest.report.entries import iter_summary
+from gbtest.report.heatmap import SweepMaps
 from gbtest.report.script import SCRIPT
 from gbtest.report.svgplot import Panel, Series, Shade, subplots
 from gbtest.schema import Entry
@@ -54,21 +55,59 @@ svg.plot rect.hit { cursor: crosshair; }
 # A sweep of more variants than this gets plots only for its variants that did not pass (and
 # at most this many): a plot is ~400 kB of SVG, and the heat maps show the rest.
 MAX_SWEEP_PLOTS = 24
+# A run of more entries than this lists only those that did not pass, at most this many, in
+# the results table and with sections of their own; the heat maps and counts cover the rest
+# (and summary.json has every entry). 10,000 sections would be a page no browser opens.
+MAX_LISTED = 500
 
 
-def plotted(entries: list[Entry]) -> set[str]:
+class Survey:
+    """What report.html decides from a first pass over the entries, keeping no more than
+    the names it will draw and list: which entries get plots, which are listed."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self._plain: set[str] = set()  # scenarios of no sweep: all plotted
+        self._members: dict[str, int] = {}  # sweep -> its entries
+        self._sweep_all: dict[str, list[str]] = {}  # its first MAX_SWEEP_PLOTS + 1 entries
+        self._sweep_failed: dict[str, list[str]] = {}  # its first MAX_SWEEP_PLOTS not passed
+        self._failed: list[str] = []  # the run's first MAX_LISTED not passed
+
+    def add(self, e: Entry) -> None:
+        self.total += 1
+        name, sweep, passed = e["name"], e.get("sweep"), e["verdict"] == "pass"
+        if not passed and len(self._failed) < MAX_LISTED:
+            self._failed.append(name)
+        if sweep is None:
+            self._plain.add(name)
+            return
+        self._members[sweep] = self._members.get(sweep, 0) + 1
+        first = self._sweep_all.setdefault(sweep, [])
+        if len(first) <= MAX_SWEEP_PLOTS:
+            first.append(name)
+        failed = self._sweep_failed.setdefault(sweep, [])
+        if not passed and len(failed) < MAX_SWEEP_PLOTS:
+            failed.append(name)
+
+    def plotted(self) -> set[str]:
+        out = set(self._plain)
+        for sweep, n in self._members.items():
+            out |= set(
+                self._sweep_all[sweep] if n <= MAX_SWEEP_PLOTS else self._sweep_failed[sweep]
+            )
+        return out
+
+    def listed(self) -> set[str] | None:
+        """The entries listed (None: all of them)."""
+        return None if self.total <= MAX_LISTED else set(self._failed)
+
+
+def plotted(entries: Iterable[Entry]) -> set[str]:
     """The entries that get plots in report.html (by name)."""
-    by_sweep: dict[str | None, list[Entry]] = {}
+    survey = Survey()
     for e in entries:
-        by_sweep.setdefault(e.get("sweep"), []).append(e)
-    out = set()
-    for sweep, members in by_sweep.items():
-        if sweep is None or len(members) <= MAX_SWEEP_PLOTS:
-            out |= {e["name"] for e in members}
-        else:
-            failed = [e["name"] for e in members if e["verdict"] != "pass"]
-            out |= set(failed[:MAX_SWEEP_PLOTS])
-    return out
+        survey.add(e)
+    return survey.plotted()
 
 
 MARGIN_S = (0.3, 0.5)  # a shift's zoom: this long before its command and after its end
@@ -405,65 +444,88 @@ def _against_table(entry: Entry) -> str:
     )
 
 
-def _results_table(entries: list[Entry], run_dir: Path) -> str:
-    rows = []
-    for e in entries:
-        v = e["verdict"]
-        em = e.get("emergency")
-        notes = "; ".join(e.get("failures", []))
-        checks = e.get("checks", [])
-        passed = sum(1 for c in checks if c.get("passed"))
-        reqs = ", ".join(sorted({c["requirement"] for c in checks if c.get("requirement")}))
-        rows.append(
-            f'<tr class="{v}"><td><a href="#{html.escape(e["name"])}">{html.escape(e["name"])}'
-            f"</a></td><td>{v}</td><td>{f'{passed}/{len(checks)}' if checks else ''}</td>"
-            f"<td>{html.escape(reqs)}</td>"
-            f"<td>{html.escape(' '.join(e.get('gear_sequence', [])))}</td>"
-            f"<td>{'' if em is None else f'{em:.2f} s'}</td><td>{_files(e, run_dir)}</td>"
-            f"<td>{html.escape(notes)}</td></tr>"
-        )
+def _result_row(e: Entry, run_dir: Path) -> str:
+    v = e["verdict"]
+    em = e.get("emergency")
+    notes = "; ".join(e.get("failures", []))
+    checks = e.get("checks", [])
+    passed = sum(1 for c in checks if c.get("passed"))
+    reqs = ", ".join(sorted({c["requirement"] for c in checks if c.get("requirement")}))
+    return (
+        f'<tr class="{v}"><td><a href="#{html.escape(e["name"])}">{html.escape(e["name"])}'
+        f"</a></td><td>{v}</td><td>{f'{passed}/{len(checks)}' if checks else ''}</td>"
+        f"<td>{html.escape(reqs)}</td>"
+        f"<td>{html.escape(' '.join(e.get('gear_sequence', [])))}</td>"
+        f"<td>{'' if em is None else f'{em:.2f} s'}</td><td>{_files(e, run_dir)}</td>"
+        f"<td>{html.escape(notes)}</td></tr>"
+    )
+
+
+def _results_table(rows: list[str], left_out: int = 0) -> str:
     head = "".join(f"<th>{h}</th>" for h in ("scenario", "verdict", "checks passed",
                    "requirements", "gears", "emergency", "files", "notes"))  # fmt: skip
+    note = (
+        f'<p class="hint">{left_out} more scenarios are not listed here (of a run this large '
+        f"only those that did not pass are, at most {MAX_LISTED}): the counts and heat maps "
+        "above include them, summary.json and results.jsonl have every entry.</p>"
+        if left_out
+        else ""
+    )
     return (
         '<p class="tools"><input type="search" id="filter" placeholder="filter scenarios '
         '(name, verdict, requirement, reason)" size="50"> <span class="hint">click a column '
         "header to sort</span></p>"
         f'<table class="results"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}'
-        "</tbody></table>"
+        f"</tbody></table>{note}"
+    )
+
+
+def _section(e: Entry, run_dir: Path, plots: dict[str, str] | None, drawn: bool) -> str:
+    """One scenario's section: why it failed, its checks, KPIs, files and plots."""
+    body = (plots or {}).get(e["name"], "") if drawn else ""
+    if not body and e.get("trace") and drawn and (run_dir / e["trace"]).is_file():
+        trace = load_trace(run_dir / e["trace"])
+        sets = recorded_sets(e)
+        body = scenario_plots(e["name"], e.get("shifts", []), e.get("faults", []), trace,
+                              sets, e.get("checks", []), e.get("emergency"))  # fmt: skip
+    faults = ", ".join(f"{f['fault']} on {f['target']} from {f['start']:g} s"
+                       for f in e.get("faults", []))  # fmt: skip
+    faults = f" — faults: {faults}" if faults else ""
+    files = _files(e, run_dir)
+    plotted_here = bool(body) and "<svg" in body
+    hint = ('<p class="hint">Drag across a plot to zoom its time axis, double-click to '
+            "zoom out; hover for values.</p>" if plotted_here else "")  # fmt: skip
+    return (
+        f'<section id="{html.escape(e["name"])}"><h2>{html.escape(e["name"])} '
+        f'<span class="{e["verdict"]}">{e["verdict"]}</span></h2>'
+        f"<p>{html.escape(e.get('file', '') + faults)}"
+        f"{' — ' + files if files else ''}</p>{_why(e)}"
+        f"{_checks_table(e, plotted_here)}{_kpi_table(e, plotted_here)}"
+        f"{_load_effect_table(e)}{_against_table(e)}{hint}{body}</section>"
     )
 
 
 def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
     """Write report.html into the run folder from its summary.json and traces (or the plots
-    already drawn, by scenario)."""
-
-    doc = json.loads((run_dir / "summary.json").read_text())
-    entries = doc["scenarios"]
-    counts = ", ".join(f"{n} {v}" for v, n in doc.get("counts", {}).items())
-    sections = []
-    drawn = plotted(entries)
+    already drawn, by scenario). The entries are read twice, one at a time (what to draw and
+    list, then the page), so a run of any size is never held whole; a run of more than
+    MAX_LISTED entries lists only those that did not pass (``Survey``)."""
+    summary = run_dir / "summary.json"
+    doc, entries = iter_summary(summary)
+    survey = Survey()
+    maps = SweepMaps(doc.get("sweeps", {}))
     for e in entries:
-        body = (plots or {}).get(e["name"], "") if e["name"] in drawn else ""
-        if not body and e.get("trace") and e["name"] in drawn and (run_dir / e["trace"]).is_file():
-            trace = load_trace(run_dir / e["trace"])
-            sets = recorded_sets(e)
-            body = scenario_plots(e["name"], e.get("shifts", []), e.get("faults", []), trace,
-                                  sets, e.get("checks", []), e.get("emergency"))  # fmt: skip
-        faults = ", ".join(f"{f['fault']} on {f['target']} from {f['start']:g} s"
-                           for f in e.get("faults", []))  # fmt: skip
-        faults = f" — faults: {faults}" if faults else ""
-        files = _files(e, run_dir)
-        plotted_here = bool(body) and "<svg" in body
-        hint = ('<p class="hint">Drag across a plot to zoom its time axis, double-click to '
-                "zoom out; hover for values.</p>" if plotted_here else "")  # fmt: skip
-        sections.append(
-            f'<section id="{html.escape(e["name"])}"><h2>{html.escape(e["name"])} '
-            f'<span class="{e["verdict"]}">{e["verdict"]}</span></h2>'
-            f"<p>{html.escape(e.get('file', '') + faults)}"
-            f"{' — ' + files if files else ''}</p>{_why(e)}"
-            f"{_checks_table(e, plotted_here)}{_kpi_table(e, plotted_here)}"
-            f"{_load_effect_table(e)}{_against_table(e)}{hint}{body}</section>"
-        )
+        survey.add(e)
+        maps.add(e)
+    drawn, listed = survey.plotted(), survey.listed()
+    counts = ", ".join(f"{n} {v}" for v, n in doc.get("counts", {}).items())
+    sections, rows = [], []
+    for e in iter_summary(summary)[1]:
+        if listed is not None and e["name"] not in listed:
+            continue
+        rows.append(_result_row(e, run_dir))
+        sections.append(_section(e, run_dir, plots, e["name"] in drawn))
+    left_out = survey.total - len(rows)
 
     defs = "".join(
         f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>"
@@ -474,7 +536,7 @@ def build_html(run_dir: Path, plots: dict[str, str] | None = None) -> Path:
         f"<title>gbtest report {html.escape(run_dir.name)}</title><style>{CSS}</style></head>"
         f"<body><h1>gbtest report {html.escape(run_dir.name)}</h1>{_run_line(doc)}"
         f"<p>{html.escape(counts)}</p>"
-        f"{sweep_sections(doc)}{_results_table(entries, run_dir)}{''.join(sections)}"
+        f"{maps.html()}{_results_table(rows, left_out)}{''.join(sections)}"
         f'<h2>KPI definitions</h2><dl>{defs}</dl><div id="tip" hidden></div>'
         f"<script>{SCRIPT}</script></body></html>\n"
     )

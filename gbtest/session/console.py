@@ -24,6 +24,7 @@ from rich.text import Text
 from gbtest import progress
 from gbtest.errors import MESSAGE_CHARS, clipped
 from gbtest.session import suite
+from gbtest.session.rows import MAX_ROWS, VERDICTS
 
 HEARTBEAT_S = 30.0  # piped: a running scenario's line at least this often
 VERDICT_STYLE = {"pass": "green", "fail": "bold red", "xfail": "yellow", "error": "magenta"}
@@ -171,7 +172,7 @@ def results_table(report: suite.RunReport, console: Console | None = None) -> No
     colour = out.is_terminal and not out.is_dumb_terminal
     name_w = max([len(r.name) for r in report.rows] + [len("scenario")])
     gears_w = max([len(r.gears) for r in report.rows] + [len("gears")])
-    verdict_w = max([len(v) for v in suite.VERDICTS] + [len("verdict")])
+    verdict_w = max([len(v) for v in VERDICTS] + [len("verdict")])
 
     def line(name: str, verdict: str, gears: str, notes: str, style: str | None) -> None:
         text = Text(f"{name:<{name_w}}  ")
@@ -185,6 +186,10 @@ def results_table(report: suite.RunReport, console: Console | None = None) -> No
     line("scenario", "verdict", "gears", "notes", None)
     for r in report.rows:
         line(r.name, r.verdict, r.gears, r.notes, VERDICT_STYLE.get(r.verdict))
+    if report.unlisted:
+        line(f"({report.unlisted} more not listed: a run of more than {MAX_ROWS} lists only "
+             f"what did not pass, at most {MAX_ROWS}; summary.json has every one)", "", "", "",
+             None)  # fmt: skip
     counts = ", ".join(f"{n} {v}" for v, n in report.counts.items() if n)
     summary = (
         f"{counts}  ->  {report.out}  ({report.total_s:.1f} s; scenarios "

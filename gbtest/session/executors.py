@@ -22,7 +22,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol, TypeVar
@@ -31,6 +31,12 @@ from gbtest import progress
 from gbtest.errors import GbtestError, SimulationError
 
 CONNECT_TIMEOUT_S = 10.0  # for a scheduler (and its first worker) to answer
+# Jobs handed out ahead of their outcomes, per worker: enough that no worker waits for the
+# client, few enough that the client (and a LocalCluster's scheduler, which runs in it)
+# holds a bounded number of jobs and results whatever the sweep's size. An outcome is let
+# go as soon as it is yielded.
+AHEAD_PER_WORKER = 4
+MIN_AHEAD = 8
 _ADDRESS = re.compile(r"tcp://[^:/\s]+:\d+")
 
 
@@ -156,6 +162,19 @@ def _relay(updates: Any, sink: progress.Sink) -> None:
         sink(update)
 
 
+F = TypeVar("F")
+
+
+def _hand_out(futures: dict[F, J], waiting: Iterator[J], ahead: int,
+              submit: Callable[[J], F]) -> None:  # fmt: skip
+    """Submit jobs until ``ahead`` are out."""
+    while len(futures) < ahead:
+        job = next(waiting, None)
+        if job is None:
+            return
+        futures[submit(job)] = job
+
+
 class Processes:
     """Worker processes on this machine (concurrent.futures), which die with this one."""
 
@@ -180,13 +199,22 @@ class Processes:
                 max_workers=self.jobs, mp_context=context, initializer=_start_worker,
                 initargs=(os.getpid(), queue),
             ) as pool:  # fmt: skip
-                futures: dict[Future[Outcome], J] = {pool.submit(work, job): job for job in jobs}
+                futures: dict[Future[Outcome], J] = {}
+                waiting = iter(jobs)
+                ahead = max(MIN_AHEAD, AHEAD_PER_WORKER * self.jobs)
                 try:
-                    for fut in as_completed(futures):
-                        try:
-                            yield fut.result()
-                        except Exception as exc:
-                            yield _failed(futures[fut], exc)
+                    _hand_out(futures, waiting, ahead, lambda job: pool.submit(work, job))
+                    while futures:
+                        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                        for fut in sorted(done, key=lambda f: futures[f].index):
+                            job = futures.pop(fut)
+                            _hand_out(futures, waiting, ahead, lambda job: pool.submit(work, job))
+                            try:
+                                outcome = fut.result()
+                            except Exception as exc:
+                                outcome = _failed(job, exc)
+                            del fut  # its result goes with the outcome
+                            yield outcome
                 finally:
                     for fut in futures:
                         fut.cancel()
@@ -284,15 +312,31 @@ class DaskCluster:
         self, work: Callable[[J], Outcome], jobs: Sequence[J], updates: progress.Sink | None = None
     ) -> Iterator[Outcome]:
         # a cluster's workers tell nothing before they finish: ``updates`` hears nothing
-        dask_completed: Any = importlib.import_module("distributed").as_completed
-        # the jobs' keys name what runs in the scheduler's view
-        futures = {self.client.submit(work, job, key=job.key, pure=False): job for job in jobs}
+        completed: Any = importlib.import_module("distributed").as_completed()
+        futures: dict[Any, J] = {}
+        waiting = iter(jobs)
+        workers = len(self.client.scheduler_info().get("workers", {})) or 1
+        ahead = max(MIN_AHEAD, AHEAD_PER_WORKER * workers)
+
+        def submit(job: J) -> Any:
+            # the jobs' keys name what runs in the scheduler's view
+            fut = self.client.submit(work, job, key=job.key, pure=False)
+            completed.add(fut)
+            return fut
+
         try:
-            for fut in dask_completed(list(futures)):
+            _hand_out(futures, waiting, ahead, submit)
+            for fut in completed:
+                job = futures.pop(fut)
+                _hand_out(futures, waiting, ahead, submit)
                 try:
-                    yield fut.result()
+                    outcome = fut.result()
                 except Exception as exc:
-                    yield _failed(futures[fut], exc)
+                    outcome = _failed(job, exc)
+                # dropped, the future lets the scheduler and its worker forget the result
+                fut.release()
+                del fut
+                yield outcome
         finally:
             self.client.cancel(list(futures))
 

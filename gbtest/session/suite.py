@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,13 +37,13 @@ from gbtest.session import resume, viewer
 from gbtest.session.eta import Estimate, Job
 from gbtest.session.executors import Executor, Outcome, make_executor
 from gbtest.session.options import bus_choice, check_tolerances, one_of
+from gbtest.session.rows import VERDICTS, Row, Rows
 from gbtest.session.run_folder import FolderLock, WriteFailed, check_writable, write_failed
 from gbtest.session.selection import Loaded, Pick, load_files, scenario_files, select
 from gbtest.session.variant import RunOptions, Task, how, run_task
 from gbtest.trace import TRACE_FORMATS
 
 CONTROLLERS = ("virtual", "hardware")
-VERDICTS = ("pass", "fail", "xfail", "error")  # the order of the counts line
 
 
 @dataclass(frozen=True)
@@ -141,16 +142,6 @@ class Note:
 Event = FileRefused | Resuming | Begun | Finished | Progress | Interrupted | Note
 
 
-@dataclass(frozen=True)
-class Row:
-    """A line of the results table."""
-
-    name: str
-    verdict: str
-    gears: str
-    notes: str
-
-
 @dataclass
 class RunReport:
     rows: list[Row]  # bad files first, then the selected variants in the files' order
@@ -161,10 +152,19 @@ class RunReport:
     interrupted: bool = False
     infra: bool = False  # the bus, the controller or the cluster went away
     bad_input: bool = False  # a bad file, or a variant with bad input
+    # every verdict's count where ``rows`` lists only some (a large run: ``session.rows``)
+    tally: dict[str, int] | None = None
 
     @property
     def counts(self) -> dict[str, int]:
+        if self.tally is not None:
+            return {v: self.tally.get(v, 0) for v in VERDICTS}
         return {v: sum(1 for r in self.rows if r.verdict == v) for v in VERDICTS}
+
+    @property
+    def unlisted(self) -> int:
+        """The variants the rows leave out (passes of a large run, failures past the cap)."""
+        return sum(self.counts.values()) - len(self.rows)
 
 
 def exit_code(report: RunReport) -> int:
@@ -398,12 +398,14 @@ def _execute(
     live: str | None,
 ) -> RunReport:  # fmt: skip
     req, todo, executor = suite.request, suite.plan.todo, suite.executor
-    rows = {k.position: _kept_row(k) for k in suite.plan.kept}
+    rows = Rows(len(suite.loaded.bad) + len(suite.plan.kept) + len(todo))
+    for k in suite.plan.kept:
+        rows.put(k.position, _kept_row(k))
     report = RunReport([], out, 0.0, 0.0, 0.0)
     for n, (f, exc) in enumerate(suite.loaded.bad):
         emit(FileRefused(f, exc))
         writer.add_error(str(f), f.stem, str(exc), position=n)
-        rows[n] = Row(f.stem, "error", "", str(exc).splitlines()[0])
+        rows.put(n, Row(f.stem, "error", "", str(exc).splitlines()[0]))
         report.bad_input = True
     if req.resume and suite.plan.entries():  # also when only unselected entries stay
         emit(Resuming(len(suite.picks) - len(todo), len(todo)))
@@ -431,7 +433,8 @@ def _execute(
                               outcome.worker)  # fmt: skip
             left = estimate.left_s()
             _store(out, outcome.files)
-            row = rows[slot.position] = _record(writer, slot, outcome, suite.options.can_log)
+            row = _record(writer, slot, outcome, suite.options.can_log)
+            rows.put(slot.position, row)
             emit(Finished(done, len(todo), row.name, row.verdict, slot.pick.run_id, wall_s,
                           left, outcome.error, outcome.index))  # fmt: skip
             refused = _refused(outcome)
@@ -468,7 +471,7 @@ def _execute(
     build_html(out, writer.plots)
     report.writing_s = report_s + writer.write_s + time.perf_counter() - t_html
     report.total_s = time.perf_counter() - suite.t_start
-    report.rows = [rows[k] for k in sorted(rows)]
+    report.rows, report.tally = rows.listed(), rows.tally
     return report
 
 
@@ -487,17 +490,20 @@ def _kept_row(kept: resume.Kept) -> Row:
 
 
 def _tasks(suite: Suite, out: Path, live: str | None) -> list[Task]:
-    """One task per variant to run; a large sweep's passes get no plots (report.html shows
-    at most MAX_SWEEP_PLOTS of a sweep's variants); ``live``: the viewer they stream to."""
+    """One task per variant to run; a large sweep's get no plots where they run: report.html
+    shows at most MAX_SWEEP_PLOTS of its variants' and draws those from their traces (a
+    variant's plots take ~0.5 s, a short variant's run 10 ms); ``live``: the viewer they
+    stream to."""
     ships = suite.executor.ships
     options = {
         plots: dataclasses.replace(suite.options, out=out, ship=ships, plots=plots, live=live)
-        for plots in ("all", "failed")
+        for plots in ("all", "none")
     }
+    sizes = Counter(v.sweep for v in suite.loaded.variants)
     tasks = []
     for i, slot in enumerate(suite.plan.todo):
         v, sc = slot.pick.variant, slot.pick.scenario
-        plots = "failed" if suite.loaded.size(v.sweep) > MAX_SWEEP_PLOTS else "all"
+        plots = "none" if v.sweep is not None and sizes[v.sweep] > MAX_SWEEP_PLOTS else "all"
         tasks.append(Task(i, v.doc, sc.file, sc.name, sc.variant, slot.pick.run_id,
                           options[plots]))  # fmt: skip
     return tasks
@@ -519,7 +525,7 @@ def _record(
     r = outcome.result
     ran = {"worker": outcome.worker, "started": round(outcome.started, 4),
            "compute_s": round(outcome.compute_s, 4)}  # fmt: skip
-    writer.add(r, k, {"run": ran, **of_sweep})
+    writer.add(r, k, {"id": rid, "run": ran, **of_sweep})
     return Row(sc.name, r.verdict, " ".join(r.gear_sequence), "; ".join(r.failures))
 
 

@@ -56,7 +56,9 @@ class RunOptions:
     against: tuple[Path, float, float, bool] | None = None
     rerun: bool = False
     ship: bool = False  # the worker does not share the run folder: return the files
-    plots: str = "all"  # all | failed: which variants get plots (a sweep's passes need none)
+    # all | failed | none: which variants get plots where they run (a large sweep's none:
+    # report.html draws the few it shows from their traces)
+    plots: str = "all"
     can_log: tuple[str, ...] = ("blf", "asc")  # the CAN log's formats (--can-log)
     trace_format: tuple[str, ...] = ("npz", "mf4")  # the trace's formats (--trace-format)
     live: str | None = None  # the rerun viewer each scenario streams to as it runs
@@ -181,7 +183,7 @@ def _run(
     t0 = time.perf_counter()
     r.trace_files = write_traces(out, r, opts.trace_format)
     r.trace_file = next(iter(r.trace_files.values()))
-    if opts.plots == "all" or r.verdict != "pass":
+    if opts.plots == "all" or (opts.plots == "failed" and r.verdict != "pass"):
         faults = [f.as_dict() for f in sc.faults]
         checks = [c.to_json() for c in r.checks]
         r.plot_svg = scenario_plots(sc.name, r.shifts, faults, r.trace, sets_of(sc), checks,
