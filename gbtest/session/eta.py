@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import statistics
 import threading
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 # Wall seconds per simulated second before a scenario of the kind has finished on this
@@ -21,10 +22,15 @@ DEFAULT_S_PER_SIM_S = {"acausal": 1.0, "causal": 0.05, "drivetrain": 0.05}
 FALLBACK_S_PER_SIM_S = 0.5  # a model the table does not know [E]
 
 
+RECENT = 200  # the finished scenarios of a kind whose costs its rate is the median of
+
+
 @dataclass
 class _Cost:
-    warm: list[float] = field(default_factory=list)  # s per simulated s, kernels compiled
-    first: list[float] = field(default_factory=list)  # a worker's first scenario
+    # s per simulated s of the kind's latest scenarios, kernels compiled (``warm``) and each
+    # worker's first: a sweep of 10,000 keeps its latest RECENT, not 10,000
+    warm: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT))
+    first: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT))
 
 
 @dataclass(frozen=True)
@@ -36,27 +42,47 @@ class Job:
 
 
 class Estimate:
-    """Told of starts, progress and ends (from any thread); says the time left."""
+    """Told of starts, progress and ends (from any thread); says the time left. It keeps,
+    per kind, how many of the scenarios not yet started have each duration, so the time
+    left costs the same to work out after 10 scenarios as after 10,000."""
 
     def __init__(self, jobs: list[Job], workers: int) -> None:
         self.jobs = jobs
         self.workers = max(1, workers)
         self._lock = threading.Lock()
         self._reached: dict[int, float] = {}  # running job: simulated s reached
-        self._ended: set[int] = set()
+        self._ended = bytearray(len(jobs))  # 1: the job ended
+        self._waiting: dict[str, Counter[float]] = {}  # kind: durations of jobs not started
+        for job in jobs:
+            self._waiting.setdefault(job.kind, Counter())[job.duration_s] += 1
+        self._pending = len(jobs)
         self._costs: dict[str, _Cost] = {}
         self._seen_workers: set[str] = set()
 
+    def _started(self, index: int) -> None:
+        job = self.jobs[index]
+        waiting = self._waiting[job.kind]
+        waiting[job.duration_s] -= 1
+        if not waiting[job.duration_s]:
+            del waiting[job.duration_s]
+
     def progressed(self, index: int, t_s: float) -> None:
         with self._lock:
-            if index not in self._ended:
-                self._reached[index] = t_s
+            if self._ended[index]:
+                return
+            if index not in self._reached:
+                self._started(index)
+            self._reached[index] = t_s
 
     def finished(self, index: int, wall_s: float | None, worker: str) -> None:
         """Job ``index`` ended after ``wall_s`` on ``worker`` (None: it broke off)."""
         with self._lock:
-            self._ended.add(index)
-            self._reached.pop(index, None)
+            if self._ended[index]:
+                return
+            self._ended[index] = 1
+            self._pending -= 1
+            if self._reached.pop(index, None) is None:
+                self._started(index)
             job = self.jobs[index]
             if wall_s is None or job.duration_s <= 0:
                 return
@@ -75,13 +101,19 @@ class Estimate:
     def left_s(self) -> float | None:
         """Wall time left (None when nothing is left)."""
         with self._lock:
-            pending = [
-                (job, self._reached.get(i, 0.0))
-                for i, job in enumerate(self.jobs)
-                if i not in self._ended
-            ]
-            if not pending:
+            if not self._pending:
                 return None
-            each = [self.rate(job.kind) * max(job.duration_s - t, 0.0) for job, t in pending]
+            rates = {kind: self.rate(kind) for kind in self._waiting}
+            running = [rates[self.jobs[i].kind] * max(self.jobs[i].duration_s - t, 0.0)
+                       for i, t in self._reached.items()]  # fmt: skip
+            total = sum(running) + sum(
+                rates[kind] * d * n for kind, waiting in self._waiting.items()
+                for d, n in waiting.items()
+            )  # fmt: skip
+            longest = max(
+                [*running] + [rates[kind] * max(waiting) for kind, waiting in
+                              self._waiting.items() if waiting] + [0.0]
+            )  # fmt: skip
+            pending = self._pending
         # the work spread over the workers, but no sooner than the longest single scenario
-        return max(sum(each) / min(self.workers, len(each)), max(each))
+        return max(total / min(self.workers, pending), longest)

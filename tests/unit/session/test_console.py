@@ -10,6 +10,7 @@ from rich.console import Console
 
 from gbtest.progress import Update
 from gbtest.session.console import HEARTBEAT_S, RunConsole, results_table
+from gbtest.session.rows import MAX_ROWS, Rows
 from gbtest.session.suite import Begun, Finished, Progress, Row, RunReport
 
 
@@ -79,3 +80,26 @@ def test_the_results_table_columns_fit_their_longest_entry() -> None:
     notes_at = lines[0].index("notes")
     assert lines[2][notes_at:] == "peak_jerk 12 m/s³ exceeds max 10"
     assert lines[3].startswith("1 pass, 1 fail  ->  r")
+
+
+def test_a_large_run_lists_its_failures_and_counts_the_rest() -> None:
+    rows = Rows(MAX_ROWS + 1000)
+    for k in range(MAX_ROWS + 1000):
+        rows.put(k, Row(f"v{k}", "fail" if k % 3 == 0 else "pass", "", "why"))
+    listed = rows.listed()
+    # the first MAX_ROWS failures by position, no pass
+    assert [r.name for r in listed] == [f"v{k}" for k in range(0, 3 * MAX_ROWS, 3)]
+    report = RunReport(listed, Path("r"), 1.0, 1.0, 0.1, tally=rows.tally)
+    failed = len(range(0, MAX_ROWS + 1000, 3))
+    assert report.counts == {"pass": MAX_ROWS + 1000 - failed, "fail": failed, "xfail": 0,
+                             "error": 0}  # fmt: skip
+    out = io.StringIO()
+    results_table(report, Console(file=out))
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 1 + MAX_ROWS + 2
+    assert lines[-2].startswith(f"({1000} more not listed: a run of more than {MAX_ROWS}")
+    assert lines[-1].startswith(f"{MAX_ROWS + 1000 - failed} pass, {failed} fail  ->  r")
+    small = Rows(3)  # a small run lists every line, passes too
+    for k, v in enumerate(("pass", "fail", "pass")):
+        small.put(k, Row(f"s{k}", v, "", ""))
+    assert [r.verdict for r in small.listed()] == ["pass", "fail", "pass"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import random
+
 import pytest
 
 from gbtest.session.eta import DEFAULT_S_PER_SIM_S, Estimate, Job
@@ -52,3 +54,27 @@ def test_a_run_that_broke_off_teaches_nothing() -> None:
     est.finished(0, None, "w1")
     assert est.rate(ACAUSAL) == DEFAULT_S_PER_SIM_S["acausal"]
     assert est.left_s() == pytest.approx(10.0)
+
+
+def test_the_kept_sums_say_what_every_scenario_left_would() -> None:
+    """The per-kind counts of waiting durations give the time left that summing over every
+    scenario gives (the estimate of 10,000 variants must not cost 10,000 steps a result)."""
+    rng = random.Random(7)
+    kinds = (ACAUSAL, CAUSAL, "drivetrain/none")
+    jobs = [Job(rng.choice(kinds), rng.choice((0.2, 3.0, 6.0, 14.0))) for _ in range(300)]
+    est = Estimate(jobs, workers=2)
+    ended: set[int] = set()
+    reached: dict[int, float] = {}
+    for step in range(400):
+        i = rng.randrange(len(jobs))
+        if rng.random() < 0.5 and i not in ended:
+            reached[i] = rng.uniform(0.0, jobs[i].duration_s)
+            est.progressed(i, reached[i])
+        elif i not in ended:
+            ended.add(i)
+            reached.pop(i, None)
+            est.finished(i, rng.uniform(0.01, 20.0) if step % 9 else None, f"w{step % 3}")
+        each = [est.rate(j.kind) * max(j.duration_s - reached.get(k, 0.0), 0.0)
+                for k, j in enumerate(jobs) if k not in ended]  # fmt: skip
+        expected = max(sum(each) / min(2, len(each)), max(each)) if each else None
+        assert est.left_s() == pytest.approx(expected), step
