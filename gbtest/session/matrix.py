@@ -33,6 +33,7 @@ from __future__ import annotations
 import copy
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
@@ -195,8 +196,8 @@ def _matrix(data: Doc, file: str, path: Path) -> tuple[list[Variant], SweepInfo]
                 if v is not None:
                     _name(v, own_values, axes["scenario"])
                     out.append(v)
-    names = [v.scenario.name for v in out]
-    for dup in sorted({n for n in names if names.count(n) > 1}):
+    names = Counter(v.scenario.name for v in out)  # names.count per name: 10,000² steps
+    for dup in sorted(n for n, k in names.items() if k > 1):
         errs.add("matrix.scenarios", f"two variants named {dup}: give the scenarios different "
                  "names")  # fmt: skip
     # reported with the variants' errors: check names every error of a file
