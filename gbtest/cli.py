@@ -13,6 +13,7 @@ from typing import Annotated, TypeVar, cast
 import typer
 
 from gbtest import __version__
+from gbtest.bench.grid import bench_grid
 from gbtest.bench.realtime import bench_realtime, print_realtime
 from gbtest.bench.runs import bench_loop, bench_plant
 from gbtest.bench.shifts import bench_shifts, print_shifts, shift_table
@@ -721,6 +722,36 @@ def bench_sweep_cmd(
 
     Example: gbtest bench sweep -j 2"""
     _figures(_guarded(lambda: bench_sweep(sweep, workers, repeats)), as_json)
+
+
+@bench_app.command("grid")
+def bench_grid_cmd(
+    sweep: Annotated[
+        Path, typer.Option("--sweep", help="Sweep file whose first axes make the grids.")
+    ] = Path("sweeps/fill_grid_A.toml"),
+    variants: Annotated[
+        list[int] | None,
+        typer.Option(
+            "--variants",
+            help="Grid sizes to run, each the product of the sweep's first axes (repeatable; "
+            "default 1000 and 10000).",
+        ),
+    ] = None,
+    mode: Annotated[
+        str, typer.Option("--mode", help="cluster (a LocalCluster) or processes (-j).")
+    ] = "cluster",
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
+    as_json: AsJson = False,
+) -> None:
+    """A generated grid at scale: each size run end to end by gbtest run (a fresh process, on a
+    LocalCluster or with -j), its variants per second, and the client's peak resident size,
+    its size when the first result came (the variants loaded) and what running and reporting
+    added beyond it. 10,000 variants take a few minutes on two cores. The cluster mode needs
+    the extra: pip install -e ".\\[cluster]".
+
+    Example: gbtest bench grid --variants 1000 --variants 10000 --mode processes"""
+    sizes = variants or [1000, 10000]
+    _figures(_guarded(lambda: bench_grid(sweep, sizes, mode, workers)), as_json)
 
 
 @bench_app.command("realtime")

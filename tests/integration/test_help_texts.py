@@ -22,6 +22,7 @@ SHOWN = {
     ("egs",): ["[bus] table"],
     ("compare",): ["load effect", "compare table of reference/scoring.toml"],
     ("bench", "sweep"): [".[cluster]"],
+    ("bench", "grid"): [".[cluster]"],
 }
 
 
@@ -36,8 +37,8 @@ def test_bracketed_names_survive_the_markup(command: tuple[str, ...]) -> None:
 
 COMMANDS = [("gearbox",), ("run",), ("report",), ("diff",), ("view",), ("check",), ("list",),
             ("compare",), ("egs",), ("reference", "build"), ("bench", "plant"),
-            ("bench", "loop"), ("bench", "sweep"), ("bench", "realtime"), ("bench", "shifts"),
-            ("bench", "vehicle")]  # fmt: skip
+            ("bench", "loop"), ("bench", "sweep"), ("bench", "grid"), ("bench", "realtime"),
+            ("bench", "shifts"), ("bench", "vehicle")]  # fmt: skip
 
 
 @pytest.mark.parametrize("command", COMMANDS)
