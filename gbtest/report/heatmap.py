@@ -270,6 +270,7 @@ def heatmap_svg(d: HeatmapData) -> str:
                   for c in d.cols]  # fmt: skip
     left = PAD + CHAR_W * max([len(s) for s in row_labels] + [len(d.rows_axis)]) + PAD
     head = PAD + 0.72 * CHAR_W * max([len(s) for s in col_labels] + [1]) + 30
+    head += 16 if d.folded else 0  # the line naming the folded axes
     width = int(left + CELL_W * max(1, len(d.cols)) + 200)
     # tall enough for the value scale beside one or two rows too
     height = int(head + max(CELL_H * len(d.rows), SCALE_H * len(SCALE)) + 3 * PAD + 20
@@ -303,7 +304,7 @@ def heatmap_svg(d: HeatmapData) -> str:
                 n, ok = d.counts[i][j], d.passed[i][j]
                 if d.value == "verdict":
                     fill = _share(n, ok, str(v))
-                    tip = f"{ok} of {n} variants passed; {tip}"
+                    tip = f"{ok} of {n} variants passed; the worst: {tip}"
                     v = f"{ok}/{n}"
                 else:
                     tip = f"the largest of {n} variants ({ok} passed): {tip}"

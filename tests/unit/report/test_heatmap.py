@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from gbtest.bench.sweep import task_timings
-from gbtest.report.heatmap import cell_value, heatmap_data, heatmap_svg
+from gbtest.report.heatmap import MAX_COLUMNS, cell_value, heatmap_data, heatmap_svg
 
 LAYOUT = {"axes": {"scenario": ["s"], "fault": ["none", "open"], "oil": [20.0, 80.0]}}
 
@@ -89,3 +89,35 @@ def test_a_heat_map_says_its_unit_and_draws_the_limit_as_a_contour() -> None:
     value = {"value": "1-2.oncoming_peak_bar.E", "rows": "fault"}
     bare = heatmap_svg(heatmap_data([_entry("none", 20.0, "pass", 5.0)], "m", LAYOUT, value))
     assert 'class="contour"' not in bare
+
+
+def test_past_max_columns_the_last_axes_fold_into_cells_of_counts_and_maxima() -> None:
+    """A grid too wide to read keeps the first column axes that fit MAX_COLUMNS; each cell
+    then holds all the variants of the folded axes' values: its passes of them, or for a
+    value the largest, named."""
+    layout = {"axes": {"scenario": ["s"], "oil": [20.0, 80.0], "a": list(range(MAX_COLUMNS)),
+                       "b": [0, 1, 2]}}  # fmt: skip
+    entries = []
+    for oil in (20.0, 80.0):
+        for a in range(MAX_COLUMNS):
+            for b in (0, 1, 2):
+                peak = oil / 10 + b  # b = 2 the largest
+                verdict = "fail" if oil == 80.0 and b > 0 else "pass"
+                entries.append({"name": f"s[{oil},{a},{b}]", "id": f"{oil}-{a}-{b}",
+                                "sweep": "m", "verdict": verdict,
+                                "variant": {"scenario": "s", "oil": oil, "a": a, "b": b},
+                                "shifts": [{"frm": "1", "to": "2",
+                                            "oncoming_peak_bar": {"E": peak}}]})  # fmt: skip
+    peak = heatmap_data(entries, "m", layout, {"value": "1-2.oncoming_peak_bar.E", "rows": "oil"})
+    assert peak.col_axes == ["a"] and peak.folded == ["b"] and len(peak.cols) == MAX_COLUMNS
+    assert peak.cells[0] == [4.0] * MAX_COLUMNS and peak.cells[1] == [10.0] * MAX_COLUMNS
+    assert peak.names[1][3] == "s[80.0,3,2]" and peak.counts[1][3] == 3
+    verdicts = heatmap_data(entries, "m", layout, {"value": "verdict", "rows": "oil"})
+    assert verdicts.passed[0] == [3] * MAX_COLUMNS and verdicts.passed[1] == [1] * MAX_COLUMNS
+    assert verdicts.cells[1][0] == "fail" and verdicts.names[1][0] == "s[80.0,0,1]"  # the worst
+    svg = heatmap_svg(verdicts)
+    assert ">3/3</text>" in svg and ">1/3</text>" in svg and "over b" in svg
+    assert "1 of 3 variants passed; the worst: s[80.0,0,1]" in svg
+    narrow = {"axes": {**layout["axes"], "a": [0, 1]}}  # 2 x 3 columns fit: nothing folded
+    kept = [e for e in entries if e["variant"]["a"] < 2]
+    assert heatmap_data(kept, "m", narrow, {"value": "verdict", "rows": "oil"}).folded == []
