@@ -183,16 +183,20 @@ class E2EReceiver:
     consecutive_errors: int = 0
 
     def check(self, d: Decoded) -> bool:
-        ok = d.crc_ok
+        return self.check_frame(d.crc_ok, d.counter)
+
+    def check_frame(self, crc_ok: bool, counter: int) -> bool:
+        """``check`` of a frame whose CRC was checked and counter read by the caller."""
+        ok = crc_ok
         if not ok:
             self.crc_errors += 1
         elif self.last is not None:
-            delta = (d.counter - self.last) % 16
+            delta = (counter - self.last) % 16
             if not 1 <= delta <= self.max_delta:
                 ok = False
                 self.counter_errors += 1
-        if d.crc_ok:
-            self.last = d.counter
+        if crc_ok:
+            self.last = counter
         self.consecutive_errors = 0 if ok else self.consecutive_errors + 1
         return ok
 

@@ -13,9 +13,10 @@ import can
 
 from gbtest.can.actuators import DIAG_FRAME, Actuators
 from gbtest.can.bus import BusPort
-from gbtest.can.dbc import Codec, E2EReceiver, gear_code
+from gbtest.can.dbc import Codec, E2EReceiver
 from gbtest.egs.calibration import RPM, Calibration
 from gbtest.egs.controller import Commands, EgsController, Sensors
+from gbtest.egs.frames import Outgoing, incoming
 
 WATCHED = {"ENG_1": 1, "CHASSIS_1": 2, "GBX_SENSORS": 3}  # frame -> fault code on timeout
 FAULT_E2E, FAULT_SPEED, FAULT_LOAD = 4, 5, 6
@@ -34,6 +35,12 @@ class VirtualEgs:
         # accepted (frames lost on the way), a larger one or a repeat is an error
         delta = int(cal.watchdog["e2e_max_delta"])
         self.rx = {name: E2EReceiver(max_delta=delta) for name in codec.by_name}
+        # every frame compiled for the order the node holds its values in: no dict a cycle
+        takes = {"ENG_1": self._take_engine, "CHASSIS_1": self._take_chassis,
+                 "GBX_SENSORS": self._take_sensors, DIAG_FRAME: self._take_diag}  # fmt: skip
+        self._in = incoming(codec, actuators, self.rx, takes)
+        self._out = Outgoing(codec, actuators, cal.solenoids)
+        self._e2e_debounce = cal.watchdog["e2e_debounce"]
         self.last_ok: dict[str, float] = {}
         self.started: float | None = None
         self.counter = 0
@@ -48,49 +55,60 @@ class VirtualEgs:
         self.wheel_speed = 0.0  # rad/s, mean of the wheel speeds
 
     def _receive(self, now: float) -> int:
-        """Drain the bus; the fault code an E2E problem raises (0: none)."""
+        """Drain the bus; the fault code an E2E problem raises (0: none). Frames the DBC
+        does not know, and the EGS's own, are passed over."""
         fault = 0
-        while True:
-            msg = self.bus.poll()
-            if msg is None:
-                return fault
-            d = self.codec.decode(msg.arbitration_id, bytes(msg.data))
-            if d is None or d.name.startswith("EGS_"):
+        poll, frames, last_ok = self.bus.poll, self._in, self.last_ok
+        while (msg := poll()) is not None:
+            rx = frames.get(msg.arbitration_id)
+            if rx is None:
                 continue
-            if not self.rx[d.name].check(d):
-                if self.rx[d.name].consecutive_errors >= self.cal.watchdog["e2e_debounce"]:
+            data = msg.data
+            if len(data) != rx.length:  # not the frame it claims to be: its CRC cannot hold
+                ok = rx.e2e.check_frame(False, -1)
+            else:
+                ok = rx.e2e.check_frame(rx.crc(data) == data[0], data[1] & 0x0F)
+            if not ok:
+                if rx.e2e.consecutive_errors >= self._e2e_debounce:
                     fault = FAULT_E2E
                 continue
-            self.last_ok[d.name] = now
-            self._take(d.name, d.signals)
+            last_ok[rx.name] = now
+            if rx.take is not None and rx.unpack is not None:
+                rx.take(rx.unpack(data))
+        return fault
 
-    def _take(self, name: str, v: dict[str, float]) -> None:
+    # what each frame's values (in frames.TAKEN order) make of the sensors
+    def _take_engine(self, v: tuple[float, ...]) -> None:
         s = self.sensors
-        if name == "ENG_1":
-            s.engine_speed = v["EngineSpeed"] * RPM
-            s.engine_torque = v["EngineTorqueActual"]
-            s.driver_torque = v["DriverDemandTorque"]
-            s.pedal = v["PedalPosition"] / 100.0
-        elif name == "CHASSIS_1":
-            s.vehicle_speed = v["VehicleSpeed"] / 3.6
-            s.brake = v["BrakePressed"] > 0.5
-            self.wheel_speed = 0.5 * (v["WheelSpeedFront"] + v["WheelSpeedRear"]) * RPM
-        elif name == DIAG_FRAME:
-            bad = any(val > 0.5 for key, val in v.items() if key in self.flags)
-            self.open_load_frames = self.open_load_frames + 1 if bad else 0
-        elif name == "GBX_SENSORS":
-            s.turbine_speed = v["TurbineSpeed"] * RPM
-            s.valid = True
-            s.output_speed = v["OutputSpeed"] * RPM
-            wd = self.cal.watchdog
-            oil = v["OilTemperature"]
-            if wd["oil_min_c"] <= oil <= wd["oil_max_c"]:
-                s.oil_temp = oil
-            else:  # implausible: substitute value, reported, no limp-home
-                s.oil_temp, self.dtc = wd["oil_substitute_c"], FAULT_OIL_SENSOR
-            s.selector = SELECTORS.get(int(v["SelectorLever"]), s.selector)
-            manual = int(v["ManualGear"]) if int(v["SelectorLever"]) == LEVER_MANUAL else 0
-            s.manual_gear = manual if 1 <= manual <= len(self.cal.forward) else 0
+        s.engine_speed = v[0] * RPM
+        s.engine_torque = v[1]
+        s.driver_torque = v[2]
+        s.pedal = v[3] / 100.0
+
+    def _take_chassis(self, v: tuple[float, ...]) -> None:
+        s = self.sensors
+        s.vehicle_speed = v[0] / 3.6
+        s.brake = v[1] > 0.5
+        self.wheel_speed = 0.5 * (v[2] + v[3]) * RPM
+
+    def _take_diag(self, flags: tuple[float, ...]) -> None:
+        bad = any(val > 0.5 for val in flags)
+        self.open_load_frames = self.open_load_frames + 1 if bad else 0
+
+    def _take_sensors(self, v: tuple[float, ...]) -> None:
+        s = self.sensors
+        turbine, output, oil, lever, manual_gear = v
+        s.turbine_speed = turbine * RPM
+        s.valid = True
+        s.output_speed = output * RPM
+        wd = self.cal.watchdog
+        if wd["oil_min_c"] <= oil <= wd["oil_max_c"]:
+            s.oil_temp = oil
+        else:  # implausible: substitute value, reported, no limp-home
+            s.oil_temp, self.dtc = wd["oil_substitute_c"], FAULT_OIL_SENSOR
+        s.selector = SELECTORS.get(int(lever), s.selector)
+        manual = int(manual_gear) if int(lever) == LEVER_MANUAL else 0
+        s.manual_gear = manual if 1 <= manual <= len(self.cal.forward) else 0
 
     def _watchdog(self, now: float) -> int:
         if self.started is None:
@@ -174,24 +192,10 @@ class VirtualEgs:
     def _send(self, now: float, cmd: Commands) -> None:
         c = self.counter
         self.counter = (c + 1) & 0x0F
-        states = dict(zip(self.cal.solenoids, cmd.mv, strict=True))
-        frames = self.actuators.encode(self.codec, cmd.currents, states, cmd.lockup)
-        frames |= {
-            "EGS_STATUS": {"GearActual": gear_code(cmd.gear_actual),
-                           "GearTarget": gear_code(cmd.gear_target),
-                           "ShiftPhase": cmd.phase, "EmergencyProgram": int(cmd.emergency),
-                           "FaultCode": cmd.fault},
-            "EGS_TORQUE_REQ": {"TorqueRequestActive": int(cmd.torque_request),
-                               "TorqueLimit": min(cmd.torque_limit, 1023.5)},
-        }  # fmt: skip
-        for name, values in frames.items():
-            fr = self.codec.frame(name)
-            data = self.codec.encode(name, {k: float(v) for k, v in values.items()}, c)
-            self.bus.send(
-                can.Message(
-                    arbitration_id=fr.frame_id, data=data, is_extended_id=False, timestamp=now
-                )
-            )
+        send = self.bus.send
+        for frame_id, data in self._out.payloads(cmd, c):
+            send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False,
+                             timestamp=now))  # fmt: skip
 
 
 def serve(

@@ -6,12 +6,10 @@ gives it)."""
 
 from __future__ import annotations
 
-import math
-
 import cantools
 import pytest
 from cantools.autosar.end_to_end import compute_profile2_crc
-from cantools.database.can.formats.arxml import AutosarEnd2EndProperties, AutosarMessageSpecifics
+from cantools_ref import cantools_payload
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -81,22 +79,9 @@ def frames(pairs: list[Pair]) -> list[tuple[Codec, Frame, cantools.database.can.
 
 def reference(fr: Frame, msg: cantools.database.can.Message, values: dict[str, float],
               counter: int) -> bytes:  # fmt: skip
-    """What cantools makes of the frame: its encode (values clamped to the DBC range, as the
-    loop clamps them) and its profile-2 CRC of the message's DataIDList."""
-    e2e = AutosarEnd2EndProperties()
-    e2e.category, e2e.data_ids, e2e.payload_length = "Profile2", list(fr.data_ids), fr.length
-    msg.autosar = AutosarMessageSpecifics()
-    msg.autosar._e2e = e2e  # cantools reads it from ARXML only; set as its parser does
-    data: dict[str, float] = {}
-    for key, v in values.items():
-        lo, hi = fr.limits.get(key, (-math.inf, math.inf))
-        data[key] = min(max(v, lo), hi)
-    raw = bytearray(msg.encode({**data, "AliveCounter": counter, "CRC": 0}, strict=False,
-                               padding=False))  # fmt: skip
-    crc = compute_profile2_crc(bytes(raw), msg)
-    assert crc is not None
-    raw[0] = crc
-    return bytes(raw)
+    """What cantools makes of the frame (``cantools_ref``), the frame's DataIDList as the
+    codec read it."""
+    return cantools_payload(msg, fr.data_ids, fr.limits, values, counter)
 
 
 def physical(fr: Frame, name: str) -> st.SearchStrategy[float]:
