@@ -173,6 +173,15 @@ class Port:
             raise BusUnavailable(f"bus {self.name}: the receive thread stopped: {self.failure}")
         return None
 
+    def drain(self) -> list[can.Message]:
+        """Every frame waiting now, in order: what ``poll`` returns until it returns None."""
+        if isinstance(self.bus, LockStepBus):
+            return self.bus.drain()  # the lock-step bus hands its queue over in one call
+        out = []
+        while (msg := self.poll()) is not None:
+            out.append(msg)
+        return out
+
     def shutdown(self) -> None:
         self._stop.set()
         if self._thread is not None:
@@ -195,6 +204,8 @@ class BusPort(Protocol):
     def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
 
     def poll(self) -> can.Message | None: ...
+
+    def drain(self) -> list[can.Message]: ...  # every frame waiting now, in order
 
     def shutdown(self) -> None: ...
 

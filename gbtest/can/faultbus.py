@@ -91,6 +91,9 @@ class FaultBus:
     def poll(self) -> can.Message | None:
         return self.inner.poll()
 
+    def drain(self) -> list[can.Message]:
+        return self.inner.drain()
+
     def shutdown(self) -> None:
         self.inner.shutdown()
 

@@ -67,6 +67,18 @@ class LockStepBus(can.BusABC):
                 return None
         return super().recv(timeout)
 
+    def drain(self) -> list[can.Message]:
+        """Every message queued now, in order (what receives with timeout 0 would return
+        until the first None), taken in one call: the loop reads its frames so."""
+        if self._filters is not None or not self._open:
+            out = []
+            while (msg := self.recv(0.0)) is not None:
+                out.append(msg)
+            return out
+        q = self._queue
+        # as many as are queued now: a sender on another thread only appends at the right
+        return [q.popleft() for _ in range(len(q))]
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         """The next message the filters pass (those they do not are dropped, however many
         are queued before it, even with timeout 0), waiting up to ``timeout`` for one."""

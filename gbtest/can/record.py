@@ -40,6 +40,13 @@ class RecordingPort:
             self.messages.append(msg if msg.is_rx else with_direction(msg, rx=True))
         return msg
 
+    def drain(self) -> list[can.Message]:
+        msgs = self.inner.drain()
+        record = self.messages.append
+        for msg in msgs:
+            record(msg if msg.is_rx else with_direction(msg, rx=True))
+        return msgs
+
     def shutdown(self) -> None:
         self.inner.shutdown()
 

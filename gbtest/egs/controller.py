@@ -498,10 +498,10 @@ class EgsController:
         currents: dict[str, float] = {}
         best: dict[str, float] = {}
         for element, p_bar in pressures.items():
-            eds, _ = self._channel_current(element, p_bar)
+            eds, amps = self._channel_current(element, p_bar)
             if p_bar >= best.get(eds, -1.0):
                 best[eds] = p_bar
-                currents[eds] = self._channel_current(element, p_bar)[1]
+                currents[eds] = amps
         # Every EDS that feeds no applied element holds its channel empty.
         for element, of in cal.eds_of.items():
             if element in ("line", "lockup") or of.eds in currents:

@@ -12,8 +12,9 @@ read.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 from gbtest.can.actuators import DIAG_FRAME, Actuators
 from gbtest.can.dbc import Codec, E2EReceiver, gear_code
@@ -22,6 +23,7 @@ from gbtest.egs.controller import Commands
 
 STATUS = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
 TORQUE_REQ = ("TorqueRequestActive", "TorqueLimit")
+STATUS_KEPT = 1024  # EGS_STATUS payloads kept (16 counters of a few dozen states a run)
 TORQUE_LIMIT_MAX = 1023.5  # N·m, the top of EGS_TORQUE_REQ.TorqueLimit: "no limit"
 # The signals the node takes of each frame it reads, in the order it reads them.
 TAKEN = {
@@ -32,16 +34,41 @@ TAKEN = {
 }  # fmt: skip
 
 
+# An actuator frame's signal values, in frame order, from the commands' EDS currents, MV
+# states and lock-up mode.
+ValuesFn = Callable[[Mapping[str, float], Sequence[int], int], tuple[float, ...]]
+
+
 @dataclass(frozen=True)
 class _ActuatorFrame:
-    """One actuator frame: where each command goes among its signals (frame order)."""
-
     frame_id: int
     pack: PackFn
-    size: int  # its data signals
-    eds: tuple[tuple[int, str, float], ...]  # (position, EDS, signal units per A)
-    mv: tuple[tuple[int, int, float], ...]  # (position, index in Commands.mv, per state)
-    lockup: int | None  # position of the lock-up mode
+    values: ValuesFn
+
+
+def _values_fn(name: str, signals: Sequence[str], actuators: Actuators,
+               solenoids: Sequence[str]) -> ValuesFn:  # fmt: skip
+    """One expression per signal, written out: an EDS's current or an MV's state times its
+    signal units, the lock-up mode, or 0 (``Actuators.encode``'s values, as floats)."""
+    env: dict[str, object] = {}
+    exprs = []
+    wires = {w.signal: w for w in actuators.wires if w.frame == name}
+    for i, sig in enumerate(signals):
+        w = wires.get(sig)
+        if w is not None:
+            env[f"_u{i}"] = w.per_unit  # its own object: the product to the bit
+            src = (f"currents.get({w.actuator!r}, 0.0)" if w.kind == "eds"
+                   else f"mv[{list(solenoids).index(w.actuator)}]")  # fmt: skip
+            exprs.append(f"float(_u{i} * {src})")
+        elif actuators.lockup == (name, sig):
+            exprs.append("float(lockup)")
+        else:
+            exprs.append("0.0")
+    tail = "".join(f"{e}, " for e in exprs)  # a tuple of one, of none too
+    text = f"def values(currents, mv, lockup):\n    return ({tail})\n"
+    scope: dict[str, object] = {}
+    exec(compile(text, f"<gbtest.egs.frames {name}.values>", "exec"), env, scope)
+    return cast(ValuesFn, scope["values"])
 
 
 class Outgoing:
@@ -52,17 +79,20 @@ class Outgoing:
         self.frames: list[_ActuatorFrame] = []
         for name in actuators.frames:
             fr = codec.frame(name)
-            pos = {s: i for i, s in enumerate(fr.layout.names)}
-            eds = tuple((pos[w.signal], w.actuator, w.per_unit) for w in actuators.wires
-                        if w.frame == name and w.kind == "eds")  # fmt: skip
-            mv = tuple((pos[w.signal], list(solenoids).index(w.actuator), w.per_unit)
-                       for w in actuators.wires if w.frame == name and w.kind == "mv")  # fmt: skip
-            lockup = actuators.lockup
-            at = pos[lockup[1]] if lockup is not None and lockup[0] == name else None
-            self.frames.append(_ActuatorFrame(fr.frame_id, fr.layout.pack, len(pos), eds, mv, at))
+            values = _values_fn(name, fr.layout.names, actuators, solenoids)
+            self.frames.append(_ActuatorFrame(fr.frame_id, fr.layout.pack, values))
         status, torque = codec.frame("EGS_STATUS"), codec.frame("EGS_TORQUE_REQ")
         self.status_id, self.status = status.frame_id, status.layout.packer(STATUS)
         self.torque_id, self.torque = torque.frame_id, torque.layout.packer(TORQUE_REQ)
+        self._codes: dict[str, float] = {}  # gear -> its EGS_STATUS code
+        # EGS_STATUS changes with a shift's phase: packed once per values and counter
+        self._status: dict[tuple[float, ...], bytes] = {}
+
+    def _code(self, gear: str) -> float:
+        code = self._codes.get(gear)
+        if code is None:
+            code = self._codes[gear] = float(gear_code(gear))
+        return code
 
     def payloads(self, cmd: Commands, counter: int) -> list[tuple[int, bytes]]:
         """(frame id, payload) of each frame for these commands, with this alive counter."""
@@ -70,18 +100,17 @@ class Outgoing:
         if len(mv) != self.solenoids:
             raise ValueError(f"expected {self.solenoids} MV states, got {len(mv)}")
         out = []
+        lockup = cmd.lockup
         for fr in self.frames:
-            v = [0.0] * fr.size
-            for i, name, per_unit in fr.eds:
-                v[i] = float(per_unit * currents.get(name, 0.0))
-            for i, j, per_unit in fr.mv:
-                v[i] = float(per_unit * mv[j])
-            if fr.lockup is not None:
-                v[fr.lockup] = float(cmd.lockup)
-            out.append((fr.frame_id, fr.pack(v, counter)))
-        status = (float(gear_code(cmd.gear_actual)), float(gear_code(cmd.gear_target)),
-                  float(cmd.phase), float(cmd.emergency), float(cmd.fault))  # fmt: skip
-        out.append((self.status_id, self.status(status, counter)))
+            out.append((fr.frame_id, fr.pack(fr.values(currents, mv, lockup), counter)))
+        key = (self._code(cmd.gear_actual), self._code(cmd.gear_target), float(cmd.phase),
+               float(cmd.emergency), float(cmd.fault), counter)  # fmt: skip
+        status = self._status.get(key)
+        if status is None:
+            if len(self._status) >= STATUS_KEPT:
+                self._status.clear()
+            status = self._status[key] = self.status(key[:-1], counter)
+        out.append((self.status_id, status))
         torque = (float(cmd.torque_request), float(min(cmd.torque_limit, TORQUE_LIMIT_MAX)))
         out.append((self.torque_id, self.torque(torque, counter)))
         return out

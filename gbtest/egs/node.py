@@ -58,8 +58,8 @@ class VirtualEgs:
         """Drain the bus; the fault code an E2E problem raises (0: none). Frames the DBC
         does not know, and the EGS's own, are passed over."""
         fault = 0
-        poll, frames, last_ok = self.bus.poll, self._in, self.last_ok
-        while (msg := poll()) is not None:
+        frames, last_ok = self._in, self.last_ok
+        for msg in self.bus.drain():
             rx = frames.get(msg.arbitration_id)
             if rx is None:
                 continue
@@ -92,7 +92,7 @@ class VirtualEgs:
         self.wheel_speed = 0.5 * (v[2] + v[3]) * RPM
 
     def _take_diag(self, flags: tuple[float, ...]) -> None:
-        bad = any(val > 0.5 for val in flags)
+        bad = max(flags) > 0.5  # any of them set (it has at least one)
         self.open_load_frames = self.open_load_frames + 1 if bad else 0
 
     def _take_sensors(self, v: tuple[float, ...]) -> None:

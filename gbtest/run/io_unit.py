@@ -16,6 +16,7 @@ inputs and outputs).
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping, Sequence
 from typing import Protocol
 
@@ -59,6 +60,8 @@ class FramePort(Protocol):
     def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
 
     def poll(self) -> can.Message | None: ...
+
+    def drain(self) -> list[can.Message]: ...  # every frame waiting now, in order
 
 
 class IoUnit:
@@ -179,13 +182,17 @@ TORQUE_REQ = ("TorqueRequestActive", "TorqueLimit")
 
 
 class _Tx:
-    """One frame the rest bus sends: compiled for its values' order, with its alive counter."""
+    """One frame the rest bus sends: compiled for its values' order, with its alive counter;
+    the payloads of its resting values (a diagnosis frame without a fault, a frame without
+    signals), one per counter, packed once."""
 
-    __slots__ = ("counter", "frame_id", "pack")
+    __slots__ = ("_resting", "counter", "frame_id", "pack", "rest")
 
     def __init__(self, codec: Codec, name: str, order: tuple[str, ...] | list[str]) -> None:
         fr = codec.frame(name)
         self.frame_id, self.pack, self.counter = fr.frame_id, fr.layout.packer(order), 0
+        self.rest = (0.0,) * len(order)
+        self._resting: list[bytes | None] = [None] * 16
 
     def message(self, values: Sequence[float], now: float) -> can.Message:
         c = self.counter
@@ -193,6 +200,16 @@ class _Tx:
         # sent by the harness: is_rx False from the start (the CAN log records it as it is)
         return can.Message(arbitration_id=self.frame_id, data=self.pack(values, c),
                            is_extended_id=False, timestamp=now, is_rx=False)  # fmt: skip
+
+    def resting(self, now: float) -> can.Message:
+        """``message`` of every value 0."""
+        c = self.counter
+        self.counter = (c + 1) & 0x0F
+        data = self._resting[c]
+        if data is None:
+            data = self._resting[c] = self.pack(self.rest, c)
+        return can.Message(arbitration_id=self.frame_id, data=data, is_extended_id=False,
+                           timestamp=now, is_rx=False)  # fmt: skip
 
 
 class _Rx:
@@ -256,7 +273,6 @@ class IoBus:
         self._sensors = _Tx(codec, "GBX_SENSORS", SENSORS)
         diag = codec.frame(DIAG_FRAME).signals
         self._diag = _Tx(codec, DIAG_FRAME, diag)
-        self._diag_clear = (0.0,) * len(diag)
         self._health = [_Tx(codec, name, ()) for name in ("HEALTH_ECM", "HEALTH_DSC")]
         # where the faults act: a sensor fault on its reading, an io fault on its flag
         self._sensor_faults = [(f, SENSORS.index(f.target)) for f in io.sensor_faults]
@@ -264,13 +280,16 @@ class IoBus:
         # the frames received: by frame id, what each is and the signals it takes
         wiring = io.wiring
         self._answer_id = codec.frame(wiring.frames[0]).frame_id  # its arrival: an answer
-        self._actuators: dict[int, tuple[_Rx, list[tuple[str, float]]]] = {}
+        # (the plant inputs, the signal units per unit of each: a division by 1.0 gives the
+        # very value back, so every signal is divided)
+        self._actuators: dict[int, tuple[_Rx, tuple[str, ...], tuple[float, ...]]] = {}
         for name in wiring.frames:
             wires = [w for s in codec.frame(name).signals
                      if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip
             self._actuators[codec.frame(name).frame_id] = (
                 _Rx(codec, name, [w.signal for w in wires]),
-                [(w.plant_input, w.per_unit) for w in wires],
+                tuple(w.plant_input for w in wires),
+                tuple(float(w.per_unit) for w in wires),
             )
         self._torque_id = codec.frame("EGS_TORQUE_REQ").frame_id
         self._torque = _Rx(codec, "EGS_TORQUE_REQ", TORQUE_REQ)
@@ -307,16 +326,17 @@ class IoBus:
         send(self._eng.message(eng, now))
         send(self._chassis.message(chassis, now))
         send(self._sensors.message(sensors, now))
-        diag: Sequence[float] = self._diag_clear
-        if self._flags:
-            diag = list(diag)
-            for f, i in self._flags:
-                if f.active(now):
-                    diag[i] = 1.0
-        send(self._diag.message(diag, now))
+        flags = [i for f, i in self._flags if f.active(now)]
+        if flags:
+            diag = list(self._diag.rest)
+            for i in flags:
+                diag[i] = 1.0
+            send(self._diag.message(diag, now))
+        else:
+            send(self._diag.resting(now))
         if k % 10 == 0:
             for tx in self._health:
-                send(tx.message((), now))
+                send(tx.resting(now))
 
     def receive(self, port: FramePort, now: float) -> dict[str, float]:
         """The plant's inputs from ``now`` on: the controller's actuator commands received
@@ -324,17 +344,17 @@ class IoBus:
         engine torque limit; what the controller reported is recorded."""
         values: dict[str, float] = {}
         self.answered = False
-        poll, actuators = port.poll, self._actuators
-        while (msg := poll()) is not None:
+        actuators = self._actuators
+        for msg in port.drain():
             fid, data = msg.arbitration_id, msg.data
             act = actuators.get(fid)
             if act is not None:
-                rx, inputs = act
+                rx, inputs, per_unit = act
                 if not rx.ok(data):
                     continue
                 self.answered = self.answered or fid == self._answer_id
-                for (key, per_unit), v in zip(inputs, rx.unpack(data), strict=True):
-                    values[key] = v if per_unit == 1.0 else v / per_unit
+                amounts = map(operator.truediv, rx.unpack(data), per_unit)
+                values.update(zip(inputs, amounts, strict=True))
             elif fid == self._torque_id:
                 if self._torque.ok(data):
                     active, limit = self._torque.unpack(data)

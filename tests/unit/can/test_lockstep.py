@@ -89,6 +89,28 @@ def test_the_profile_opens_it_and_the_port_polls_it_in_place() -> None:
         b.shutdown()
 
 
+def test_a_drain_reads_what_polls_until_none_read() -> None:
+    """The loop takes each cycle's frames in one call: the lock-step bus's queue in order,
+    through the port, the recorder and the fault bus alike; with filters as recv passes them."""
+    sender, port = LockStepBus("unit-ls5"), Port(LockStepBus("unit-ls5"), False)
+    picky = LockStepBus("unit-ls5", can_filters=[{"can_id": 0x200, "can_mask": 0x7F0}])
+    rec = RecordingPort(port)
+    faults = FaultBus(rec, CODEC, [], lambda f: np.random.default_rng(0))
+    try:
+        sent = [frame(i) for i in (0x100, 0x201, 0x110, 0x20F)]
+        for m in sent[:2]:
+            sender.send(m)
+        assert faults.drain() == sent[:2] and faults.drain() == []
+        for m in sent[2:]:
+            sender.send(m)
+        assert rec.drain() == sent[2:]
+        assert rec.messages == sent  # each recorded once, as received
+        assert [m.arbitration_id for m in picky.drain()] == [0x201, 0x20F]
+    finally:
+        for bus in (sender, port, picky):
+            bus.shutdown()
+
+
 def test_recording_and_faults_never_change_a_message_another_node_holds() -> None:
     """Sender and receivers share a message: the recorder copies a frame whose direction it
     has to mark, the fault bus makes a new message for a delayed or corrupted frame."""

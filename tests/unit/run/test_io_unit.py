@@ -39,6 +39,10 @@ class Port:
     def poll(self) -> can.Message | None:
         return self.waiting.pop(0) if self.waiting else None
 
+    def drain(self) -> list[can.Message]:
+        out, self.waiting = self.waiting, []
+        return out
+
 
 def unit(*faults: tuple[str, str], seed: int = 0, start: float = 1.0, end: float = 2.0) -> IoUnit:
     made = [make_fault(key, target, start, end, i) for i, (key, target) in enumerate(faults)]
