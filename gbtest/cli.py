@@ -696,11 +696,21 @@ def bench_loop_cmd(
     ] = Path("scenarios/paper_n12_closed_loop.toml"),
     as_json: AsJson = False,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs to time.")] = 3,
+    profile: Annotated[
+        bool,
+        typer.Option(
+            "--profile",
+            help="One more run with its parts timed: µs per controller cycle of the plant, "
+            "the controller, the I/O unit's and the EGS's send and receive, the bus and the "
+            "loop (the RTF comes from the runs without timers).",
+        ),
+    ] = False,
 ) -> None:
-    """Closed loop in lock-step (causal plant, virtual EGS, CAN on the virtual bus): RTF.
+    """Closed loop in lock-step (causal plant, virtual EGS, CAN on the lock-step bus): RTF;
+    with --profile, where a controller cycle's time goes.
 
-    Example: gbtest bench loop"""
-    _figures(_guarded(lambda: bench_loop(scenario, repeats)), as_json)
+    Example: gbtest bench loop --profile"""
+    _figures(_guarded(lambda: bench_loop(scenario, repeats, profile)), as_json)
 
 
 @bench_app.command("sweep")

@@ -2,7 +2,7 @@
 loop whose parts are wrapped in timers (``gbtest bench loop --profile``).
 
 The parts: the plant's advance, the I/O unit's send and receive, the EGS's receive, its
-control (watchdog and controller step) and its send, and the bus (every send and poll the
+control (watchdog and controller step) and its send, and the bus (every send and drain the
 two nodes make on their ports, the CAN log's recording included). Each part's time is its
 own, without the parts it calls (an I/O send's frames on the bus count as bus); what no
 part covers (the loop itself, its progress tick) is "loop". The timers cost a few tenths of
@@ -60,7 +60,7 @@ def _instrument(loop: ClosedLoop, t: Timers) -> None:
     egs.cycle = t.wrap("controller", egs.cycle)  # type: ignore[method-assign]
     for port in (loop.harness_bus, egs.bus):
         port.send = t.wrap("bus", port.send)  # type: ignore[method-assign]
-        port.poll = t.wrap("bus", port.poll)  # type: ignore[method-assign]
+        port.drain = t.wrap("bus", port.drain)  # type: ignore[method-assign]
 
 
 def profile_loop(make: Callable[[], ClosedLoop], duration: float) -> dict[str, float]:

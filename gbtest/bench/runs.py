@@ -6,6 +6,7 @@ import statistics
 import time
 from pathlib import Path
 
+from gbtest.bench.loop_profile import profile_loop
 from gbtest.errors import InputError
 from gbtest.plant.models import make_plant
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
@@ -60,24 +61,35 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
     return out
 
 
-def bench_loop(scenario: Path, repeats: int = 3) -> Json:
-    """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the virtual bus."""
+def bench_loop(scenario: Path, repeats: int = 3, profile: bool = False) -> Json:
+    """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the lock-step bus;
+    with ``profile``, one more run whose parts are timed (``gbtest.bench.loop_profile``):
+    µs per controller cycle of each, beside the unprofiled figures."""
     sc = load_scenario(scenario)
     if sc.controller != "virtual":
         raise InputError(sc.file, "scenario.controller", "bench loop needs controller = 'virtual'")
-    ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration)).run(min(sc.duration, 1.0))
+
+    def make() -> ClosedLoop:
+        return ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
+
+    make().run(min(sc.duration, 1.0))
     walls = []
     for _ in range(repeats):
-        loop = ClosedLoop(sc.network, sc.inputs, LoopOptions(sc.calibration))
+        loop = make()
         t0 = time.perf_counter()
         loop.run(sc.duration)
         walls.append(time.perf_counter() - t0)
     wall = statistics.median(walls)
     cycles = round(sc.duration / loop.cal.cycle_s)
-    return {
+    out: Json = {
         "scenario": sc.name,
         "simulated_s": sc.duration,
         "closed_loop_rtf": sc.duration / wall,
+        "closed_loop_rtf_best": sc.duration / min(walls),
         "us_per_controller_cycle": 1e6 * wall / cycles,
-        "frames_per_s": 13 * cycles / wall,
+        "frames_per_s": len(loop.recorder.messages) / wall,
     }
+    if profile:
+        parts = profile_loop(make, sc.duration)
+        out |= {f"profile_{part}_us": us for part, us in parts.items()}
+    return out

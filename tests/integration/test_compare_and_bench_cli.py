@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 from support import REFERENCE, ROOT
 from typer.testing import CliRunner
 
@@ -72,3 +73,15 @@ def test_bench_plant_json_keys() -> None:
     for key in ("causal_rtf", "acausal_rtf", "acausal_steps", "acausal_rhs_evals",
                 "acausal_jac_evals", "acausal_lsoda_rtf"):  # fmt: skip
         assert key in data and np.isfinite(data[key]) and data[key] > 0
+
+
+def test_bench_loop_profiles_each_part_of_a_cycle() -> None:
+    res = CliRunner().invoke(app, ["bench", "loop", "--json", "--repeats", "1", "--profile"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["closed_loop_rtf"] > 0 and data["frames_per_s"] > 0
+    parts = ("plant", "io_send", "io_receive", "egs_receive", "controller", "egs_send", "bus")
+    for part in parts:  # each part's timer was reached: every one took time
+        assert data[f"profile_{part}_us"] > 0.0, part
+    own = sum(data[f"profile_{part}_us"] for part in (*parts, "loop"))
+    assert own == pytest.approx(data["profile_total_us"])
