@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 
-from gbtest.can.dbc import Codec
+from gbtest.can.dbc import Codec, load_codec
 from gbtest.errors import InputError
 from gbtest.paths import beside_or_reference, is_file, shown
 from gbtest.schema import Errors, Field, Number, Table, Text, optional, read_toml
@@ -125,7 +125,7 @@ def load_actuators(path: str | Path) -> Actuators:
     dbc = beside_or_reference(path, data["actuators"]["dbc"])
     if not is_file(dbc):
         raise InputError(file, "actuators.dbc", f"no DBC file {data['actuators']['dbc']!r}")
-    codec = Codec(dbc)
+    codec = load_codec(dbc)
     wires = [Wire(name, kind, **w) for kind in KINDS for name, w in data[kind].items()]
     diag = codec.by_name.get(DIAG_FRAME)
     seen: dict[tuple[str, str], str] = {}

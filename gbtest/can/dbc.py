@@ -20,6 +20,7 @@ import cantools
 
 from gbtest.can.layout import CRC8, E2E_SIGNALS, Layout
 from gbtest.errors import InputError
+from gbtest.memo import Memo, depends_on, memo
 from gbtest.paths import shown
 
 DATA_ID_LIST = "GbtestE2EDataIDList"  # the DBC attribute of a frame's DataIDList
@@ -170,6 +171,21 @@ class Codec:
         lay = fr.layout
         return Decoded(fr.name, lay.unpack_map(payload), payload[1] & 0x0F,
                        lay.crc(payload) == payload[0])  # fmt: skip
+
+
+_CODECS: Memo[Codec] = memo("codec")
+
+
+def load_codec(path: str | Path) -> Codec:
+    """The codec of a DBC file, parsed and compiled once per content (``gbtest.memo``: a
+    sweep's variants share their gearbox's DBC) and shared: nothing writes into a codec."""
+    path = Path(path)
+    return _CODECS.get((str(path.resolve()), str(shown(path))), lambda: _codec(path))
+
+
+def _codec(path: Path) -> Codec:
+    depends_on(path)
+    return Codec(path)
 
 
 @dataclass

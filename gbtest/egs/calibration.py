@@ -3,13 +3,16 @@
 
 from __future__ import annotations
 
+import copy
 import itertools
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from gbtest.can.actuators import Actuators
 from gbtest.errors import InputError, InputErrors
+from gbtest.memo import Memo, depends_on, memo
 from gbtest.paths import shown
 from gbtest.schema import (
     Checked,
@@ -244,14 +247,27 @@ CALIBRATION = Table(
 )
 
 
+_CALIBRATIONS: Memo[Calibration] = memo("calibration")
+
+
 def load_calibration(
     path: str | Path, overrides: Doc | None = None, origin: str | None = None
 ) -> Calibration:
     """Read the calibration; ``overrides`` (e.g. from a scenario) replace values by table.
     With ``origin`` (the file the overrides come from), an error names that file, and where
-    an override has the wrong type, the calibration's own value."""
+    an override has the wrong type, the calibration's own value. Read once per content and
+    overrides (``gbtest.memo``: a sweep's variants check and run the same one, several
+    times each); each call gets its own copy."""
     path = Path(path)
     file = str(shown(path))
+    # the overrides by value: 1 and 1.0 apart, as the schema tells them apart
+    key = (str(path.resolve()), file, json.dumps(overrides or {}, sort_keys=True, default=repr))
+    cal = _CALIBRATIONS.get(key, lambda: _load(path, file, overrides, origin))
+    return copy.deepcopy(cal)
+
+
+def _load(path: Path, file: str, overrides: Doc | None, origin: str | None) -> Calibration:
+    depends_on(path)
     data = read_toml(path, None)
     replaced: dict[str, object] = {}  # calibration.path -> the value an override replaced
     try:

@@ -23,7 +23,7 @@ import numpy as np
 from gbtest import progress
 from gbtest.can.actuators import load_actuators
 from gbtest.can.bus import LOCK_STEP, BusSpec, BusUnavailable, Port, open_port
-from gbtest.can.dbc import Codec
+from gbtest.can.dbc import load_codec
 from gbtest.can.faultbus import FaultBus
 from gbtest.can.record import RecordingPort
 from gbtest.egs.calibration import check_controller, load_calibration
@@ -141,7 +141,7 @@ class ClosedLoop:
         # the gearbox's controller files, named by its circuit
         circ = self.plant.circuit
         self.actuators = load_actuators(circ.actuators)
-        self.codec = Codec(self.actuators.dbc)
+        self.codec = load_codec(self.actuators.dbc)
         self.cal = load_calibration(circ.calibration, self.opts.calibration)
         check_controller(self.cal, self.actuators, [e.name for e in circ.eds])
         self.inject = Injection(self.opts.faults, self.opts.seed)

@@ -29,7 +29,7 @@ from gbtest.scoring.expectations import (
     Event,
     emergency_entry,
     expectation_checks,
-    gear_name,
+    gear_names,
     settings,
 )
 from gbtest.scoring.golden import GoldenScore
@@ -81,7 +81,7 @@ def sequence(gear_codes: np.ndarray, t: np.ndarray | None = None) -> list[str]:
     """The gears engaged, in order (shifting samples left out). With the sample times, a gear
     counts only when it holds for the minimum dwell of ``reference/scoring.toml``: the
     freewheel may lock for a moment inside a shift without 1st being engaged."""
-    names = [gear_name(float(c)) for c in gear_codes]
+    names = gear_names(gear_codes)
     dwell = settings()["gear_sequence"]["min_dwell_s"] if t is not None else 0.0
     seq: list[str] = []
     i = 0

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Collection
+from collections.abc import Callable, Collection
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
@@ -51,48 +52,75 @@ def emergency_entry(trace: dict[str, np.ndarray]) -> float | None:
     return float(trace["t"][hit[0]]) if len(hit) else None
 
 
-def shift_times(trace: dict[str, np.ndarray], frm: str, to: str) -> list[tuple[float, float]]:
-    """(command instant, shift time) of every shift frm -> to."""
+def gear_names(codes: np.ndarray) -> list[str]:
+    """``gear_name`` of every sample, each distinct code named once (a trace holds a few)."""
+    return list(_named(codes, gear_name))
+
+
+def _named(codes: np.ndarray, name: Callable[[float], str]) -> np.ndarray:
+    """The name of every sample as an array (of str objects), each distinct code named
+    once: codes that compare equal get one name, and NaN one of its own."""
+    distinct, index = np.unique(np.asarray(codes, dtype=float), return_inverse=True)
+    return np.array([name(float(c)) for c in distinct], dtype=object)[index.ravel()]
+
+
+@dataclass(frozen=True)
+class GearTrack:
+    """A trace's gears, named once for every shift looked for in it."""
+
+    actual: np.ndarray  # gear_name of gear/actual, per sample
+    target: np.ndarray | None  # the controller's target gear per sample (None: open loop)
+    held: list[tuple[int, str]]  # (first sample, gear) of every gear reached and then held
+
+
+def gear_track(trace: dict[str, np.ndarray]) -> GearTrack:
     t = trace["t"]
-    actual = [gear_name(c) for c in trace["gear/actual"]]
-    out: list[tuple[float, float]] = []
+    actual = _named(trace["gear/actual"], gear_name)
+    target = None
     if "egs/gear_target" in trace:
-        target = [gear_of_code(round(c)) for c in trace["egs/gear_target"]]
-        starts = [i for i in range(1, len(t)) if target[i] == to and target[i - 1] == frm]
+        target = _named(trace["egs/gear_target"], lambda c: gear_of_code(round(c)))
+    return GearTrack(actual, target, _held(t, actual, settings()["gear_sequence"]["min_dwell_s"]))
+
+
+def _held(t: np.ndarray, names: np.ndarray, dwell: float) -> list[tuple[int, str]]:
+    """(first sample, gear) of each run of one gear held for at least ``dwell`` (or to the
+    end), in time order: a momentary lock inside a shift is not synchronisation."""
+    n = len(names)
+    if n == 0:
+        return []
+    first = np.concatenate(([0], np.flatnonzero(names[1:] != names[:-1]) + 1))
+    last = np.concatenate((first[1:] - 1, [n - 1]))
+    return [(int(i), str(names[i])) for i, j in zip(first, last, strict=True)
+            if names[i] != "-" and (t[j] - t[i] >= dwell or j == n - 1)]  # fmt: skip
+
+
+def shift_times(
+    trace: dict[str, np.ndarray], frm: str, to: str, track: GearTrack | None = None
+) -> list[tuple[float, float]]:
+    """(command instant, shift time) of every shift frm -> to (``track``: the trace's
+    gears, where the caller looks for several shifts)."""
+    t = trace["t"]
+    g = track if track is not None else gear_track(trace)
+    actual = g.actual
+    out: list[tuple[float, float]] = []
+    if g.target is not None:
+        target = g.target
+        starts = np.flatnonzero((target[1:] == to) & (target[:-1] == frm)) + 1
     else:  # open loop: the old gear lets go
-        starts = [i for i in range(1, len(t)) if actual[i - 1] == frm and actual[i] != frm]
-    dwell = settings()["gear_sequence"]["min_dwell_s"]
-    held = sorted((j, g) for g in set(actual) if g != "-" for j in _held_from(t, actual, g, dwell))
+        starts = np.flatnonzero((actual[:-1] == frm) & (actual[1:] != frm)) + 1
+    held = g.held
     by_sync: dict[int, int] = {}
-    commanded = "egs/gear_target" in trace
-    for i in starts:
+    commanded = g.target is not None
+    for i in starts.tolist():
         # The shift ends where the next gear is held; it is this shift only if that gear is
         # the new one. Of several starts before one synchronisation, a controller's last
         # command counts (the ones before were withdrawn); open loop, the first letting go
         # (a momentary re-lock of the old gear is part of the same shift).
-        nxt = next(((j, g) for j, g in held if j >= i and g != frm), None)
+        nxt = next(((j, gear) for j, gear in held if j >= i and gear != frm), None)
         if nxt is not None and nxt[1] == to and (commanded or nxt[0] not in by_sync):
             by_sync[nxt[0]] = i
     for j, i in sorted(by_sync.items()):
         out.append((float(t[i]), float(t[j] - t[i])))
-    return out
-
-
-def _held_from(t: np.ndarray, names: list[str], gear: str, dwell: float) -> list[int]:
-    """Indices where ``gear`` is reached and then held for at least ``dwell`` (or to the end):
-    a momentary lock inside a shift is not synchronisation."""
-    out: list[int] = []
-    i = 0
-    while i < len(names):
-        if names[i] != gear:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(names) and names[j + 1] == gear:
-            j += 1
-        if t[j] - t[i] >= dwell or j == len(names) - 1:
-            out.append(i)
-        i = j + 1
     return out
 
 
@@ -239,9 +267,10 @@ def expectation_checks(
         unit = lim.unit or signal_unit(lim.signal)
         out.append(_limit(t, trace[lim.signal], f"limit {lim.signal}", lim.signal, lim.min,
                           lim.max, lim.after, lim.before, unit, lim.scale, lim.id))  # fmt: skip
+    track = gear_track(trace) if ex.shifts else None
     for sh in ex.shifts:
         name, expected = f"shift {sh.frm}->{sh.to}", f"{sh.min_s:g} to {sh.max_s:g} s"
-        shifts = shift_times(trace, sh.frm, sh.to)
+        shifts = shift_times(trace, sh.frm, sh.to, track)
         if not shifts:
             out.append(CheckResult(name, expected, "none completed",
                                    [f"no shift {sh.frm}->{sh.to} completed"], sh.id))  # fmt: skip
@@ -374,7 +403,7 @@ def _emergency(sc: Scenario, trace: dict[str, np.ndarray]) -> list[CheckResult]:
                 f"the EGS commanded a shift at {t[after][k]:.2f} s in the emergency program"
             )
         settled = t > entered + settings()["emergency"]["settle_s"]
-        gears = [gear_name(c) for c in trace["gear/actual"][settled]]
+        gears = gear_names(trace["gear/actual"][settled])
         changed = [i for i in range(1, len(gears)) if gears[i] != gears[0]]
         if changed:
             when = float(t[settled][changed[0]])

@@ -15,7 +15,7 @@ import numpy as np
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.schema import Json
-from gbtest.scoring.expectations import blocked, jerk, settings, shift_times
+from gbtest.scoring.expectations import blocked, gear_track, jerk, settings, shift_times
 
 RPM = 2.0 * np.pi / 60.0
 
@@ -136,12 +136,13 @@ def shift_kpis(trace: dict[str, np.ndarray], net: Network) -> list[ShiftKpis]:
     out: list[ShiftKpis] = []
     forward = sorted((g for g in gb.gears if g.isdigit()), key=int)
     pedal = driver_pedal(trace)
+    track = gear_track(trace)  # once: every pair of gears looks for its shifts in it
     for frm in forward:
         for to in forward:
             if abs(int(frm) - int(to)) != 1:
                 continue
             r0, r1 = gb.ratio(frm), gb.ratio(to)
-            for t0, dur in shift_times(trace, frm, to):
+            for t0, dur in shift_times(trace, frm, to, track):
                 t_sync = t0 + dur
                 win = (t >= t0) & (t <= t_sync + after_s)
                 shift = (t >= t0) & (t <= t_sync)

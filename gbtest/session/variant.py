@@ -25,7 +25,7 @@ import numpy as np
 
 from gbtest import __version__, progress
 from gbtest.can.actuators import load_actuators
-from gbtest.can.dbc import Codec
+from gbtest.can.dbc import load_codec
 from gbtest.can.record import write_logs
 from gbtest.errors import GbtestError, SimulationError
 from gbtest.hydraulics.circuit import load_circuit
@@ -253,7 +253,7 @@ def _timeline(
     events += [(t, f"{el}: {old} -> {new}") for t, el, old, new in r.events]
     frames: list[tuple[float, str]] = []
     if r.can_messages:
-        codec = Codec(load_actuators(load_circuit(sc.network).actuators).dbc)  # its gearbox's
+        codec = load_codec(load_actuators(load_circuit(sc.network).actuators).dbc)  # its gearbox's
         for m in r.can_messages:
             fr = codec.by_id.get(m.arbitration_id)
             label = fr.name if fr else hex(m.arbitration_id)

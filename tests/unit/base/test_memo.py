@@ -12,6 +12,7 @@ import pytest
 from support import REFERENCE
 
 from gbtest import memo
+from gbtest.can.dbc import load_codec
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.mechanics.loader import load_network
 from gbtest.plant.causal_pack import pack
@@ -129,3 +130,14 @@ def test_off_loads_afresh(gearbox: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     load_circuit(gearbox)
     load_circuit(gearbox)
     assert len(memo.kinds()["circuit"]) == 0
+
+
+def test_a_dbc_is_compiled_once_per_content(tmp_path: Path) -> None:
+    dbc = tmp_path / "gearbox.dbc"
+    shutil.copy(REFERENCE / "gearbox.dbc", dbc)
+    first = load_codec(dbc)
+    assert load_codec(dbc) is first  # shared: nothing writes into a codec
+    _edit(dbc, 'BA_ "GenMsgCycleTime" BO_ 529 10;', 'BA_ "GenMsgCycleTime" BO_ 529 20;')
+    edited = load_codec(dbc)
+    assert edited is not first and edited.frame("EGS_TORQUE_REQ").cycle_s == 0.02
+    assert first.frame("EGS_TORQUE_REQ").cycle_s == 0.01
