@@ -124,14 +124,17 @@ class EgsController:
         self.launch_at: float | None = None
         # what the fill adaptation changed, shift by shift (summary.json)
         self.adapted: list[dict[str, object]] = []
+        self.top = len(cal.forward)  # the highest forward gear's number (read every cycle)
+        hw = cal.hw  # an EDS's current over its pressure, read several times a cycle
+        self._eds_p_max, self._eds_i_low = hw["eds_p_max_bar"], hw["eds_i_low_a"]
+        self._eds_i_span = hw["eds_i_high_a"] - hw["eds_i_low_a"]
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
-        hw = self.cal.hw
-        frac = min(max(eds_pressure_bar / hw["eds_p_max_bar"], 0.0), 1.0)
+        frac = min(max(eds_pressure_bar / self._eds_p_max, 0.0), 1.0)
         if not rising:
             frac = 1.0 - frac
-        return hw["eds_i_low_a"] + frac * (hw["eds_i_high_a"] - hw["eds_i_low_a"])
+        return self._eds_i_low + frac * self._eds_i_span
 
     def _channel_current(self, element: str, p_bar: float) -> tuple[str, float]:
         hw, of = self.cal.hw, self.cal.eds_of[element]
@@ -210,7 +213,7 @@ class EgsController:
             return
         if self.taken_at is not None and now - self.taken_at < self.cal.startup["hold_s"]:
             return  # a gear recognised at power-on is confirmed before the map may shift
-        n, top = int(g), len(self.cal.forward)
+        n, top = int(g), self.top
         w_out, pedal = s.output_speed, s.pedal
         if s.manual_gear:
             self._decide_manual(now, s, n)
@@ -232,7 +235,7 @@ class EgsController:
         over-rev (no downshift above the kickdown speed limit; an upshift at the full-load
         line) or stall (a downshift below the coast line)."""
         cal, want, w_out = self.cal, s.manual_gear, s.output_speed
-        if n < len(cal.forward) and w_out > cal.up[f"{n}-{n + 1}"](1.0):
+        if n < self.top and w_out > cal.up[f"{n}-{n + 1}"](1.0):
             self._start(now, str(n), str(n + 1), "up")  # protects the engine at its limit
         elif n > 1 and w_out < cal.down[f"{n}-{n - 1}"](0.0):
             self._start(now, str(n), str(n - 1), "down")  # protects the engine from stalling

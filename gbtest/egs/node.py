@@ -108,7 +108,7 @@ class VirtualEgs:
             s.oil_temp, self.dtc = wd["oil_substitute_c"], FAULT_OIL_SENSOR
         s.selector = SELECTORS.get(int(lever), s.selector)
         manual = int(manual_gear) if int(lever) == LEVER_MANUAL else 0
-        s.manual_gear = manual if 1 <= manual <= len(self.cal.forward) else 0
+        s.manual_gear = manual if 1 <= manual <= self.ctrl.top else 0
 
     def _watchdog(self, now: float) -> int:
         if self.started is None:
