@@ -1,6 +1,6 @@
 """What a process keeps between the runs it makes: the loads and derivations that are pure
-functions of data files and parameters (a network, a circuit, a network's mode systems),
-kept by a hash of their content.
+functions of data files and parameters (a network, a circuit, a calibration, a DBC's
+compiled codec, a network's mode systems), kept by a hash of their content.
 
 A sweep's variants differ in calibration, faults, seeds and a few parameters; the gearbox
 they run on is the same. Without this each variant reads and validates the same files again
@@ -15,10 +15,10 @@ between two runs, under the same path, misses. Each kind is a small LRU, so a sw
 gearboxes holds only the last few. ``GBTEST_MEMO=off`` in the environment turns it off.
 
 A cached value is shared. The values that a run changes (a network's friction elements take
-its faults and the oil's temperature, a circuit's components their faults) are handed out as
-copies by their loaders (``copy.deepcopy`` of the entry, a millisecond against tens for the
-load); only what nothing writes (the mode operators, read by the compiled kernel) is handed
-out as it is.
+its faults and the oil's temperature, a circuit's components their faults) and a calibration
+are handed out as copies by their loaders (``copy.deepcopy`` of the entry, a millisecond
+against tens for the load); only what nothing writes (the mode operators, read by the
+compiled kernel; a DBC's codec) is handed out as it is.
 """
 
 from __future__ import annotations
