@@ -20,6 +20,7 @@ import cantools
 
 from gbtest.can.layout import CRC8, E2E_SIGNALS, Layout
 from gbtest.errors import InputError
+from gbtest.memo import Memo, depends_on, memo
 from gbtest.paths import shown
 
 DATA_ID_LIST = "GbtestE2EDataIDList"  # the DBC attribute of a frame's DataIDList
@@ -172,6 +173,21 @@ class Codec:
                        lay.crc(payload) == payload[0])  # fmt: skip
 
 
+_CODECS: Memo[Codec] = memo("codec")
+
+
+def load_codec(path: str | Path) -> Codec:
+    """The codec of a DBC file, parsed and compiled once per content (``gbtest.memo``: a
+    sweep's variants share their gearbox's DBC) and shared: nothing writes into a codec."""
+    path = Path(path)
+    return _CODECS.get((str(path.resolve()), str(shown(path))), lambda: _codec(path))
+
+
+def _codec(path: Path) -> Codec:
+    depends_on(path)
+    return Codec(path)
+
+
 @dataclass
 class E2EReceiver:
     """Receive side of one frame: counter continuity and CRC, with error counts."""
@@ -183,16 +199,20 @@ class E2EReceiver:
     consecutive_errors: int = 0
 
     def check(self, d: Decoded) -> bool:
-        ok = d.crc_ok
+        return self.check_frame(d.crc_ok, d.counter)
+
+    def check_frame(self, crc_ok: bool, counter: int) -> bool:
+        """``check`` of a frame whose CRC was checked and counter read by the caller."""
+        ok = crc_ok
         if not ok:
             self.crc_errors += 1
         elif self.last is not None:
-            delta = (d.counter - self.last) % 16
+            delta = (counter - self.last) % 16
             if not 1 <= delta <= self.max_delta:
                 ok = False
                 self.counter_errors += 1
-        if d.crc_ok:
-            self.last = d.counter
+        if crc_ok:
+            self.last = counter
         self.consecutive_errors = 0 if ok else self.consecutive_errors + 1
         return ok
 
