@@ -16,7 +16,7 @@ from gbtest.scenario.load import load_scenario
 from gbtest.schema import Entry, Json
 
 SHOWN = ("deadline_miss_pct", "p50_lateness_ms", "p99_lateness_ms", "max_lateness_ms",
-         "max_lateness_at_s", "p99_step_ms")  # fmt: skip
+         "max_lateness_at_s", "p99_step_ms", "steal_ms")  # fmt: skip
 
 
 def _load(away_from: int | None) -> subprocess.Popen[bytes]:
@@ -61,7 +61,7 @@ def bench_realtime(
 def print_realtime(res: Entry) -> None:
     print(f"{res['scenario']}: {res['seconds']:g} s per run at 1 kHz, {res['cpus']} CPUs")
     print(f"{'settings':<9}{'load':<6}{'misses %':>9}{'p50 ms':>9}{'p99 ms':>9}{'max ms':>9}"
-          f"{'max at s':>9}{'p99 step':>9}  ran with")  # fmt: skip
+          f"{'max at s':>9}{'p99 step':>9}{'stolen':>9}  ran with")  # fmt: skip
     for r in res["runs"]:
         got = r["applied"]
         ran = ", ".join(f"{k} {v}" for k, v in got.items() if v and k != "refused")
@@ -71,4 +71,10 @@ def print_realtime(res: Entry) -> None:
               f"{'busy' if r['load'] else '-':<6}{r['deadline_miss_pct']:>9.3f}"
               f"{r['p50_lateness_ms']:>9.3f}{r['p99_lateness_ms']:>9.3f}"
               f"{r['max_lateness_ms']:>9.3f}{r['max_lateness_at_s']:>9.2f}"
-              f"{r['p99_step_ms']:>9.3f}  {ran or 'none'}{refused}")  # fmt: skip
+              f"{r['p99_step_ms']:>9.3f}{_ms(r['steal_ms']):>9}"
+              f"  {ran or 'none'}{refused}")  # fmt: skip
+
+
+def _ms(v: float | None) -> str:
+    """The hypervisor's share, ms ("-" where the kernel does not say)."""
+    return "-" if v is None else f"{v:.0f} ms"

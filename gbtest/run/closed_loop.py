@@ -93,12 +93,13 @@ class Timing:
     step_s: float = 1e-3  # the plant's step
     lateness_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     step_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    steal_ms: float | None = None  # what the hypervisor took from the loop's CPU meanwhile
 
     def reserve(self, n: int) -> None:
         self.lateness_ms = np.full(n, 0.0)  # touched now, not on the clock
         self.step_ms = np.full(n, 0.0)
 
-    def summary(self) -> dict[str, float]:
+    def summary(self) -> dict[str, float | None]:
         n = self.steps
         late = self.lateness_ms[:n] if n else np.zeros(1)
         step = self.step_ms[:n] if n else np.zeros(1)
@@ -111,6 +112,9 @@ class Timing:
             # the longest stall's step, in s of the run (what the scenario was doing then)
             "max_lateness_at_s": float(np.argmax(late)) * self.step_s,
             "p99_step_ms": float(np.percentile(step, 99)),
+            # a virtual machine's host took this much of the loop's CPU during the run: the
+            # stalls no setting of the guest can prevent (None: not known here)
+            "steal_ms": self.steal_ms,
         }
 
 
@@ -293,6 +297,7 @@ class ClosedLoop:
             # the rest. Without it a sleep oversleeps by milliseconds on a loaded machine:
             # it spins, yielding where a bus reader thread needs the interpreter.
             fifo = rt.sched_fifo > 0
+            stolen = realtime.steal_ms(rt.cpu)
             t0 = time.perf_counter()
             try:
                 for j in range(steps):
@@ -328,6 +333,9 @@ class ClosedLoop:
                 self.close()
                 raise ControllerSilent(str(exc), self._trace()) from None
             finally:
+                now_stolen = realtime.steal_ms(rt.cpu)
+                if stolen is not None and now_stolen is not None:
+                    self.timing.steal_ms = now_stolen - stolen
                 self.close()
         return self._trace()
 

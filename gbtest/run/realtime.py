@@ -74,6 +74,23 @@ def _cpus() -> set[int]:
     return set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set()
 
 
+def steal_ms(cpu: int | None) -> float | None:
+    """The time the hypervisor has taken from this CPU (all CPUs: None) since boot, ms: the
+    ``steal`` column of /proc/stat (None where there is none). On a virtual machine it is
+    the stall no setting of the guest can prevent."""
+    row = "cpu " if cpu is None else f"cpu{cpu} "
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            for line in f:
+                if line.startswith(row):
+                    fields = line.split()
+                    if len(fields) > 8:
+                        return 1e3 * int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError):
+        return None
+    return None
+
+
 def loop_cpu(settings: RtSettings) -> int | None:
     """The CPU a paced loop with these settings is pinned to (None: not pinned)."""
     cpus = _cpus()

@@ -19,6 +19,7 @@ from gbtest.identify.recording import load_recording
 from gbtest.identify.synthetic import synthetic_recording
 from gbtest.scenario.load import load_scenario
 from gbtest.trace import load_trace, save_trace
+from gbtest.trace_mf4 import save_mf4
 from tests.support import ROOT
 
 PAPER = ROOT / "scenarios" / "paper_n12.toml"
@@ -200,3 +201,15 @@ def test_a_closed_loop_can_log_is_a_recording(tmp_path: Path) -> None:
     for row in res["estimates"]:
         assert abs(row["estimate"] - truth[row["path"]]) <= row["interval_95"], row
         assert row["interval_95"] < 0.01 * row["estimate"], row
+
+
+def test_an_mf4_recording_reads_as_its_npz(tmp_path: Path) -> None:
+    """A bench logger's MF4 with gbtest's channel names is the same recording."""
+    trace = synthetic_recording(load_scenario(PAPER), TRUTH, 3)
+    circuit = load_circuit(load_scenario(PAPER).network)
+    a = load_recording(save_trace(tmp_path / "r.npz", trace), circuit)
+    b = load_recording(save_mf4(tmp_path / "r.mf4", trace, {}), circuit)
+    assert set(a.signals) == set(b.signals)
+    np.testing.assert_array_equal(a.t, b.t)
+    for k in a.signals:
+        np.testing.assert_array_equal(a.signals[k], b.signals[k], err_msg=k)

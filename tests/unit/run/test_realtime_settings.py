@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gc
 import os
+from pathlib import Path
 
 import pytest
 
@@ -59,3 +60,11 @@ def test_bad_values_are_input_errors() -> None:
     if hasattr(os, "sched_getaffinity"):
         with pytest.raises(InputError, match="--cpu: expected one of the CPUs this process"):
             realtime.check(RtSettings(cpu=max(os.sched_getaffinity(0)) + 64))
+
+
+@pytest.mark.skipif(not Path("/proc/stat").exists(), reason="no /proc/stat on this platform")
+def test_the_hosts_share_of_a_cpu_is_read_and_only_grows() -> None:
+    first, again = realtime.steal_ms(0), realtime.steal_ms(0)
+    assert first is not None and again is not None and 0.0 <= first <= again
+    assert realtime.steal_ms(None) is not None
+    assert realtime.steal_ms(10_000) is None  # no such CPU
