@@ -32,6 +32,26 @@ def orifice_flow(k: float, pl2: float, dp: float) -> tuple[float, float]:
 
 
 @equation
+def bulk_modulus(p: float, air: float, n: float, e_oil: float) -> tuple[float, float]:
+    """Effective bulk modulus E(p) (Pa) of oil with entrained air at gauge pressure p (Pa),
+    and dE/dp: the pure oil's e_oil, the air's fraction at 1 atm and its polytropic index n;
+    constant below 0 Pa gauge."""
+    neg = p < 0.0
+    pg = 0.0 if neg else p
+    s = P_ATM + pg
+    u = P_ATM / s
+    num = 1.0 + air * u ** (1.0 / n)
+    c = air * P_ATM ** (1.0 / n) / n * e_oil
+    den = 1.0 + c * s ** (-(n + 1.0) / n)
+    E = e_oil * num / den
+    if neg:
+        return E, 0.0
+    dnum = air / n * u ** (1.0 / n - 1.0) * (-P_ATM / (s * s))
+    dden = c * (-(n + 1.0) / n) * s ** (-(n + 1.0) / n - 1.0)
+    return E, e_oil * (dnum * den - num * dden) / (den * den)
+
+
+@equation
 def passage_flow(k: float, pl2: float, r_lam: float, dp: float) -> tuple[float, float]:
     """Flow (m³/s) and dq/d(dp) through an orifice (coefficient k, as orifice_flow) in series
     with a laminar passage of resistance r_lam (Pa·s/m³): dp = r_lam·q + |q|·q/k² with the
@@ -86,20 +106,7 @@ class Oil:
 
     def E(self, p: float) -> tuple[float, float]:
         """Effective bulk modulus E(p) (Pa) and dE/dp; constant below 0 Pa gauge."""
-        a, n, El = self.air_fraction, self.polytropic_index, self.bulk_modulus
-        neg = p < 0.0
-        pg = 0.0 if neg else p
-        s = P_ATM + pg
-        u = P_ATM / s
-        num = 1.0 + a * u ** (1.0 / n)
-        c = a * P_ATM ** (1.0 / n) / n * El
-        den = 1.0 + c * s ** (-(n + 1.0) / n)
-        E = El * num / den
-        if neg:
-            return E, 0.0
-        dnum = a / n * u ** (1.0 / n - 1.0) * (-P_ATM / (s * s))
-        dden = c * (-(n + 1.0) / n) * s ** (-(n + 1.0) / n - 1.0)
-        return E, El * (dnum * den - num * dden) / (den * den)
+        return bulk_modulus(p, self.air_fraction, self.polytropic_index, self.bulk_modulus)
 
     def orifice(self, area: float, dp: float) -> tuple[float, float]:
         """Flow (m³/s) through an orifice of area (m²) at pressure drop dp (Pa), and dq/d(dp)."""

@@ -48,6 +48,39 @@ def converter_torques(
     return tp, tp
 
 
+@equation
+def converter_slopes(
+    wp: float,
+    wt: float,
+    cap_x: Values,
+    cap_y: Values,
+    n_cap: int,
+    tr_x: Values,
+    tr_y: Values,
+    n_tr: int,
+) -> tuple[float, float, float, float]:
+    """The derivatives of converter_torques: dT_p/dw_p, dT_p/dw_t, dT_t/dw_p, dT_t/dw_t."""
+    if wp <= 0.0 and wt <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    if wt <= wp:
+        pos = wt > 0.0
+        sr = wt / wp if pos else 0.0
+        c, dc = interp(cap_x, cap_y, n_cap, sr)
+        tr, dtr = interp(tr_x, tr_y, n_tr, sr)
+        dsr_p, dsr_t = (-wt / (wp * wp), 1.0 / wp) if pos else (0.0, 0.0)
+        tp = c * wp * wp
+        dtp_p = 2.0 * c * wp + dc * dsr_p * wp * wp
+        dtp_t = dc * dsr_t * wp * wp
+        return dtp_p, dtp_t, tr * dtp_p + dtr * dsr_p * tp, tr * dtp_t + dtr * dsr_t * tp
+    pos = wp > 0.0
+    sr = wp / wt if pos else 0.0
+    c, dc = interp(cap_x, cap_y, n_cap, sr)
+    dsr_p, dsr_t = (1.0 / wt, -wp / (wt * wt)) if pos else (0.0, 0.0)
+    dtp_p = -dc * dsr_p * wt * wt
+    dtp_t = -(2.0 * c * wt + dc * dsr_t * wt * wt)
+    return dtp_p, dtp_t, dtp_p, dtp_t
+
+
 @dataclass
 class TorqueConverter:
     name: str
@@ -63,25 +96,8 @@ class TorqueConverter:
 
     def jacobian(self, wp: float, wt: float) -> tuple[float, float, float, float]:
         """dT_p/dw_p, dT_p/dw_t, dT_t/dw_p, dT_t/dw_t."""
-        if wp <= 0.0 and wt <= 0.0:
-            return 0.0, 0.0, 0.0, 0.0
-        if wt <= wp:
-            pos = wt > 0.0
-            sr = wt / wp if pos else 0.0
-            c, dc = self.capacity.with_slope(sr)
-            tr, dtr = self.torque_ratio.with_slope(sr)
-            dsr_p, dsr_t = (-wt / (wp * wp), 1.0 / wp) if pos else (0.0, 0.0)
-            tp = c * wp * wp
-            dtp_p = 2.0 * c * wp + dc * dsr_p * wp * wp
-            dtp_t = dc * dsr_t * wp * wp
-            return dtp_p, dtp_t, tr * dtp_p + dtr * dsr_p * tp, tr * dtp_t + dtr * dsr_t * tp
-        pos = wp > 0.0
-        sr = wp / wt if pos else 0.0
-        c, dc = self.capacity.with_slope(sr)
-        dsr_p, dsr_t = (1.0 / wt, -wp / (wt * wt)) if pos else (0.0, 0.0)
-        dtp_p = -dc * dsr_p * wt * wt
-        dtp_t = -(2.0 * c * wt + dc * dsr_t * wt * wt)
-        return dtp_p, dtp_t, dtp_p, dtp_t
+        c, r = self.capacity, self.torque_ratio
+        return converter_slopes(wp, wt, c.x, c.y, len(c.x), r.x, r.y, len(r.x))
 
     def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
         i, j = self.impeller, self.turbine

@@ -51,6 +51,17 @@ def mu_linear(ws: Values, mus: Values, iw: int, imu: int, n: int, w_rel: float) 
 
 
 @equation
+def mu_slope(ws: Values, mus: Values, iw: int, imu: int, n: int, w_rel: float) -> float:
+    """d(mu_linear)/d(w_rel) on the segment mu_linear reads at w_rel (0 for one point)."""
+    if n == 1:
+        return 0.0
+    i = 0
+    while i < n - 2 and w_rel > ws[iw + i + 1]:
+        i += 1
+    return float((mus[imu + i + 1] - mus[imu + i]) / (ws[iw + i + 1] - ws[iw + i]))
+
+
+@equation
 def held_linear(xs: Values, ys: Values, ix: int, iy: int, n: int, x: float) -> float:
     """A factor table's value at x: linear between its n points, held at its ends (no
     extrapolation, unlike a mu table)."""
@@ -121,21 +132,11 @@ class MuTable:
     w: list[float]
     mu: list[float]
 
-    def _segment(self, w_rel: float) -> int:
-        i = 0
-        while i < len(self.w) - 2 and w_rel > self.w[i + 1]:
-            i += 1
-        return i
-
     def __call__(self, w_rel: float) -> float:
         return mu_linear(self.w, self.mu, 0, 0, len(self.w), w_rel)
 
     def slope(self, w_rel: float) -> float:
-        ws, ms = self.w, self.mu
-        if len(ws) == 1:
-            return 0.0
-        i = self._segment(w_rel)
-        return (ms[i + 1] - ms[i]) / (ws[i + 1] - ws[i])
+        return mu_slope(self.w, self.mu, 0, 0, len(self.w), w_rel)
 
     def clamped(self, x: float) -> float:
         """The value at x held within the table's ends (a factor over temperature or load:

@@ -28,6 +28,16 @@ class TorqueSource:
         return None
 
 
+@equation
+def quadratic_torque(
+    w: float, tau_nominal: float, w_nominal: float, both: bool
+) -> tuple[float, float]:
+    """tau_nominal·(w/w_nominal)² (N·m; with ``both`` its sign follows w) and its slope by w."""
+    r = w / w_nominal
+    tau = tau_nominal * (r * abs(r) if both else r * r)
+    return tau, 2.0 * tau_nominal * (abs(r) if both else r) / w_nominal
+
+
 @dataclass
 class QuadraticSpeedTorque:
     """``tau = tau_nominal * (w / w_nominal)^2`` on the shaft, N·m
@@ -40,15 +50,14 @@ class QuadraticSpeedTorque:
     both_directions: bool = False
 
     def add_torques(self, t: float, w: Vector, phi: Vector, F: Vector) -> float:
-        ws = w[self.shaft]
-        r = ws / self.w_nominal
-        tau = self.tau_nominal * (r * abs(r) if self.both_directions else r * r)
+        ws = float(w[self.shaft])
+        tau = quadratic_torque(ws, self.tau_nominal, self.w_nominal, self.both_directions)[0]
         F[self.shaft] += tau
-        return float(tau * ws)
+        return tau * ws
 
     def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
-        r = w[self.shaft] / self.w_nominal
-        slope = 2.0 * self.tau_nominal * (abs(r) if self.both_directions else r) / self.w_nominal
+        ws = float(w[self.shaft])
+        slope = quadratic_torque(ws, self.tau_nominal, self.w_nominal, self.both_directions)[1]
         dFdw[self.shaft, self.shaft] += slope
 
 

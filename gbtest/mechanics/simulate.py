@@ -208,10 +208,7 @@ class _Breakaway(_StateEvent):
         self.members = members  # (element, row of its constraint torque)
 
     def __call__(self, t: float, y: Vector) -> float:
-        lam = self.sim._evaluate(t, y)[1]
-        tau = sum(float(lam[row]) for _, row in self.members)
-        cap = sum(self.sim.net.friction[k].tau0_max(t, self.sim.free[k]) for k, _ in self.members)
-        return cap - tau if self.e.one_way else cap - abs(tau)
+        return self.sim._breakaway_margin(t, y, self.members, self.e.one_way)
 
 
 class Simulator:
@@ -378,6 +375,16 @@ class Simulator:
         return a, tau, lam[:nc]
 
     # -- events ------------------------------------------------------------------------
+    def _breakaway_margin(
+        self, t: float, y: Vector, members: list[tuple[int, int]], one_way: bool
+    ) -> float:
+        """How far the summed torque of these stuck elements (element, row of its
+        constraint torque) is below their summed capacity (_Breakaway's function)."""
+        lam = self._evaluate(t, y)[1]
+        tau = sum(float(lam[row]) for _, row in members)
+        cap = sum(self.net.friction[k].tau0_max(t, self.free[k]) for k, _ in members)
+        return cap - tau if one_way else cap - abs(tau)
+
     def _state_events(self) -> list[StateEvent]:
         events: list[StateEvent] = []
         nc = len(self.net.constraints)

@@ -60,6 +60,12 @@ def road_load_torque(
     return -(f_aero + f_grade) * radius
 
 
+@equation
+def road_load_slope(w: float, radius: float, cw_area: float, rho_air: float) -> float:
+    """d(road_load_torque)/dw, N·m·s/rad: the aerodynamic drag's (the grade's is constant)."""
+    return -rho_air * cw_area * abs(w) * radius**3.0  # a float power: pow, compiled too
+
+
 @dataclass
 class RoadLoad:
     name: str
@@ -84,8 +90,7 @@ class RoadLoad:
 
     def add_jacobian(self, t: float, w: Vector, phi: Vector, dFdw: Vector, dFdphi: Vector) -> None:
         ws = float(w[self.shaft])
-        r = self.radius
-        dFdw[self.shaft, self.shaft] -= self.rho_air * self.cw_area * abs(ws) * r**3
+        dFdw[self.shaft, self.shaft] += road_load_slope(ws, self.radius, self.cw_area, self.rho_air)
 
 
 def overrides(fields: Mapping[str, float] | None) -> dict[str, Mapping[str, float]] | None:

@@ -27,8 +27,8 @@ from gbtest.hydraulics.circuit import (
     pump_torque,
     regulator_setpoint,
 )
-from gbtest.hydraulics.oil import orifice_flow
-from gbtest.mechanics.converter import converter_torques
+from gbtest.hydraulics.oil import bulk_modulus, orifice_flow, passage_flow
+from gbtest.mechanics.converter import converter_slopes, converter_torques
 from gbtest.mechanics.engine import engine_torque, limiter_fraction, road_cap
 from gbtest.mechanics.friction import (
     effective_mu,
@@ -37,10 +37,11 @@ from gbtest.mechanics.friction import (
     film_drag,
     holding_capacity,
     mu_linear,
+    mu_slope,
     sliding_torque,
 )
-from gbtest.mechanics.loads import drag_torque, spring_damper_torque
-from gbtest.mechanics.vehicle import road_load_torque
+from gbtest.mechanics.loads import drag_torque, quadratic_torque, spring_damper_torque
+from gbtest.mechanics.vehicle import road_load_slope, road_load_torque
 from gbtest.plant import causal_kernel, jit
 
 RNG = np.random.default_rng(7)
@@ -102,6 +103,13 @@ def cases() -> list[tuple[Callable[..., Any], Callable[[], tuple[Any, ...]]]]:
         (eds_setpoint, lambda: (u(0.0, 1.2), 0.1, 1.0, 5e5, bool(u() > 0.5))),
         (centrifugal_pressure, lambda: (40.0, u(-700.0, 700.0))),
         (piston_load, lambda: (u(-1e-4, 3e-3), 300.0, 2e4, 2e-3, 5e7)),
+        # the acausal kernel's besides
+        (bulk_modulus, lambda: (u(-2e5, 3e6), 0.01, 1.3, 1.4e9)),
+        (passage_flow, lambda: (2e-6, 1e8, u(0.0, 3e10), u(-1e6, 1e6))),
+        (mu_slope, lambda: (*MU, 0, 0, 3, u(-10.0, 400.0))),
+        (converter_slopes, lambda: (u(-50.0, 400.0), u(-50.0, 400.0), *CAP, 4, *RATIO, 4)),
+        (road_load_slope, lambda: (u(-20.0, 200.0), 0.31, 0.7, 1.2)),
+        (quadratic_torque, lambda: (u(-200.0, 200.0), 30.0, 100.0, bool(u() > 0.5))),
     ]
 
 
@@ -153,6 +161,8 @@ def test_equation_slopes_are_derivatives() -> None:
         (orifice_flow, [2e-6, 1e8, 3e4], 2),
         (piston_load, [2.5e-3, 300.0, 2e4, 2e-3, 5e7], 0),
         (centrifugal_pressure, [40.0, 300.0], 1),
+        (bulk_modulus, [3e5, 0.01, 1.3, 1.4e9], 0),
+        (quadratic_torque, [-60.0, 30.0, 100.0, True], 0),
     ):
         h = 1e-6 * max(abs(args[i]), 1.0)
         up, down = list(args), list(args)
@@ -160,6 +170,26 @@ def test_equation_slopes_are_derivatives() -> None:
         down[i] -= h
         numeric = (fn(*up)[0] - fn(*down)[0]) / (2 * h)
         assert fn(*args)[1] == pytest.approx(numeric, rel=1e-6), fn.__name__
+
+
+def test_the_acausal_slopes_are_derivatives() -> None:
+    """The converter's, the road load's and a mu table's slopes against central differences."""
+    h = 1e-5
+    for wp, wt in ((300.0, 120.0), (150.0, 250.0), (200.0, 40.0)):
+        slopes = converter_slopes(wp, wt, *CAP, 4, *RATIO, 4)
+        for i, (dp, dt) in enumerate(((h, 0.0), (0.0, h))):
+            up = converter_torques(wp + dp, wt + dt, *CAP, 4, *RATIO, 4)
+            down = converter_torques(wp - dp, wt - dt, *CAP, 4, *RATIO, 4)
+            for j in range(2):  # T_p, T_t
+                numeric = (up[j] - down[j]) / (2 * h)
+                assert slopes[2 * j + i] == pytest.approx(numeric, rel=1e-6, abs=1e-9)
+    for w in (-40.0, 25.0):
+        numeric = (road_load_torque(w + h, 0.1, 1800.0, 0.31, 0.7, 1.2)
+                   - road_load_torque(w - h, 0.1, 1800.0, 0.31, 0.7, 1.2)) / (2 * h)  # fmt: skip
+        assert road_load_slope(w, 0.31, 0.7, 1.2) == pytest.approx(numeric, rel=1e-6)
+    for w in (20.0, 120.0, 300.0):
+        numeric = (mu_linear(*MU, 0, 0, 3, w + h) - mu_linear(*MU, 0, 0, 3, w - h)) / (2 * h)
+        assert mu_slope(*MU, 0, 0, 3, w) == pytest.approx(numeric, rel=1e-6)
 
 
 def test_the_tyre_coefficient_slope_is_its_derivative() -> None:
