@@ -63,7 +63,7 @@ def road_load_torque(
 @equation
 def road_load_slope(w: float, radius: float, cw_area: float, rho_air: float) -> float:
     """d(road_load_torque)/dw, N·m·s/rad: the aerodynamic drag's (the grade's is constant)."""
-    return -rho_air * cw_area * abs(w) * radius**3.0  # a float power: pow, compiled too
+    return float(-rho_air * cw_area * abs(w) * radius**3.0)  # a float power: pow, compiled too
 
 
 @dataclass
