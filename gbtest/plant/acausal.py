@@ -18,8 +18,9 @@ from gbtest.hydraulics.circuit import Mv, check_against
 from gbtest.mechanics.friction import FrictionElement
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
-from gbtest.mechanics.simulate import Result, Simulator
+from gbtest.mechanics.simulate import Result
 from gbtest.mechanics.vehicle import overrides as vehicle_overrides
+from gbtest.plant.acausal_jit import CompiledSimulator, acausal_simulator
 from gbtest.plant.base import (
     OIL_TEMP_C,
     SETTLE_S,
@@ -82,14 +83,16 @@ class AcausalPlant(Plant):
                 )
         self.act = Actuation(self.circuit, self.signals)
         self.hyd = AcausalHydraulics(self.circuit, self.net, self.forces, self.act, oil_temp_c)
-        self.sim = Simulator(
-            self.net, method=method, rtol=rtol, atol=atol, coupling=self.hyd, track_work=False
-        )
+        self.sim = acausal_simulator(self.net, self.hyd, method, rtol, atol)
         self._columns = self._output_columns()
 
     @property
     def time(self) -> float:
         return self.sim.t
+
+    def warm_up(self) -> None:
+        if isinstance(self.sim, CompiledSimulator):
+            self.sim.warm_up()
 
     def _run_schedule(self, t_end: float, schedule: FaultSchedule, dt_out: float) -> Trace:
         # Each switch ends an integration segment: the solver restarts on the changed model.
@@ -110,6 +113,8 @@ class AcausalPlant(Plant):
 
     def _apply_fault(self, kind: str, target: str, value: float) -> None:
         comp, relocked = set_fault_state(self.circuit, self.net, kind, target, value)
+        if isinstance(self.sim, CompiledSimulator):
+            self.sim.repack()  # the compiled evaluation reads the components as packed
         # The right-hand side reads the EDS, cylinder and pump fields as they are; a shift
         # valve's stuck spool and a friction element change the model at this instant.
         if isinstance(comp, Mv):
