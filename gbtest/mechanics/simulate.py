@@ -549,10 +549,7 @@ class Simulator:
             self.stats["nfev"] += int(sol.nfev)
             self.stats["njev"] += int(sol.njev)
             t_stop = float(sol.t[-1])
-            while out_i < len(t_eval) and t_eval[out_i] < t_stop:
-                ts = float(t_eval[out_i])
-                rows.append((ts, sol.sol(ts), list(self.modes), list(self.free)))
-                out_i += 1
+            out_i = self._sample(sol.sol, t_eval, out_i, t_stop, rows)
             self.y = np.asarray(sol.y[:, -1], dtype=float).copy()
             self.t = t_stop
             triggered: list[int] = []
@@ -578,6 +575,22 @@ class Simulator:
         if out_i < len(t_eval) and t_eval[out_i] <= self.t + 1e-12:
             rows.append((float(t_eval[out_i]), self.y.copy(), list(self.modes), list(self.free)))
         return self._result(rows)
+
+    def _sample(
+        self,
+        dense: Any,  # the segment's OdeSolution
+        t_eval: Vector,
+        out_i: int,
+        t_stop: float,
+        rows: list[tuple[float, Vector, list[int], list[bool]]],
+    ) -> int:
+        """Record the output instants from t_eval[out_i] on that the segment ending at t_stop
+        covers (before it; the next segment records t_stop); the next instant's index."""
+        while out_i < len(t_eval) and t_eval[out_i] < t_stop:
+            ts = float(t_eval[out_i])
+            rows.append((ts, dense(ts), list(self.modes), list(self.free)))
+            out_i += 1
+        return out_i
 
     def _result(self, rows: list[tuple[float, Vector, list[int], list[bool]]]) -> Result:
         n, nl = self.n, self.nl

@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -82,6 +83,8 @@ class CompiledSimulator(Simulator):
         self._ev_t = math.nan
         self._ev_y: Vector | None = None
         self._ev: tuple[Vector, Vector] = (np.zeros(0), np.zeros(0))
+        none = np.zeros(0)
+        self._ev_buf: tuple[Vector, Vector, Vector, Vector, Vector] = (none, none, none, none, none)
         self._segment()
 
     def repack(self) -> None:
@@ -99,6 +102,9 @@ class CompiledSimulator(Simulator):
         self._sys = self.net.system(self.net.stuck_of(self.modes))
         self._st = _mode_state(self.modes, self.free, self.hyd.free)
         self._ev_y = None
+        nf = len(self.net.friction)
+        self._ev_buf = (np.zeros(self.n), np.zeros(self._sys.B.shape[0]), np.zeros(nf),
+                        np.zeros(nf), np.zeros(2))  # fmt: skip
 
     def _state_events(self) -> list[StateEvent]:
         self._segment()  # a segment starts: its configuration holds until it ends
@@ -119,16 +125,23 @@ class CompiledSimulator(Simulator):
         K.jacobian(t, y, self.inputs.at(t), sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB, J)
         return J
 
-    def _terms(self, t: float, y: Vector) -> tuple[Vector, Vector, Vector, Vector, Vector]:
+    def _terms(
+        self, t: float, y: Vector, full: bool = True
+    ) -> tuple[Vector, Vector, Vector, Vector, Vector]:
         """Accelerations, multipliers, element torques, holding capacities and the powers
-        (meshes, into the oil) at this state, in the loaded configuration."""
+        (meshes, into the oil) at this state, in the loaded configuration (not full: the
+        multipliers, and the torques and capacities of the stuck elements; in buffers of the
+        segment, valid until the next call)."""
         pk, sys = self.pk, self._sys
-        nf = len(self.net.friction)
-        a, lam = np.empty(self.n), np.empty(sys.B.shape[0])
-        tau, cap, power = np.empty(nf), np.empty(nf), np.empty(2)
+        if full:
+            nf = len(self.net.friction)
+            out = (np.empty(self.n), np.empty(sys.B.shape[0]), np.empty(nf), np.empty(nf),
+                   np.empty(2))  # fmt: skip
+        else:
+            out = self._ev_buf
         u = self.inputs.at(t)
-        K.evaluate(y, u, sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB, a, lam, tau, cap, power)
-        return a, lam, tau, cap, power
+        K.evaluate(y, u, sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB, *out, full)
+        return out
 
     def _evaluate(
         self, t: float, y: Vector
@@ -150,12 +163,28 @@ class CompiledSimulator(Simulator):
         self, t: float, y: Vector, members: list[tuple[int, int]], one_way: bool
     ) -> float:
         if y is not self._ev_y or t != self._ev_t:
-            _, lam, _, cap, _ = self._terms(t, y)
+            _, lam, _, cap, _ = self._terms(t, y, full=False)
             self._ev_t, self._ev_y, self._ev = t, y, (lam, cap)
         lam, cap = self._ev
         tau = sum(float(lam[row]) for _, row in members)
         c = sum(float(cap[k]) for k, _ in members)
         return c - tau if one_way else c - abs(tau)
+
+    def _sample(
+        self,
+        dense: Any,
+        t_eval: Vector,
+        out_i: int,
+        t_stop: float,
+        rows: list[tuple[float, Vector, list[int], list[bool]]],
+    ) -> int:
+        # the segment's instants at once: one interpolation, not one call per instant
+        end = int(np.searchsorted(t_eval, t_stop, side="left"))
+        if end > out_i:
+            Y = np.asarray(dense(t_eval[out_i:end]), dtype=float).T
+            md, fr = list(self.modes), list(self.free)
+            rows.extend((float(ts), y, md, fr) for ts, y in zip(t_eval[out_i:end], Y, strict=True))
+        return max(end, out_i)
 
     def _result(self, rows: list[tuple[float, Vector, list[int], list[bool]]]) -> Result:
         n, nf, nc = self.n, self.nf, len(self.net.constraints)

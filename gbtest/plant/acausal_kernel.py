@@ -772,8 +772,9 @@ def _evaluate_one(
     y: np.ndarray, u: np.ndarray, A: np.ndarray, B: np.ndarray, st: np.ndarray,
     R: np.ndarray, Z: np.ndarray, MU: np.ndarray, TAB: np.ndarray,
     a: np.ndarray, lam: np.ndarray, tau: np.ndarray, cap: np.ndarray, power: np.ndarray,
+    full: bool,
 ) -> None:  # fmt: skip
-    """evaluate's work (one state)."""
+    """evaluate's work (one state); not full: the multipliers and capacities alone."""
     n = Z[AL.H_MISC, AL.M_N]
     r0, nf = section(Z, AL.S_FRICTION)
     nl = section(Z, AL.S_LOAD)[1]
@@ -784,11 +785,12 @@ def _evaluate_one(
     fn = _normal_forces(h, u, R, Z)
     F, p_l, p_f = np.empty(n), np.empty(nl), np.empty(nf)
     power[0], power[1] = _drivetrain(y, u, B, st, fn, fr_p, R, Z, flat, TAB, F, p_l, p_f)
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += A[i, j] * F[j]
-        a[i] = s
+    if full:
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * F[j]
+            a[i] = s
     for r in range(B.shape[0]):
         s = 0.0
         for j in range(n):
@@ -802,11 +804,12 @@ def _evaluate_one(
         if md == STUCK:
             tau[k] = lam[row_of]
             row_of += 1
-        else:
+            cap[k] = _capacity(R, Z, flat, fr_p, k, row, free, fn[k], u)
+        elif full:
             ea, eb = Z[row, AL.FR_A], Z[row, AL.FR_B]
             w_rel = y[eb] - (y[ea] if ea >= 0 else 0.0)
             tau[k] = _slip_torque(R, Z, flat, fr_p, k, row, w_rel, md, free, fn[k], u)
-        cap[k] = _capacity(R, Z, flat, fr_p, k, row, free, fn[k], u)
+            cap[k] = _capacity(R, Z, flat, fr_p, k, row, free, fn[k], u)
 
 
 @kernel
@@ -814,12 +817,14 @@ def evaluate(
     y: np.ndarray, u: np.ndarray, A: np.ndarray, B: np.ndarray, st: np.ndarray,
     R: np.ndarray, Z: np.ndarray, MU: np.ndarray, TAB: np.ndarray,
     a: np.ndarray, lam: np.ndarray, tau: np.ndarray, cap: np.ndarray, power: np.ndarray,
+    full: bool,
 ) -> None:  # fmt: skip
     """Simulator._evaluate and element_torques at one state: the accelerations a, the
     multipliers lam (fixed constraints, then the stuck elements), every element's torque tau
     (MSL sign) and holding capacity cap (FrictionElement.tau0_max with its free flag), and
-    power = [the meshes' dissipated power, what warms the oil]."""
-    _evaluate_one(y, u, A, B, st, R, Z, MU, TAB, a, lam, tau, cap, power)
+    power = [the meshes' dissipated power, what warms the oil]. Not full (the breakaway
+    events): lam, power, and tau and cap of the stuck elements only."""
+    _evaluate_one(y, u, A, B, st, R, Z, MU, TAB, a, lam, tau, cap, power, full)
 
 
 @kernel
@@ -836,7 +841,7 @@ def evaluate_rows(
     ar, lr = np.empty(n), np.empty(B.shape[0])
     tr, cr, pw = np.empty(nf), np.empty(nf), np.empty(2)
     for i in range(Y.shape[0]):
-        _evaluate_one(Y[i], U[i], A, B, st, R, Z, MU, TAB, ar, lr, tr, cr, pw)
+        _evaluate_one(Y[i], U[i], A, B, st, R, Z, MU, TAB, ar, lr, tr, cr, pw, True)
         a[i, :] = ar
         lam[i, :] = lr[:nc]
         tau[i, :] = tr

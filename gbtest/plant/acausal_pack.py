@@ -353,6 +353,7 @@ class Inputs:
         self.template = np.array([f(0.0) if c else 0.0 for (f, _), c in zip(cols, fixed,
                                   strict=True)], dtype=np.float64)  # fmt: skip
         self.varying = np.array([j for j, c in enumerate(fixed) if not c], dtype=np.int64)
+        self.first_signal = len(cols) - len(signals)
         self._value = [cols[j][0] for j in self.varying]
         self._sample = [cols[j][1] for j in self.varying]
         self._t = math.nan
@@ -373,11 +374,14 @@ class Inputs:
         return u
 
     def rows(self, ts: np.ndarray) -> np.ndarray:
-        """Rows at many instants (each signal sampled at once)."""
+        """The drivetrain's columns at many instants, each signal sampled at once (what
+        the kernel's evaluate reads: a result's rows need no hydraulic derivatives, so the
+        selector's, the EDS' and the MVs' columns are left as at the start)."""
         U = np.empty((len(ts), len(self.template)))
         U[:] = self.template
         for j, f in zip(self.varying, self._sample, strict=True):
-            U[:, j] = f(ts)
+            if j >= self.first_signal:
+                U[:, j] = f(ts)
         return U
 
 
