@@ -37,6 +37,7 @@ from gbtest.mechanics.friction import (
     film_drag,
 )
 from gbtest.mechanics.network import Network, Vector
+from gbtest.mechanics.solvers import solver
 
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
 # before the threshold (docs/mechanics.md §2.8, lesson 1). A group whose own breakaway event
@@ -534,7 +535,7 @@ class Simulator:
                 self._rhs,
                 (self.t, t_next),
                 self.y,
-                method=self.method,
+                method=solver(self.method),
                 rtol=self.rtol,
                 atol=self._atol,
                 max_step=self.max_step,
