@@ -466,6 +466,20 @@ def _flow(
             dQ[b, b] += 1.0 * dqb
 
 
+@njit(error_model="numpy")
+def _drain(
+    a: int, q: float, dqa: float, Q: np.ndarray, tank: np.ndarray, dQ: np.ndarray,
+    dtank: np.ndarray, jac: bool,
+) -> None:  # fmt: skip
+    """q from node a to the sump (_flow to node -1, spelled apart: numba compiles a called
+    function once for every literal argument it is given, and -1 is one)."""
+    Q[a] -= q
+    tank[0] += q
+    if jac:
+        dtank[a] += dqa
+        dQ[a, a] += -1.0 * dqa
+
+
 @njit(inline="always", error_model="numpy")
 def _orifice(R: np.ndarray, area: float, dp: float) -> tuple[float, float]:
     """Oil.orifice."""
@@ -488,7 +502,7 @@ def _three_way(
     q_s, dq_s = _orifice(R, a_sup, p[sup] - p[o])
     q_e, dq_e = _orifice(R, a_ex, p[o])
     _flow(sup, o, q_s, dq_s, -dq_s, Q, tank, dQ, dtank, jac)
-    _flow(o, -1, q_e, dq_e, 0.0, Q, tank, dQ, dtank, jac)
+    _drain(o, q_e, dq_e, Q, tank, dQ, dtank, jac)
     if not jac:
         return
     dqs_du = q_s / a_sup * area_max * ds_sup
@@ -595,7 +609,7 @@ def _hydraulics(
         s_open, ds = spool_edge(uu, EDGE_SMOOTHING)
         area = area_max * s_open
         q, dq = _orifice(R, area, p[o])
-        _flow(o, -1, q, dq, 0.0, Q, tank, dQ, dtank, jac)
+        _drain(o, q, dq, Q, tank, dQ, dtank, jac)
         if jac:
             dqdu = q / area * area_max * ds
             dQ[o, o] -= dqdu / band
@@ -669,9 +683,9 @@ def _hydraulics(
             ex = 1.0 - routed
             if ex > 1e-12:
                 q, dq = _orifice(R, ex_area, p[node])
-                _flow(node, -1, ex * q, ex * dq, 0.0, Q, tank, dQ, dtank, jac)
+                _drain(node, ex * q, ex * dq, Q, tank, dQ, dtank, jac)
         leakage = cyl_p[c, 0]
-        _flow(node, -1, leakage * p[node], leakage, 0.0, Q, tank, dQ, dtank, jac)
+        _drain(node, leakage * p[node], leakage, Q, tank, dQ, dtank, jac)
         ixc = ix0 + c
         x = h[ixc]
         pcf, dpcf = 0.0, 0.0
@@ -738,6 +752,8 @@ def _hydraulics(
 
 
 # -- entry points --------------------------------------------------------------------------------
+# A flag handed to a called helper is spelled bool(0) or bool(1): a literal True or False would
+# compile that helper again for each (numba specialises a call on its literal arguments).
 
 
 @kernel
@@ -763,7 +779,7 @@ def rhs(
         out[n + i] = y[i]
     _hydraulics(
         t, y[:n], h, u, cyl_p, pump_leak, R, Z, out[2 * n :], np.zeros((1, 1)),
-        np.zeros((1, 1)), False, p_oil,
+        np.zeros((1, 1)), bool(0), p_oil,
     )  # fmt: skip
 
 
@@ -841,7 +857,7 @@ def evaluate_rows(
     ar, lr = np.empty(n), np.empty(B.shape[0])
     tr, cr, pw = np.empty(nf), np.empty(nf), np.empty(2)
     for i in range(Y.shape[0]):
-        _evaluate_one(Y[i], U[i], A, B, st, R, Z, MU, TAB, ar, lr, tr, cr, pw, True)
+        _evaluate_one(Y[i], U[i], A, B, st, R, Z, MU, TAB, ar, lr, tr, cr, pw, bool(1))
         a[i, :] = ar
         lam[i, :] = lr[:nc]
         tau[i, :] = tr
@@ -1008,7 +1024,7 @@ def jacobian(
 
     # the hydraulics, and how the drivetrain's torques follow the hydraulic states
     Jh, Jw, base = np.zeros((ns, ns)), np.zeros((ns, n)), np.zeros(ns)
-    _hydraulics(t, w, h, u, cyl_p, pump_leak, R, Z, base, Jh, Jw, True, 0.0)
+    _hydraulics(t, w, h, u, cyl_p, pump_leak, R, Z, base, Jh, Jw, bool(1), 0.0)
     dF_dT = np.zeros(n)
     thermal = Z[misc, AL.M_THERMAL] == 1
     if thermal:
@@ -1019,7 +1035,7 @@ def jacobian(
         cyl_h, pump_h, fr_h = _oil(hot[it], R, Z, MU)
         up = np.zeros(ns)
         _hydraulics(t, w, hot, u, cyl_h, pump_h, R, Z, up, np.zeros((1, 1)),
-                    np.zeros((1, 1)), False, 0.0)  # fmt: skip
+                    np.zeros((1, 1)), bool(0), 0.0)  # fmt: skip
         for r in range(it):
             Jh[r, it] = (up[r] - base[r]) / DT_JAC
         # and the drivetrain's torques (the packs' mu and their films' drag), each element
