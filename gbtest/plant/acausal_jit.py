@@ -97,6 +97,11 @@ class CompiledSimulator(Simulator):
         self.inputs.forget()  # a closed loop has set its inputs since
         return super().run(t_end, t_eval=t_eval, dt_out=dt_out)
 
+    def _time_events(self, t0: float, t1: float) -> list[float]:
+        breaks = super()._time_events(t0, t1)
+        self.inputs.intervals(breaks)  # what holds between two of them is read once
+        return breaks
+
     # -- the mode configuration of a segment ---------------------------------------------
     def _segment(self) -> None:
         self._sys = self.net.system(self.net.stuck_of(self.modes))

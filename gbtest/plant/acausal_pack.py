@@ -16,6 +16,7 @@ plant then runs the Python evaluation.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -34,7 +35,7 @@ from gbtest.mechanics.vehicle import CosGrade, RoadLoad
 from gbtest.plant import acausal_layout as AL
 from gbtest.plant import causal_layout as CL
 from gbtest.plant.causal_pack import _routing, pack_friction
-from gbtest.signals import Constant, InputRef, Signal, Sum
+from gbtest.signals import Constant, Held, InputRef, Override, Pulse, Signal, Step, Sum, Table
 from gbtest.tables import Curve
 
 
@@ -332,10 +333,31 @@ def _constant(sig: Signal) -> bool:
     return False
 
 
+def _stepwise(sig: Signal) -> bool:
+    """Whether the signal is constant between its discontinuities (the simulator's time
+    events, so constant on each interval between two of them): a held controller output, a
+    step, a pulse, a table of steps, a function of such."""
+    if _constant(sig) or isinstance(sig, Step | Pulse | Held):
+        return True
+    if isinstance(sig, Table):
+        ts, ys = sig.times, sig.values
+        return all(ys[i] == ys[i + 1] or ts[i] == ts[i + 1] for i in range(len(ts) - 1))
+    if isinstance(sig, InputRef):
+        return sig.target is None or _stepwise(sig.target)
+    if isinstance(sig, CosGrade | AxleLoad):
+        return _stepwise(sig.grade)
+    if isinstance(sig, Override):
+        return _stepwise(sig.base)
+    if isinstance(sig, Sum):
+        return all(_stepwise(p) for p in sig.parts)
+    return False
+
+
 class Inputs:
     """The input row the kernel reads at an instant: the selector's position (P R N D as
     0-3), the EDS currents, the MV valve positions, then the packed signals' values. What
-    holds one value for the run is evaluated once."""
+    holds one value for the run is evaluated once; what is constant between the run's time
+    events (``intervals``), once per interval."""
 
     def __init__(self, act: Actuation, signals: list[Signal]) -> None:
         self.act = act
@@ -348,28 +370,54 @@ class Inputs:
         cols += [(s.value, s.sample) for s in act.eds]
         cols += [(m.position, m.sample) for m in mvs]
         cols += [(s.value, s.sample) for s in signals]
-        fixed = [_constant(sel), *map(_constant, act.eds), *([False] * len(mvs)),
-                 *map(_constant, signals)]  # fmt: skip
+        sigs: list[Signal | None] = [sel, *act.eds, *([None] * len(mvs)), *signals]
+        fixed = [s is not None and _constant(s) for s in sigs]
+        stepwise = [s is not None and not c and _stepwise(s) for s, c in zip(sigs, fixed,
+                    strict=True)]  # fmt: skip
         self.template = np.array([f(0.0) if c else 0.0 for (f, _), c in zip(cols, fixed,
                                   strict=True)], dtype=np.float64)  # fmt: skip
         self.varying = np.array([j for j, c in enumerate(fixed) if not c], dtype=np.int64)
         self.first_signal = len(cols) - len(signals)
         self._value = [cols[j][0] for j in self.varying]
         self._sample = [cols[j][1] for j in self.varying]
+        self._steps = np.array([j for j in self.varying if stepwise[j]], dtype=np.int64)
+        self._steps_value = [cols[j][0] for j in self._steps]
+        self._moving = np.array([j for j in self.varying if not stepwise[j]], dtype=np.int64)
+        self._moving_value = [cols[j][0] for j in self._moving]
+        self._breaks: list[float] = []  # the run's time events: no stepwise column jumps between
         self._t = math.nan
         self._u = self.template
+        self._k = -1  # the interval the stepwise columns of _base hold on
+        self._base = self.template
 
     def forget(self) -> None:
         """The signals may have changed (a closed-loop input set, a spool stuck)."""
         self._t = math.nan
+        self._k = -1
+        self._breaks = []
+
+    def intervals(self, breaks: list[float]) -> None:
+        """The time events of the run from now on (sorted): a stepwise column holds its value
+        from one to the next (its value at an event is its value after it)."""
+        self._breaks = breaks
+        self._k = -1
 
     def at(self, t: float) -> np.ndarray:
         """The row at t (the last one again when t is the last instant asked for: the solver
         asks for one instant many times)."""
         if t == self._t:
             return self._u
-        u = self.template.copy()
-        u[self.varying] = [f(t) for f in self._value]
+        if not self._breaks:
+            u = self.template.copy()
+            u[self.varying] = [f(t) for f in self._value]
+        else:
+            k = bisect_right(self._breaks, t)  # t in [breaks[k - 1], breaks[k])
+            if k != self._k:
+                self._base = self.template.copy()
+                self._base[self._steps] = [f(t) for f in self._steps_value]
+                self._k = k
+            u = self._base.copy()
+            u[self._moving] = [f(t) for f in self._moving_value]
         self._t, self._u = t, u
         return u
 

@@ -190,6 +190,30 @@ def test_whole_runs_give_the_same_traces_to_the_solvers_tolerance(
         assert np.allclose(a[key], b[key], rtol=0.0, atol=tol, equal_nan=True), key
 
 
+def test_a_closed_loop_gives_the_same_outputs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Advanced 1 ms at a time with inputs set as it goes (held values, constant between the
+    time events the compiled evaluation reads them once in): the garage shift's fill."""
+    schedule = {0.0: {"selector": 2.0, "i/EDS1": 0.85, "i/EDS2": 0.9, "mv/MV2": 0.0},
+                0.05: {"selector": 3.0, "mv/MV2": 1.0, "i/EDS2": 0.776},
+                0.2: {"i/EDS2": 0.808}}  # fmt: skip
+    outputs = []
+    for mode in ("on", "off"):
+        monkeypatch.setenv(ENV, mode)
+        p = make_plant("acausal", PAPER.network, PAPER.inputs, closed_loop=True)
+        values: dict[str, float] = {}
+        rows = []
+        for k in range(400):
+            values.update(schedule.get(round(k * 1e-3, 6), {}))
+            rows.append(dict(p.advance((k + 1) * 1e-3, dict(values))))
+        outputs.append(rows)
+    on, off = outputs
+    assert on[-1]["x/A"] > on[0]["x/A"] + 1e-3  # A's piston has moved
+    for a, b in zip(on, off, strict=True):
+        for key in a:
+            tol = 1e3 if key.startswith("p/") else 1e-6 if key.startswith("x/") else 0.05
+            assert abs(a[key] - b[key]) <= tol, key
+
+
 def test_the_switch_and_the_fallback_give_the_python_evaluation(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
