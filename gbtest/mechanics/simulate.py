@@ -196,7 +196,9 @@ class _SlipCrossing(_StateEvent):
         self.direction = -1.0 if mode == FORWARD else 1.0
 
     def __call__(self, t: float, y: Vector) -> float:
-        return self.e.w_rel(y[: self.sim.n].tolist())
+        e = self.e  # FrictionElement.w_rel, read off the state: the solver calls it every step
+        wa = float(y[e.a]) if e.a >= 0 else 0.0
+        return float(y[e.b]) - wa
 
 
 class _Breakaway(_StateEvent):

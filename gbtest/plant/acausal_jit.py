@@ -104,8 +104,10 @@ class CompiledSimulator(Simulator):
 
     # -- the mode configuration of a segment ---------------------------------------------
     def _segment(self) -> None:
-        self._sys = self.net.system(self.net.stuck_of(self.modes))
+        self._sys = sys = self.net.system(self.net.stuck_of(self.modes))
         self._st = _mode_state(self.modes, self.free, self.hyd.free)
+        pk = self.pk
+        self._args = (sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB)  # what a call reads
         self._ev_y = None
         nf = len(self.net.friction)
         self._ev_buf = (np.zeros(self.n), np.zeros(self._sys.B.shape[0]), np.zeros(nf),
@@ -119,15 +121,13 @@ class CompiledSimulator(Simulator):
     def _rhs(self, t: float, y: Vector) -> Vector:
         self.stats["rhs"] += 1
         progress.tick(t)
-        pk, sys = self.pk, self._sys
         out = np.empty_like(y)
-        K.rhs(t, y, self.inputs.at(t), sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB, out)
+        K.rhs(t, y, self.inputs.at(t), *self._args, out)
         return out
 
     def _jac(self, t: float, y: Vector) -> Vector:
-        pk, sys = self.pk, self._sys
         J = np.zeros((len(y), len(y)))
-        K.jacobian(t, y, self.inputs.at(t), sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB, J)
+        K.jacobian(t, y, self.inputs.at(t), *self._args, J)
         return J
 
     def _terms(
@@ -137,15 +137,13 @@ class CompiledSimulator(Simulator):
         (meshes, into the oil) at this state, in the loaded configuration (not full: the
         multipliers, and the torques and capacities of the stuck elements; in buffers of the
         segment, valid until the next call)."""
-        pk, sys = self.pk, self._sys
         if full:
             nf = len(self.net.friction)
-            out = (np.empty(self.n), np.empty(sys.B.shape[0]), np.empty(nf), np.empty(nf),
-                   np.empty(2))  # fmt: skip
+            out = (np.empty(self.n), np.empty(self._sys.B.shape[0]), np.empty(nf),
+                   np.empty(nf), np.empty(2))  # fmt: skip
         else:
             out = self._ev_buf
-        u = self.inputs.at(t)
-        K.evaluate(y, u, sys.A, sys.B, self._st, pk.R, pk.Z, pk.MU, pk.TAB, *out, full)
+        K.evaluate(y, self.inputs.at(t), *self._args, *out, full)
         return out
 
     def _evaluate(
