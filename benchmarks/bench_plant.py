@@ -1,7 +1,8 @@
 """Plant benchmark: `python benchmarks/bench_plant.py` (the same as `gbtest bench plant`).
 
 Prints the real-time factor of the causal plant (paper scenario, 1 kHz) and of the acausal
-reference (BDF and LSODA, 5 s simulated) with its solver statistics.
+reference (BDF, LSODA and Radau on its compiled evaluation, BDF on the Python one; 5 s
+simulated) with its solver statistics.
 """
 
 from pathlib import Path

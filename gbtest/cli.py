@@ -683,7 +683,9 @@ def bench_plant_cmd(
     as_json: AsJson = False,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
 ) -> None:
-    """Causal plant RTF at 1 kHz; acausal RTF with BDF and LSODA and their solver effort.
+    """Causal plant RTF at 1 kHz; acausal RTF with BDF, LSODA and Radau on its compiled
+    evaluation, and with BDF on the Python one (GBTEST_ACAUSAL_JIT=off), each with its solver
+    effort; the compiled evaluation's first-use cost (numba compiles it or loads its cache).
 
     Example: gbtest bench plant --json"""
     _figures(_guarded(lambda: bench_plant(scenario, repeats)), as_json)

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from gbtest.errors import InputError
+from gbtest.plant.acausal_jit import python_evaluation
 from gbtest.plant.models import make_plant
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
 from gbtest.scenario.load import load_scenario
@@ -14,7 +15,8 @@ from gbtest.schema import Json
 
 
 def bench_plant(scenario: Path, repeats: int = 5) -> Json:
-    """Causal plant alone at its step, and the acausal reference with BDF and LSODA."""
+    """Causal plant alone at its step; the acausal reference with BDF, LSODA and Radau (its
+    evaluation compiled), and with BDF on the Python evaluation."""
     sc = load_scenario(scenario)
     if sc.model == "drivetrain":
         raise InputError(sc.file, "scenario.model", "bench plant needs a plant scenario")
@@ -42,20 +44,30 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
         "causal_us_per_step": 1e6 * statistics.median(kernels) / p.stats["steps"],
         "causal_first_run_s": first_s,
     }
-    for method in ("BDF", "LSODA"):
+    # The compiled acausal evaluation's first use: numba compiles it, or loads it from its
+    # cache (the runs below then compile nothing).
+    t0 = time.perf_counter()
+    make_plant("acausal", sc.network, sc.inputs).warm_up()
+    out["acausal_first_run_s"] = time.perf_counter() - t0
+    acausal_rtf = 0.0
+    for method, key in (("BDF", "acausal"), ("LSODA", "acausal_lsoda"), ("Radau", "acausal_radau")):
         ap = make_plant("acausal", sc.network, sc.inputs, options={"method": method})
         ap.run(T)
         # the solver's time (the run's own clock), not the trace's assembly after it
         st = ap.stats
-        wall = st["wall_s"]
-        key = "acausal" if method == "BDF" else "acausal_lsoda"
-        out[f"{key}_rtf"] = T / wall
+        out[f"{key}_rtf"] = T / st["wall_s"]
         if method == "BDF":
-            acausal_rtf = T / wall
+            acausal_rtf = T / st["wall_s"]
         out[f"{key}_steps"] = st["steps"]
         out[f"{key}_rhs_evals"] = st["nfev"]
         out[f"{key}_jac_evals"] = st["njev"]
         out[f"{key}_segments"] = st["segments"]
+    with python_evaluation():  # the reference the compiled evaluation is held to
+        ap = make_plant("acausal", sc.network, sc.inputs)
+        ap.run(T)
+    python_rtf = T / ap.stats["wall_s"]
+    out["acausal_python_rtf"] = python_rtf
+    out["acausal_compiled_over_python"] = acausal_rtf / python_rtf
     out["causal_over_acausal"] = causal_rtf / acausal_rtf
     return out
 

@@ -70,5 +70,6 @@ def test_bench_plant_json_keys() -> None:
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     for key in ("causal_rtf", "acausal_rtf", "acausal_steps", "acausal_rhs_evals",
-                "acausal_jac_evals", "acausal_lsoda_rtf"):  # fmt: skip
+                "acausal_jac_evals", "acausal_lsoda_rtf", "acausal_radau_rtf",
+                "acausal_radau_steps", "acausal_python_rtf", "acausal_first_run_s"):  # fmt: skip
         assert key in data and np.isfinite(data[key]) and data[key] > 0
