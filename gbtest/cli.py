@@ -860,7 +860,9 @@ def bench_plant_cmd(
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
 ) -> None:
     """Causal plant RTF at 1 kHz and each part of its step in µs (causal_part_*); acausal RTF
-    with BDF and LSODA and their solver effort.
+    with BDF, LSODA and Radau on its compiled evaluation, and with BDF on the Python one
+    (GBTEST_ACAUSAL_JIT=off), each with its solver effort; the compiled evaluation's first-use
+    cost (numba compiles it or loads its cache).
 
     Example: gbtest bench plant --json"""
     _figures(_guarded(lambda: bench_plant(scenario, repeats)), as_json)

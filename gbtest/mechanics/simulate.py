@@ -37,6 +37,7 @@ from gbtest.mechanics.friction import (
     film_drag,
 )
 from gbtest.mechanics.network import Network, Vector
+from gbtest.mechanics.solvers import solver
 
 # Breakaway is tested against a capacity this much smaller, since the root finder stops just
 # before the threshold (docs/mechanics.md §2.8, lesson 1). A group whose own breakaway event
@@ -195,7 +196,9 @@ class _SlipCrossing(_StateEvent):
         self.direction = -1.0 if mode == FORWARD else 1.0
 
     def __call__(self, t: float, y: Vector) -> float:
-        return self.e.w_rel(y[: self.sim.n].tolist())
+        e = self.e  # FrictionElement.w_rel, read off the state: the solver calls it every step
+        wa = float(y[e.a]) if e.a >= 0 else 0.0
+        return float(y[e.b]) - wa
 
 
 class _Breakaway(_StateEvent):
@@ -208,10 +211,7 @@ class _Breakaway(_StateEvent):
         self.members = members  # (element, row of its constraint torque)
 
     def __call__(self, t: float, y: Vector) -> float:
-        lam = self.sim._evaluate(t, y)[1]
-        tau = sum(float(lam[row]) for _, row in self.members)
-        cap = sum(self.sim.net.friction[k].tau0_max(t, self.sim.free[k]) for k, _ in self.members)
-        return cap - tau if self.e.one_way else cap - abs(tau)
+        return self.sim._breakaway_margin(t, y, self.members, self.e.one_way)
 
 
 class Simulator:
@@ -378,6 +378,16 @@ class Simulator:
         return a, tau, lam[:nc]
 
     # -- events ------------------------------------------------------------------------
+    def _breakaway_margin(
+        self, t: float, y: Vector, members: list[tuple[int, int]], one_way: bool
+    ) -> float:
+        """How far the summed torque of these stuck elements (element, row of its
+        constraint torque) is below their summed capacity (_Breakaway's function)."""
+        lam = self._evaluate(t, y)[1]
+        tau = sum(float(lam[row]) for _, row in members)
+        cap = sum(self.net.friction[k].tau0_max(t, self.free[k]) for k, _ in members)
+        return cap - tau if one_way else cap - abs(tau)
+
     def _state_events(self) -> list[StateEvent]:
         events: list[StateEvent] = []
         nc = len(self.net.constraints)
@@ -527,7 +537,7 @@ class Simulator:
                 self._rhs,
                 (self.t, t_next),
                 self.y,
-                method=self.method,
+                method=solver(self.method),
                 rtol=self.rtol,
                 atol=self._atol,
                 max_step=self.max_step,
@@ -542,10 +552,7 @@ class Simulator:
             self.stats["nfev"] += int(sol.nfev)
             self.stats["njev"] += int(sol.njev)
             t_stop = float(sol.t[-1])
-            while out_i < len(t_eval) and t_eval[out_i] < t_stop:
-                ts = float(t_eval[out_i])
-                rows.append((ts, sol.sol(ts), list(self.modes), list(self.free)))
-                out_i += 1
+            out_i = self._sample(sol.sol, t_eval, out_i, t_stop, rows)
             self.y = np.asarray(sol.y[:, -1], dtype=float).copy()
             self.t = t_stop
             triggered: list[int] = []
@@ -571,6 +578,22 @@ class Simulator:
         if out_i < len(t_eval) and t_eval[out_i] <= self.t + 1e-12:
             rows.append((float(t_eval[out_i]), self.y.copy(), list(self.modes), list(self.free)))
         return self._result(rows)
+
+    def _sample(
+        self,
+        dense: Any,  # the segment's OdeSolution
+        t_eval: Vector,
+        out_i: int,
+        t_stop: float,
+        rows: list[tuple[float, Vector, list[int], list[bool]]],
+    ) -> int:
+        """Record the output instants from t_eval[out_i] on that the segment ending at t_stop
+        covers (before it; the next segment records t_stop); the next instant's index."""
+        while out_i < len(t_eval) and t_eval[out_i] < t_stop:
+            ts = float(t_eval[out_i])
+            rows.append((ts, dense(ts), list(self.modes), list(self.free)))
+            out_i += 1
+        return out_i
 
     def _result(self, rows: list[tuple[float, Vector, list[int], list[bool]]]) -> Result:
         n, nl = self.n, self.nl
