@@ -20,7 +20,7 @@ from gbtest.identify.synthetic import synthetic_recording
 from gbtest.scenario.load import load_scenario
 from gbtest.trace import load_trace, save_trace
 from gbtest.trace_mf4 import save_mf4
-from tests.support import ROOT
+from support import ROOT
 
 PAPER = ROOT / "scenarios" / "paper_n12.toml"
 # the files' values: stroke 2.0 mm, cgeo 0.64 (the torque per normal force and friction

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from gbtest.scoring.shift_limits import shift_limits
-from tests.support import ROOT
+from support import ROOT
 
 SWEEP = ROOT / "sweeps" / "tune_fig15_e_fill.toml"
 FAST_S = "calibration.fill.E.fast_s"
