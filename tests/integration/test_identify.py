@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import ROOT
 
 from gbtest.hydraulics.circuit import load_circuit
 from gbtest.identify.recording import load_recording
@@ -20,7 +21,6 @@ from gbtest.identify.synthetic import synthetic_recording
 from gbtest.scenario.load import load_scenario
 from gbtest.trace import load_trace, save_trace
 from gbtest.trace_mf4 import save_mf4
-from support import ROOT
 
 PAPER = ROOT / "scenarios" / "paper_n12.toml"
 # the files' values: stroke 2.0 mm, cgeo 0.64 (the torque per normal force and friction

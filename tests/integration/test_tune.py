@@ -10,9 +10,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from support import ROOT
 
 from gbtest.scoring.shift_limits import shift_limits
-from support import ROOT
 
 SWEEP = ROOT / "sweeps" / "tune_fig15_e_fill.toml"
 FAST_S = "calibration.fill.E.fast_s"
