@@ -162,11 +162,11 @@ def _relay(updates: Any, sink: progress.Sink) -> None:
         sink(update)
 
 
-F = TypeVar("F")
+Fut = TypeVar("Fut")
 
 
-def _hand_out(futures: dict[F, J], waiting: Iterator[J], ahead: int,
-              submit: Callable[[J], F]) -> None:  # fmt: skip
+def _hand_out(futures: dict[Fut, J], waiting: Iterator[J], ahead: int,
+              submit: Callable[[J], Fut]) -> None:  # fmt: skip
     """Submit jobs until ``ahead`` are out."""
     while len(futures) < ahead:
         job = next(waiting, None)

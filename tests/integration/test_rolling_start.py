@@ -23,6 +23,7 @@ from gbtest.mechanics.initial import InitialState, rolling_start
 from gbtest.mechanics.loader import load_network
 from gbtest.mechanics.loads import SpringDamper
 from gbtest.mechanics.network import Network
+from gbtest.parameters import parse
 from gbtest.paths import reference_file
 from gbtest.plant.models import make_plant
 from gbtest.run.runner import run_scenario
@@ -137,7 +138,7 @@ def test_a_pedal_the_converter_cannot_hold_is_refused() -> None:
     the limiter, its torque cut (to drag past the cut, the turbine pushing it there)."""
     mechanics = load_circuit(CIRCUIT).mechanics
     unlimited = load_network(
-        mechanics, {"pedal": Constant(1.0)}, {"engine": {"rev_limit_rpm": 1e5}}
+        mechanics, {"pedal": Constant(1.0)}, parse({"network.engine.*.rev_limit_rpm": 1e5}, "t")
     )
     with pytest.raises(ValueError, match="at 100 % pedal the engine would run past the 6500"):
         rolling_start(unlimited, InitialState(76 / 3.6, "1"))
