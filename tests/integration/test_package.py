@@ -3,8 +3,9 @@ folders (reference/ with the DBC and the golden traces, faults/, scenarios/, swe
 installed into a fresh virtual environment, outside any checkout, ``gbtest init DIR`` makes a
 project from them and ``gbtest run`` runs a packaged scenario there.
 
-The environment is made with ``--system-site-packages``, so that the dependencies come from
-the environment the tests run in and the install downloads nothing (``--no-index``); the
+The environment is made with ``--system-site-packages`` (and, where the tests run in a virtual
+environment, that environment's folders on its path), so that the dependencies come from the
+environment the tests run in and the install downloads nothing (``--no-index``); the
 checks below hold that the gbtest it imports is the wheel's, not the checkout's."""
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import venv
 import zipfile
 from pathlib import Path
@@ -77,6 +79,16 @@ def installed(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     venv.create(root, system_site_packages=True, with_pip=False)
     bin_dir = root / ("Scripts" if os.name == "nt" else "bin")
     python = bin_dir / "python"
+    if sys.prefix != sys.base_prefix:
+        # The tests run in a virtual environment of their own: the dependencies are in its
+        # site-packages, which --system-site-packages does not reach (that is the base
+        # interpreter's). Its folders go on the new environment's path after its own, as
+        # plain folders: the .pth files there (the checkout's editable install) are not read.
+        res = _run([python, "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                   cwd=root)  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        outer = {sysconfig.get_path("purelib"), sysconfig.get_path("platlib")}
+        Path(res.stdout.strip(), "outer-environment.pth").write_text("\n".join(sorted(outer)))
     pip = [sys.executable, "-m", "pip", "--python", python]  # this pip, into that environment
     res = _run([*pip, "install", "--no-index", "--quiet", wheel], cwd=root, timeout=300)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
