@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import time
 
-import can
-
 from gbtest.can.actuators import DIAG_FRAME, Actuators
 from gbtest.can.bus import BusPort
 from gbtest.can.dbc import Codec, E2EReceiver
+from gbtest.can.message import data_frame
 from gbtest.egs.calibration import RPM, Calibration
 from gbtest.egs.controller import Commands, EgsController, Sensors
 from gbtest.egs.frames import Outgoing, incoming
@@ -194,8 +193,7 @@ class VirtualEgs:
         self.counter = (c + 1) & 0x0F
         send = self.bus.send
         for frame_id, data in self._out.payloads(cmd, c):
-            send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False,
-                             timestamp=now))  # fmt: skip
+            send(data_frame(frame_id, data, now, True))  # received, as python-can's default
 
 
 def serve(

@@ -25,6 +25,8 @@ from gbtest.signals import Signal
 from gbtest.tables import Curve
 from gbtest.units import RPM
 
+NO_LIMIT = 1e9  # N·m, the torque limit when the gearbox controller asks for none
+
 
 @equation
 def engine_torque(
@@ -145,7 +147,7 @@ class Engine:
 
     def driver_torque(self, w: float, pedal: float) -> float:
         """What the driver asks for (pedal map and idle governor, no torque limit), N·m."""
-        return self.torque_at(w, pedal, 1e9)[0]
+        return self.torque_at(w, pedal, NO_LIMIT)[0]
 
     def torque_at(
         self, w: float, pedal: float, limit: float, cap: float = 1.0
@@ -249,7 +251,7 @@ register(
             "torque_request": Field(
                 "signal",
                 False,
-                {"type": "input", "name": "T/request", "default": 1e9},
+                {"type": "input", "name": "T/request", "default": NO_LIMIT},
                 "torque limit from the gearbox controller, N·m",
             ),
             "estimate": Field("bool", False, False, "the curves are engineering estimates"),

@@ -51,6 +51,7 @@ from gbtest.errors import InputError
 from gbtest.hydraulics.actuation import SELECTOR_CODE, Actuation
 from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.hydraulics.thermal import set_oil_temperature
+from gbtest.mechanics.engine import NO_LIMIT
 from gbtest.mechanics.friction import STUCK
 from gbtest.mechanics.gearbox import Gearbox, gearbox_of
 from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
@@ -80,7 +81,7 @@ DEFAULT_INPUTS: dict[str, float] = {
     "pedal": 0.0,
     "brake": 0.0,
     "road/grade": 0.0,
-    "T/request": 1e9,
+    "T/request": NO_LIMIT,
     "selector": SELECTOR_CODE["N"],
     "road/friction": 1.0,
 }

@@ -40,6 +40,9 @@ from gbtest.plant.causal_layout import (
     OIL_APPLIED,
     OIL_WIDTH,
     OUT_T,
+    STATUS_DIVERGED,
+    STATUS_UNSETTLED,
+    STATUS_WIDTH,
 )
 from gbtest.plant.causal_pack import (
     drivetrain_outputs,
@@ -108,7 +111,9 @@ class CausalPlant(Plant):
             [self.signals[k].value(0.0) if k in self.signals else 0.0 for k in names]
         )
         self.out_col, self.nout = output_columns(self.packed)
-        self._unsettled = np.zeros(1, dtype=np.int64)
+        self._status = np.zeros(STATUS_WIDTH, dtype=np.int64)  # what the kernel reports
+        self._arrays = (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode,
+                       self.pcyl, self.mv_s, self.oil, self.cyl_s)  # fmt: skip
         self._out_buf = np.zeros((0, self.nout))
         self._in_buf = np.zeros((0, len(self.column)))
         self._filled = 0
@@ -140,8 +145,7 @@ class CausalPlant(Plant):
     @property
     def state(self) -> tuple[np.ndarray, ...]:
         """The state arrays in the order ``run_steps`` takes them."""
-        return (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode, self.pcyl,
-                self.mv_s, self.oil, self.cyl_s)  # fmt: skip
+        return self._arrays  # the arrays are changed in place, never replaced
 
     def _kernel(
         self,
@@ -158,21 +162,20 @@ class CausalPlant(Plant):
         nsteps = inputs.shape[0]
         if out is None:
             out = np.zeros((nsteps // stride, self.nout))
-        unsettled = self._unsettled
-        unsettled[0] = 0
+        status = self._status
+        status[STATUS_UNSETTLED] = status[STATUS_DIVERGED] = 0
         ops, model = self._kernel_args
         run_steps(
-            nsteps, self.h, self.step_index, self.state, inputs, ops, pk.nc, model, pk.pl2,
-            out, stride, phase, unsettled, frozen,
+            nsteps, self.h, self.step_index, self._arrays, inputs, ops, pk.nc, model, pk.pl2,
+            out, stride, phase, status, frozen,
         )  # fmt: skip
         self.step_index += nsteps
-        if unsettled[0]:
+        if status[STATUS_UNSETTLED]:
             raise SimulationError(
-                f"{self.net.file}: the friction modes did not settle in {unsettled[0]} steps"
+                f"{self.net.file}: the friction modes did not settle in "
+                f"{status[STATUS_UNSETTLED]} steps"
             )
-        if not math.isfinite(float(self.w.sum() + self.pnode.sum())):
-            # a value far outside what the parameters were made for (checked ranges keep
-            # the reference data away from it); NaN would reach the CAN codec and the KPIs
+        if status[STATUS_DIVERGED]:
             raise SimulationError(
                 f"{self.source}: the causal plant diverged by t = {self.time:.3f} s (a speed "
                 "or pressure is no longer finite)"
@@ -269,9 +272,13 @@ class CausalPlant(Plant):
     def _advance(self, t_end: float, values: Mapping[str, float]) -> Outputs:
         """The output rows are kept (``trace()`` assembles them); the newest is the outputs,
         not copied."""
-        nsteps, _ = self._steps(t_end, self.h)
+        end = round(t_end / self.h)
+        if end < 1 or abs(end * self.h - t_end) > 1e-9 * max(1.0, t_end):
+            self._steps(t_end, self.h)  # raises: the step does not divide it
+        nsteps = end - self.step_index
+        held, column = self.held, self.column
         for name, v in values.items():
-            self.held[self.column[name]] = v
+            held[column[name]] = v
         i0 = self._filled
         if i0 + nsteps > len(self._out_buf):
             self.reserve(2.0 * max(t_end, 1.0))

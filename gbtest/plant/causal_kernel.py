@@ -469,7 +469,7 @@ def run_steps(
     out: np.ndarray,  # [nsteps // out_stride, nout]
     out_stride: int,
     out_phase: int,  # steps since the last output instant when the call starts
-    unsettled: np.ndarray,  # [1]: steps whose mode iteration ran out
+    status: np.ndarray,  # [L.STATUS_WIDTH]: steps whose mode iteration ran out, divergence
     frozen: bool = False,  # hydraulics only: speeds, angles and modes held, nothing recorded
 ) -> None:
     """Step the plant nsteps times from step0 (step h, s), recording every out_stride-th."""
@@ -477,7 +477,7 @@ def run_steps(
     # lengths: they are the layout's).
     _steps(  # type: ignore[call-arg]
         nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out,  # type: ignore[arg-type]
-        out_stride, out_phase, unsettled, frozen, np.zeros(0, dtype=np.int64),
+        out_stride, out_phase, status, frozen, np.zeros(0, dtype=np.int64),
     )  # fmt: skip
 
 
@@ -511,7 +511,7 @@ def _steps(
     out: np.ndarray,
     out_stride: int,
     out_phase: int,
-    unsettled: np.ndarray,
+    status: np.ndarray,
     frozen: bool,
     clock: np.ndarray,  # the profiled build's ticks per part (L.PART_*); unused here
 ) -> None:  # fmt: skip
@@ -780,7 +780,7 @@ def _steps(
             _tick(clock, L.PART_STICK)
             break
         if not settled:
-            unsettled[0] += 1
+            status[L.STATUS_UNSETTLED] += 1
         for i in range(n):
             wn[i] = w[i] + h * a[i]
         if changed:
@@ -832,3 +832,13 @@ def _steps(
             out[row, c_constraints + nc] = oil[L.OIL_T]
             row += 1
         _tick(clock, L.PART_RECORD)
+    # A value far outside what the parameters were made for (checked ranges keep the
+    # reference data away from it); NaN would reach the CAN codec and the KPIs. Here, not by
+    # the caller: numpy's sums cost more than a closed-loop advance's steps.
+    total = 0.0
+    for i in range(n):
+        total += w[i]
+    for i in range(nnode):
+        total += pnode[i]
+    if not math.isfinite(total):
+        status[L.STATUS_DIVERGED] = 1

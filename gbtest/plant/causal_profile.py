@@ -83,13 +83,13 @@ _steps_clocked = _with_clock(causal_kernel._steps)
 def _run_clocked(
     nsteps: int, h: float, step0: int, state: tuple[np.ndarray, ...], inputs: np.ndarray,
     modes_ops: tuple[np.ndarray, ...], nc: int, model: tuple[np.ndarray, ...], pl2: float,
-    out: np.ndarray, out_stride: int, out_phase: int, unsettled: np.ndarray, frozen: bool,
+    out: np.ndarray, out_stride: int, out_phase: int, status: np.ndarray, frozen: bool,
     clock: np.ndarray,
 ) -> None:  # fmt: skip
     """run_steps with the clock (``clock[:, L.PART_*]``: counts and ticks of each part)."""
     _steps_clocked(
         nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out, out_stride,
-        out_phase, unsettled, frozen, clock,
+        out_phase, status, frozen, clock,
     )  # fmt: skip
 
 
@@ -143,10 +143,10 @@ def clocked_rows(plant: CausalPlant, t_end: float) -> tuple[np.ndarray, np.ndarr
     clock = np.zeros((3, L.PART_WIDTH), dtype=np.int64)
     clock[0, L.PART_LAST] = _now()
     ops, model = plant.kernel_args
-    unsettled = np.zeros(1, dtype=np.int64)
+    status = np.zeros(L.STATUS_WIDTH, dtype=np.int64)
     run_clocked(
         nsteps, plant.h, plant.step_index, plant.state, inputs, ops, pk.nc, model, pk.pl2, out,
-        1, 0, unsettled, False, clock,
+        1, 0, status, False, clock,
     )  # fmt: skip
     return out, clock
 

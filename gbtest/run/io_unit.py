@@ -25,11 +25,12 @@ import numpy as np
 
 from gbtest.can.actuators import DIAG_FRAME, Actuators, check_circuit, load_actuators
 from gbtest.can.dbc import Codec
+from gbtest.can.message import data_frame
 from gbtest.egs.calibration import RPM
 from gbtest.faults.catalogue import FaultInstance
 from gbtest.faults.effects import Injection
 from gbtest.hydraulics.circuit import Circuit
-from gbtest.mechanics.engine import Engine
+from gbtest.mechanics.engine import NO_LIMIT, Engine
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import RoadLoad
@@ -51,7 +52,6 @@ STATUS_TRACE = {
     "egs/emergency": "EmergencyProgram",
     "egs/fault": "FaultCode",
 }
-NO_LIMIT = 1e9  # N·m, the engine torque limit when the controller asks for none
 
 
 class FramePort(Protocol):
@@ -198,8 +198,7 @@ class _Tx:
         c = self.counter
         self.counter = (c + 1) & 0x0F
         # sent by the harness: is_rx False from the start (the CAN log records it as it is)
-        return can.Message(arbitration_id=self.frame_id, data=self.pack(values, c),
-                           is_extended_id=False, timestamp=now, is_rx=False)  # fmt: skip
+        return data_frame(self.frame_id, self.pack(values, c), now, False)
 
     def resting(self, now: float) -> can.Message:
         """``message`` of every value 0."""
@@ -208,8 +207,7 @@ class _Tx:
         data = self._resting[c]
         if data is None:
             data = self._resting[c] = self.pack(self.rest, c)
-        return can.Message(arbitration_id=self.frame_id, data=data, is_extended_id=False,
-                           timestamp=now, is_rx=False)  # fmt: skip
+        return data_frame(self.frame_id, data, now, False)
 
 
 class _Rx:
@@ -307,7 +305,10 @@ class IoBus:
         # and the limit the controller asked for last (docs/hydraulics.md §2.4).
         t_drv = self.engine.driver_torque(w_e, demand)
         cap = self.engine.cap_at(w_front, w_rear)[0]
-        t_act = self.engine.torque_at(w_e, demand, self.request, cap)[0]
+        if cap == 1.0 and self.request == NO_LIMIT:
+            t_act = t_drv  # driver_torque is torque_at with no limit and no cap
+        else:
+            t_act = self.engine.torque_at(w_e, demand, self.request, cap)[0]
         sel = self._selector
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
         manual = round(self._manual.value(now)) if self._manual is not None else 0
