@@ -67,6 +67,17 @@ T = TypeVar("T")
 AsTable = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 AsJson = Annotated[bool, typer.Option("--json", help="Print JSON.")]
 Jobs = Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes.")]
+Cluster = Annotated[
+    str | None,
+    typer.Option(
+        "--cluster",
+        help="Run on a Dask cluster: tcp://HOST:PORT of its scheduler, or local for a "
+        'LocalCluster on this machine (needs the extra: pip install -e ".\\[cluster]").',
+    ),
+]
+Workers = Annotated[
+    int, typer.Option("--workers", min=1, help="--cluster local: worker processes.")
+]
 Bitrate = Annotated[int | None, typer.Option("--bitrate", help="Bus bit rate.")]
 
 
@@ -210,17 +221,8 @@ def run(
         bool, typer.Option("--realtime", help="Pace the loop to the wall clock.")
     ] = False,
     jobs: Jobs = 1,
-    cluster: Annotated[
-        str | None,
-        typer.Option(
-            "--cluster",
-            help="Run on a Dask cluster: tcp://HOST:PORT of its scheduler, or local for a "
-            'LocalCluster on this machine (needs the extra: pip install -e ".\\[cluster]").',
-        ),
-    ] = None,
-    workers: Annotated[
-        int, typer.Option("--workers", min=1, help="--cluster local: worker processes.")
-    ] = 2,
+    cluster: Cluster = None,
+    workers: Workers = 2,
     model: Annotated[
         str | None,
         typer.Option("--model", help="Plant model for every plant scenario: causal or acausal."),
@@ -603,6 +605,8 @@ def identify(
     ] = None,
     starts: Annotated[int, typer.Option("--starts", min=1, help="Starting points.")] = 1,
     jobs: Jobs = 1,
+    cluster: Cluster = None,
+    workers: Workers = 2,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Draws the extra starts.")] = 0,
     model: Annotated[str, typer.Option("--model", help="Plant model: causal or acausal.")] = (
         "causal"
@@ -630,8 +634,10 @@ def identify(
     Prints each estimate with its 95 % interval and says what the recording cannot tell
     apart; writes identify.json, parameters.toml (a \[parameters] table for a scenario, a
     sweep or gbtest run --parameters) and identify.html (recorded, nominal and fitted
-    signals, the residuals). Exit 2 for a path or signal the files or the recording do not
-    have.
+    signals, the residuals). A fit's plant runs go side by side to -j worker processes or
+    to a Dask cluster's workers (--cluster), which read the scenario's files at the paths
+    they have here. Exit 2 for a path or signal the files or the recording do not have, 3
+    when the cluster does not answer.
 
     Example: gbtest identify bench.npz --scenario scenarios/paper_n12.toml --fit
     circuit.cylinder.E.stroke,network.brake.E.cgeo -j 2
@@ -639,7 +645,8 @@ def identify(
     req = IdentifyRequest(
         recording, scenario, [p.strip() for p in fit.split(",") if p.strip()],
         [s.strip() for s in signals.split(",") if s.strip()] if signals else None,
-        starts, jobs, seed, model, validate, out, None if check_model == "none" else check_model,
+        starts, jobs, cluster, workers, seed, model, validate, out,
+        None if check_model == "none" else check_model,
     )  # fmt: skip
     done = _guarded(lambda: run_identification(req, lambda line: typer.echo(f"  {line}")))
     typer.echo(f"{'parameter':<34} {'nominal':>11} {'estimate':>11} {'95 %':>10}")
@@ -688,6 +695,8 @@ def tune(
     ] = None,
     grid: Annotated[int, typer.Option("--grid", min=2, help="Scan points per field.")] = 7,
     jobs: Jobs = 1,
+    cluster: Cluster = None,
+    workers: Workers = 2,
     out: Annotated[
         Path | None, typer.Option("--out", help="Output folder (default: reports/tune/TARGET).")
     ] = None,
@@ -699,14 +708,16 @@ def tune(
     scoring.toml for each shift's type and the conditions' own expectations are
     constraints. Prints the start, the optimum and what each condition gained, and the
     trade-off curve of the scan; writes tune.json and optimum.toml (the fields it set, as a
-    scenario writes them).
+    scenario writes them). The runs go side by side to -j worker processes or to a Dask
+    cluster's workers (--cluster), which read the conditions' files at the paths they have
+    here.
 
     Example: gbtest tune sweeps/tune_fig15_e_fill.toml --param calibration.fill.E.fast_s
     --shift 1-2 --bounds calibration.fill.E.fast_s=0.02:0.14 -j 2
     """
     paths = [p.strip() for p in param.split(",") if p.strip()]
     req = TuneRequest(target, paths, objective, shift, _guarded(lambda: _bounds(bounds or [])),
-                      grid, jobs, out)  # fmt: skip
+                      grid, jobs, out, cluster, workers)  # fmt: skip
     done = _guarded(lambda: run_tune(req, lambda line: typer.echo(f"  {line}")))
     typer.echo(f"{'condition':<44} {'start':>9} {'optimum':>9}  {objective}; slip s; peak bar")
     for a, b in zip(done.start.judged, done.best.judged, strict=True):
@@ -851,6 +862,17 @@ def _figures(res: Json, as_json: bool) -> None:
         typer.echo(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
 
 
+BenchCpu = Annotated[
+    int | None,
+    typer.Option(
+        "--cpu",
+        help="The CPU the benchmark runs on (default: the last one; -1: wherever the "
+        "scheduler puts it). On a shared machine runs moved between CPUs differ by up to 2x; "
+        "pinned, by about a tenth.",
+    ),
+]
+
+
 @bench_app.command("plant")
 def bench_plant_cmd(
     scenario: Annotated[Path, typer.Option("--scenario", help="Scenario to run.")] = Path(
@@ -858,14 +880,15 @@ def bench_plant_cmd(
     ),
     as_json: AsJson = False,
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Causal runs to time.")] = 5,
+    cpu: BenchCpu = None,
 ) -> None:
     """Causal plant RTF at 1 kHz and each part of its step in µs (causal_part_*); acausal RTF
     with BDF, LSODA and Radau on its compiled evaluation, and with BDF on the Python one
     (GBTEST_ACAUSAL_JIT=off), each with its solver effort; the compiled evaluation's first-use
-    cost (numba compiles it or loads its cache).
+    cost (numba compiles it or loads its cache). It runs on one CPU (--cpu).
 
     Example: gbtest bench plant --json"""
-    _figures(_guarded(lambda: bench_plant(scenario, repeats)), as_json)
+    _figures(_guarded(lambda: bench_plant(scenario, repeats, cpu)), as_json)
 
 
 @bench_app.command("loop")
@@ -884,12 +907,13 @@ def bench_loop_cmd(
             "loop (the RTF comes from the runs without timers).",
         ),
     ] = False,
+    cpu: BenchCpu = None,
 ) -> None:
     """Closed loop in lock-step (causal plant, virtual EGS, CAN on the lock-step bus): RTF;
-    with --profile, where a controller cycle's time goes.
+    with --profile, where a controller cycle's time goes. It runs on one CPU (--cpu).
 
     Example: gbtest bench loop --profile"""
-    _figures(_guarded(lambda: bench_loop(scenario, repeats, profile)), as_json)
+    _figures(_guarded(lambda: bench_loop(scenario, repeats, profile, cpu)), as_json)
 
 
 @bench_app.command("identify")

@@ -13,6 +13,7 @@ from gbtest.identify.recording import from_trace
 from gbtest.identify.synthetic import synthetic_recording, truth_factors
 from gbtest.scenario.load import load_scenario
 from gbtest.schema import Entry, Json
+from gbtest.session.executors import Batches
 
 
 def bench_identify(scenario: Path, jobs: int = 2, seed: int = 1) -> Json:
@@ -26,7 +27,11 @@ def bench_identify(scenario: Path, jobs: int = 2, seed: int = 1) -> Json:
     fit = None
     for j in sorted({1, jobs}):
         t0 = time.perf_counter()
-        fit = identify(problem, jobs=j)
+        batch = Batches(problem, j)
+        try:
+            fit = identify(problem, batch=batch)
+        finally:
+            batch.close()
         runs[f"wall_s_j{j}"] = time.perf_counter() - t0
     assert fit is not None
     rows = []

@@ -12,13 +12,19 @@ from gbtest.plant.acausal_jit import python_evaluation
 from gbtest.plant.causal_profile import profile_parts
 from gbtest.plant.models import make_plant
 from gbtest.run.closed_loop import ClosedLoop, LoopOptions
+from gbtest.run.realtime import pinned
 from gbtest.scenario.load import load_scenario
 from gbtest.schema import Json
 
 
-def bench_plant(scenario: Path, repeats: int = 5) -> Json:
+def bench_plant(scenario: Path, repeats: int = 5, cpu: int | None = None) -> Json:
     """Causal plant alone at its step; the acausal reference with BDF, LSODA and Radau (its
-    evaluation compiled), and with BDF on the Python evaluation."""
+    evaluation compiled), and with BDF on the Python evaluation; on one CPU (``pinned``)."""
+    with pinned(cpu) as got:
+        return {"cpu": got, **_bench_plant(scenario, repeats)}
+
+
+def _bench_plant(scenario: Path, repeats: int) -> Json:
     sc = load_scenario(scenario)
     if sc.model == "drivetrain":
         raise InputError(sc.file, "scenario.model", "bench plant needs a plant scenario")
@@ -80,10 +86,18 @@ def bench_plant(scenario: Path, repeats: int = 5) -> Json:
     return out
 
 
-def bench_loop(scenario: Path, repeats: int = 3, profile: bool = False) -> Json:
+def bench_loop(
+    scenario: Path, repeats: int = 3, profile: bool = False, cpu: int | None = None
+) -> Json:
     """Closed loop in lock-step: causal plant, virtual EGS, CAN codec on the lock-step bus;
     with ``profile``, one more run whose parts are timed (``gbtest.bench.loop_profile``):
-    µs per controller cycle of each, beside the unprofiled figures."""
+    µs per controller cycle of each, beside the unprofiled figures; on one CPU
+    (``pinned``)."""
+    with pinned(cpu) as got:
+        return {"cpu": got, **_bench_loop(scenario, repeats, profile)}
+
+
+def _bench_loop(scenario: Path, repeats: int, profile: bool) -> Json:
     sc = load_scenario(scenario)
     if sc.controller != "virtual":
         raise InputError(sc.file, "scenario.controller", "bench loop needs controller = 'virtual'")

@@ -5,7 +5,8 @@ The unknowns are scaled by their nominal values (x = θ/θ₀), so that one rela
 step and one trust region suit a stroke in metres and a bulk modulus in pascals alike. Each
 residual is (simulated − recorded)/σ of its signal (``reference/identify.toml``). The fit is
 scipy's ``least_squares`` (trust-region reflective, within bounds), its Jacobian forward
-differences of whole plant runs, which run side by side with ``jobs`` > 1; several starts
+differences of whole plant runs, which run side by side in a ``Batch`` (worker processes, a
+Dask cluster: ``gbtest.session.executors.Batches``); several starts
 where the problem may not be convex, the best kept.
 
 At the optimum, the covariance of the estimates is s²·(JᵀJ)⁻¹ with s² the residual variance
@@ -18,8 +19,8 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 import scipy
@@ -180,40 +181,33 @@ class Problem:
         return self.residuals_of(self.simulate(x * self.theta0))
 
 
-# -- evaluation, side by side in worker processes ------------------------------------------------
-_worker: Problem | None = None
+# -- evaluation, side by side ---------------------------------------------------------------------
+class Batch(Protocol):
+    """Where a batch of points is evaluated, each ``fn(problem, x)`` with the problem the
+    batch was made with (``gbtest.session.executors.Batches``: worker processes or a Dask
+    cluster's workers, each holding the problem)."""
+
+    def map(
+        self, fn: Callable[[Problem, np.ndarray], np.ndarray], xs: Sequence[np.ndarray]
+    ) -> list[np.ndarray]: ...
 
 
-def _start(problem: Problem) -> None:
-    global _worker
-    _worker = problem
-
-
-def _evaluate(x: np.ndarray) -> np.ndarray:
-    assert _worker is not None
-    return _worker.residuals(x)
+def _residuals(problem: Problem, x: np.ndarray) -> np.ndarray:
+    return problem.residuals(x)
 
 
 class Evaluator:
-    """The residuals at many points: in this process, or in ``jobs`` worker processes that
-    each hold the problem."""
+    """The residuals at many points: in this process, or side by side in a batch."""
 
-    def __init__(self, problem: Problem, jobs: int = 1) -> None:
-        self.problem = problem
-        self.pool: Executor | None = None
-        if jobs > 1:
-            self.pool = ProcessPoolExecutor(jobs, initializer=_start, initargs=(problem,))
+    def __init__(self, problem: Problem, batch: Batch | None = None) -> None:
+        self.problem, self.batch = problem, batch
         self.count = 0
 
     def many(self, xs: list[np.ndarray]) -> list[np.ndarray]:
         self.count += len(xs)
-        if self.pool is None or len(xs) == 1:  # one point: here, without the round trip
+        if self.batch is None or len(xs) == 1:  # one point: here, without the round trip
             return [self.problem.residuals(x) for x in xs]
-        return list(self.pool.map(_evaluate, xs))
-
-    def close(self) -> None:
-        if self.pool is not None:
-            self.pool.shutdown()
+        return self.batch.map(_residuals, xs)
 
 
 @dataclass
@@ -240,7 +234,7 @@ class Fit:
 def identify(
     problem: Problem,
     starts: int = 1,
-    jobs: int = 1,
+    batch: Batch | None = None,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> Fit:
@@ -252,7 +246,7 @@ def identify(
     upper = np.array([u.upper for u in problem.unknowns]) / th0
     lo, hi = np.minimum(lower, upper), np.maximum(lower, upper)
     step = _fit_setting("diff_step")
-    ev = Evaluator(problem, jobs)
+    ev = Evaluator(problem, batch)
     cache: dict[bytes, np.ndarray] = {}
 
     def fun(x: np.ndarray) -> np.ndarray:
@@ -276,30 +270,27 @@ def identify(
         x_starts.append(np.clip(np.exp(rng.uniform(np.log(0.7), np.log(1.3), n)), lo, hi))
     best = None
     tried: list[tuple[np.ndarray, float]] = []
-    try:
-        r_nominal = fun(np.ones(n))
-        for k, xs in enumerate(x_starts):
-            res = scipy.optimize.least_squares(
-                fun,
-                np.clip(xs, lo, hi),
-                jac=jac,
-                bounds=(lo, hi),
-                x_scale=1.0,
-                xtol=1e-6,
-                ftol=1e-8,
-                max_nfev=60,
-            )
-            tried.append((xs, float(res.cost)))
-            if progress is not None:
-                progress(f"start {k + 1} of {len(x_starts)}: cost {res.cost:.4g}")
-            if best is None or res.cost < best.cost:
-                best = res
-        assert best is not None
-        J = jac(best.x)
-        r = fun(best.x)
-        evaluations = ev.count
-    finally:
-        ev.close()
+    r_nominal = fun(np.ones(n))
+    for k, xs in enumerate(x_starts):
+        res = scipy.optimize.least_squares(
+            fun,
+            np.clip(xs, lo, hi),
+            jac=jac,
+            bounds=(lo, hi),
+            x_scale=1.0,
+            xtol=1e-6,
+            ftol=1e-8,
+            max_nfev=60,
+        )
+        tried.append((xs, float(res.cost)))
+        if progress is not None:
+            progress(f"start {k + 1} of {len(x_starts)}: cost {res.cost:.4g}")
+        if best is None or res.cost < best.cost:
+            best = res
+    assert best is not None
+    J = jac(best.x)
+    r = fun(best.x)
+    evaluations = ev.count
     m = len(r)
     s2 = float(r @ r) / max(m - n, 1)
     inv = np.linalg.pinv(J.T @ J)

@@ -100,6 +100,23 @@ def loop_cpu(settings: RtSettings) -> int | None:
 
 
 @contextmanager
+def pinned(cpu: int | None) -> Iterator[int | None]:
+    """The calling thread on one CPU while it lasts, as a paced loop is (``cpu`` None: the
+    last it may use, where it may use more than one; -1: none), restored after; the CPU, or
+    None. A bad CPU is an input error (``--cpu``)."""
+    settings = RtSettings(priority=0, cpu=cpu, lock_memory=False, freeze_gc=False)
+    check(settings)
+    got = Applied()
+    undo: list[Undo] = []
+    try:
+        _pin(settings, got, undo)
+        yield got.cpu
+    finally:
+        for step in reversed(undo):
+            step()
+
+
+@contextmanager
 def applied(settings: RtSettings) -> Iterator[Applied]:
     """The calling thread with the settings it may have, restored after."""
     got = Applied()

@@ -349,6 +349,68 @@ class DaskCluster:
             self.cluster = None
 
 
+X = TypeVar("X")
+R = TypeVar("R")
+_held: Any = None  # a worker process's shared object (Batches)
+
+
+def _hold(shared: object) -> None:
+    global _held
+    _held = shared
+
+
+def _call_held(call: tuple[Callable[[Any, Any], Any], Any]) -> Any:
+    fn, x = call
+    return fn(_held, x)
+
+
+class Batches:
+    """``fn(shared, x)`` for each ``x`` of a batch, the results in order: here, in ``jobs``
+    worker processes, or on a Dask cluster (``cluster``: local or tcp://HOST:PORT, as
+    ``gbtest run --cluster``); ``shared`` (a fit's problem: scenario, recording, plant
+    parameters) goes to each worker once. For searches that need a whole batch before the
+    next (a fit's Jacobian, a tuning scan), where the executors above stream a run's
+    variants. The workers read the files ``shared`` and ``x`` name at the paths they have
+    here: a LocalCluster, or hosts that share this machine's checkout at the same path."""
+
+    def __init__(
+        self, shared: object, jobs: int = 1, cluster: str | None = None, workers: int = 2
+    ) -> None:
+        self.shared, self.jobs = shared, jobs
+        self._pool: ProcessPoolExecutor | None = None
+        self._dask: DaskCluster | None = None
+        if cluster is not None:
+            self._dask = DaskCluster(cluster, workers)
+            self._remote = self._dask.client.scatter(shared, broadcast=True)
+        elif jobs > 1:
+            self._pool = ProcessPoolExecutor(jobs, initializer=_hold, initargs=(shared,))
+
+    @property
+    def where(self) -> str:
+        """Where the batches run, for a run's summary."""
+        if self._dask is not None:
+            return f"cluster {self._dask.address}"
+        return f"{self.jobs} processes" if self._pool else "in process"
+
+    def map(self, fn: Callable[[Any, X], R], xs: Sequence[X]) -> list[R]:
+        if self._dask is not None:
+            client = self._dask.client
+            futures = [client.submit(fn, self._remote, x, pure=False) for x in xs]
+            try:
+                return list(client.gather(futures))
+            finally:
+                client.cancel(futures)  # none left on the scheduler, whatever happened
+        if self._pool is not None:
+            return list(self._pool.map(_call_held, [(fn, x) for x in xs]))
+        return [fn(self.shared, x) for x in xs]
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        if self._dask is not None:
+            self._dask.close()
+
+
 def make_executor(jobs: int, cluster: str | None, workers: int) -> Executor:
     """-j N worker processes, or a Dask cluster (local, or tcp://HOST:PORT)."""
     if cluster is not None:

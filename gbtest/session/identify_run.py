@@ -16,6 +16,7 @@ from gbtest.identify.recording import load_recording
 from gbtest.identify.report import Validation, as_json, write
 from gbtest.scenario.load import load_scenario
 from gbtest.schema import Json
+from gbtest.session.executors import Batches
 
 DEFAULT_OUT = Path("reports") / "identify"
 
@@ -36,6 +37,8 @@ class IdentifyRequest:
     signals: list[str] | None = None  # None: those of reference/identify.toml it has
     starts: int = 1
     jobs: int = 1
+    cluster: str | None = None  # a Dask scheduler's tcp://HOST:PORT, or local
+    workers: int = 2  # a local cluster's worker processes
     seed: int = 0
     model: str = "causal"
     validate: Path | None = None
@@ -64,7 +67,11 @@ def run_identification(
         )
     problem = Problem(sc, rec, us, signals, req.model)
     t0 = time.perf_counter()
-    fit = identify(problem, req.starts, req.jobs, req.seed, progress)
+    batch = Batches(problem, req.jobs, req.cluster, req.workers)
+    try:
+        fit = identify(problem, req.starts, batch, req.seed, progress)
+    finally:
+        batch.close()
     wall = time.perf_counter() - t0
     validation = None
     if req.validate is not None:

@@ -14,7 +14,7 @@ The search: a scan of ``grid`` points per parameter between its bounds (the trad
 is read from it: the objective and the inertia phase of every candidate), then a refinement
 from the best scanned point (bounded scalar minimisation for one parameter, Powell for
 more). The conditions of one candidate, and the scan's candidates, run side by side with
-``jobs`` > 1.
+``jobs`` > 1 or on a Dask cluster (``gbtest.session.executors.Batches``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ import json
 import math
 import tomllib
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,6 +38,7 @@ from gbtest.scenario.load import load_document
 from gbtest.scenario.sweep import field_path, set_field
 from gbtest.schema import Doc, Json
 from gbtest.scoring.shift_limits import LIMITED, shift_limits
+from gbtest.session.executors import Batches
 from gbtest.session.matrix import Variant, load_variants
 
 DEFAULT_OUT = Path("reports") / "tune"
@@ -92,6 +92,8 @@ class TuneRequest:
     grid: int = 7
     jobs: int = 1
     out: Path | None = None
+    cluster: str | None = None  # a Dask scheduler's tcp://HOST:PORT, or local
+    workers: int = 2  # a local cluster's worker processes
 
 
 @dataclass
@@ -145,16 +147,16 @@ def _with(v: Variant, params: Sequence[str], x: Sequence[float]) -> Doc:
     return doc
 
 
-def _job(args: tuple[Doc, str, str, str, str | None]) -> Judged:
+def _job(_: object, args: tuple[Doc, str, str, str, str | None]) -> Judged:
     return _judge(*args)
 
 
 class Runner:
-    """Candidates judged over the conditions, here or in worker processes."""
+    """Candidates judged over the conditions, here, in worker processes or on a cluster."""
 
     def __init__(self, req: TuneRequest, conditions: list[Variant]) -> None:
         self.req, self.conditions = req, conditions
-        self.pool = ProcessPoolExecutor(req.jobs) if req.jobs > 1 else None
+        self.batch = Batches(None, req.jobs, req.cluster, req.workers)
         self.count = 0
         self.seen: dict[tuple[float, ...], Candidate] = {}
 
@@ -166,15 +168,14 @@ class Runner:
             for x in todo for v in self.conditions
         ]  # fmt: skip
         self.count += len(jobs)
-        done = list(self.pool.map(_job, jobs)) if self.pool else [_job(j) for j in jobs]
+        done = self.batch.map(_job, jobs)
         n = len(self.conditions)
         for i, x in enumerate(todo):
             self.seen[x] = Candidate(x, done[i * n : (i + 1) * n])
         return [self.seen[x] for x in xs]
 
     def close(self) -> None:
-        if self.pool is not None:
-            self.pool.shutdown()
+        self.batch.close()
 
 
 def start_values(conditions: list[Variant], params: Sequence[str]) -> tuple[float, ...]:

@@ -4,6 +4,7 @@ scenarios."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -86,3 +87,14 @@ def test_bench_loop_profiles_each_part_of_a_cycle() -> None:
         assert data[f"profile_{part}_us"] > 0.0, part
     own = sum(data[f"profile_{part}_us"] for part in (*parts, "loop"))
     assert own == pytest.approx(data["profile_total_us"])
+    cpus = os.sched_getaffinity(0)
+    # on one CPU, the last this process may use (none to choose from on one CPU)
+    assert data["cpu"] == (max(cpus) if len(cpus) > 1 else None)
+    assert os.sched_getaffinity(0) == cpus  # and let go after
+
+
+def test_a_bench_refuses_a_cpu_it_may_not_use() -> None:
+    res = CliRunner().invoke(app, ["bench", "plant", "--cpu", "4096"])
+    assert res.exit_code == 2
+    assert "--cpu: expected one of the CPUs this process may use" in res.stderr
+    assert "got 4096" in res.stderr and "Traceback" not in res.output

@@ -213,3 +213,22 @@ def test_an_mf4_recording_reads_as_its_npz(tmp_path: Path) -> None:
     np.testing.assert_array_equal(a.t, b.t)
     for k in a.signals:
         np.testing.assert_array_equal(a.signals[k], b.signals[k], err_msg=k)
+
+
+def test_a_fit_on_a_cluster_is_the_fit_in_worker_processes(tmp_path: Path) -> None:
+    rec = _recording(tmp_path / "bench.npz", 3)
+    estimates = []
+    for where in (["-j", "2"], ["--cluster", "local", "--workers", "2"]):
+        out = tmp_path / where[0].strip("-")
+        done = _identify(
+            str(rec), "--scenario", str(PAPER), "--fit", "circuit.cylinder.E.stroke",
+            "--check-model", "none", "--out", str(out), *where, cwd=tmp_path,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        res = json.loads((out / "identify.json").read_text())
+        estimates.append([(r["estimate"], r["interval_95"]) for r in res["estimates"]])
+    assert estimates[0] == estimates[1]  # the same plant runs, wherever they ran
+    bad = _identify(str(rec), "--scenario", str(PAPER), "--fit", "circuit.cylinder.E.stroke",
+                    "--cluster", "localhost:8786", cwd=tmp_path)  # fmt: skip
+    assert bad.returncode != 0 and "Traceback" not in bad.stderr
+    assert "--cluster: 'localhost:8786': expected tcp://HOST:PORT or local" in bad.stderr

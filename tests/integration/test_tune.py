@@ -26,7 +26,9 @@ def tuned(
     out = tmp_path_factory.mktemp("tune")
     done = subprocess.run(
         [sys.executable, "-m", "gbtest", "tune", str(SWEEP), "--param", FAST_S, "--shift", "1-2",
-         "--bounds", f"{FAST_S}=0.02:0.14", "--grid", "4", "-j", "2", "--out", str(out)],
+         "--bounds", f"{FAST_S}=0.02:0.14", "--grid", "4", "--out", str(out),
+         # on a LocalCluster: its runs go where gbtest identify's go with -j (Batches)
+         "--cluster", "local", "--workers", "2"],
         capture_output=True, text=True, cwd=out, timeout=900,
     )  # fmt: skip
     return done, json.loads((out / "tune.json").read_text())

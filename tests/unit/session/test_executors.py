@@ -8,7 +8,14 @@ import pickle
 from dataclasses import dataclass
 
 from gbtest.errors import GbtestError, InputError
-from gbtest.session.executors import InProcess, Outcome, Processes, make_executor, portable
+from gbtest.session.executors import (
+    Batches,
+    InProcess,
+    Outcome,
+    Processes,
+    make_executor,
+    portable,
+)
 
 
 @dataclass(frozen=True)
@@ -55,3 +62,26 @@ def test_an_error_travels_between_processes_with_its_exit_code_and_partial_trace
     back = pickle.loads(pickle.dumps(portable(err)))
     assert type(back) is GbtestError and str(back) == "s.toml: scenario.name: expected a string"
     assert back.exit_code == 3 and back.trace == {"t": [0.0, 0.001]}
+
+
+def _scaled(shared: dict[str, float], x: float) -> tuple[float, int]:
+    return shared["k"] * x, os.getpid()
+
+
+def test_a_batch_gives_each_points_result_in_order_wherever_it_runs() -> None:
+    shared = {"k": 3.0}
+    xs = [0.5, 1.0, 2.0, 4.0, 8.0]
+    want = [3.0 * x for x in xs]
+    seen: dict[str, set[int]] = {}
+    for where, kwargs in (("here", {}), ("processes", {"jobs": 2}),
+                          ("cluster", {"cluster": "local", "workers": 2})):  # fmt: skip
+        batch = Batches(shared, **kwargs)  # type: ignore[arg-type]
+        try:
+            got = batch.map(_scaled, xs)
+        finally:
+            batch.close()
+        assert [v for v, _ in got] == want, where
+        seen[where] = {pid for _, pid in got}
+    assert seen["here"] == {os.getpid()}
+    # the shared object went to other processes, once each
+    assert os.getpid() not in seen["processes"] | seen["cluster"]
