@@ -710,7 +710,8 @@ def tune(
     trade-off curve of the scan; writes tune.json and optimum.toml (the fields it set, as a
     scenario writes them). The runs go side by side to -j worker processes or to a Dask
     cluster's workers (--cluster), which read the conditions' files at the paths they have
-    here.
+    here. Exit 1 when no candidate meets every constraint, 2 for a bad request, 3 when the
+    cluster does not answer.
 
     Example: gbtest tune sweeps/tune_fig15_e_fill.toml --param calibration.fill.E.fast_s
     --shift 1-2 --bounds calibration.fill.E.fast_s=0.02:0.14 -j 2

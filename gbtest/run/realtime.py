@@ -61,6 +61,8 @@ def check(settings: RtSettings) -> None:
     if not 0 <= settings.priority <= 99:
         raise InputError("", "--rt-priority", f"expected 0 (off) to 99, got {settings.priority}")
     allowed = _cpus()
+    if settings.cpu is not None and settings.cpu < -1:
+        raise InputError("", "--cpu", f"expected a CPU number or -1 (none), got {settings.cpu}")
     if settings.cpu is not None and settings.cpu >= 0 and allowed and settings.cpu not in allowed:
         cpus = ", ".join(map(str, sorted(allowed)))
         raise InputError(

@@ -21,7 +21,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -359,9 +359,27 @@ def _hold(shared: object) -> None:
     _held = shared
 
 
-def _call_held(call: tuple[Callable[[Any, Any], Any], Any]) -> Any:
+def _attempt(fn: Callable[[Any, Any], Any], shared: Any, x: Any) -> tuple[bool, Any]:
+    """fn(shared, x), or the gbtest error it raised as one that survives pickling (an
+    InputError would break a process pool, and Dask would log its traceback)."""
+    try:
+        return True, fn(shared, x)
+    except GbtestError as exc:
+        return False, portable(exc)
+
+
+def _attempt_held(call: tuple[Callable[[Any, Any], Any], Any]) -> tuple[bool, Any]:
     fn, x = call
-    return fn(_held, x)
+    return _attempt(fn, _held, x)
+
+
+def _results(attempts: Iterable[tuple[bool, Any]]) -> list[Any]:
+    out = []
+    for ok, value in attempts:
+        if not ok:
+            raise value
+        out.append(value)
+    return out
 
 
 class Batches:
@@ -376,32 +394,29 @@ class Batches:
     def __init__(
         self, shared: object, jobs: int = 1, cluster: str | None = None, workers: int = 2
     ) -> None:
-        self.shared, self.jobs = shared, jobs
+        self.shared = shared
         self._pool: ProcessPoolExecutor | None = None
         self._dask: DaskCluster | None = None
         if cluster is not None:
             self._dask = DaskCluster(cluster, workers)
-            self._remote = self._dask.client.scatter(shared, broadcast=True)
+            try:
+                self._remote = self._dask.client.scatter(shared, broadcast=True)
+            except BaseException:
+                self._dask.close()
+                raise
         elif jobs > 1:
             self._pool = ProcessPoolExecutor(jobs, initializer=_hold, initargs=(shared,))
-
-    @property
-    def where(self) -> str:
-        """Where the batches run, for a run's summary."""
-        if self._dask is not None:
-            return f"cluster {self._dask.address}"
-        return f"{self.jobs} processes" if self._pool else "in process"
 
     def map(self, fn: Callable[[Any, X], R], xs: Sequence[X]) -> list[R]:
         if self._dask is not None:
             client = self._dask.client
-            futures = [client.submit(fn, self._remote, x, pure=False) for x in xs]
+            futures = [client.submit(_attempt, fn, self._remote, x, pure=False) for x in xs]
             try:
-                return list(client.gather(futures))
+                return _results(client.gather(futures))
             finally:
                 client.cancel(futures)  # none left on the scheduler, whatever happened
         if self._pool is not None:
-            return list(self._pool.map(_call_held, [(fn, x) for x in xs]))
+            return _results(self._pool.map(_attempt_held, [(fn, x) for x in xs]))
         return [fn(self.shared, x) for x in xs]
 
     def close(self) -> None:

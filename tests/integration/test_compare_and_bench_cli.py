@@ -98,3 +98,6 @@ def test_a_bench_refuses_a_cpu_it_may_not_use() -> None:
     assert res.exit_code == 2
     assert "--cpu: expected one of the CPUs this process may use" in res.stderr
     assert "got 4096" in res.stderr and "Traceback" not in res.output
+    res = CliRunner().invoke(app, ["bench", "loop", "--cpu", "-5"])
+    assert res.exit_code == 2, res.output
+    assert "--cpu: expected a CPU number or -1 (none), got -5" in res.stderr

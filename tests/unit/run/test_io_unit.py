@@ -156,6 +156,30 @@ def test_the_rest_bus_encodes_the_plant_outputs_and_the_driver() -> None:
     assert counters == [1, 1, 1, 1]
 
 
+@pytest.mark.parametrize("limited", ["torque request", "traction control"])
+def test_the_rest_bus_engine_gives_its_limited_torque_beside_the_drivers(limited: str) -> None:
+    bus = IoBus(IoUnit(CIRCUIT, Injection([]), FLOOR), CODEC, NET, {"pedal": Constant(0.8)}, 80.0)
+    engine = next(ld for ld in NET.loads if isinstance(ld, Engine))
+    outputs = {"w/engine": 300.0, "w/wheels": 30.0, "w/body": 30.0, "w/IN": 250.0, "w/OUT": 90.0}
+    if limited == "torque request":
+        bus.request = 120.0  # as an EGS_TORQUE_REQ asks
+    else:  # the driven wheels spin: the engine controller's traction control cuts
+        assert engine.road is not None
+        outputs["w/wheels"] = (
+            30.0 + 0.5 * (engine.road.slip_max + engine.road.slip_band) / engine.road.radius
+        )
+    port = Port()
+    bus.send(port, 0, 1.0, outputs)
+    eng = CODEC.decode(port.sent[0].arbitration_id, bytes(port.sent[0].data))
+    assert eng is not None and eng.name == "ENG_1"
+    cap = engine.cap_at(outputs["w/body"], outputs["w/wheels"])[0]
+    want = engine.torque_at(300.0, 0.8, bus.request, cap)[0]
+    driver = engine.driver_torque(300.0, 0.8)
+    assert want < driver - 20.0  # the limit binds
+    assert eng.signals["EngineTorqueActual"] == pytest.approx(want, abs=0.5)
+    assert eng.signals["DriverDemandTorque"] == pytest.approx(driver, abs=0.5)
+
+
 def test_the_actuator_frames_become_the_plant_inputs() -> None:
     open_eds2 = make_fault("electrical.open_circuit", "EDS2", 0.0, 9.0, 0)
     driver = {"pedal": Constant(0.3), "brake": Constant(0.0)}

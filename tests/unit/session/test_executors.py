@@ -7,6 +7,8 @@ import os
 import pickle
 from dataclasses import dataclass
 
+import pytest
+
 from gbtest.errors import GbtestError, InputError
 from gbtest.session.executors import (
     Batches,
@@ -65,6 +67,8 @@ def test_an_error_travels_between_processes_with_its_exit_code_and_partial_trace
 
 
 def _scaled(shared: dict[str, float], x: float) -> tuple[float, int]:
+    if x < 0.0:
+        raise InputError("point.toml", "x", f"expected x >= 0, got {x:g}")
     return shared["k"] * x, os.getpid()
 
 
@@ -78,10 +82,14 @@ def test_a_batch_gives_each_points_result_in_order_wherever_it_runs() -> None:
         batch = Batches(shared, **kwargs)  # type: ignore[arg-type]
         try:
             got = batch.map(_scaled, xs)
+            # a point's error comes back as the error it is, one line, the batch usable
+            with pytest.raises(GbtestError, match=r"point\.toml: x: expected x >= 0, got -1"):
+                batch.map(_scaled, [1.0, -1.0])
+            assert batch.map(_scaled, [1.0])[0][0] == 3.0
         finally:
             batch.close()
         assert [v for v, _ in got] == want, where
         seen[where] = {pid for _, pid in got}
     assert seen["here"] == {os.getpid()}
-    # the shared object went to other processes, once each
+    # in other processes, which had the shared object without its being an argument
     assert os.getpid() not in seen["processes"] | seen["cluster"]
