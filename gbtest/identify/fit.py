@@ -117,7 +117,7 @@ class Problem:
     unknowns: list[Unknown]
     signals: list[str]
     model: str = "causal"
-    fixed: Parameters = field(default_factory=Parameters)  # what the scenario itself sets
+    fixed: Parameters = field(init=False)  # what the scenario itself sets: its [parameters]
 
     def __post_init__(self) -> None:
         missing = [s for s in self.signals if not self.recording.has(s)]

@@ -201,35 +201,12 @@ def _regulated_line(
 
 
 @njit(inline="always", error_model="numpy")
-def _valves(
-    inputs: np.ndarray,
-    step: int,
-    eds_r: np.ndarray,
-    ops_i: np.ndarray,
-    ops_r: np.ndarray,
-    pcmd: np.ndarray,
-    pnode: np.ndarray,
-    line: int,
-    line_flows: tuple[float, float, float, float],  # q_pump, a, k_drain, p_sus
-) -> None:
-    """Every valve's output pressure from its command and its supply, in causal order; the
-    line regulator's with its droop at the flow it spills (regulator_droop)."""
-    for k in range(eds_r.shape[0]):
-        target = eds_setpoint(
-            inputs[step, L.IN_EDS + k], eds_r[k, L.EDS_I_LOW], eds_r[k, L.EDS_I_HIGH],
-            eds_r[k, L.EDS_P_MAX], eds_r[k, L.EDS_RISING] > 0.5,
-        )  # fmt: skip
-        pcmd[k] = target + (pcmd[k] - target) * eds_r[k, L.EDS_DECAY]  # the lag, exact
-    _valve_ops(eds_r, ops_i, ops_r, pcmd, pnode, line, line_flows)
-
-
-@njit(inline="always", error_model="numpy")
 def _eds_lags(
     inputs: np.ndarray, step: int, eds_r: np.ndarray, pcmd: np.ndarray, last: np.ndarray
 ) -> None:
-    """The EDS set points' lags, as _valves steps them, but an EDS whose current is the last
-    step's and whose set point has reached its target (``last[k]``: current, target) is not
-    worked out again: the lag would give target + 0.0 (the same value; +0.0 for a zero)."""
+    """The EDS set points' lags (first order, exact over the step), but an EDS whose current
+    is the last step's and whose set point has reached its target (``last[k]``: current,
+    target) is not worked out again: the lag would give target + 0.0 (the same value)."""
     for k in range(eds_r.shape[0]):
         i = inputs[step, L.IN_EDS + k]
         if i == last[k, 0] and pcmd[k] == last[k, 1]:
@@ -253,8 +230,9 @@ def _valve_ops(
     line: int,
     line_flows: tuple[float, float, float, float],  # q_pump, a, k_drain, p_sus
 ) -> None:
-    """Every valve's output pressure from its supply, in causal order, the EDS set points
-    stepped: _valves without the lags."""
+    """Every valve's output pressure from its command and its supply, in causal order (the
+    EDS set points stepped by _eds_lags); the line regulator's with its droop at the flow it
+    spills (regulator_droop)."""
     for o in range(ops_i.shape[0]):
         kind, node = ops_i[o, L.OP_KIND], ops_i[o, L.OP_OUT]
         sup, pil = ops_i[o, L.OP_SUPPLY], ops_i[o, L.OP_PILOT]

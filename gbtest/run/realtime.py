@@ -108,14 +108,8 @@ def pinned(cpu: int | None) -> Iterator[int | None]:
     None. A bad CPU is an input error (``--cpu``)."""
     settings = RtSettings(priority=0, cpu=cpu, lock_memory=False, freeze_gc=False)
     check(settings)
-    got = Applied()
-    undo: list[Undo] = []
-    try:
-        _pin(settings, got, undo)
+    with applied(settings) as got:  # the CPU alone of the paced loop's settings
         yield got.cpu
-    finally:
-        for step in reversed(undo):
-            step()
 
 
 @contextmanager
