@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gbtest.errors import InputError
+from gbtest.mechanics.friction import STUCK
 from gbtest.mechanics.network import Network
 
 
@@ -134,3 +135,32 @@ def gearbox_of(net: Network) -> Gearbox:
     if not isinstance(gb, Gearbox):
         raise InputError(net.file, "gearbox", "this network has no [gearbox] table")
     return gb
+
+
+NO_GEAR = np.nan  # gear/actual while no gear's elements are all stuck (shifting)
+
+
+def gear_order(net: Network, gb: Gearbox) -> list[tuple[list[int], float]]:
+    """The gears as gear_numbers tries them: each one's elements (their indices) and its
+    code, driving gears first, the ones with more elements first."""
+    order = sorted(gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements)))
+    return [
+        (
+            [net.element_index(e) for e in g.elements],
+            -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name),  # names checked
+        )
+        for g in order
+    ]
+
+
+def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
+    """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
+    shifting)."""
+    stuck = modes == STUCK
+    out = np.full(len(modes), NO_GEAR)
+    for cols, code in reversed(gear_order(net, gb)):
+        hit = np.ones(len(modes), dtype=bool)
+        for k in cols:  # column by column: no copy of the columns picked
+            hit &= stuck[:, k]
+        out[hit] = code
+    return out

@@ -53,7 +53,7 @@ from gbtest.hydraulics.circuit import Circuit, load_circuit
 from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.engine import NO_LIMIT
 from gbtest.mechanics.friction import STUCK
-from gbtest.mechanics.gearbox import Gearbox, gearbox_of
+from gbtest.mechanics.gearbox import gear_numbers, gearbox_of
 from gbtest.mechanics.initial import InitialState, RollingStart, lockup_clutches, rolling_start
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import ROAD_FRICTION, RoadLoad
@@ -69,7 +69,6 @@ from gbtest.plant.faults import (
 from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
 
-NO_GEAR = np.nan
 # s within which a fault switch counts as due at the plant's time: the closed loop's instants
 # are sums of steps, the switch instants decimal numbers from a scenario file
 SWITCH_TOL = 1e-9
@@ -85,32 +84,6 @@ DEFAULT_INPUTS: dict[str, float] = {
     "selector": SELECTOR_CODE["N"],
     "road/friction": 1.0,
 }
-
-
-def gear_order(net: Network, gb: Gearbox) -> list[tuple[list[int], float]]:
-    """The gears as gear_numbers tries them: each one's elements (their indices) and its
-    code, driving gears first, the ones with more elements first."""
-    order = sorted(gb.gears.values(), key=lambda g: (g.neutral, -len(g.elements)))
-    return [
-        (
-            [net.element_index(e) for e in g.elements],
-            -1.0 if g.name == "R" else 0.0 if g.neutral else float(g.name),  # names checked
-        )
-        for g in order
-    ]
-
-
-def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
-    """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
-    shifting)."""
-    stuck = modes == STUCK
-    out = np.full(len(modes), NO_GEAR)
-    for cols, code in reversed(gear_order(net, gb)):
-        hit = np.ones(len(modes), dtype=bool)
-        for k in cols:  # column by column: no copy of the columns picked
-            hit &= stuck[:, k]
-        out[hit] = code
-    return out
 
 
 OUTPUT_S = 1e-3  # s between the samples of a trace

@@ -17,7 +17,6 @@ from gbtest.hydraulics.actuation import Actuation
 from gbtest.hydraulics.circuit import check_against
 from gbtest.hydraulics.thermal import set_oil_temperature
 from gbtest.mechanics.friction import FrictionElement
-from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.initial import RollingStart
 from gbtest.mechanics.loader import load_network
 from gbtest.parameters import Parameters
@@ -52,7 +51,6 @@ from gbtest.plant.causal_pack import (
     pack,
     sample_inputs,
 )
-from gbtest.plant.causal_record import gear_column
 from gbtest.plant.faults import FaultSchedule, relock_mode, set_fault_state
 from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
@@ -320,8 +318,7 @@ class CausalPlant(Plant):
         tr: Trace = {"t": out[:, OUT_T]}
         for name, col in self.out_col.items():
             tr[name] = out[:, col]
-        w, a, modes, tau, lam = drivetrain_outputs(self.packed, out)
-        gear = gear_column(modes, self.net, gearbox_of(self.net))
+        w, a, modes, tau, lam, gear = drivetrain_outputs(self.packed, out)
         mech_trace(tr, self.net, w, a, modes, tau, lam, gear)
         # The inputs held over each step, recorded at the step's end (the output instant).
         held = {name: held_inputs[: len(tr["t"]), j] for name, j in self.column.items()}

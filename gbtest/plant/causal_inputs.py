@@ -3,7 +3,7 @@ other signal by its own ``sample``.
 
 Sampling the inputs of a 5 s run with numpy cost about a quarter of the compiled run itself
 (each table a dozen passes over 5000 instants, then a copy into rows). Here one compiled pass
-writes the rows in order (a column at a time, the rows of a run outgrow the cache), each
+a column writes the rows (its kind and its table's segment held across them), each
 table with ``Table.sample``'s arithmetic operation for operation, so that the values are the
 same bit for bit (tests/unit/plant/test_causal_inputs.py).
 """
@@ -21,14 +21,11 @@ _TABLE, _CONSTANT, _SAMPLED = 0, 1, 2  # how a column is filled
 
 
 @njit(inline="always", error_model="numpy")
-def _table_at(xs: np.ndarray, ys: np.ndarray, j: int, m: int, i: int, t: float) -> float:
-    """Table j's Table.sample at t in segment i (x[i] <= t < x[i+1], the segment
-    searchsorted gives): a repeated time is a step (its right-hand value), the end values
-    held. (Indexed in place: a row's view would cost its reference count per value.)"""
-    if m == 1 or t < xs[j, 0]:
-        return float(ys[j, 0])
-    if t >= xs[j, m - 1]:
-        return float(ys[j, m - 1])
+def _inside(xs: np.ndarray, ys: np.ndarray, j: int, i: int, t: float) -> float:
+    """Table j's Table.sample at t in its segment i (x[i] <= t < x[i+1], the segment
+    searchsorted gives, between its first and last point): a repeated time is a step (its
+    right-hand value). (Indexed in place: a row's view would cost its reference count per
+    value.)"""
     y0, y1 = ys[j, i], ys[j, i + 1]
     if y1 == y0 and math.isfinite(y0):  # flat: what follows adds +0.0
         return float(y0 + 0.0)
@@ -38,6 +35,16 @@ def _table_at(xs: np.ndarray, ys: np.ndarray, j: int, m: int, i: int, t: float) 
     return float(y0 + (y1 - y0) * frac)
 
 
+@njit(inline="always", error_model="numpy")
+def _table_at(xs: np.ndarray, ys: np.ndarray, j: int, m: int, i: int, t: float) -> float:
+    """Table j's Table.sample at t, in segment i inside its points, the end values held."""
+    if m == 1 or t < xs[j, 0]:
+        return float(ys[j, 0])
+    if t >= xs[j, m - 1]:
+        return float(ys[j, m - 1])
+    return _inside(xs, ys, j, i, t)
+
+
 @njit(cache=True, error_model="numpy")
 def _rows(
     ts: np.ndarray, kind: np.ndarray, npts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
@@ -45,24 +52,42 @@ def _rows(
 ) -> None:  # fmt: skip
     """out[r, j]: column j at ts[r]; a table's points in xs[j, :npts[j]], ys[j, :npts[j]], a
     constant in ys[j, 0], anything else already in sampled[j]."""
-    ncol = kind.shape[0]
-    above = np.zeros(ncol, dtype=np.int64)  # per table: its times <= the instant
-    for r in range(ts.shape[0]):
-        t = ts[r]
-        rising = r > 0 and t >= ts[r - 1]
-        for j in range(ncol):
-            if kind[j] == _CONSTANT:
-                out[r, j] = ys[j, 0]
-            elif kind[j] == _SAMPLED:
+    nrow = ts.shape[0]
+    rising = nrow == 0 or ts[0] == ts[0]  # no NaN, each instant at or after the one before
+    for r in range(1, nrow):
+        rising = rising and ts[r] >= ts[r - 1]
+    for j in range(kind.shape[0]):  # a column at a time: its kind and segment in registers
+        m = npts[j]
+        if kind[j] == _CONSTANT:
+            y = ys[j, 0]
+            for r in range(nrow):
+                out[r, j] = y
+        elif kind[j] == _SAMPLED:
+            for r in range(nrow):
                 out[r, j] = sampled[j, r]
-            else:
-                m = npts[j]
-                if not rising:
-                    above[j] = np.searchsorted(xs[j, :m], t, side="right")
-                while above[j] < m and xs[j, above[j]] <= t:
-                    above[j] += 1
-                i = min(max(above[j] - 1, 0), max(m - 2, 0))
-                out[r, j] = _table_at(xs, ys, j, m, i, t)
+        elif rising and m > 1:
+            # before the first point, between the points, from the last on: the ends' tests
+            # out of the loop between them (in it they cost that loop three times its time)
+            r = 0
+            while r < nrow and ts[r] < xs[j, 0]:
+                out[r, j] = float(ys[j, 0])
+                r += 1
+            above = 0  # the table's times <= the instant: at least 1, less than m inside
+            while r < nrow and ts[r] < xs[j, m - 1]:
+                t = ts[r]
+                while xs[j, above] <= t:
+                    above += 1
+                out[r, j] = _inside(xs, ys, j, above - 1, t)
+                r += 1
+            while r < nrow:
+                out[r, j] = float(ys[j, m - 1])
+                r += 1
+        else:
+            last = max(m - 2, 0)
+            for r in range(nrow):
+                t = ts[r]
+                above = np.searchsorted(xs[j, :m], t, side="right")
+                out[r, j] = _table_at(xs, ys, j, m, min(max(above - 1, 0), last), t)
 
 
 def sample_columns(signals: list[Signal], ts: np.ndarray) -> np.ndarray:

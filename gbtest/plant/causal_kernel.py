@@ -485,6 +485,7 @@ def _steps(
     cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
     con_i: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
     drag_i: np.ndarray, drag_r: np.ndarray, therm_r: np.ndarray,
+    gear_r: np.ndarray,  # [stuck mask]: the code of gear/actual (causal_pack._gear_codes)
     pl2: float,
     out: np.ndarray,
     out_stride: int,
@@ -790,8 +791,11 @@ def _steps(
                 out[row, col + L.OUT_SHAFT_A] = a[i]
             for j in range(nmv):
                 out[row, c_mvs + j] = mv_s[j, L.MVS_POSITION]
+            stuck = 0
             for k in range(nf):
                 md = modes[k]
+                if md == STUCK:
+                    stuck |= 1 << k
                 if md == STUCK and (broke >> k) & 1:  # stuck again after breaking away
                     s_ = 0.0
                     for j in range(n):
@@ -807,7 +811,8 @@ def _steps(
                 for j in range(n):
                     s_ += B_all[cfg, r, j] * Ft[j]
                 out[row, c_constraints + r] = s_
-            out[row, c_constraints + nc] = oil[L.OIL_T]
+            out[row, c_constraints + nc + L.OUT_OIL] = oil[L.OIL_T]
+            out[row, c_constraints + nc + L.OUT_GEAR] = gear_r[stuck]
             row += 1
         _tick(clock, L.PART_RECORD)
     # A value far outside what the parameters were made for (checked ranges keep the

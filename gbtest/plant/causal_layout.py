@@ -234,11 +234,13 @@ MVS_WIDTH = 3
 
 # -- outputs, one row per output instant ---------------------------------------------------------
 OUT_T = 0  # s; then the node pressures, the cylinders (p, x), the shafts (w, a), the MV
-# positions, the friction elements (mode, tau), the constraint torques and the oil's
-# temperature, in that order
+# positions, the friction elements (mode, tau), the constraint torques, the oil's
+# temperature and gear/actual, in that order
 OUT_CYL_P, OUT_CYL_X, OUT_CYL_WIDTH = 0, 1, 2
 OUT_SHAFT_W, OUT_SHAFT_A, OUT_SHAFT_WIDTH = 0, 1, 2
 OUT_ELEMENT_MODE, OUT_ELEMENT_TAU, OUT_ELEMENT_WIDTH = 0, 1, 2
+# after the constraint torques: °C, and the code of the gear whose elements are all stuck
+OUT_OIL, OUT_GEAR, OUT_TAIL_WIDTH = 0, 1, 2
 
 
 @equation
@@ -246,14 +248,15 @@ def out_columns(
     nnode: int, ncyl: int, n: int, nmv: int, nf: int, nc: int
 ) -> tuple[int, int, int, int, int, int, int]:
     """Where each group of outputs starts (nodes, cylinders, shafts, MVs, elements,
-    constraints; the oil's temperature is the last column) and the width of a row."""
+    constraints; then the oil's temperature and the gear, L.OUT_OIL, L.OUT_GEAR past the
+    constraint torques) and the width of a row."""
     nodes = OUT_T + 1
     cyl = nodes + nnode
     shafts = cyl + OUT_CYL_WIDTH * ncyl
     mvs = shafts + OUT_SHAFT_WIDTH * n
     elements = mvs + nmv
     constraints = elements + OUT_ELEMENT_WIDTH * nf
-    return nodes, cyl, shafts, mvs, elements, constraints, constraints + nc + 1
+    return nodes, cyl, shafts, mvs, elements, constraints, constraints + nc + OUT_TAIL_WIDTH
 
 
 # -- the parts of a step, as the profiled build of the kernel times them (causal_profile.py):

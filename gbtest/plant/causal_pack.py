@@ -29,6 +29,7 @@ from gbtest.hydraulics.oil import Oil, laminar_resistance
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK, FrictionElement
+from gbtest.mechanics.gearbox import NO_GEAR, gear_order, gearbox_of
 from gbtest.mechanics.loads import Drag, SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.tyre import AxleLoad
@@ -137,7 +138,7 @@ REPACKED = ("eds_r", "mv_r", "cyl_r", "pump_r", "fint", "freal", "fmu")
 KERNEL_ARRAYS = (
     "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
     "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
-    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r", "therm_r",
+    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r", "therm_r", "gear_r",
 )  # fmt: skip
 
 
@@ -483,6 +484,7 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         "mv_r": mv_r,
         **_constraints(net),
         "therm_r": _thermal(circuit),
+        "gear_r": gear_codes(net),
     }
     nc = len(net.constraints)
     return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h)
@@ -508,10 +510,22 @@ def _thermal(circuit: Circuit) -> np.ndarray:
     return row
 
 
+def gear_codes(net: Network) -> np.ndarray:
+    """gear/actual by the set of stuck elements (a bit mask, element k's bit 1 << k), as
+    ``gearbox.gear_numbers`` gives it for modes with those elements stuck: what the kernel
+    records of each row, instead of a pass over the recorded modes afterwards."""
+    masks = np.arange(1 << len(net.friction), dtype=np.int64)
+    codes = np.full(len(masks), NO_GEAR)
+    for cols, code in reversed(gear_order(net, gearbox_of(net))):  # the first that holds wins
+        need = sum(1 << k for k in cols)
+        codes[(masks & need) == need] = code
+    return codes
+
+
 def output_columns(pk: CausalArrays) -> tuple[dict[str, int], int]:
     """The column of each named output in a row that the kernel records, and the width."""
     circuit, net = pk.circuit, pk.net
-    nodes, cyl, shafts, mvs, _, _, width = L.out_columns(
+    nodes, cyl, shafts, mvs, _, constraints, width = L.out_columns(
         len(pk.nodes), len(circuit.cylinders), net.n, len(circuit.routing.mvs),
         len(net.friction), pk.nc,
     )  # fmt: skip
@@ -525,15 +539,16 @@ def output_columns(pk: CausalArrays) -> tuple[dict[str, int], int]:
         col[f"w/{name}"] = shafts + L.OUT_SHAFT_WIDTH * i + L.OUT_SHAFT_W
     for j, name in enumerate(circuit.routing.mvs):
         col[f"pos/{name}"] = mvs + j
-    col["T/oil"] = width - 1
+    col["T/oil"] = constraints + pk.nc + L.OUT_OIL
     return col, width
 
 
 def drivetrain_outputs(
     pk: CausalArrays, out: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Speeds, accelerations, modes, element torques and constraint torques of the rows
-    ``out`` that the kernel recorded: views of ``out`` (the modes as the floats recorded)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Speeds, accelerations, modes, element torques, constraint torques and gear/actual of
+    the rows ``out`` that the kernel recorded: views of ``out`` (the modes as the floats
+    recorded)."""
     n, nf = pk.net.n, len(pk.net.friction)
     _, _, shafts, _, elements, constraints, _ = L.out_columns(
         len(pk.nodes), len(pk.circuit.cylinders), n, len(pk.circuit.routing.mvs), nf, pk.nc
@@ -543,7 +558,8 @@ def drivetrain_outputs(
     a = out[:, shafts + L.OUT_SHAFT_A : shafts + sw * n : sw]
     modes = out[:, elements + L.OUT_ELEMENT_MODE : elements + ew * nf : ew]
     tau = out[:, elements + L.OUT_ELEMENT_TAU : elements + ew * nf : ew]
-    return w, a, modes, tau, out[:, constraints : constraints + pk.nc]
+    gear = out[:, constraints + pk.nc + L.OUT_GEAR]
+    return w, a, modes, tau, out[:, constraints : constraints + pk.nc], gear
 
 
 def initial_modes(net: Network, w: Vector) -> np.ndarray:
