@@ -52,6 +52,7 @@ from gbtest.plant.causal_pack import (
     sample_inputs,
 )
 from gbtest.plant.faults import FaultSchedule, relock_mode, set_fault_state
+from gbtest.plant.flat import flatten
 from gbtest.signals import Constant, Signal
 from gbtest.trace import Trace
 
@@ -81,27 +82,34 @@ class CausalPlant(Plant):
         check_against(self.circuit, self.net)
         self._oil_setup()
         self.act = Actuation(self.circuit, self.signals)
-        self.packed = pack(self.circuit, self.net, step)
-        self._kernel_args = self.packed.kernel_args()
+        self.packed = pk = pack(self.circuit, self.net, step)
         self.step_index = 0  # steps taken: time is step_index * h, exactly, across runs
-        self.w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
-        self.phi = np.array([s.phi0 for s in self.net.shafts], dtype=float)
-        self.modes = initial_modes(self.net, self.w)
-        self.xcyl = np.array(
-            [-c.spring_preload / (c.spring_rate + c.pack_stiffness) for c in self.circuit.cylinders]
-        )
-        self.pcmd = np.zeros(len(self.circuit.eds))
-        self.pnode = np.zeros(len(self.packed.nodes))
-        self.pcyl = np.zeros(len(self.circuit.cylinders))
-        self.mv_s = np.zeros((len(self.circuit.routing.mvs), MVS_WIDTH))
-        # °C: the temperature the kernel integrates, and the one the packed parameters that
-        # depend on it are set for (causal_kernel._follow_oil)
-        self.oil = np.full(OIL_WIDTH, oil_temp_c)
-        self.cyl_s = np.zeros((len(self.circuit.cylinders), CYLS_WIDTH))
-        self.cyl_s[:, CYLS_PREV] = math.nan
+        w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
+        xcyl = [-c.spring_preload / (c.spring_rate + c.pack_stiffness)
+                for c in self.circuit.cylinders]  # fmt: skip
+        ncyl = len(self.circuit.cylinders)
+        mv_s = np.zeros((len(self.circuit.routing.mvs), MVS_WIDTH))
         for j, name in enumerate(self.circuit.routing.mvs):
             # settled at the initial command
-            self.mv_s[j] = mv_settled(self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0))
+            mv_s[j] = mv_settled(self.signals.get(f"mv/{name}", Constant(0.0)).value(0.0))
+        cyl_s = np.zeros((ncyl, CYLS_WIDTH))
+        cyl_s[:, CYLS_PREV] = math.nan
+        # in L.STATE_ARRAYS' order, as views into the buffers the kernel takes (plant.flat):
+        # written in place only, never replaced
+        state = flatten([
+            w, np.array([s.phi0 for s in self.net.shafts], dtype=float),
+            initial_modes(self.net, w), np.array(xcyl, dtype=float).reshape(ncyl),
+            np.zeros(len(self.circuit.eds)), np.zeros(len(pk.nodes)), np.zeros(ncyl), mv_s,
+            # °C: the temperature the kernel integrates, and the one the packed parameters
+            # that depend on it are set for (causal_kernel._follow_oil)
+            np.full(OIL_WIDTH, oil_temp_c), cyl_s,
+        ])  # fmt: skip
+        (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode, self.pcyl, self.mv_s,
+         self.oil, self.cyl_s) = state.views  # fmt: skip
+        table = np.vstack([state.table, pk.ops.table, pk.model.table])
+        # run_steps' buffers, from its fstate to its table
+        self._buffers = (state.floats, state.ints, pk.ops.floats, pk.model.floats,
+                         pk.model.ints, table)  # fmt: skip
         names = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
         names += [f"mv/{name}" for name in self.circuit.routing.mvs]
         self.column = {name: j for j, name in enumerate(names)}
@@ -110,8 +118,6 @@ class CausalPlant(Plant):
         )
         self.out_col, self.nout = output_columns(self.packed)
         self._status = np.zeros(STATUS_WIDTH, dtype=np.int64)  # what the kernel reports
-        self._arrays = (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode,
-                       self.pcyl, self.mv_s, self.oil, self.cyl_s)  # fmt: skip
         self._out_buf = np.zeros((0, self.nout))
         self._in_buf = np.zeros((0, len(self.column)))
         self._filled = 0
@@ -136,14 +142,10 @@ class CausalPlant(Plant):
         return nsteps, stride
 
     @property
-    def kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-        """The mode operators and the packed model, as ``run_steps`` takes them."""
-        return self._kernel_args
-
-    @property
-    def state(self) -> tuple[np.ndarray, ...]:
-        """The state arrays in the order ``run_steps`` takes them."""
-        return self._arrays  # the arrays are changed in place, never replaced
+    def buffers(self) -> tuple[np.ndarray, ...]:
+        """The state, the mode operators, the packed model and their table, as ``run_steps``
+        takes them (from its ``fstate`` to its ``table``)."""
+        return self._buffers
 
     def _kernel(
         self,
@@ -162,10 +164,9 @@ class CausalPlant(Plant):
             out = np.zeros((nsteps // stride, self.nout))
         status = self._status
         status[STATUS_UNSETTLED] = status[STATUS_DIVERGED] = 0
-        ops, model = self._kernel_args
         run_steps(
-            nsteps, self.h, self.step_index, self._arrays, inputs, ops, pk.nc, model, pk.pl2,
-            out, stride, phase, status, frozen,
+            nsteps, self.h, self.step_index, *self._buffers, inputs, pk.nc, pk.pl2, out, stride,
+            phase, status, frozen,
         )  # fmt: skip
         self.step_index += nsteps
         if status[STATUS_UNSETTLED]:

@@ -66,7 +66,9 @@ from gbtest.mechanics.loads import drag_torque, spring_damper_torque
 from gbtest.mechanics.mesh import mesh_loss
 from gbtest.mechanics.vehicle import road_load_at
 from gbtest.plant import causal_layout as L
+from gbtest.plant import flat
 from gbtest.plant.causal_layout import out_columns
+from gbtest.plant.flat import view1, view2, view3
 from gbtest.plant.jit import kernel
 
 # The hydraulic stages below are inlined into the step (numba IR): called, a helper costs the
@@ -433,16 +435,18 @@ def _cylinders(
     return q_seal
 
 
-@kernel
-def run_steps(
+def _run_steps(
     nsteps: int,
     h: float,
     step0: int,
-    state: tuple[np.ndarray, ...],  # w phi modes xcyl pcmd pnode pcyl mv_s oil cyl_s, in place
+    fstate: np.ndarray,  # the state (L.STATE_ARRAYS): floats, changed in place
+    istate: np.ndarray,  # its integers (the modes)
+    ops: np.ndarray,  # every configuration's A B P G (L.OPS_ARRAYS)
+    fmodel: np.ndarray,  # the packed model (L.KERNEL_ARRAYS): floats
+    imodel: np.ndarray,  # its integers
+    table: np.ndarray,  # where each array sits in its buffer (gbtest.plant.flat), by L.*
     inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
-    modes_ops: tuple[np.ndarray, ...],  # A_all B_all P_all G_all: every configuration's
     nc: int,
-    model: tuple[np.ndarray, ...],  # the packed model, in causal_pack.KERNEL_ARRAYS' order
     pl2: float,
     out: np.ndarray,  # [nsteps // out_stride, nout]
     out_stride: int,
@@ -451,12 +455,49 @@ def run_steps(
     frozen: bool = False,  # hydraulics only: speeds, angles and modes held, nothing recorded
 ) -> None:
     """Step the plant nsteps times from step0 (step h, s), recording every out_stride-th."""
-    # Callers hand over three tuples; the loop names each array (mypy cannot see the tuples'
-    # lengths: they are the layout's).
+    views = _views(fstate, istate, ops, fmodel, imodel, table)
     _steps(  # type: ignore[call-arg]
-        nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out,  # type: ignore[arg-type]
-        out_stride, out_phase, status, frozen, np.zeros(0, dtype=np.int64),
+        nsteps, h, step0, *views, inputs, nc, pl2, out, out_stride, out_phase, status, frozen,
+        np.zeros(0, dtype=np.int64),
     )  # fmt: skip
+
+
+@njit(inline="always")
+def _views(
+    fstate: np.ndarray,
+    istate: np.ndarray,
+    ops: np.ndarray,
+    fmodel: np.ndarray,
+    imodel: np.ndarray,
+    t: np.ndarray,
+) -> tuple:  # type: ignore[type-arg]
+    """The arrays ``_steps`` takes, in its order, out of the buffers (rows as L.*_ARRAYS)."""
+    s, o, m = 0, L.ROW_OPS, L.ROW_MODEL
+    return (
+        view1(fstate, t, s), view1(fstate, t, s + 1), view1(istate, t, s + 2),  # w phi modes
+        view1(fstate, t, s + 3), view1(fstate, t, s + 4), view1(fstate, t, s + 5),  # xcyl..pnode
+        view1(fstate, t, s + 6), view2(fstate, t, s + 7), view1(fstate, t, s + 8),  # pcyl..oil
+        view2(fstate, t, s + 9),  # cyl_s
+        view3(ops, t, o), view3(ops, t, o + 1), view3(ops, t, o + 2), view3(ops, t, o + 3),
+        view2(imodel, t, m), view2(fmodel, t, m + 1), view2(fmodel, t, m + 2),  # fint freal fmu
+        view1(imodel, t, m + 3), view1(fmodel, t, m + 4), view2(fmodel, t, m + 5),  # eng_*
+        view1(imodel, t, m + 6), view2(fmodel, t, m + 7),  # conv_i conv_tab
+        view1(imodel, t, m + 8), view1(fmodel, t, m + 9),  # veh_i veh_r
+        view2(imodel, t, m + 10), view2(fmodel, t, m + 11),  # sd_i sd_r
+        view1(imodel, t, m + 12), view1(fmodel, t, m + 13),  # pump_i pump_r
+        view2(imodel, t, m + 14), view2(fmodel, t, m + 15),  # ops_i ops_r
+        view2(fmodel, t, m + 16),  # eds_r
+        view2(imodel, t, m + 17), view2(fmodel, t, m + 18),  # cyl_i cyl_r
+        view2(imodel, t, m + 19), view2(fmodel, t, m + 20),  # route mv_r
+        view2(imodel, t, m + 21), view2(fmodel, t, m + 22), view2(fmodel, t, m + 23),  # con_*
+        view2(imodel, t, m + 24), view2(fmodel, t, m + 25),  # drag_i drag_r
+        view1(fmodel, t, m + 26), view1(fmodel, t, m + 27),  # therm_r gear_r
+    )  # fmt: skip
+
+
+# the views' code is compiled into the kernel: its cache is stamped with flat.py as well
+_run_steps.__gbtest_sources__ = (flat.__file__,)  # type: ignore[attr-defined]
+run_steps = kernel(_run_steps)
 
 
 @njit(error_model="numpy")
@@ -474,9 +515,7 @@ def _steps(
     mv_s: np.ndarray,  # the shift valves' state
     oil: np.ndarray,  # L.OIL_*: the sump's temperature (°C), the one the parameters are for
     cyl_s: np.ndarray,  # [c, L.CYLS_*]: the cylinders' idle state (_cylinders)
-    inputs: np.ndarray,
     A_all: np.ndarray, B_all: np.ndarray, P_all: np.ndarray, G_all: np.ndarray,
-    nc: int,
     fint: np.ndarray, freal: np.ndarray, fmu: np.ndarray,
     eng_i: np.ndarray, eng_r: np.ndarray, eng_tab: np.ndarray,
     conv_i: np.ndarray, conv_tab: np.ndarray, veh_i: np.ndarray, veh_r: np.ndarray,
@@ -485,7 +524,9 @@ def _steps(
     cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
     con_i: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
     drag_i: np.ndarray, drag_r: np.ndarray, therm_r: np.ndarray,
-    gear_r: np.ndarray,  # [stuck mask]: the code of gear/actual (causal_pack._gear_codes)
+    gear_r: np.ndarray,  # [stuck mask]: the code of gear/actual (causal_pack.gear_codes)
+    inputs: np.ndarray,
+    nc: int,
     pl2: float,
     out: np.ndarray,
     out_stride: int,

@@ -232,6 +232,18 @@ MVS_START = 2  # s, when the travel towards it starts (after the dead time)
 MVS_WIDTH = 3
 
 
+# -- the arrays the kernel takes, as views into a few buffers (gbtest.plant.flat): the rows of
+# its table, the state's (a plant's own), the mode operators' (shared), the packed model's ----
+STATE_ARRAYS = ("w", "phi", "modes", "xcyl", "pcmd", "pnode", "pcyl", "mv_s", "oil", "cyl_s")
+OPS_ARRAYS = ("A_all", "B_all", "P_all", "G_all")
+KERNEL_ARRAYS = (
+    "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
+    "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
+    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r", "therm_r", "gear_r",
+)  # fmt: skip
+ROW_OPS = len(STATE_ARRAYS)  # the operators' first row in the table
+ROW_MODEL = ROW_OPS + len(OPS_ARRAYS)  # the model's
+
 # -- outputs, one row per output instant ---------------------------------------------------------
 OUT_T = 0  # s; then the node pressures, the cylinders (p, x), the shafts (w, a), the MV
 # positions, the friction elements (mode, tau), the constraint torques, the oil's

@@ -38,6 +38,7 @@ from gbtest.memo import Memo, array_digest, memo
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_inputs import sample_columns
 from gbtest.plant.causal_layout import INPUT_COLUMNS, TAB
+from gbtest.plant.flat import Flat, flatten
 from gbtest.signals import InputRef, Signal
 from gbtest.tables import Curve
 
@@ -134,18 +135,13 @@ def pack_friction(
 # the arrays a plant fault's component is re-packed into
 REPACKED = ("eds_r", "mv_r", "cyl_r", "pump_r", "fint", "freal", "fmu")
 
-# The packed model in the order ``run_steps`` unpacks it (its ``model`` tuple).
-KERNEL_ARRAYS = (
-    "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
-    "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
-    "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r", "therm_r", "gear_r",
-)  # fmt: skip
-
 
 @dataclass
 class CausalArrays:
     """Everything ``run_steps`` reads besides the state and inputs, and what it was packed
-    from (to re-pack a component whose fault switched)."""
+    from (to re-pack a component whose fault switched). ``arrays`` by name are views into
+    ``ops`` (the mode operators, L.OPS_ARRAYS) and ``model`` (L.KERNEL_ARRAYS), the buffers
+    the kernel takes: a re-packed row is seen by the next call."""
 
     arrays: dict[str, np.ndarray]
     nodes: list[str]
@@ -154,13 +150,8 @@ class CausalArrays:
     circuit: Circuit
     net: Network
     h: float
-
-    def kernel_args(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-        """The mode operators and the packed model as ``run_steps`` takes them (the same
-        arrays: a re-packed row is seen by the next call)."""
-        ar = self.arrays
-        ops = (ar["A_all"], ar["B_all"], ar["P_all"], ar["G_all"])
-        return ops, tuple(ar[name] for name in KERNEL_ARRAYS)
+    ops: Flat
+    model: Flat
 
     def repack(self, comp: Eds | Mv | Cylinder | Pump | FrictionElement) -> bool:
         """Write this component's row again from its fields as they are now; whether any
@@ -186,15 +177,13 @@ def _index(items: Sequence[object], item: object) -> int:
     return next(i for i, x in enumerate(items) if x is item)
 
 
-ModeOps = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
 # every configuration's operators, by what they are computed from: the same gearbox in every
 # variant of a sweep (about 0.5 s for 2^12 configurations). Shared, not copied: the kernel
 # only reads them.
-_MODES: Memo[ModeOps] = memo("mode_systems")
+_MODES: Memo[Flat] = memo("mode_systems")
 
 
-def _modes(net: Network) -> ModeOps:
+def _modes(net: Network) -> Flat:
     """The operators of every mode configuration (a bit mask of stuck elements), with the
     row of element k at nc + k; computed once per inertias, constraint rows and elements'
     shafts (all they depend on)."""
@@ -203,7 +192,7 @@ def _modes(net: Network) -> ModeOps:
     return _MODES.get(key, lambda: _tabulate(net))
 
 
-def _tabulate(net: Network) -> ModeOps:
+def _tabulate(net: Network) -> Flat:
     n, nf = net.n, len(net.friction)
     nc = len(net.constraints)
     m = nc + nf
@@ -226,7 +215,7 @@ def _tabulate(net: Network) -> ModeOps:
         B_all[cfg, rows] = sys.B
         P_all[cfg][:, rows] = sys.P
         G_all[cfg, rows] = sys.G
-    return A_all, B_all, P_all, G_all
+    return flatten([A_all, B_all, P_all, G_all])  # in L.OPS_ARRAYS' order
 
 
 def _friction(circuit: Circuit, net: Network) -> dict[str, np.ndarray]:
@@ -450,7 +439,7 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         raise InputError(
             net.file, "friction", f"the causal model handles at most {MAX_ELEMENTS} elements"
         )
-    A_all, B_all, P_all, G_all = _modes(net)
+    ops = _modes(net)
     nodes = list(circuit.volumes)
     nix = {name: i for i, name in enumerate(nodes)}
     ncyl = len(circuit.cylinders)
@@ -466,11 +455,7 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     mv_r = np.zeros((len(circuit.routing.mvs), L.MV_R_WIDTH))
     for j, name in enumerate(circuit.routing.mvs):
         mv_r[j] = mv_row(mvs[name])
-    arrays = {
-        "A_all": A_all,
-        "B_all": B_all,
-        "P_all": P_all,
-        "G_all": G_all,
+    packed = {
         **_friction(circuit, net),
         **_loads(net),
         **_pump(circuit, net, nix),
@@ -486,8 +471,11 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         "therm_r": _thermal(circuit),
         "gear_r": gear_codes(net),
     }
+    model = flatten([packed[name] for name in L.KERNEL_ARRAYS])
+    arrays = dict(zip(L.OPS_ARRAYS, ops.views, strict=True))
+    arrays |= dict(zip(L.KERNEL_ARRAYS, model.views, strict=True))
     nc = len(net.constraints)
-    return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h)
+    return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h, ops, model)
 
 
 # K the oil's temperature moves before the kernel sets what depends on it again (viscosity

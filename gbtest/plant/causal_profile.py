@@ -24,7 +24,7 @@ from numba import types as nbtypes
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from gbtest.plant import causal_kernel
+from gbtest.plant import causal_kernel, flat
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal import CausalPlant
 from gbtest.plant.causal_pack import sample_inputs
@@ -81,20 +81,20 @@ _steps_clocked = _with_clock(causal_kernel._steps)
 
 
 def _run_clocked(
-    nsteps: int, h: float, step0: int, state: tuple[np.ndarray, ...], inputs: np.ndarray,
-    modes_ops: tuple[np.ndarray, ...], nc: int, model: tuple[np.ndarray, ...], pl2: float,
-    out: np.ndarray, out_stride: int, out_phase: int, status: np.ndarray, frozen: bool,
-    clock: np.ndarray,
+    nsteps: int, h: float, step0: int, fstate: np.ndarray, istate: np.ndarray, ops: np.ndarray,
+    fmodel: np.ndarray, imodel: np.ndarray, table: np.ndarray, inputs: np.ndarray, nc: int,
+    pl2: float, out: np.ndarray, out_stride: int, out_phase: int, status: np.ndarray,
+    frozen: bool, clock: np.ndarray,
 ) -> None:  # fmt: skip
     """run_steps with the clock (``clock[:, L.PART_*]``: counts and ticks of each part)."""
     _steps_clocked(
-        nsteps, h, step0, *state, inputs, *modes_ops, nc, *model, pl2, out, out_stride,
-        out_phase, status, frozen, clock,
+        nsteps, h, step0, *causal_kernel._views(fstate, istate, ops, fmodel, imodel, table),
+        inputs, nc, pl2, out, out_stride, out_phase, status, frozen, clock,
     )  # fmt: skip
 
 
 # cached as the production kernel is, stamped with the kernel's file as well as its own
-_run_clocked.__gbtest_sources__ = (causal_kernel.__file__,)  # type: ignore[attr-defined]
+_run_clocked.__gbtest_sources__ = (causal_kernel.__file__, flat.__file__)  # type: ignore[attr-defined]
 run_clocked: Any = kernel(_run_clocked)
 
 
@@ -142,11 +142,10 @@ def clocked_rows(plant: CausalPlant, t_end: float) -> tuple[np.ndarray, np.ndarr
     out = np.zeros((nsteps, plant.nout))
     clock = np.zeros((3, L.PART_WIDTH), dtype=np.int64)
     clock[0, L.PART_LAST] = _now()
-    ops, model = plant.kernel_args
     status = np.zeros(L.STATUS_WIDTH, dtype=np.int64)
     run_clocked(
-        nsteps, plant.h, plant.step_index, plant.state, inputs, ops, pk.nc, model, pk.pl2, out,
-        1, 0, status, False, clock,
+        nsteps, plant.h, plant.step_index, *plant.buffers, inputs, pk.nc, pk.pl2, out, 1, 0,
+        status, False, clock,
     )  # fmt: skip
     return out, clock
 
