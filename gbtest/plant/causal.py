@@ -308,12 +308,17 @@ class CausalPlant(Plant):
         return a
 
     def trace(self) -> Trace:
-        n = self._filled
-        return self._trace(self._out_buf[:n].copy(), self._in_buf[:n].copy())
+        return self.trace_from(0)
 
     def trace_from(self, row: int) -> Trace:
+        """Views of the record, not copies: a filled row is never written again (an advance
+        writes the rows after it; ``reserve`` moves the record to new arrays), and a copy
+        cost more than a tenth of a closed-loop run (3.7 MB of fresh pages after 6 s). Read
+        only, so that no reader changes the plant's record."""
         n = self._filled
-        return self._trace(self._out_buf[row:n].copy(), self._in_buf[row:n].copy())
+        out, held = self._out_buf[row:n], self._in_buf[row:n]
+        out.flags.writeable = held.flags.writeable = False
+        return self._trace(out, held)
 
     def _trace(self, out: np.ndarray, held_inputs: np.ndarray) -> Trace:
         tr: Trace = {"t": out[:, OUT_T]}
