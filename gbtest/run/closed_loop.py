@@ -10,6 +10,7 @@ plant's inputs for the next 10 ms. The plant makes its fault switches itself, on
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import time
 from collections.abc import Mapping
@@ -37,7 +38,7 @@ from gbtest.plant.base import Plant
 from gbtest.plant.models import make_plant
 from gbtest.run import realtime
 from gbtest.run.io_unit import FramePort, IoBus, IoUnit
-from gbtest.run.realtime import Applied, RtSettings
+from gbtest.run.realtime import Applied, RtSettings, collector_off
 from gbtest.run.start import rolling
 from gbtest.scenario.model import MANUAL_GEAR
 from gbtest.schema import Doc
@@ -260,12 +261,15 @@ class ClosedLoop:
         h = self.cal.cycle_s
         self.plant.reserve(duration)
         progress.offer(self.plant.trace_from)
+        # the causal plant's loop makes no cyclic garbage; the acausal reference's solver may
+        quiet = collector_off() if self.plant.realtime else contextlib.nullcontext()
         try:
-            first = self._power_on() if self.opts.initial is not None else None
-            for k in range(round(duration / h)):
-                values = first if k == 0 and first is not None else self._cycle(k, k * h)
-                self.plant.advance((k + 1) * h, values)
-                progress.tick((k + 1) * h)
+            with quiet:
+                first = self._power_on() if self.opts.initial is not None else None
+                for k in range(round(duration / h)):
+                    values = first if k == 0 and first is not None else self._cycle(k, k * h)
+                    self.plant.advance((k + 1) * h, values)
+                    progress.tick((k + 1) * h)
         finally:
             self.close()
         return self._trace()

@@ -113,6 +113,20 @@ def pinned(cpu: int | None) -> Iterator[int | None]:
 
 
 @contextmanager
+def collector_off() -> Iterator[None]:
+    """No garbage collection while it lasts: a loop's garbage is acyclic (freed by reference
+    counting), and the collector's passes over what the loop keeps (its CAN log, its status
+    rows) cost a lock-step run about 2 %."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+@contextmanager
 def applied(settings: RtSettings) -> Iterator[Applied]:
     """The calling thread with the settings it may have, restored after."""
     got = Applied()

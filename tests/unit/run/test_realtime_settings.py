@@ -68,3 +68,20 @@ def test_the_hosts_share_of_a_cpu_is_read_and_only_grows() -> None:
     assert first is not None and again is not None and 0.0 <= first <= again
     assert realtime.steal_ms(None) is not None
     assert realtime.steal_ms(10_000) is None  # no such CPU
+
+
+def test_the_collector_is_off_inside_and_as_it_was_after() -> None:
+    assert gc.isenabled()
+    with realtime.collector_off():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with realtime.collector_off():
+            assert not gc.isenabled()
+        assert not gc.isenabled()  # off before: not turned on by it
+    finally:
+        gc.enable()
+    with pytest.raises(RuntimeError), realtime.collector_off():
+        raise RuntimeError  # undone on the way out of a failed loop too
+    assert gc.isenabled()
