@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import collections
 import difflib
+import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -97,6 +98,11 @@ def open_bus(spec: BusSpec, **extra: Any) -> can.BusABC:
 
 SEND_TIMEOUT_S = 0.002  # the longest a send may hold the loop up (the serial interface's write)
 READ_TIMEOUT_S = 0.05  # the reader thread's wait for a frame: how soon it sees a stop
+# Unparseable frames in a row that a reader passes over: a node that dies in the middle of a
+# write leaves a torn frame on a serial line (then silence, for the watchdog), and the reader
+# may take a frame or two more to find the start of the next; a link that only ever delivers
+# garbage fails the reader at the next.
+GARBLED_PASSED = 3
 
 
 class Port:
@@ -104,8 +110,10 @@ class Port:
 
     Receive: read directly on an in-process bus (virtual, lockstep); on every other interface
     through a reader thread of its own, whose receive may wait for its channel timeout (the
-    serial interface does). A reader that fails (the port gone, bytes python-can cannot parse) stops
-    and says why at the next ``poll``: an infrastructure error, not a silent controller.
+    serial interface does). A reader that fails (the port gone, bytes python-can cannot parse
+    frame after frame) stops and says why at the next ``poll``: an infrastructure error, not a
+    silent controller. A torn frame (``GARBLED_PASSED`` in a row at most) is counted in
+    ``garbled`` and passed over.
 
     Send: a frame that cannot go out within SEND_TIMEOUT_S (a node that stopped reading its
     serial port, a full socketcan queue) is counted in ``unsent`` and dropped, so that the
@@ -117,6 +125,7 @@ class Port:
         self.threaded = threaded
         self.unsent = 0
         self.unsent_since: float | None = None  # perf_counter of the first of the unsent in a row
+        self.garbled = 0  # frames the reader could not parse and passed over
         self._frames: collections.deque[can.Message] = collections.deque()
         self._stop = threading.Event()
         self.failure: str | None = None  # why the reader stopped
@@ -135,14 +144,20 @@ class Port:
             self._thread.start()
 
     def _read(self) -> None:
+        in_a_row = 0  # unparseable frames since the last good one
         while not self._stop.is_set():
             try:
                 msg = self.bus.recv(READ_TIMEOUT_S)
             except Exception as exc:  # whatever the interface raises, the reader is gone
+                if _garbled(exc) and in_a_row < GARBLED_PASSED:
+                    in_a_row += 1
+                    self.garbled += 1
+                    continue
                 reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
                 self.failure = f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
                 return
             if msg is not None:
+                in_a_row = 0
                 self._frames.append(msg)
 
     def send(self, msg: can.Message) -> bool:
@@ -187,6 +202,14 @@ class Port:
         if self._thread is not None:
             self._thread.join(2 * READ_TIMEOUT_S + 1.0)
         self.bus.shutdown()
+
+
+def _garbled(exc: Exception) -> bool:
+    """A frame the interface read but could not parse (python-can's serial interface: a wrong
+    delimiter, a DLC over 8, a frame cut short), as against a port that is gone."""
+    if isinstance(exc, can.CanOperationError):
+        return "invalid delimiter" in str(exc)
+    return isinstance(exc, (ValueError, TypeError, struct.error))
 
 
 def _not_drained(exc: Exception) -> bool:

@@ -215,7 +215,11 @@ def _tabulate(net: Network) -> Flat:
         B_all[cfg, rows] = sys.B
         P_all[cfg][:, rows] = sys.P
         G_all[cfg, rows] = sys.G
-    return flatten([A_all, B_all, P_all, G_all])  # in L.OPS_ARRAYS' order
+    ops = flatten([A_all, B_all, P_all, G_all])  # in L.OPS_ARRAYS' order
+    # shared by every plant of this gearbox (the memo): a write would change them all
+    for a in (ops.floats, ops.ints, *ops.views):
+        a.flags.writeable = False
+    return ops
 
 
 def _friction(circuit: Circuit, net: Network) -> dict[str, np.ndarray]:

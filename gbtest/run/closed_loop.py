@@ -263,6 +263,7 @@ class ClosedLoop:
         progress.offer(self.plant.trace_from)
         # the causal plant's loop makes no cyclic garbage; the acausal reference's solver may
         quiet = collector_off() if self.plant.realtime else contextlib.nullcontext()
+        self.plant.warm_up()  # a first compile's garbage is cyclic: collected, not kept
         try:
             with quiet:
                 first = self._power_on() if self.opts.initial is not None else None
@@ -370,7 +371,12 @@ class ClosedLoop:
         if not self.timing.steps:
             return None
         got = self.rt.as_dict() if self.rt is not None else {}
-        return {**self.timing.summary(), "can_frames_unsent": self.port.unsent, "settings": got}
+        return {
+            **self.timing.summary(),
+            "can_frames_unsent": self.port.unsent,
+            "can_frames_garbled": self.port.garbled,
+            "settings": got,
+        }
 
     def _trace(self) -> Trace:
         if not self.plant.recorded_steps:

@@ -82,4 +82,4 @@ def test_runs_in_one_process_equal_fresh_runs_without_the_memo() -> None:
 def _mode_ops() -> dict[object, str]:
     """The digest of each kept set of mode operators, by its key."""
     kept = memo.kinds()["mode_systems"]._entries.items()
-    return {key: memo.array_digest(*ops) for key, (_, ops) in kept}
+    return {key: memo.array_digest(*ops.views) for key, (_, ops) in kept}

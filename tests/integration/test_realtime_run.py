@@ -39,7 +39,7 @@ def test_a_paced_run_records_its_settings_and_its_longest_stall(tmp_path: Path) 
     if len(os.sched_getaffinity(0)) > 1:
         assert got["cpu"] == max(os.sched_getaffinity(0))
     assert stats["steps"] == 1000 and 0.0 <= stats["max_lateness_at_s"] < 1.0  # type: ignore[operator]
-    assert stats["can_frames_unsent"] == 0
+    assert stats["can_frames_unsent"] == 0 and stats["can_frames_garbled"] == 0
     # what the host took of the loop's CPU in that second: known on Linux, never negative
     assert stats["steal_ms"] is None or 0.0 <= stats["steal_ms"] < 1000.0  # type: ignore[operator]
     off = tmp_path / "off"

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import errno
 import socket
+import struct
+import time
 from pathlib import Path
 
 import can
 import pytest
 from support import REFERENCE
 
-from gbtest.can.bus import BusUnavailable, Port, open_bus, parse_bus
+from gbtest.can.bus import GARBLED_PASSED, BusUnavailable, Port, open_bus, parse_bus
 from gbtest.can.dbc import Codec, E2EReceiver
 from gbtest.can.record import RecordingPort
 from gbtest.errors import InputError
@@ -299,3 +301,71 @@ def test_a_port_that_is_gone_is_an_infrastructure_error_at_once() -> None:
     with pytest.raises(BusUnavailable, match="cannot send: writing to closed port"):
         port.send(can.Message(arbitration_id=0x10, data=b"\0"))
     assert port.unsent == 0
+
+
+class _Torn(can.BusABC):
+    """A serial link's reads, scripted: each item a frame or what python-can raises."""
+
+    def __init__(self, script: list[can.Message | Exception]) -> None:
+        super().__init__(channel="torn")
+        self.script = script
+        self.channel_info = "torn"
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        return None
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if not self.script:
+            time.sleep(min(timeout or 0.0, 0.01))
+            return None, False
+        item = self.script.pop(0)
+        if isinstance(item, Exception):
+            raise item
+        return item, False
+
+
+def _read_all(port: Port, bus: _Torn) -> list[can.Message]:
+    """What the port's reader has read once the script is played (its failure raised)."""
+    deadline = time.monotonic() + 2.0
+    while bus.script and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.1)  # the last read handed over, or the reader's failure set
+    return port.drain()
+
+
+def test_a_torn_frame_is_passed_over_and_counted() -> None:
+    """A node killed in the middle of a write leaves a torn frame on a serial line: the reader
+    passes over it (and the one or two the resynchronisation costs) and reads on."""
+    torn = can.CanOperationError("invalid delimiter byte while reading message: 10")
+    frame = can.Message(arbitration_id=0x10, data=b"\1")
+    bus = _Torn([torn, struct.error("unpack requires a buffer of 4 bytes"), frame])
+    port = Port(bus, True)
+    try:
+        assert [m.arbitration_id for m in _read_all(port, bus)] == [0x10]
+        assert port.garbled == 2 and port.failure is None
+    finally:
+        port.shutdown()
+
+
+def test_garbage_frame_after_frame_is_an_infrastructure_error() -> None:
+    torn = can.CanOperationError("invalid delimiter byte while reading message: 10")
+    bus = _Torn([torn] * (GARBLED_PASSED + 1))
+    port = Port(bus, True)
+    try:
+        with pytest.raises(BusUnavailable, match="receive thread stopped: CanOperationError: "
+                                                 "invalid delimiter"):  # fmt: skip
+            _read_all(port, bus)
+        assert port.garbled == GARBLED_PASSED
+    finally:
+        port.shutdown()
+
+
+def test_a_port_that_is_gone_stops_the_reader_at_once() -> None:
+    bus = _Torn([can.CanOperationError("could not read from serial")])
+    port = Port(bus, True)
+    try:
+        with pytest.raises(BusUnavailable, match="could not read from serial"):
+            _read_all(port, bus)
+        assert port.garbled == 0
+    finally:
+        port.shutdown()
