@@ -24,6 +24,25 @@ SELECTORS = {0: "P", 1: "R", 2: "N", 3: "D", 4: "D"}  # 4: the manual gate, in D
 LEVER_MANUAL = 4
 
 
+class Debounce:
+    """A monitor's debounce: it counts once it has been bad for ``seconds`` in a row."""
+
+    __slots__ = ("seconds", "since")
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+        self.since: float | None = None  # when it began to be bad
+
+    def persists(self, bad: bool, now: float) -> bool:
+        if not bad:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = now
+            return False
+        return now - self.since >= self.seconds
+
+
 class VirtualEgs:
     def __init__(self, bus: BusPort, codec: Codec, cal: Calibration, actuators: Actuators) -> None:
         self.bus, self.codec, self.cal, self.actuators = bus, codec, cal, actuators
@@ -45,11 +64,12 @@ class VirtualEgs:
         self.counter = 0
         self.last: Commands = Commands()
         self.open_load_frames = 0  # consecutive diagnostics frames with an open load or short
-        self.ratio_bad_since: float | None = None  # when the gear began to slip
-        self.turbine_frozen_since: float | None = None  # when a frozen turbine reading showed
+        wd = cal.watchdog
+        self.ratio_bad = Debounce(wd["ratio_debounce_s"])  # the gear slips
+        self.turbine_frozen = Debounce(wd["turbine_freeze_s"])  # its reading does not move
         self.turbine_last = -1.0  # rad/s, the turbine reading and the engine's when it was
         self.engine_at_freeze = 0.0  # first read
-        self.output_bad_since: float | None = None  # when output and wheel speeds parted
+        self.output_bad = Debounce(wd["output_debounce_s"])  # output and wheel speeds part
         self.dtc = 0  # a fault that is reported without the emergency program
         self.wheel_speed = 0.0  # rad/s, mean of the wheel speeds
 
@@ -129,29 +149,16 @@ class VirtualEgs:
             return FAULT_SPEED
         if self.open_load_frames >= wd["open_load_debounce"]:
             return FAULT_LOAD
-        if self._persists("ratio_bad_since", self._gear_slips(), now, wd["ratio_debounce_s"]):
+        if self.ratio_bad.persists(self._gear_slips(), now):
             return FAULT_RATIO
         if self.ctrl.stalled(now):  # an upshift that does not begin: its gear cannot hold
             return FAULT_RATIO
-        if self._persists("turbine_frozen_since", self._turbine_frozen(), now,
-                          wd["turbine_freeze_s"]):  # fmt: skip
+        if self.turbine_frozen.persists(self._turbine_frozen(), now):
             return FAULT_TURBINE_SENSOR
         output_off = abs(s.output_speed - wd["axle_ratio"] * self.wheel_speed)
-        bad = output_off > wd["output_tol_rpm"] * RPM
-        if self._persists("output_bad_since", bad, now, wd["output_debounce_s"]):
+        if self.output_bad.persists(output_off > wd["output_tol_rpm"] * RPM, now):
             return FAULT_OUTPUT_SENSOR
         return 0
-
-    def _persists(self, attr: str, bad: bool, now: float, debounce: float) -> bool:
-        """Debounce a monitor: True once it has been bad for ``debounce`` seconds."""
-        since = getattr(self, attr)
-        if not bad:
-            setattr(self, attr, None)
-            return False
-        if since is None:
-            setattr(self, attr, now)
-            return False
-        return bool(now - since >= debounce)
 
     def _turbine_frozen(self) -> bool:
         """The turbine speed reads the same to the bit while the engine's speed has moved by
