@@ -23,7 +23,7 @@ from gbtest.egs.controller import Commands
 
 STATUS = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
 TORQUE_REQ = ("TorqueRequestActive", "TorqueLimit")
-STATUS_KEPT = 1024  # EGS_STATUS payloads kept (16 counters of a few dozen states a run)
+KEPT = 1024  # payloads kept per frame (16 counters of a few dozen commands between shifts)
 TORQUE_LIMIT_MAX = 1023.5  # N·m, the top of EGS_TORQUE_REQ.TorqueLimit: "no limit"
 # The signals the node takes of each frame it reads, in the order it reads them.
 TAKEN = {
@@ -39,10 +39,31 @@ TAKEN = {
 ValuesFn = Callable[[Mapping[str, float], Sequence[int], int], tuple[float, ...]]
 
 
+class _Kept:
+    """A frame's payloads packed once per values and counter: between shifts the commands
+    stand still, and a payload's lookup costs a fifth of its packing (at most KEPT, then
+    begun afresh)."""
+
+    __slots__ = ("_kept", "pack")
+
+    def __init__(self, pack: PackFn) -> None:
+        self.pack = pack
+        self._kept: dict[tuple[float, ...], bytes] = {}
+
+    def __call__(self, values: tuple[float, ...], counter: int) -> bytes:
+        key = (*values, counter)
+        data = self._kept.get(key)
+        if data is None:
+            if len(self._kept) >= KEPT:
+                self._kept.clear()
+            data = self._kept[key] = self.pack(values, counter)
+        return data
+
+
 @dataclass(frozen=True)
 class _ActuatorFrame:
     frame_id: int
-    pack: PackFn
+    pack: _Kept
     values: ValuesFn
 
 
@@ -80,13 +101,12 @@ class Outgoing:
         for name in actuators.frames:
             fr = codec.frame(name)
             values = _values_fn(name, fr.layout.names, actuators, solenoids)
-            self.frames.append(_ActuatorFrame(fr.frame_id, fr.layout.pack, values))
+            self.frames.append(_ActuatorFrame(fr.frame_id, _Kept(fr.layout.pack), values))
         status, torque = codec.frame("EGS_STATUS"), codec.frame("EGS_TORQUE_REQ")
-        self.status_id, self.status = status.frame_id, status.layout.packer(STATUS)
-        self.torque_id, self.torque = torque.frame_id, torque.layout.packer(TORQUE_REQ)
+        # EGS_STATUS changes with a shift's phase, EGS_TORQUE_REQ with a reduction
+        self.status_id, self.status = status.frame_id, _Kept(status.layout.packer(STATUS))
+        self.torque_id, self.torque = torque.frame_id, _Kept(torque.layout.packer(TORQUE_REQ))
         self._codes: dict[str, float] = {}  # gear -> its EGS_STATUS code
-        # EGS_STATUS changes with a shift's phase: packed once per values and counter
-        self._status: dict[tuple[float, ...], bytes] = {}
 
     def _code(self, gear: str) -> float:
         code = self._codes.get(gear)
@@ -103,14 +123,9 @@ class Outgoing:
         lockup = cmd.lockup
         for fr in self.frames:
             out.append((fr.frame_id, fr.pack(fr.values(currents, mv, lockup), counter)))
-        key = (self._code(cmd.gear_actual), self._code(cmd.gear_target), float(cmd.phase),
-               float(cmd.emergency), float(cmd.fault), counter)  # fmt: skip
-        status = self._status.get(key)
-        if status is None:
-            if len(self._status) >= STATUS_KEPT:
-                self._status.clear()
-            status = self._status[key] = self.status(key[:-1], counter)
-        out.append((self.status_id, status))
+        status = (self._code(cmd.gear_actual), self._code(cmd.gear_target), float(cmd.phase),
+                  float(cmd.emergency), float(cmd.fault))  # fmt: skip
+        out.append((self.status_id, self.status(status, counter)))
         torque = (float(cmd.torque_request), float(min(cmd.torque_limit, TORQUE_LIMIT_MAX)))
         out.append((self.torque_id, self.torque(torque, counter)))
         return out
