@@ -128,6 +128,7 @@ class EgsController:
         hw = cal.hw  # an EDS's current over its pressure, read several times a cycle
         self._eds_p_max, self._eds_i_low = hw["eds_p_max_bar"], hw["eds_i_low_a"]
         self._eds_i_span = hw["eds_i_high_a"] - hw["eds_i_low_a"]
+        self._channel_offset, self._channel_gain = hw["channel_offset_bar"], hw["channel_gain"]
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -137,8 +138,8 @@ class EgsController:
         return self._eds_i_low + frac * self._eds_i_span
 
     def _channel_current(self, element: str, p_bar: float) -> tuple[str, float]:
-        hw, of = self.cal.hw, self.cal.eds_of[element]
-        p_eds = (p_bar - hw["channel_offset_bar"]) / hw["channel_gain"]
+        of = self.cal.eds_of[element]
+        p_eds = (p_bar - self._channel_offset) / self._channel_gain
         if p_bar <= 0.0:
             p_eds = 0.0
         return of.eds, self._eds_current(p_eds, of.rising)
