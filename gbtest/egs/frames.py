@@ -18,12 +18,12 @@ from typing import cast
 
 from gbtest.can.actuators import DIAG_FRAME, Actuators
 from gbtest.can.dbc import Codec, E2EReceiver, gear_code
+from gbtest.can.kept import Kept
 from gbtest.can.layout import PackFn, UnpackFn
 from gbtest.egs.controller import Commands
 
 STATUS = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
 TORQUE_REQ = ("TorqueRequestActive", "TorqueLimit")
-KEPT = 1024  # payloads kept per frame (16 counters of a few dozen commands between shifts)
 TORQUE_LIMIT_MAX = 1023.5  # N·m, the top of EGS_TORQUE_REQ.TorqueLimit: "no limit"
 # The signals the node takes of each frame it reads, in the order it reads them.
 TAKEN = {
@@ -39,31 +39,15 @@ TAKEN = {
 ValuesFn = Callable[[Mapping[str, float], Sequence[int], int], tuple[float, ...]]
 
 
-class _Kept:
-    """A frame's payloads packed once per values and counter: between shifts the commands
-    stand still, and a payload's lookup costs a fifth of its packing (at most KEPT, then
-    begun afresh)."""
-
-    __slots__ = ("_kept", "pack")
-
-    def __init__(self, pack: PackFn) -> None:
-        self.pack = pack
-        self._kept: dict[tuple[float, ...], bytes] = {}
-
-    def __call__(self, values: tuple[float, ...], counter: int) -> bytes:
-        key = (*values, counter)
-        data = self._kept.get(key)
-        if data is None:
-            if len(self._kept) >= KEPT:
-                self._kept.clear()
-            data = self._kept[key] = self.pack(values, counter)
-        return data
+def _kept(pack: PackFn) -> Kept[tuple[float, ...], bytes]:
+    """The frame's payloads packed once per values and counter (the key's last item)."""
+    return Kept(lambda key: pack(key[:-1], int(key[-1])))
 
 
 @dataclass(frozen=True)
 class _ActuatorFrame:
     frame_id: int
-    pack: _Kept
+    pack: Kept[tuple[float, ...], bytes]  # by the values and the counter
     values: ValuesFn
 
 
@@ -101,11 +85,11 @@ class Outgoing:
         for name in actuators.frames:
             fr = codec.frame(name)
             values = _values_fn(name, fr.layout.names, actuators, solenoids)
-            self.frames.append(_ActuatorFrame(fr.frame_id, _Kept(fr.layout.pack), values))
+            self.frames.append(_ActuatorFrame(fr.frame_id, _kept(fr.layout.pack), values))
         status, torque = codec.frame("EGS_STATUS"), codec.frame("EGS_TORQUE_REQ")
         # EGS_STATUS changes with a shift's phase, EGS_TORQUE_REQ with a reduction
-        self.status_id, self.status = status.frame_id, _Kept(status.layout.packer(STATUS))
-        self.torque_id, self.torque = torque.frame_id, _Kept(torque.layout.packer(TORQUE_REQ))
+        self.status_id, self.status = status.frame_id, _kept(status.layout.packer(STATUS))
+        self.torque_id, self.torque = torque.frame_id, _kept(torque.layout.packer(TORQUE_REQ))
         self._codes: dict[str, float] = {}  # gear -> its EGS_STATUS code
 
     def _code(self, gear: str) -> float:
@@ -122,12 +106,12 @@ class Outgoing:
         out = []
         lockup = cmd.lockup
         for fr in self.frames:
-            out.append((fr.frame_id, fr.pack(fr.values(currents, mv, lockup), counter)))
+            out.append((fr.frame_id, fr.pack((*fr.values(currents, mv, lockup), counter))))
         status = (self._code(cmd.gear_actual), self._code(cmd.gear_target), float(cmd.phase),
-                  float(cmd.emergency), float(cmd.fault))  # fmt: skip
-        out.append((self.status_id, self.status(status, counter)))
+                  float(cmd.emergency), float(cmd.fault), counter)  # fmt: skip
+        out.append((self.status_id, self.status(status)))
         torque = (float(cmd.torque_request), float(min(cmd.torque_limit, TORQUE_LIMIT_MAX)))
-        out.append((self.torque_id, self.torque(torque, counter)))
+        out.append((self.torque_id, self.torque((*torque, counter))))
         return out
 
 

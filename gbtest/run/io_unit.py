@@ -17,14 +17,15 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Mapping, Sequence
-from typing import Protocol
+from collections.abc import Callable, Mapping, Sequence
+from typing import Generic, Protocol, TypeVar
 
 import can
 import numpy as np
 
-from gbtest.can.actuators import DIAG_FRAME, Actuators, check_circuit, load_actuators
+from gbtest.can.actuators import DIAG_FRAME, Actuators, Wire, check_circuit, load_actuators
 from gbtest.can.dbc import Codec
+from gbtest.can.kept import Kept
 from gbtest.can.message import data_frame
 from gbtest.egs.calibration import RPM
 from gbtest.faults.catalogue import FaultInstance
@@ -40,6 +41,7 @@ from gbtest.trace import Trace
 
 SELECTOR_CODE_DBC = {0.0: 0, 1.0: 1, 2.0: 2, 3.0: 3}  # plant codes P R N D -> DBC lever codes
 LEVER_MANUAL = 4  # DBC lever code of the manual gate
+T = TypeVar("T")
 # What the I/O unit reported to the controller (frame units: rpm, °C), faults included.
 SENSOR_TRACE = ("sensor/TurbineSpeed", "sensor/OutputSpeed", "sensor/OilTemperature")
 # The driver's own pedal, beside the engine's after its controller's filter (in/pedal).
@@ -210,19 +212,35 @@ class _Tx:
         return data_frame(self.frame_id, data, now, False)
 
 
-class _Rx:
-    """One frame the I/O unit reads: its length, CRC and the signals it takes, compiled."""
+class _Rx(Generic[T]):
+    """One frame the I/O unit reads: its length, CRC and the signals it takes, compiled;
+    ``read`` what a payload gives, kept per payload (``gbtest.can.kept``: the controller's
+    commands repeat between shifts)."""
 
-    __slots__ = ("crc", "length", "unpack")
+    __slots__ = ("crc", "length", "read", "unpack")
 
-    def __init__(self, codec: Codec, name: str, order: Sequence[str]) -> None:
+    def __init__(
+        self, codec: Codec, name: str, order: Sequence[str],
+        make: Callable[[tuple[float, ...]], T],
+    ) -> None:  # fmt: skip
         fr = codec.frame(name)
         self.length, self.crc, self.unpack = fr.length, fr.layout.crc, fr.layout.unpacker(order)
+        self.read: Kept[bytes, T | None] = Kept(
+            lambda payload: make(self.unpack(payload)) if self.ok(payload) else None
+        )
 
     def ok(self, payload: bytes | bytearray) -> bool:
         """Whole and E2E-intact (the CRC of its data ID); the counter is the controller's
         to check, not the I/O unit's."""
         return len(payload) == self.length and self.crc(payload) == payload[0]
+
+
+def _amounts(wires: Sequence[Wire]) -> Callable[[tuple[float, ...]], dict[str, float]]:
+    """What an actuator frame's signals set: each wire's plant input, the signal over its
+    units per unit of the input."""
+    inputs = tuple(w.plant_input for w in wires)
+    per_unit = tuple(float(w.per_unit) for w in wires)
+    return lambda values: dict(zip(inputs, map(operator.truediv, values, per_unit), strict=True))
 
 
 class IoBus:
@@ -278,21 +296,19 @@ class IoBus:
         # the frames received: by frame id, what each is and the signals it takes
         wiring = io.wiring
         self._answer_id = codec.frame(wiring.frames[0]).frame_id  # its arrival: an answer
-        # (the plant inputs, the signal units per unit of each: a division by 1.0 gives the
-        # very value back, so every signal is divided)
-        self._actuators: dict[int, tuple[_Rx, tuple[str, ...], tuple[float, ...]]] = {}
+        # (each read as the plant inputs it sets: the signal over its units per unit, a
+        # division by 1.0 giving the very value back, so every signal is divided)
+        self._actuators: dict[int, _Rx[dict[str, float]]] = {}
         for name in wiring.frames:
             wires = [w for s in codec.frame(name).signals
                      if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip
-            self._actuators[codec.frame(name).frame_id] = (
-                _Rx(codec, name, [w.signal for w in wires]),
-                tuple(w.plant_input for w in wires),
-                tuple(float(w.per_unit) for w in wires),
+            self._actuators[codec.frame(name).frame_id] = _Rx(
+                codec, name, [w.signal for w in wires], _amounts(wires)
             )
         self._torque_id = codec.frame("EGS_TORQUE_REQ").frame_id
-        self._torque = _Rx(codec, "EGS_TORQUE_REQ", TORQUE_REQ)
+        self._torque = _Rx(codec, "EGS_TORQUE_REQ", TORQUE_REQ, tuple)
         self._status_id = codec.frame("EGS_STATUS").frame_id
-        self._status_rx = _Rx(codec, "EGS_STATUS", list(STATUS_TRACE.values()))
+        self._status_rx = _Rx(codec, "EGS_STATUS", list(STATUS_TRACE.values()), tuple)
 
     def send(self, port: FramePort, k: int, now: float, outputs: Mapping[str, float]) -> None:
         """The frames due at controller cycle k (time ``now``), from the plant's newest
@@ -347,21 +363,23 @@ class IoBus:
         self.answered = False
         actuators = self._actuators
         for msg in port.drain():
-            fid, data = msg.arbitration_id, msg.data
+            fid, data = msg.arbitration_id, bytes(msg.data)
             act = actuators.get(fid)
             if act is not None:
-                rx, inputs, per_unit = act
-                if not rx.ok(data):
+                amounts = act.read(data)
+                if amounts is None:  # not whole or not intact
                     continue
                 self.answered = self.answered or fid == self._answer_id
-                amounts = map(operator.truediv, rx.unpack(data), per_unit)
-                values.update(zip(inputs, amounts, strict=True))
+                values.update(amounts)
             elif fid == self._torque_id:
-                if self._torque.ok(data):
-                    active, limit = self._torque.unpack(data)
+                torque = self._torque.read(data)
+                if torque is not None:
+                    active, limit = torque
                     self.request = limit if active > 0.5 else NO_LIMIT
-            elif fid == self._status_id and self._status_rx.ok(data):
-                self._status = self._status_rx.unpack(data)
+            elif fid == self._status_id:
+                status = self._status_rx.read(data)
+                if status is not None:
+                    self._status = status
         if self.io.io_faults:
             self.io.actuators(values, now)
         for name, sig in self._driver_inputs:
