@@ -39,15 +39,21 @@ TAKEN = {
 ValuesFn = Callable[[Mapping[str, float], Sequence[int], int], tuple[float, ...]]
 
 
-def _kept(pack: PackFn) -> Kept[tuple[float, ...], bytes]:
-    """The frame's payloads packed once per values and counter (the key's last item)."""
-    return Kept(lambda key: pack(key[:-1], int(key[-1])))
+Packer = Callable[[tuple[float, ...]], bytes]  # a payload of the values and the counter (last)
+
+
+def _kept(pack: PackFn, kept: bool = True) -> Packer:
+    """The frame's payloads, packed once per values and counter when ``kept`` (a frame of
+    discrete values: states, modes, codes; an EDS current moves with the engine's torque
+    every cycle, and looking for it would only add to its packing)."""
+    packer: Packer = lambda key: pack(key[:-1], int(key[-1]))  # noqa: E731
+    return Kept(packer) if kept else packer
 
 
 @dataclass(frozen=True)
 class _ActuatorFrame:
     frame_id: int
-    pack: Kept[tuple[float, ...], bytes]  # by the values and the counter
+    pack: Packer
     values: ValuesFn
 
 
@@ -85,7 +91,9 @@ class Outgoing:
         for name in actuators.frames:
             fr = codec.frame(name)
             values = _values_fn(name, fr.layout.names, actuators, solenoids)
-            self.frames.append(_ActuatorFrame(fr.frame_id, _kept(fr.layout.pack), values))
+            currents = any(w.kind == "eds" for w in actuators.wires if w.frame == name)
+            pack = _kept(fr.layout.pack, kept=not currents)
+            self.frames.append(_ActuatorFrame(fr.frame_id, pack, values))
         status, torque = codec.frame("EGS_STATUS"), codec.frame("EGS_TORQUE_REQ")
         # EGS_STATUS changes with a shift's phase, EGS_TORQUE_REQ with a reduction
         self.status_id, self.status = status.frame_id, _kept(status.layout.packer(STATUS))

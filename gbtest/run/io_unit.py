@@ -214,20 +214,22 @@ class _Tx:
 
 class _Rx(Generic[T]):
     """One frame the I/O unit reads: its length, CRC and the signals it takes, compiled;
-    ``read`` what a payload gives, kept per payload (``gbtest.can.kept``: the controller's
-    commands repeat between shifts)."""
+    ``read``: what a payload gives (None: not whole or not intact), with ``kept`` once per
+    payload (``gbtest.can.kept``: a frame of discrete values repeats between shifts)."""
 
     __slots__ = ("crc", "length", "read", "unpack")
 
     def __init__(
         self, codec: Codec, name: str, order: Sequence[str],
-        make: Callable[[tuple[float, ...]], T],
+        make: Callable[[tuple[float, ...]], T], kept: bool = True,
     ) -> None:  # fmt: skip
         fr = codec.frame(name)
         self.length, self.crc, self.unpack = fr.length, fr.layout.crc, fr.layout.unpacker(order)
-        self.read: Kept[bytes, T | None] = Kept(
-            lambda payload: make(self.unpack(payload)) if self.ok(payload) else None
-        )
+
+        def read(payload: bytes) -> T | None:
+            return make(self.unpack(payload)) if self.ok(payload) else None
+
+        self.read: Callable[[bytes], T | None] = Kept(read) if kept else read
 
     def ok(self, payload: bytes | bytearray) -> bool:
         """Whole and E2E-intact (the CRC of its data ID); the counter is the controller's
@@ -303,8 +305,9 @@ class IoBus:
             wires = [w for s in codec.frame(name).signals
                      if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip
             self._actuators[codec.frame(name).frame_id] = _Rx(
-                codec, name, [w.signal for w in wires], _amounts(wires)
-            )
+                codec, name, [w.signal for w in wires], _amounts(wires),
+                kept=not any(w.kind == "eds" for w in wires),  # currents move every cycle
+            )  # fmt: skip
         self._torque_id = codec.frame("EGS_TORQUE_REQ").frame_id
         self._torque = _Rx(codec, "EGS_TORQUE_REQ", TORQUE_REQ, tuple)
         self._status_id = codec.frame("EGS_STATUS").frame_id
