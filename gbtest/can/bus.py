@@ -112,8 +112,8 @@ class Port:
     through a reader thread of its own, whose receive may wait for its channel timeout (the
     serial interface does). A reader that fails (the port gone, bytes python-can cannot parse
     frame after frame) stops and says why at the next ``poll``: an infrastructure error, not a
-    silent controller. A torn frame (``GARBLED_PASSED`` in a row at most) is counted in
-    ``garbled`` and passed over.
+    silent controller. On a serial line a torn frame (``GARBLED_PASSED`` in a row at most)
+    is counted in ``garbled`` and passed over.
 
     Send: a frame that cannot go out within SEND_TIMEOUT_S (a node that stopped reading its
     serial port, a full socketcan queue) is counted in ``unsent`` and dropped, so that the
@@ -131,6 +131,7 @@ class Port:
         self.failure: str | None = None  # why the reader stopped
         self._thread: threading.Thread | None = None
         ser = getattr(bus, "_ser", None)  # python-can's serial interface: pyserial's port
+        self._serial = ser is not None  # a line that a dying node can leave a torn frame on
         if ser is not None:
             # python-can's serial send ignores its timeout and pyserial's write blocks
             # without one: a node that stops reading would hold the loop forever
@@ -149,7 +150,7 @@ class Port:
             try:
                 msg = self.bus.recv(READ_TIMEOUT_S)
             except Exception as exc:  # whatever the interface raises, the reader is gone
-                if _garbled(exc) and in_a_row < GARBLED_PASSED:
+                if self._serial and _garbled(exc) and in_a_row < GARBLED_PASSED:
                     in_a_row += 1
                     self.garbled += 1
                     continue

@@ -19,7 +19,7 @@ from typing import cast
 from gbtest.can.actuators import DIAG_FRAME, Actuators
 from gbtest.can.dbc import Codec, E2EReceiver, gear_code
 from gbtest.can.kept import Kept
-from gbtest.can.layout import PackFn, UnpackFn
+from gbtest.can.layout import Layout, PackFn, UnpackFn
 from gbtest.egs.controller import Commands
 
 STATUS = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
@@ -40,6 +40,12 @@ ValuesFn = Callable[[Mapping[str, float], Sequence[int], int], tuple[float, ...]
 
 
 Packer = Callable[[tuple[float, ...]], bytes]  # a payload of the values and the counter (last)
+
+
+def _keyable(layout: Layout) -> bool:
+    """Its values can key its payloads: no IEEE float signal (-0.0 and 0.0 are one key but
+    two payloads), compiled fields to tell."""
+    return layout.compiled and not any(b.is_float for b in layout.fields.values())
 
 
 def _kept(pack: PackFn, kept: bool = True) -> Packer:
@@ -92,12 +98,14 @@ class Outgoing:
             fr = codec.frame(name)
             values = _values_fn(name, fr.layout.names, actuators, solenoids)
             currents = any(w.kind == "eds" for w in actuators.wires if w.frame == name)
-            pack = _kept(fr.layout.pack, kept=not currents)
+            pack = _kept(fr.layout.pack, kept=not currents and _keyable(fr.layout))
             self.frames.append(_ActuatorFrame(fr.frame_id, pack, values))
         status, torque = codec.frame("EGS_STATUS"), codec.frame("EGS_TORQUE_REQ")
         # EGS_STATUS changes with a shift's phase, EGS_TORQUE_REQ with a reduction
-        self.status_id, self.status = status.frame_id, _kept(status.layout.packer(STATUS))
-        self.torque_id, self.torque = torque.frame_id, _kept(torque.layout.packer(TORQUE_REQ))
+        self.status_id = status.frame_id
+        self.status = _kept(status.layout.packer(STATUS), _keyable(status.layout))
+        self.torque_id = torque.frame_id
+        self.torque = _kept(torque.layout.packer(TORQUE_REQ), _keyable(torque.layout))
         self._codes: dict[str, float] = {}  # gear -> its EGS_STATUS code
 
     def _code(self, gear: str) -> float:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Callable, Mapping, Sequence
+from types import MappingProxyType
 from typing import Generic, Protocol, TypeVar
 
 import can
@@ -237,12 +238,15 @@ class _Rx(Generic[T]):
         return len(payload) == self.length and self.crc(payload) == payload[0]
 
 
-def _amounts(wires: Sequence[Wire]) -> Callable[[tuple[float, ...]], dict[str, float]]:
+def _amounts(wires: Sequence[Wire]) -> Callable[[tuple[float, ...]], Mapping[str, float]]:
     """What an actuator frame's signals set: each wire's plant input, the signal over its
     units per unit of the input."""
     inputs = tuple(w.plant_input for w in wires)
     per_unit = tuple(float(w.per_unit) for w in wires)
-    return lambda values: dict(zip(inputs, map(operator.truediv, values, per_unit), strict=True))
+    # read only: a frame's reading is kept and handed to every cycle that receives it
+    return lambda values: MappingProxyType(
+        dict(zip(inputs, map(operator.truediv, values, per_unit), strict=True))
+    )
 
 
 class IoBus:
@@ -300,7 +304,7 @@ class IoBus:
         self._answer_id = codec.frame(wiring.frames[0]).frame_id  # its arrival: an answer
         # (each read as the plant inputs it sets: the signal over its units per unit, a
         # division by 1.0 giving the very value back, so every signal is divided)
-        self._actuators: dict[int, _Rx[dict[str, float]]] = {}
+        self._actuators: dict[int, _Rx[Mapping[str, float]]] = {}
         for name in wiring.frames:
             wires = [w for s in codec.frame(name).signals
                      if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip

@@ -303,13 +303,25 @@ def test_a_port_that_is_gone_is_an_infrastructure_error_at_once() -> None:
     assert port.unsent == 0
 
 
-class _Torn(can.BusABC):
-    """A serial link's reads, scripted: each item a frame or what python-can raises."""
+class _Line:
+    """What Port touches of pyserial's port."""
 
-    def __init__(self, script: list[can.Message | Exception]) -> None:
+    write_timeout: float | None = None
+
+    def reset_input_buffer(self) -> None:
+        return None
+
+
+class _Torn(can.BusABC):
+    """A serial link's reads (``serial``: with a pyserial port, as python-can's serial
+    interface has), scripted: each item a frame or what python-can raises."""
+
+    def __init__(self, script: list[can.Message | Exception], serial: bool = True) -> None:
         super().__init__(channel="torn")
         self.script = script
         self.channel_info = "torn"
+        if serial:
+            self._ser = _Line()
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         return None
@@ -356,6 +368,19 @@ def test_garbage_frame_after_frame_is_an_infrastructure_error() -> None:
                                                  "invalid delimiter"):  # fmt: skip
             _read_all(port, bus)
         assert port.garbled == GARBLED_PASSED
+    finally:
+        port.shutdown()
+
+
+def test_only_a_serial_line_tears_frames() -> None:
+    """Elsewhere what looks like a torn frame is a port that is gone (a closed socket's
+    select raises ValueError): the reader stops at once."""
+    bus = _Torn([ValueError("file descriptor cannot be a negative integer")], serial=False)
+    port = Port(bus, True)
+    try:
+        with pytest.raises(BusUnavailable, match="negative integer"):
+            _read_all(port, bus)
+        assert port.garbled == 0
     finally:
         port.shutdown()
 
