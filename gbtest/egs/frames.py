@@ -42,18 +42,12 @@ ValuesFn = Callable[[Mapping[str, float], Sequence[int], int], tuple[float, ...]
 Packer = Callable[[tuple[float, ...]], bytes]  # a payload of the values and the counter (last)
 
 
-def _keyable(layout: Layout) -> bool:
-    """Its values can key its payloads: no IEEE float signal (-0.0 and 0.0 are one key but
-    two payloads), compiled fields to tell."""
-    return layout.compiled and not any(b.is_float for b in layout.fields.values())
-
-
-def _kept(pack: PackFn, kept: bool = True) -> Packer:
-    """The frame's payloads, packed once per values and counter when ``kept`` (a frame of
-    discrete values: states, modes, codes; an EDS current moves with the engine's torque
-    every cycle, and looking for it would only add to its packing)."""
+def _kept(pack: PackFn, layout: Layout) -> Packer:
+    """The frame's payloads, packed once per values and counter where the values can key
+    them: compiled fields, no IEEE float signal (-0.0 and 0.0 are one key, two payloads)."""
     packer: Packer = lambda key: pack(key[:-1], int(key[-1]))  # noqa: E731
-    return Kept(packer) if kept else packer
+    keyable = layout.compiled and not any(b.is_float for b in layout.fields.values())
+    return Kept(packer) if keyable else packer
 
 
 @dataclass(frozen=True)
@@ -97,15 +91,14 @@ class Outgoing:
         for name in actuators.frames:
             fr = codec.frame(name)
             values = _values_fn(name, fr.layout.names, actuators, solenoids)
-            currents = any(w.kind == "eds" for w in actuators.wires if w.frame == name)
-            pack = _kept(fr.layout.pack, kept=not currents and _keyable(fr.layout))
+            pack = _kept(fr.layout.pack, fr.layout)
             self.frames.append(_ActuatorFrame(fr.frame_id, pack, values))
         status, torque = codec.frame("EGS_STATUS"), codec.frame("EGS_TORQUE_REQ")
         # EGS_STATUS changes with a shift's phase, EGS_TORQUE_REQ with a reduction
         self.status_id = status.frame_id
-        self.status = _kept(status.layout.packer(STATUS), _keyable(status.layout))
+        self.status = _kept(status.layout.packer(STATUS), status.layout)
         self.torque_id = torque.frame_id
-        self.torque = _kept(torque.layout.packer(TORQUE_REQ), _keyable(torque.layout))
+        self.torque = _kept(torque.layout.packer(TORQUE_REQ), torque.layout)
         self._codes: dict[str, float] = {}  # gear -> its EGS_STATUS code
 
     def _code(self, gear: str) -> float:

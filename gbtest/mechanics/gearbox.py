@@ -153,14 +153,22 @@ def gear_order(net: Network, gb: Gearbox) -> list[tuple[list[int], float]]:
     ]
 
 
+def gear_codes(net: Network, gb: Gearbox) -> np.ndarray:
+    """gear/actual by the set of stuck elements, a bit mask (element k's bit 1 << k): the code
+    of the first gear in ``gear_order`` whose elements are all stuck (R = -1, N = 0, NaN while
+    shifting). The causal kernel records each row's code from it."""
+    masks = np.arange(1 << len(net.friction), dtype=np.int64)
+    codes = np.full(len(masks), NO_GEAR)
+    for cols, code in reversed(gear_order(net, gb)):  # the first that holds is written last
+        need = sum(1 << k for k in cols)
+        codes[(masks & need) == need] = code
+    return codes
+
+
 def gear_numbers(modes: np.ndarray, net: Network, gb: Gearbox) -> np.ndarray:
-    """gear/actual per sample: the gear whose elements are all stuck (R = -1, N = 0, NaN while
-    shifting)."""
-    stuck = modes == STUCK
-    out = np.full(len(modes), NO_GEAR)
-    for cols, code in reversed(gear_order(net, gb)):
-        hit = np.ones(len(modes), dtype=bool)
-        for k in cols:  # column by column: no copy of the columns picked
-            hit &= stuck[:, k]
-        out[hit] = code
-    return out
+    """gear/actual per sample of the modes (a column per element): ``gear_codes`` of each
+    sample's stuck elements."""
+    bits = np.left_shift(1, np.arange(modes.shape[1], dtype=np.int64))
+    masks = (np.asarray(modes) == STUCK).astype(np.int64) @ bits
+    codes: np.ndarray = gear_codes(net, gb)[masks]
+    return codes

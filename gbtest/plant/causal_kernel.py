@@ -524,7 +524,7 @@ def _steps(
     cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
     con_i: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
     drag_i: np.ndarray, drag_r: np.ndarray, therm_r: np.ndarray,
-    gear_r: np.ndarray,  # [stuck mask]: the code of gear/actual (causal_pack.gear_codes)
+    gear_r: np.ndarray,  # [stuck mask]: the code of gear/actual (gearbox.gear_codes)
     inputs: np.ndarray,
     nc: int,
     pl2: float,

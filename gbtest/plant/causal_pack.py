@@ -29,7 +29,7 @@ from gbtest.hydraulics.oil import Oil, laminar_resistance
 from gbtest.mechanics.converter import TorqueConverter
 from gbtest.mechanics.engine import Engine
 from gbtest.mechanics.friction import BACKWARD, FORWARD, STUCK, FrictionElement
-from gbtest.mechanics.gearbox import NO_GEAR, gear_order, gearbox_of
+from gbtest.mechanics.gearbox import gear_codes, gearbox_of
 from gbtest.mechanics.loads import Drag, SpringDamper
 from gbtest.mechanics.network import Network, Vector
 from gbtest.mechanics.tyre import AxleLoad
@@ -473,7 +473,7 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
         "mv_r": mv_r,
         **_constraints(net),
         "therm_r": _thermal(circuit),
-        "gear_r": gear_codes(net),
+        "gear_r": gear_codes(net, gearbox_of(net)),
     }
     model = flatten([packed[name] for name in L.KERNEL_ARRAYS])
     arrays = dict(zip(L.OPS_ARRAYS, ops.views, strict=True))
@@ -500,18 +500,6 @@ def _thermal(circuit: Circuit) -> np.ndarray:
         row[L.VISC_A], row[L.VISC_B] = w.constants
         row[L.VISC_NU_REF], row[L.VISC_BAND] = w.nu_ref, VISC_BAND_K
     return row
-
-
-def gear_codes(net: Network) -> np.ndarray:
-    """gear/actual by the set of stuck elements (a bit mask, element k's bit 1 << k), as
-    ``gearbox.gear_numbers`` gives it for modes with those elements stuck: what the kernel
-    records of each row, instead of a pass over the recorded modes afterwards."""
-    masks = np.arange(1 << len(net.friction), dtype=np.int64)
-    codes = np.full(len(masks), NO_GEAR)
-    for cols, code in reversed(gear_order(net, gearbox_of(net))):  # the first that holds wins
-        need = sum(1 << k for k in cols)
-        codes[(masks & need) == need] = code
-    return codes
 
 
 def output_columns(pk: CausalArrays) -> tuple[dict[str, int], int]:

@@ -261,9 +261,9 @@ class ClosedLoop:
         h = self.cal.cycle_s
         self.plant.reserve(duration)
         progress.offer(self.plant.trace_from)
+        self.plant.warm_up()  # a first compile's garbage is cyclic: collected, not kept
         # the causal plant's loop makes no cyclic garbage; the acausal reference's solver may
         quiet = collector_off() if self.plant.realtime else contextlib.nullcontext()
-        self.plant.warm_up()  # a first compile's garbage is cyclic: collected, not kept
         try:
             with quiet:
                 first = self._power_on() if self.opts.initial is not None else None

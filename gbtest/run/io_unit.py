@@ -187,7 +187,7 @@ TORQUE_REQ = ("TorqueRequestActive", "TorqueLimit")
 class _Tx:
     """One frame the rest bus sends: compiled for its values' order, with its alive counter;
     the payloads of its resting values (a diagnosis frame without a fault, a frame without
-    signals), one per counter, packed once."""
+    signals), one per counter, packed once (``gbtest.can.kept``)."""
 
     __slots__ = ("_resting", "counter", "frame_id", "pack", "rest")
 
@@ -195,7 +195,7 @@ class _Tx:
         fr = codec.frame(name)
         self.frame_id, self.pack, self.counter = fr.frame_id, fr.layout.packer(order), 0
         self.rest = (0.0,) * len(order)
-        self._resting: list[bytes | None] = [None] * 16
+        self._resting: Kept[int, bytes] = Kept(lambda c: self.pack(self.rest, c))
 
     def message(self, values: Sequence[float], now: float) -> can.Message:
         c = self.counter
@@ -207,22 +207,19 @@ class _Tx:
         """``message`` of every value 0."""
         c = self.counter
         self.counter = (c + 1) & 0x0F
-        data = self._resting[c]
-        if data is None:
-            data = self._resting[c] = self.pack(self.rest, c)
-        return data_frame(self.frame_id, data, now, False)
+        return data_frame(self.frame_id, self._resting(c), now, False)
 
 
 class _Rx(Generic[T]):
     """One frame the I/O unit reads: its length, CRC and the signals it takes, compiled;
-    ``read``: what a payload gives (None: not whole or not intact), with ``kept`` once per
-    payload (``gbtest.can.kept``: a frame of discrete values repeats between shifts)."""
+    ``read``: what a payload gives (None: not whole or not intact), once per payload
+    (``gbtest.can.kept``: the controller's commands repeat between shifts)."""
 
     __slots__ = ("crc", "length", "read", "unpack")
 
     def __init__(
         self, codec: Codec, name: str, order: Sequence[str],
-        make: Callable[[tuple[float, ...]], T], kept: bool = True,
+        make: Callable[[tuple[float, ...]], T],
     ) -> None:  # fmt: skip
         fr = codec.frame(name)
         self.length, self.crc, self.unpack = fr.length, fr.layout.crc, fr.layout.unpacker(order)
@@ -230,7 +227,7 @@ class _Rx(Generic[T]):
         def read(payload: bytes) -> T | None:
             return make(self.unpack(payload)) if self.ok(payload) else None
 
-        self.read: Callable[[bytes], T | None] = Kept(read) if kept else read
+        self.read: Kept[bytes, T | None] = Kept(read)
 
     def ok(self, payload: bytes | bytearray) -> bool:
         """Whole and E2E-intact (the CRC of its data ID); the counter is the controller's
@@ -309,9 +306,8 @@ class IoBus:
             wires = [w for s in codec.frame(name).signals
                      if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip
             self._actuators[codec.frame(name).frame_id] = _Rx(
-                codec, name, [w.signal for w in wires], _amounts(wires),
-                kept=not any(w.kind == "eds" for w in wires),  # currents move every cycle
-            )  # fmt: skip
+                codec, name, [w.signal for w in wires], _amounts(wires)
+            )
         self._torque_id = codec.frame("EGS_TORQUE_REQ").frame_id
         self._torque = _Rx(codec, "EGS_TORQUE_REQ", TORQUE_REQ, tuple)
         self._status_id = codec.frame("EGS_STATUS").frame_id

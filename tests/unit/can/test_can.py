@@ -6,6 +6,8 @@ import errno
 import socket
 import struct
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import can
@@ -336,61 +338,58 @@ class _Torn(can.BusABC):
         return item, False
 
 
-def _read_all(port: Port, bus: _Torn) -> list[can.Message]:
-    """What the port's reader has read once the script is played (its failure raised)."""
+@contextmanager
+def _reader(script: list[can.Message | Exception], serial: bool = True) -> Iterator[Port]:
+    """A port whose reader thread plays the script, shut down after."""
+    port = Port(_Torn(script, serial), True)
+    try:
+        yield port
+    finally:
+        port.shutdown()
+
+
+def _read_all(port: Port) -> list[can.Message]:
+    """What the port's reader has read once its script is played (its failure raised)."""
+    script = port.bus.script  # type: ignore[attr-defined]
     deadline = time.monotonic() + 2.0
-    while bus.script and time.monotonic() < deadline:
+    while script and time.monotonic() < deadline:
         time.sleep(0.01)
     time.sleep(0.1)  # the last read handed over, or the reader's failure set
     return port.drain()
 
 
+TORN = can.CanOperationError("invalid delimiter byte while reading message: 10")
+
+
 def test_a_torn_frame_is_passed_over_and_counted() -> None:
     """A node killed in the middle of a write leaves a torn frame on a serial line: the reader
     passes over it (and the one or two the resynchronisation costs) and reads on."""
-    torn = can.CanOperationError("invalid delimiter byte while reading message: 10")
     frame = can.Message(arbitration_id=0x10, data=b"\1")
-    bus = _Torn([torn, struct.error("unpack requires a buffer of 4 bytes"), frame])
-    port = Port(bus, True)
-    try:
-        assert [m.arbitration_id for m in _read_all(port, bus)] == [0x10]
+    with _reader([TORN, struct.error("unpack requires a buffer of 4 bytes"), frame]) as port:
+        assert [m.arbitration_id for m in _read_all(port)] == [0x10]
         assert port.garbled == 2 and port.failure is None
-    finally:
-        port.shutdown()
 
 
 def test_garbage_frame_after_frame_is_an_infrastructure_error() -> None:
-    torn = can.CanOperationError("invalid delimiter byte while reading message: 10")
-    bus = _Torn([torn] * (GARBLED_PASSED + 1))
-    port = Port(bus, True)
-    try:
+    with _reader([TORN] * (GARBLED_PASSED + 1)) as port:
         with pytest.raises(BusUnavailable, match="receive thread stopped: CanOperationError: "
                                                  "invalid delimiter"):  # fmt: skip
-            _read_all(port, bus)
+            _read_all(port)
         assert port.garbled == GARBLED_PASSED
-    finally:
-        port.shutdown()
 
 
 def test_only_a_serial_line_tears_frames() -> None:
     """Elsewhere what looks like a torn frame is a port that is gone (a closed socket's
     select raises ValueError): the reader stops at once."""
-    bus = _Torn([ValueError("file descriptor cannot be a negative integer")], serial=False)
-    port = Port(bus, True)
-    try:
+    gone = ValueError("file descriptor cannot be a negative integer")
+    with _reader([gone], serial=False) as port:
         with pytest.raises(BusUnavailable, match="negative integer"):
-            _read_all(port, bus)
+            _read_all(port)
         assert port.garbled == 0
-    finally:
-        port.shutdown()
 
 
 def test_a_port_that_is_gone_stops_the_reader_at_once() -> None:
-    bus = _Torn([can.CanOperationError("could not read from serial")])
-    port = Port(bus, True)
-    try:
+    with _reader([can.CanOperationError("could not read from serial")]) as port:
         with pytest.raises(BusUnavailable, match="could not read from serial"):
-            _read_all(port, bus)
+            _read_all(port)
         assert port.garbled == 0
-    finally:
-        port.shutdown()
