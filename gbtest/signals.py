@@ -223,15 +223,10 @@ class Table(Signal):
             return ys[0]
         if t >= ts[-1]:
             return ys[-1]
-        lo, hi = 0, len(ts) - 1
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if ts[mid] <= t:
-                lo = mid
-            else:
-                hi = mid
-        if ts[hi] == ts[lo]:
-            return ys[hi]
+        # the one pair with ts[lo] <= t < ts[hi] (ts rises): what a bisection in Python
+        # finds, found in C (a closed loop reads the driver's signals every cycle)
+        hi = bisect_right(ts, t)
+        lo = hi - 1
         return ys[lo] + (ys[hi] - ys[lo]) * (t - ts[lo]) / (ts[hi] - ts[lo])
 
     def discontinuities(self, t0: float, t1: float) -> list[float]:

@@ -60,6 +60,7 @@ def _instrument(loop: ClosedLoop, t: Timers) -> None:
     egs.cycle = t.wrap("controller", egs.cycle)  # type: ignore[method-assign]
     for port in (loop.harness_bus, egs.bus):
         port.send = t.wrap("bus", port.send)  # type: ignore[method-assign]
+        port.send_all = t.wrap("bus", port.send_all)  # type: ignore[method-assign]
         port.drain = t.wrap("bus", port.drain)  # type: ignore[method-assign]
 
 

@@ -18,6 +18,7 @@ import difflib
 import struct
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -180,6 +181,18 @@ class Port:
         self.unsent_since = None
         return True
 
+    def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]:
+        """``send`` of each, in order; those the bus took (an in-process bus takes them all
+        in one call, or none when it is closed)."""
+        if self.threaded or not isinstance(self.bus, LockStepBus):
+            return [m for m in msgs if self.send(m)]
+        try:
+            self.bus.send_all(msgs)
+        except can.CanError:  # it takes none of them: each fails as its send would
+            return [m for m in msgs if self.send(m)]
+        self.unsent_since = None
+        return msgs
+
     def poll(self) -> can.Message | None:
         if not self.threaded:
             return self.bus.recv(0.0)
@@ -226,6 +239,8 @@ class BusPort(Protocol):
     def threaded(self) -> bool: ...  # read by a thread (False: polled in place)
 
     def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
+
+    def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]: ...  # those taken
 
     def poll(self) -> can.Message | None: ...
 

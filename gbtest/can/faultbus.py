@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import can
 import numpy as np
@@ -87,6 +87,9 @@ class FaultBus:
             due, _, msg = heapq.heappop(self._pending)
             # on the bus when it is released: a new message (a sent one is never changed)
             self.inner.send(_message(msg, bytes(msg.data), due))
+
+    def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]:
+        return [m for m in msgs if self.send(m)]  # each with its own faults
 
     def poll(self) -> can.Message | None:
         return self.inner.poll()

@@ -164,7 +164,9 @@ class _Source:
     ) -> list[str]:
         """Lines that leave the payload (counter set, CRC 0) in ``acc``; ``access`` reads
         each field's physical value, ``calls`` has cantools' method of a "call" field."""
-        lines = ["acc = (counter & 15) << 8", "be = 0"]
+        lines = ["acc = (counter & 15) << 8"]
+        if any(b.big_endian for b in fields):
+            lines.append("be = 0")
         for i, (b, get) in enumerate(zip(fields, access, strict=True)):
             lines.append(f"x = {get}")
             if math.isfinite(b.lo):
@@ -172,17 +174,19 @@ class _Source:
             if math.isfinite(b.hi):
                 lines.append(f"if x > {_const(b.hi)}: x = {_const(b.hi)}")
             off, scale = _const(b.offset), _const(b.scale)
+            # x - 0 is x itself, to the bit (-0.0 and NaN too): left out
+            shifted = "x" if b.offset == 0 and isinstance(b.offset, int) else f"(x - {off})"
             if b.to_raw == "call":
                 self.env[f"_raw{i}"] = calls[b.name]
                 raw = f"_raw{i}(x)"
             elif b.is_float:
-                raw = "x" if b.to_raw == "identity" else f"(x - {off}) / {scale}"
+                raw = "x" if b.to_raw == "identity" else f"{shifted} / {scale}"
             elif b.to_raw == "identity":
                 raw = "round(x)"
             elif b.to_raw == "int":
-                raw = f"round(x - {off})"
+                raw = f"round({shifted})"
             else:
-                raw = f"round((x - {off}) / {scale})"
+                raw = f"round({shifted} / {scale})"
             if b.is_float:
                 lines.append(f"r = _f{b.length}({raw})")
             else:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import can
@@ -49,11 +50,16 @@ class LockStepBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Onto every other bus's queue (this one's too with ``receive_own_messages``):
         unbounded, so it never waits and ``timeout`` has nothing to do."""
+        self.send_all((msg,))
+
+    def send_all(self, msgs: Sequence[can.Message]) -> None:
+        """``send`` of each, in order, in one call: a lock-step cycle's frames go out
+        together, and a call per frame through the ports cost more than the queueing."""
         if not self._open:
             raise can.CanOperationError("Cannot operate on a closed bus")
         for bus in self._peers:
             if bus is not self or self.receive_own_messages:
-                bus._queue.append(msg)
+                bus._queue.extend(msgs)
                 if bus._waiting:
                     with bus._arrived:
                         bus._arrived.notify_all()

@@ -4,6 +4,7 @@ usual bus tools)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,13 @@ class RecordingPort:
             return False  # the log shows what was on the bus, not what was meant for it
         self.messages.append(msg if not msg.is_rx else with_direction(msg, rx=False))
         return True
+
+    def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]:
+        taken = self.inner.send_all(msgs)
+        record = self.messages.append
+        for msg in taken:
+            record(msg if not msg.is_rx else with_direction(msg, rx=False))
+        return taken
 
     def poll(self) -> can.Message | None:
         msg = self.inner.poll()

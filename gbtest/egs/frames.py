@@ -47,7 +47,7 @@ def _kept(pack: PackFn, layout: Layout) -> Packer:
     them: compiled fields, no IEEE float signal (-0.0 and 0.0 are one key, two payloads)."""
     packer: Packer = lambda key: pack(key[:-1], int(key[-1]))  # noqa: E731
     keyable = layout.compiled and not any(b.is_float for b in layout.fields.values())
-    return Kept(packer) if keyable else packer
+    return Kept(packer).__getitem__ if keyable else packer
 
 
 @dataclass(frozen=True)

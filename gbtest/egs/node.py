@@ -198,9 +198,10 @@ class VirtualEgs:
     def _send(self, now: float, cmd: Commands) -> None:
         c = self.counter
         self.counter = (c + 1) & 0x0F
-        send = self.bus.send
-        for frame_id, data in self._out.payloads(cmd, c):
-            send(data_frame(frame_id, data, now, True))  # received, as python-can's default
+        # received, as python-can's default
+        self.bus.send_all(
+            [data_frame(i, data, now, True) for i, data in self._out.payloads(cmd, c)]
+        )
 
 
 def serve(

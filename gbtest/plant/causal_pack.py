@@ -46,11 +46,37 @@ MAX_ELEMENTS = 12  # 2^12 mode configurations are precomputed
 
 
 def _curve_rows(c: Curve, tab: Vector, row: int) -> int:
-    if len(c.x) > TAB:
+    if len(c.x) > tab.shape[1]:
         raise InputError("", "curve", f"at most {TAB} points in a table of the causal model")
     tab[row, : len(c.x)] = c.x
     tab[row + 1, : len(c.y)] = c.y
     return len(c.x)
+
+
+def engine_tables(eng: Engine, width: int = TAB) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The engine as compiled code reads it: its integers (L.ENG_I_*: shafts, points per
+    curve), its reals (L.ENG_R_*) and its curves (L.ENG_TAB_* rows of ``width`` points)."""
+    eng_tab = np.zeros((L.ENG_TAB_ROWS, width))
+    eng_i = np.zeros(L.ENG_I_WIDTH, dtype=np.int64)
+    eng_i[L.ENG_SHAFT] = eng.shaft
+    eng_i[L.ENG_N_FULL] = _curve_rows(eng.full_load, eng_tab, L.ENG_TAB_FULL)
+    eng_i[L.ENG_N_DRAG] = _curve_rows(eng.drag, eng_tab, L.ENG_TAB_DRAG)
+    eng_i[L.ENG_N_PEDAL] = _curve_rows(eng.pedal_map, eng_tab, L.ENG_TAB_PEDAL)
+    eng_i[L.ENG_BODY], eng_i[L.ENG_WHEELS] = -1, -1
+    eng_r = np.zeros(L.ENG_R_WIDTH)
+    eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE], eng_r[L.ENG_W_STALL] = (
+        eng.w_idle,
+        eng.k_idle,
+        eng.w_stall,
+    )
+    eng_r[L.ENG_W_CUT], eng_r[L.ENG_W_BAND] = eng.w_cut, eng.w_band
+    if eng.road is not None:
+        r = eng.road
+        eng_i[L.ENG_BODY], eng_i[L.ENG_WHEELS] = r.body, r.wheels
+        eng_r[L.ENG_V_MAX], eng_r[L.ENG_V_BAND] = r.v_max, r.v_band
+        eng_r[L.ENG_SLIP_MAX], eng_r[L.ENG_SLIP_BAND] = r.slip_max, r.slip_band
+        eng_r[L.ENG_ROAD_RADIUS] = r.radius
+    return eng_i, eng_r, eng_tab
 
 
 def eds_decay(h: float, tau: float) -> float:
@@ -299,26 +325,7 @@ def _loads(net: Network) -> dict[str, np.ndarray]:
             "drags",
         )
     eng, conv, road = engines[0], convs[0], roads[0]
-    eng_tab = np.zeros((L.ENG_TAB_ROWS, TAB))
-    eng_i = np.zeros(L.ENG_I_WIDTH, dtype=np.int64)
-    eng_i[L.ENG_SHAFT] = eng.shaft
-    eng_i[L.ENG_N_FULL] = _curve_rows(eng.full_load, eng_tab, L.ENG_TAB_FULL)
-    eng_i[L.ENG_N_DRAG] = _curve_rows(eng.drag, eng_tab, L.ENG_TAB_DRAG)
-    eng_i[L.ENG_N_PEDAL] = _curve_rows(eng.pedal_map, eng_tab, L.ENG_TAB_PEDAL)
-    eng_i[L.ENG_BODY], eng_i[L.ENG_WHEELS] = -1, -1
-    eng_r = np.zeros(L.ENG_R_WIDTH)
-    eng_r[L.ENG_W_IDLE], eng_r[L.ENG_K_IDLE], eng_r[L.ENG_W_STALL] = (
-        eng.w_idle,
-        eng.k_idle,
-        eng.w_stall,
-    )
-    eng_r[L.ENG_W_CUT], eng_r[L.ENG_W_BAND] = eng.w_cut, eng.w_band
-    if eng.road is not None:
-        r = eng.road
-        eng_i[L.ENG_BODY], eng_i[L.ENG_WHEELS] = r.body, r.wheels
-        eng_r[L.ENG_V_MAX], eng_r[L.ENG_V_BAND] = r.v_max, r.v_band
-        eng_r[L.ENG_SLIP_MAX], eng_r[L.ENG_SLIP_BAND] = r.slip_max, r.slip_band
-        eng_r[L.ENG_ROAD_RADIUS] = r.radius
+    eng_i, eng_r, eng_tab = engine_tables(eng)
     conv_tab = np.zeros((L.CONV_TAB_ROWS, TAB))
     conv_i = np.zeros(L.CONV_I_WIDTH, dtype=np.int64)
     conv_i[L.CONV_IMPELLER], conv_i[L.CONV_TURBINE] = conv.impeller, conv.turbine

@@ -74,7 +74,7 @@ for _locator in (_InTreeLocator, _UserDirLocator):  # numba tries them in this o
         CacheImpl._locator_classes.insert(0, _locator)
 
 
-def kernel(fn: Callable[..., None]) -> Any:
+def kernel(fn: Callable[..., Any]) -> Any:
     """Compile fn as a kernel (cached on disk, rebuilt when it or any equation changes); the
     equations it calls must be marked (imported) before it."""
     register_equations()

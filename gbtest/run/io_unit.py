@@ -16,10 +16,8 @@ inputs and outputs).
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Callable, Mapping, Sequence
-from types import MappingProxyType
-from typing import Generic, Protocol, TypeVar
+from typing import Generic, Protocol, TypeVar, cast
 
 import can
 import numpy as np
@@ -36,6 +34,7 @@ from gbtest.mechanics.engine import NO_LIMIT, Engine
 from gbtest.mechanics.gearbox import gearbox_of
 from gbtest.mechanics.network import Network
 from gbtest.mechanics.vehicle import RoadLoad
+from gbtest.run.engine_ecu import EngineEcu
 from gbtest.scenario.model import DRIVER_INPUTS, MANUAL_GEAR
 from gbtest.signals import Constant, Override, Signal
 from gbtest.trace import Trace
@@ -61,6 +60,8 @@ class FramePort(Protocol):
     """The harness's side of the bus (``gbtest.can.bus.Port`` or a wrapper around it)."""
 
     def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
+
+    def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]: ...  # those taken
 
     def poll(self) -> can.Message | None: ...
 
@@ -207,7 +208,7 @@ class _Tx:
         """``message`` of every value 0."""
         c = self.counter
         self.counter = (c + 1) & 0x0F
-        return data_frame(self.frame_id, self._resting(c), now, False)
+        return data_frame(self.frame_id, self._resting[c], now, False)
 
 
 class _Rx(Generic[T]):
@@ -227,7 +228,8 @@ class _Rx(Generic[T]):
         def read(payload: bytes) -> T | None:
             return make(self.unpack(payload)) if self.ok(payload) else None
 
-        self.read: Kept[bytes, T | None] = Kept(read)
+        # a dict's own lookup (``Kept``): the receive loop calls it for every frame
+        self.read: Callable[[bytes], T | None] = Kept(read).__getitem__
 
     def ok(self, payload: bytes | bytearray) -> bool:
         """Whole and E2E-intact (the CRC of its data ID); the counter is the controller's
@@ -235,15 +237,23 @@ class _Rx(Generic[T]):
         return len(payload) == self.length and self.crc(payload) == payload[0]
 
 
-def _amounts(wires: Sequence[Wire]) -> Callable[[tuple[float, ...]], Mapping[str, float]]:
+Amounts = tuple[tuple[str, float], ...]  # (plant input, value) of each wire of a frame
+
+
+def _amounts(wires: Sequence[Wire]) -> Callable[[tuple[float, ...]], Amounts]:
     """What an actuator frame's signals set: each wire's plant input, the signal over its
-    units per unit of the input."""
-    inputs = tuple(w.plant_input for w in wires)
-    per_unit = tuple(float(w.per_unit) for w in wires)
-    # read only: a frame's reading is kept and handed to every cycle that receives it
-    return lambda values: MappingProxyType(
-        dict(zip(inputs, map(operator.truediv, values, per_unit), strict=True))
-    )
+    units per unit of the input, written out (zipping names and quotients into a mapping
+    cost three times as much). A tuple: a frame's reading is kept and handed to every cycle
+    that receives it, and no cycle may change it."""
+    env: dict[str, object] = {}
+    pairs = []
+    for i, w in enumerate(wires):
+        env[f"_u{i}"] = float(w.per_unit)
+        pairs.append(f"({w.plant_input!r}, v[{i}] / _u{i}), ")
+    text = f"def amounts(v):\n    return ({''.join(pairs)})\n"
+    scope: dict[str, object] = {}
+    exec(compile(text, "<gbtest.run.io_unit amounts>", "exec"), env, scope)
+    return cast(Callable[[tuple[float, ...]], Amounts], scope["amounts"])
 
 
 class IoBus:
@@ -266,6 +276,7 @@ class IoBus:
         self.oil_temp_c = oil_temp_c  # °C the sensor reads before the plant's first outputs
         self.engine = next(ld for ld in net.loads if isinstance(ld, Engine))
         self.pedal = PedalFilter(self.engine.tip_in_s, self.engine.tip_out_s)
+        self.ecu = EngineEcu(self.engine)
         road = next(ld for ld in net.loads if isinstance(ld, RoadLoad))
         self.radius = road.radius
         # the wheel-speed sensors: the free-rolling front wheels turn with the body, the rear
@@ -301,7 +312,7 @@ class IoBus:
         self._answer_id = codec.frame(wiring.frames[0]).frame_id  # its arrival: an answer
         # (each read as the plant inputs it sets: the signal over its units per unit, a
         # division by 1.0 giving the very value back, so every signal is divided)
-        self._actuators: dict[int, _Rx[Mapping[str, float]]] = {}
+        self._actuators: dict[int, _Rx[Amounts]] = {}
         for name in wiring.frames:
             wires = [w for s in codec.frame(name).signals
                      if (w := wiring.by_signal.get((name, s))) is not None]  # fmt: skip
@@ -322,12 +333,7 @@ class IoBus:
         w_front, w_rear = outputs[self.front], outputs[self.rear]
         # The engine model again, not a plant output: its torque at this instant's demand
         # and the limit the controller asked for last (docs/hydraulics.md §2.4).
-        t_drv = self.engine.driver_torque(w_e, demand)
-        cap = self.engine.cap_at(w_front, w_rear)[0]
-        if cap == 1.0 and self.request == NO_LIMIT:
-            t_act = t_drv  # driver_torque is torque_at with no limit and no cap
-        else:
-            t_act = self.engine.torque_at(w_e, demand, self.request, cap)[0]
+        t_drv, t_act = self.ecu.torques(w_e, demand, self.request, w_front, w_rear)
         sel = self._selector
         code = SELECTOR_CODE_DBC.get(round(sel.value(now)) if sel is not None else 2.0, 2)
         manual = round(self._manual.value(now)) if self._manual is not None else 0
@@ -342,21 +348,19 @@ class IoBus:
             if f.active(now):
                 sensors[i] = self.io.reading(f, sensors[i], now)
         self._readings = (sensors[0], sensors[1], sensors[2], ped)
-        send = port.send
-        send(self._eng.message(eng, now))
-        send(self._chassis.message(chassis, now))
-        send(self._sensors.message(sensors, now))
+        frames = [self._eng.message(eng, now), self._chassis.message(chassis, now),
+                  self._sensors.message(sensors, now)]  # fmt: skip
         flags = [i for f, i in self._flags if f.active(now)]
         if flags:
             diag = list(self._diag.rest)
             for i in flags:
                 diag[i] = 1.0
-            send(self._diag.message(diag, now))
+            frames.append(self._diag.message(diag, now))
         else:
-            send(self._diag.resting(now))
+            frames.append(self._diag.resting(now))
         if k % 10 == 0:
-            for tx in self._health:
-                send(tx.resting(now))
+            frames += [tx.resting(now) for tx in self._health]
+        port.send_all(frames)
 
     def receive(self, port: FramePort, now: float) -> dict[str, float]:
         """The plant's inputs from ``now`` on: the controller's actuator commands received

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from support import REFERENCE
 
-from gbtest.can.bus import Port, open_bus, open_port, parse_bus
+from gbtest.can.bus import BusUnavailable, Port, open_bus, open_port, parse_bus
 from gbtest.can.dbc import Codec
 from gbtest.can.faultbus import FaultBus
 from gbtest.can.lockstep import LockStepBus
@@ -109,6 +109,33 @@ def test_a_drain_reads_what_polls_until_none_read() -> None:
     finally:
         for bus in (sender, port, picky):
             bus.shutdown()
+
+
+def test_a_cycle_s_frames_go_out_in_one_call_as_sends_one_by_one() -> None:
+    """``send_all``: on the lock-step bus one call queues them all in order at every other
+    bus; through the port, the recorder and the fault bus it is each one's send (the fault
+    bus's faults frame by frame); a closed bus takes none and fails as a send does."""
+    port, node = Port(LockStepBus("unit-ls6"), False), LockStepBus("unit-ls6")
+    rec = RecordingPort(port)
+    crc = make_fault("can.wrong_crc", "CHASSIS_1", 0.0, 1.0, 0)
+    faults = FaultBus(rec, CODEC, [crc], lambda f: np.random.default_rng(0))
+    try:
+        sent = [frame(i, 0.0, rx=False) for i in (0x100, 0x110, 0x120)]
+        assert list(rec.send_all(sent)) == sent
+        got = node.drain()
+        assert got == sent and all(g is m for g, m in zip(got, sent, strict=True))
+        assert rec.messages == sent and not any(m.is_rx for m in rec.messages)
+        assert [m.arbitration_id for m in faults.send_all(sent)] == [0x100, 0x110, 0x120]
+        got = node.drain()
+        assert got[1] is not sent[1] and got[1].data[0] == 0xFF  # CHASSIS_1's CRC inverted
+        assert got[0] is sent[0] and got[2] is sent[2]
+        port.bus.shutdown()
+        with pytest.raises(BusUnavailable, match="cannot send"):
+            port.send_all(sent)
+        assert node.drain() == []
+    finally:
+        node.shutdown()
+        port.shutdown()
 
 
 def test_recording_and_faults_never_change_a_message_another_node_holds() -> None:

@@ -36,6 +36,10 @@ class Port:
     def send(self, msg: can.Message) -> None:
         self.sent.append(msg)
 
+    def send_all(self, msgs: list[can.Message]) -> list[can.Message]:
+        self.sent += msgs
+        return msgs
+
     def poll(self) -> can.Message | None:
         return self.waiting.pop(0) if self.waiting else None
 
@@ -199,6 +203,9 @@ def test_the_actuator_frames_become_the_plant_inputs() -> None:
         "i/EDS3": 0.1, "i/EDS4": 0.2, "i/EDS5": 0.9, "pedal": 0.3, "brake": 0.0,
         "T/request": 120.0,
     }  # fmt: skip
+    # the same payloads again (as between shifts): read once, kept, the same plant inputs
+    again = bus.receive(Port(waiting), 0.02)
+    assert again == values and again is not values
     tr = {"t": np.array([0.005, 0.015])}
     bus.annotate(tr)
     assert list(tr["egs/gear_actual"]) == [0.0, 2.0] and list(tr["egs/gear_target"]) == [0.0, 3.0]
