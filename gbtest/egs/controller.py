@@ -129,6 +129,8 @@ class EgsController:
         self._eds_p_max, self._eds_i_low = hw["eds_p_max_bar"], hw["eds_i_low_a"]
         self._eds_i_span = hw["eds_i_high_a"] - hw["eds_i_low_a"]
         self._channel_offset, self._channel_gain = hw["channel_offset_bar"], hw["channel_gain"]
+        # an empty channel's current, normally high or low: what most EDSs get most cycles
+        self._empty = {rising: self._eds_current(0.0, rising) for rising in (False, True)}
 
     # -- pressures to currents --------------------------------------------------------------
     def _eds_current(self, eds_pressure_bar: float, rising: bool) -> float:
@@ -510,7 +512,7 @@ class EgsController:
         for element, of in cal.eds_of.items():
             if element in ("line", "lockup") or of.eds in currents:
                 continue
-            currents[of.eds] = self._eds_current(0.0, of.rising)
+            currents[of.eds] = self._empty[of.rising]
         line = cal.line["idle_bar"] + cal.line["per_nm"] * max(s.engine_torque, 0.0)
         if sh is not None:
             line += cal.line["shift_extra_bar"]
