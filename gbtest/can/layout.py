@@ -143,6 +143,11 @@ def _bits_f64(b: int) -> float:
     return cast(float, struct.unpack("<d", struct.pack("<Q", b))[0])
 
 
+def _int_zero(x: object) -> bool:
+    """The int 0 (not 0.0, not False): an offset whose sum and difference change nothing."""
+    return type(x) is int and x == 0
+
+
 def _const(x: object) -> str:
     """A constant as source: its repr (which reads back as the same int or float)."""
     text = repr(x)
@@ -175,7 +180,7 @@ class _Source:
                 lines.append(f"if x > {_const(b.hi)}: x = {_const(b.hi)}")
             off, scale = _const(b.offset), _const(b.scale)
             # x - 0 is x itself, to the bit (-0.0 and NaN too): left out
-            shifted = "x" if b.offset == 0 and isinstance(b.offset, int) else f"(x - {off})"
+            shifted = "x" if _int_zero(b.offset) else f"(x - {off})"
             if b.to_raw == "call":
                 self.env[f"_raw{i}"] = calls[b.name]
                 raw = f"_raw{i}(x)"
@@ -227,6 +232,11 @@ class _Source:
                 raw = f"(({raw} ^ {sign}) - {sign})"
             if b.to_raw == "identity":
                 exprs.append(f"float({raw})")
+            elif (not b.is_float and isinstance(b.scale, float) and b.scale > 0.0
+                  and _int_zero(b.offset)):  # fmt: skip
+                # an integer times a positive float is a float, and + 0 changes no such
+                # float (no -0.0 among them; an IEEE signal's may be): both left out
+                exprs.append(f"{raw} * {_const(b.scale)}")
             else:  # cantools' raw_to_scaled of every linear conversion
                 exprs.append(f"float({raw} * {_const(b.scale)} + {_const(b.offset)})")
         return lines, exprs

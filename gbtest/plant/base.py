@@ -128,7 +128,8 @@ class Outputs(Mapping[str, float]):
         self._columns = columns
 
     def __getitem__(self, name: str) -> float:
-        return float(self._row[self._columns[name]])
+        value: float = self._row.item(self._columns[name])  # a Python float, as float(row[i])
+        return value
 
     output = __getitem__
 
