@@ -223,10 +223,13 @@ class Table(Signal):
             return ys[0]
         if t >= ts[-1]:
             return ys[-1]
-        # the one pair with ts[lo] <= t < ts[hi] (ts rises): what a bisection in Python
-        # finds, found in C (a closed loop reads the driver's signals every cycle)
-        hi = bisect_right(ts, t)
-        lo = hi - 1
+        # the one pair of neighbours with ts[lo] <= t < ts[hi] (ts rises), found in C (a
+        # closed loop reads the driver's signals every cycle); a NaN instant, which is
+        # neither, reads the first pair (it is NaN then, as the bisection in Python made it)
+        hi = bisect_right(ts, t) if t == t else min(1, len(ts) - 1)
+        lo = max(hi - 1, 0)
+        if ts[hi] == ts[lo]:
+            return ys[hi]
         return ys[lo] + (ys[hi] - ys[lo]) * (t - ts[lo]) / (ts[hi] - ts[lo])
 
     def discontinuities(self, t0: float, t1: float) -> list[float]:

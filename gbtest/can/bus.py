@@ -21,7 +21,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import can
 
@@ -162,6 +162,12 @@ class Port:
                 in_a_row = 0
                 self._frames.append(msg)
 
+    @property
+    def batched(self) -> bool:
+        """``send_all`` hands the frames over in one call (gbtest's lock-step bus, polled in
+        place): all of them go out, or none."""
+        return not self.threaded and isinstance(self.bus, LockStepBus)
+
     def send(self, msg: can.Message) -> bool:
         """Put the frame on the bus; False if the bus did not take it in time."""
         try:
@@ -182,12 +188,12 @@ class Port:
         return True
 
     def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]:
-        """``send`` of each, in order; those the bus took (an in-process bus takes them all
-        in one call, or none when it is closed)."""
-        if self.threaded or not isinstance(self.bus, LockStepBus):
+        """``send`` of each, in order; those the bus took (gbtest's lock-step bus takes
+        them all in one call, or none when it is closed; every other bus one by one)."""
+        if not self.batched:
             return [m for m in msgs if self.send(m)]
         try:
-            self.bus.send_all(msgs)
+            cast(LockStepBus, self.bus).send_all(msgs)
         except can.CanError:  # it takes none of them: each fails as its send would
             return [m for m in msgs if self.send(m)]
         self.unsent_since = None
@@ -241,6 +247,9 @@ class BusPort(Protocol):
     def send(self, msg: can.Message) -> bool: ...  # False: the bus did not take it
 
     def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]: ...  # those taken
+
+    @property
+    def batched(self) -> bool: ...  # send_all takes all or none (else: one by one)
 
     def poll(self) -> can.Message | None: ...
 

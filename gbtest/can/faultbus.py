@@ -88,8 +88,12 @@ class FaultBus:
             # on the bus when it is released: a new message (a sent one is never changed)
             self.inner.send(_message(msg, bytes(msg.data), due))
 
+    @property
+    def batched(self) -> bool:
+        return False  # each frame with its own faults
+
     def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]:
-        return [m for m in msgs if self.send(m)]  # each with its own faults
+        return [m for m in msgs if self.send(m)]
 
     def poll(self) -> can.Message | None:
         return self.inner.poll()

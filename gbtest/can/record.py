@@ -35,7 +35,13 @@ class RecordingPort:
         self.messages.append(msg if not msg.is_rx else with_direction(msg, rx=False))
         return True
 
+    @property
+    def batched(self) -> bool:
+        return self.inner.batched
+
     def send_all(self, msgs: Sequence[can.Message]) -> Sequence[can.Message]:
+        if not self.inner.batched:  # one by one: a send that fails leaves those before logged
+            return [m for m in msgs if self.send(m)]
         taken = self.inner.send_all(msgs)
         record = self.messages.append
         for msg in taken:

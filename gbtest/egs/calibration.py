@@ -168,6 +168,11 @@ CALIBRATION = Table(
                             )
                         )
                     ),
+                    # what the controller divides by: a pressure it cannot reach or a
+                    # valve that does not amplify is a calibration to refuse, not a run
+                    "eds_p_max_bar": Field(Number(unit="bar", above=0.0)),
+                    "channel_gain": Field(Number(noun="a gain", above=0.0)),
+                    "line_gain": Field(Number(noun="a gain", above=0.0)),
                     "mv": Field(
                         Table(
                             {

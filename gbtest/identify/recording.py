@@ -75,6 +75,11 @@ def from_trace(trace: Trace, file: str) -> Recording:
     if "t" not in trace or len(trace["t"]) < 2:
         raise InputError(file, "t", "expected a trace with its instants 't' (two or more)")
     t = np.asarray(trace["t"], dtype=float)
+    falls = np.flatnonzero(~(np.diff(t) > 0.0))  # a NaN neither rises nor falls: refused too
+    if falls.size:
+        i = int(falls[0]) + 1
+        raise InputError(file, "t", f"expected instants that rise; row {i} has {t[i]:g} s "
+                                    f"after {t[i - 1]:g} s")  # fmt: skip
     return Recording(file, t, {k: np.asarray(v, dtype=float) for k, v in trace.items() if k != "t"})
 
 

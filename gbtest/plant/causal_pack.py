@@ -47,7 +47,7 @@ MAX_ELEMENTS = 12  # 2^12 mode configurations are precomputed
 
 def _curve_rows(c: Curve, tab: Vector, row: int) -> int:
     if len(c.x) > tab.shape[1]:
-        raise InputError("", "curve", f"at most {TAB} points in a table of the causal model")
+        raise InputError("", "curve", f"at most {tab.shape[1]} points in a table of the model")
     tab[row, : len(c.x)] = c.x
     tab[row + 1, : len(c.y)] = c.y
     return len(c.x)

@@ -5,7 +5,9 @@ road limiters (docs/hydraulics.md §2.4).
 The engine's own equations (``gbtest.mechanics.engine``), compiled as the kernels are: in
 Python its two evaluations a controller cycle cost about a twentieth of a lock-step cycle,
 and the compiled call a fifth of that. The equations are held bit for bit to their Python
-runs (tests/unit/plant/test_equations.py), so the frames are those of the Python model.
+runs (tests/unit/plant/test_equations.py), and these torques to the engine's Python model
+(tests/unit/run/test_engine_ecu.py), so the frames are those of the Python model. (A NaN
+speed, which the plant never gives, is a NaN torque here, where Python may raise.)
 """
 
 from __future__ import annotations

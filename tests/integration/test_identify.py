@@ -134,6 +134,12 @@ def test_a_path_or_signal_it_cannot_use_is_one_line(tmp_path: Path) -> None:
     bad = _identify(str(tmp_path / "none.blf"), "--scenario", str(PAPER), "--fit",
                     "circuit.cylinder.E.stroke", cwd=tmp_path)  # fmt: skip
     assert bad.returncode == 2 and "no such recording" in bad.stderr, bad.stderr
+    back = tmp_path / "back.npz"  # a trace whose clock goes back: one line, the row named
+    save_trace(back, {"t": np.array([1e-3, 2e-3, 2e-3, 3e-3]), "w/turbine": np.zeros(4)})
+    bad = _identify(str(back), "--scenario", str(PAPER), "--fit", "circuit.cylinder.E.stroke",
+                    cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and "instants that rise; row 2" in bad.stderr, bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
     (tmp_path / "junk.blf").write_bytes(b"not a log")
     bad = _identify(str(tmp_path / "junk.blf"), "--scenario", str(PAPER), "--fit",
                     "circuit.cylinder.E.stroke", cwd=tmp_path)  # fmt: skip

@@ -41,6 +41,35 @@ def test_table_and_sum() -> None:
     assert s.zero_crossings(0.0, 1.0) == pytest.approx([0.5], abs=1e-9)
 
 
+def _scanned(ts: list[float], ys: list[float], t: float) -> float:
+    """A table's value from its segment found by a scan: the last point at or before t and
+    the next (the ends held; a NaN instant reads the first pair, as Table.value's bisection
+    in Python did)."""
+    if t < ts[0]:
+        return ys[0]
+    if t >= ts[-1]:
+        return ys[-1]
+    lo = max((i for i, x in enumerate(ts) if x <= t), default=0)
+    hi = min(lo + 1, len(ts) - 1)
+    if ts[hi] == ts[lo]:
+        return ys[hi]
+    return ys[lo] + (ys[hi] - ys[lo]) * (t - ts[lo]) / (ts[hi] - ts[lo])
+
+
+def test_a_table_reads_the_segment_a_scan_finds_to_the_bit() -> None:
+    """Steps (a time twice), instants on a point and next to one, the ends, NaN."""
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 7, 40):
+        ts = np.sort(rng.choice(np.arange(0.0, 10.0, 0.5), n)).tolist()  # with repeats
+        ys = rng.normal(size=n).tolist()
+        table = Table(ts, ys)
+        probes = [*ts, *(np.nextafter(x, 20.0) for x in ts), *(np.nextafter(x, -1.0) for x in ts),
+                  *rng.uniform(-1.0, 11.0, 200), math.nan, -0.0]  # fmt: skip
+        for t in map(float, probes):
+            want, got = _scanned(ts, ys, t), table.value(t)
+            assert got == want or (math.isnan(got) and math.isnan(want)), (ts, t)
+
+
 def test_a_sum_with_a_sine_finds_the_sines_own_crossings() -> None:
     # The MSL CoupledClutches normal force written as a list: the same instants as the sine.
     sine = Sine(amplitude=1.0, f=0.2, phase=math.pi / 2)

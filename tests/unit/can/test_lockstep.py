@@ -138,6 +138,33 @@ def test_a_cycle_s_frames_go_out_in_one_call_as_sends_one_by_one() -> None:
         port.shutdown()
 
 
+class _FailsSecond(can.BusABC):
+    """A bus that takes one frame, then is gone (a port closed under the loop)."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="fails-second")
+        self.sent: list[can.Message] = []
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.sent:
+            raise can.CanOperationError("writing to closed port")
+        self.sent.append(msg)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
+        return None, False
+
+
+def test_a_bus_that_fails_in_the_middle_of_a_cycle_keeps_what_went_out_in_the_log() -> None:
+    bus = _FailsSecond()
+    rec = RecordingPort(Port(bus, False))
+    assert not rec.batched
+    sent = [frame(i, 0.0, rx=False) for i in (0x100, 0x110, 0x120)]
+    with pytest.raises(BusUnavailable, match="cannot send"):
+        rec.send_all(sent)
+    assert bus.sent == sent[:1] and rec.messages == sent[:1]  # on the bus, so in the log
+    bus.shutdown()
+
+
 def test_recording_and_faults_never_change_a_message_another_node_holds() -> None:
     """Sender and receivers share a message: the recorder copies a frame whose direction it
     has to mark, the fault bus makes a new message for a delayed or corrupted frame."""

@@ -54,3 +54,10 @@ def test_a_fill_temperature_table_must_rise(tmp_path: Path) -> None:
     f = _edited(tmp_path, r"^fast_factor = .*$", "fast_factor = [[25.0, 1.4], [5.0, 2.2]]")
     with pytest.raises(InputError, match=r"fill_temperature\.fast_factor"):
         load_calibration(f)
+
+
+@pytest.mark.parametrize("key", ["eds_p_max_bar", "channel_gain", "line_gain"])
+def test_what_the_controller_divides_by_must_be_above_zero(tmp_path: Path, key: str) -> None:
+    f = _edited(tmp_path, rf"^{key} = [0-9.]+", f"{key} = 0.0")
+    with pytest.raises(InputError, match=rf"hardware\.{key}.*> 0"):
+        load_calibration(f)
