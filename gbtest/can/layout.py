@@ -242,10 +242,17 @@ class _Source:
         return lines, exprs
 
     def function(self, name: str, args: str, body: list[str]) -> Any:
-        text = f"def {name}({args}):\n" + "".join(f"    {line}\n" for line in body)
-        scope: dict[str, Any] = {}
-        exec(compile(text, f"<gbtest.can.layout {self.name}.{name}>", "exec"), self.env, scope)
-        return scope[name]
+        return define(name, args, body, f"<gbtest.can.layout {self.name}.{name}>", self.env)
+
+
+def define(name: str, args: str, body: Sequence[str], where: str, env: dict[str, Any]) -> Any:
+    """The function ``def name(args):`` with these lines, compiled with ``env`` as its
+    globals; ``where`` names it in tracebacks (the frame codec's, the EGS's and the I/O
+    unit's code written out per frame)."""
+    text = f"def {name}({args}):\n" + "".join(f"    {line}\n" for line in body)
+    scope: dict[str, Any] = {}
+    exec(compile(text, where, "exec"), env, scope)
+    return scope[name]
 
 
 class Layout:

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import cast
+from typing import Any, cast
 
 from gbtest.can.actuators import DIAG_FRAME, Actuators
 from gbtest.can.dbc import Codec, E2EReceiver, gear_code
 from gbtest.can.kept import Kept
-from gbtest.can.layout import Layout, PackFn, UnpackFn
+from gbtest.can.layout import Layout, PackFn, UnpackFn, define
 from gbtest.egs.controller import Commands
 
 STATUS = ("GearActual", "GearTarget", "ShiftPhase", "EmergencyProgram", "FaultCode")
@@ -61,7 +61,7 @@ def _values_fn(name: str, signals: Sequence[str], actuators: Actuators,
                solenoids: Sequence[str]) -> ValuesFn:  # fmt: skip
     """One expression per signal, written out: an EDS's current or an MV's state times its
     signal units, the lock-up mode, or 0 (``Actuators.encode``'s values, as floats)."""
-    env: dict[str, object] = {}
+    env: dict[str, Any] = {}
     exprs = []
     wires = {w.signal: w for w in actuators.wires if w.frame == name}
     for i, sig in enumerate(signals):
@@ -76,10 +76,9 @@ def _values_fn(name: str, signals: Sequence[str], actuators: Actuators,
         else:
             exprs.append("0.0")
     tail = "".join(f"{e}, " for e in exprs)  # a tuple of one, of none too
-    text = f"def values(currents, mv, lockup):\n    return ({tail})\n"
-    scope: dict[str, object] = {}
-    exec(compile(text, f"<gbtest.egs.frames {name}.values>", "exec"), env, scope)
-    return cast(ValuesFn, scope["values"])
+    body = [f"return ({tail})"]
+    return cast(ValuesFn, define("values", "currents, mv, lockup", body,
+                                 f"<gbtest.egs.frames {name}.values>", env))  # fmt: skip
 
 
 class Outgoing:

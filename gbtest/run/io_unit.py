@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import Generic, Protocol, TypeVar, cast
+from typing import Any, Generic, Protocol, TypeVar, cast
 
 import can
 import numpy as np
@@ -25,6 +25,7 @@ import numpy as np
 from gbtest.can.actuators import DIAG_FRAME, Actuators, Wire, check_circuit, load_actuators
 from gbtest.can.dbc import Codec
 from gbtest.can.kept import Kept
+from gbtest.can.layout import define
 from gbtest.can.message import data_frame
 from gbtest.egs.calibration import RPM
 from gbtest.faults.catalogue import FaultInstance
@@ -245,15 +246,13 @@ def _amounts(wires: Sequence[Wire]) -> Callable[[tuple[float, ...]], Amounts]:
     units per unit of the input, written out (zipping names and quotients into a mapping
     cost three times as much). A tuple: a frame's reading is kept and handed to every cycle
     that receives it, and no cycle may change it."""
-    env: dict[str, object] = {}
+    env: dict[str, Any] = {}
     pairs = []
     for i, w in enumerate(wires):
         env[f"_u{i}"] = float(w.per_unit)
         pairs.append(f"({w.plant_input!r}, v[{i}] / _u{i}), ")
-    text = f"def amounts(v):\n    return ({''.join(pairs)})\n"
-    scope: dict[str, object] = {}
-    exec(compile(text, "<gbtest.run.io_unit amounts>", "exec"), env, scope)
-    return cast(Callable[[tuple[float, ...]], Amounts], scope["amounts"])
+    fn = define("amounts", "v", [f"return ({''.join(pairs)})"], "<gbtest.run.io_unit amounts>", env)
+    return cast(Callable[[tuple[float, ...]], Amounts], fn)
 
 
 class IoBus:

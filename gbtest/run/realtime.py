@@ -112,18 +112,23 @@ def pinned(cpu: int | None) -> Iterator[int | None]:
         yield got.cpu
 
 
+def _collector_disabled() -> Undo:
+    """The collector off; what turns it on again if it was on."""
+    was = gc.isenabled()
+    gc.disable()
+    return gc.enable if was else lambda: None
+
+
 @contextmanager
 def collector_off() -> Iterator[None]:
     """No garbage collection while it lasts: a loop's garbage is acyclic (freed by reference
     counting), and the collector's passes over what the loop keeps (its CAN log, its status
     rows) cost a lock-step run about 2 %."""
-    was = gc.isenabled()
-    gc.disable()
+    restore = _collector_disabled()
     try:
         yield
     finally:
-        if was:
-            gc.enable()
+        restore()
 
 
 @contextmanager
@@ -140,13 +145,11 @@ def applied(settings: RtSettings) -> Iterator[Applied]:
             # there, keep it out of the collector's sight, and collect nothing on the clock
             gc.collect()
             gc.freeze()
-            gc.disable()
+            undo.append(gc.unfreeze)
+            undo.append(_collector_disabled())
             got.gc_frozen = True
         yield got
     finally:
-        if got.gc_frozen:
-            gc.enable()
-            gc.unfreeze()
         for step in reversed(undo):
             step()
 
