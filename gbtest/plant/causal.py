@@ -29,7 +29,7 @@ from gbtest.plant.base import (
     mech_trace,
     start_modes,
 )
-from gbtest.plant.causal_kernel import run_steps
+from gbtest.plant.causal_kernel import kernel_for
 from gbtest.plant.causal_layout import (
     CYLS_IDLE,
     CYLS_PREV,
@@ -40,6 +40,7 @@ from gbtest.plant.causal_layout import (
     OIL_WIDTH,
     OUT_T,
     STATUS_DIVERGED,
+    STATUS_FOREIGN,
     STATUS_UNSETTLED,
     STATUS_WIDTH,
 )
@@ -83,6 +84,7 @@ class CausalPlant(Plant):
         self._oil_setup()
         self.act = Actuation(self.circuit, self.signals)
         self.packed = pk = pack(self.circuit, self.net, step)
+        self._run_steps = kernel_for(pk.structure)  # compiled for this gearbox
         self.step_index = 0  # steps taken: time is step_index * h, exactly, across runs
         w = self.net.project(np.array([s.w0 for s in self.net.shafts], dtype=float), ())
         xcyl = [-c.spring_preload / (c.spring_rate + c.pack_stiffness)
@@ -164,10 +166,12 @@ class CausalPlant(Plant):
             out = np.zeros((nsteps // stride, self.nout))
         status = self._status
         status[STATUS_UNSETTLED] = status[STATUS_DIVERGED] = 0
-        run_steps(
-            nsteps, self.h, self.step_index, *self._buffers, inputs, pk.nc, pk.pl2, out, stride,
-            phase, status, frozen,
+        self._run_steps(
+            nsteps, self.h, self.step_index, *self._buffers, inputs, pk.pl2, out, stride, phase,
+            status, frozen,
         )  # fmt: skip
+        if status[STATUS_FOREIGN]:  # a kernel compiled for another gearbox: it stepped nothing
+            raise SimulationError(f"{self.net.file}: the causal kernel is not this gearbox's")
         self.step_index += nsteps
         if status[STATUS_UNSETTLED]:
             raise SimulationError(

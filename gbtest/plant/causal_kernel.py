@@ -26,6 +26,7 @@ connects them. All arrays are packed by ``causal_pack.py``; their columns are na
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -68,8 +69,13 @@ from gbtest.mechanics.vehicle import road_load_at
 from gbtest.plant import causal_layout as L
 from gbtest.plant import flat
 from gbtest.plant.causal_layout import out_columns
+from gbtest.plant.causal_specialise import Structure, specialise
 from gbtest.plant.flat import view1, view2, view3
-from gbtest.plant.jit import kernel
+
+# The gearbox's structure (L.SIZES, L.FIXED_ARRAYS), bound for each gearbox when its kernel is
+# compiled (causal_specialise): this module's _steps is the code, compiled only as those twins.
+SIZES: tuple[int, ...] = (0,) * len(L.SIZES)
+FIXED: tuple[np.ndarray, ...] = ()
 
 # The hydraulic stages below are inlined into the step (numba IR): called, a helper costs the
 # reference counts of its array arguments. The drivetrain's part (normal forces, loads, the
@@ -204,12 +210,13 @@ def _regulated_line(
 
 @njit(inline="always", error_model="numpy")
 def _eds_lags(
-    inputs: np.ndarray, step: int, eds_r: np.ndarray, pcmd: np.ndarray, last: np.ndarray
-) -> None:
+    inputs: np.ndarray, step: int, ne: int, eds_r: np.ndarray, pcmd: np.ndarray,
+    last: np.ndarray,
+) -> None:  # fmt: skip
     """The EDS set points' lags (first order, exact over the step), but an EDS whose current
     is the last step's and whose set point has reached its target (``last[k]``: current,
     target) is not worked out again: the lag would give target + 0.0 (the same value)."""
-    for k in range(eds_r.shape[0]):
+    for k in range(ne):
         i = inputs[step, L.IN_EDS + k]
         if i == last[k, 0] and pcmd[k] == last[k, 1]:
             pcmd[k] = pcmd[k] + 0.0
@@ -267,6 +274,7 @@ def _shift_valves(
     inputs: np.ndarray,
     step: int,
     col: int,  # the first MV command's column
+    nmv: int,
     mv_r: np.ndarray,
     mv_s: np.ndarray,
     mpos: np.ndarray,
@@ -274,7 +282,7 @@ def _shift_valves(
     """Move the MV valves (dead time after a command change, then a linear travel); whether
     the positions the routing reads this step (``mpos``) are those of the last step."""
     same = True
-    for j in range(mv_r.shape[0]):
+    for j in range(nmv):
         cmd = 1.0 if inputs[step, col + j] > 0.5 else 0.0
         if cmd != mv_s[j, L.MVS_TARGET]:
             mv_s[j, L.MVS_TARGET] = cmd
@@ -388,7 +396,7 @@ def _cylinders(
     temperature changes it (the caller clears CYLS_IDLE). Nothing it reads changes
     meanwhile, so it would stay there (or within that rounding)."""
     q_seal = 0.0
-    for c in range(xcyl.shape[0]):
+    for c in range(cyl_i.shape[0]):
         if cyl_s[c, L.CYLS_IDLE] > 0.5:
             q_seal += cyl_r[c, L.CYL_LEAK] * max(pcyl[c], 0.0)
             continue
@@ -446,7 +454,6 @@ def _run_steps(
     imodel: np.ndarray,  # its integers
     table: np.ndarray,  # where each array sits in its buffer (gbtest.plant.flat), by L.*
     inputs: np.ndarray,  # per step: L.IN_* columns, the EDS currents, the MV commands
-    nc: int,
     pl2: float,
     out: np.ndarray,  # [nsteps // out_stride, nout]
     out_stride: int,
@@ -457,7 +464,7 @@ def _run_steps(
     """Step the plant nsteps times from step0 (step h, s), recording every out_stride-th."""
     views = _views(fstate, istate, ops, fmodel, imodel, table)
     _steps(  # type: ignore[call-arg]
-        nsteps, h, step0, *views, inputs, nc, pl2, out, out_stride, out_phase, status, frozen,
+        nsteps, h, step0, *views, inputs, pl2, out, out_stride, out_phase, status, frozen,
         np.zeros(0, dtype=np.int64),
     )  # fmt: skip
 
@@ -471,7 +478,8 @@ def _views(
     imodel: np.ndarray,
     t: np.ndarray,
 ) -> tuple:  # type: ignore[type-arg]
-    """The arrays ``_steps`` takes, in its order, out of the buffers (rows as L.*_ARRAYS)."""
+    """The arrays ``_steps`` takes, in its order, out of the buffers (rows as L.*_ARRAYS;
+    the fixed integer tables, L.FIXED_ARRAYS, are compiled in instead)."""
     s, o, m = 0, L.ROW_OPS, L.ROW_MODEL
     return (
         view1(fstate, t, s), view1(fstate, t, s + 1), view1(istate, t, s + 2),  # w phi modes
@@ -480,24 +488,26 @@ def _views(
         view2(fstate, t, s + 9),  # cyl_s
         view3(ops, t, o), view3(ops, t, o + 1), view3(ops, t, o + 2), view3(ops, t, o + 3),
         view2(imodel, t, m), view2(fmodel, t, m + 1), view2(fmodel, t, m + 2),  # fint freal fmu
-        view1(imodel, t, m + 3), view1(fmodel, t, m + 4), view2(fmodel, t, m + 5),  # eng_*
-        view1(imodel, t, m + 6), view2(fmodel, t, m + 7),  # conv_i conv_tab
-        view1(imodel, t, m + 8), view1(fmodel, t, m + 9),  # veh_i veh_r
-        view2(imodel, t, m + 10), view2(fmodel, t, m + 11),  # sd_i sd_r
-        view1(imodel, t, m + 12), view1(fmodel, t, m + 13),  # pump_i pump_r
-        view2(imodel, t, m + 14), view2(fmodel, t, m + 15),  # ops_i ops_r
-        view2(fmodel, t, m + 16),  # eds_r
-        view2(imodel, t, m + 17), view2(fmodel, t, m + 18),  # cyl_i cyl_r
-        view2(imodel, t, m + 19), view2(fmodel, t, m + 20),  # route mv_r
-        view2(imodel, t, m + 21), view2(fmodel, t, m + 22), view2(fmodel, t, m + 23),  # con_*
-        view2(imodel, t, m + 24), view2(fmodel, t, m + 25),  # drag_i drag_r
+        view1(fmodel, t, m + 4), view2(fmodel, t, m + 5),  # eng_r eng_tab
+        view2(fmodel, t, m + 7), view1(fmodel, t, m + 9),  # conv_tab veh_r
+        view2(fmodel, t, m + 11), view1(fmodel, t, m + 13),  # sd_r pump_r
+        view2(fmodel, t, m + 15), view2(fmodel, t, m + 16),  # ops_r eds_r
+        view2(fmodel, t, m + 18), view2(fmodel, t, m + 20),  # cyl_r mv_r
+        view2(fmodel, t, m + 22), view2(fmodel, t, m + 23),  # con_r con_g
+        view2(fmodel, t, m + 25),  # drag_r
         view1(fmodel, t, m + 26), view1(fmodel, t, m + 27),  # therm_r gear_r
     )  # fmt: skip
 
 
-# the views' code is compiled into the kernel: its cache is stamped with flat.py as well
-_run_steps.__gbtest_sources__ = (flat.__file__,)  # type: ignore[attr-defined]
-run_steps = kernel(_run_steps)
+# What is compiled into the kernel besides this file: the views' code, and the layout's
+# constants (its cache is stamped with them)
+_run_steps.__gbtest_sources__ = (flat.__file__, L.__file__)  # type: ignore[attr-defined]
+
+
+def kernel_for(structure: Structure) -> Any:
+    """``run_steps`` compiled for this structure (causal_specialise): called as
+    ``kernel_for(s)(nsteps, h, step0, fstate, ..., frozen)``, ``_run_steps``' arguments."""
+    return specialise(_run_steps, _steps, structure)
 
 
 @njit(error_model="numpy")
@@ -517,16 +527,12 @@ def _steps(
     cyl_s: np.ndarray,  # [c, L.CYLS_*]: the cylinders' idle state (_cylinders)
     A_all: np.ndarray, B_all: np.ndarray, P_all: np.ndarray, G_all: np.ndarray,
     fint: np.ndarray, freal: np.ndarray, fmu: np.ndarray,
-    eng_i: np.ndarray, eng_r: np.ndarray, eng_tab: np.ndarray,
-    conv_i: np.ndarray, conv_tab: np.ndarray, veh_i: np.ndarray, veh_r: np.ndarray,
-    sd_i: np.ndarray, sd_r: np.ndarray, pump_i: np.ndarray, pump_r: np.ndarray,
-    ops_i: np.ndarray, ops_r: np.ndarray, eds_r: np.ndarray,
-    cyl_i: np.ndarray, cyl_r: np.ndarray, route: np.ndarray, mv_r: np.ndarray,
-    con_i: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
-    drag_i: np.ndarray, drag_r: np.ndarray, therm_r: np.ndarray,
+    eng_r: np.ndarray, eng_tab: np.ndarray, conv_tab: np.ndarray, veh_r: np.ndarray,
+    sd_r: np.ndarray, pump_r: np.ndarray, ops_r: np.ndarray, eds_r: np.ndarray,
+    cyl_r: np.ndarray, mv_r: np.ndarray, con_r: np.ndarray, con_g: np.ndarray,
+    drag_r: np.ndarray, therm_r: np.ndarray,
     gear_r: np.ndarray,  # [stuck mask]: the code of gear/actual (gearbox.gear_codes)
     inputs: np.ndarray,
-    nc: int,
     pl2: float,
     out: np.ndarray,
     out_stride: int,
@@ -535,13 +541,15 @@ def _steps(
     frozen: bool,
     clock: np.ndarray,  # the profiled build's ticks per part (L.PART_*); unused here
 ) -> None:  # fmt: skip
+    # the sizes and the fixed tables, constants (causal_specialise)
+    n, nf, ncyl, nnode, nmv, ne, nc = SIZES
+    eng_i, conv_i, veh_i, sd_i, pump_i, ops_i, cyl_i, route, con_i, drag_i = FIXED
+    if (w.shape[0], modes.shape[0], xcyl.shape[0], pnode.shape[0], mv_r.shape[0],
+            eds_r.shape[0], A_all.shape[1], B_all.shape[1]) != (n, nf, ncyl, nnode, nmv, ne, n,
+            nc + nf):  # fmt: skip
+        status[L.STATUS_FOREIGN] = 1  # another gearbox's arrays: nothing stepped
+        return
     fmu = fmu.reshape(fmu.size)  # flat, see _mu
-    n = w.shape[0]
-    nf = modes.shape[0]
-    ncyl = xcyl.shape[0]
-    nnode = pnode.shape[0]
-    nmv = mv_r.shape[0]
-    ne = eds_r.shape[0]
     F = np.zeros(n)
     a = np.zeros(n)
     fn = np.zeros(nf)
@@ -590,10 +598,10 @@ def _steps(
             pump_r, w[pump_i[L.PUMP_SHAFT]], q_seal, pnode[line], p_laminar
         )
         p_sus = _line_limit(pump_r, q_pump, a_l, k_d)
-        _eds_lags(inputs, step, eds_r, pcmd, eds_last)
+        _eds_lags(inputs, step, ne, eds_r, pcmd, eds_last)
         _valve_ops(eds_r, ops_i, ops_r, pcmd, pnode, line, (q_pump, a_l, k_d, p_sus))
         _tick(clock, L.PART_VALVES)
-        same = _shift_valves(t, h, inputs, step, L.IN_EDS + ne, mv_r, mv_s, mpos)
+        same = _shift_valves(t, h, inputs, step, L.IN_EDS + ne, nmv, mv_r, mv_s, mpos)
         same = same and sel == last_sel
         if not same:  # the valves have moved: new routing weights
             _reroute(sel, route, mpos, W, feeds, feed_node, cyl_s)

@@ -209,8 +209,9 @@ CYLS_PREV = 0  # a cylinder's state besides its position: where it was two updat
 CYLS_IDLE = 1  # 1.0: at rest, exhausted, skipped (causal_kernel._cylinders)
 CYLS_WIDTH = 2
 STATUS_UNSETTLED = 0  # what a call of the kernel reports: steps whose mode iteration ran out,
-STATUS_DIVERGED = 1  # and 1 when a speed or pressure is no longer finite at its end
-STATUS_WIDTH = 2
+STATUS_DIVERGED = 1  # and 1 when a speed or pressure is no longer finite at its end,
+STATUS_FOREIGN = 2  # and 1 when its arrays are not of the structure it was compiled for
+STATUS_WIDTH = 3
 OIL_T = 0  # the oil state: its temperature (°C), and the one the parameters are set for
 OIL_APPLIED = 1
 OIL_WIDTH = 2
@@ -240,6 +241,13 @@ KERNEL_ARRAYS = (
     "fint", "freal", "fmu", "eng_i", "eng_r", "eng_tab", "conv_i", "conv_tab", "veh_i",
     "veh_r", "sd_i", "sd_r", "pump_i", "pump_r", "ops_i", "ops_r", "eds_r", "cyl_i", "cyl_r",
     "route", "mv_r", "con_i", "con_r", "con_g", "drag_i", "drag_r", "therm_r", "gear_r",
+)  # fmt: skip
+# The gearbox's structure, compiled into the kernel (causal_specialise): its sizes, the loops'
+# bounds, and the integer tables that no fault re-packs (causal_pack.REPACKED), as constants
+SIZES = ("n", "nf", "ncyl", "nnode", "nmv", "ne", "nc")  # shafts, elements, cylinders, nodes,
+# shift valves, EDS, constraints
+FIXED_ARRAYS = (
+    "eng_i", "conv_i", "veh_i", "sd_i", "pump_i", "ops_i", "cyl_i", "route", "con_i", "drag_i",
 )  # fmt: skip
 ROW_OPS = len(STATE_ARRAYS)  # the operators' first row in the table
 ROW_MODEL = ROW_OPS + len(OPS_ARRAYS)  # the model's

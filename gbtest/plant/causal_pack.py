@@ -38,6 +38,7 @@ from gbtest.memo import Memo, array_digest, memo
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal_inputs import sample_columns
 from gbtest.plant.causal_layout import INPUT_COLUMNS, TAB
+from gbtest.plant.causal_specialise import Structure, structure_of
 from gbtest.plant.flat import Flat, flatten
 from gbtest.signals import InputRef, Signal
 from gbtest.tables import Curve
@@ -178,6 +179,7 @@ class CausalArrays:
     h: float
     ops: Flat
     model: Flat
+    structure: Structure  # what the kernel is compiled for (causal_specialise)
 
     def repack(self, comp: Eds | Mv | Cylinder | Pump | FrictionElement) -> bool:
         """Write this component's row again from its fields as they are now; whether any
@@ -486,7 +488,12 @@ def pack(circuit: Circuit, net: Network, h: float) -> CausalArrays:
     arrays = dict(zip(L.OPS_ARRAYS, ops.views, strict=True))
     arrays |= dict(zip(L.KERNEL_ARRAYS, model.views, strict=True))
     nc = len(net.constraints)
-    return CausalArrays(arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h, ops, model)
+    for name in L.FIXED_ARRAYS:  # compiled into the kernel: a write here would not reach it
+        arrays[name].flags.writeable = False
+    structure = structure_of(arrays, len(nodes), nc)
+    return CausalArrays(
+        arrays, nodes, nc, circuit.oil.p_laminar**2, circuit, net, h, ops, model, structure
+    )
 
 
 # K the oil's temperature moves before the kernel sets what depends on it again (viscosity

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import statistics
 import time
-import types
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,7 @@ from gbtest.plant import causal_kernel, flat
 from gbtest.plant import causal_layout as L
 from gbtest.plant.causal import CausalPlant
 from gbtest.plant.causal_pack import sample_inputs
-from gbtest.plant.jit import kernel
+from gbtest.plant.causal_specialise import Structure, specialise
 from gbtest.signals import Signal
 
 
@@ -69,33 +68,33 @@ def _clocked_tick(clock: np.ndarray, part: int) -> None:
     clock[0, L.PART_LAST] = now
 
 
-def _with_clock(fn: Any) -> Any:
-    """fn's code with the clocked tick for ``_tick`` (numba reads a global when it compiles)."""
-    py = fn.py_func
-    scope = dict(py.__globals__, _tick=_clocked_tick)
-    twin = types.FunctionType(py.__code__, scope, py.__name__ + "_clocked", py.__defaults__)
-    return njit(error_model="numpy")(twin)
-
-
-_steps_clocked = _with_clock(causal_kernel._steps)
+# the kernel's step code; clocked_for compiles _run_clocked with a twin of it bound here
+_steps: Any = causal_kernel._steps
 
 
 def _run_clocked(
     nsteps: int, h: float, step0: int, fstate: np.ndarray, istate: np.ndarray, ops: np.ndarray,
-    fmodel: np.ndarray, imodel: np.ndarray, table: np.ndarray, inputs: np.ndarray, nc: int,
-    pl2: float, out: np.ndarray, out_stride: int, out_phase: int, status: np.ndarray,
-    frozen: bool, clock: np.ndarray,
+    fmodel: np.ndarray, imodel: np.ndarray, table: np.ndarray, inputs: np.ndarray, pl2: float,
+    out: np.ndarray, out_stride: int, out_phase: int, status: np.ndarray, frozen: bool,
+    clock: np.ndarray,
 ) -> None:  # fmt: skip
-    """run_steps with the clock (``clock[:, L.PART_*]``: counts and ticks of each part)."""
-    _steps_clocked(
+    """run_steps with the clock (``clock[:, L.PART_*]``: counts and ticks of each part); its
+    ``_steps`` is bound to the kernel's, with the clocked tick (``clocked_for``)."""
+    _steps(
         nsteps, h, step0, *causal_kernel._views(fstate, istate, ops, fmodel, imodel, table),
-        inputs, nc, pl2, out, out_stride, out_phase, status, frozen, clock,
+        inputs, pl2, out, out_stride, out_phase, status, frozen, clock,
     )  # fmt: skip
 
 
-# cached as the production kernel is, stamped with the kernel's file as well as its own
-_run_clocked.__gbtest_sources__ = (causal_kernel.__file__, flat.__file__)  # type: ignore[attr-defined]
-run_clocked: Any = kernel(_run_clocked)
+# cached as the production kernel is, stamped with the kernel's files as well as its own
+_run_clocked.__gbtest_sources__ = (causal_kernel.__file__, flat.__file__, L.__file__)  # type: ignore[attr-defined]
+
+
+def clocked_for(structure: Structure) -> Any:
+    """The kernel's step, compiled for this structure with the clocked tick for ``_tick``."""
+    return specialise(
+        _run_clocked, causal_kernel._steps, structure, {"_tick": _clocked_tick}, "_clocked"
+    )
 
 
 def _ticks_py(n: int, clock: np.ndarray) -> None:
@@ -143,9 +142,9 @@ def clocked_rows(plant: CausalPlant, t_end: float) -> tuple[np.ndarray, np.ndarr
     clock = np.zeros((3, L.PART_WIDTH), dtype=np.int64)
     clock[0, L.PART_LAST] = _now()
     status = np.zeros(L.STATUS_WIDTH, dtype=np.int64)
-    run_clocked(
-        nsteps, plant.h, plant.step_index, *plant.buffers, inputs, pk.nc, pk.pl2, out, 1, 0,
-        status, False, clock,
+    clocked_for(pk.structure)(
+        nsteps, plant.h, plant.step_index, *plant.buffers, inputs, pk.pl2, out, 1, 0, status,
+        False, clock,
     )  # fmt: skip
     return out, clock
 

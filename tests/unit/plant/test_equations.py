@@ -43,6 +43,8 @@ from gbtest.mechanics.friction import (
 from gbtest.mechanics.loads import drag_torque, quadratic_torque, spring_damper_torque
 from gbtest.mechanics.vehicle import road_load_at, road_load_slope, road_load_torque
 from gbtest.plant import causal_kernel, jit
+from gbtest.plant.causal import CausalPlant
+from gbtest.scenario.load import load_scenario
 
 RNG = np.random.default_rng(7)
 FULL = ([0.0, 100.0, 300.0, 600.0], [200.0, 350.0, 420.0, 380.0])
@@ -220,7 +222,9 @@ def test_no_component_equation_is_written_in_the_kernel() -> None:
 def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
     """numba stamps a cached kernel with its own file only; gbtest's stamp adds every file
     that holds an equation, so an edited component recompiles the kernel."""
-    locator = jit._InTreeLocator(causal_kernel.run_steps.py_func, causal_kernel.__file__)
+    paper = load_scenario(ROOT / "scenarios" / "paper_n12.toml")
+    built = causal_kernel.kernel_for(CausalPlant(paper.network, paper.inputs).packed.structure)
+    locator = jit._InTreeLocator(built.py_func, causal_kernel.__file__)
     before = locator.get_source_stamp()
     eq_file = next(iter(sorted(equations.SOURCES)))
     st = os.stat(eq_file)

@@ -44,9 +44,11 @@ def test_the_kernels_views_are_the_plants_arrays() -> None:
     fstate, istate, ops, fmodel, imodel, table = p.buffers
     got = _views(fstate, istate, ops, fmodel, imodel, table)
     want = [getattr(p, name) for name in L.STATE_ARRAYS]
-    want += [p.packed.arrays[name] for name in (*L.OPS_ARRAYS, *L.KERNEL_ARRAYS)]
+    # the fixed integer tables are compiled in (causal_specialise), not taken as views
+    taken = [name for name in L.KERNEL_ARRAYS if name not in L.FIXED_ARRAYS]
+    want += [p.packed.arrays[name] for name in (*L.OPS_ARRAYS, *taken)]
     assert len(got) == len(want)
-    for name, g, w in zip((*L.STATE_ARRAYS, *L.OPS_ARRAYS, *L.KERNEL_ARRAYS), got, want,
+    for name, g, w in zip((*L.STATE_ARRAYS, *L.OPS_ARRAYS, *taken), got, want,
                           strict=True):  # fmt: skip
         assert g.dtype == w.dtype and g.shape == w.shape, name
         assert np.array_equal(g, w, equal_nan=True), name
