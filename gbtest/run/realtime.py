@@ -113,10 +113,24 @@ def pinned(cpu: int | None) -> Iterator[int | None]:
 
 
 def _collector_disabled() -> Undo:
-    """The collector off; what turns it on again if it was on."""
+    """The collector off; what turns it on again if it was on.
+
+    Turned on again, the collector's first pass would walk every object the loop made and
+    kept (its CAN log's messages: about 10,000 after 6 s, 1.7 ms, 2 % of a lock-step run):
+    they are moved into its oldest generation first (freeze, then unfreeze, puts them there
+    without a pass), to be walked with the rest of the process's long-lived objects if they
+    outlive the run, at no cost if they die with it."""
     was = gc.isenabled()
     gc.disable()
-    return gc.enable if was else lambda: None
+    if not was:
+        return lambda: None
+
+    def restore() -> None:
+        gc.freeze()
+        gc.unfreeze()
+        gc.enable()
+
+    return restore
 
 
 @contextmanager

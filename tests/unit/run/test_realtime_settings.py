@@ -85,3 +85,23 @@ def test_the_collector_is_off_inside_and_as_it_was_after() -> None:
     with pytest.raises(RuntimeError), realtime.collector_off():
         raise RuntimeError  # undone on the way out of a failed loop too
     assert gc.isenabled()
+
+
+class _Node:
+    """A gc-tracked object that can hold a cycle."""
+
+    def __init__(self) -> None:
+        self.other: object = None
+
+
+def test_what_the_loop_kept_joins_the_oldest_generation_and_cycles_are_still_collected() -> None:
+    gc.collect()
+    with realtime.collector_off():
+        kept = [_Node() for _ in range(1000)]  # what a loop keeps (its CAN log)
+    oldest = {id(o) for o in gc.get_objects(generation=2)}
+    assert all(id(o) in oldest for o in kept)  # moved there, not walked by a first pass
+    assert gc.get_freeze_count() == 0 and gc.isenabled()
+    a, b = _Node(), _Node()
+    a.other, b.other = b, a  # a cycle made after: the collector still finds it
+    del a, b
+    assert gc.collect() >= 2
