@@ -84,5 +84,8 @@ def specialise(
         suffix = f"{tag}_{structure.digest}"
         names = {"SIZES": structure.sizes, "FIXED": structure.fixed, **(bound or {})}
         step = njit(error_model="numpy")(twin(steps, f"{steps.__name__}{suffix}", names))
-        _BUILT[key] = kernel(twin(entry, f"{entry.__name__}{suffix}", {"_steps": step}))
+        run = twin(entry, f"{entry.__name__}{suffix}", {"_steps": step})
+        # the structure's order is this file's: its cache is stamped with it as well
+        run.__gbtest_sources__ = (*run.__gbtest_sources__, __file__)  # type: ignore[attr-defined]
+        _BUILT[key] = kernel(run)
     return _BUILT[key]

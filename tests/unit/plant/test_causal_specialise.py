@@ -9,6 +9,7 @@ from support import ROOT
 
 from gbtest.errors import SimulationError
 from gbtest.plant import causal_layout as L
+from gbtest.plant import causal_specialise, flat
 from gbtest.plant.causal import CausalPlant
 from gbtest.plant.causal_kernel import kernel_for
 from gbtest.plant.causal_pack import REPACKED
@@ -38,8 +39,11 @@ def test_variants_of_one_gearbox_share_its_kernel_and_another_gearbox_has_its_ow
     assert a.packed.structure.digest == cold.packed.structure.digest
     assert kernel_for(a.packed.structure) is kernel_for(cold.packed.structure)
     assert other.packed.structure.digest != a.packed.structure.digest
-    # numba names the cache files by the build's name, which carries the digest
-    assert a.packed.structure.digest in kernel_for(a.packed.structure).py_func.__qualname__
+    # numba names the cache files by the build's name, which carries the digest; the cache
+    # is stamped with the files whose code or constants the build compiles in
+    built = kernel_for(a.packed.structure).py_func
+    assert a.packed.structure.digest in built.__qualname__
+    assert {causal_specialise.__file__, L.__file__, flat.__file__} <= set(built.__gbtest_sources__)
 
 
 def test_a_kernel_refuses_another_gearboxs_arrays() -> None:
