@@ -171,6 +171,7 @@ class CausalPlant(Plant):
             status, frozen,
         )  # fmt: skip
         if status[STATUS_FOREIGN]:  # a kernel compiled for another gearbox: it stepped nothing
+            status[STATUS_FOREIGN] = 0
             raise SimulationError(f"{self.net.file}: the causal kernel is not this gearbox's")
         self.step_index += nsteps
         if status[STATUS_UNSETTLED]:

@@ -92,9 +92,7 @@ _run_clocked.__gbtest_sources__ = (causal_kernel.__file__, flat.__file__, L.__fi
 
 def clocked_for(structure: Structure) -> Any:
     """The kernel's step, compiled for this structure with the clocked tick for ``_tick``."""
-    return specialise(
-        _run_clocked, causal_kernel._steps, structure, {"_tick": _clocked_tick}, "_clocked"
-    )
+    return specialise(_run_clocked, causal_kernel._steps, structure, {"_tick": _clocked_tick})
 
 
 def _ticks_py(n: int, clock: np.ndarray) -> None:

@@ -30,7 +30,7 @@ from gbtest.plant import causal_layout as L
 from gbtest.plant.jit import kernel
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compared by their digest, not by ==
 class Structure:
     """What the kernel is compiled for: the sizes (``L.SIZES``' order) and the fixed integer
     tables (``L.FIXED_ARRAYS``' order, read-only), and a digest of both."""
@@ -74,14 +74,14 @@ def specialise(
     steps: Callable[..., Any],
     structure: Structure,
     bound: Mapping[str, Any] | None = None,
-    tag: str = "",
 ) -> Any:
-    """entry (a function that calls ``_steps``), compiled as a kernel (cached on disk) with
-    ``_steps`` a twin of steps for this structure; ``bound``: globals of that twin besides
-    the structure's (the profile's clock), named by ``tag``. Built once per process."""
-    key = (f"{entry.__module__}.{entry.__qualname__}{tag}", structure.digest)
+    """entry (a function that calls ``_steps``), compiled as a kernel (cached on disk, named
+    by entry's name and the structure's digest) with ``_steps`` a twin of steps for this
+    structure; ``bound``: globals of that twin besides the structure's (the profile's
+    clock). Built once per process."""
+    key = (f"{entry.__module__}.{entry.__qualname__}", structure.digest)
     if key not in _BUILT:
-        suffix = f"{tag}_{structure.digest}"
+        suffix = f"_{structure.digest}"
         names = {"SIZES": structure.sizes, "FIXED": structure.fixed, **(bound or {})}
         step = njit(error_model="numpy")(twin(steps, f"{steps.__name__}{suffix}", names))
         run = twin(entry, f"{entry.__name__}{suffix}", {"_steps": step})

@@ -113,24 +113,14 @@ def pinned(cpu: int | None) -> Iterator[int | None]:
 
 
 def _collector_disabled() -> Undo:
-    """The collector off; what turns it on again if it was on.
-
-    Turned on again, the collector's first pass would walk every object the loop made and
-    kept (its CAN log's messages: about 10,000 after 6 s, 1.7 ms, 2 % of a lock-step run):
-    they are moved into its oldest generation first (freeze, then unfreeze, puts them there
-    without a pass), to be walked with the rest of the process's long-lived objects if they
-    outlive the run, at no cost if they die with it."""
+    """The collector off; what turns it on again if it was on. (Turned on again, its first
+    pass walks what the loop kept, about 1.7 ms after a 6 s lock-step run. Moving that into
+    the oldest generation without a pass, gc.freeze() then gc.unfreeze(), moves every young
+    object of the process there, cyclic garbage too, where no full collection comes for it:
+    a sweep's worker grew by about 1 MB a variant. So it is walked.)"""
     was = gc.isenabled()
     gc.disable()
-    if not was:
-        return lambda: None
-
-    def restore() -> None:
-        gc.freeze()
-        gc.unfreeze()
-        gc.enable()
-
-    return restore
+    return gc.enable if was else lambda: None
 
 
 @contextmanager

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gc
 import os
+import weakref
 from pathlib import Path
 
 import pytest
@@ -94,14 +95,14 @@ class _Node:
         self.other: object = None
 
 
-def test_what_the_loop_kept_joins_the_oldest_generation_and_cycles_are_still_collected() -> None:
+def test_a_cycle_dropped_in_a_loop_is_collected_by_the_collectors_own_passes_after() -> None:
+    """No garbage is parked where the collector never looks again (gc.freeze/unfreeze on the
+    way out did that: a sweep's worker grew without bound)."""
     gc.collect()
     with realtime.collector_off():
-        kept = [_Node() for _ in range(1000)]  # what a loop keeps (its CAN log)
-    oldest = {id(o) for o in gc.get_objects(generation=2)}
-    assert all(id(o) in oldest for o in kept)  # moved there, not walked by a first pass
-    assert gc.get_freeze_count() == 0 and gc.isenabled()
-    a, b = _Node(), _Node()
-    a.other, b.other = b, a  # a cycle made after: the collector still finds it
-    del a, b
-    assert gc.collect() >= 2
+        a, b = _Node(), _Node()
+        a.other, b.other = b, a
+        gone = weakref.ref(a)
+        del a, b
+    kept = [[None] for _ in range(20_000)]  # the next run's allocations: the collector runs
+    assert gone() is None and len(kept) == 20_000
