@@ -13,7 +13,12 @@ from collections.abc import Callable
 from typing import Any
 
 from numba import njit
-from numba.core.caching import CacheImpl, InTreeCacheLocator, UserProvidedCacheLocator
+from numba.core.caching import (
+    CacheImpl,
+    InTreeCacheLocator,
+    UserProvidedCacheLocator,
+    UserWideCacheLocator,
+)
 from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import register_jitable
 
@@ -69,7 +74,14 @@ class _InTreeLocator(_EquationStamp, InTreeCacheLocator):
     """Else in the __pycache__ beside the kernel."""
 
 
-for _locator in (_InTreeLocator, _UserDirLocator):  # numba tries them in this order
+class _UserWideLocator(_EquationStamp, UserWideCacheLocator):
+    """Else, where that cannot be written (a read-only install, say on a remote sweep worker),
+    in the user's cache directory: stamped as well, so that an edited equation is not loaded
+    stale from there."""
+
+
+# numba tries them in this order, then its own
+for _locator in (_UserWideLocator, _InTreeLocator, _UserDirLocator):
     if _locator not in CacheImpl._locator_classes:
         CacheImpl._locator_classes.insert(0, _locator)
 

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 from numba import njit
+from numba.core.caching import CacheImpl, UserWideCacheLocator
 from support import ROOT
 
 from gbtest import equations
@@ -224,14 +225,18 @@ def test_the_kernel_cache_follows_an_equation_file(tmp_path: Path) -> None:
     that holds an equation, so an edited component recompiles the kernel."""
     paper = load_scenario(ROOT / "scenarios" / "paper_n12.toml")
     built = causal_kernel.kernel_for(CausalPlant(paper.network, paper.inputs).packed.structure)
-    locator = jit._InTreeLocator(built.py_func, causal_kernel.__file__)
-    before = locator.get_source_stamp()
+    # in the checkout's __pycache__, and in the user's cache where that cannot be written
+    locators = [jit._InTreeLocator(built.py_func, causal_kernel.__file__),
+                jit._UserWideLocator(built.py_func, causal_kernel.__file__)]  # fmt: skip
+    before = [loc.get_source_stamp() for loc in locators]
     eq_file = next(iter(sorted(equations.SOURCES)))
     st = os.stat(eq_file)
     try:
         os.utime(eq_file, (st.st_atime, st.st_mtime + 10.0))
-        assert locator.get_source_stamp() != before
+        assert all(loc.get_source_stamp() != b for loc, b in zip(locators, before, strict=True))
     finally:
         os.utime(eq_file, (st.st_atime, st.st_mtime))
-    assert locator.get_source_stamp() == before
+    assert [loc.get_source_stamp() for loc in locators] == before
+    order = CacheImpl._locator_classes
+    assert order.index(jit._UserWideLocator) < order.index(UserWideCacheLocator)
     assert len(equations.SOURCES) >= 8
