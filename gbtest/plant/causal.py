@@ -109,7 +109,7 @@ class CausalPlant(Plant):
         (self.w, self.phi, self.modes, self.xcyl, self.pcmd, self.pnode, self.pcyl, self.mv_s,
          self.oil, self.cyl_s) = state.views  # fmt: skip
         table = np.vstack([state.table, pk.ops.table, pk.model.table])
-        # run_steps' buffers, from its fstate to its table
+        # the kernel's buffers (kernel_for), from its fstate to its table
         self._buffers = (state.floats, state.ints, pk.ops.floats, pk.model.floats,
                          pk.model.ints, table)  # fmt: skip
         names = [*INPUT_COLUMNS, *(f"i/{e.name}" for e in self.circuit.eds)]
@@ -145,7 +145,7 @@ class CausalPlant(Plant):
 
     @property
     def buffers(self) -> tuple[np.ndarray, ...]:
-        """The state, the mode operators, the packed model and their table, as ``run_steps``
+        """The state, the mode operators, the packed model and their table, as the kernel
         takes them (from its ``fstate`` to its ``table``)."""
         return self._buffers
 

@@ -505,8 +505,8 @@ _run_steps.__gbtest_sources__ = (flat.__file__, L.__file__)  # type: ignore[attr
 
 
 def kernel_for(structure: Structure) -> Any:
-    """``run_steps`` compiled for this structure (causal_specialise): called as
-    ``kernel_for(s)(nsteps, h, step0, fstate, ..., frozen)``, ``_run_steps``' arguments."""
+    """``_run_steps`` compiled for this structure (causal_specialise), called with its
+    arguments: ``kernel_for(s)(nsteps, h, step0, fstate, ..., frozen)``."""
     return specialise(_run_steps, _steps, structure)
 
 

@@ -165,10 +165,11 @@ REPACKED = ("eds_r", "mv_r", "cyl_r", "pump_r", "fint", "freal", "fmu")
 
 @dataclass
 class CausalArrays:
-    """Everything ``run_steps`` reads besides the state and inputs, and what it was packed
-    from (to re-pack a component whose fault switched). ``arrays`` by name are views into
-    ``ops`` (the mode operators, L.OPS_ARRAYS) and ``model`` (L.KERNEL_ARRAYS), the buffers
-    the kernel takes: a re-packed row is seen by the next call."""
+    """Everything the kernel (``causal_kernel.kernel_for``) reads besides the state and
+    inputs, and what it was packed from (to re-pack a component whose fault switched).
+    ``arrays`` by name are views into ``ops`` (the mode operators, L.OPS_ARRAYS) and
+    ``model`` (L.KERNEL_ARRAYS), the buffers the kernel takes: a re-packed row is seen by the
+    next call."""
 
     arrays: dict[str, np.ndarray]
     nodes: list[str]

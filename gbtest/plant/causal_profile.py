@@ -78,8 +78,8 @@ def _run_clocked(
     out: np.ndarray, out_stride: int, out_phase: int, status: np.ndarray, frozen: bool,
     clock: np.ndarray,
 ) -> None:  # fmt: skip
-    """run_steps with the clock (``clock[:, L.PART_*]``: counts and ticks of each part); its
-    ``_steps`` is bound to the kernel's, with the clocked tick (``clocked_for``)."""
+    """The kernel's entry with the clock (``clock[:, L.PART_*]``: counts and ticks of each
+    part); its ``_steps`` is bound to the kernel's, with the clocked tick (``clocked_for``)."""
     _steps(
         nsteps, h, step0, *causal_kernel._views(fstate, istate, ops, fmodel, imodel, table),
         inputs, pl2, out, out_stride, out_phase, status, frozen, clock,

@@ -4,8 +4,8 @@ The step's loops run over the gearbox's shafts, elements, cylinders, nodes, valv
 it reads which shaft, node or channel each part connects to from integer tables. Taken from the
 arrays at run time, every bound and index is a load and every loop a counted loop the compiler
 cannot unroll. Compiled in (the sizes, and the integer tables no fault re-packs,
-``L.FIXED_ARRAYS``), they are constants: the compiler unrolls and folds them, the same
-arithmetic in the same order (the results bit for bit the same), and measured about a fifth
+``L.FIXED_ARRAYS``), they are constants the compiler can fold and unroll loops over: the
+same arithmetic in the same order (the results bit for bit the same), measured about a fifth
 less time a step (docs/performance.md, "The kernel compiled for its gearbox").
 
 ``specialise`` compiles the kernel's code once per structure, as numba compiles a function
